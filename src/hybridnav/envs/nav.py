@@ -1,0 +1,259 @@
+"""Gymnasium environments: :class:`NavEnv` (one robot) and :class:`NavVectorEnv` (N robots, one process).
+
+Both run the same compiled kernels (:class:`~hybridnav.sim.engine.BatchSim`), so a vector env with seed s
+reproduces N single envs seeded s, s+1, ..., s+N-1 step for step.
+
+* Observation: ``Box`` float32, the paper's Eq. 3 ``[Target, scan_1 .. scan_k]`` by default
+  (see :class:`~hybridnav.envs.config.ObservationConfig`).
+* Action: ``Box([-1, -1], [1, 1])``: normalized (v, w), scaled to the robot's limits (Eq. 1).
+* Reward: the paper's terms (:class:`~hybridnav.envs.config.RewardConfig`), each reported in ``info``.
+* Episode: ends on reaching the target (``info["success"]``) or a collision (``info["collision"]``);
+  truncated after ``task.max_steps`` steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from hybridnav.envs.config import EnvConfig, make_env_config
+from hybridnav.sim.batch import TERM_NAMES as _TERMS
+from hybridnav.sim.engine import BatchSim
+from hybridnav.world.maps import WorldMap
+from hybridnav.world.registry import load_map
+
+
+def resolve_config(config: EnvConfig | Mapping[str, Any] | None, overrides: Mapping[str, Any]) -> EnvConfig:
+    """Apply defaults, the map's suggested defaults (``env_defaults`` in its YAML), then the user's values."""
+    if isinstance(config, EnvConfig):
+        return make_env_config(config, **overrides)
+    first = make_env_config(config, **overrides)
+    world = load_map(first.map)
+    return make_env_config(config, map_defaults=world.env_defaults, **overrides)
+
+
+def observation_space(sim: BatchSim) -> spaces.Box:
+    """The single-env observation space of ``sim`` (bounds per entry, see ObservationConfig)."""
+    cfg = sim.config
+    low = np.zeros(sim.obs_dim, dtype=np.float32)
+    high = np.ones(sim.obs_dim, dtype=np.float32)
+    absent = cfg.observation.target_absent_value
+    low[0] = min(-1.0, absent)
+    high[0] = max(1.0, absent)
+    col = 1 + cfg.lidar.beams
+    if cfg.observation.target_flag:
+        col += 1
+    if cfg.observation.goal:
+        low[col + 1] = -1.0
+        col += 2
+    if cfg.observation.last_action:
+        low[col : col + 2] = -1.0
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+ACTION_SPACE = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
+
+
+class NavVectorEnv(VectorEnv):  # type: ignore[misc]
+    """N robots stepped together by one kernel call; Gymnasium's ``VectorEnv`` with same-step autoreset.
+
+    When env i ends, the returned observation is already the first of its next episode; the last one is
+    ``infos["final_obs"][i]`` and its diagnostics ``infos["final_info"]`` (masks ``_final_obs``, ``_final_info``).
+    """
+
+    metadata: dict[str, Any] = {
+        "render_modes": ["rgb_array"],
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+        "render_fps": 10,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 16,
+        config: EnvConfig | Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+        world: WorldMap | None = None,
+        **overrides: Any,
+    ) -> None:
+        self.config = resolve_config(config, overrides)
+        self.sim = BatchSim(num_envs, self.config, world=world)
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space(self.sim)
+        self.single_action_space = ACTION_SPACE
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} is not supported; use 'rgb_array' or None")
+        self.render_mode = render_mode
+        self._rngs: list[np.random.Generator] = []
+        self._renderer: Any = None
+
+    # -------------------------------------------------------------------------------------------- API
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all envs; an int ``seed`` seeds env i with ``seed + i`` (as Gymnasium's vector envs do)."""
+        n = self.num_envs
+        if seed is None and self._rngs:
+            self.sim.episodes += 1
+        else:
+            seeds = [None if seed is None else seed + i for i in range(n)] if not isinstance(seed, list) else seed
+            if len(seeds) != n:
+                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs")
+            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+            self.sim.keys[:] = [int(r.integers(0, 2**63 - 1)) for r in self._rngs]
+            self.sim.episodes[:] = 0
+        self.sim.reset_envs(np.ones(n, dtype=np.bool_))
+        if self._renderer is not None:
+            self._renderer.reset()
+        return self.sim.obs.copy(), self.sim.info_arrays()
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        sim = self.sim
+        sim.step(actions)
+        rewards = sim.reward.copy()
+        terminated = sim.terminated.copy()
+        truncated = sim.truncated.copy()
+        infos = sim.info_arrays()
+        done = terminated | truncated
+        if done.any():
+            final_obs = np.zeros_like(sim.obs)
+            final_obs[done] = sim.obs[done]
+            infos["final_obs"] = final_obs
+            infos["_final_obs"] = done
+            infos["final_info"] = {k: v for k, v in infos.items() if k not in ("final_obs", "_final_obs")}
+            infos["_final_info"] = done
+            sim.episodes[done] += 1
+            sim.reset_envs(done)
+            if self._renderer is not None:
+                self._renderer.on_reset(np.flatnonzero(done))
+        if self._renderer is not None:
+            self._renderer.record()
+        return sim.obs.copy(), rewards, terminated, truncated, infos
+
+    def render(self) -> Any:
+        """Top-down RGB view of env 0 (map, robot, rays, target, trail) with its camera frame inset."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        return self.renderer.draw(0)
+
+    @property
+    def renderer(self) -> Any:
+        if self._renderer is None:
+            from hybridnav.envs.render import TopDownRenderer
+
+            self._renderer = TopDownRenderer(self.sim)
+        return self._renderer
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._renderer = None
+
+
+class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
+    """One robot navigating to a target object; see the module docstring.
+
+    ``reset(options={"start": (x, y, theta), "goal": (x, y)})`` places the robot and/or the target (map frame,
+    m, rad) instead of drawing them; a position inside an obstacle is a ``ValueError``.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        config: EnvConfig | Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+        world: WorldMap | None = None,
+        **overrides: Any,
+    ) -> None:
+        self._vec = NavVectorEnv(1, config, render_mode=None, world=world, **overrides)
+        self.config = self._vec.config
+        self.sim = self._vec.sim
+        self.observation_space = self._vec.single_observation_space
+        self.action_space = ACTION_SPACE
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} is not supported; use 'rgb_array' or None")
+        self.render_mode = render_mode
+        self._renderer: Any = None
+        self._needs_reset = True
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        sim = self.sim
+        if seed is not None or sim.keys[0] == 0:
+            sim.keys[0] = int(self.np_random.integers(0, 2**63 - 1))
+            sim.episodes[0] = 0
+        else:
+            sim.episodes[0] += 1
+        sim.reset_envs(np.ones(1, dtype=np.bool_))
+        if options:
+            unknown = set(options) - {"start", "goal"}
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid: 'start', 'goal'")
+            sim.place(0, options.get("start"), options.get("goal"))
+        self._needs_reset = False
+        if self._renderer is not None:
+            self._renderer.reset()
+        return sim.obs[0].copy(), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step(), and again after an episode ends")
+        a = np.asarray(action, dtype=np.float64).reshape(1, 2)
+        sim = self.sim
+        sim.step(a)
+        terminated = bool(sim.terminated[0])
+        truncated = bool(sim.truncated[0])
+        self._needs_reset = terminated or truncated
+        if self._renderer is not None:
+            self._renderer.record()
+        return sim.obs[0].copy(), float(sim.reward[0]), terminated, truncated, self._info()
+
+    def _info(self) -> dict[str, Any]:
+        sim = self.sim
+        tb = sim.tbox[0]
+        seen = bool(tb[0] >= 0)
+        info: dict[str, Any] = {name: float(sim.terms[0, j]) for j, name in enumerate(_TERMS)}
+        info.update(
+            pose=sim.poses[0].copy(),
+            velocity=sim.vels[0].copy(),
+            goal=sim.tgt[0, :2].copy(),
+            goal_distance=float(np.hypot(sim.tgt[0, 0] - sim.poses[0, 0], sim.tgt[0, 1] - sim.poses[0, 1])),
+            min_range=float(sim.min_range[0]),
+            success=bool(sim.success[0]),
+            collision=bool(sim.collision[0]),
+            target_visible=seen,
+            target_column=float((tb[2] - tb[0]) / 2.0 + tb[0]) if seen else -1.0,
+            target_bbox=tb.copy(),
+            time_s=float(sim.times[0]),
+            episode_step=int(sim.steps[0]),
+        )
+        if sim.frames is not None:
+            info["frame"] = sim.frames[0].copy()
+        return info
+
+    def render(self) -> np.ndarray | None:
+        """Top-down RGB view (map, robot, rays, target, trail) with the camera frame inset."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from hybridnav.envs.render import TopDownRenderer
+
+            self._renderer = TopDownRenderer(self.sim)
+            self._renderer.reset()
+        frame: np.ndarray = self._renderer.draw(0)
+        return frame
+
+    def camera_frame(self) -> np.ndarray:
+        """The robot's camera frame (H, W, 3) uint8 now."""
+        return self.sim.render_camera(0)

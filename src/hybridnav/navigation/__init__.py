@@ -1,0 +1,1 @@
+"""Navigators: controllers that turn observations into velocity commands."""

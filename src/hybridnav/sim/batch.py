@@ -1,0 +1,527 @@
+"""Batched kernels over N independent envs (numba, parallel over envs): step, reset, observe, render.
+
+``P`` is a float64 parameter vector, indexed by the ``P_*`` constants below; ``W`` holds the reward
+weights, indexed by ``W_*``. Observation layout (float32), per env:
+``[target, scan_1/max_range .. scan_k/max_range, (flag), (goal_dist, goal_angle), (last_v, last_w)]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from hybridnav.sim import core as C
+from hybridnav.sim import kernels as K
+
+# parameter vector layout
+(
+    P_DT,
+    P_RADIUS,
+    P_VMIN,
+    P_VMAX,
+    P_WMAX,
+    P_ACC_V,
+    P_ACC_W,
+    P_MIN_R,
+    P_MAX_R,
+    P_NOISE,
+    P_DROPOUT,
+    P_NO_RETURN,
+    P_CAM_F,
+    P_CAM_H,
+    P_CAM_W,
+    P_CAM_HPX,
+    P_REACH,
+    P_MAX_STEPS,
+    P_ABSENT,
+    P_OBS_FLAG,
+    P_OBS_GOAL,
+    P_OBS_LAST,
+    P_DIAG,
+    P_SPAWN_MARGIN,
+    P_MIN_GOAL,
+    P_MAX_GOAL,
+    P_TARGET_NEED,
+    P_WALL_H,
+    P_SIZE,
+) = range(29)
+
+# reward weights layout
+(W_DIS, W_LAMBDA, W_ANGLE, W_ACTION, W_SCAN, W_SCAN_THR, W_REACH, W_COLLISION, W_PROGRESS, W_SIZE) = range(10)
+
+# reward terms reported, in this order
+TERM_NAMES = ("r_dis", "r_angle", "r_action", "r_scan", "r_progress", "r_terminal")
+
+
+@njit(cache=True)
+def observe_one(
+    i: int,
+    P: np.ndarray,
+    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
+    poses: np.ndarray,
+    vels: np.ndarray,
+    steps: np.ndarray,
+    episodes: np.ndarray,
+    keys: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    S: tuple,
+    T: tuple,
+    scans: np.ndarray,
+    obs: np.ndarray,
+    tbox: np.ndarray,
+) -> float:
+    """Scan, locate the target in the image and write env i's observation; returns the true min range (m)."""
+    counter = (episodes[i] << 32) + steps[i]
+    true_min = C.lidar_scan(
+        poses[i],
+        angles[0],
+        angles[1],
+        P[P_MIN_R],
+        P[P_MAX_R],
+        P[P_NOISE],
+        P[P_DROPOUT],
+        P[P_NO_RETURN],
+        keys[i],
+        counter,
+        S,
+        dboxes[i],
+        dcircles[i],
+        tgt[i],
+        T,
+        scans[i],
+    )
+    w = int(P[P_CAM_W])
+    h = int(P[P_CAM_HPX])
+    left, top, right, bottom = C.target_box_in_image(
+        poses[i], w, h, P[P_CAM_F], P[P_CAM_H], S, dboxes[i], dcircles[i], tgt[i], T
+    )
+    tbox[i, 0] = left
+    tbox[i, 1] = top
+    tbox[i, 2] = right
+    tbox[i, 3] = bottom
+    max_r = P[P_MAX_R]
+    k = angles.shape[1]
+    if left >= 0:
+        centre = (right - left) / 2.0 + left  # paper Eq. 2
+        obs[i, 0] = 2.0 * centre / (w - 1) - 1.0
+    else:
+        obs[i, 0] = P[P_ABSENT]
+    for j in range(k):
+        r = scans[i, j]
+        if not (r < max_r):  # inf, nan, or beyond range
+            r = max_r
+        obs[i, 1 + j] = r / max_r
+    col = 1 + k
+    if P[P_OBS_FLAG] > 0:
+        obs[i, col] = 1.0 if left >= 0 else 0.0
+        col += 1
+    if P[P_OBS_GOAL] > 0:
+        dx = tgt[i, 0] - poses[i, 0]
+        dy = tgt[i, 1] - poses[i, 1]
+        obs[i, col] = min(math.hypot(dx, dy) / P[P_DIAG], 1.0)
+        obs[i, col + 1] = K.wrap_angle(math.atan2(dy, dx) - poses[i, 2]) / math.pi
+        col += 2
+    if P[P_OBS_LAST] > 0:
+        vr = max(abs(P[P_VMAX]), abs(P[P_VMIN]), 1e-9)
+        obs[i, col] = vels[i, 0] / vr
+        obs[i, col + 1] = vels[i, 1] / P[P_WMAX]
+    return true_min
+
+
+@njit(cache=True)
+def reset_one(
+    i: int,
+    P: np.ndarray,
+    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
+    poses: np.ndarray,
+    vels: np.ndarray,
+    times: np.ndarray,
+    steps: np.ndarray,
+    episodes: np.ndarray,
+    keys: np.ndarray,
+    obst: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    cells: np.ndarray,
+    cell_res: float,
+    S: tuple,
+    M: tuple,
+    T: tuple,
+    scans: np.ndarray,
+    obs: np.ndarray,
+    tbox: np.ndarray,
+    min_range: np.ndarray,
+) -> bool:
+    """Start episode ``episodes[i]`` of env i: obstacles at t = 0, a sampled start and target, first obs."""
+    times[i] = 0.0
+    steps[i] = 0
+    vels[i, 0] = 0.0
+    vels[i, 1] = 0.0
+    C.init_obstacles(keys[i], episodes[i], M, obst[i])
+    C.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
+    ok = C.sample_episode(
+        keys[i],
+        episodes[i],
+        cells,
+        cell_res,
+        P[P_RADIUS] + P[P_SPAWN_MARGIN],
+        P[P_TARGET_NEED],
+        P[P_MIN_GOAL],
+        P[P_MAX_GOAL],
+        S,
+        M,
+        dboxes[i],
+        dcircles[i],
+        poses[i],
+        tgt[i],
+        2000,
+    )
+    min_range[i] = observe_one(
+        i, P, angles, poses, vels, steps, episodes, keys, dboxes, dcircles, tgt, S, T, scans, obs, tbox
+    )
+    return ok
+
+
+@njit(cache=True, parallel=True)
+def reset_batch(
+    mask: np.ndarray,
+    P: np.ndarray,
+    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
+    poses: np.ndarray,
+    vels: np.ndarray,
+    times: np.ndarray,
+    steps: np.ndarray,
+    episodes: np.ndarray,
+    keys: np.ndarray,
+    obst: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    cells: np.ndarray,
+    cell_res: float,
+    S: tuple,
+    M: tuple,
+    T: tuple,
+    scans: np.ndarray,
+    obs: np.ndarray,
+    tbox: np.ndarray,
+    min_range: np.ndarray,
+    ok: np.ndarray,
+) -> None:
+    """Reset every env with ``mask[i]``; ``ok[i]`` is False where no collision-free spawn was found."""
+    for i in prange(mask.shape[0]):
+        if mask[i]:
+            ok[i] = reset_one(
+                i,
+                P,
+                angles,
+                poses,
+                vels,
+                times,
+                steps,
+                episodes,
+                keys,
+                obst,
+                dboxes,
+                dcircles,
+                tgt,
+                cells,
+                cell_res,
+                S,
+                M,
+                T,
+                scans,
+                obs,
+                tbox,
+                min_range,
+            )
+
+
+@njit(cache=True)
+def step_one(
+    i: int,
+    act: np.ndarray,
+    P: np.ndarray,
+    W: np.ndarray,
+    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
+    poses: np.ndarray,
+    vels: np.ndarray,
+    times: np.ndarray,
+    steps: np.ndarray,
+    episodes: np.ndarray,
+    keys: np.ndarray,
+    obst: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    S: tuple,
+    M: tuple,
+    T: tuple,
+    scans: np.ndarray,
+    obs: np.ndarray,
+    tbox: np.ndarray,
+    min_range: np.ndarray,
+    reward: np.ndarray,
+    terms: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    success: np.ndarray,
+    collision: np.ndarray,
+) -> None:
+    """One control period of env i: command from the normalized action (Eq. 1), acceleration limits, exact
+    arc integration with collision checks along it, obstacle motion, sensing, reward and termination."""
+    dt = P[P_DT]
+    radius = P[P_RADIUS]
+    a0 = min(1.0, max(-1.0, act[i, 0]))
+    a1 = min(1.0, max(-1.0, act[i, 1]))
+    # Eq. 1: [-1, 1] -> [vmin, vmax] (symmetric limits give v = a * vmax), w = a * wmax
+    v = P[P_VMIN] + (a0 + 1.0) * 0.5 * (P[P_VMAX] - P[P_VMIN])
+    w = a1 * P[P_WMAX]
+    if P[P_ACC_V] > 0:
+        dv = P[P_ACC_V] * dt
+        v = min(vels[i, 0] + dv, max(vels[i, 0] - dv, v))
+    if P[P_ACC_W] > 0:
+        dw = P[P_ACC_W] * dt
+        w = min(vels[i, 1] + dw, max(vels[i, 1] - dw, w))
+    vels[i, 0] = v
+    vels[i, 1] = w
+    x0 = poses[i, 0]
+    y0 = poses[i, 1]
+    th0 = poses[i, 2]
+    d_prev = math.hypot(tgt[i, 0] - x0, tgt[i, 1] - y0)
+    times[i] += dt
+    steps[i] += 1
+    # obstacles move first, then the robot sweeps its arc against them
+    C.advance_obstacles(keys[i], episodes[i], steps[i], times[i], dt, M, obst[i])
+    C.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
+    nsub = max(1, int(math.ceil(abs(v) * dt / (0.5 * radius))))
+    hit = False
+    x = x0
+    y = y0
+    th = th0
+    for s in range(1, nsub + 1):
+        x, y, th = C.integrate_unicycle(x0, y0, th0, v, w, dt * s / nsub)
+        if C.clearance(x, y, radius, S, dboxes[i], dcircles[i]) < radius:
+            hit = True
+            break
+    poses[i, 0] = x
+    poses[i, 1] = y
+    poses[i, 2] = th
+    true_min = observe_one(
+        i, P, angles, poses, vels, steps, episodes, keys, dboxes, dcircles, tgt, S, T, scans, obs, tbox
+    )
+    min_range[i] = true_min
+    d = math.hypot(tgt[i, 0] - x, tgt[i, 1] - y)
+    reached = (not hit) and d <= P[P_REACH]
+    # paper Eqs. 4-6, r_scan, and the terminal terms
+    r_dis = W[W_DIS] / (d + W[W_LAMBDA])
+    goal_angle = math.atan2(tgt[i, 1] - y, tgt[i, 0] - x)
+    r_angle = -W[W_ANGLE] * abs(K.wrap_angle(goal_angle - th))
+    r_action = W[W_ACTION] * (v - abs(w))
+    r_scan = -W[W_SCAN] if true_min < W[W_SCAN_THR] else 0.0
+    r_prog = W[W_PROGRESS] * (d_prev - d)
+    r_term = 0.0
+    if hit:
+        r_term = -W[W_COLLISION]
+    elif reached:
+        r_term = W[W_REACH]
+    terms[i, 0] = r_dis
+    terms[i, 1] = r_angle
+    terms[i, 2] = r_action
+    terms[i, 3] = r_scan
+    terms[i, 4] = r_prog
+    terms[i, 5] = r_term
+    reward[i] = r_dis + r_angle + r_action + r_scan + r_prog + r_term
+    collision[i] = hit
+    success[i] = reached
+    terminated[i] = hit or reached
+    truncated[i] = (not terminated[i]) and steps[i] >= P[P_MAX_STEPS]
+
+
+@njit(cache=True, parallel=True)
+def step_batch(
+    act: np.ndarray,
+    P: np.ndarray,
+    W: np.ndarray,
+    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
+    poses: np.ndarray,
+    vels: np.ndarray,
+    times: np.ndarray,
+    steps: np.ndarray,
+    episodes: np.ndarray,
+    keys: np.ndarray,
+    obst: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    S: tuple,
+    M: tuple,
+    T: tuple,
+    scans: np.ndarray,
+    obs: np.ndarray,
+    tbox: np.ndarray,
+    min_range: np.ndarray,
+    reward: np.ndarray,
+    terms: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    success: np.ndarray,
+    collision: np.ndarray,
+) -> None:
+    """Step every env once (see :func:`step_one`)."""
+    for i in prange(act.shape[0]):
+        step_one(
+            i,
+            act,
+            P,
+            W,
+            angles,
+            poses,
+            vels,
+            times,
+            steps,
+            episodes,
+            keys,
+            obst,
+            dboxes,
+            dcircles,
+            tgt,
+            S,
+            M,
+            T,
+            scans,
+            obs,
+            tbox,
+            min_range,
+            reward,
+            terms,
+            terminated,
+            truncated,
+            success,
+            collision,
+        )
+
+
+@njit(cache=True, parallel=True)
+def render_batch(
+    idx: np.ndarray,
+    P: np.ndarray,
+    poses: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    S: tuple,
+    T: tuple,
+    palette: np.ndarray,
+    frames: np.ndarray,
+) -> None:
+    """Render the camera frames of envs ``idx`` into ``frames`` (N, H, W, 3)."""
+    for q in prange(idx.shape[0]):
+        i = idx[q]
+        C.render_frame(
+            poses[i],
+            P[P_CAM_F],
+            P[P_CAM_H],
+            P[P_WALL_H],
+            S,
+            dboxes[i],
+            dcircles[i],
+            tgt[i],
+            T,
+            palette,
+            frames[i],
+        )
+
+
+@njit(cache=True, parallel=True)
+def binarize_columns(frames: np.ndarray, idx: np.ndarray, r_min: float, ratio: float, out: np.ndarray) -> None:
+    """The paper's sim detector on frames ``idx``: a pixel is target when R >= r_min and R >= ratio * G and
+    R >= ratio * B; ``out[q] = (leftmost, rightmost)`` target column, (-1, -1) when none."""
+    h = frames.shape[1]
+    w = frames.shape[2]
+    for q in prange(idx.shape[0]):
+        i = idx[q]
+        hit = np.zeros(w, dtype=np.bool_)
+        for r in range(h):
+            for c in range(w):
+                red = float(frames[i, r, c, 0])
+                if red >= r_min and red >= ratio * frames[i, r, c, 1] and red >= ratio * frames[i, r, c, 2]:
+                    hit[c] = True
+        left = -1
+        right = -1
+        for c in range(w):
+            if hit[c]:
+                if left < 0:
+                    left = c
+                right = c
+        out[q, 0] = left
+        out[q, 1] = right
+
+
+@njit(cache=True)
+def step_batch_serial(
+    act: np.ndarray,
+    P: np.ndarray,
+    W: np.ndarray,
+    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
+    poses: np.ndarray,
+    vels: np.ndarray,
+    times: np.ndarray,
+    steps: np.ndarray,
+    episodes: np.ndarray,
+    keys: np.ndarray,
+    obst: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    S: tuple,
+    M: tuple,
+    T: tuple,
+    scans: np.ndarray,
+    obs: np.ndarray,
+    tbox: np.ndarray,
+    min_range: np.ndarray,
+    reward: np.ndarray,
+    terms: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    success: np.ndarray,
+    collision: np.ndarray,
+) -> None:
+    """:func:`step_batch` without the thread pool (faster for a few envs)."""
+    for i in range(act.shape[0]):
+        step_one(
+            i,
+            act,
+            P,
+            W,
+            angles,
+            poses,
+            vels,
+            times,
+            steps,
+            episodes,
+            keys,
+            obst,
+            dboxes,
+            dcircles,
+            tgt,
+            S,
+            M,
+            T,
+            scans,
+            obs,
+            tbox,
+            min_range,
+            reward,
+            terms,
+            terminated,
+            truncated,
+            success,
+            collision,
+        )

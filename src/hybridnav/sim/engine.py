@@ -1,0 +1,377 @@
+"""The batched simulation engine: N independent robots, each in its own copy of one world.
+
+:class:`BatchSim` owns the state arrays (batch-first: poses (N, 3) as [x, y, theta] in the map frame, m/rad)
+and calls the compiled kernels in :mod:`hybridnav.sim.batch`. The Gymnasium environments wrap it; the ROS
+bridge and the planners can drive it directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from hybridnav.config import ConfigError
+from hybridnav.envs.config import REWARD_SCHEMES, EnvConfig
+from hybridnav.sim import batch as B
+from hybridnav.sim import core as C
+from hybridnav.sim.scene import PALETTE, Scene, build_scene
+from hybridnav.world.maps import WorldMap
+from hybridnav.world.registry import load_map
+
+#: below this many envs the serial kernels beat the thread pool
+PARALLEL_MIN_ENVS = 32
+
+
+class SpawnError(RuntimeError):
+    """No collision-free start and target could be drawn (the map is too cluttered for the robot)."""
+
+
+def lidar_angles(beams: int, fov_deg: float) -> np.ndarray:
+    """Beam angles (rad) in the robot frame: full circle from 0 counter-clockwise, else -fov/2..fov/2."""
+    if fov_deg >= 360.0:
+        return np.arange(beams, dtype=np.float64) * (2.0 * math.pi / beams)
+    half = math.radians(fov_deg) / 2.0
+    if beams == 1:
+        return np.zeros(1)
+    return np.linspace(-half, half, beams, dtype=np.float64)
+
+
+def camera_focal_px(width: int, hfov_deg: float) -> float:
+    """Pinhole focal length (px) for an image ``width`` px wide with horizontal field of view ``hfov_deg``."""
+    return (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+
+
+class BatchSim:
+    """N robots in N copies of ``config.map``; see the module docstring for frames and units."""
+
+    def __init__(self, num_envs: int, config: EnvConfig, world: WorldMap | None = None) -> None:
+        if num_envs < 1:
+            raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
+        self.num_envs = num_envs
+        self.config = config
+        world = world if world is not None else load_map(config.map)
+        if config.obstacle_motion == "wander":
+            world = world.with_wandering_obstacles()
+        self.world = world
+        self.scene: Scene = build_scene(
+            world, config.robot.radius_m, config.target, config.task.spawn_margin_m, config.lidar.height_m
+        )
+        if self.scene.spawn_cells.shape[0] == 0:
+            raise SpawnError(
+                f"map {world.name!r} has no free space where a robot of radius {config.robot.radius_m} m fits "
+                f"with {config.task.spawn_margin_m} m margin; use a smaller robot or check the map"
+            )
+        self.reward_config = config.reward or REWARD_SCHEMES[world.reward_scheme]
+        n = num_envs
+        k = config.lidar.beams
+        self.angles = lidar_angles(k, config.lidar.fov_deg)
+        self.beam_cs = np.ascontiguousarray(np.stack([np.cos(self.angles), np.sin(self.angles)]))
+        self.obs_dim = (
+            1
+            + k
+            + int(config.observation.target_flag)
+            + 2 * int(config.observation.goal)
+            + 2 * int(config.observation.last_action)
+        )
+        cam = config.camera
+        self.focal_px = camera_focal_px(cam.width, cam.hfov_deg)
+        x0, y0, x1, y1 = world.bounds
+        P = np.zeros(B.P_SIZE)
+        P[B.P_DT] = config.dt_s
+        P[B.P_RADIUS] = config.robot.radius_m
+        P[B.P_VMIN] = config.robot.min_v_mps
+        P[B.P_VMAX] = config.robot.max_v_mps
+        P[B.P_WMAX] = config.robot.max_w_radps
+        P[B.P_ACC_V] = config.robot.acc_lim_v_mps2
+        P[B.P_ACC_W] = config.robot.acc_lim_w_radps2
+        P[B.P_MIN_R] = config.lidar.min_range_m
+        P[B.P_MAX_R] = config.lidar.max_range_m
+        P[B.P_NOISE] = config.lidar.noise_std_m
+        P[B.P_DROPOUT] = config.lidar.dropout_prob
+        P[B.P_NO_RETURN] = math.inf if config.lidar.no_return == "inf" else 0.0
+        P[B.P_CAM_F] = self.focal_px
+        P[B.P_CAM_H] = cam.height_m
+        P[B.P_CAM_W] = cam.width
+        P[B.P_CAM_HPX] = cam.height
+        P[B.P_WALL_H] = cam.wall_height_m
+        P[B.P_REACH] = config.task.reach_radius_m
+        P[B.P_MAX_STEPS] = config.task.max_steps
+        P[B.P_ABSENT] = config.observation.target_absent_value
+        P[B.P_OBS_FLAG] = float(config.observation.target_flag)
+        P[B.P_OBS_GOAL] = float(config.observation.goal)
+        P[B.P_OBS_LAST] = float(config.observation.last_action)
+        P[B.P_DIAG] = math.hypot(x1 - x0, y1 - y0)
+        P[B.P_SPAWN_MARGIN] = config.task.spawn_margin_m
+        P[B.P_MIN_GOAL] = config.task.min_goal_distance_m
+        P[B.P_MAX_GOAL] = min(config.task.max_goal_distance_m, 1e12)
+        P[B.P_TARGET_NEED] = self.scene.t_footprint_r + config.task.spawn_margin_m
+        self.P = P
+        rc = self.reward_config
+        W = np.zeros(B.W_SIZE)
+        W[B.W_DIS] = rc.w_distance
+        W[B.W_LAMBDA] = rc.lambda_m
+        W[B.W_ANGLE] = rc.w_angle
+        W[B.W_ACTION] = rc.w_action
+        W[B.W_SCAN] = rc.w_scan
+        W[B.W_SCAN_THR] = rc.scan_threshold_m
+        W[B.W_REACH] = rc.reach_bonus
+        W[B.W_COLLISION] = rc.collision_penalty
+        W[B.W_PROGRESS] = rc.w_progress
+        self.W = W
+        sc = self.scene
+        self.S = (sc.boxes, sc.circles, sc.segs, sc.polys, sc.grid, sc.gmeta)
+        self.M = (sc.m_kind, sc.m_size, sc.m_type, sc.m_params, sc.m_wp, sc.m_cum, sc.m_nwp, sc.m_slot)
+        self.T = (sc.t_tiers, sc.t_lidar_tier, sc.t_material)
+        km = sc.m_kind.shape[0]
+        # state
+        self.poses = np.zeros((n, 3))
+        self.vels = np.zeros((n, 2))
+        self.times = np.zeros(n)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.episodes = np.zeros(n, dtype=np.int64)
+        self.keys = np.zeros(n, dtype=np.uint64)
+        self.obst = np.zeros((n, km, 3))
+        self.dboxes = np.zeros((n, sc.n_dbox, 7))
+        self.dcircles = np.zeros((n, sc.n_dcircle, 4))
+        self.tgt = np.zeros((n, 4))
+        self.tgt[:, 2] = 1.0
+        # outputs
+        self.scans = np.zeros((n, k))
+        self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        self.tbox = np.full((n, 4), -1, dtype=np.int64)
+        self.min_range = np.zeros(n)
+        self.reward = np.zeros(n)
+        self.terms = np.zeros((n, len(B.TERM_NAMES)))
+        self.terminated = np.zeros(n, dtype=np.bool_)
+        self.truncated = np.zeros(n, dtype=np.bool_)
+        self.success = np.zeros(n, dtype=np.bool_)
+        self.collision = np.zeros(n, dtype=np.bool_)
+        self._ok = np.ones(n, dtype=np.bool_)
+        self.frames: np.ndarray | None = None
+        if config.frames:
+            self.frames = np.zeros((n, cam.height, cam.width, 3), dtype=np.uint8)
+        self._parallel = n >= PARALLEL_MIN_ENVS
+        self._all = np.arange(n, dtype=np.int64)
+
+    # ------------------------------------------------------------------------------------------ episodes
+
+    def reset_envs(self, mask: np.ndarray) -> None:
+        """Start the next episode (``episodes[i]`` as set by the caller) of every env where ``mask``."""
+        self._ok[:] = True
+        B.reset_batch(
+            mask,
+            self.P,
+            self.beam_cs,
+            self.poses,
+            self.vels,
+            self.times,
+            self.steps,
+            self.episodes,
+            self.keys,
+            self.obst,
+            self.dboxes,
+            self.dcircles,
+            self.tgt,
+            self.scene.spawn_cells,
+            self.scene.spawn_res,
+            self.S,
+            self.M,
+            self.T,
+            self.scans,
+            self.obs,
+            self.tbox,
+            self.min_range,
+            self._ok,
+        )
+        if not self._ok[mask].all():
+            bad = int(np.flatnonzero(mask & ~self._ok)[0])
+            raise SpawnError(
+                f"env {bad}: no collision-free start and target found on map {self.world.name!r} after 2000 draws "
+                "each; lower task.min_goal_distance_m or the robot radius"
+            )
+        self.terminated[mask] = False
+        self.truncated[mask] = False
+        self.success[mask] = False
+        self.collision[mask] = False
+        self.terms[mask] = 0.0
+        self.reward[mask] = 0.0
+        if self.frames is not None:
+            self.refresh_frames(np.flatnonzero(mask))
+
+    def place(self, i: int, start: tuple[float, float, float] | None, goal: tuple[float, float] | None) -> None:
+        """Put env ``i``'s robot at ``start`` [x, y, theta] and/or its target at ``goal`` [x, y] (map frame, m)
+        and recompute its observation; a position inside (or touching) an obstacle is a ``ValueError``."""
+        r = self.config.robot.radius_m
+        if start is not None:
+            x, y, th = (float(v) for v in start)
+            if not all(math.isfinite(v) for v in (x, y, th)):
+                raise ValueError(f"start {start} must be finite")
+            c = C.clearance(x, y, r, self.S, self.dboxes[i], self.dcircles[i])
+            if c < r:
+                raise ValueError(
+                    f"start ({x:.3f}, {y:.3f}) is inside or touching an obstacle on map {self.world.name!r}: "
+                    f"clearance {c:.3f} m < robot radius {r} m"
+                )
+            self.poses[i] = (x, y, math.atan2(math.sin(th), math.cos(th)))
+        if goal is not None:
+            gx, gy = (float(v) for v in goal)
+            need = self.scene.t_footprint_r
+            c = C.clearance(gx, gy, need, self.S, self.dboxes[i], self.dcircles[i])
+            if not (math.isfinite(gx) and math.isfinite(gy)) or c < need:
+                raise ValueError(
+                    f"goal ({gx:.3f}, {gy:.3f}) is not free on map {self.world.name!r}: the target needs "
+                    f"{need:.3f} m of clearance, it has {c:.3f} m"
+                )
+            self.tgt[i] = (gx, gy, 1.0, 0.0)
+        self.min_range[i] = B.observe_one(
+            i,
+            self.P,
+            self.beam_cs,
+            self.poses,
+            self.vels,
+            self.steps,
+            self.episodes,
+            self.keys,
+            self.dboxes,
+            self.dcircles,
+            self.tgt,
+            self.S,
+            self.T,
+            self.scans,
+            self.obs,
+            self.tbox,
+        )
+        if self.frames is not None:
+            self.refresh_frames(np.array([i], dtype=np.int64))
+
+    # ------------------------------------------------------------------------------------------ stepping
+
+    def step(self, actions: np.ndarray) -> None:
+        """Advance every env by one control period with normalized actions (N, 2) in [-1, 1] (Eq. 1)."""
+        act = np.asarray(actions, dtype=np.float64)
+        if act.shape != (self.num_envs, 2):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {act.shape}")
+        if not np.isfinite(act).all():
+            bad = np.argwhere(~np.isfinite(act))[0]
+            raise ValueError(
+                f"action of env {bad[0]} is not finite ({act[bad[0]].tolist()}); actions are (v, w) in [-1, 1]"
+            )
+        fn = B.step_batch if self._parallel else B.step_batch_serial
+        fn(
+            act,
+            self.P,
+            self.W,
+            self.beam_cs,
+            self.poses,
+            self.vels,
+            self.times,
+            self.steps,
+            self.episodes,
+            self.keys,
+            self.obst,
+            self.dboxes,
+            self.dcircles,
+            self.tgt,
+            self.S,
+            self.M,
+            self.T,
+            self.scans,
+            self.obs,
+            self.tbox,
+            self.min_range,
+            self.reward,
+            self.terms,
+            self.terminated,
+            self.truncated,
+            self.success,
+            self.collision,
+        )
+        if self.frames is not None:
+            self.refresh_frames(self._all)
+
+    def refresh_frames(self, idx: np.ndarray) -> None:
+        """Render the camera frames of envs ``idx`` and take Target from binarizing them (paper's sim detector)."""
+        assert self.frames is not None
+        idx = np.ascontiguousarray(idx, dtype=np.int64)
+        if idx.size == 0:
+            return
+        B.render_batch(
+            idx,
+            self.P,
+            self.poses,
+            self.dboxes,
+            self.dcircles,
+            self.tgt,
+            self.S,
+            self.T,
+            PALETTE,
+            self.frames,
+        )
+        cols = np.zeros((idx.size, 2), dtype=np.int64)
+        B.binarize_columns(self.frames, idx, 50.0, 2.0, cols)
+        w = self.config.camera.width
+        seen = cols[:, 0] >= 0
+        centre = (cols[:, 1] - cols[:, 0]) / 2.0 + cols[:, 0]
+        self.obs[idx, 0] = np.where(seen, 2.0 * centre / (w - 1) - 1.0, self.config.observation.target_absent_value)
+        if self.config.observation.target_flag:
+            self.obs[idx, 1 + self.config.lidar.beams] = seen.astype(np.float32)
+
+    def render_camera(self, i: int) -> np.ndarray:
+        """The camera frame (H, W, 3) uint8 of env ``i`` now (rendered on demand when frames are off)."""
+        if self.frames is not None:
+            return np.array(self.frames[i])
+        cam = self.config.camera
+        out = np.zeros((1, cam.height, cam.width, 3), dtype=np.uint8)
+        B.render_batch(
+            np.array([i], dtype=np.int64),
+            self.P,
+            self.poses[i : i + 1],
+            self.dboxes[i : i + 1],
+            self.dcircles[i : i + 1],
+            self.tgt[i : i + 1],
+            self.S,
+            self.T,
+            PALETTE,
+            out,
+        )
+        frame: np.ndarray = out[0]
+        return frame
+
+    # ------------------------------------------------------------------------------------------ queries
+
+    def goal_distance(self) -> np.ndarray:
+        """Distance (m) from each robot centre to its target centre."""
+        return np.asarray(np.hypot(self.tgt[:, 0] - self.poses[:, 0], self.tgt[:, 1] - self.poses[:, 1]))
+
+    def info_arrays(self) -> dict[str, Any]:
+        """Per-env diagnostics (copies): reward terms, pose, min range, flags, target column and box."""
+        tb = self.tbox.copy()
+        seen = tb[:, 0] >= 0
+        col = np.where(seen, (tb[:, 2] - tb[:, 0]) / 2.0 + tb[:, 0], -1.0)
+        info: dict[str, Any] = {name: self.terms[:, j].copy() for j, name in enumerate(B.TERM_NAMES)}
+        info.update(
+            pose=self.poses.copy(),
+            velocity=self.vels.copy(),
+            goal=self.tgt[:, :2].copy(),
+            goal_distance=self.goal_distance(),
+            min_range=self.min_range.copy(),
+            success=self.success.copy(),
+            collision=self.collision.copy(),
+            target_visible=seen,
+            target_column=col,
+            target_bbox=tb,
+            time_s=self.times.copy(),
+            episode_step=self.steps.copy(),
+        )
+        if self.frames is not None:
+            info["frame"] = self.frames.copy()
+        return info
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-friendly summary of the configuration in force."""
+        from hybridnav.config import to_dict
+
+        return {"config": to_dict(dataclasses.replace(self.config, reward=self.reward_config))}
