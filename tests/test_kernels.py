@@ -36,7 +36,7 @@ def test_normal_stream_statistics() -> None:
     assert abs(z.mean()) < 0.03
     assert abs(z.std() - 1.0) < 0.03
     u = np.array([K.uniform01(np.uint64(7), np.uint64(c)) for c in range(20000)])
-    assert 0.0 < u.min() and u.max() < 1.0
+    assert u.min() > 0.0 and u.max() < 1.0
     assert abs(u.mean() - 0.5) < 0.01
 
 
@@ -124,7 +124,9 @@ def test_ray_casting_matches_shapely_on_random_scenes(seed: int) -> None:
     n_hits = 0
     for _ in range(60):
         ox, oy = rng.uniform(-5, 5, 2)
-        if any(g.covers(Point(ox, oy)) for g in solids) or any(math.hypot(ox - c[0], oy - c[1]) <= c[2] for c in circles):
+        if any(g.covers(Point(ox, oy)) for g in solids) or any(
+            math.hypot(ox - c[0], oy - c[1]) <= c[2] for c in circles
+        ):
             continue
         angles = rng.uniform(-math.pi, math.pi, 16)
         dxs, dys = np.cos(angles), np.sin(angles)
