@@ -6,8 +6,6 @@ One step = one control period of one robot with its LiDAR read (and its camera f
 
 from __future__ import annotations
 
-import json
-import resource
 import subprocess
 import sys
 import time
@@ -87,18 +85,19 @@ def memory_probe(n_envs: int, map_name: str, beams: int, steps: int) -> dict[str
         "rng = np.random.default_rng(0)\n"
         f"for _ in range({steps}): env.step(rng.uniform(-1, 1, size=({n_envs}, 2)))\n"
         "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-        "print(base / 1024, peak / 1024)\n"
+        "arrays = sum(v.nbytes for v in vars(env.sim).values() if isinstance(v, np.ndarray))\n"
+        "print(base / 1024, peak / 1024, arrays / 2**20)\n"
     )
     outp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    base, peak = float(outp[-2]), float(outp[-1])
+    base, peak, arrays = float(outp[-3]), float(outp[-2]), float(outp[-1])
     return {
         "case": "memory",
         "map": map_name,
         "n_envs": n_envs,
         "beams": beams,
         "peak_rss_mb": peak,
-        "rss_before_env_mb": base,
-        "env_mb": peak - base,
+        "rss_after_imports_mb": base,
+        "env_arrays_mb": arrays,
     }
 
 
@@ -124,10 +123,3 @@ def run_sim_bench(quick: bool = False, seed: int = 0, progress: Any = None) -> l
     if progress:
         progress(records[-1])
     return records
-
-
-def main_json(quick: bool = False) -> str:
-    recs = run_sim_bench(quick=quick)
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    del rss
-    return json.dumps(recs, indent=1)
