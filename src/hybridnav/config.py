@@ -29,6 +29,16 @@ def close_matches(word: str, choices: typing.Iterable[str]) -> list[str]:
     return difflib.get_close_matches(word, list(choices), n=3, cutoff=0.5)
 
 
+def unknown_key_error(key: object, where: str, valid: typing.Iterable[str]) -> ConfigError:
+    """The error for a key that ``where`` does not have, naming the closest valid keys."""
+    valid = list(valid)
+    hint = close_matches(str(key), valid)
+    msg = f"unknown key {key!r} in {where}"
+    if hint:
+        msg += f"; did you mean {' or '.join(repr(h) for h in hint)}?"
+    return ConfigError(msg + f" valid keys: {', '.join(valid)}")
+
+
 def unknown_name_message(kind: str, name: str, valid: typing.Iterable[str]) -> str:
     valid = sorted(valid)
     hint = close_matches(name, valid)
@@ -103,11 +113,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str | None = None
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key not in fields:
-            hint = close_matches(str(key), fields)
-            msg = f"unknown key {key!r} in {where}"
-            if hint:
-                msg += f"; did you mean {' or '.join(repr(h) for h in hint)}?"
-            raise ConfigError(msg + f" valid keys: {', '.join(fields)}")
+            raise unknown_key_error(key, where, fields)
         kwargs[key] = _convert(hints[key], value, f"{where}.{key}")
     try:
         return cls(**kwargs)
@@ -123,16 +129,12 @@ def merge(base: T, overrides: Mapping[str, Any] | None) -> T:
         return base
     assert dataclasses.is_dataclass(base) and not isinstance(base, type)
     cls = type(base)
-    fields = {f.name for f in dataclasses.fields(base)}
+    fields = [f.name for f in dataclasses.fields(base)]
     hints = typing.get_type_hints(cls)
     changes: dict[str, Any] = {}
     for key, value in overrides.items():
         if key not in fields:
-            hint = close_matches(str(key), fields)
-            msg = f"unknown key {key!r} in {cls.__name__}"
-            if hint:
-                msg += f"; did you mean {' or '.join(repr(h) for h in hint)}?"
-            raise ConfigError(msg + f" valid keys: {', '.join(sorted(fields))}")
+            raise unknown_key_error(key, cls.__name__, fields)
         current = getattr(base, key)
         if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
             changes[key] = merge(current, value)

@@ -20,7 +20,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from hybridnav.config import ConfigError, from_mapping
+from hybridnav.config import ConfigError, close_matches, from_mapping, unknown_key_error
 
 Vec2 = tuple[float, float]
 
@@ -298,8 +298,6 @@ def load_ros_map(yaml_path: str | pathlib.Path) -> OccupancyGrid:
         raise MapError(f"{yaml_path}: the map YAML must be a mapping with image, resolution and origin")
     unknown = set(meta) - _ROS_MAP_KEYS
     if unknown:
-        from hybridnav.config import close_matches
-
         k = sorted(unknown)[0]
         hint = close_matches(k, _ROS_MAP_KEYS)
         raise MapError(
@@ -410,14 +408,7 @@ def world_from_dict(data: Mapping[str, Any], base_dir: pathlib.Path | None = Non
         raise MapError(f"{where}: a world must be a mapping")
     for key in data:
         if key not in _WORLD_KEYS:
-            from hybridnav.config import close_matches
-
-            hint = close_matches(str(key), _WORLD_KEYS)
-            raise ConfigError(
-                f"{where}: unknown key {key!r}"
-                + (f"; did you mean {hint[0]!r}?" if hint else "")
-                + f" valid keys: {', '.join(_WORLD_KEYS)}"
-            )
+            raise unknown_key_error(key, where, _WORLD_KEYS)
 
     def many(cls: type, key: str) -> tuple[Any, ...]:
         items = data.get(key) or []
