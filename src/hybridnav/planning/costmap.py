@@ -1,0 +1,395 @@
+"""A layered 2D costmap in ROS costmap_2d conventions: static layer, obstacle layer (from LiDAR), inflation.
+
+Costs (uint8): 0 free, 1..252 inflated, 253 inscribed (the robot centre there means a collision), 254 lethal,
+255 no information (unknown). Inflation is ROS's formula: a cell at distance d (m, between cell centres) from the
+nearest lethal cell costs 254 at d = 0, 253 within the inscribed radius, and
+``floor(252 * exp(-cost_scaling_factor * (d - inscribed_radius)))`` up to ``inflation_radius``, else 0.
+
+Grid frame: cell (row j, column i) covers x in origin_x + [i, i+1) * resolution, y in origin_y + [j, j+1) * res
+(row 0 at the bottom, as nav_msgs/OccupancyGrid); the costmap is axis-aligned in the map frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from hybridnav.config import ConfigError
+from hybridnav.sim import kernels as K
+from hybridnav.types import LaserScan, Pose2D
+from hybridnav.world.maps import WorldMap
+
+FREE = 0
+INSCRIBED = 253
+LETHAL = 254
+NO_INFORMATION = 255
+
+
+class PlanningError(ValueError):
+    """A planning request is invalid (start or goal off the map or in an obstacle); the message says where."""
+
+
+@dataclass(frozen=True)
+class CostmapConfig:
+    """Costmap parameters (defaults from the TurtleBot3 navigation configuration)."""
+
+    resolution_m: float = 0.05
+    inflation_radius_m: float = 1.0
+    cost_scaling_factor: float = 3.0
+    #: the robot's inscribed radius (m); a circular robot's radius
+    inscribed_radius_m: float = 0.105
+    #: LiDAR hits closer than this mark the obstacle layer (m)
+    obstacle_range_m: float = 3.0
+    #: rays clear the obstacle layer up to their hit or this range (m)
+    raytrace_range_m: float = 3.5
+    #: unknown map cells: True = lethal (255 is kept for planners that allow unknown)
+    track_unknown: bool = True
+
+    def __post_init__(self) -> None:
+        if self.resolution_m <= 0 or self.inflation_radius_m < 0 or self.cost_scaling_factor < 0:
+            raise ConfigError("costmap resolution must be > 0, inflation radius and scaling factor >= 0")
+
+
+@njit(cache=True)
+def _edt_1d(f: np.ndarray, n: int, d: np.ndarray, v: np.ndarray, z: np.ndarray) -> None:
+    """Felzenszwalb-Huttenlocher 1-D squared distance transform of f[:n] into d[:n]."""
+    k = 0
+    v[0] = 0
+    z[0] = -1e20
+    z[1] = 1e20
+    for q in range(1, n):
+        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
+        while s <= z[k]:
+            k -= 1
+            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
+        k += 1
+        v[k] = q
+        z[k] = s
+        z[k + 1] = 1e20
+    k = 0
+    for q in range(n):
+        while z[k + 1] < q:
+            k += 1
+        d[q] = (q - v[k]) * (q - v[k]) + f[v[k]]
+
+
+@njit(cache=True)
+def squared_edt(mask: np.ndarray) -> np.ndarray:
+    """Exact squared Euclidean distance (cells) from each cell to the nearest True cell of ``mask``."""
+    h, w = mask.shape
+    big = 1e20
+    out = np.empty((h, w))
+    n = max(h, w)
+    f = np.empty(n)
+    d = np.empty(n)
+    v = np.empty(n, dtype=np.int64)
+    z = np.empty(n + 1)
+    for i in range(w):
+        for j in range(h):
+            f[j] = 0.0 if mask[j, i] else big
+        _edt_1d(f, h, d, v, z)
+        for j in range(h):
+            out[j, i] = d[j]
+    for j in range(h):
+        for i in range(w):
+            f[i] = out[j, i]
+        _edt_1d(f, w, d, v, z)
+        for i in range(w):
+            out[j, i] = d[i]
+    return out
+
+
+@njit(cache=True)
+def inflate_window(
+    lethal: np.ndarray,
+    unknown: np.ndarray,
+    cost: np.ndarray,
+    j0: int,
+    j1: int,
+    i0: int,
+    i1: int,
+    pad: int,
+    res: float,
+    inscribed: float,
+    inflation: float,
+    csf: float,
+) -> None:
+    """Recompute ``cost[j0:j1, i0:i1]`` from the lethal cells within ``pad`` cells of that window."""
+    h, w = lethal.shape
+    pj0 = max(0, j0 - pad)
+    pj1 = min(h, j1 + pad)
+    pi0 = max(0, i0 - pad)
+    pi1 = min(w, i1 + pad)
+    d2 = squared_edt(lethal[pj0:pj1, pi0:pi1])
+    for j in range(j0, j1):
+        for i in range(i0, i1):
+            if lethal[j, i]:
+                cost[j, i] = LETHAL
+                continue
+            d = math.sqrt(d2[j - pj0, i - pi0]) * res
+            if d <= inscribed:
+                c = INSCRIBED
+            elif d <= inflation:
+                c = int(math.floor(252.0 * math.exp(-csf * (d - inscribed))))
+            else:
+                c = FREE
+            if unknown[j, i] and c == FREE:
+                c = NO_INFORMATION
+            cost[j, i] = c
+
+
+@njit(cache=True)
+def update_obstacle_layer(
+    obstacle: np.ndarray,
+    static_lethal: np.ndarray,
+    x0: float,
+    y0: float,
+    res: float,
+    px: float,
+    py: float,
+    dxs: np.ndarray,
+    dys: np.ndarray,
+    ranges: np.ndarray,
+    valid: np.ndarray,
+    obstacle_range: float,
+    raytrace_range: float,
+    ignore_x: float,
+    ignore_y: float,
+    ignore_r: float,
+    bounds: np.ndarray,
+) -> None:
+    """Clear along each ray up to its hit (or the raytrace range), then mark hits within the obstacle range.
+
+    ``bounds`` [j0, j1, i0, i1] grows to hold every cell that changed. Hits within ``ignore_r`` of
+    (ignore_x, ignore_y) are not marked (the target the robot is driving to)."""
+    h, w = obstacle.shape
+    for b in range(dxs.shape[0]):
+        r = ranges[b] if valid[b] else raytrace_range
+        length = min(r, raytrace_range)
+        # clear: walk the cells the ray crosses before its end point
+        steps = int(length / (0.5 * res))
+        for s in range(steps):
+            t = s * 0.5 * res
+            i = int(math.floor((px + t * dxs[b] - x0) / res))
+            j = int(math.floor((py + t * dys[b] - y0) / res))
+            if 0 <= i < w and 0 <= j < h and obstacle[j, i]:
+                obstacle[j, i] = False
+                bounds[0] = min(bounds[0], j)
+                bounds[1] = max(bounds[1], j + 1)
+                bounds[2] = min(bounds[2], i)
+                bounds[3] = max(bounds[3], i + 1)
+    for b in range(dxs.shape[0]):
+        if not valid[b] or ranges[b] > obstacle_range:
+            continue
+        hx = px + ranges[b] * dxs[b]
+        hy = py + ranges[b] * dys[b]
+        if ignore_r > 0.0 and math.hypot(hx - ignore_x, hy - ignore_y) < ignore_r:
+            continue
+        i = int(math.floor((hx - x0) / res))
+        j = int(math.floor((hy - y0) / res))
+        if 0 <= i < w and 0 <= j < h and not static_lethal[j, i] and not obstacle[j, i]:
+            obstacle[j, i] = True
+            bounds[0] = min(bounds[0], j)
+            bounds[1] = max(bounds[1], j + 1)
+            bounds[2] = min(bounds[2], i)
+            bounds[3] = max(bounds[3], i + 1)
+
+
+@njit(cache=True)
+def rasterize_clearance(
+    x0: float,
+    y0: float,
+    res: float,
+    nx: int,
+    ny: int,
+    boxes: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    polys: np.ndarray,
+    grid: np.ndarray,
+    gmeta: np.ndarray,
+) -> np.ndarray:
+    """Occupancy (ny, nx) of cells whose centre lies within half a cell of a static solid (exactly half: free)."""
+    occ = np.zeros((ny, nx), dtype=np.bool_)
+    half = 0.5 * res
+    for j in range(ny):
+        for i in range(nx):
+            px = x0 + (i + 0.5) * res
+            py = y0 + (j + 0.5) * res
+            occ[j, i] = K.static_clearance(px, py, half, boxes, circles, segs, polys, grid, gmeta) < half - 1e-9
+    return occ
+
+
+class Costmap:
+    """Static + obstacle + inflation layers over one grid; see the module docstring for conventions."""
+
+    def __init__(
+        self,
+        static_lethal: np.ndarray,
+        unknown: np.ndarray,
+        resolution: float,
+        origin: tuple[float, float],
+        config: CostmapConfig | None = None,
+    ) -> None:
+        self.config = config or CostmapConfig(resolution_m=resolution)
+        self.resolution = float(resolution)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.static_lethal = np.ascontiguousarray(static_lethal, dtype=np.bool_)
+        self.unknown = np.ascontiguousarray(unknown, dtype=np.bool_) & ~self.static_lethal
+        self.obstacle = np.zeros_like(self.static_lethal)
+        self.cost: np.ndarray = np.zeros(self.static_lethal.shape, dtype=np.uint8)
+        self._pad = int(math.ceil(self.config.inflation_radius_m / self.resolution)) + 2
+        self.reinflate()
+
+    # ---------------------------------------------------------------------------------------- construction
+
+    @staticmethod
+    def from_world(world: WorldMap, config: CostmapConfig | None = None) -> Costmap:
+        """The static layer of ``world``: its grid as is, or its primitives rasterized at the config's resolution.
+        Moving obstacles are not in it (the map does not know them)."""
+        cfg = config or CostmapConfig()
+        if world.grid is not None and not (world.boxes or world.circles or world.polygons or world.lines):
+            g = world.grid
+            if abs(g.origin[2]) > 1e-9:
+                raise ConfigError(f"map {world.name!r}: costmaps need an axis-aligned grid (origin yaw 0)")
+            lethal = g.data >= g.occupied_percent
+            unknown = g.data < 0
+            if not cfg.track_unknown:
+                lethal = lethal | unknown
+                unknown = np.zeros_like(unknown)
+            return Costmap(lethal, unknown, g.resolution, (g.origin[0], g.origin[1]), _with_res(cfg, g.resolution))
+        from hybridnav.sim.config import TargetConfig
+        from hybridnav.sim.scene import build_scene
+
+        sc = build_scene(world, cfg.inscribed_radius_m, TargetConfig(), 0.0, 0.0)
+        x0, y0, x1, y1 = world.bounds
+        res = cfg.resolution_m
+        nx = int(math.ceil((x1 - x0) / res))
+        ny = int(math.ceil((y1 - y0) / res))
+        occ = rasterize_clearance(x0, y0, res, nx, ny, sc.boxes, sc.circles, sc.segs, sc.polys, sc.grid, sc.gmeta)
+        return Costmap(occ, np.zeros_like(occ), res, (x0, y0), cfg)
+
+    def copy(self) -> Costmap:
+        c = Costmap.__new__(Costmap)
+        c.config = self.config
+        c.resolution = self.resolution
+        c.origin = self.origin
+        c.static_lethal = self.static_lethal
+        c.unknown = self.unknown
+        c.obstacle = self.obstacle.copy()
+        c.cost = self.cost.copy()
+        c._pad = self._pad
+        return c
+
+    # ---------------------------------------------------------------------------------------- geometry
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(self.cost.shape[0]), int(self.cost.shape[1]))
+
+    def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        """(row j, column i) of the cell holding (x, y) (m); may lie outside the grid."""
+        return (
+            int(math.floor((y - self.origin[1]) / self.resolution)),
+            int(math.floor((x - self.origin[0]) / self.resolution)),
+        )
+
+    def cell_to_world(self, j: int, i: int) -> tuple[float, float]:
+        """Centre (x, y) (m) of cell (row j, column i)."""
+        return (self.origin[0] + (i + 0.5) * self.resolution, self.origin[1] + (j + 0.5) * self.resolution)
+
+    def in_bounds(self, j: int, i: int) -> bool:
+        h, w = self.shape
+        return 0 <= j < h and 0 <= i < w
+
+    def cost_at(self, xy: np.ndarray) -> np.ndarray:
+        """Cost (uint8) at points (..., 2) in metres; points off the map read LETHAL."""
+        xy = np.asarray(xy, dtype=np.float64)
+        i = np.floor((xy[..., 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        j = np.floor((xy[..., 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        h, w = self.shape
+        inside = (i >= 0) & (i < w) & (j >= 0) & (j < h)
+        out = np.full(xy.shape[:-1], LETHAL, dtype=np.uint8)
+        out[inside] = self.cost[j[inside], i[inside]]
+        return out
+
+    def trajectory_cost(self, points: np.ndarray) -> np.ndarray:
+        """Footprint cost along trajectories (K, T, 2): the max cell cost under the (circular) robot's centre,
+        which the inflation already widened by the inscribed radius. (K,) uint8."""
+        c = self.cost_at(points)
+        out: np.ndarray = c.max(axis=-1)
+        return out
+
+    # ---------------------------------------------------------------------------------------- layers
+
+    def lethal(self) -> np.ndarray:
+        return np.asarray(self.static_lethal | self.obstacle)
+
+    def reinflate(self, window: tuple[int, int, int, int] | None = None) -> None:
+        """Recompute the inflation in ``window`` [j0, j1, i0, i1] (whole map when None)."""
+        h, w = self.shape
+        j0, j1, i0, i1 = window if window is not None else (0, h, 0, w)
+        cfg = self.config
+        inflate_window(
+            self.lethal(),
+            self.unknown,
+            self.cost,
+            max(0, j0),
+            min(h, j1),
+            max(0, i0),
+            min(w, i1),
+            self._pad,
+            self.resolution,
+            cfg.inscribed_radius_m,
+            cfg.inflation_radius_m,
+            cfg.cost_scaling_factor,
+        )
+
+    def update_from_scan(
+        self, pose: Pose2D, scan: LaserScan, ignore_xy: tuple[float, float] | None = None, ignore_radius_m: float = 0.0
+    ) -> bool:
+        """Mark and clear the obstacle layer from a scan taken at ``pose`` (map frame) and re-inflate what
+        changed. Returns True when any cell changed."""
+        ranges = np.asarray(scan.ranges, dtype=np.float64)
+        a = pose.theta + np.asarray(scan.angles, dtype=np.float64)
+        bounds = np.array([1 << 40, -1, 1 << 40, -1], dtype=np.int64)
+        ig = ignore_xy or (0.0, 0.0)
+        update_obstacle_layer(
+            self.obstacle,
+            self.static_lethal,
+            self.origin[0],
+            self.origin[1],
+            self.resolution,
+            pose.x,
+            pose.y,
+            np.cos(a),
+            np.sin(a),
+            np.nan_to_num(ranges, nan=np.inf),
+            scan.valid(),
+            self.config.obstacle_range_m,
+            self.config.raytrace_range_m,
+            ig[0],
+            ig[1],
+            ignore_radius_m if ignore_xy else 0.0,
+            bounds,
+        )
+        if bounds[1] < 0:
+            return False
+        p = self._pad
+        self.reinflate((int(bounds[0]) - p, int(bounds[1]) + p, int(bounds[2]) - p, int(bounds[3]) + p))
+        return True
+
+    def clear_obstacle_layer(self) -> None:
+        """Forget everything the scans marked (a recovery behaviour)."""
+        if self.obstacle.any():
+            self.obstacle[:] = False
+            self.reinflate()
+
+
+def _with_res(cfg: CostmapConfig, res: float) -> CostmapConfig:
+    from dataclasses import replace
+
+    return replace(cfg, resolution_m=res)
