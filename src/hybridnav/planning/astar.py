@@ -426,6 +426,16 @@ def shortcut(points: np.ndarray, cm: Costmap) -> np.ndarray:
     return np.array(out)
 
 
+def densify(points: np.ndarray, step: float) -> np.ndarray:
+    """The polyline ``points`` (P, 2) resampled so consecutive points are at most ``step`` apart (ends kept)."""
+    if len(points) < 2:
+        return np.asarray(points, dtype=np.float64)
+    seg = np.hypot(*np.diff(points, axis=0).T)
+    n = np.maximum(1, np.ceil(seg / step).astype(np.int64))
+    parts = [np.linspace(points[q], points[q + 1], int(n[q]), endpoint=False) for q in range(len(points) - 1)]
+    return np.concatenate([*parts, points[-1:]])
+
+
 def movingai_cost_grid(passable: np.ndarray) -> np.ndarray:
     """A cost grid (0 free, 254 lethal) for a plain free/blocked grid."""
     return np.where(passable, 0, LETHAL).astype(np.uint8)

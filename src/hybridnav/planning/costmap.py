@@ -154,6 +154,7 @@ def update_obstacle_layer(
     dys: np.ndarray,
     ranges: np.ndarray,
     valid: np.ndarray,
+    markable: np.ndarray,
     obstacle_range: float,
     raytrace_range: float,
     ignore_x: float,
@@ -161,7 +162,8 @@ def update_obstacle_layer(
     ignore_r: float,
     bounds: np.ndarray,
 ) -> None:
-    """Clear along each ray up to its hit (or the raytrace range), then mark hits within the obstacle range.
+    """Clear along each ray up to its hit (or the raytrace range), then mark the hits of ``markable`` beams
+    within the obstacle range.
 
     ``bounds`` [j0, j1, i0, i1] grows to hold every cell that changed. Hits within ``ignore_r`` of
     (ignore_x, ignore_y) are not marked (the target the robot is driving to)."""
@@ -182,7 +184,7 @@ def update_obstacle_layer(
                 bounds[2] = min(bounds[2], i)
                 bounds[3] = max(bounds[3], i + 1)
     for b in range(dxs.shape[0]):
-        if not valid[b] or ranges[b] > obstacle_range:
+        if not valid[b] or not markable[b] or ranges[b] > obstacle_range:
             continue
         hx = px + ranges[b] * dxs[b]
         hy = py + ranges[b] * dys[b]
@@ -349,10 +351,16 @@ class Costmap:
         )
 
     def update_from_scan(
-        self, pose: Pose2D, scan: LaserScan, ignore_xy: tuple[float, float] | None = None, ignore_radius_m: float = 0.0
+        self,
+        pose: Pose2D,
+        scan: LaserScan,
+        ignore_xy: tuple[float, float] | None = None,
+        ignore_radius_m: float = 0.0,
+        markable: np.ndarray | None = None,
     ) -> bool:
         """Mark and clear the obstacle layer from a scan taken at ``pose`` (map frame) and re-inflate what
-        changed. Returns True when any cell changed."""
+        changed. Beams with ``markable`` False only clear (e.g. hits on tracked moving obstacles). Returns True
+        when any cell changed."""
         ranges = np.asarray(scan.ranges, dtype=np.float64)
         a = pose.theta + np.asarray(scan.angles, dtype=np.float64)
         bounds = np.array([1 << 40, -1, 1 << 40, -1], dtype=np.int64)
@@ -369,6 +377,7 @@ class Costmap:
             np.sin(a),
             np.nan_to_num(ranges, nan=np.inf),
             scan.valid(),
+            np.ones(len(ranges), dtype=np.bool_) if markable is None else np.asarray(markable, dtype=np.bool_),
             self.config.obstacle_range_m,
             self.config.raytrace_range_m,
             ig[0],
@@ -381,6 +390,33 @@ class Costmap:
         p = self._pad
         self.reinflate((int(bounds[0]) - p, int(bounds[1]) + p, int(bounds[2]) - p, int(bounds[3]) + p))
         return True
+
+    def with_marks(self, points: np.ndarray, radius_m: float = 0.0) -> Costmap:
+        """A copy with obstacle-layer marks on the cells within ``radius_m`` of ``points`` (P, 2), m."""
+        out = self.copy()
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if len(pts) == 0:
+            return out
+        res = self.resolution
+        r = int(math.ceil(radius_m / res))
+        h, w = self.shape
+        js, is_ = [], []
+        for dj in range(-r, r + 1):
+            for di in range(-r, r + 1):
+                if (dj * dj + di * di) * res * res <= radius_m * radius_m + 1e-12:
+                    j = np.floor((pts[:, 1] - self.origin[1]) / res).astype(np.int64) + dj
+                    i = np.floor((pts[:, 0] - self.origin[0]) / res).astype(np.int64) + di
+                    ok = (j >= 0) & (j < h) & (i >= 0) & (i < w)
+                    js.append(j[ok])
+                    is_.append(i[ok])
+        jj = np.concatenate(js)
+        ii = np.concatenate(is_)
+        if len(jj) == 0:
+            return out
+        out.obstacle[jj, ii] = True
+        p = self._pad
+        out.reinflate((int(jj.min()) - p, int(jj.max()) + 1 + p, int(ii.min()) - p, int(ii.max()) + 1 + p))
+        return out
 
     def clear_obstacle_layer(self) -> None:
         """Forget everything the scans marked (a recovery behaviour)."""

@@ -7,3 +7,5 @@ bounds: [-9.4, -5.8, 9.55, 5.6]
 reward_scheme: obstacles
 unknown_is_occupied: true
 grid: {ros_map: aws_small_house/map.yaml}
+env_defaults:
+  task: {max_steps: 2000}

@@ -7,3 +7,5 @@ bounds: [-3.0, -2.7, 2.8, 2.65]
 reward_scheme: obstacles
 unknown_is_occupied: true
 grid: {ros_map: turtlebot3_world/map.yaml}
+env_defaults:
+  task: {max_steps: 1000}

@@ -1,0 +1,427 @@
+"""Closed-loop evaluation of a navigation method: seeded episodes -> metrics with 95% confidence intervals.
+
+Episode i of an evaluation with seed S is the env's ``reset(seed=S + i)`` (same starts and targets for every
+method), with its localization noise drawn from ``default_rng([S, i])``.
+
+Metrics: success / collision / timeout rates (Wilson 95% intervals); mean episode reward (the env's reward),
+mean time to goal and mean path length over successful episodes, and SPL (success weighted by path length:
+``S_i * l_i / max(p_i, l_i)`` with ``l_i`` the shortest collision-free path from the start to the reach circle
+around the target, by A* on the static map), each with a t-based 95% interval.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import multiprocessing as mp
+import pathlib
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hybridnav.config import ConfigError, unknown_name_message
+from hybridnav.envs.nav import NavEnv
+from hybridnav.navigation.base import Navigator
+from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+
+log = logging.getLogger(__name__)
+
+#: the LiDAR each method reads by default (the classical stack uses the full LDS-01 scan)
+DEFAULT_BEAMS = {"navigation": 360}
+
+
+@dataclass
+class EpisodeRecord:
+    """One evaluated episode."""
+
+    index: int
+    seed: int
+    success: bool
+    collision: bool
+    timeout: bool
+    reward: float
+    steps: int
+    time_s: float
+    path_length_m: float
+    shortest_m: float
+    spl: float
+    start: list[float]
+    goal: list[float]
+    modes: dict[str, float] = field(default_factory=dict)
+    trajectory: list[list[float]] = field(default_factory=list)
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval for a proportion k/n."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+_T975 = [
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+]
+
+
+def mean_interval(x: Sequence[float]) -> tuple[float, tuple[float, float]]:
+    """Mean and its t-based 95% interval (NaN when empty)."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.size == 0:
+        return math.nan, (math.nan, math.nan)
+    m = float(a.mean())
+    if a.size == 1:
+        return m, (m, m)
+    t = _T975[a.size - 2] if a.size - 1 <= len(_T975) else 1.959963984540054 + 2.4 / (a.size - 1)
+    half = t * float(a.std(ddof=1)) / math.sqrt(a.size)
+    return m, (m - half, m + half)
+
+
+def summarize(method: str, map_name: str, records: list[EpisodeRecord], extra: dict[str, Any] | None = None) -> dict:
+    """The evaluate JSON: one object with each metric and its ``<name>_ci95``."""
+    n = len(records)
+    out: dict[str, Any] = {"method": method, "map": map_name, "episodes": n}
+    for name, flag in (("success_rate", "success"), ("collision_rate", "collision"), ("timeout_rate", "timeout")):
+        k = sum(bool(getattr(r, flag)) for r in records)
+        out[name] = k / n if n else math.nan
+        out[name + "_ci95"] = list(wilson_interval(k, n))
+    ok = [r for r in records if r.success]
+    for name, vals in (
+        ("mean_reward", [r.reward for r in records]),
+        ("mean_time_s", [r.time_s for r in ok]),
+        ("mean_path_length_m", [r.path_length_m for r in ok]),
+        ("spl", [r.spl for r in records]),
+    ):
+        m, ci = mean_interval(vals)
+        out[name] = m
+        out[name + "_ci95"] = list(ci)
+    if extra:
+        out.update(extra)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- navigators
+
+NavigatorFactory = Callable[[NavEnv, str], Navigator]
+
+
+def _classical(env: NavEnv, pose: str) -> Navigator:
+    from hybridnav.planning.localization import make_pose_source
+    from hybridnav.planning.navigator import ClassicalNavigator
+
+    rc = env.config.robot
+    return ClassicalNavigator(
+        env.sim.world,
+        pose_source=make_pose_source(pose),
+        dt_s=env.config.dt_s,
+        max_v_mps=rc.max_v_mps,
+        min_v_mps=rc.min_v_mps,
+        max_w_radps=rc.max_w_radps,
+        robot_radius_m=rc.radius_m,
+    )
+
+
+METHODS: dict[str, NavigatorFactory] = {"navigation": _classical}
+
+
+def make_navigator(method: str, env: NavEnv, pose: str = "noisy") -> Navigator:
+    if method not in METHODS:
+        raise ConfigError(unknown_name_message("method", method, METHODS))
+    return METHODS[method](env, pose)
+
+
+def observation(env: NavEnv, info: dict[str, Any]) -> NavObservation:
+    """The navigator's view of the env now: scan, measured (true) pose, velocity, target column."""
+    sim = env.sim
+    lc = env.config.lidar
+    scan = LaserScan(sim.scans[0].copy(), sim.angles, lc.min_range_m, lc.max_range_m)
+    v = info["velocity"]
+    col = float(sim.obs[0, 0]) if info["target_visible"] else None
+    return NavObservation(
+        scan=scan,
+        pose=Pose2D.from_array(info["pose"]),
+        velocity=Twist(float(v[0]), float(v[1])),
+        target_column=col,
+        time_s=float(info["time_s"]),
+    )
+
+
+def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
+    """Length (m) of the shortest collision-free path from ``start`` to within the reach radius of ``goal``."""
+    from hybridnav.planning.astar import AStarPlanner
+    from hybridnav.planning.costmap import Costmap, CostmapConfig, PlanningError
+
+    key = "_spl_costmap"
+    cm = getattr(env, key, None)
+    if cm is None:
+        cm = Costmap.from_world(
+            env.sim.world, CostmapConfig(inflation_radius_m=0.0, inscribed_radius_m=env.config.robot.radius_m)
+        )
+        setattr(env, key, cm)
+    try:
+        res = AStarPlanner(cost_multiplier=0.0, goal_tolerance_m=0.5).plan(cm, (start[0], start[1]), (goal[0], goal[1]))
+    except PlanningError:
+        return float(math.hypot(*(goal[:2] - start[:2]))) - env.config.task.reach_radius_m
+    if res.path is None:
+        return float("nan")
+    return max(0.0, res.path.length_m - env.config.task.reach_radius_m)
+
+
+def run_episode(env: NavEnv, nav: Navigator, index: int, seed: int, keep_trajectory: bool = False) -> EpisodeRecord:
+    """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``)."""
+    _, info = env.reset(seed=seed + index)
+    start = info["pose"].copy()
+    goal = info["goal"].copy()
+    nav.reset((float(goal[0]), float(goal[1])), env.sim.world, np.random.default_rng([seed, index]))
+    traj = [start.tolist()]
+    total = 0.0
+    modes: dict[str, int] = {}
+    terminated = truncated = False
+    steps = 0
+    length = 0.0
+    rc = env.config.robot
+    while not (terminated or truncated):
+        cmd = nav.act(observation(env, info)).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+        modes[nav.mode] = modes.get(nav.mode, 0) + 1
+        a = np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
+        prev = info["pose"]
+        _, r, terminated, truncated, info = env.step(a)
+        total += r
+        steps += 1
+        length += float(math.hypot(info["pose"][0] - prev[0], info["pose"][1] - prev[1]))
+        if keep_trajectory:
+            traj.append(info["pose"].tolist())
+    shortest = shortest_length(env, start, goal)
+    success = bool(info["success"])
+    spl = (shortest / max(length, shortest)) if success and shortest > 0 else (1.0 if success else 0.0)
+    return EpisodeRecord(
+        index=index,
+        seed=seed + index,
+        success=success,
+        collision=bool(info["collision"]),
+        timeout=bool(truncated and not terminated),
+        reward=float(total),
+        steps=steps,
+        time_s=float(info["time_s"]),
+        path_length_m=length,
+        shortest_m=shortest,
+        spl=float(spl),
+        start=start.tolist(),
+        goal=goal.tolist(),
+        modes={k: v / steps for k, v in modes.items()},
+        trajectory=traj if keep_trajectory else [],
+    )
+
+
+def _normalize(v: float, lo: float, hi: float) -> float:
+    """Inverse of Eq. 1's scaling for v in [lo, hi] -> [-1, 1]."""
+    return float(np.clip(2.0 * (v - lo) / (hi - lo) - 1.0, -1.0, 1.0)) if hi > lo else 0.0
+
+
+# ---------------------------------------------------------------------------------------------- parallel runs
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(method: str, env_kwargs: dict[str, Any], pose: str) -> None:
+    env = NavEnv(**env_kwargs)
+    _WORKER["env"] = env
+    _WORKER["nav"] = make_navigator(method, env, pose)
+
+
+def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
+    index, seed, keep = job
+    return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep)
+
+
+def env_kwargs_for(method: str, map_name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    kw: dict[str, Any] = {"map": map_name}
+    if method in DEFAULT_BEAMS:
+        kw["lidar"] = {"beams": DEFAULT_BEAMS[method]}
+    for k, v in (overrides or {}).items():
+        if isinstance(v, dict) and isinstance(kw.get(k), dict):
+            kw[k] = {**kw[k], **v}
+        else:
+            kw[k] = v
+    return kw
+
+
+def evaluate(
+    method: str,
+    map_name: str,
+    episodes: int,
+    seed: int = 0,
+    workers: int | None = None,
+    pose: str = "noisy",
+    env_overrides: dict[str, Any] | None = None,
+    keep_trajectories: int = 9,
+    progress: bool = True,
+) -> tuple[dict[str, Any], list[EpisodeRecord]]:
+    """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records."""
+    if episodes < 1:
+        raise ConfigError(f"episodes must be >= 1, got {episodes}")
+    kw = env_kwargs_for(method, map_name, env_overrides)
+    NavEnv(**kw)  # fail here, in the parent, on a bad configuration
+    jobs = [(i, seed, i < keep_trajectories) for i in range(episodes)]
+    workers = workers if workers is not None else min(mp.cpu_count(), 8)
+    t0 = time.perf_counter()
+    records: list[EpisodeRecord] = []
+
+    def report(rec: EpisodeRecord) -> None:
+        records.append(rec)
+        if not progress:
+            return
+        done = len(records)
+        el = time.perf_counter() - t0
+        eta = el / done * (episodes - done)
+        sr = sum(r.success for r in records) / done
+        print(
+            f"\r{method} on {map_name}: {done}/{episodes} episodes, success {sr:.3f}, "
+            f"{done / el:.2f} episodes/s, ETA {eta:4.0f} s",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    if workers <= 1:
+        _init_worker(method, kw, pose)
+        for job in jobs:
+            report(_work(job))
+    else:
+        ctx = mp.get_context("fork")
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, pose)) as pool:
+            for rec in pool.imap_unordered(_work, jobs, chunksize=max(1, episodes // (8 * workers))):
+                report(rec)
+    if progress:
+        print(file=sys.stderr)
+    records.sort(key=lambda r: r.index)
+    summary = summarize(
+        method,
+        map_name,
+        records,
+        {
+            "seed": seed,
+            "pose_source": pose,
+            "wall_s": time.perf_counter() - t0,
+            "env": kw,
+            "localization": _pose_params(pose),
+        },
+    )
+    return summary, records
+
+
+def _pose_params(pose: str) -> dict[str, Any]:
+    from hybridnav.planning.localization import make_pose_source
+
+    src = make_pose_source(pose)
+    return {"name": pose, **{k: v for k, v in vars(src).items() if not k.startswith("_")}}
+
+
+def write_outputs(
+    summary: dict[str, Any], records: list[EpisodeRecord], json_path: str | pathlib.Path, env: NavEnv | None = None
+) -> list[str]:
+    """Write the summary JSON, a markdown table and, if ``env`` is given, a PNG of kept trajectories next to it."""
+    json_path = pathlib.Path(json_path)
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(summary, indent=1))
+    episodes_path = json_path.with_name(json_path.stem + "_episodes.json")
+    episodes_path.write_text(json.dumps([asdict(r) for r in records]))
+    md = json_path.with_suffix(".md")
+    md.write_text(markdown_table([summary]))
+    written = [str(json_path), str(episodes_path), str(md)]
+    if env is not None and any(r.trajectory for r in records):
+        png = json_path.with_suffix(".png")
+        plot_trajectories(
+            env, [r for r in records if r.trajectory], png, title=f"{summary['method']} on {summary['map']}"
+        )
+        written.append(str(png))
+    return written
+
+
+def _fmt(summary: dict[str, Any], name: str, pct: bool = False) -> str:
+    v = summary[name]
+    lo, hi = summary[name + "_ci95"]
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if pct:
+        return f"{100 * v:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+    return f"{v:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def markdown_table(summaries: list[dict[str, Any]]) -> str:
+    """A markdown table of evaluate summaries (values with their 95% intervals)."""
+    rows = [
+        "| method | map | episodes | success | collision | timeout | mean reward | time to goal (s) | path (m) | SPL |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in summaries:
+        rows.append(
+            f"| {s['method']} | {s['map']} | {s['episodes']} | {_fmt(s, 'success_rate', True)} | "
+            f"{_fmt(s, 'collision_rate', True)} | {_fmt(s, 'timeout_rate', True)} | {_fmt(s, 'mean_reward')} | "
+            f"{_fmt(s, 'mean_time_s')} | {_fmt(s, 'mean_path_length_m')} | {_fmt(s, 'spl')} |"
+        )
+    return "\n".join(rows) + "\n"
+
+
+def plot_trajectories(env: NavEnv, records: list[EpisodeRecord], path: pathlib.Path, title: str) -> None:
+    """Trajectories (map frame, m) over the map, coloured by outcome."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hybridnav.envs.render import TopDownRenderer
+
+    r = TopDownRenderer(env.sim)
+    x0, _, _, y1 = env.sim.world.bounds
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
+    ax.imshow(np.asarray(r.background), extent=(x0, x0 + r.w / r.scale, y1 - r.h / r.scale, y1))
+    for rec in records:
+        t = np.array(rec.trajectory)
+        color = "tab:green" if rec.success else ("tab:red" if rec.collision else "tab:orange")
+        ax.plot(t[:, 0], t[:, 1], "-", color=color, lw=1.5)
+        ax.plot(t[0, 0], t[0, 1], "o", color="k", ms=3)
+        ax.plot(rec.goal[0], rec.goal[1], "s", color="tab:red", ms=5)
+    ax.set_title(f"{title} (green: reached, red: collision, orange: timeout)", fontsize=9)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,555 @@
+"""Dynamic Window Approach local planner in the style of ROS dwa_local_planner.
+
+Each control cycle: the dynamic window around the current (v, w) (acceleration limits over ``sim_period_s``),
+``vx_samples x vth_samples`` constant-velocity rollouts over ``sim_time_s``, scored by critics:
+
+* obstacle: ``occdist_scale * max costmap cost`` under the rollout; a rollout through a cell >= INSCRIBED, or
+  off the map, is invalid;
+* path distance: ``0.5 * path_distance_bias * d`` (m) from the rollout's end to the global path, measured by a
+  wavefront over the local costmap (as ROS's MapGrid), and the same for the forward point
+  (``forward_point_distance_m`` ahead of the end, the alignment critic);
+* goal distance: ``0.5 * goal_distance_bias * d`` (m) from the end (and the forward point) to the local goal, the
+  last path point inside the local window, by wavefront;
+* oscillation: once the robot turns one way (or drives one direction) the opposite is forbidden until it has
+  moved ``oscillation_reset_dist_m`` or turned ``oscillation_reset_angle_rad``;
+* backward: ``backward_penalty`` per m/s of reverse speed (not in ROS; 0 makes it ROS's behaviour).
+
+Rollouts and critics for all samples run in one compiled kernel; :func:`score_reference` is the same computation
+one sample at a time in plain Python, which a test holds equal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from hybridnav.config import ConfigError
+from hybridnav.planning.astar import densify
+from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
+from hybridnav.types import Pose2D, Twist
+
+SQRT2 = math.sqrt(2.0)
+UNREACHABLE = 1e9
+
+
+@dataclass(frozen=True)
+class DWAConfig:
+    """DWA parameters; defaults from the TurtleBot3 Burger configuration where it has them."""
+
+    max_vel_x_mps: float = 0.22
+    min_vel_x_mps: float = -0.22
+    max_vel_theta_radps: float = 2.5
+    acc_lim_x_mps2: float = 2.5
+    acc_lim_theta_radps2: float = 3.2
+    vx_samples: int = 20
+    vth_samples: int = 40
+    sim_time_s: float = 1.5
+    #: rollout step (s)
+    sim_step_s: float = 0.1
+    #: the period the dynamic window is computed over (the controller period)
+    sim_period_s: float = 0.1
+    path_distance_bias: float = 32.0
+    goal_distance_bias: float = 20.0
+    occdist_scale: float = 0.02
+    forward_point_distance_m: float = 0.325
+    oscillation_reset_dist_m: float = 0.05
+    oscillation_reset_angle_rad: float = 0.2
+    backward_penalty: float = 100.0
+    #: the robot's radius for the moving-obstacle critic (m)
+    robot_radius_m: float = 0.105
+    #: a rollout that meets a predicted moving obstacle costs this, scaled by how early it meets it
+    dynamic_collision_cost: float = 500.0
+    #: and one passing within ``dynamic_margin_m`` of one costs up to ``dynamic_scale``
+    dynamic_scale: float = 10.0
+    dynamic_margin_m: float = 0.3
+    #: half the side of the square local window around the robot (m)
+    local_window_m: float = 1.6
+
+    def __post_init__(self) -> None:
+        if self.vx_samples < 1 or self.vth_samples < 1 or self.sim_time_s <= 0 or self.sim_step_s <= 0:
+            raise ConfigError("dwa needs vx_samples, vth_samples >= 1 and positive sim_time_s, sim_step_s")
+        if self.min_vel_x_mps > self.max_vel_x_mps:
+            raise ConfigError("dwa.min_vel_x_mps must be <= max_vel_x_mps")
+
+
+def dynamic_window(cfg: DWAConfig, v0: float, w0: float) -> tuple[np.ndarray, np.ndarray]:
+    """The sampled linear (m/s) and angular (rad/s) velocities reachable within one ``sim_period_s``."""
+    dv = cfg.acc_lim_x_mps2 * cfg.sim_period_s
+    dw = cfg.acc_lim_theta_radps2 * cfg.sim_period_s
+    v_lo = max(cfg.min_vel_x_mps, v0 - dv)
+    v_hi = min(cfg.max_vel_x_mps, v0 + dv)
+    w_lo = max(-cfg.max_vel_theta_radps, w0 - dw)
+    w_hi = min(cfg.max_vel_theta_radps, w0 + dw)
+    if v_lo > v_hi:  # the current velocity is outside the limits: come back towards them
+        v_lo = v_hi = min(max(v0, cfg.min_vel_x_mps), cfg.max_vel_x_mps)
+    if w_lo > w_hi:
+        w_lo = w_hi = min(max(w0, -cfg.max_vel_theta_radps), cfg.max_vel_theta_radps)
+    vs = np.linspace(v_lo, v_hi, cfg.vx_samples) if cfg.vx_samples > 1 else np.array([v_hi])
+    ws = np.linspace(w_lo, w_hi, cfg.vth_samples) if cfg.vth_samples > 1 else np.array([0.0])
+    # stopping and driving straight stay possible: the sample nearest 0 becomes 0 when the window holds 0
+    for arr, lo, hi in ((vs, v_lo, v_hi), (ws, w_lo, w_hi)):
+        if lo <= 0.0 <= hi:
+            arr[int(np.argmin(np.abs(arr)))] = 0.0
+    return vs, ws
+
+
+@njit(cache=True)
+def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1: int) -> np.ndarray:
+    """Dijkstra distances (cells; 1 straight, sqrt 2 diagonal) from the seed cells (S, 2) [row, col] over the
+    window [j0, j1) x [i0, i1) of passable cells (cost < INSCRIBED); UNREACHABLE elsewhere. Window-local array."""
+    h = j1 - j0
+    w = i1 - i0
+    dist = np.full((h, w), UNREACHABLE)
+    cap = 16 * h * w + 16
+    hf = np.empty(cap)
+    hn = np.empty(cap, dtype=np.int64)
+    size = 0
+    for s in range(seeds.shape[0]):
+        j = seeds[s, 0] - j0
+        i = seeds[s, 1] - i0
+        if 0 <= j < h and 0 <= i < w and cost[seeds[s, 0], seeds[s, 1]] < INSCRIBED and dist[j, i] > 0.0:
+            dist[j, i] = 0.0
+            # push
+            k = size
+            size += 1
+            while k > 0:
+                p = (k - 1) // 2
+                if hf[p] > 0.0:
+                    hf[k] = hf[p]
+                    hn[k] = hn[p]
+                    k = p
+                else:
+                    break
+            hf[k] = 0.0
+            hn[k] = j * w + i
+    dj = (0, 1, 0, -1, 1, 1, -1, -1)
+    di = (1, 0, -1, 0, 1, -1, 1, -1)
+    while size > 0:
+        d0 = hf[0]
+        node = hn[0]
+        size -= 1
+        if size > 0:
+            lf = hf[size]
+            ln = hn[size]
+            k = 0
+            while True:
+                c1 = 2 * k + 1
+                if c1 >= size:
+                    break
+                m = c1
+                if c1 + 1 < size and hf[c1 + 1] < hf[c1]:
+                    m = c1 + 1
+                if hf[m] < lf:
+                    hf[k] = hf[m]
+                    hn[k] = hn[m]
+                    k = m
+                else:
+                    break
+            hf[k] = lf
+            hn[k] = ln
+        j = node // w
+        i = node - j * w
+        if d0 > dist[j, i]:
+            continue
+        for d in range(8):
+            nj = j + dj[d]
+            ni = i + di[d]
+            if nj < 0 or nj >= h or ni < 0 or ni >= w:
+                continue
+            if cost[nj + j0, ni + i0] >= INSCRIBED:
+                continue
+            step = 1.0
+            if d >= 4:
+                if cost[j + j0, ni + i0] >= INSCRIBED or cost[nj + j0, i + i0] >= INSCRIBED:
+                    continue
+                step = SQRT2
+            nd = d0 + step
+            if nd < dist[nj, ni]:
+                dist[nj, ni] = nd
+                if size >= cap:
+                    continue
+                k = size
+                size += 1
+                while k > 0:
+                    p = (k - 1) // 2
+                    if hf[p] > nd:
+                        hf[k] = hf[p]
+                        hn[k] = hn[p]
+                        k = p
+                    else:
+                        break
+                hf[k] = nd
+                hn[k] = nj * w + ni
+    return dist
+
+
+@njit(cache=True, inline="always")
+def _lookup(dmap: np.ndarray, x: float, y: float, ox: float, oy: float, res: float, j0: int, i0: int) -> float:
+    i = int(math.floor((x - ox) / res)) - i0
+    j = int(math.floor((y - oy) / res)) - j0
+    if j < 0 or i < 0 or j >= dmap.shape[0] or i >= dmap.shape[1]:
+        return UNREACHABLE
+    d: float = dmap[j, i]
+    return d
+
+
+@njit(cache=True)
+def score_samples(
+    x: float,
+    y: float,
+    th: float,
+    vs: np.ndarray,
+    ws: np.ndarray,
+    n_steps: int,
+    dt: float,
+    cost: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    path_map: np.ndarray,
+    goal_map: np.ndarray,
+    j0: int,
+    i0: int,
+    weights: np.ndarray,
+    forbid: np.ndarray,
+    dyn: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Roll out every (v, w) pair and write its total cost into ``out`` (len(vs) * len(ws)), -1 if invalid.
+
+    ``weights`` = [path, goal, occ, forward_point_m, backward, robot_radius_m, dyn_collision, dyn_scale,
+    dyn_margin_m, start_in_inscribed_zone]; ``forbid`` = [w > 0, w < 0, v > 0, v < 0] (1 = the oscillation
+    critic forbids that sign);
+    ``dyn`` (D, 5) = predicted moving obstacles [x, y, vx, vy, r] (map frame, m, m/s)."""
+    h, w = cost.shape
+    nw = ws.shape[0]
+    for a in range(vs.shape[0]):
+        v = vs[a]
+        for b in range(nw):
+            om = ws[b]
+            k = a * nw + b
+            if (forbid[0] > 0 and om > 1e-9) or (forbid[1] > 0 and om < -1e-9):
+                out[k] = -1.0
+                continue
+            if (forbid[2] > 0 and v > 1e-9) or (forbid[3] > 0 and v < -1e-9):
+                out[k] = -1.0
+                continue
+            px = x
+            py = y
+            pt = th
+            worst = 0
+            ok = True
+            escaping = weights[9] > 0
+            dyn_pen = 0.0
+            clear = 1e9
+            for s in range(1, n_steps + 1):
+                t = s * dt
+                if abs(om) > 1e-9:
+                    pt = th + om * t
+                    px = x + v / om * (math.sin(pt) - math.sin(th))
+                    py = y - v / om * (math.cos(pt) - math.cos(th))
+                else:
+                    pt = th
+                    px = x + v * t * math.cos(th)
+                    py = y + v * t * math.sin(th)
+                ci = int(math.floor((px - ox) / res))
+                cj = int(math.floor((py - oy) / res))
+                if ci < 0 or cj < 0 or ci >= w or cj >= h:
+                    ok = False
+                    break
+                c = cost[cj, ci]
+                if c == NO_INFORMATION:
+                    c = LETHAL - 2
+                if c >= INSCRIBED:
+                    # starting inside the inscribed zone, a rollout may cross it on its way out, never re-enter
+                    if not (escaping and c < LETHAL):
+                        ok = False
+                        break
+                else:
+                    escaping = False
+                worst = max(worst, int(c))
+                if dyn_pen == 0.0:
+                    for q in range(dyn.shape[0]):
+                        gap = math.hypot(px - dyn[q, 0] - dyn[q, 2] * t, py - dyn[q, 1] - dyn[q, 3] * t)
+                        gap -= dyn[q, 4] + weights[5]
+                        if gap < 0.0:
+                            dyn_pen = weights[6] * (n_steps - s + 1) / n_steps
+                        clear = min(clear, gap)
+            if not ok:
+                out[k] = -1.0
+                continue
+            pd = _lookup(path_map, px, py, ox, oy, res, j0, i0)
+            gd = _lookup(goal_map, px, py, ox, oy, res, j0, i0)
+            if pd >= UNREACHABLE or gd >= UNREACHABLE:
+                out[k] = -1.0
+                continue
+            fx = px + weights[3] * math.cos(pt)
+            fy = py + weights[3] * math.sin(pt)
+            fpd = _lookup(path_map, fx, fy, ox, oy, res, j0, i0)
+            fgd = _lookup(goal_map, fx, fy, ox, oy, res, j0, i0)
+            if fpd >= UNREACHABLE:
+                fpd = pd + weights[3] / res
+            if fgd >= UNREACHABLE:
+                fgd = gd + weights[3] / res
+            total = 0.5 * weights[0] * (pd + fpd) * res + 0.5 * weights[1] * (gd + fgd) * res
+            total += weights[2] * worst
+            if v < 0.0:
+                total += weights[4] * (-v)
+            total += dyn_pen
+            if clear < weights[8]:
+                total += weights[7] * (weights[8] - clear) / weights[8]
+            out[k] = total
+
+
+def score_reference(
+    pose: Pose2D,
+    vs: np.ndarray,
+    ws: np.ndarray,
+    n_steps: int,
+    dt: float,
+    cm: Costmap,
+    path_map: np.ndarray,
+    goal_map: np.ndarray,
+    j0: int,
+    i0: int,
+    weights: np.ndarray,
+    forbid: np.ndarray,
+    dyn: np.ndarray,
+) -> np.ndarray:
+    """The critics of :func:`score_samples`, one sample at a time in plain Python (the slow reference)."""
+    res = cm.resolution
+    ox, oy = cm.origin
+    h, w = cm.shape
+    out = np.empty(len(vs) * len(ws))
+
+    def lookup(dmap: np.ndarray, px: float, py: float) -> float:
+        i = math.floor((px - ox) / res) - i0
+        j = math.floor((py - oy) / res) - j0
+        if j < 0 or i < 0 or j >= dmap.shape[0] or i >= dmap.shape[1]:
+            return UNREACHABLE
+        return float(dmap[j, i])
+
+    for a, v in enumerate(vs):
+        for b, om in enumerate(ws):
+            k = a * len(ws) + b
+            if (
+                (forbid[0] and om > 1e-9)
+                or (forbid[1] and om < -1e-9)
+                or (forbid[2] and v > 1e-9)
+                or (forbid[3] and v < -1e-9)
+            ):
+                out[k] = -1.0
+                continue
+            traj = []
+            for s in range(1, n_steps + 1):
+                t = s * dt
+                if abs(om) > 1e-9:
+                    pt = pose.theta + om * t
+                    px = pose.x + v / om * (math.sin(pt) - math.sin(pose.theta))
+                    py = pose.y - v / om * (math.cos(pt) - math.cos(pose.theta))
+                else:
+                    pt = pose.theta
+                    px = pose.x + v * t * math.cos(pose.theta)
+                    py = pose.y + v * t * math.sin(pose.theta)
+                traj.append((px, py, pt))
+            worst = 0
+            valid = True
+            escaping = weights[9] > 0
+            dyn_pen, clear = 0.0, 1e9
+            for s_, (px, py, _) in enumerate(traj, start=1):
+                t = s_ * dt
+                ci, cj = math.floor((px - ox) / res), math.floor((py - oy) / res)
+                if not (0 <= ci < w and 0 <= cj < h):
+                    valid = False
+                    break
+                c = int(cm.cost[cj, ci])
+                if c == NO_INFORMATION:
+                    c = LETHAL - 2
+                if c >= INSCRIBED:
+                    if not (escaping and c < LETHAL):
+                        valid = False
+                        break
+                else:
+                    escaping = False
+                worst = max(worst, c)
+                if dyn_pen == 0.0:
+                    for ox_, oy_, vx_, vy_, r_ in dyn:
+                        gap = math.hypot(px - ox_ - vx_ * t, py - oy_ - vy_ * t) - r_ - weights[5]
+                        if gap < 0:
+                            dyn_pen = weights[6] * (n_steps - s_ + 1) / n_steps
+                        clear = min(clear, gap)
+            if not valid:
+                out[k] = -1.0
+                continue
+            px, py, pt = traj[-1]
+            pd, gd = lookup(path_map, px, py), lookup(goal_map, px, py)
+            if pd >= UNREACHABLE or gd >= UNREACHABLE:
+                out[k] = -1.0
+                continue
+            fx, fy = px + weights[3] * math.cos(pt), py + weights[3] * math.sin(pt)
+            fpd, fgd = lookup(path_map, fx, fy), lookup(goal_map, fx, fy)
+            if fpd >= UNREACHABLE:
+                fpd = pd + weights[3] / res
+            if fgd >= UNREACHABLE:
+                fgd = gd + weights[3] / res
+            total = 0.5 * weights[0] * (pd + fpd) * res + 0.5 * weights[1] * (gd + fgd) * res + weights[2] * worst
+            if v < 0:
+                total += weights[4] * (-v)
+            total += dyn_pen
+            if clear < weights[8]:
+                total += weights[7] * (weights[8] - clear) / weights[8]
+            out[k] = total
+    return out
+
+
+@dataclass
+class DWAResult:
+    """The chosen command (None when every sample is invalid) and what the cycle looked at."""
+
+    twist: Twist | None
+    costs: np.ndarray
+    vs: np.ndarray
+    ws: np.ndarray
+    local_goal: np.ndarray | None
+
+
+class DWAPlanner:
+    """The DWA controller: ``command(pose, twist, path, costmap)`` -> :class:`DWAResult`."""
+
+    def __init__(self, config: DWAConfig | None = None) -> None:
+        self.config = config or DWAConfig()
+        self._forbid = np.zeros(4)
+        self._osc_origin: tuple[float, float, float] | None = None
+
+    def reset(self) -> None:
+        self._forbid[:] = 0
+        self._osc_origin = None
+
+    def weights(self) -> np.ndarray:
+        c = self.config
+        return np.array(
+            [
+                c.path_distance_bias,
+                c.goal_distance_bias,
+                c.occdist_scale,
+                c.forward_point_distance_m,
+                c.backward_penalty,
+                c.robot_radius_m,
+                c.dynamic_collision_cost,
+                c.dynamic_scale,
+                c.dynamic_margin_m,
+                0.0,  # set per cycle: the start lies in the inscribed zone
+            ]
+        )
+
+    def prepare(
+        self, pose: Pose2D, path: np.ndarray, cm: Costmap
+    ) -> tuple[np.ndarray, np.ndarray, int, int, np.ndarray | None]:
+        """Local window, the path and goal wavefront maps over it, and the local goal."""
+        res = cm.resolution
+        half = self.config.local_window_m
+        h, w = cm.shape
+        cj, ci = cm.world_to_cell(pose.x, pose.y)
+        r = int(math.ceil(half / res))
+        j0, j1 = max(0, cj - r), min(h, cj + r + 1)
+        i0, i1 = max(0, ci - r), min(w, ci + r + 1)
+        # the path from its point nearest the robot, densified to cells, while inside the window
+        d = np.hypot(path[:, 0] - pose.x, path[:, 1] - pose.y)
+        k0 = int(np.argmin(d))
+        dense = densify(path[k0:], 0.5 * res)
+        jj = np.floor((dense[:, 1] - cm.origin[1]) / res).astype(np.int64)
+        ii = np.floor((dense[:, 0] - cm.origin[0]) / res).astype(np.int64)
+        inside = (jj >= j0) & (jj < j1) & (ii >= i0) & (ii < i1)
+        if not inside.any():
+            return np.full((1, 1), UNREACHABLE), np.full((1, 1), UNREACHABLE), j0, i0, None
+        # keep the first run of path cells inside the window
+        first = int(np.argmax(inside))
+        out = np.flatnonzero(~inside[first:])
+        last = first + (int(out[0]) if len(out) else len(inside) - first)
+        seeds = np.stack([jj[first:last], ii[first:last]], axis=1)
+        path_map = wavefront(cm.cost, seeds, j0, j1, i0, i1)
+        goal_seed = seeds[-1:]
+        goal_map = wavefront(cm.cost, goal_seed, j0, j1, i0, i1)
+        return path_map, goal_map, j0, i0, dense[last - 1]
+
+    def command(
+        self, pose: Pose2D, twist: Twist, path: np.ndarray, cm: Costmap, dynamic: np.ndarray | None = None
+    ) -> DWAResult:
+        """Score the dynamic window around ``twist`` from ``pose`` (map frame) and pick the cheapest command;
+        ``dynamic`` (D, 5) are predicted moving obstacles [x, y, vx, vy, r]."""
+        cfg = self.config
+        self._update_oscillation(pose)
+        vs, ws = dynamic_window(cfg, twist.v, twist.w)
+        path_map, goal_map, j0, i0, local_goal = self.prepare(pose, path, cm)
+        costs = np.empty(len(vs) * len(ws))
+        n_steps = max(1, int(round(cfg.sim_time_s / cfg.sim_step_s)))
+        weights = self.weights()
+        goal = path[-1]
+        if math.hypot(goal[0] - pose.x, goal[1] - pose.y) < cfg.forward_point_distance_m + cfg.sim_time_s * max(
+            abs(twist.v), 0.05
+        ):
+            # close to the goal a point ahead of the robot overshoots it and cancels the goal critic; as ROS
+            # does for alignment, score the rollout's end alone
+            weights[3] = 0.0
+        start_cost = int(cm.cost_at(np.array([pose.x, pose.y])))
+        weights[9] = 1.0 if INSCRIBED <= start_cost < LETHAL else 0.0
+        score_samples(
+            pose.x,
+            pose.y,
+            pose.theta,
+            vs,
+            ws,
+            n_steps,
+            cfg.sim_step_s,
+            cm.cost,
+            cm.origin[0],
+            cm.origin[1],
+            cm.resolution,
+            path_map,
+            goal_map,
+            j0,
+            i0,
+            weights,
+            self._forbid,
+            np.zeros((0, 5)) if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64),
+            costs,
+        )
+        valid = costs >= 0
+        if not valid.any():
+            return DWAResult(None, costs, vs, ws, local_goal)
+        k = int(np.argmin(np.where(valid, costs, np.inf)))
+        choice = Twist(float(vs[k // len(ws)]), float(ws[k % len(ws)]))
+        self._set_oscillation(pose, choice)
+        return DWAResult(choice, costs, vs, ws, local_goal)
+
+    def _update_oscillation(self, pose: Pose2D) -> None:
+        if self._osc_origin is None:
+            return
+        x, y, th = self._osc_origin
+        turned = abs(math.atan2(math.sin(pose.theta - th), math.cos(pose.theta - th)))
+        if math.hypot(pose.x - x, pose.y - y) > self.config.oscillation_reset_dist_m or (
+            turned > self.config.oscillation_reset_angle_rad
+        ):
+            self.reset()
+
+    def _set_oscillation(self, pose: Pose2D, cmd: Twist) -> None:
+        """After turning in place one way, forbid the other way (and likewise for driving direction) until reset."""
+        changed = False
+        if abs(cmd.v) < 0.02:
+            if cmd.w > 0.05 and not self._forbid[1]:
+                self._forbid[1] = 1
+                changed = True
+            elif cmd.w < -0.05 and not self._forbid[0]:
+                self._forbid[0] = 1
+                changed = True
+        if cmd.v > 0.02 and not self._forbid[3]:
+            self._forbid[3] = 1
+            changed = True
+        elif cmd.v < -0.02 and not self._forbid[2]:
+            self._forbid[2] = 1
+            changed = True
+        if changed and self._osc_origin is None:
+            self._osc_origin = (pose.x, pose.y, pose.theta)

@@ -1,0 +1,272 @@
+"""The classical navigator (the paper's "Navigation"): costmap + A* + DWA + recoveries + a pose source.
+
+Roles as in ROS move_base / Nav2: global planner (A*), controller (DWA), goal checker, progress checker, and
+recoveries in order (clear the obstacle layer, rotate in place, back up). The pose it plans from comes from its
+:class:`~hybridnav.planning.localization.PoseSource` (noisy by default in evaluation).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hybridnav.planning.astar import AStarPlanner, densify
+from hybridnav.planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
+from hybridnav.planning.dwa import DWAConfig, DWAPlanner
+from hybridnav.planning.localization import GroundTruthPose, PoseSource
+from hybridnav.planning.tracker import ObstacleTracker, TrackerConfig
+from hybridnav.types import NavObservation, Pose2D, Twist
+from hybridnav.world.maps import WorldMap
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ClassicalConfig:
+    """Parameters of the classical navigator around its planners."""
+
+    costmap: CostmapConfig = field(default_factory=CostmapConfig)
+    dwa: DWAConfig = field(default_factory=DWAConfig)
+    cost_multiplier: float = 2.0
+    #: added to the robot radius for the inscribed zone (m)
+    footprint_padding_m: float = 0.02
+    #: plan to the nearest reachable cell within this distance of a blocked goal (m)
+    goal_tolerance_m: float = 0.4
+    #: the goal checker: stop within this distance of the goal (m) by the estimated pose
+    xy_goal_tolerance_m: float = 0.15
+    #: replan at this period (s), and whenever the path ahead is blocked
+    replan_period_s: float = 1.0
+    #: how far ahead along the path a blocked cell triggers a replan (m)
+    blocked_lookahead_m: float = 1.5
+    #: the progress checker: recover when the robot moved less than this (m) in this time (s)
+    progress_distance_m: float = 0.1
+    progress_time_s: float = 5.0
+    #: LiDAR hits within this distance of the goal are the target being driven to, not obstacles (m)
+    goal_ignore_radius_m: float = 0.3
+    #: track moving obstacles from the scans and predict them in the DWA (off: ROS's static-world DWA)
+    track_moving: bool = True
+    #: the global planner avoids where tracked moving obstacles will be within this horizon (s)
+    predict_for_planning_s: float = 2.0
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    rotate_speed_radps: float = 1.5
+    backup_speed_mps: float = -0.1
+    backup_time_s: float = 1.0
+
+
+def _map_resolution(world: WorldMap, cfg: CostmapConfig) -> float:
+    only_grid = world.grid is not None and not (world.boxes or world.circles or world.polygons or world.lines)
+    return world.grid.resolution if only_grid and world.grid is not None else cfg.resolution_m
+
+
+class ClassicalNavigator:
+    """A* + DWA on a costmap of the known map, updated from the scans, with recoveries (see module docstring)."""
+
+    def __init__(
+        self,
+        world: WorldMap,
+        config: ClassicalConfig | None = None,
+        pose_source: PoseSource | None = None,
+        dt_s: float = 0.1,
+        max_v_mps: float = 0.22,
+        min_v_mps: float = -0.22,
+        max_w_radps: float = 2.5,
+        robot_radius_m: float = 0.105,
+    ) -> None:
+        cfg = config or ClassicalConfig()
+        from dataclasses import replace
+
+        cfg = replace(
+            cfg,
+            # a cell's cost is measured between cell centres: add half a cell diagonal, and a padding for the
+            # localization error, so a centre outside the inscribed zone is a robot clear of the solids
+            costmap=replace(
+                cfg.costmap,
+                inscribed_radius_m=robot_radius_m
+                + cfg.footprint_padding_m
+                + 0.5 * math.sqrt(2) * _map_resolution(world, cfg.costmap),
+            ),
+            dwa=replace(
+                cfg.dwa,
+                max_vel_x_mps=max_v_mps,
+                min_vel_x_mps=min_v_mps,
+                max_vel_theta_radps=max_w_radps,
+                sim_period_s=dt_s,
+                robot_radius_m=robot_radius_m,
+            ),
+        )
+        self.config = cfg
+        self.world = world
+        self.pose_source: PoseSource = pose_source or GroundTruthPose()
+        self.dt = dt_s
+        self.limits = (min_v_mps, max_v_mps, max_w_radps)
+        self._static = Costmap.from_world(world, cfg.costmap)
+        self.costmap = self._static.copy()
+        self.dynamic = np.zeros((0, 5))
+        self.planner = AStarPlanner(cfg.cost_multiplier, goal_tolerance_m=cfg.goal_tolerance_m)
+        self.dwa = DWAPlanner(cfg.dwa)
+        self.tracker = ObstacleTracker(self._static, cfg.tracker) if cfg.track_moving else None
+        self.mode = "idle"
+        self.goal: tuple[float, float] = (0.0, 0.0)
+        self.path: np.ndarray | None = None
+        self.pose_estimate: Pose2D | None = None
+        self._t = 0.0
+        self._last_plan_t = -1e9
+        self._progress_ref: tuple[float, float, float] | None = None
+        self._recovery_level = 0
+        self._recovery: list[Twist] = []
+        self.stats: dict[str, int] = {}
+
+    # ------------------------------------------------------------------------------------------ Navigator API
+
+    def reset(
+        self,
+        goal: tuple[float, float],
+        world: WorldMap | None = None,
+        rng: np.random.Generator | None = None,
+        start: Pose2D | None = None,
+    ) -> None:
+        if world is not None and world is not self.world:
+            self.world = world
+            self._static = Costmap.from_world(world, self.config.costmap)
+            if self.tracker is not None:
+                self.tracker = ObstacleTracker(self._static, self.config.tracker)
+        if self.tracker is not None:
+            self.tracker.reset()
+        self.goal = (float(goal[0]), float(goal[1]))
+        self.costmap = self._static.copy()
+        self.dwa.reset()
+        self.path = None
+        self._t = 0.0
+        self._last_plan_t = -1e9
+        self._progress_ref = None
+        self._recovery_level = 0
+        self._recovery = []
+        self.mode = "navigate"
+        self.stats = {"plans": 0, "plan_failures": 0, "recoveries": 0, "dwa_failures": 0}
+        self.pose_source.reset(start or Pose2D(0.0, 0.0, 0.0), rng or np.random.default_rng(0))
+        self._started = start is not None
+
+    def act(self, obs: NavObservation) -> Twist:
+        if not self._started:
+            self.pose_source.reset(obs.pose, np.random.default_rng(0))
+            self._started = True
+        pose = self.pose_source.estimate(obs.pose, obs.velocity, self.dt)
+        self.pose_estimate = pose
+        self._t = obs.time_s
+        cfg = self.config
+        markable = None
+        if self.tracker is not None:
+            markable = self.tracker.update(
+                pose, obs.velocity, obs.scan, obs.time_s, self.goal, cfg.goal_ignore_radius_m
+            )
+            self.dynamic = self.tracker.predictions(pose)
+        self.costmap.update_from_scan(
+            pose, obs.scan, ignore_xy=self.goal, ignore_radius_m=cfg.goal_ignore_radius_m, markable=markable
+        )
+        if math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y) < cfg.xy_goal_tolerance_m:
+            self.mode = "goal_reached"
+            return Twist(0.0, 0.0)
+        if self._recovery:
+            return self._clamp(self._recovery.pop(0))
+        if self._stuck(pose):
+            return self._start_recovery(pose, "no progress")
+        replan = self.path is None or self._t - self._last_plan_t >= cfg.replan_period_s or self._path_blocked(pose)
+        if replan and not self._plan(pose):
+            return self._start_recovery(pose, "no global path")
+        assert self.path is not None
+        res = self.dwa.command(pose, obs.velocity, self.path, self.costmap, self.dynamic)
+        if res.twist is None:
+            self.stats["dwa_failures"] += 1
+            # a fresh path may help before recovering
+            if self._plan(pose):
+                res = self.dwa.command(pose, obs.velocity, self.path, self.costmap, self.dynamic)
+            if res.twist is None:
+                return self._start_recovery(pose, "no valid trajectory")
+        self.mode = "navigate"
+        return self._clamp(res.twist)
+
+    # ------------------------------------------------------------------------------------------ internals
+
+    def _clamp(self, t: Twist) -> Twist:
+        return t.clamped(*self.limits)
+
+    def _plan(self, pose: Pose2D) -> bool:
+        self._last_plan_t = self._t
+        self.stats["plans"] += 1
+        cm = self.costmap
+        if len(self.dynamic) and self.config.predict_for_planning_s > 0:
+            # where the tracked moving obstacles will be over the next seconds: keep the global path off it
+            ts = np.arange(0.0, self.config.predict_for_planning_s + 1e-9, 0.25)
+            d = self.dynamic
+            pts = (d[None, :, :2] + ts[:, None, None] * d[None, :, 2:4]).reshape(-1, 2)
+            pts = pts[np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y) > float(d[:, 4].max()) + 0.25]
+            cm = self.costmap.with_marks(pts, float(d[:, 4].max()))
+        try:
+            res = self.planner.plan(cm, (pose.x, pose.y), self.goal)
+        except PlanningError as e:
+            log.debug("planning failed: %s", e)
+            res = None
+        if res is None or res.path is None:
+            self.stats["plan_failures"] += 1
+            return False
+        self.path = res.path.points
+        return True
+
+    def _path_blocked(self, pose: Pose2D) -> bool:
+        if self.path is None or len(self.path) < 2:
+            return True
+        pts = self.path
+        d = np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y)
+        k = int(np.argmin(d))
+        ahead = pts[k:]
+        seg = np.hypot(*np.diff(ahead, axis=0).T) if len(ahead) > 1 else np.zeros(0)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        keep = ahead[: max(2, int(np.searchsorted(cum, self.config.blocked_lookahead_m, side="right")))]
+        dense = densify(keep, 0.5 * self.costmap.resolution)
+        c = self.costmap.cost_at(dense[1:])  # the first point is where the (estimated) robot is
+        return bool(np.any((c >= INSCRIBED) & (c != NO_INFORMATION)))
+
+    def _stuck(self, pose: Pose2D) -> bool:
+        cfg = self.config
+        if self._progress_ref is None:
+            self._progress_ref = (pose.x, pose.y, self._t)
+            return False
+        x, y, t = self._progress_ref
+        if math.hypot(pose.x - x, pose.y - y) >= cfg.progress_distance_m:
+            self._progress_ref = (pose.x, pose.y, self._t)
+            self._recovery_level = 0
+            return False
+        return self._t - t >= cfg.progress_time_s
+
+    def _start_recovery(self, pose: Pose2D, why: str) -> Twist:
+        """Recoveries in order: clear the obstacle layer, rotate in place, back up; then start over."""
+        cfg = self.config
+        level = self._recovery_level % 3
+        self._recovery_level += 1
+        self.stats["recoveries"] += 1
+        self._progress_ref = (pose.x, pose.y, self._t)
+        self.path = None
+        log.debug("recovery %d (%s) at t=%.1f", level, why, self._t)
+        if level == 0:
+            self.mode = "recovery:clear_costmap"
+            self.costmap.clear_obstacle_layer()
+            return Twist(0.0, 0.0)
+        if level == 1:
+            self.mode = "recovery:rotate"
+            n = int(math.ceil(2 * math.pi / (cfg.rotate_speed_radps * self.dt)))
+            self._recovery = [Twist(0.0, cfg.rotate_speed_radps)] * n
+        else:
+            self.mode = "recovery:back_up"
+            n = int(math.ceil(cfg.backup_time_s / self.dt))
+            behind = np.array(
+                [
+                    [pose.x - s * math.cos(pose.theta), pose.y - s * math.sin(pose.theta)]
+                    for s in np.linspace(0.05, abs(cfg.backup_speed_mps) * cfg.backup_time_s + 0.1, 6)
+                ]
+            )
+            free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED))
+            self._recovery = [Twist(cfg.backup_speed_mps if free else 0.0, 0.0)] * n
+        return self._clamp(self._recovery.pop(0))

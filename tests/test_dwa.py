@@ -1,0 +1,98 @@
+"""DWA: the compiled critics against the per-sample reference, the dynamic window, behaviour on maps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hybridnav.planning.astar import AStarPlanner
+from hybridnav.planning.costmap import Costmap
+from hybridnav.planning.dwa import DWAConfig, DWAPlanner, dynamic_window, score_reference, score_samples
+from hybridnav.types import LaserScan, Pose2D, Twist
+from hybridnav.world.registry import load_map
+
+
+def test_dynamic_window_respects_limits_and_holds_zero() -> None:
+    cfg = DWAConfig()
+    vs, ws = dynamic_window(cfg, 0.1, 0.0)
+    assert vs.min() == pytest.approx(-0.15) and vs.max() == pytest.approx(0.22)
+    assert ws.min() == pytest.approx(-0.32) and ws.max() == pytest.approx(0.32)
+    assert 0.0 in vs and 0.0 in ws and len(vs) == 20 and len(ws) == 40
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_scoring_equals_the_reference(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    cm = Costmap.from_world(load_map("map2"))
+    angles = np.linspace(-math.pi, math.pi, 90, endpoint=False)
+    cm.update_from_scan(Pose2D(0.0, -1.8, 0.0), LaserScan(rng.uniform(0.5, 3.0, 90), angles, 0.12, 3.5))
+    while True:
+        start = rng.uniform(-2.0, 2.0, 2)
+        goal = rng.uniform(-2.0, 2.0, 2)
+        if cm.cost_at(np.array([start, goal])).max() < 200 and np.hypot(*(goal - start)) > 1.0:
+            res = AStarPlanner(goal_tolerance_m=0.3).plan(cm, tuple(start), tuple(goal))
+            if res.path is not None:
+                break
+    dwa = DWAPlanner()
+    pose = Pose2D(float(start[0]), float(start[1]), float(rng.uniform(-math.pi, math.pi)))
+    path_map, goal_map, j0, i0, _ = dwa.prepare(pose, res.path.points, cm)
+    vs, ws = dynamic_window(dwa.config, float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-2, 2)))
+    forbid = (rng.random(4) < 0.2).astype(float)
+    # two moving obstacles near the robot
+    dyn = np.column_stack(
+        [
+            pose.x + rng.uniform(-1, 1, 2),
+            pose.y + rng.uniform(-1, 1, 2),
+            rng.uniform(-0.3, 0.3, (2, 2)),
+            np.full(2, 0.17),
+        ]
+    )
+    fast = np.empty(len(vs) * len(ws))
+    score_samples(
+        pose.x,
+        pose.y,
+        pose.theta,
+        vs,
+        ws,
+        15,
+        0.1,
+        cm.cost,
+        cm.origin[0],
+        cm.origin[1],
+        cm.resolution,
+        path_map,
+        goal_map,
+        j0,
+        i0,
+        dwa.weights(),
+        forbid,
+        dyn,
+        fast,
+    )
+    ref = score_reference(pose, vs, ws, 15, 0.1, cm, path_map, goal_map, j0, i0, dwa.weights(), forbid, dyn)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
+    assert (fast >= 0).sum() > 10
+    assert int(np.argmin(np.where(fast >= 0, fast, np.inf))) == int(np.argmin(np.where(ref >= 0, ref, np.inf)))
+
+
+def test_dwa_drives_along_a_free_path_and_turns_towards_it() -> None:
+    cm = Costmap.from_world(load_map("map1"))
+    path = np.array([[-1.0, 0.0], [1.5, 0.0]])
+    dwa = DWAPlanner()
+    cmd = dwa.command(Pose2D(-1.0, 0.0, 0.0), Twist(0.2, 0.0), path, cm).twist
+    assert cmd is not None and cmd.v > 0.15 and abs(cmd.w) < 0.3
+    cmd = dwa.command(Pose2D(-1.0, 0.0, math.pi / 2), Twist(0.0, 0.0), path, cm).twist
+    assert cmd is not None and cmd.w < 0  # facing +y, the path is to the right: turn clockwise
+
+
+def test_dwa_rejects_trajectories_into_obstacles() -> None:
+    cm = Costmap.from_world(load_map("map1"))
+    # facing the wall 0.2 m away at full speed: every forward rollout would end in the inscribed zone
+    res = DWAPlanner().command(Pose2D(2.1, 0.0, 0.0), Twist(0.22, 0.0), np.array([[2.1, 0.0], [2.3, 0.0]]), cm)
+    if res.twist is not None:
+        assert res.twist.v < 0.1
+    valid = res.costs >= 0
+    v_of = np.repeat(res.vs, len(res.ws))
+    assert not np.any(valid & (v_of > 0.2))
