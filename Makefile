@@ -31,7 +31,10 @@ test-all: lint typecheck
 	$(BIN)/python -m pytest -m ''
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/hybridnav bench sim --json
+	$(BIN)/hybridnav bench astar --json
+	$(BIN)/hybridnav bench dwa --json
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -36,12 +36,12 @@ def check_map(shared_data: pathlib.Path, name: str, every: int) -> int:
     astar = GridAStar(cost_multiplier=0.0)
     picked = scen[::every] + scen[-3:]  # an even spread plus the longest
     for s in picked:
-        length, _, cells = astar.search(cost, (s.start[1], s.start[0]), (s.goal[1], s.goal[0]))
+        length, _, cells = astar.search(cost, (s.start[1], s.start[0]), (s.goal[1], s.goal[0]), same_grid=True)
         assert length >= 0, f"{name}: no path for {s}"
         assert abs(length - s.optimal) <= 1e-5 * max(1.0, s.optimal), (name, s, length)
         # the returned cells form a legal path: 8-connected, no corner cutting, through free cells
         w = cost.shape[1]
-        js, is_ = np.array(cells) // w, np.array(cells) % w
+        js, is_ = cells // w, cells % w
         assert np.all(cost[js, is_] == 0)
         dj, di = np.diff(js), np.diff(is_)
         assert np.all((np.abs(dj) <= 1) & (np.abs(di) <= 1) & ((dj != 0) | (di != 0)))

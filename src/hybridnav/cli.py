@@ -23,9 +23,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    if args.what != "sim":
-        print(f"unknown benchmark {args.what!r}; available: sim", file=sys.stderr)
-        return 2
+    if args.what in ("astar", "dwa"):
+        return _bench_planning(args)
     from hybridnav.bench.sim import run_sim_bench
 
     def progress(rec: Any) -> None:
@@ -45,6 +44,107 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.out:
         with open(args.out, "w") as f:
             json.dump(recs, f, indent=1)
+    return 0
+
+
+def _bench_planning(args: argparse.Namespace) -> int:
+    from hybridnav.bench.planning import bench_astar, bench_dwa
+
+    recs: list[dict[str, Any]]
+    if args.what == "dwa":
+        recs = [bench_dwa()]
+        r = recs[0]
+        print(
+            f"  dwa: {r['median_ms']:.3f} ms per cycle ({r['samples']} samples), reference "
+            f"{r['reference_median_ms']:.1f} ms: {r['speedup']:.0f}x",
+            file=sys.stderr,
+        )
+    else:
+        import pathlib
+
+        def progress(r: dict[str, Any]) -> None:
+            print(
+                f"  {r['planner']:12s} {r['map']:12s} {r['queries']:4d} queries  median {r['median_ms']:9.3f} ms",
+                file=sys.stderr,
+            )
+
+        recs = bench_astar(pathlib.Path(args.data) if args.data else None, queries=args.queries, progress=progress)
+    if args.json:
+        print(json.dumps(recs, indent=1))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(recs, f, indent=1)
+    return 0
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import time
+
+    from hybridnav.planning.astar import AStarPlanner
+    from hybridnav.planning.costmap import Costmap, CostmapConfig, PlanningError
+    from hybridnav.world.registry import load_map
+
+    world = load_map(args.map)
+    cm = Costmap.from_world(world, CostmapConfig(inscribed_radius_m=args.radius))
+    planner = AStarPlanner(cost_multiplier=args.cost_multiplier, goal_tolerance_m=args.tolerance)
+    try:
+        planner.plan(cm, (args.start[0], args.start[1]), (args.goal[0], args.goal[1]))  # loads the compiled code
+        t0 = time.perf_counter()
+        res = planner.plan(cm, (args.start[0], args.start[1]), (args.goal[0], args.goal[1]))
+        dt = time.perf_counter() - t0
+    except PlanningError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if res.path is None:
+        print(f"no path: {res.reason} ({res.expansions} expansions, {1e3 * dt:.1f} ms)")
+        return 1
+    print(
+        f"path on {world.name}: length {res.path.length_m:.3f} m, {len(res.path.points)} points, "
+        f"{res.expansions} expansions, {1e3 * dt:.2f} ms"
+    )
+    if args.png:
+        _plot_plan(world, cm, res.path.points, args.png)
+        print(f"wrote {args.png}")
+    return 0
+
+
+def _plot_plan(world: Any, cm: Any, pts: Any, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    h, w = cm.shape
+    x0, y0 = cm.origin
+    ext = (x0, x0 + w * cm.resolution, y0, y0 + h * cm.resolution)
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
+    shown = np.where(cm.cost == 255, np.nan, cm.cost.astype(float))
+    ax.imshow(shown, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=254)
+    ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:blue", lw=2, label="A* path")
+    ax.plot(pts[0, 0], pts[0, 1], "o", color="tab:green", label="start")
+    ax.plot(pts[-1, 0], pts[-1, 1], "*", color="tab:red", ms=12, label="goal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{world.name}: costmap and path")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.eval.evaluate import env_kwargs_for, evaluate, markdown_table, write_outputs
+
+    summary, records = evaluate(
+        args.method, args.map, args.episodes, seed=args.seed, workers=args.workers, pose=args.pose
+    )
+    print(markdown_table([summary]), end="")
+    if args.json:
+        env = NavEnv(**env_kwargs_for(args.method, args.map))
+        for p in write_outputs(summary, records, args.json, env):
+            print(f"wrote {p}")
     return 0
 
 
@@ -97,13 +197,40 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     d.set_defaults(func=_cmd_demo)
 
-    b = sub.add_parser("bench", help="benchmarks: 'sim' times the simulator (robot-steps/s, memory)")
-    b.add_argument("what", choices=["sim"], help="what to time")
+    b = sub.add_parser("bench", help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference)")
+    b.add_argument("what", choices=["sim", "astar", "dwa"], help="what to time")
+    b.add_argument("--data", help="astar: the Moving AI folder (default: shared/data/movingai beside the repo)")
+    b.add_argument("--queries", type=int, default=200, help="astar: queries per map (default 200)")
     b.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
     b.add_argument("--out", help="also write the JSON records to this file")
     b.add_argument("--quick", action="store_true", help="shorter timing windows (noisier)")
     b.add_argument("--seed", type=int, default=0)
     b.set_defaults(func=_cmd_bench)
+
+    pl = sub.add_parser("plan", help="plan an A* path on a map's costmap and print length, expansions, time")
+    pl.add_argument("--map", default="map2", help="map name or file")
+    pl.add_argument("--start", type=float, nargs=2, required=True, metavar=("X", "Y"), help="start (m, map frame)")
+    pl.add_argument("--goal", type=float, nargs=2, required=True, metavar=("X", "Y"), help="goal (m, map frame)")
+    pl.add_argument("--png", help="draw the costmap and the path into this PNG")
+    pl.add_argument("--radius", type=float, default=0.105, help="robot radius for the inscribed zone (m)")
+    pl.add_argument("--cost-multiplier", type=float, default=2.0, help="costmap weight of the step cost")
+    pl.add_argument("--tolerance", type=float, default=0.0, help="goal tolerance (m)")
+    pl.set_defaults(func=_cmd_plan)
+
+    ev = sub.add_parser("evaluate", help="run seeded closed-loop episodes of a method; metrics with 95%% CIs")
+    ev.add_argument("--method", default="navigation", help="navigator: navigation (A* + DWA)")
+    ev.add_argument("--map", default="map2", help="map name or file")
+    ev.add_argument("--episodes", type=int, default=50)
+    ev.add_argument("--seed", type=int, default=0, help="episode i resets the env with seed + i")
+    ev.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    ev.add_argument(
+        "--pose",
+        default="noisy",
+        choices=["noisy", "ground_truth", "odometry"],
+        help="localization for map-based methods (default: noisy)",
+    )
+    ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
+    ev.set_defaults(func=_cmd_evaluate)
 
     m = sub.add_parser("maps", help="list the built-in maps (and draw them with --png DIR)")
     m.add_argument("--png", metavar="DIR", help="write a top-down PNG of each map into DIR")

@@ -24,142 +24,147 @@ SQRT2 = math.sqrt(2.0)
 
 
 @njit(cache=True, inline="always")
-def _octile(j: int, i: int, gj: int, gi: int) -> float:
-    dx = abs(i - gi)
-    dy = abs(j - gj)
-    return (dx + dy) + (SQRT2 - 2.0) * min(dx, dy)
-
-
-@njit(cache=True, inline="always")
 def _passable(c: int, allow_unknown: bool) -> bool:
     return c < INSCRIBED or (allow_unknown and c == NO_INFORMATION)
 
 
 @njit(cache=True)
 def astar_kernel(
-    cost: np.ndarray,
-    sj: int,
-    si: int,
-    gj: int,
-    gi: int,
-    cost_multiplier: float,
-    allow_unknown: bool,
-    unknown_cost: float,
+    free: np.ndarray,
+    factor: np.ndarray,
+    w: int,
+    s: int,
+    goal: int,
     g: np.ndarray,
     parent: np.ndarray,
-    stamp: np.ndarray,
-    closed: np.ndarray,
+    node_sp: np.ndarray,
     query: int,
-    heap_f: np.ndarray,
-    heap_g: np.ndarray,
-    heap_n: np.ndarray,
-) -> tuple[float, int, np.ndarray, np.ndarray, np.ndarray]:
-    """Search from (sj, si) to (gj, gi). Returns (path cost in cells or -1, expansions, and the heap arrays,
-    which may have grown). ``parent`` then links the path back from the goal."""
-    h, w = cost.shape
-    n_cells = h * w
-    s = sj * w + si
-    goal = gj * w + gi
-    stamp[s] = query
+    hk: np.ndarray,
+    hn: np.ndarray,
+) -> tuple[float, int]:
+    """A* over a flat grid padded with one blocked cell on every side (``w`` = padded width).
+
+    ``free`` (uint8) marks passable cells; ``factor`` multiplies the step cost into a cell (empty: 1). An indexed
+    binary heap with decrease-key holds each open cell once; ``node_sp`` packs, per cell, the query number (high
+    32 bits) and the heap position + 1 (low bits; 0 = closed), so one load tells seen / open / closed. The octile
+    heuristic is scaled by 1 + 1e-7 so that ties go to cells nearer the goal; that bounds the length above the
+    optimum by a factor 1 + 1e-7, far inside the benchmark's 1e-5. Returns (cost in cells or -1, expansions);
+    ``parent`` then links the path back from ``goal``."""
+    hscale = 1.0 + 1e-7
+    offs = np.array([1, w, -1, -w, w + 1, w - 1, -w + 1, -w - 1], dtype=np.int64)
+    side_a = np.array([0, 0, 0, 0, 1, -1, 1, -1], dtype=np.int64)
+    side_b = np.array([0, 0, 0, 0, w, w, -w, -w], dtype=np.int64)
+    use_factor = factor.shape[0] > 0
+    qs = query << 32
+    grow = goal // w
+    gcol = goal - grow * w
     g[s] = 0.0
     parent[s] = -1
-    size = 0
-    heap_f[0] = _octile(sj, si, gj, gi)
-    heap_g[0] = 0.0
-    heap_n[0] = s
+    j = s // w
+    i = s - j * w
+    dx = abs(i - gcol)
+    dy = abs(j - grow)
+    hk[0] = ((dx + dy) + (SQRT2 - 2.0) * min(dx, dy)) * hscale
+    hn[0] = s
+    node_sp[s] = qs | 1
     size = 1
-    expansions = 0
-    dj = (0, 1, 0, -1, 1, 1, -1, -1)
-    di = (1, 0, -1, 0, 1, -1, 1, -1)
+    exp = 0
     while size > 0:
-        # pop the smallest f (ties: the larger g first)
-        g0 = heap_g[0]
-        node = heap_n[0]
+        node = hn[0]
         size -= 1
+        node_sp[node] = qs  # closed
         if size > 0:
-            lf = heap_f[size]
-            lg = heap_g[size]
-            ln = heap_n[size]
+            lk = hk[size]
+            ln = hn[size]
             k = 0
             while True:
                 c1 = 2 * k + 1
                 if c1 >= size:
                     break
-                c2 = c1 + 1
                 m = c1
-                if c2 < size and (heap_f[c2] < heap_f[c1] or (heap_f[c2] == heap_f[c1] and heap_g[c2] > heap_g[c1])):
-                    m = c2
-                if heap_f[m] < lf or (heap_f[m] == lf and heap_g[m] > lg):
-                    heap_f[k] = heap_f[m]
-                    heap_g[k] = heap_g[m]
-                    heap_n[k] = heap_n[m]
+                if c1 + 1 < size and hk[c1 + 1] < hk[c1]:
+                    m = c1 + 1
+                if hk[m] < lk:
+                    hk[k] = hk[m]
+                    hn[k] = hn[m]
+                    node_sp[hn[k]] = qs | (k + 1)
                     k = m
                 else:
                     break
-            heap_f[k] = lf
-            heap_g[k] = lg
-            heap_n[k] = ln
-        if closed[node] == query:
-            continue
-        if g0 > g[node]:
-            continue
-        closed[node] = query
-        expansions += 1
+            hk[k] = lk
+            hn[k] = ln
+            node_sp[ln] = qs | (k + 1)
+        exp += 1
         if node == goal:
-            return g0, expansions, heap_f, heap_g, heap_n
-        j = node // w
-        i = node - j * w
+            return g[node], exp
+        g0 = g[node]
         for d in range(8):
-            nj = j + dj[d]
-            ni = i + di[d]
-            if nj < 0 or nj >= h or ni < 0 or ni >= w:
-                continue
-            c = cost[nj, ni]
-            if not _passable(c, allow_unknown):
+            nb = node + offs[d]
+            if free[nb] == 0:
                 continue
             step = 1.0
             if d >= 4:
                 # no corner cutting: both side cells must be passable
-                if not _passable(cost[j, ni], allow_unknown) or not _passable(cost[nj, i], allow_unknown):
+                if free[node + side_a[d]] == 0 or free[node + side_b[d]] == 0:
                     continue
                 step = SQRT2
-            cc = unknown_cost if c == NO_INFORMATION else float(c)
-            if cost_multiplier > 0.0:
-                step = step * (1.0 + cost_multiplier * cc / 252.0)
-            nb = nj * w + ni
+            if use_factor:
+                step *= factor[nb]
             ng = g0 + step
-            if stamp[nb] == query and (closed[nb] == query or ng >= g[nb]):
-                continue
-            stamp[nb] = query
+            sp = node_sp[nb]
+            if (sp >> 32) == query:
+                k = (sp & 0xFFFFFFFF) - 1
+                if k < 0 or ng >= g[nb]:
+                    continue
+                hval = hk[k] - g[nb]
+            else:
+                jj = nb // w
+                ii = nb - jj * w
+                dx = abs(ii - gcol)
+                dy = abs(jj - grow)
+                hval = ((dx + dy) + (SQRT2 - 2.0) * min(dx, dy)) * hscale
+                k = size
+                size += 1
             g[nb] = ng
             parent[nb] = node
-            nf = ng + _octile(nj, ni, gj, gi)
-            if size >= heap_f.shape[0]:
-                cap = min(2 * heap_f.shape[0], 8 * n_cells + 8)
-                nf_ = np.empty(cap)
-                ng_ = np.empty(cap)
-                nn_ = np.empty(cap, dtype=np.int64)
-                nf_[:size] = heap_f[:size]
-                ng_[:size] = heap_g[:size]
-                nn_[:size] = heap_n[:size]
-                heap_f = nf_
-                heap_g = ng_
-                heap_n = nn_
-            k = size
-            size += 1
+            nk = ng + hval
             while k > 0:
-                p = (k - 1) // 2
-                if nf < heap_f[p] or (nf == heap_f[p] and ng > heap_g[p]):
-                    heap_f[k] = heap_f[p]
-                    heap_g[k] = heap_g[p]
-                    heap_n[k] = heap_n[p]
+                p = (k - 1) >> 1
+                if nk < hk[p]:
+                    hk[k] = hk[p]
+                    hn[k] = hn[p]
+                    node_sp[hn[k]] = qs | (k + 1)
                     k = p
                 else:
                     break
-            heap_f[k] = nf
-            heap_g[k] = ng
-            heap_n[k] = nb
-    return -1.0, expansions, heap_f, heap_g, heap_n
+            hk[k] = nk
+            hn[k] = nb
+            node_sp[nb] = qs | (k + 1)
+    return -1.0, exp
+
+
+@njit(cache=True)
+def prepare_grid(
+    cost: np.ndarray,
+    allow_unknown: bool,
+    cost_multiplier: float,
+    unknown_cost: float,
+    free: np.ndarray,
+    factor: np.ndarray,
+) -> None:
+    """Fill the padded flat ``free`` (and ``factor`` when the multiplier is > 0) from a cost grid."""
+    h, w = cost.shape
+    pw = w + 2
+    free[:] = 0
+    for j in range(h):
+        for i in range(w):
+            c = cost[j, i]
+            k = (j + 1) * pw + i + 1
+            if _passable(c, allow_unknown):
+                free[k] = 1
+                if factor.shape[0] > 0:
+                    cc = unknown_cost if c == NO_INFORMATION else float(c)
+                    factor[k] = 1.0 + cost_multiplier * cc / 252.0
 
 
 @njit(cache=True)
@@ -213,6 +218,22 @@ def segment_max_cost(cost: np.ndarray, x0: float, y0: float, x1: float, y1: floa
     return best
 
 
+@njit(cache=True)
+def trace_path(parent: np.ndarray, goal: int) -> np.ndarray:
+    """Flat cell indices from the search's start to ``goal``, following ``parent`` links."""
+    n = 1
+    node = goal
+    while parent[node] >= 0:
+        node = parent[node]
+        n += 1
+    out = np.empty(n, dtype=np.int64)
+    node = goal
+    for k in range(n - 1, -1, -1):
+        out[k] = node
+        node = parent[node]
+    return out
+
+
 @dataclass(frozen=True)
 class PlanResult:
     """The outcome of a query: ``path`` (None when there is none), ``reason`` why not, search statistics."""
@@ -237,53 +258,47 @@ class GridAStar:
         self.unknown_cost = float(unknown_cost)
         self._shape: tuple[int, int] | None = None
         self._query = 0
+        self._prepared: tuple[int, int] | None = None
 
     def _workspace(self, shape: tuple[int, int]) -> None:
         if self._shape != shape:
-            n = shape[0] * shape[1]
+            n = (shape[0] + 2) * (shape[1] + 2)
             self._g = np.zeros(n)
             self._parent = np.zeros(n, dtype=np.int64)
-            self._stamp = np.zeros(n, dtype=np.int64)
-            self._closed = np.zeros(n, dtype=np.int64)
-            cap = max(1024, n // 8)
-            self._hf = np.empty(cap)
-            self._hg = np.empty(cap)
-            self._hn = np.empty(cap, dtype=np.int64)
+            self._sp = np.zeros(n, dtype=np.int64)
+            self._hk = np.empty(n)
+            self._hn = np.empty(n, dtype=np.int64)
+            self._free = np.zeros(n, dtype=np.uint8)
+            self._factor = np.ones(n) if self.cost_multiplier > 0 else np.zeros(0)
             self._shape = shape
             self._query = 0
+            self._prepared = None
 
-    def search(self, cost: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> tuple[float, int, list[int]]:
-        """(cost in cells or -1, expansions, path as flat cell indices from start to goal) between (row, col)s."""
+    def search(
+        self, cost: np.ndarray, start: tuple[int, int], goal: tuple[int, int], same_grid: bool = False
+    ) -> tuple[float, int, np.ndarray]:
+        """(cost in cells or -1, expansions, path as flat cell indices (of ``cost``) from start to goal) between
+        (row, col)s. ``same_grid``: ``cost`` is unchanged since the last search (skips re-reading it)."""
         cost = np.ascontiguousarray(cost, dtype=np.uint8)
-        self._workspace((int(cost.shape[0]), int(cost.shape[1])))
+        h, w = int(cost.shape[0]), int(cost.shape[1])
+        self._workspace((h, w))
+        key = (id(cost), h * w)
+        if not (same_grid and self._prepared == key):
+            prepare_grid(cost, self.allow_unknown, self.cost_multiplier, self.unknown_cost, self._free, self._factor)
+            self._prepared = key
         self._query += 1
-        length, exp, self._hf, self._hg, self._hn = astar_kernel(
-            cost,
-            start[0],
-            start[1],
-            goal[0],
-            goal[1],
-            self.cost_multiplier,
-            self.allow_unknown,
-            self.unknown_cost,
-            self._g,
-            self._parent,
-            self._stamp,
-            self._closed,
-            self._query,
-            self._hf,
-            self._hg,
-            self._hn,
+        pw = w + 2
+        s = (start[0] + 1) * pw + start[1] + 1
+        gl = (goal[0] + 1) * pw + goal[1] + 1
+        length, exp = astar_kernel(
+            self._free, self._factor, pw, s, gl, self._g, self._parent, self._sp, self._query, self._hk, self._hn
         )
         if length < 0:
-            return -1.0, int(exp), []
-        w = cost.shape[1]
-        node = goal[0] * w + goal[1]
-        cells = [node]
-        while self._parent[node] >= 0:
-            node = int(self._parent[node])
-            cells.append(node)
-        return float(length), int(exp), cells[::-1]
+            return -1.0, int(exp), np.zeros(0, dtype=np.int64)
+        padded = trace_path(self._parent, gl)
+        rows = padded // pw - 1
+        cols = padded % pw - 1
+        return float(length), int(exp), rows * w + cols
 
 
 class AStarPlanner:
@@ -344,8 +359,8 @@ class AStarPlanner:
         if not goal_blocked:
             length, expansions, cells = self.search.search(cost, (sj, si), target)
         else:
-            cells = []
-        if not cells and self.goal_tolerance_m > 0:
+            cells = np.zeros(0, dtype=np.int64)
+        if len(cells) == 0 and self.goal_tolerance_m > 0:
             alt = self._nearest_reachable(cm, cost, (sj, si), goal)
             if alt is None:
                 return PlanResult(
@@ -357,13 +372,13 @@ class AStarPlanner:
             target = alt
             length, exp2, cells = self.search.search(cost, (sj, si), target)
             expansions += exp2
-        if not cells:
+        if len(cells) == 0:
             return PlanResult(
                 None, "no path: the goal is not connected to the start", expansions, time.perf_counter() - t0
             )
         w = cost.shape[1]
-        js = np.array([c // w for c in cells])
-        is_ = np.array([c % w for c in cells])
+        js = cells // w
+        is_ = cells % w
         pts = np.stack([cm.origin[0] + (is_ + 0.5) * cm.resolution, cm.origin[1] + (js + 0.5) * cm.resolution], 1)
         pts[0] = start
         if target == (gj, gi):
