@@ -53,3 +53,12 @@ def test_demo_writes_gif_png_and_summary(tmp_path: pathlib.Path, capsys: pytest.
     assert (tmp_path / "demo.gif").read_bytes()[:6] == b"GIF89a"
     assert (tmp_path / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "reached the target" in capsys.readouterr().out
+
+
+def test_plan_command_prints_length_and_draws(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    png = tmp_path / "plan.png"
+    assert main(["plan", "--map", "map2", "--start", "-2", "-2", "--goal", "2", "2", "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "length" in out and "expansions" in out and png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["plan", "--map", "map2", "--start", "1", "1", "--goal", "2", "2"]) == 2
+    assert "lethal" in capsys.readouterr().err

@@ -64,7 +64,9 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     den = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return (lo, hi)
 
 
 _T975 = [
@@ -325,7 +327,8 @@ def evaluate(
         for job in jobs:
             report(_work(job))
     else:
-        ctx = mp.get_context("fork")
+        # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
+        ctx = mp.get_context("spawn")
         with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, pose)) as pool:
             for rec in pool.imap_unordered(_work, jobs, chunksize=max(1, episodes // (8 * workers))):
                 report(rec)

@@ -41,6 +41,8 @@ def astar_kernel(
     query: int,
     hk: np.ndarray,
     hn: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
 ) -> tuple[float, int]:
     """A* over a flat grid padded with one blocked cell on every side (``w`` = padded width).
 
@@ -118,10 +120,8 @@ def astar_kernel(
                     continue
                 hval = hk[k] - g[nb]
             else:
-                jj = nb // w
-                ii = nb - jj * w
-                dx = abs(ii - gcol)
-                dy = abs(jj - grow)
+                dx = abs(cols[nb] - gcol)
+                dy = abs(rows[nb] - grow)
                 hval = ((dx + dy) + (SQRT2 - 2.0) * min(dx, dy)) * hscale
                 k = size
                 size += 1
@@ -269,6 +269,9 @@ class GridAStar:
             self._hk = np.empty(n)
             self._hn = np.empty(n, dtype=np.int64)
             self._free = np.zeros(n, dtype=np.uint8)
+            # row and column of every padded cell, so the heuristic needs no integer division
+            self._rows = (np.arange(n, dtype=np.int32) // (shape[1] + 2)).astype(np.int32)
+            self._cols = (np.arange(n, dtype=np.int32) % (shape[1] + 2)).astype(np.int32)
             self._factor = np.ones(n) if self.cost_multiplier > 0 else np.zeros(0)
             self._shape = shape
             self._query = 0
@@ -291,7 +294,19 @@ class GridAStar:
         s = (start[0] + 1) * pw + start[1] + 1
         gl = (goal[0] + 1) * pw + goal[1] + 1
         length, exp = astar_kernel(
-            self._free, self._factor, pw, s, gl, self._g, self._parent, self._sp, self._query, self._hk, self._hn
+            self._free,
+            self._factor,
+            pw,
+            s,
+            gl,
+            self._g,
+            self._parent,
+            self._sp,
+            self._query,
+            self._hk,
+            self._hn,
+            self._rows,
+            self._cols,
         )
         if length < 0:
             return -1.0, int(exp), np.zeros(0, dtype=np.int64)

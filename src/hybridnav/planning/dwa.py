@@ -33,6 +33,7 @@ from hybridnav.types import Pose2D, Twist
 
 SQRT2 = math.sqrt(2.0)
 UNREACHABLE = 1e9
+_NO_DYNAMIC = np.zeros((0, 5))
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1
     h = j1 - j0
     w = i1 - i0
     dist = np.full((h, w), UNREACHABLE)
-    cap = 16 * h * w + 16
+    cap = 8 * h * w + seeds.shape[0] + 16  # each cell is pushed at most once per neighbour
     hf = np.empty(cap)
     hn = np.empty(cap, dtype=np.int64)
     size = 0
@@ -186,6 +187,49 @@ def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1
     return dist
 
 
+@njit(cache=True)
+def local_maps(
+    cost: np.ndarray, dense: np.ndarray, ox: float, oy: float, res: float, j0: int, j1: int, i0: int, i1: int
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Wavefront maps over the window to the first run of path points (P, 2) inside it, and to its last point
+    (the local goal); returns (path_map, goal_map, index of the local goal in ``dense``, -1 when none inside)."""
+    n = dense.shape[0]
+    first = -1
+    last = -1
+    for k in range(n):
+        i = int(math.floor((dense[k, 0] - ox) / res))
+        j = int(math.floor((dense[k, 1] - oy) / res))
+        inside = j0 <= j < j1 and i0 <= i < i1
+        if inside:
+            if first < 0:
+                first = k
+            last = k
+        elif first >= 0:
+            break
+    if first < 0:
+        return np.empty((1, 1)), np.empty((1, 1)), -1
+    seeds = np.empty((last - first + 1, 2), dtype=np.int64)
+    for k in range(first, last + 1):
+        seeds[k - first, 0] = int(math.floor((dense[k, 1] - oy) / res))
+        seeds[k - first, 1] = int(math.floor((dense[k, 0] - ox) / res))
+    path_map = wavefront(cost, seeds, j0, j1, i0, i1)
+    goal_map = wavefront(cost, seeds[-1:], j0, j1, i0, i1)
+    return path_map, goal_map, last
+
+
+@njit(cache=True)
+def _best(costs: np.ndarray) -> int:
+    """Index of the smallest non-negative cost (the first on ties), -1 when all are invalid (< 0)."""
+    k = -1
+    best = np.inf
+    for q in range(costs.shape[0]):
+        c = costs[q]
+        if c >= 0.0 and c < best:
+            best = c
+            k = q
+    return k
+
+
 @njit(cache=True, inline="always")
 def _lookup(dmap: np.ndarray, x: float, y: float, ox: float, oy: float, res: float, j0: int, i0: int) -> float:
     i = int(math.floor((x - ox) / res)) - i0
@@ -226,6 +270,8 @@ def score_samples(
     ``dyn`` (D, 5) = predicted moving obstacles [x, y, vx, vy, r] (map frame, m, m/s)."""
     h, w = cost.shape
     nw = ws.shape[0]
+    cth = math.cos(th)
+    sth = math.sin(th)
     for a in range(vs.shape[0]):
         v = vs[a]
         for b in range(nw):
@@ -239,22 +285,25 @@ def score_samples(
                 continue
             px = x
             py = y
-            pt = th
             worst = 0
             ok = True
             escaping = weights[9] > 0
             dyn_pen = 0.0
             clear = 1e9
+            # sin/cos of th + om * s * dt by rotating one step at a time (the exact arc, no trig per step)
+            cs = cth
+            sn = sth
+            cstep = math.cos(om * dt)
+            sstep = math.sin(om * dt)
             for s in range(1, n_steps + 1):
                 t = s * dt
+                cs, sn = cs * cstep - sn * sstep, sn * cstep + cs * sstep
                 if abs(om) > 1e-9:
-                    pt = th + om * t
-                    px = x + v / om * (math.sin(pt) - math.sin(th))
-                    py = y - v / om * (math.cos(pt) - math.cos(th))
+                    px = x + v / om * (sn - sth)
+                    py = y - v / om * (cs - cth)
                 else:
-                    pt = th
-                    px = x + v * t * math.cos(th)
-                    py = y + v * t * math.sin(th)
+                    px = x + v * t * cth
+                    py = y + v * t * sth
                 ci = int(math.floor((px - ox) / res))
                 cj = int(math.floor((py - oy) / res))
                 if ci < 0 or cj < 0 or ci >= w or cj >= h:
@@ -286,8 +335,8 @@ def score_samples(
             if pd >= UNREACHABLE or gd >= UNREACHABLE:
                 out[k] = -1.0
                 continue
-            fx = px + weights[3] * math.cos(pt)
-            fy = py + weights[3] * math.sin(pt)
+            fx = px + weights[3] * cs
+            fy = py + weights[3] * sn
             fpd = _lookup(path_map, fx, fy, ox, oy, res, j0, i0)
             fgd = _lookup(goal_map, fx, fy, ox, oy, res, j0, i0)
             if fpd >= UNREACHABLE:
@@ -423,12 +472,19 @@ class DWAPlanner:
         self.config = config or DWAConfig()
         self._forbid = np.zeros(4)
         self._osc_origin: tuple[float, float, float] | None = None
+        self._weights: np.ndarray | None = None
 
     def reset(self) -> None:
         self._forbid[:] = 0
         self._osc_origin = None
 
     def weights(self) -> np.ndarray:
+        """The critic weights vector of :func:`score_samples` (a fresh copy)."""
+        if self._weights is None:
+            self._weights = self._weight_vector()
+        return self._weights.copy()
+
+    def _weight_vector(self) -> np.ndarray:
         c = self.config
         return np.array(
             [
@@ -460,20 +516,10 @@ class DWAPlanner:
         d = np.hypot(path[:, 0] - pose.x, path[:, 1] - pose.y)
         k0 = int(np.argmin(d))
         dense = densify(path[k0:], 0.5 * res)
-        jj = np.floor((dense[:, 1] - cm.origin[1]) / res).astype(np.int64)
-        ii = np.floor((dense[:, 0] - cm.origin[0]) / res).astype(np.int64)
-        inside = (jj >= j0) & (jj < j1) & (ii >= i0) & (ii < i1)
-        if not inside.any():
+        path_map, goal_map, last = local_maps(cm.cost, dense, cm.origin[0], cm.origin[1], res, j0, j1, i0, i1)
+        if last < 0:
             return np.full((1, 1), UNREACHABLE), np.full((1, 1), UNREACHABLE), j0, i0, None
-        # keep the first run of path cells inside the window
-        first = int(np.argmax(inside))
-        out = np.flatnonzero(~inside[first:])
-        last = first + (int(out[0]) if len(out) else len(inside) - first)
-        seeds = np.stack([jj[first:last], ii[first:last]], axis=1)
-        path_map = wavefront(cm.cost, seeds, j0, j1, i0, i1)
-        goal_seed = seeds[-1:]
-        goal_map = wavefront(cm.cost, goal_seed, j0, j1, i0, i1)
-        return path_map, goal_map, j0, i0, dense[last - 1]
+        return path_map, goal_map, j0, i0, dense[last]
 
     def command(
         self, pose: Pose2D, twist: Twist, path: np.ndarray, cm: Costmap, dynamic: np.ndarray | None = None
@@ -494,7 +540,8 @@ class DWAPlanner:
             # close to the goal a point ahead of the robot overshoots it and cancels the goal critic; as ROS
             # does for alignment, score the rollout's end alone
             weights[3] = 0.0
-        start_cost = int(cm.cost_at(np.array([pose.x, pose.y])))
+        sj, si = cm.world_to_cell(pose.x, pose.y)
+        start_cost = int(cm.cost[sj, si]) if cm.in_bounds(sj, si) else LETHAL
         weights[9] = 1.0 if INSCRIBED <= start_cost < LETHAL else 0.0
         score_samples(
             pose.x,
@@ -514,13 +561,12 @@ class DWAPlanner:
             i0,
             weights,
             self._forbid,
-            np.zeros((0, 5)) if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64),
+            _NO_DYNAMIC if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64),
             costs,
         )
-        valid = costs >= 0
-        if not valid.any():
+        k = _best(costs)
+        if k < 0:
             return DWAResult(None, costs, vs, ws, local_goal)
-        k = int(np.argmin(np.where(valid, costs, np.inf)))
         choice = Twist(float(vs[k // len(ws)]), float(ws[k % len(ws)]))
         self._set_oscillation(pose, choice)
         return DWAResult(choice, costs, vs, ws, local_goal)

@@ -1,0 +1,128 @@
+"""Pose sources, the moving-obstacle tracker, the classical navigator in closed loop, the evaluation harness."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from hybridnav.eval.evaluate import evaluate, mean_interval, summarize, wilson_interval, write_outputs
+from hybridnav.planning.costmap import Costmap
+from hybridnav.planning.localization import GroundTruthPose, NoisyPose, OdometryPose, make_pose_source
+from hybridnav.planning.tracker import ObstacleTracker
+from hybridnav.types import LaserScan, Pose2D, Twist
+from hybridnav.world.registry import load_map
+
+
+def test_noisy_pose_has_bounded_drifting_bias_and_gaussian_noise() -> None:
+    src = NoisyPose()
+    src.reset(Pose2D(0, 0, 0), np.random.default_rng(0))
+    errs = []
+    for _ in range(3000):
+        est = src.estimate(Pose2D(1.0, 2.0, 0.5), Twist(0.2, 0.0), 0.1)
+        errs.append((est.x - 1.0, est.y - 2.0, est.theta - 0.5))
+        assert math.hypot(*src.bias[:2]) <= src.bias_max_xy_m + 1e-12
+        assert abs(src.bias[2]) <= src.bias_max_theta_rad + 1e-12
+    e = np.array(errs)
+    step = np.diff(e, axis=0)
+    # consecutive errors differ by the per-step noise (the bias moves slowly)
+    assert np.std(step[:, 0]) == pytest.approx(math.sqrt(2) * 0.02, rel=0.1)
+    assert np.abs(e[:, 0]).max() < 0.2
+
+
+def test_ground_truth_and_odometry_sources() -> None:
+    gt = GroundTruthPose()
+    gt.reset(Pose2D(0, 0, 0), np.random.default_rng(0))
+    assert gt.estimate(Pose2D(1, 2, 3), Twist(), 0.1) == Pose2D(1, 2, 3)
+    odo = OdometryPose(slip_v=0.0, slip_w=0.0)
+    odo.reset(Pose2D(0.0, 0.0, 0.0), np.random.default_rng(0))
+    for _ in range(10):
+        est = odo.estimate(Pose2D(9, 9, 9), Twist(0.2, 0.0), 0.1)  # ignores the measured pose: dead reckoning
+    assert (est.x, est.y) == pytest.approx((0.2, 0.0))
+    drift = OdometryPose(slip_v=0.05, slip_w=0.05)
+    drift.reset(Pose2D(0.0, 0.0, 0.0), np.random.default_rng(1))
+    for _ in range(300):
+        est = drift.estimate(Pose2D(0, 0, 0), Twist(0.2, 0.5), 0.1)
+    assert est != Pose2D(0, 0, 0)
+    with pytest.raises(ValueError, match="did you mean 'noisy'"):
+        make_pose_source("noisey")
+
+
+def test_tracker_estimates_a_moving_cylinder_velocity() -> None:
+    cm = Costmap.from_world(load_map("map1"))
+    tracker = ObstacleTracker(cm)
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    pose = Pose2D(-1.0, 0.0, 0.0)
+    cx, cy, r, vy = 0.0, -0.5, 0.15, 0.2
+    for k in range(12):
+        t = 0.1 * k
+        y = cy + vy * t
+        # exact ranges to a circle from the robot
+        d = np.full(360, np.inf)
+        for j, a in enumerate(angles):
+            dx, dy = math.cos(a), math.sin(a)
+            fx, fy = pose.x - cx, pose.y - y
+            b = fx * dx + fy * dy
+            c = fx * fx + fy * fy - r * r
+            if b < 0 and b * b - c >= 0:
+                d[j] = -b - math.sqrt(b * b - c)
+        markable = tracker.update(pose, Twist(0.0, 0.0), LaserScan(d, angles, 0.12, 3.5), t)
+    pred = tracker.predictions(pose)
+    assert len(pred) == 1
+    x, yy, pvx, pvy, pr = pred[0]
+    # the centre is estimated from the visible arc: within 8 cm along the view ray, 6 cm across it
+    assert x == pytest.approx(cx, abs=0.08) and yy == pytest.approx(cy + vy * 1.1, abs=0.06)
+    assert pvx == pytest.approx(0.0, abs=0.05) and pvy == pytest.approx(vy, abs=0.05)
+    assert 0.08 < pr < 0.3
+    assert not markable[np.isfinite(d)].any()  # a moving track is predicted, not marked
+
+
+def test_wilson_and_mean_intervals() -> None:
+    lo, hi = wilson_interval(198, 200)
+    assert lo < 0.99 < hi and hi <= 1.0 and lo == pytest.approx(0.9643, abs=1e-3)
+    m, (a, b) = mean_interval([1.0, 2.0, 3.0, 4.0])
+    assert m == 2.5 and (a, b) == pytest.approx((2.5 - 3.182 * 1.2910 / 2, 2.5 + 3.182 * 1.2910 / 2), abs=1e-3)
+
+
+@pytest.mark.parametrize("map_name", ["map1", "map3"])
+def test_classical_navigator_reaches_targets_with_noisy_localization(map_name: str, tmp_path: pathlib.Path) -> None:
+    summary, records = evaluate("navigation", map_name, 12, seed=100, workers=2, progress=False)
+    assert summary["episodes"] == 12
+    assert summary["success_rate"] >= 0.8, summary
+    assert 0 < summary["spl"] <= 1
+    for key in (
+        "success_rate",
+        "collision_rate",
+        "timeout_rate",
+        "mean_reward",
+        "mean_time_s",
+        "mean_path_length_m",
+        "spl",
+    ):
+        lo, hi = summary[key + "_ci95"]
+        assert lo <= summary[key] <= hi
+    # the same seeds give the same episodes
+    again, _ = evaluate("navigation", map_name, 3, seed=100, workers=1, progress=False)
+    assert [r.reward for r in records[:3]] == [pytest.approx(x) for x in [r.reward for r in _]]
+    from hybridnav.envs.nav import NavEnv
+
+    written = write_outputs(summary, records, tmp_path / "out.json", NavEnv(map=map_name))
+    data = json.loads((tmp_path / "out.json").read_text())
+    assert data["method"] == "navigation" and data["map"] == map_name
+    assert any(p.endswith(".png") for p in written) and (tmp_path / "out.md").read_text().startswith("| method")
+    assert again["episodes"] == 3
+
+
+def test_summary_from_records_counts_outcomes() -> None:
+    from hybridnav.eval.evaluate import EpisodeRecord
+
+    recs = [
+        EpisodeRecord(i, i, i < 8, i == 8, i == 9, 10.0 * i, 10, 1.0, 1.0, 1.0, 0.5, [0, 0, 0], [1, 1])
+        for i in range(10)
+    ]
+    s = summarize("navigation", "map1", recs)
+    assert (s["success_rate"], s["collision_rate"], s["timeout_rate"]) == (0.8, 0.1, 0.1)
+    assert s["mean_reward"] == 45.0 and s["spl"] == 0.5
