@@ -96,3 +96,21 @@ def test_dwa_rejects_trajectories_into_obstacles() -> None:
     valid = res.costs >= 0
     v_of = np.repeat(res.vs, len(res.ws))
     assert not np.any(valid & (v_of > 0.2))
+
+
+def test_wavefront_equals_astar_distances() -> None:
+    from hybridnav.planning.astar import GridAStar
+    from hybridnav.planning.dwa import UNREACHABLE, wavefront
+
+    rng = np.random.default_rng(3)
+    cost = np.where(rng.random((30, 40)) < 0.2, 254, 0).astype(np.uint8)
+    cost[5, 5] = 0
+    d = wavefront(cost, np.array([[5, 5]]), 0, 30, 0, 40)
+    astar = GridAStar(cost_multiplier=0.0)
+    for _ in range(60):
+        j, i = int(rng.integers(0, 30)), int(rng.integers(0, 40))
+        length, _, _ = astar.search(cost, (5, 5), (j, i))
+        if cost[j, i] >= 253 or length < 0:
+            assert d[j, i] >= UNREACHABLE
+        else:
+            assert d[j, i] == pytest.approx(length, abs=1e-9)

@@ -138,7 +138,7 @@ def dwa_case() -> tuple[Any, Any, Any, Any]:
     return DWAPlanner(), Pose2D(-1.8, -0.2, 0.3), Twist(0.15, 0.2), (res.path.points, cm)
 
 
-def bench_dwa(cycles: int = 200, reference_cycles: int = 20) -> dict[str, Any]:
+def bench_dwa(cycles: int = 1000, reference_cycles: int = 30) -> dict[str, Any]:
     from hybridnav.planning.dwa import dynamic_window, score_reference
 
     dwa, pose, twist, (path, cm) = dwa_case()

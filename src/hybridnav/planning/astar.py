@@ -458,12 +458,34 @@ def shortcut(points: np.ndarray, cm: Costmap) -> np.ndarray:
 
 def densify(points: np.ndarray, step: float) -> np.ndarray:
     """The polyline ``points`` (P, 2) resampled so consecutive points are at most ``step`` apart (ends kept)."""
-    if len(points) < 2:
-        return np.asarray(points, dtype=np.float64)
-    seg = np.hypot(*np.diff(points, axis=0).T)
-    n = np.maximum(1, np.ceil(seg / step).astype(np.int64))
-    parts = [np.linspace(points[q], points[q + 1], int(n[q]), endpoint=False) for q in range(len(points) - 1)]
-    return np.concatenate([*parts, points[-1:]])
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if len(pts) < 2:
+        return pts
+    out: np.ndarray = _densify(pts, float(step))
+    return out
+
+
+@njit(cache=True)
+def _densify(points: np.ndarray, step: float) -> np.ndarray:
+    m = points.shape[0]
+    counts = np.empty(m - 1, dtype=np.int64)
+    total = 1
+    for q in range(m - 1):
+        seg = math.hypot(points[q + 1, 0] - points[q, 0], points[q + 1, 1] - points[q, 1])
+        counts[q] = max(1, int(math.ceil(seg / step)))
+        total += counts[q]
+    out = np.empty((total, 2))
+    k = 0
+    for q in range(m - 1):
+        n = counts[q]
+        for t in range(n):
+            u = t / n
+            out[k, 0] = points[q, 0] + u * (points[q + 1, 0] - points[q, 0])
+            out[k, 1] = points[q, 1] + u * (points[q + 1, 1] - points[q, 1])
+            k += 1
+    out[k, 0] = points[m - 1, 0]
+    out[k, 1] = points[m - 1, 1]
+    return out
 
 
 def movingai_cost_grid(passable: np.ndarray) -> np.ndarray:
