@@ -39,6 +39,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(f"  memory n={r['n_envs']} peak RSS {r['peak_rss_mb']:.0f} MB", file=sys.stderr)
 
     recs = run_sim_bench(quick=args.quick, seed=args.seed, progress=progress)
+    return _emit(recs, args)
+
+
+def _emit(recs: list[dict[str, Any]], args: argparse.Namespace) -> int:
+    """Print the benchmark records as JSON with --json, write them with --out."""
     if args.json:
         print(json.dumps(recs, indent=1))
     if args.out:
@@ -69,12 +74,7 @@ def _bench_planning(args: argparse.Namespace) -> int:
             )
 
         recs = bench_astar(pathlib.Path(args.data) if args.data else None, queries=args.queries, progress=progress)
-    if args.json:
-        print(json.dumps(recs, indent=1))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(recs, f, indent=1)
-    return 0
+    return _emit(recs, args)
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
