@@ -148,6 +148,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from hybridnav.learning.train import TrainConfig, train
+
+    cfg = TrainConfig(
+        map=args.map, beams=args.beams, method=args.method, steps=args.steps, seed=args.seed, n_envs=args.n_envs
+    )
+    summary = train(cfg, args.out, resume=args.resume)
+    ev = summary["final_eval"]
+    print(
+        f"trained {cfg.method} on {cfg.map} ({cfg.beams} beams) for {summary['env_steps']} env steps in "
+        f"{summary['wall_s'] / 60:.1f} min: deterministic success {ev['success_rate']:.2f}, reward "
+        f"{ev['mean_reward']:.1f}; wrote {args.out}/policy.npz"
+    )
+    return 0
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     from hybridnav.world.registry import available_maps, load_map
 
@@ -231,6 +247,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     ev.set_defaults(func=_cmd_evaluate)
+
+    tr = sub.add_parser("train", help="train a policy (SAC, SAC from behavior cloning, or BC alone) with SBX")
+    tr.add_argument("--map", default="map1")
+    tr.add_argument("--beams", type=int, default=24)
+    tr.add_argument("--method", default="sac", choices=["sac", "sac_bc", "bc"])
+    tr.add_argument("--steps", type=int, default=100_000, help="env steps (all envs together)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--n-envs", type=int, default=8, help="robots in the vector env")
+    tr.add_argument("--out", default="runs/train", help="output folder (policy.npz, checkpoint.zip, train.json)")
+    tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    tr.set_defaults(func=_cmd_train)
 
     m = sub.add_parser("maps", help="list the built-in maps (and draw them with --png DIR)")
     m.add_argument("--png", metavar="DIR", help="write a top-down PNG of each map into DIR")

@@ -1,0 +1,1 @@
+"""Learning: SAC (SBX), behavior cloning, demonstrations, and the deployable numpy policy."""

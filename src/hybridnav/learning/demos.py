@@ -1,0 +1,83 @@
+"""Demonstrations: (observation, action) pairs from a scripted expert, saved as ``.npz`` with metadata.
+
+The expert is the classical navigator (A* + DWA) with the ground-truth pose, driving the same env the policy will
+see; each step records the env's observation (Eq. 3 layout) and the expert's command as the normalized action of
+Eq. 1. Format: ``obs`` (N, obs_dim) float32, ``act`` (N, 2) float32, ``episode`` (N,) int, and ``meta`` (JSON:
+map, beams, seeds, source, episodes, success).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.envs.nav import NavEnv
+
+
+@dataclass
+class Demonstrations:
+    obs: np.ndarray
+    act: np.ndarray
+    episode: np.ndarray
+    meta: dict[str, Any]
+
+    def save(self, path: str | pathlib.Path) -> None:
+        path = pathlib.Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(
+            path,
+            obs=self.obs,
+            act=self.act,
+            episode=self.episode,
+            meta=np.frombuffer(json.dumps(self.meta).encode(), dtype=np.uint8),
+        )
+
+    @staticmethod
+    def load(path: str | pathlib.Path) -> Demonstrations:
+        with np.load(path, allow_pickle=False) as z:
+            return Demonstrations(z["obs"], z["act"], z["episode"], json.loads(bytes(z["meta"]).decode()))
+
+
+def record_expert(env: NavEnv, episodes: int, seed: int, only_success: bool = True) -> Demonstrations:
+    """Drive ``episodes`` episodes (seeds seed, seed+1, ...) with the classical navigator on ground truth."""
+    from hybridnav.eval.evaluate import _normalize, make_navigator, observation
+
+    nav = make_navigator("navigation", env, "ground_truth")
+    rc = env.config.robot
+    obs_l, act_l, ep_l = [], [], []
+    n_ok = 0
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed + i))
+        eo, ea = [], []
+        done = False
+        while not done:
+            cmd = nav.act(observation(env, info)).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+            a = np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
+            eo.append(obs)
+            ea.append(a)
+            obs, _, te, tr, info = env.step(a)
+            done = te or tr
+        if info["success"] or not only_success:
+            n_ok += int(info["success"])
+            obs_l.extend(eo)
+            act_l.extend(ea)
+            ep_l.extend([i] * len(eo))
+    meta = {
+        "map": env.config.map,
+        "beams": env.config.lidar.beams,
+        "seeds": [seed, seed + episodes - 1],
+        "source": "classical navigator, ground-truth pose",
+        "episodes": episodes,
+        "successful": n_ok,
+    }
+    return Demonstrations(
+        np.array(obs_l, dtype=np.float32).reshape(-1, env.sim.obs_dim),
+        np.array(act_l, dtype=np.float32).reshape(-1, 2),
+        np.array(ep_l, dtype=np.int64),
+        meta,
+    )

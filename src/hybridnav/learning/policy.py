@@ -1,0 +1,112 @@
+"""The deployable policy: the SAC actor's weights run with numpy alone (no JAX, no torch at run time).
+
+The actor is an MLP (ReLU hidden layers) whose mean head gives the deterministic action ``tanh(mean)`` in
+[-1, 1]^2 (Eq. 1's normalized (v, w)). At deployment the paper multiplies the tanh input by a slope factor in
+(0, 1] to damp oscillation (section 4.3.2, Fig. 22): ``tanh(slope * mean)``.
+
+File format: ``.npz`` with ``W0, b0, W1, b1, ...`` (the mean head last) and ``meta`` (JSON: obs_dim, beams, map,
+method, seed, steps, command, created).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+class PolicyError(ValueError):
+    """A policy file is missing, corrupt, or does not fit the observation it is given."""
+
+
+@dataclass
+class NumpyPolicy:
+    """An MLP actor: ``weights`` [(W (in, out), b (out,)), ...], ReLU between layers, tanh on the output."""
+
+    weights: list[tuple[np.ndarray, np.ndarray]]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.weights[0][0].shape[0])
+
+    def mean(self, obs: np.ndarray) -> np.ndarray:
+        """The pre-tanh mean (..., 2) for observations (..., obs_dim)."""
+        x = np.asarray(obs, dtype=np.float64)
+        if x.shape[-1] != self.obs_dim:
+            beams = self.meta.get("beams", self.obs_dim - 1)
+            raise PolicyError(
+                f"the policy expects {self.obs_dim} observation entries (Target + {beams} ranges), got {x.shape[-1]}; "
+                "use an env with the policy's beam count or resample the scan"
+            )
+        if not np.all(np.isfinite(x)):
+            raise PolicyError("observation has NaN/inf entries; normalize ranges (no return = 1.0) first")
+        for k, (w, b) in enumerate(self.weights):
+            x = x @ w + b
+            if k < len(self.weights) - 1:
+                x = np.maximum(x, 0.0)
+        return x
+
+    def act(self, obs: np.ndarray, slope: float = 1.0) -> np.ndarray:
+        """Deterministic normalized action(s) in [-1, 1]: ``tanh(slope * mean)``, slope in (0, 1]."""
+        if not 0.0 < slope <= 1.0:
+            raise PolicyError(f"tanh slope must be in (0, 1], got {slope}")
+        out: np.ndarray = np.tanh(slope * self.mean(obs))
+        return out.astype(np.float32)
+
+    # ------------------------------------------------------------------------------------------ files
+
+    def save(self, path: str | pathlib.Path) -> pathlib.Path:
+        """Write atomically (temp file + rename), so an interrupted save never leaves a broken policy."""
+        path = pathlib.Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, np.ndarray] = {}
+        for k, (w, b) in enumerate(self.weights):
+            arrays[f"W{k}"] = np.asarray(w, dtype=np.float32)
+            arrays[f"b{k}"] = np.asarray(b, dtype=np.float32)
+        meta = {"created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **self.meta}
+        arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        os.close(fd)
+        try:
+            np.savez(tmp, **arrays)  # type: ignore[arg-type]
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+    @staticmethod
+    def load(path: str | pathlib.Path) -> NumpyPolicy:
+        path = pathlib.Path(path)
+        if not path.exists():
+            raise PolicyError(f"policy file {path} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                n = sum(1 for k in z.files if k.startswith("W"))
+                weights = [(z[f"W{k}"].astype(np.float64), z[f"b{k}"].astype(np.float64)) for k in range(n)]
+                meta = json.loads(bytes(z["meta"]).decode()) if "meta" in z.files else {}
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as e:
+            raise PolicyError(f"{path}: not a hybridnav policy file ({e})") from e
+        if not weights:
+            raise PolicyError(f"{path}: no layers in the policy file")
+        for k in range(1, len(weights)):
+            if weights[k][0].shape[0] != weights[k - 1][0].shape[1]:
+                raise PolicyError(f"{path}: layer {k} does not fit layer {k - 1}")
+        if weights[-1][0].shape[1] != 2:
+            raise PolicyError(f"{path}: the output layer must have 2 units (v, w)")
+        return NumpyPolicy(weights, meta)
+
+
+def from_sbx_params(params: Any, meta: dict[str, Any] | None = None) -> NumpyPolicy:
+    """The deterministic actor of an SBX ``SquashedGaussianActor``: its Dense layers but the last (log std)."""
+    p = params.get("params", params)
+    names = sorted((k for k in p if k.startswith("Dense_")), key=lambda k: int(k.split("_")[1]))
+    layers = [(np.asarray(p[k]["kernel"], dtype=np.float64), np.asarray(p[k]["bias"], dtype=np.float64)) for k in names]
+    return NumpyPolicy(layers[:-1], dict(meta or {}))

@@ -1,0 +1,68 @@
+"""The deployable numpy policy, demonstrations and behavior cloning (SBX)."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+
+from hybridnav.envs.nav import NavEnv
+from hybridnav.learning.policy import NumpyPolicy, PolicyError, from_sbx_params
+
+
+@pytest.fixture(scope="module")
+def demos() -> object:
+    from hybridnav.learning.demos import record_expert
+
+    return record_expert(NavEnv(map="map1"), 12, seed=0)
+
+
+def test_expert_demonstrations_round_trip(demos: object, tmp_path: pathlib.Path) -> None:
+    from hybridnav.learning.demos import Demonstrations
+
+    d = demos
+    assert isinstance(d, Demonstrations)
+    assert d.obs.shape[1] == 25 and d.act.shape == (len(d.obs), 2) and len(d.obs) > 300
+    assert np.all(np.abs(d.act) <= 1.0) and d.meta["successful"] == len(np.unique(d.episode))
+    d.save(tmp_path / "d.npz")
+    e = Demonstrations.load(tmp_path / "d.npz")
+    assert np.array_equal(e.obs, d.obs) and e.meta == d.meta
+
+
+def test_numpy_policy_matches_the_sbx_actor_and_bc_fits_held_out_demos(demos: object, tmp_path: pathlib.Path) -> None:
+    from sbx import SAC
+
+    from hybridnav.envs.sb3 import SB3VecEnv
+    from hybridnav.learning.bc import behavior_clone
+
+    model = SAC("MlpPolicy", SB3VecEnv(2, map="map1"), seed=0, policy_kwargs={"net_arch": [64, 64]})
+    res = behavior_clone(model, demos, iterations=500, rng=np.random.default_rng(0))  # type: ignore[arg-type]
+    assert res.val_mse < 0.1 * res.initial_val_mse and res.val_mse < 0.08
+    pol = from_sbx_params(model.policy.actor_state.params, {"beams": 24})
+    obs = demos.obs[:200]  # type: ignore[attr-defined]
+    ours = pol.act(obs)
+    theirs = np.asarray(model.policy.predict(obs, deterministic=True)[0])
+    np.testing.assert_allclose(ours, theirs, atol=1e-5)
+    pol.save(tmp_path / "p.npz")
+    back = NumpyPolicy.load(tmp_path / "p.npz")
+    np.testing.assert_allclose(back.act(obs), ours, atol=1e-6)
+    assert back.meta["beams"] == 24 and "created" in back.meta
+    # the paper's tanh slope damps the command
+    assert np.all(np.abs(back.act(obs, slope=0.5)) <= np.abs(back.act(obs)) + 1e-7)
+
+
+def test_policy_errors_are_clear(tmp_path: pathlib.Path) -> None:
+    with pytest.raises(PolicyError, match="does not exist"):
+        NumpyPolicy.load(tmp_path / "none.npz")
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(PolicyError, match="not a hybridnav policy"):
+        NumpyPolicy.load(tmp_path / "bad.npz")
+    rng = np.random.default_rng(0)
+    pol = NumpyPolicy([(rng.normal(size=(25, 8)), np.zeros(8)), (rng.normal(size=(8, 2)), np.zeros(2))], {"beams": 24})
+    with pytest.raises(PolicyError, match="expects 25 observation entries"):
+        pol.act(np.zeros(51))
+    with pytest.raises(PolicyError, match="NaN"):
+        pol.act(np.full(25, np.nan))
+    with pytest.raises(PolicyError, match="slope"):
+        pol.act(np.zeros(25), slope=1.5)
