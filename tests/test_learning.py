@@ -66,3 +66,21 @@ def test_policy_errors_are_clear(tmp_path: pathlib.Path) -> None:
         pol.act(np.full(25, np.nan))
     with pytest.raises(PolicyError, match="slope"):
         pol.act(np.zeros(25), slope=1.5)
+
+
+def test_bc_from_the_observation_only_expert_drives_to_targets() -> None:
+    from sbx import SAC
+
+    from hybridnav.envs.sb3 import SB3VecEnv
+    from hybridnav.learning.bc import behavior_clone
+    from hybridnav.learning.demos import record_seeker
+    from hybridnav.learning.train import evaluate_policy
+
+    demos = record_seeker(NavEnv(map="map1"), 12, seed=1000)
+    assert demos.meta["successful"] >= 10
+    model = SAC("MlpPolicy", SB3VecEnv(2, map="map1"), seed=0, policy_kwargs={"net_arch": [128, 128]})
+    untrained = evaluate_policy(from_sbx_params(model.policy.actor_state.params), {"map": "map1"}, 10, seed=7)
+    behavior_clone(model, demos, iterations=500, rng=np.random.default_rng(0))
+    trained = evaluate_policy(from_sbx_params(model.policy.actor_state.params), {"map": "map1"}, 10, seed=7)
+    assert trained["success_rate"] >= 0.8 > untrained["success_rate"]
+    assert trained["mean_reward"] > untrained["mean_reward"]

@@ -42,6 +42,81 @@ class Demonstrations:
             return Demonstrations(z["obs"], z["act"], z["episode"], json.loads(bytes(z["meta"]).decode()))
 
 
+class TargetSeeker:
+    """An expert that acts on what the policy sees: with the target in view, steer to centre its column and
+    drive, slowing and turning away for close LiDAR returns; without it, turn in place (left) to search. Its
+    actions are a function of the observation, so a policy can imitate them."""
+
+    def __init__(self, env: NavEnv) -> None:
+        self.env = env
+        self.half_fov = np.radians(env.config.camera.hfov_deg) / 2
+        self.angles = env.sim.angles
+        self.max_r = env.config.lidar.max_range_m
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        k = len(self.angles)
+        target = float(obs[0])
+        ranges = np.asarray(obs[1 : 1 + k], dtype=np.float64) * self.max_r
+        if target > 1.0:  # not visible
+            return np.array([-1.0 + 2.0 * 0.5, 0.8], dtype=np.float32)  # v = 0, turn left
+        bearing = -target * self.half_fov  # image right = robot's right = negative bearing
+        fx, fy = np.cos(bearing), np.sin(bearing)
+        a = np.arctan2(np.sin(self.angles), np.cos(self.angles))
+        # returns near the target's bearing at about the target's distance are the target: no repulsion
+        near_target = np.abs(np.arctan2(np.sin(a - bearing), np.cos(a - bearing))) < np.radians(35)
+        close = (ranges < 0.6) & ~near_target
+        if close.any():
+            push = 0.25 * (1.0 / np.maximum(ranges[close], 0.05) - 1.0 / 0.6)
+            fx -= float(np.sum(push * np.cos(a[close])))
+            fy -= float(np.sum(push * np.sin(a[close])))
+        heading = float(np.arctan2(fy, fx))
+        w = float(np.clip(2.0 * heading / np.pi * 1.6, -1.0, 1.0))
+        front = (np.abs(a) < np.radians(30)) & ~near_target
+        front_min = float(ranges[front].min()) if front.any() else self.max_r
+        speed = max(0.0, np.cos(heading)) * min(1.0, front_min / 0.4)
+        if abs(heading) > np.radians(60):
+            speed = 0.0
+        vmin, vmax = self.env.config.robot.min_v_mps, self.env.config.robot.max_v_mps
+        v = speed * vmax
+        return np.array([2.0 * (v - vmin) / (vmax - vmin) - 1.0, w], dtype=np.float32)
+
+
+def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = True) -> Demonstrations:
+    """Demonstrations of :class:`TargetSeeker` (acts on the observation alone)."""
+    expert = TargetSeeker(env)
+    obs_l, act_l, ep_l = [], [], []
+    n_ok = 0
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        eo, ea = [], []
+        done = False
+        while not done:
+            a = expert.act(obs)
+            eo.append(obs)
+            ea.append(a)
+            obs, _, te, tr, info = env.step(a)
+            done = te or tr
+        if info["success"] or not only_success:
+            n_ok += int(info["success"])
+            obs_l.extend(eo)
+            act_l.extend(ea)
+            ep_l.extend([i] * len(eo))
+    meta = {
+        "map": env.config.map,
+        "beams": env.config.lidar.beams,
+        "seeds": [seed, seed + episodes - 1],
+        "source": "target seeker (observation-only expert)",
+        "episodes": episodes,
+        "successful": n_ok,
+    }
+    return Demonstrations(
+        np.array(obs_l, dtype=np.float32).reshape(-1, env.sim.obs_dim),
+        np.array(act_l, dtype=np.float32).reshape(-1, 2),
+        np.array(ep_l, dtype=np.int64),
+        meta,
+    )
+
+
 def record_expert(env: NavEnv, episodes: int, seed: int, only_success: bool = True) -> Demonstrations:
     """Drive ``episodes`` episodes (seeds seed, seed+1, ...) with the classical navigator on ground truth."""
     from hybridnav.eval.evaluate import _normalize, make_navigator, observation

@@ -135,9 +135,10 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         if cfg.method in ("sac_bc", "bc"):
             from hybridnav.envs.nav import NavEnv
             from hybridnav.learning.bc import behavior_clone
-            from hybridnav.learning.demos import record_expert
+            from hybridnav.learning.demos import record_seeker
 
-            demos = record_expert(NavEnv(**env_kwargs), cfg.demo_episodes, seed=10_000 + cfg.seed)
+            # the observation-only expert: its actions are a function of what the policy sees
+            demos = record_seeker(NavEnv(**env_kwargs), cfg.demo_episodes, seed=10_000 + cfg.seed)
             demos.save(out / "demos.npz")
             bc = behavior_clone(model, demos, iterations=cfg.bc_iterations, rng=np.random.default_rng(cfg.seed))
             meta["bc"] = asdict(bc) | {"pairs": int(len(demos.obs))}
