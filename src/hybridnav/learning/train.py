@@ -44,6 +44,8 @@ class TrainConfig:
     target_entropy: float = -2.0
     demo_episodes: int = 20
     bc_iterations: int = 500
+    #: sac_bc: update only the critics for this many env steps, so an untrained critic does not undo the BC actor
+    critic_warmup_steps: int = 20_000
     log_every: int = 5_000
     eval_every: int = 20_000
     eval_episodes: int = 20
@@ -142,6 +144,7 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             demos.save(out / "demos.npz")
             bc = behavior_clone(model, demos, iterations=cfg.bc_iterations, rng=np.random.default_rng(cfg.seed))
             meta["bc"] = asdict(bc) | {"pairs": int(len(demos.obs))}
+
             if progress:
                 print(
                     f"BC on {len(demos.obs)} pairs: held-out MSE {bc.initial_val_mse:.3f} -> {bc.val_mse:.4f}",
