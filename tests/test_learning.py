@@ -78,7 +78,15 @@ def test_bc_from_the_observation_only_expert_drives_to_targets() -> None:
 
     demos = record_seeker(NavEnv(map="map1"), 12, seed=1000)
     assert demos.meta["successful"] >= 10
-    model = SAC("MlpPolicy", SB3VecEnv(2, map="map1"), seed=0, policy_kwargs={"net_arch": [128, 128]})
+    # SAC's actor schedule is 0 here, as in sac_bc's critic warm-up: BC must train at its own rate anyway
+    model = SAC(
+        "MlpPolicy",
+        SB3VecEnv(2, map="map1"),
+        seed=0,
+        learning_rate=lambda _: 0.0,
+        qf_learning_rate=3e-4,
+        policy_kwargs={"net_arch": [128, 128]},
+    )
     untrained = evaluate_policy(from_sbx_params(model.policy.actor_state.params), {"map": "map1"}, 10, seed=7)
     behavior_clone(model, demos, iterations=500, rng=np.random.default_rng(0))
     trained = evaluate_policy(from_sbx_params(model.policy.actor_state.params), {"map": "map1"}, 10, seed=7)

@@ -26,8 +26,12 @@ def behavior_clone(
     batch_size: int = 256,
     val_fraction: float = 0.2,
     rng: np.random.Generator | None = None,
+    learning_rate: float = 3e-4,
 ) -> BCResult:
-    """Fit ``model``'s actor (an SBX SAC) to ``demos`` in place; the validation split is whole episodes."""
+    """Fit ``model``'s actor (an SBX SAC) to ``demos`` in place; the validation split is whole episodes.
+
+    The actor's optimizer runs at ``learning_rate`` here whatever SAC's schedule says (SAC sets its own rate
+    again at its next update)."""
     import jax
     import jax.numpy as jnp
 
@@ -38,6 +42,7 @@ def behavior_clone(
     tr_o, tr_a = demos.obs[~val], demos.act[~val]
     va_o, va_a = (demos.obs[val], demos.act[val]) if val.any() else (tr_o, tr_a)
     state = model.policy.actor_state
+    state.opt_state.hyperparams["learning_rate"] = learning_rate
     actor = model.policy.actor
 
     def loss_fn(params: Any, o: Any, a: Any) -> Any:
