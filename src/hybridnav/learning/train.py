@@ -119,10 +119,19 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         if hist_path.exists():
             history = json.loads(hist_path.read_text()).get("history", [])
     else:
+        lr: Any = cfg.learning_rate
+        if cfg.method == "sac_bc" and cfg.critic_warmup_steps > 0:
+            warm = min(1.0, cfg.critic_warmup_steps / max(cfg.steps, 1))
+
+            def lr(progress_remaining: float) -> float:
+                # the actor keeps its BC weights (rate 0) until the critics have learned something
+                return 0.0 if 1.0 - progress_remaining < warm else cfg.learning_rate
+
         model = SAC(
             "MlpPolicy",
             venv,
-            learning_rate=cfg.learning_rate,
+            learning_rate=lr,
+            qf_learning_rate=cfg.learning_rate,
             buffer_size=cfg.buffer_size,
             batch_size=cfg.batch_size,
             gamma=cfg.gamma,
