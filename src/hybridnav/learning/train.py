@@ -46,6 +46,9 @@ class TrainConfig:
     bc_iterations: int = 500
     #: sac_bc: update only the critics for this many env steps, so an untrained critic does not undo the BC actor
     critic_warmup_steps: int = 20_000
+    #: SAC's temperature: "auto" learns it from 1.0; "auto_X" from X (sac_bc starts low so the entropy bonus does
+    #: not swamp the cloned actor); a float fixes it
+    ent_coef: str = "auto"
     log_every: int = 5_000
     eval_every: int = 20_000
     eval_episodes: int = 20
@@ -132,6 +135,7 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             venv,
             learning_rate=lr,
             qf_learning_rate=cfg.learning_rate,
+            ent_coef=cfg.ent_coef,
             buffer_size=cfg.buffer_size,
             batch_size=cfg.batch_size,
             gamma=cfg.gamma,
