@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -81,9 +82,15 @@ class TargetSeeker:
         return np.array([2.0 * (v - vmin) / (vmax - vmin) - 1.0, w], dtype=np.float32)
 
 
-def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = True) -> Demonstrations:
-    """Demonstrations of :class:`TargetSeeker` (acts on the observation alone)."""
-    expert = TargetSeeker(env)
+#: an expert: (episode index, observation, info) -> normalized action (Eq. 1), called every step
+Expert = Callable[[int, np.ndarray, dict[str, Any]], np.ndarray]
+
+
+def record(
+    env: NavEnv, expert: Expert, episodes: int, seed: int, source: str, only_success: bool = True
+) -> Demonstrations:
+    """Drive ``episodes`` episodes (env seeds seed, seed+1, ...) with ``expert`` and keep the (obs, action) pairs
+    of the successful ones (all, with ``only_success=False``)."""
     obs_l, act_l, ep_l = [], [], []
     n_ok = 0
     for i in range(episodes):
@@ -91,7 +98,7 @@ def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = Tr
         eo, ea = [], []
         done = False
         while not done:
-            a = expert.act(obs)
+            a = expert(i, obs, info)
             eo.append(obs)
             ea.append(a)
             obs, _, te, tr, info = env.step(a)
@@ -105,7 +112,7 @@ def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = Tr
         "map": env.config.map,
         "beams": env.config.lidar.beams,
         "seeds": [seed, seed + episodes - 1],
-        "source": "target seeker (observation-only expert)",
+        "source": source,
         "episodes": episodes,
         "successful": n_ok,
     }
@@ -114,6 +121,19 @@ def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = Tr
         np.array(act_l, dtype=np.float32).reshape(-1, 2),
         np.array(ep_l, dtype=np.int64),
         meta,
+    )
+
+
+def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = True) -> Demonstrations:
+    """Demonstrations of :class:`TargetSeeker` (acts on the observation alone)."""
+    seeker = TargetSeeker(env)
+    return record(
+        env,
+        lambda _i, obs, _info: seeker.act(obs),
+        episodes,
+        seed,
+        "target seeker (observation-only expert)",
+        only_success,
     )
 
 
@@ -123,36 +143,13 @@ def record_expert(env: NavEnv, episodes: int, seed: int, only_success: bool = Tr
 
     nav = make_navigator("navigation", env, "ground_truth")
     rc = env.config.robot
-    obs_l, act_l, ep_l = [], [], []
-    n_ok = 0
-    for i in range(episodes):
-        obs, info = env.reset(seed=seed + i)
-        nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed + i))
-        eo, ea = [], []
-        done = False
-        while not done:
-            cmd = nav.act(observation(env, info)).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
-            a = np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
-            eo.append(obs)
-            ea.append(a)
-            obs, _, te, tr, info = env.step(a)
-            done = te or tr
-        if info["success"] or not only_success:
-            n_ok += int(info["success"])
-            obs_l.extend(eo)
-            act_l.extend(ea)
-            ep_l.extend([i] * len(eo))
-    meta = {
-        "map": env.config.map,
-        "beams": env.config.lidar.beams,
-        "seeds": [seed, seed + episodes - 1],
-        "source": "classical navigator, ground-truth pose",
-        "episodes": episodes,
-        "successful": n_ok,
-    }
-    return Demonstrations(
-        np.array(obs_l, dtype=np.float32).reshape(-1, env.sim.obs_dim),
-        np.array(act_l, dtype=np.float32).reshape(-1, 2),
-        np.array(ep_l, dtype=np.int64),
-        meta,
-    )
+    current = [-1]
+
+    def act(i: int, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if current[0] != i:  # a new episode: aim the navigator at its target
+            current[0] = i
+            nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed + i))
+        cmd = nav.act(observation(env, info)).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+        return np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
+
+    return record(env, act, episodes, seed, "classical navigator, ground-truth pose", only_success)
