@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import pathlib
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -137,23 +138,28 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from hybridnav.envs.nav import NavEnv
     from hybridnav.eval.evaluate import env_kwargs_for, evaluate, markdown_table, write_outputs
 
+    options: dict[str, object] = {}
+    if args.policy:
+        options["policy"] = args.policy
+    if args.slope != 1.0:
+        options["slope"] = args.slope
     summary, records = evaluate(
-        args.method, args.map, args.episodes, seed=args.seed, workers=args.workers, pose=args.pose
+        args.method, args.map, args.episodes, seed=args.seed, workers=args.workers, pose=args.pose, options=options
     )
     print(markdown_table([summary]), end="")
     if args.json:
-        env = NavEnv(**env_kwargs_for(args.method, args.map))
+        env = NavEnv(**env_kwargs_for(args.method, args.map, options=options))
         for p in write_outputs(summary, records, args.json, env):
             print(f"wrote {p}")
     return 0
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from hybridnav.learning.train import TrainConfig, train
+    from hybridnav.learning.train import train
 
-    cfg = TrainConfig(
-        map=args.map, beams=args.beams, method=args.method, steps=args.steps, seed=args.seed, n_envs=args.n_envs
-    )
+    cli = {"map": args.map, "beams": args.beams, "method": args.method, "steps": args.steps, "seed": args.seed}
+    cli |= {"n_envs": args.n_envs, "demos": args.demos}
+    cfg = _train_config(args, cli)
     summary = train(cfg, args.out, resume=args.resume)
     ev = summary["final_eval"]
     print(
@@ -161,6 +167,63 @@ def _cmd_train(args: argparse.Namespace) -> int:
         f"{summary['wall_s'] / 60:.1f} min: deterministic success {ev['success_rate']:.2f}, reward "
         f"{ev['mean_reward']:.1f}; wrote {args.out}/policy.npz"
     )
+    return 0
+
+
+def _train_config(args: argparse.Namespace, cli: dict[str, Any]) -> Any:
+    """A TrainConfig from ``--config`` YAML, then the flags given (unknown YAML keys name the close matches)."""
+    from hybridnav.config import from_mapping
+    from hybridnav.learning.train import TrainConfig
+
+    extra: dict[str, Any] = {}
+    if args.config:
+        import yaml
+
+        with open(args.config) as f:
+            extra = dict(yaml.safe_load(f) or {})
+    return from_mapping(TrainConfig, {**extra, **{k: v for k, v in cli.items() if v is not None}})
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from hybridnav.learning.experiment import beams_experiment
+
+    base = _train_config(args, {"steps": args.steps, "n_envs": args.n_envs})
+    res = beams_experiment(args.out, args.maps, args.beams, args.methods, args.seeds, base)
+    print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
+    print(f"wrote {args.out}/curves.csv, summary.md, summary.json and {len(res['maps'])} maps' PNGs")
+    return 0
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.learning.demos import record_expert, record_seeker
+
+    env = NavEnv(map=args.map, lidar={"beams": args.beams})
+    rec = record_seeker if args.expert == "seeker" else record_expert
+    d = rec(env, args.episodes, seed=args.seed)
+    d.save(args.out)
+    print(
+        f"{d.meta['successful']}/{args.episodes} successful episodes, {len(d)} pairs "
+        f"from {d.meta['source']}; wrote {args.out}"
+    )
+    return 0
+
+
+def _cmd_teleop(args: argparse.Namespace) -> int:
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.learning import teleop as tp
+
+    env = NavEnv(map=args.map, lidar={"beams": args.beams})
+    print(tp.__doc__)
+
+    def show(text: str) -> None:
+        sys.stdout.write("\x1b[H\x1b[2J" + text)
+        sys.stdout.flush()
+
+    with tp.Terminal() as term:
+        d = tp.teleop(env, args.episodes, seed=args.seed, keys=term.keys, show=show)
+    d.save(args.out)
+    print(f"{d.meta['successful']}/{args.episodes} successful episodes, {len(d)} pairs; wrote {args.out}")
     return 0
 
 
@@ -234,7 +297,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_cmd_plan)
 
     ev = sub.add_parser("evaluate", help="run seeded closed-loop episodes of a method; metrics with 95%% CIs")
-    ev.add_argument("--method", default="navigation", help="navigator: navigation (A* + DWA)")
+    ev.add_argument(
+        "--method",
+        default="navigation",
+        help="navigator: navigation (A* + DWA), or a learned policy: sac, sac_bc, bc (with --policy)",
+    )
+    ev.add_argument(
+        "--policy", help="learned methods: a policy .npz (default: the shipped policy of --map, if there is one)"
+    )
+    ev.add_argument("--slope", type=float, default=1.0, help="learned methods: tanh slope factor in (0, 1] (Fig. 22)")
     ev.add_argument("--map", default="map2", help="map name or file")
     ev.add_argument("--episodes", type=int, default=50)
     ev.add_argument("--seed", type=int, default=0, help="episode i resets the env with seed + i")
@@ -249,15 +320,47 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=_cmd_evaluate)
 
     tr = sub.add_parser("train", help="train a policy (SAC, SAC from behavior cloning, or BC alone) with SBX")
-    tr.add_argument("--map", default="map1")
-    tr.add_argument("--beams", type=int, default=24)
-    tr.add_argument("--method", default="sac", choices=["sac", "sac_bc", "bc"])
-    tr.add_argument("--steps", type=int, default=100_000, help="env steps (all envs together)")
-    tr.add_argument("--seed", type=int, default=0)
-    tr.add_argument("--n-envs", type=int, default=8, help="robots in the vector env")
+    tr.add_argument("--map", default=None, help="map (default map1)")
+    tr.add_argument("--beams", type=int, default=None, help="LiDAR beams (default 24)")
+    tr.add_argument("--method", default=None, choices=["sac", "sac_bc", "bc"], help="default sac")
+    tr.add_argument("--steps", type=int, default=None, help="env steps, all envs together (default 100000)")
+    tr.add_argument("--seed", type=int, default=None, help="default 0")
+    tr.add_argument("--n-envs", type=int, default=None, help="robots in the vector env (default 8)")
+    tr.add_argument("--demos", default=None, help="sac_bc / bc: demonstrations .npz (default: record the seeker)")
+    tr.add_argument("--config", default=None, help="YAML of TrainConfig fields (the flags above override it)")
     tr.add_argument("--out", default="runs/train", help="output folder (policy.npz, checkpoint.zip, train.json)")
     tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     tr.set_defaults(func=_cmd_train)
+
+    ex = sub.add_parser("experiment", help="the paper's training experiments (LiDAR beams; SAC vs SAC+BC)")
+    exs = ex.add_subparsers(dest="experiment", metavar="EXPERIMENT")
+    eb = exs.add_parser("beams", help="reward curves for each map x beams x method x seed (PNG + CSV)")
+    eb.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
+    eb.add_argument("--beams", nargs="+", type=int, default=[24, 50, 100])
+    eb.add_argument("--methods", nargs="+", default=["sac", "sac_bc"], choices=["sac", "sac_bc"])
+    eb.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    eb.add_argument("--steps", type=int, default=None, help="env steps per run (default: TrainConfig's)")
+    eb.add_argument("--n-envs", type=int, default=None)
+    eb.add_argument("--config", default=None, help="YAML of TrainConfig fields shared by every run")
+    eb.add_argument("--out", default="runs/experiment_beams")
+    eb.set_defaults(func=_cmd_experiment)
+
+    rc = sub.add_parser("record", help="record demonstrations from a scripted expert (.npz)")
+    rc.add_argument("--map", default="map1")
+    rc.add_argument("--beams", type=int, default=24)
+    rc.add_argument("--expert", default="seeker", choices=["seeker", "navigator"])
+    rc.add_argument("--episodes", type=int, default=20)
+    rc.add_argument("--seed", type=int, default=10_000)
+    rc.add_argument("--out", default="demos.npz")
+    rc.set_defaults(func=_cmd_record)
+
+    tp = sub.add_parser("teleop", help="drive with the arrow keys in this terminal and record demonstrations")
+    tp.add_argument("--map", default="map1")
+    tp.add_argument("--beams", type=int, default=24)
+    tp.add_argument("--episodes", type=int, default=20)
+    tp.add_argument("--seed", type=int, default=10_000)
+    tp.add_argument("--out", default="teleop_demos.npz")
+    tp.set_defaults(func=_cmd_teleop)
 
     m = sub.add_parser("maps", help="list the built-in maps (and draw them with --png DIR)")
     m.add_argument("--png", metavar="DIR", help="write a top-down PNG of each map into DIR")
@@ -269,10 +372,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s")
+    logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # "no TPU" notices on every CPU machine
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
-    rc: int = args.func(args)
+    try:
+        rc: int = args.func(args)
+    except (ValueError, FileNotFoundError) as e:  # ConfigError, PolicyError and bad files: say what, not a trace
+        if args.verbose:
+            raise
+        print(f"hybridnav {args.command}: error: {e}", file=sys.stderr)
+        return 2
     return rc
 
 

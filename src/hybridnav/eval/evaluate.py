@@ -11,6 +11,7 @@ around the target, by A* on the static map), each with a t-based 95% interval.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -141,10 +142,11 @@ def summarize(method: str, map_name: str, records: list[EpisodeRecord], extra: d
 
 # ---------------------------------------------------------------------------------------------- navigators
 
-NavigatorFactory = Callable[[NavEnv, str], Navigator]
+#: (env, pose source name, options) -> navigator; options carry e.g. ``policy`` (a file or a map name)
+NavigatorFactory = Callable[[NavEnv, str, dict[str, Any]], Navigator]
 
 
-def _classical(env: NavEnv, pose: str) -> Navigator:
+def _classical(env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
     from hybridnav.planning.localization import make_pose_source
     from hybridnav.planning.navigator import ClassicalNavigator
 
@@ -160,13 +162,44 @@ def _classical(env: NavEnv, pose: str) -> Navigator:
     )
 
 
-METHODS: dict[str, NavigatorFactory] = {"navigation": _classical}
+def _policy(method: str, env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
+    from hybridnav.navigation.policy import PolicyNavigator, load_policy
+
+    policy = load_policy(options.get("policy") or env.config.map, method)
+    rc = env.config.robot
+    return PolicyNavigator(
+        policy,
+        max_v_mps=rc.max_v_mps,
+        min_v_mps=rc.min_v_mps,
+        max_w_radps=rc.max_w_radps,
+        max_range_m=env.config.lidar.max_range_m,
+        target_absent_value=env.config.observation.target_absent_value,
+        slope=float(options.get("slope", 1.0)),
+    )
 
 
-def make_navigator(method: str, env: NavEnv, pose: str = "noisy") -> Navigator:
+#: every method ``evaluate`` can run; the learned ones ("sac", "sac_bc", "bc") take ``policy`` (file or map name)
+POLICY_METHODS = ("sac", "sac_bc", "bc")
+METHODS: dict[str, NavigatorFactory] = {
+    "navigation": _classical,
+    **{m: functools.partial(_policy, m) for m in POLICY_METHODS},
+}
+
+
+def make_navigator(method: str, env: NavEnv, pose: str = "noisy", options: dict[str, Any] | None = None) -> Navigator:
+    """The navigator for ``method`` driving ``env`` (``options``: method-specific, e.g. ``policy``, ``slope``)."""
     if method not in METHODS:
         raise ConfigError(unknown_name_message("method", method, METHODS))
-    return METHODS[method](env, pose)
+    return METHODS[method](env, pose, dict(options or {}))
+
+
+def policy_beams(method: str, options: dict[str, Any] | None, map_name: str) -> int | None:
+    """The LiDAR beam count a learned method's policy reads (None for other methods)."""
+    if method not in POLICY_METHODS:
+        return None
+    from hybridnav.navigation.policy import load_policy
+
+    return load_policy((options or {}).get("policy") or map_name, method).obs_dim - 1
 
 
 def observation(env: NavEnv, info: dict[str, Any]) -> NavObservation:
@@ -262,10 +295,10 @@ def _normalize(v: float, lo: float, hi: float) -> float:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(method: str, env_kwargs: dict[str, Any], pose: str) -> None:
+def _init_worker(method: str, env_kwargs: dict[str, Any], pose: str, options: dict[str, Any]) -> None:
     env = NavEnv(**env_kwargs)
     _WORKER["env"] = env
-    _WORKER["nav"] = make_navigator(method, env, pose)
+    _WORKER["nav"] = make_navigator(method, env, pose, options)
 
 
 def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
@@ -273,10 +306,14 @@ def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
     return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep)
 
 
-def env_kwargs_for(method: str, map_name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+def env_kwargs_for(
+    method: str, map_name: str, overrides: dict[str, Any] | None = None, options: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The env a method is evaluated in: the map, and the LiDAR the method reads (a policy: its beam count)."""
     kw: dict[str, Any] = {"map": map_name}
-    if method in DEFAULT_BEAMS:
-        kw["lidar"] = {"beams": DEFAULT_BEAMS[method]}
+    beams = policy_beams(method, options, map_name) or DEFAULT_BEAMS.get(method)
+    if beams:
+        kw["lidar"] = {"beams": beams}
     for k, v in (overrides or {}).items():
         if isinstance(v, dict) and isinstance(kw.get(k), dict):
             kw[k] = {**kw[k], **v}
@@ -295,12 +332,18 @@ def evaluate(
     env_overrides: dict[str, Any] | None = None,
     keep_trajectories: int = 9,
     progress: bool = True,
+    options: dict[str, Any] | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
-    """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records."""
+    """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
+
+    ``options`` go to the method (learned methods: ``policy`` = a policy file or a map name for the shipped
+    one, ``slope`` = the tanh slope factor)."""
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
-    kw = env_kwargs_for(method, map_name, env_overrides)
-    NavEnv(**kw)  # fail here, in the parent, on a bad configuration
+    options = dict(options or {})
+    kw = env_kwargs_for(method, map_name, env_overrides, options)
+    # fail here, in the parent, on a bad configuration, method or policy (a failing pool initializer restarts forever)
+    make_navigator(method, NavEnv(**kw), pose, options)
     jobs = [(i, seed, i < keep_trajectories) for i in range(episodes)]
     workers = workers if workers is not None else min(mp.cpu_count(), 8)
     t0 = time.perf_counter()
@@ -323,13 +366,13 @@ def evaluate(
         )
 
     if workers <= 1:
-        _init_worker(method, kw, pose)
+        _init_worker(method, kw, pose, options)
         for job in jobs:
             report(_work(job))
     else:
         # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
         ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, pose)) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, pose, options)) as pool:
             for rec in pool.imap_unordered(_work, jobs, chunksize=max(1, episodes // (8 * workers))):
                 report(rec)
     if progress:
@@ -345,6 +388,7 @@ def evaluate(
             "wall_s": time.perf_counter() - t0,
             "env": kw,
             "localization": _pose_params(pose),
+            "options": {k: str(v) for k, v in options.items()},
         },
     )
     return summary, records

@@ -1,14 +1,18 @@
 """Demonstrations: (observation, action) pairs from a scripted expert, saved as ``.npz`` with metadata.
 
-The expert is the classical navigator (A* + DWA) with the ground-truth pose, driving the same env the policy will
-see; each step records the env's observation (Eq. 3 layout) and the expert's command as the normalized action of
-Eq. 1. Format: ``obs`` (N, obs_dim) float32, ``act`` (N, 2) float32, ``episode`` (N,) int, and ``meta`` (JSON:
-map, beams, seeds, source, episodes, success).
+Experts: :class:`TargetSeeker` (acts on the observation alone, so a policy can imitate it), the classical
+navigator (A* + DWA) on the ground-truth pose, and a human at the keyboard (``hybridnav teleop``). Each step
+records the env's observation (Eq. 3 layout) and the command as the normalized action of Eq. 1.
+
+Format (``.npz``): ``obs`` (N, obs_dim) float32, ``act`` (N, 2) float32, ``episode`` (N,) int64; for seeding a
+replay buffer also ``reward`` (N,) float32, ``next_obs`` (N, obs_dim) float32 and ``terminated`` (N,) bool;
+``meta`` is JSON (map, beams, seeds, source, episodes, successful).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,46 +29,102 @@ class Demonstrations:
     act: np.ndarray
     episode: np.ndarray
     meta: dict[str, Any]
+    reward: np.ndarray | None = None
+    next_obs: np.ndarray | None = None
+    terminated: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+    @property
+    def has_transitions(self) -> bool:
+        """Whether rewards and next observations were recorded (needed to seed a replay buffer)."""
+        return self.reward is not None and self.next_obs is not None and self.terminated is not None
 
     def save(self, path: str | pathlib.Path) -> None:
         path = pathlib.Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
+        extra: dict[str, np.ndarray] = {}
+        if self.reward is not None and self.next_obs is not None and self.terminated is not None:
+            extra = {"reward": self.reward, "next_obs": self.next_obs, "terminated": self.terminated}
+        tmp = path.with_name(path.name + ".tmp.npz")
         np.savez_compressed(
-            path,
+            tmp,
             obs=self.obs,
             act=self.act,
             episode=self.episode,
             meta=np.frombuffer(json.dumps(self.meta).encode(), dtype=np.uint8),
+            **extra,  # type: ignore[arg-type]
         )
+        os.replace(tmp, path)
 
     @staticmethod
     def load(path: str | pathlib.Path) -> Demonstrations:
-        with np.load(path, allow_pickle=False) as z:
-            return Demonstrations(z["obs"], z["act"], z["episode"], json.loads(bytes(z["meta"]).decode()))
+        """Read a ``.npz`` written by :meth:`save` (or by hand in the same format)."""
+        try:
+            z = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"{path}: not a demonstrations .npz ({e})") from e
+        with z:
+            missing = [k for k in ("obs", "act", "episode", "meta") if k not in z.files]
+            if missing:
+                raise ValueError(f"{path}: demonstrations need arrays obs, act, episode, meta; missing {missing}")
+            d = Demonstrations(z["obs"], z["act"], z["episode"], json.loads(bytes(z["meta"]).decode()))
+            if all(k in z.files for k in ("reward", "next_obs", "terminated")):
+                d.reward, d.next_obs, d.terminated = z["reward"], z["next_obs"], z["terminated"]
+        if d.obs.ndim != 2 or d.act.shape != (len(d.obs), 2) or d.episode.shape != (len(d.obs),):
+            raise ValueError(f"{path}: shapes obs {d.obs.shape}, act {d.act.shape}, episode {d.episode.shape} disagree")
+        return d
+
+    def concat(self, other: Demonstrations) -> Demonstrations:
+        """Both sets of pairs in one (episode numbers of ``other`` shifted after this one's)."""
+        if self.obs.shape[1] != other.obs.shape[1]:
+            raise ValueError(f"observation sizes differ: {self.obs.shape[1]} vs {other.obs.shape[1]}")
+        shift = int(self.episode.max()) + 1 if len(self.episode) else 0
+        both = self.has_transitions and other.has_transitions
+        return Demonstrations(
+            np.concatenate([self.obs, other.obs]),
+            np.concatenate([self.act, other.act]),
+            np.concatenate([self.episode, other.episode + shift]),
+            {**self.meta, "sources": [self.meta.get("source"), other.meta.get("source")]},
+            np.concatenate([self.reward, other.reward]) if both else None,  # type: ignore[list-item]
+            np.concatenate([self.next_obs, other.next_obs]) if both else None,  # type: ignore[list-item]
+            np.concatenate([self.terminated, other.terminated]) if both else None,  # type: ignore[list-item]
+        )
 
 
 class TargetSeeker:
     """An expert that acts on what the policy sees: with the target in view, steer to centre its column and
-    drive, slowing and turning away for close LiDAR returns; without it, turn in place (left) to search. Its
-    actions are a function of the observation, so a policy can imitate them."""
+    drive, slowing and turning away from close LiDAR returns (except those around the target's bearing, which
+    are the target itself); without it, search by driving a left arc (heading ``search_heading_deg`` to the
+    left of straight ahead) with the same obstacle avoidance, which also gets it out from behind an occluding
+    obstacle. Its actions are a function of the observation, so a policy can imitate them.
 
-    def __init__(self, env: NavEnv) -> None:
+    On 60 episodes each (seeds 1000-1059, 24 beams) it reaches the target in 100 % (map1), 80 % (map2) and
+    83 % (map3) of them; turning in place instead when the target is hidden gave 100 %, 70 % and 67 %.
+    """
+
+    def __init__(self, env: NavEnv, search_heading_deg: float = 25.0, target_cone_deg: float = 35.0) -> None:
         self.env = env
         self.half_fov = np.radians(env.config.camera.hfov_deg) / 2
-        self.angles = env.sim.angles
+        self.angles = np.arctan2(np.sin(env.sim.angles), np.cos(env.sim.angles))
         self.max_r = env.config.lidar.max_range_m
+        self.search = np.radians(search_heading_deg)
+        self.cone = np.radians(target_cone_deg)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        """Normalized action (Eq. 1) for one observation (Eq. 3 layout)."""
         k = len(self.angles)
         target = float(obs[0])
         ranges = np.asarray(obs[1 : 1 + k], dtype=np.float64) * self.max_r
-        if target > 1.0:  # not visible
-            return np.array([-1.0 + 2.0 * 0.5, 0.8], dtype=np.float32)  # v = 0, turn left
-        bearing = -target * self.half_fov  # image right = robot's right = negative bearing
+        a = self.angles
+        if target > 1.0:  # not visible: search
+            bearing = float(self.search)
+            near_target = np.zeros(k, dtype=bool)
+        else:
+            bearing = -target * self.half_fov  # image right = robot's right = negative bearing
+            near_target = np.abs(np.arctan2(np.sin(a - bearing), np.cos(a - bearing))) < self.cone
         fx, fy = np.cos(bearing), np.sin(bearing)
-        a = np.arctan2(np.sin(self.angles), np.cos(self.angles))
-        # returns near the target's bearing at about the target's distance are the target: no repulsion
-        near_target = np.abs(np.arctan2(np.sin(a - bearing), np.cos(a - bearing))) < np.radians(35)
         close = (ranges < 0.6) & ~near_target
         if close.any():
             push = 0.25 * (1.0 / np.maximum(ranges[close], 0.05) - 1.0 / 0.6)
@@ -91,23 +151,34 @@ def record(
 ) -> Demonstrations:
     """Drive ``episodes`` episodes (env seeds seed, seed+1, ...) with ``expert`` and keep the (obs, action) pairs
     of the successful ones (all, with ``only_success=False``)."""
-    obs_l, act_l, ep_l = [], [], []
+    obs_l: list[np.ndarray] = []
+    act_l: list[np.ndarray] = []
+    ep_l: list[int] = []
+    rew_l: list[float] = []
+    nxt_l: list[np.ndarray] = []
+    term_l: list[bool] = []
     n_ok = 0
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i)
-        eo, ea = [], []
+        eo, ea, er, en, et = [], [], [], [], []
         done = False
         while not done:
-            a = expert(i, obs, info)
+            a = np.asarray(expert(i, obs, info), dtype=np.float32)
             eo.append(obs)
             ea.append(a)
-            obs, _, te, tr, info = env.step(a)
+            obs, r, te, tr, info = env.step(a)
+            er.append(float(r))
+            en.append(obs)
+            et.append(bool(te))
             done = te or tr
         if info["success"] or not only_success:
             n_ok += int(info["success"])
             obs_l.extend(eo)
             act_l.extend(ea)
             ep_l.extend([i] * len(eo))
+            rew_l.extend(er)
+            nxt_l.extend(en)
+            term_l.extend(et)
     meta = {
         "map": env.config.map,
         "beams": env.config.lidar.beams,
@@ -121,6 +192,9 @@ def record(
         np.array(act_l, dtype=np.float32).reshape(-1, 2),
         np.array(ep_l, dtype=np.int64),
         meta,
+        np.array(rew_l, dtype=np.float32),
+        np.array(nxt_l, dtype=np.float32).reshape(-1, env.sim.obs_dim),
+        np.array(term_l, dtype=bool),
     )
 
 

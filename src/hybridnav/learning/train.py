@@ -32,7 +32,8 @@ class TrainConfig:
     steps: int = 100_000
     seed: int = 0
     n_envs: int = 8
-    net_arch: tuple[int, ...] = (256, 256)
+    #: 64x64 trains ~2.6x faster than 256x256 here and reached the same success on map1
+    net_arch: tuple[int, ...] = (64, 64)
     learning_rate: float = 3e-4
     batch_size: int = 256
     buffer_size: int = 300_000
@@ -43,16 +44,27 @@ class TrainConfig:
     gradient_steps: int = 2
     target_entropy: float = -2.0
     demo_episodes: int = 20
+    #: sac_bc / bc: a demonstrations .npz (e.g. from ``hybridnav teleop``) instead of recording the target seeker
+    demos: str | None = None
     bc_iterations: int = 500
     #: sac_bc: update only the critics for this many env steps, so an untrained critic does not undo the BC actor
-    critic_warmup_steps: int = 20_000
-    #: SAC's temperature: "auto" learns it from 1.0; "auto_X" from X (sac_bc starts low so the entropy bonus does
-    #: not swamp the cloned actor); a float fixes it
-    ent_coef: str = "auto"
+    critic_warmup_steps: int = 10_000
+    #: sac_bc: weight lam of the BC term kept in the actor loss (TD3+BC style, scaled by mean|Q|); 0 = the paper's
+    #: plain "BC, then SAC"
+    bc_weight: float = 0.4
+    #: sac_bc: lam decays linearly to 0 over this many actor updates (gradient steps)
+    bc_decay_updates: int = 40_000
+    #: sac_bc: write the demonstrations' transitions into the replay buffer before training
+    demo_replay: bool = True
+    #: SAC's temperature: "auto" learns it from 1.0 (Eq. 9); "auto_X" from X; a number fixes it. None: "auto" for
+    #: sac, "0.005" for sac_bc (a learned temperature starting at 1.0 or 0.01 made the cloned actor collapse)
+    ent_coef: str | None = None
     log_every: int = 5_000
-    eval_every: int = 20_000
-    eval_episodes: int = 20
+    eval_every: int = 10_000
+    eval_episodes: int = 40
     checkpoint_every: int = 20_000
+    #: write TensorBoard event files to ``out``/tb (losses, temperature, episode reward / success, evaluations)
+    tensorboard: bool = True
     env_overrides: dict[str, Any] = field(default_factory=dict)
 
 
@@ -83,6 +95,40 @@ def evaluate_policy(
     return {"success_rate": succ / episodes, "mean_reward": float(np.mean(rew))}
 
 
+def config_changes(cfg: TrainConfig) -> dict[str, Any]:
+    """The fields of ``cfg`` that differ from the defaults, other than those the command line names."""
+    base = asdict(TrainConfig())
+    return {
+        k: v
+        for k, v in asdict(cfg).items()
+        if v != base[k] and k not in ("map", "beams", "method", "steps", "seed", "demos")
+    }
+
+
+def train_command(cfg: TrainConfig, out: str | pathlib.Path) -> str:
+    """The ``hybridnav train`` command line that reproduces ``cfg`` (``--config`` YAML for the other fields)."""
+    cmd = f"hybridnav train --map {cfg.map} --beams {cfg.beams} --method {cfg.method} "
+    if cfg.method != "bc":
+        cmd += f"--steps {cfg.steps} "
+    cmd += f"--seed {cfg.seed} --out {out}"
+    if cfg.demos:
+        cmd += f" --demos {cfg.demos}"
+    changes = config_changes(cfg)
+    if changes:
+        cmd += " --config CONFIG.yaml  # CONFIG.yaml: " + json.dumps(changes)
+    return cmd
+
+
+def _ent_coef(text: str) -> str | float:
+    """SBX's ent_coef: "auto" / "auto_X" stay strings, a number is a fixed temperature."""
+    if text == "auto" or text.startswith("auto_"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f'ent_coef must be "auto", "auto_X" or a number, got {text!r}') from None
+
+
 def _atomic_save(model: Any, path: pathlib.Path) -> None:
     """Save the model next to ``path`` and rename it over ``path``: a crash never leaves half a checkpoint."""
     tmp = path.with_name(path.stem + ".tmp.zip")
@@ -95,7 +141,11 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
     from sbx import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from hybridnav.envs.nav import NavEnv
     from hybridnav.envs.sb3 import SB3VecEnv
+    from hybridnav.learning.bc import behavior_clone
+    from hybridnav.learning.demos import Demonstrations, record_seeker
+    from hybridnav.learning.sacbc import sac_with_bc, seed_replay_buffer
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -109,13 +159,39 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         "beams": cfg.beams,
         "method": cfg.method,
         "seed": cfg.seed,
-        "command": f"hybridnav train --map {cfg.map} --beams {cfg.beams} --method {cfg.method} "
-        f"--steps {cfg.steps} --seed {cfg.seed} --out {out}",
+        "command": train_command(cfg, out),
+        "config_changes": config_changes(cfg),
     }
     history: list[dict[str, Any]] = []
     t_start = time.perf_counter()
+    demos_path = out / "demos.npz"
+    demos: Demonstrations | None = None
+    sac_cls: Any = SAC
+    if cfg.method in ("sac_bc", "bc"):
+        if resume and demos_path.exists():
+            demos = Demonstrations.load(demos_path)
+        elif cfg.demos:
+            demos = Demonstrations.load(cfg.demos)
+            want = int(np.prod(venv.observation_space.shape or (0,)))
+            if demos.obs.shape[1] != want:
+                raise ValueError(
+                    f"{cfg.demos}: observations have {demos.obs.shape[1]} entries, the env {want} "
+                    f"(Target + {cfg.beams} beams); record them with --beams {demos.obs.shape[1] - 1} or train with it"
+                )
+            demos.save(demos_path)
+        else:
+            # the observation-only expert: its actions are a function of what the policy sees
+            demos = record_seeker(NavEnv(**env_kwargs), cfg.demo_episodes, seed=10_000 + cfg.seed)
+            if len(demos) == 0:
+                raise ValueError(
+                    f"the target seeker reached the target in none of its {cfg.demo_episodes} demonstration episodes "
+                    f"on {cfg.map}; raise demo_episodes or task.max_steps, or pass recorded demos"
+                )
+            demos.save(demos_path)
+        if cfg.method == "sac_bc" and cfg.bc_weight > 0:
+            sac_cls = sac_with_bc(demos, cfg.bc_weight, cfg.bc_decay_updates, cfg.batch_size)
     if resume and ckpt.exists():
-        model = SAC.load(ckpt, env=venv)
+        model = sac_cls.load(ckpt, env=venv)
         if buf.exists():
             model.load_replay_buffer(buf)
         hist_path = out / "train.json"
@@ -130,12 +206,12 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
                 # the actor keeps its BC weights (rate 0) until the critics have learned something
                 return 0.0 if 1.0 - progress_remaining < warm else cfg.learning_rate
 
-        model = SAC(
+        model = sac_cls(
             "MlpPolicy",
             venv,
             learning_rate=lr,
             qf_learning_rate=cfg.learning_rate,
-            ent_coef=cfg.ent_coef,
+            ent_coef=_ent_coef(cfg.ent_coef or ("0.005" if cfg.method == "sac_bc" else "auto")),
             buffer_size=cfg.buffer_size,
             batch_size=cfg.batch_size,
             gamma=cfg.gamma,
@@ -145,24 +221,35 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             target_entropy=cfg.target_entropy,
             seed=cfg.seed,
             policy_kwargs={"net_arch": list(cfg.net_arch)},
+            tensorboard_log=str(out / "tb") if cfg.tensorboard else None,
             verbose=0,
         )
-        if cfg.method in ("sac_bc", "bc"):
-            from hybridnav.envs.nav import NavEnv
-            from hybridnav.learning.bc import behavior_clone
-            from hybridnav.learning.demos import record_seeker
-
-            # the observation-only expert: its actions are a function of what the policy sees
-            demos = record_seeker(NavEnv(**env_kwargs), cfg.demo_episodes, seed=10_000 + cfg.seed)
-            demos.save(out / "demos.npz")
+        if demos is not None:
             bc = behavior_clone(model, demos, iterations=cfg.bc_iterations, rng=np.random.default_rng(cfg.seed))
             meta["bc"] = asdict(bc) | {"pairs": int(len(demos.obs))}
+            if cfg.method == "sac_bc" and cfg.demo_replay:
+                meta["demo_transitions_in_buffer"] = seed_replay_buffer(model, demos)
 
             if progress:
                 print(
                     f"BC on {len(demos.obs)} pairs: held-out MSE {bc.initial_val_mse:.3f} -> {bc.val_mse:.4f}",
                     file=sys.stderr,
                 )
+
+    best_path = out / "best.json"
+    best: dict[str, Any] = json.loads(best_path.read_text()) if resume and best_path.exists() else {}
+
+    def keep_if_best(pol: NumpyPolicy, ev: dict[str, float], steps: int) -> None:
+        """Model selection on the evaluation seeds (50 000 + i, disjoint from ``hybridnav evaluate``'s)."""
+        score = (ev["success_rate"], ev["mean_reward"])
+        if best and score <= (best["success_rate"], best["mean_reward"]):
+            return
+        best.clear()
+        best.update(ev | {"steps": steps})
+        pol.save(out / "best_policy.npz")
+        tmp = best_path.with_name("best.json.tmp")
+        tmp.write_text(json.dumps(best))
+        os.replace(tmp, best_path)
 
     def policy_now() -> NumpyPolicy:
         return from_sbx_params(model.policy.actor_state.params, {**meta, "steps": int(model.num_timesteps)})
@@ -175,6 +262,7 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             self.acc = np.zeros(cfg.n_envs)
             self.t0 = time.perf_counter()
             self.s0 = model.num_timesteps
+            self.g0 = int(getattr(model, "_n_updates", 0))
             self.next_log = model.num_timesteps + cfg.log_every
             self.next_eval = model.num_timesteps + cfg.eval_every
             self.next_ckpt = model.num_timesteps + cfg.checkpoint_every
@@ -193,18 +281,23 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
                 sps = (n - self.s0) / max(el, 1e-9)
                 eta = (cfg.steps - n) / max(sps, 1e-9)
                 grad = model._n_updates if hasattr(model, "_n_updates") else 0
+                gps = (grad - self.g0) / max(el, 1e-9)
                 rec = {
                     "steps": n,
                     "env_steps_per_s": sps,
+                    "gradient_steps_per_s": gps,
                     "gradient_steps": int(grad),
                     "mean_reward": float(np.mean(self.returns)) if self.returns else None,
                     "success_rate": float(np.mean(self.success)) if self.success else None,
                     "wall_s": time.perf_counter() - t_start,
                 }
                 history.append(rec)
+                if rec["mean_reward"] is not None:
+                    self.logger.record("rollout/mean_reward_100", rec["mean_reward"])
+                    self.logger.record("rollout/success_rate_100", rec["success_rate"])
                 if progress:
                     print(
-                        f"{n:>8d} steps  {sps:7.0f} env steps/s  {grad:>7d} grad steps  reward "
+                        f"{n:>8d} steps  {sps:7.0f} env steps/s  {gps:6.0f} grad steps/s  reward "
                         f"{rec['mean_reward'] if rec['mean_reward'] is not None else float('nan'):8.1f}  success "
                         f"{rec['success_rate'] if rec['success_rate'] is not None else float('nan'):.2f}  "
                         f"ETA {eta / 60:5.1f} min",
@@ -212,8 +305,13 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
                     )
             if n >= self.next_eval:
                 self.next_eval += cfg.eval_every
-                ev = evaluate_policy(policy_now(), env_kwargs, cfg.eval_episodes, seed=50_000)
+                pol = policy_now()
+                ev = evaluate_policy(pol, env_kwargs, cfg.eval_episodes, seed=50_000)
                 history.append({"steps": n, "eval": ev})
+                keep_if_best(pol, ev, n)
+                self.logger.record("eval/success_rate", ev["success_rate"])
+                self.logger.record("eval/mean_reward", ev["mean_reward"])
+                self.logger.dump(n)
                 if progress:
                     print(
                         f"{n:>8d} steps  eval: success {ev['success_rate']:.2f}, reward {ev['mean_reward']:.1f}",
@@ -227,16 +325,24 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
 
     remaining = max(0, cfg.steps - int(model.num_timesteps))
     if cfg.method != "bc" and remaining > 0:
-        model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=False)
+        model.learn(
+            total_timesteps=remaining,
+            callback=Progress(),
+            reset_num_timesteps=False,
+            tb_log_name=cfg.method,
+            log_interval=20,
+        )
         _atomic_save(model, ckpt)
         model.save_replay_buffer(buf)
     policy = policy_now()
     policy.save(out / "policy.npz")
     final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)
+    keep_if_best(policy, final, int(model.num_timesteps))
     summary = {
         "config": asdict(cfg),
         "meta": meta,
         "final_eval": final,
+        "best_eval": dict(best),
         "history": history,
         "env_steps": int(model.num_timesteps),
         "wall_s": time.perf_counter() - t_start,

@@ -1,0 +1,190 @@
+"""Training (SBX SAC on the vector env), SAC+BC pieces, teleop recording, and the policy navigator."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from hybridnav.envs.nav import NavEnv
+from hybridnav.learning.policy import NumpyPolicy, PolicyError
+
+
+def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path) -> None:
+    from hybridnav.learning.train import TrainConfig, evaluate_policy, train
+
+    cfg = TrainConfig(
+        map="map1",
+        method="sac",
+        steps=32_000,
+        net_arch=(64, 64),
+        log_every=4_000,
+        eval_every=16_000,
+        checkpoint_every=16_000,
+        eval_episodes=10,
+    )
+    out = tmp_path / "run"
+    s = train(cfg, out, progress=False)
+    assert s["env_steps"] == 32_000
+    logs = [h for h in s["history"] if "mean_reward" in h and h["mean_reward"] is not None]
+    # the training return over the last 100 episodes rises well above the first window's
+    assert logs[-1]["mean_reward"] > logs[0]["mean_reward"] + 30.0
+    assert all(h["env_steps_per_s"] > 0 for h in logs)
+    untrained = TrainConfig(map="map1", method="sac", steps=0, net_arch=(64, 64), eval_episodes=10)
+    s0 = train(untrained, tmp_path / "untrained", progress=False)
+    pol = NumpyPolicy.load(out / "policy.npz")
+    env_kw = {"map": "map1", "lidar": {"beams": 24}}
+    after = evaluate_policy(pol, env_kw, 10, seed=123)
+    before = evaluate_policy(NumpyPolicy.load(tmp_path / "untrained" / "policy.npz"), env_kw, 10, seed=123)
+    assert after["mean_reward"] > before["mean_reward"] + 20.0
+    assert s0["env_steps"] == 0
+    # files: the deployable policy, the best one by evaluation, the checkpoint + buffer, the summary
+    for name in ("policy.npz", "best_policy.npz", "best.json", "checkpoint.zip", "replay_buffer.pkl", "train.json"):
+        assert (out / name).exists(), name
+    assert pol.meta["steps"] == 32_000 and pol.meta["method"] == "sac"
+    # resuming continues from the checkpoint's step count, not from zero
+    more = TrainConfig(**{**cfg.__dict__, "steps": 36_000})
+    s2 = train(more, out, resume=True, progress=False)
+    assert s2["env_steps"] == 36_000
+    hist = json.loads((out / "train.json").read_text())["history"]
+    assert hist[0]["steps"] == 4_000 and hist[-1]["steps"] >= 36_000
+
+
+def test_demonstrations_seed_the_replay_buffer_and_the_bc_term_pulls_towards_them() -> None:
+    import jax
+
+    from hybridnav.envs.sb3 import SB3VecEnv
+    from hybridnav.learning.demos import record_seeker
+    from hybridnav.learning.sacbc import sac_with_bc, seed_replay_buffer
+
+    demos = record_seeker(NavEnv(map="map1"), 3, seed=1000)
+    assert demos.has_transitions and len(demos.reward) == len(demos)
+    # the recorded transitions chain: each next observation is the following step's observation
+    same_ep = demos.episode[1:] == demos.episode[:-1]
+    np.testing.assert_array_equal(demos.next_obs[:-1][same_ep], demos.obs[1:][same_ep])
+    assert demos.terminated.sum() == demos.meta["successful"]
+    cls = sac_with_bc(demos, weight=1000.0, decay_updates=10**9, batch_size=64)
+    model = cls("MlpPolicy", SB3VecEnv(4, map="map1"), seed=0, policy_kwargs={"net_arch": [32, 32]}, learning_starts=0)
+    added = seed_replay_buffer(model, demos)
+    rb = model.replay_buffer
+    assert added >= len(demos) and rb.pos * rb.n_envs == added
+    stored = rb.rewards[: rb.pos].ravel()[: len(demos)]
+    np.testing.assert_allclose(stored, demos.reward, rtol=1e-6)
+
+    def bc_error() -> float:
+        mode = model.policy.actor_state.apply_fn(model.policy.actor_state.params, demos.obs).mode()
+        return float(np.mean((np.asarray(mode) - demos.act) ** 2))
+
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(None, []))
+    before = bc_error()
+    model.train(gradient_steps=200, batch_size=64)  # SAC updates on the demo buffer with a dominant BC term
+    jax.block_until_ready(model.policy.actor_state.params)
+    assert bc_error() < 0.5 * before
+    with pytest.raises(ValueError, match="decay_updates"):
+        sac_with_bc(demos, weight=1.0, decay_updates=0)
+
+
+def test_teleop_records_an_operator_who_drives_to_the_target(tmp_path: pathlib.Path) -> None:
+    from hybridnav.learning.demos import Demonstrations
+    from hybridnav.learning.teleop import TeleopState, apply_keys, ascii_view, decode_keys, teleop
+
+    assert decode_keys("\x1b[A\x1b[Dxw q") == ["up", "left", "up", "stop", "quit"]
+    st = apply_keys(TeleopState(), ["up"] * 10 + ["left"], 0.05, 0.4, (-0.22, 0.22), 2.5)
+    assert st.v == pytest.approx(0.22) and st.w == pytest.approx(0.4)
+
+    env = NavEnv(map="map1")
+
+    def operator() -> list[str]:
+        """Presses keys like a person watching the robot: turn towards the target, then drive."""
+        x, y, th = env.sim.poses[0]
+        gx, gy = env.sim.tgt[0, :2]
+        err = math.atan2(math.sin(math.atan2(gy - y, gx - x) - th), math.cos(math.atan2(gy - y, gx - x) - th))
+        keys = ["stop"]
+        if abs(err) > 0.3:
+            keys += ["left"] * 3 if err > 0 else ["right"] * 3
+        else:
+            keys += ["up"] * 5 + (["left"] if err > 0.05 else ["right"] if err < -0.05 else [])
+        return keys
+
+    frames: list[str] = []
+    d = teleop(env, 3, seed=0, keys=operator, realtime=False, show=frames.append)
+    assert d.meta["source"].startswith("keyboard teleop") and d.meta["successful"] == 3
+    assert len(np.unique(d.episode)) == 3 and np.all(np.abs(d.act) <= 1.0)
+    assert frames and "@" in frames[0] and "T" in frames[0]
+    d.save(tmp_path / "teleop.npz")
+    assert len(Demonstrations.load(tmp_path / "teleop.npz")) == len(d)
+    _, info = env.reset(seed=0)
+    assert ascii_view(env, info).count("\n") >= 24
+
+
+def test_policy_navigator_equals_the_policy_in_the_env_and_reads_real_scans() -> None:
+    from hybridnav.eval.evaluate import evaluate
+    from hybridnav.learning.train import evaluate_policy
+    from hybridnav.navigation.policy import PolicyNavigator
+    from hybridnav.types import LaserScan, NavObservation, Pose2D
+
+    pol = NumpyPolicy.load(_shipped("map1"))
+    summary, records = evaluate("sac_bc", "map1", 6, seed=50_000, workers=1, progress=False, options={"policy": "map1"})
+    direct = evaluate_policy(pol, {"map": "map1", "lidar": {"beams": pol.obs_dim - 1}}, 6, seed=50_000)
+    assert summary["success_rate"] == pytest.approx(direct["success_rate"])
+    # the same episodes up to float rounding (the navigator rebuilds the observation from the scan in float64)
+    assert np.mean([r.reward for r in records]) == pytest.approx(direct["mean_reward"], rel=1e-3)
+
+    nav = PolicyNavigator(pol, 0.22, -0.22, 2.5, 3.5)
+    k = 360
+    ranges = np.full(k, np.inf)
+    ranges[15] = np.nan  # a broken reading counts as an obstacle at the minimum range
+    scan = LaserScan(ranges, np.linspace(0, 2 * np.pi, k, endpoint=False), 0.12, 3.5)
+    o = nav.observation(NavObservation(scan=scan, pose=Pose2D(0, 0, 0), target_column=None))
+    assert o.shape == (pol.obs_dim,) and o[0] == 2.0  # absent target
+    assert o[2] == pytest.approx(0.12 / 3.5) and np.all(np.delete(o[1:], 1) == 1.0)  # 360 -> 24 beams
+    cmd = nav.act(NavObservation(scan=scan, pose=Pose2D(0, 0, 0), target_column=0.1))
+    assert -0.22 <= cmd.v <= 0.22 and abs(cmd.w) <= 2.5
+    with pytest.raises(PolicyError, match="no pretrained sac policy"):
+        evaluate("sac", "turtlebot3_world", 1, workers=1, progress=False)
+
+
+def _shipped(name: str) -> pathlib.Path:
+    from hybridnav.navigation.policy import shipped_policy_path
+
+    return shipped_policy_path(name)
+
+
+def test_beams_experiment_writes_curves_plots_and_resumes(tmp_path: pathlib.Path) -> None:
+    import csv
+
+    from hybridnav.learning.experiment import beams_experiment
+    from hybridnav.learning.train import TrainConfig
+
+    base = TrainConfig(
+        steps=1_600,
+        n_envs=4,
+        learning_starts=400,
+        log_every=400,
+        eval_every=10**9,
+        eval_episodes=2,
+        checkpoint_every=10**9,
+        demo_episodes=3,
+        bc_iterations=20,
+        critic_warmup_steps=400,
+        env_overrides={"task": {"max_steps": 200}},
+        tensorboard=False,
+    )
+    kw = {"maps": ["map1"], "beams": [8, 12], "methods": ["sac", "sac_bc"], "seeds": [0], "base": base}
+    res = beams_experiment(tmp_path, progress=False, **kw)  # type: ignore[arg-type]
+    assert len(res["runs"]) == 4 and {r["beams"] for r in res["runs"]} == {8, 12}
+    with open(tmp_path / "curves.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {(r["beams"], r["method"]) for r in rows} == {("8", "sac"), ("12", "sac"), ("8", "sac_bc"), ("12", "sac_bc")}
+    assert all(int(r["steps"]) % 400 == 0 for r in rows)
+    for name in ("map1_beams.png", "map1_bc.png", "summary.md", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    # a second call finds every run finished and trains nothing
+    stamp = (tmp_path / "runs" / "map1_8_sac_s0" / "train.json").stat().st_mtime_ns
+    beams_experiment(tmp_path, progress=False, **kw)  # type: ignore[arg-type]
+    assert (tmp_path / "runs" / "map1_8_sac_s0" / "train.json").stat().st_mtime_ns == stamp
