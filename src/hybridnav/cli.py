@@ -143,6 +143,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         options["policy"] = args.policy
     if args.slope != 1.0:
         options["slope"] = args.slope
+    if args.avoid is not None:
+        options["avoid"] = {"threshold_m": args.avoid, "samples": args.avoid_samples}
     summary, records = evaluate(
         args.method, args.map, args.episodes, seed=args.seed, workers=args.workers, pose=args.pose, options=options
     )
@@ -306,6 +308,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy", help="learned methods: a policy .npz (default: the shipped policy of --map, if there is one)"
     )
     ev.add_argument("--slope", type=float, default=1.0, help="learned methods: tanh slope factor in (0, 1] (Fig. 22)")
+    ev.add_argument(
+        "--avoid",
+        type=float,
+        default=None,
+        metavar="Z",
+        help="learned methods and hybrid: the paper's obstacle override (Algorithm 1) below Z m",
+    )
+    ev.add_argument("--avoid-samples", type=int, default=24, metavar="C", help="Algorithm 1's c (even)")
     ev.add_argument("--map", default="map2", help="map name or file")
     ev.add_argument("--episodes", type=int, default=50)
     ev.add_argument("--seed", type=int, default=0, help="episode i resets the env with seed + i")

@@ -33,7 +33,7 @@ from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 log = logging.getLogger(__name__)
 
 #: the LiDAR each method reads by default (the classical stack uses the full LDS-01 scan)
-DEFAULT_BEAMS = {"navigation": 360}
+DEFAULT_BEAMS = {"navigation": 360, "hybrid": 360}
 
 
 @dataclass
@@ -163,10 +163,11 @@ def _classical(env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
 
 
 def _policy(method: str, env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
-    from hybridnav.navigation.policy import PolicyNavigator, load_policy
+    from hybridnav.navigation.policy import ObstacleOverride, PolicyNavigator, load_policy
 
-    policy = load_policy(options.get("policy") or env.config.map, method)
+    policy = load_policy(options.get("policy") or env.config.map, "sac_bc" if method == "hybrid" else method)
     rc = env.config.robot
+    avoid = options.get("avoid")
     return PolicyNavigator(
         policy,
         max_v_mps=rc.max_v_mps,
@@ -175,14 +176,30 @@ def _policy(method: str, env: NavEnv, pose: str, options: dict[str, Any]) -> Nav
         max_range_m=env.config.lidar.max_range_m,
         target_absent_value=env.config.observation.target_absent_value,
         slope=float(options.get("slope", 1.0)),
+        override=ObstacleOverride(w_max_radps=rc.max_w_radps, **avoid) if isinstance(avoid, dict) else None,
+    )
+
+
+def _hybrid(env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
+    from hybridnav.navigation.hybrid import HybridConfig, HybridNavigator
+    from hybridnav.navigation.policy import PolicyNavigator
+
+    pol = _policy("hybrid", env, pose, options)
+    assert isinstance(pol, PolicyNavigator)
+    rc = env.config.robot
+    cfg = HybridConfig(**options.get("hybrid", {}))
+    return HybridNavigator(
+        pol, _classical(env, pose, options), config=cfg, limits=(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
     )
 
 
 #: every method ``evaluate`` can run; the learned ones ("sac", "sac_bc", "bc") take ``policy`` (file or map name)
 POLICY_METHODS = ("sac", "sac_bc", "bc")
+#: every method ``evaluate`` runs: the paper's Table 1 (``hybrid`` = "Navigation with SAC", the sac_bc policy)
 METHODS: dict[str, NavigatorFactory] = {
     "navigation": _classical,
     **{m: functools.partial(_policy, m) for m in POLICY_METHODS},
+    "hybrid": _hybrid,
 }
 
 
@@ -195,6 +212,8 @@ def make_navigator(method: str, env: NavEnv, pose: str = "noisy", options: dict[
 
 def policy_beams(method: str, options: dict[str, Any] | None, map_name: str) -> int | None:
     """The LiDAR beam count a learned method's policy reads (None for other methods)."""
+    if method == "hybrid":
+        return None  # the classical half reads the full scan; the policy resamples it
     if method not in POLICY_METHODS:
         return None
     from hybridnav.navigation.policy import load_policy
@@ -296,12 +315,18 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(method: str, env_kwargs: dict[str, Any], pose: str, options: dict[str, Any]) -> None:
-    env = NavEnv(**env_kwargs)
-    _WORKER["env"] = env
-    _WORKER["nav"] = make_navigator(method, env, pose, options)
+    # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
+    try:
+        env = NavEnv(**env_kwargs)
+        _WORKER["env"] = env
+        _WORKER["nav"] = make_navigator(method, env, pose, options)
+    except Exception as e:
+        _WORKER["error"] = e
 
 
 def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
+    if "error" in _WORKER:
+        raise _WORKER["error"]
     index, seed, keep = job
     return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep)
 

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import importlib.resources
 import pathlib
+from dataclasses import dataclass
 
 import numpy as np
 
 from hybridnav.learning.policy import NumpyPolicy, PolicyError
-from hybridnav.types import NavObservation, Twist
+from hybridnav.types import LaserScan, NavObservation, Twist
 from hybridnav.world.maps import WorldMap
 
 #: the policies shipped with the package: ``hybridnav/learning/policies/<map>_<method>.npz``
@@ -38,11 +39,20 @@ def load_policy(path_or_map: str | pathlib.Path, method: str = "sac_bc") -> Nump
     return NumpyPolicy.load(p)
 
 
+def nearest_beams(scan_angles: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """For each angle in ``want`` (rad), the index of the scan beam nearest to it (angles wrap at 2 pi)."""
+    a = np.asarray(scan_angles, dtype=np.float64)
+    d = np.abs(np.angle(np.exp(1j * (want[:, None] - a[None, :]))))
+    out: np.ndarray = np.argmin(d, axis=1)
+    return out
+
+
 class PolicyNavigator:
     """Runs a :class:`NumpyPolicy`; the scan is resampled to the policy's beam count if it differs.
 
     Range handling matches the simulator's observation: ``inf`` / beyond max range -> 1.0 (no return); ``NaN``
-    (a broken reading) is taken as the minimum range, i.e. as an obstacle, which is the safe reading.
+    (a broken reading) is taken as the minimum range and negative values (``-inf`` included) as 0, i.e. as an
+    obstacle, which is the safe reading.
     """
 
     def __init__(
@@ -54,6 +64,7 @@ class PolicyNavigator:
         max_range_m: float,
         target_absent_value: float = 2.0,
         slope: float = 1.0,
+        override: ObstacleOverride | None = None,
     ) -> None:
         if not 0.0 < slope <= 1.0:
             raise PolicyError(f"tanh slope must be in (0, 1], got {slope}")
@@ -65,7 +76,10 @@ class PolicyNavigator:
         self.max_range_m = max_range_m
         self.absent = target_absent_value
         self.slope = slope
+        self.override = override
         self.beams = policy.obs_dim - 1
+        #: the policy's beam angles (rad, robot frame): evenly spaced from 0 (ahead), counter-clockwise
+        self._angles = np.arange(self.beams) * (2.0 * np.pi / self.beams)
         self.mode = "policy"
 
     def reset(self, goal: tuple[float, float], world: WorldMap, rng: np.random.Generator) -> None:
@@ -78,15 +92,68 @@ class PolicyNavigator:
         if r.size == 0:
             raise PolicyError("empty LiDAR scan")
         r = np.where(np.isnan(r), obs.scan.range_min, r)
-        r = np.where(r < self.max_range_m, r, self.max_range_m) / self.max_range_m
-        if r.size != self.beams:
-            # nearest-beam resampling over the scan's own angles (both scans cover 360 degrees from angle 0)
-            idx = np.floor(np.arange(self.beams) * r.size / self.beams).astype(np.int64)
-            r = r[idx]
+        r = np.clip(r, 0.0, self.max_range_m) / self.max_range_m  # -inf / negative: 0 (an obstacle), inf: 1
+        if r.size != self.beams or not np.allclose(obs.scan.angles, self._angles, atol=1e-9):
+            r = r[nearest_beams(obs.scan.angles, self._angles)]
         t = self.absent if obs.target_column is None else float(np.clip(obs.target_column, -1.0, 1.0))
         return np.concatenate([[t], r]).astype(np.float64)
 
     def act(self, obs: NavObservation) -> Twist:
-        a = self.policy.act(self.observation(obs), self.slope)
+        """The policy's command (Eq. 1 scaled to m/s, rad/s), or Algorithm 1's override near an obstacle."""
+        o = self.observation(obs)
         lo, hi = self.v_lim
+        if self.override is not None:
+            cmd = self.override.command(obs.scan)
+            if cmd is not None:
+                self.mode = "policy:avoid"
+                return cmd.clamped(lo, hi, self.w_max)
+        self.mode = "policy"
+        a = self.policy.act(o, self.slope)
         return Twist(float(lo + (a[0] + 1.0) * 0.5 * (hi - lo)), float(a[1]) * self.w_max)
+
+
+@dataclass(frozen=True)
+class ObstacleOverride:
+    """The paper's obstacle avoidance on top of the policy (Algorithm 1, Eqs. 10-11).
+
+    ``samples`` (c, even) ranges are taken evenly around the robot, index 0 straight behind (angle -pi) and rising
+    counter-clockwise, so index c/2 is straight ahead. When the smallest is below ``threshold_m`` (z), the command
+    is ``v = v_mps`` (the paper: 0.22 m/s) and ``w = omega[argmin]`` from Eq. 11's table instead of the policy's:
+    ``[0, phi, 2 phi, ..., (c/2 - 1) phi, 2.5, -(c/2 - 1) phi, ..., -phi]`` rad/s with ``phi = 2.5 / (c/2)``: an
+    obstacle behind changes nothing, one on the right turns left, harder the closer it is to straight ahead, one
+    ahead turns left at the limit, one ahead-left turns right. (The paper prints the table with c + 1 and c + 2
+    entries, the trailing 0 being the sample at +pi, which is the one at -pi again; we keep one entry per sample.)
+    """
+
+    samples: int = 24
+    threshold_m: float = 0.25
+    v_mps: float = 0.22
+    w_max_radps: float = 2.5
+
+    def __post_init__(self) -> None:
+        if self.samples < 2 or self.samples % 2:
+            raise PolicyError(f"obstacle override: samples (c) must be even and >= 2, got {self.samples}")
+        if not self.threshold_m > 0 or not self.w_max_radps > 0:
+            raise PolicyError("obstacle override: threshold_m and w_max_radps must be > 0")
+
+    def omega_table(self) -> np.ndarray:
+        """Eq. 11: the turn rate (rad/s) for an obstacle nearest at sample index i."""
+        c = self.samples
+        phi = self.w_max_radps / (c // 2)
+        right = np.arange(c // 2) * phi  # 0, phi, ..., (c/2 - 1) phi
+        left = -np.arange(c // 2 - 1, 0, -1) * phi  # -(c/2 - 1) phi, ..., -phi
+        return np.concatenate([right, [self.w_max_radps], left])
+
+    def sample_angles(self) -> np.ndarray:
+        """The c sample directions (rad, robot frame), -pi first."""
+        return -np.pi + np.arange(self.samples) * (2.0 * np.pi / self.samples)
+
+    def command(self, scan: LaserScan) -> Twist | None:
+        """The override command, or None when nothing is closer than the threshold (the policy drives)."""
+        r = np.asarray(scan.ranges, dtype=np.float64)[nearest_beams(scan.angles, self.sample_angles())]
+        r = np.where(np.isnan(r), scan.range_min, r)  # a broken reading: an obstacle, as in PolicyNavigator
+        r = np.where(np.isfinite(r) & (r >= scan.range_min), r, np.inf)
+        i = int(np.argmin(r))
+        if not r[i] < self.threshold_m:
+            return None
+        return Twist(self.v_mps, float(self.omega_table()[i]))

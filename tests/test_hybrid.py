@@ -1,0 +1,139 @@
+"""Algorithm 1's obstacle override (Eqs. 10-11) and the hybrid navigator (Fig. 11)."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybridnav.learning.policy import NumpyPolicy, PolicyError
+from hybridnav.navigation.hybrid import HybridConfig, HybridNavigator
+from hybridnav.navigation.policy import ObstacleOverride, PolicyNavigator, shipped_policy_path
+from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+
+
+def _scan(ranges: np.ndarray) -> LaserScan:
+    k = len(ranges)
+    return LaserScan(np.asarray(ranges, dtype=np.float64), np.arange(k) * (2 * np.pi / k), 0.12, 3.5)
+
+
+def test_eq11_table_entry_by_entry() -> None:
+    c = 8
+    phi = 2.5 / (c / 2)
+    # [0, phi, 2 phi, (c/2 - 1) phi, 2.5, -(c/2 - 1) phi, ..., -phi] (the wrap-around 0 at +pi is index 0 again)
+    expected = [0.0, phi, 2 * phi, 3 * phi, 2.5, -3 * phi, -2 * phi, -phi]
+    np.testing.assert_allclose(ObstacleOverride(samples=c).omega_table(), expected)
+    t24 = ObstacleOverride(samples=24).omega_table()
+    assert len(t24) == 24 and t24[0] == 0.0 and t24[12] == 2.5 and t24[11] == pytest.approx(11 * 2.5 / 12)
+    assert t24[13] == pytest.approx(-11 * 2.5 / 12) and t24[23] == pytest.approx(-2.5 / 12)
+    for bad in (0, 3, 7):
+        with pytest.raises(PolicyError, match="even"):
+            ObstacleOverride(samples=bad)
+
+
+@pytest.mark.parametrize(
+    ("angle_deg", "index"),
+    [(180.0, 0), (-90.0, 2), (-45.0, 3), (0.0, 4), (45.0, 5), (90.0, 6), (135.0, 7)],
+)
+def test_override_turns_by_the_nearest_return(angle_deg: float, index: int) -> None:
+    ov = ObstacleOverride(samples=8, threshold_m=0.3)
+    r = np.full(360, np.inf)
+    r[int(round(angle_deg)) % 360] = 0.2  # one close return (robot frame, counter-clockwise from ahead)
+    cmd = ov.command(_scan(r))
+    assert cmd is not None and cmd.v == pytest.approx(0.22)
+    assert cmd.w == pytest.approx(ov.omega_table()[index])
+    far = np.full(360, 1.0)
+    assert ov.command(_scan(far)) is None  # nothing within z: the policy drives
+    r2 = np.full(360, 1.0)
+    r2[0] = np.nan  # a broken beam ahead counts as an obstacle
+    c2 = ov.command(_scan(r2))
+    assert c2 is not None and c2.w == pytest.approx(2.5)
+
+
+class _Fixed:
+    """A stand-in navigator that always answers the same command and records its calls."""
+
+    def __init__(self, cmd: Twist, mode: str) -> None:
+        self.cmd, self.mode, self.calls = cmd, mode, 0
+
+    def reset(self, goal: tuple[float, float], world: object, rng: np.random.Generator) -> None:
+        self.calls = 0
+
+    def act(self, obs: NavObservation) -> Twist:
+        self.calls += 1
+        return self.cmd
+
+
+class _FixedPolicy(PolicyNavigator):
+    def __init__(self) -> None:
+        rng = np.random.default_rng(0)
+        pol = NumpyPolicy([(rng.normal(size=(25, 4)), np.zeros(4)), (np.zeros((4, 2)), np.array([3.0, 0.0]))])
+        super().__init__(pol, 0.22, -0.22, 2.5, 3.5)
+
+
+def test_hybrid_switches_with_hysteresis_and_keeps_the_classical_side_current() -> None:
+    classical = _Fixed(Twist(0.1, 0.5), "navigate")
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(seen_frames=2, lost_frames=3))  # type: ignore[arg-type]
+    hyb.reset((1.0, 1.0), None, np.random.default_rng(0))  # type: ignore[arg-type]
+    seen = [None, 0.1, None, 0.1, 0.2, None, None, 0.3, None, None, None, None]
+    modes, vs = [], []
+    for col in seen:
+        obs = NavObservation(scan=_scan(np.full(24, 2.0)), pose=Pose2D(0, 0, 0), target_column=col)
+        cmd = hyb.act(obs)
+        modes.append("P" if hyb.using_policy else "C")
+        vs.append(cmd.v)
+    # policy after 2 consecutive sightings; classical again only after 3 consecutive misses
+    assert "".join(modes) == "CCCCPPPPPPCC"
+    assert classical.calls == len(seen)  # the map side runs every step
+    assert all(v == pytest.approx(0.1) for v, m in zip(vs, modes, strict=True) if m == "C")
+    assert all(v == pytest.approx(0.22 * math.tanh(3.0)) for v, m in zip(vs, modes, strict=True) if m == "P")
+    assert hyb.switches == 2
+
+
+def test_a_failing_detector_falls_back_to_the_map(caplog: pytest.LogCaptureFixture) -> None:
+    class Broken:
+        def detect(self, frame: np.ndarray) -> list:  # type: ignore[type-arg]
+            raise RuntimeError("camera driver died")
+
+    classical = _Fixed(Twist(0.05, 0.0), "navigate")
+    hyb = HybridNavigator(_FixedPolicy(), classical, detector=Broken(), config=HybridConfig(seen_frames=1))  # type: ignore[arg-type]
+    frame = np.zeros((120, 160, 3), dtype=np.uint8)
+    with caplog.at_level(logging.WARNING):
+        for _ in range(3):
+            cmd = hyb.act(NavObservation(_scan(np.full(24, 2.0)), Pose2D(0, 0, 0), target_column=0.0, frame=frame))
+            assert cmd.v == pytest.approx(0.05) and not hyb.using_policy
+    assert sum("detector failed" in r.message for r in caplog.records) == 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    ranges=st.lists(
+        st.one_of(st.floats(0.0, 10.0), st.just(math.inf), st.just(-math.inf), st.just(math.nan)),
+        min_size=8,
+        max_size=400,
+    ),
+    col=st.one_of(st.none(), st.floats(-5.0, 5.0)),
+    avoid=st.booleans(),
+)
+def test_learned_commands_stay_within_the_robot_limits(ranges: list[float], col: float | None, avoid: bool) -> None:
+    pol = NumpyPolicy.load(shipped_policy_path("map2"))
+    nav = PolicyNavigator(pol, 0.22, -0.22, 2.5, 3.5, override=ObstacleOverride() if avoid else None)
+    cmd = nav.act(NavObservation(scan=_scan(np.array(ranges)), pose=Pose2D(0, 0, 0), target_column=col))
+    assert math.isfinite(cmd.v) and math.isfinite(cmd.w)
+    assert -0.22 - 1e-9 <= cmd.v <= 0.22 + 1e-9 and abs(cmd.w) <= 2.5 + 1e-9
+
+
+def test_hybrid_with_the_override_reaches_targets_on_map2() -> None:
+    from hybridnav.eval.evaluate import evaluate
+
+    summary, records = evaluate(
+        "hybrid", "map2", 6, seed=0, workers=1, progress=False, options={"avoid": {"threshold_m": 0.25}}
+    )
+    assert summary["success_rate"] >= 5 / 6
+    # both halves drove: the map while the target was out of view, the policy once it was seen
+    assert any(any(k.startswith("classical") for k in r.modes) for r in records)
+    assert any(any(k.startswith("policy") for k in r.modes) for r in records)
