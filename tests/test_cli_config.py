@@ -46,8 +46,11 @@ def test_yaml_env_config_round_trips_and_rejects_typos() -> None:
 def test_demo_writes_gif_png_and_summary(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["demo", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "demo.json").read_text())
-    assert summary["reached"] is True
-    for name in ("demo.gif", "demo.png"):
+    assert [r["map"] for r in summary] == ["map3", "map2"] and all(r["reached"] for r in summary)
+    for r in summary:  # the hybrid navigator: both halves drove, and the shares add up
+        assert any(m.startswith("classical") for m in r["modes"]) and any(m.startswith("policy") for m in r["modes"])
+        assert abs(sum(r["modes"].values()) - 1.0) < 1e-9
+    for name in ("demo.gif", "demo.png", "demo_map2.gif", "demo_map2.png"):
         data = (tmp_path / name).read_bytes()
         assert len(data) > 1000
     assert (tmp_path / "demo.gif").read_bytes()[:6] == b"GIF89a"

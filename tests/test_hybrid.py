@@ -77,7 +77,7 @@ class _FixedPolicy(PolicyNavigator):
 
 def test_hybrid_switches_with_hysteresis_and_keeps_the_classical_side_current() -> None:
     classical = _Fixed(Twist(0.1, 0.5), "navigate")
-    hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(seen_frames=2, lost_frames=3))  # type: ignore[arg-type]
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(seen_frames=2, lost_frames=3, near_m=None))  # type: ignore[arg-type]
     hyb.reset((1.0, 1.0), None, np.random.default_rng(0))  # type: ignore[arg-type]
     seen = [None, 0.1, None, 0.1, 0.2, None, None, 0.3, None, None, None, None]
     modes, vs = [], []
@@ -100,7 +100,7 @@ def test_a_failing_detector_falls_back_to_the_map(caplog: pytest.LogCaptureFixtu
             raise RuntimeError("camera driver died")
 
     classical = _Fixed(Twist(0.05, 0.0), "navigate")
-    hyb = HybridNavigator(_FixedPolicy(), classical, detector=Broken(), config=HybridConfig(seen_frames=1))  # type: ignore[arg-type]
+    hyb = HybridNavigator(_FixedPolicy(), classical, detector=Broken(), config=HybridConfig(seen_frames=1, near_m=None))  # type: ignore[arg-type]
     frame = np.zeros((120, 160, 3), dtype=np.uint8)
     with caplog.at_level(logging.WARNING):
         for _ in range(3):
@@ -137,3 +137,74 @@ def test_hybrid_with_the_override_reaches_targets_on_map2() -> None:
     # both halves drove: the map while the target was out of view, the policy once it was seen
     assert any(any(k.startswith("classical") for k in r.modes) for r in records)
     assert any(any(k.startswith("policy") for k in r.modes) for r in records)
+
+
+def test_a_seen_but_far_target_leaves_the_map_in_charge() -> None:
+    classical = _Fixed(Twist(0.1, 0.0), "navigate")
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(seen_frames=1, near_m=0.7))  # type: ignore[arg-type]
+    far = np.full(360, 2.0)
+    near = far.copy()
+    near[355:] = near[:6] = 0.5  # a return 0.5 m ahead, where a target at column 0 is
+    obs = NavObservation(scan=_scan(far), pose=Pose2D(0, 0, 0), target_column=0.0)
+    hyb.act(obs)
+    assert not hyb.using_policy and hyb.target_range(obs, 0.0) == pytest.approx(2.0)
+    hyb.act(NavObservation(scan=_scan(near), pose=Pose2D(0, 0, 0), target_column=0.0))
+    assert hyb.using_policy
+    # column +1 is the image's right edge: 30 degrees to the robot's right
+    right = far.copy()
+    right[330] = 0.4
+    assert hyb.target_range(NavObservation(scan=_scan(right), pose=Pose2D(0, 0, 0)), 1.0) == pytest.approx(0.4)
+
+
+def test_the_shield_hands_an_unsafe_policy_command_to_the_map() -> None:
+    classical = _Fixed(Twist(0.0, 1.0), "navigate")
+    cfg = HybridConfig(seen_frames=1, near_m=None, shield_horizon_s=1.0)
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=cfg)  # type: ignore[arg-type]
+    clear = np.full(360, 3.0)
+    wall = clear.copy()
+    wall[80:100] = 0.3  # a return 0.3 m to the left (90 deg): beside the straight path, not on it
+    wall[0] = 0.3  # and one straight ahead: 0.22 m/s for 1 s would hit it
+    target_right = -0.9  # the target far to the right, so the return ahead is not taken for it
+    cmd = hyb.act(NavObservation(scan=_scan(clear), pose=Pose2D(0, 0, 0), target_column=target_right))
+    assert hyb.mode == "policy" and cmd.v > 0.2
+    cmd = hyb.act(NavObservation(scan=_scan(wall), pose=Pose2D(0, 0, 0), target_column=target_right))
+    assert hyb.mode == "classical:shield" and cmd.w == pytest.approx(1.0)
+    # the same return, when it is the target straight ahead, is no obstacle
+    cmd = hyb.act(NavObservation(scan=_scan(wall), pose=Pose2D(0, 0, 0), target_column=0.0))
+    assert hyb.mode == "policy"
+
+
+def test_bad_goals_and_policies_are_clear_errors(tmp_path: object) -> None:
+    from hybridnav.config import ConfigError
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.eval.evaluate import make_navigator
+
+    env = NavEnv(map="map2", lidar={"beams": 360})
+    nav = make_navigator("hybrid", env, "noisy")
+    with pytest.raises(ConfigError, match="off the map"):
+        nav.reset((7.0, 0.0), env.sim.world, np.random.default_rng(0))
+    with pytest.raises(ConfigError, match="inside an obstacle"):
+        nav.reset((1.0, 1.0), env.sim.world, np.random.default_rng(0))  # a cylinder's centre
+    with pytest.raises(ConfigError, match="finite"):
+        nav.reset((math.nan, 0.0), env.sim.world, np.random.default_rng(0))
+    with pytest.raises(PolicyError, match="does not exist"):
+        make_navigator("hybrid", env, "noisy", {"policy": "missing_policy.npz"})
+
+
+def test_benchmark_writes_table1_with_the_papers_numbers(tmp_path: object) -> None:
+    import json
+    import pathlib
+
+    from hybridnav.eval.benchmark import PAPER_TABLE1, benchmark
+
+    out = pathlib.Path(str(tmp_path))
+    summaries = benchmark(out, maps=["map1"], episodes=2, seed=3, workers=1, progress=False)
+    assert [s["method"] for s in summaries] == ["sac", "navigation", "sac_bc", "bc", "hybrid"]
+    assert all(s["episodes"] == 2 and s["seed"] == 3 for s in summaries)
+    md = (out / "table1.md").read_text()
+    for meth, paper in PAPER_TABLE1["map1"].items():
+        assert f"({paper})" in md, meth
+    assert json.loads((out / "results.json").read_text())[1]["pose_source"] == "noisy"
+    for name in ("results.csv", "bars.png", "trajectories_map1.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert len((out / "results.csv").read_text().splitlines()) == 6

@@ -44,6 +44,7 @@ def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path) -> N
     # files: the deployable policy, the best one by evaluation, the checkpoint + buffer, the summary
     for name in ("policy.npz", "best_policy.npz", "best.json", "checkpoint.zip", "replay_buffer.pkl", "train.json"):
         assert (out / name).exists(), name
+    assert list((out / "tb").rglob("events.out.tfevents.*")), "TensorBoard event files"
     assert pol.meta["steps"] == 32_000 and pol.meta["method"] == "sac"
     # resuming continues from the checkpoint's step count, not from zero
     more = TrainConfig(**{**cfg.__dict__, "steps": 36_000})

@@ -14,12 +14,14 @@ from typing import Any
 def _cmd_demo(args: argparse.Namespace) -> int:
     from hybridnav.demo import run_demo
 
-    res = run_demo(map_name=args.map, seed=args.seed, out_dir=args.out)
-    status = "reached the target" if res.reached else ("collided" if res.collided else "timed out")
-    print(
-        f"demo on {args.map} (seed {args.seed}): {status} after {res.steps} steps = {res.time_s:.1f} s simulated, "
-        f"path {res.path_length_m:.2f} m, {res.wall_s:.1f} s wall\nwrote {res.gif} and {res.png}"
-    )
+    for res in run_demo(maps=args.maps, seed=args.seed, out_dir=args.out, method=args.method):
+        status = "reached the target" if res.reached else ("collided" if res.collided else "timed out")
+        modes = ", ".join(f"{m} {100 * v:.0f}%" for m, v in res.modes.items())
+        print(
+            f"{args.method} on {res.map} (seed {args.seed}): {status} after {res.steps} steps = {res.time_s:.1f} s "
+            f"simulated, path {res.path_length_m:.2f} m, {res.wall_s:.1f} s wall; steps by mode: {modes}\n"
+            f"  wrote {res.gif} and {res.png}"
+        )
     return 0
 
 
@@ -229,6 +231,15 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    from hybridnav.eval.benchmark import benchmark
+
+    benchmark(args.out, args.maps, args.methods, args.episodes, seed=args.seed, workers=args.workers)
+    print((pathlib.Path(args.out) / "table1.md").read_text(), end="")
+    print(f"wrote {args.out}/table1.md, results.json, results.csv, bars.png, trajectories_<map>.png")
+    return 0
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     from hybridnav.world.registry import available_maps, load_map
 
@@ -272,8 +283,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    d = sub.add_parser("demo", help="run one simulated episode and write demo.gif + demo.png")
-    d.add_argument("--map", default="map2", help="map name or file (default: map2)")
+    d = sub.add_parser("demo", help="the hybrid navigator on map3 and map2: GIFs, trajectory PNGs, summary")
+    d.add_argument("--maps", nargs="+", default=["map3", "map2"], help="maps, one episode each (default: map3 map2)")
+    d.add_argument("--method", default="hybrid", help="navigator (default: hybrid; any `evaluate` method)")
     d.add_argument("--seed", type=int, default=0, help="episode seed (default: 0)")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     d.set_defaults(func=_cmd_demo)
@@ -341,6 +353,17 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default="runs/train", help="output folder (policy.npz, checkpoint.zip, train.json)")
     tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     tr.set_defaults(func=_cmd_train)
+
+    bm = sub.add_parser("benchmark", help="the paper's Table 1: every method on every map, same seeded episodes")
+    bm.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
+    bm.add_argument(
+        "--methods", nargs="+", default=["sac", "navigation", "sac_bc", "bc", "hybrid"], help="default: all five"
+    )
+    bm.add_argument("--episodes", type=int, default=200)
+    bm.add_argument("--seed", type=int, default=0)
+    bm.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bm.add_argument("--out", default="results/table1")
+    bm.set_defaults(func=_cmd_benchmark)
 
     ex = sub.add_parser("experiment", help="the paper's training experiments (LiDAR beams; SAC vs SAC+BC)")
     exs = ex.add_subparsers(dest="experiment", metavar="EXPERIMENT")

@@ -1,7 +1,7 @@
-"""``hybridnav demo``: one simulated episode with a scripted controller, written as a GIF and a PNG.
-
-Until the learned and hybrid navigators exist this is the project's main job: it shows the simulator,
-its LiDAR and camera, on map 2 by default.
+"""``hybridnav demo``: the project's main job. The hybrid navigator (the paper's "Navigation with SAC") drives
+one episode on map 3 and one on map 2 with the shipped policy, the noisy pose and the threshold detector looking
+at the rendered camera frames; each is written as a GIF (top-down view with LiDAR rays, trail, mode, camera
+frame), a trajectory PNG coloured by mode, and a JSON summary.
 """
 
 from __future__ import annotations
@@ -10,24 +10,27 @@ import json
 import logging
 import pathlib
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from hybridnav.envs.nav import NavEnv
-from hybridnav.navigation.scripted import GoToGoalController
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
 class DemoResult:
+    map: str
     reached: bool
     collided: bool
     steps: int
     time_s: float
     path_length_m: float
+    #: share of control steps in each mode (classical:..., policy, policy:avoid)
+    modes: dict[str, float]
     wall_s: float
     gif: str
     png: str
@@ -37,50 +40,95 @@ class DemoResult:
 
 
 def run_demo(
-    map_name: str = "map2", seed: int = 0, out_dir: str | pathlib.Path = "demo_out", gif_every: int = 2
-) -> DemoResult:
-    """Run one episode on ``map_name`` with :class:`GoToGoalController`; write ``demo.gif``, ``demo.png`` and
-    ``demo.json`` into ``out_dir``."""
-    import imageio.v2 as imageio
-
+    maps: Sequence[str] = ("map3", "map2"),
+    seed: int = 0,
+    out_dir: str | pathlib.Path = "demo_out",
+    gif_every: int = 2,
+    method: str = "hybrid",
+) -> list[DemoResult]:
+    """One episode per map; the first map's files are ``demo.gif`` / ``demo.png``, the others ``demo_<map>.*``."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for k, m in enumerate(maps):
+        stem = "demo" if k == 0 else f"demo_{m}"
+        results.append(_episode(m, seed, out, stem, gif_every, method))
+    (out / "demo.json").write_text(json.dumps([r.as_dict() for r in results], indent=2))
+    return results
+
+
+def _episode(map_name: str, seed: int, out: pathlib.Path, stem: str, gif_every: int, method: str) -> DemoResult:
+    import imageio.v2 as imageio
+
+    from hybridnav.eval.evaluate import _normalize, env_kwargs_for, make_navigator, observation
+    from hybridnav.navigation.hybrid import HybridNavigator
+    from hybridnav.perception.threshold import ThresholdDetector
+
     t0 = time.perf_counter()
-    env = NavEnv(map=map_name, render_mode="rgb_array", lidar={"beams": 36})
-    ctrl = GoToGoalController()
+    env = NavEnv(render_mode="rgb_array", frames=True, **env_kwargs_for(method, map_name))
+    nav = make_navigator(method, env, "noisy")
+    if isinstance(nav, HybridNavigator):
+        nav.detector = ThresholdDetector()  # the paper's simulation detector, on the rendered frames
     _, info = env.reset(seed=seed)
-    frames = [env.render()]
+    nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed))
+    rc = env.config.robot
+    frames = [_annotate(env.render(), "start")]
     poses = [info["pose"].copy()]
+    modes: list[str] = []
     terminated = truncated = False
-    info_last = info
     while not (terminated or truncated):
-        a = ctrl.act(info_last["pose"], info_last["goal"], env.sim.scans[0], env.sim.angles)
-        _, _, terminated, truncated, info_last = env.step(a)
-        poses.append(info_last["pose"].copy())
+        obs = replace(observation(env, info), frame=info.get("frame"))
+        cmd = nav.act(obs).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+        modes.append(nav.mode)
+        a = np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
+        _, _, terminated, truncated, info = env.step(a)
+        poses.append(info["pose"].copy())
         if len(poses) % gif_every == 0 or terminated or truncated:
-            frames.append(env.render())
-    gif = out / "demo.gif"
+            frames.append(_annotate(env.render(), nav.mode))
+    gif = out / f"{stem}.gif"
     imageio.mimsave(gif, [f for f in frames if f is not None], duration=0.1 * gif_every, loop=0)
     traj = np.array(poses)
-    png = out / "demo.png"
-    plot_trajectory(env, traj, info_last["goal"], png)
+    png = out / f"{stem}.png"
+    plot_trajectory(env, traj, info["goal"], png, modes=modes, title=f"{map_name}: {method}")
     length = float(np.sum(np.hypot(*np.diff(traj[:, :2], axis=0).T)))
-    res = DemoResult(
-        reached=bool(info_last["success"]),
-        collided=bool(info_last["collision"]),
-        steps=int(info_last["episode_step"]),
-        time_s=float(info_last["time_s"]),
+    share = {mo: modes.count(mo) / len(modes) for mo in sorted(set(modes))}
+    return DemoResult(
+        map=map_name,
+        reached=bool(info["success"]),
+        collided=bool(info["collision"]),
+        steps=int(info["episode_step"]),
+        time_s=float(info["time_s"]),
         path_length_m=length,
+        modes=share,
         wall_s=time.perf_counter() - t0,
         gif=str(gif),
         png=str(png),
     )
-    (out / "demo.json").write_text(json.dumps(res.as_dict(), indent=2))
-    return res
 
 
-def plot_trajectory(env: NavEnv, traj: np.ndarray, goal: np.ndarray, path: pathlib.Path) -> None:
-    """A top-down trajectory plot (map frame, metres) as PNG."""
+def _annotate(frame: np.ndarray | None, mode: str) -> np.ndarray | None:
+    """Write the navigator's mode into the top-left corner of a rendered frame."""
+    if frame is None:
+        return None
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    d = ImageDraw.Draw(img)
+    y = img.height - 18  # bottom left: the renderer writes its own status at the top
+    d.rectangle((0, y, 8 + 7 * (len(mode) + 6), y + 16), fill=(255, 255, 255))
+    d.text((4, y + 3), f"mode: {mode}", fill=(0, 0, 0))
+    return np.asarray(img)
+
+
+def plot_trajectory(
+    env: NavEnv,
+    traj: np.ndarray,
+    goal: np.ndarray,
+    path: pathlib.Path,
+    modes: Sequence[str] | None = None,
+    title: str | None = None,
+) -> None:
+    """A top-down trajectory plot (map frame, metres) as PNG; with ``modes`` (one per step) coloured by mode."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -92,12 +140,20 @@ def plot_trajectory(env: NavEnv, traj: np.ndarray, goal: np.ndarray, path: pathl
     x0, _, _, y1 = env.sim.world.bounds
     fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
     ax.imshow(np.asarray(r.background), extent=(x0, x0 + r.w / r.scale, y1 - r.h / r.scale, y1))
-    ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:orange", lw=2, label="robot")
+    if modes:
+        kinds = [m.split(":")[0] for m in modes]
+        colours = {"classical": "tab:blue", "policy": "tab:orange"}
+        for kind, colour in colours.items():
+            seg = np.array([kk == kind for kk in kinds])
+            pts = np.where(seg[:, None], traj[1:, :2], np.nan)
+            ax.plot(pts[:, 0], pts[:, 1], ".", color=colour, ms=3, label=f"{kind} drives")
+    else:
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:orange", lw=2, label="robot")
     ax.plot(traj[0, 0], traj[0, 1], "o", color="k", label="start")
     ax.plot(goal[0], goal[1], "s", color="tab:red", ms=8, label="target")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{env.sim.world.name}: scripted go-to-goal")
+    ax.set_title(title or env.sim.world.name)
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path)

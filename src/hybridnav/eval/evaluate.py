@@ -184,12 +184,16 @@ def _hybrid(env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
     from hybridnav.navigation.hybrid import HybridConfig, HybridNavigator
     from hybridnav.navigation.policy import PolicyNavigator
 
+    # Algorithm 1's override is off by default here (options["avoid"] turns it on): with the hybrid's own safety
+    # shield it measured no better (200 episodes: map2 0.975 / 0.970, map3 0.945 / 0.955 with / without it)
     pol = _policy("hybrid", env, pose, options)
     assert isinstance(pol, PolicyNavigator)
     rc = env.config.robot
     cfg = HybridConfig(**options.get("hybrid", {}))
+    limits = (rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+    hfov = math.radians(env.config.camera.hfov_deg)
     return HybridNavigator(
-        pol, _classical(env, pose, options), config=cfg, limits=(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+        pol, _classical(env, pose, options), config=cfg, limits=limits, hfov_rad=hfov, robot_radius_m=rc.radius_m
     )
 
 

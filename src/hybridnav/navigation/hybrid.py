@@ -37,10 +37,23 @@ class HybridConfig:
     seen_frames: int = 2
     #: consecutive frames without it before the classical navigator takes over again
     lost_frames: int = 5
+    #: the policy takes over only when the target is also nearer than this (m), by the LiDAR range along the
+    #: target's bearing (the paper's abstract: "when the target object is far away, A* and DWA ... are employed");
+    #: None: whenever it is seen (Fig. 11 as drawn). 0.7 m measured best of 0.7 / 1.0 / 1.5 / None on map2 + map3
+    near_m: float | None = 0.7
+    #: half-width (deg) of the LiDAR cone around the target's bearing that measures its distance
+    range_cone_deg: float = 5.0
+    #: safety shield: the policy's command is followed along its arc for this long (s); if the robot would come
+    #: within its radius + ``shield_margin_m`` of a LiDAR return (the target itself excepted), the map-based
+    #: navigator's command is used this step instead. None: no shield
+    shield_horizon_s: float | None = 1.0
+    shield_margin_m: float = 0.05
 
     def __post_init__(self) -> None:
         if self.seen_frames < 1 or self.lost_frames < 1:
             raise ValueError("hybrid: seen_frames and lost_frames must be >= 1")
+        if self.near_m is not None and not self.near_m > 0:
+            raise ValueError(f"hybrid: near_m must be > 0 or None, got {self.near_m}")
 
 
 class HybridNavigator:
@@ -53,8 +66,12 @@ class HybridNavigator:
         detector: Detector | None = None,
         config: HybridConfig | None = None,
         limits: tuple[float, float, float] = (-0.22, 0.22, 2.5),
+        hfov_rad: float = np.radians(60.0),
+        robot_radius_m: float = 0.105,
     ) -> None:
         self.policy = policy
+        self.hfov = hfov_rad
+        self.radius = robot_radius_m
         self.classical = classical
         self.detector = detector
         self.config = config or HybridConfig()
@@ -91,9 +108,46 @@ class HybridNavigator:
         best = max(found, key=lambda d: getattr(d, "score", 1.0))
         return float(best.normalized_center(obs.frame.shape[1]))
 
+    def target_range(self, obs: NavObservation, col: float) -> float:
+        """The LiDAR's distance (m) along the target's bearing (``col`` in [-1, 1], image right = robot right)."""
+        bearing = -col * self.hfov / 2.0
+        a = np.asarray(obs.scan.angles, dtype=np.float64)
+        near = np.abs(np.angle(np.exp(1j * (a - bearing)))) <= np.radians(self.config.range_cone_deg)
+        r = np.asarray(obs.scan.ranges, dtype=np.float64)[near]
+        r = r[np.isfinite(r) & (r >= obs.scan.range_min)]
+        return float(r.min()) if r.size else float("inf")
+
+    def safe(self, cmd: Twist, obs: NavObservation, col: float | None) -> bool:
+        """Whether following ``cmd`` for the shield horizon keeps the robot clear of the current LiDAR returns."""
+        horizon = float(self.config.shield_horizon_s or 0.0)
+        r = np.asarray(obs.scan.ranges, dtype=np.float64)
+        a = np.asarray(obs.scan.angles, dtype=np.float64)
+        ok = np.isfinite(r) & (r >= obs.scan.range_min) & (r <= obs.scan.range_max)
+        px, py = r[ok] * np.cos(a[ok]), r[ok] * np.sin(a[ok])
+        if col is not None:  # returns from the target are not obstacles: drop those near its estimated position
+            b = -col * self.hfov / 2.0
+            d = self.target_range(obs, col)
+            if np.isfinite(d):
+                tx, ty = (d + 0.1) * np.cos(b), (d + 0.1) * np.sin(b)
+                keep = np.hypot(px - tx, py - ty) > 0.3
+                px, py = px[keep], py[keep]
+        if px.size == 0:
+            return True
+        t = np.linspace(0.1, horizon, max(1, int(round(horizon / 0.1))))
+        if abs(cmd.w) < 1e-6:
+            ax, ay = cmd.v * t, np.zeros_like(t)
+        else:
+            ax, ay = cmd.v / cmd.w * np.sin(cmd.w * t), cmd.v / cmd.w * (1.0 - np.cos(cmd.w * t))
+        dmin = np.min(np.hypot(ax[:, None] - px[None, :], ay[:, None] - py[None, :]))
+        return bool(dmin > self.radius + self.config.shield_margin_m)
+
     def act(self, obs: NavObservation) -> Twist:
         col = self.target_column(obs)
-        if col is not None:
+        if col is not None and self.config.near_m is not None and self.target_range(obs, col) > self.config.near_m:
+            col_for_switch: float | None = None  # seen but far: the map still drives
+        else:
+            col_for_switch = col
+        if col_for_switch is not None:
             self._seen += 1
             self._lost = 0
         else:
@@ -104,11 +158,16 @@ class HybridNavigator:
             self.using_policy = True
         elif self.using_policy and self._lost >= self.config.lost_frames:
             self.using_policy = False
-        self.switches += int(was != self.using_policy)
+        if was != self.using_policy:
+            self.switches += 1
+            log.debug("t = %.1f s: %s drives", obs.time_s, "the policy" if self.using_policy else "the map")
         classical_cmd = self.classical.act(obs)
         if self.using_policy:
             cmd = self.policy.act(replace(obs, target_column=col))
             self.mode = self.policy.mode
+            if self.config.shield_horizon_s is not None and not self.safe(cmd, obs, col):
+                cmd = classical_cmd
+                self.mode = "classical:shield"
         else:
             cmd = classical_cmd
             self.mode = f"classical:{self.classical.mode}"

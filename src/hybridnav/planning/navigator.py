@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hybridnav.config import ConfigError
 from hybridnav.planning.astar import AStarPlanner, densify
 from hybridnav.planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
 from hybridnav.planning.dwa import DWAConfig, DWAPlanner
@@ -136,6 +137,7 @@ class ClassicalNavigator:
         if self.tracker is not None:
             self.tracker.reset()
         self.goal = (float(goal[0]), float(goal[1]))
+        self._check_goal(self.goal)
         self.costmap = self._static.copy()
         self.dwa.reset()
         self.path = None
@@ -189,6 +191,23 @@ class ClassicalNavigator:
         return self._clamp(res.twist)
 
     # ------------------------------------------------------------------------------------------ internals
+
+    def _check_goal(self, goal: tuple[float, float]) -> None:
+        """A goal off the map or inside a static obstacle is the caller's mistake: say so instead of wandering."""
+        gx, gy = goal
+        if not (math.isfinite(gx) and math.isfinite(gy)):
+            raise ConfigError(f"goal must be finite (m, map frame), got {goal}")
+        j, i = self._static.world_to_cell(gx, gy)
+        if not self._static.in_bounds(j, i):
+            x0, y0 = self._static.origin
+            h, w = self._static.shape
+            r = self._static.resolution
+            raise ConfigError(
+                f"goal {goal} is off the map {self.world.name!r} (x in [{x0:.2f}, {x0 + w * r:.2f}], "
+                f"y in [{y0:.2f}, {y0 + h * r:.2f}] m)"
+            )
+        if self._static.static_lethal[j, i]:
+            raise ConfigError(f"goal {goal} lies inside an obstacle of map {self.world.name!r}; pick a free point")
 
     def _clamp(self, t: Twist) -> Twist:
         return t.clamped(*self.limits)

@@ -1,0 +1,171 @@
+"""The paper's Table 1 as one command (``hybridnav benchmark``): five methods x maps on the same seeded episodes.
+
+Every method runs the same start/target pairs (episode i of seed S is ``reset(seed=S + i)``); the two map-based
+methods (``navigation``, ``hybrid``) localize with the noisy pose source, as the paper adds localization noise to
+them. Written to ``out``: ``table1.md`` (average reward per episode, the paper's metric, beside the paper's own
+numbers; then success, collision, timeout, time to goal, path length and SPL with 95 % intervals),
+``results.json`` (the ``evaluate`` summaries) and ``results.csv``, ``bars.png`` (reward and success per map and
+method) and ``trajectories_<map>.png`` (the first episode of every method over the map, like the paper's Fig. 23).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hybridnav.envs.nav import NavEnv
+from hybridnav.eval.evaluate import EpisodeRecord, env_kwargs_for, evaluate, markdown_table
+
+#: Table 1's columns, in the paper's order, and their names there
+TABLE1_METHODS = ("sac", "navigation", "sac_bc", "bc", "hybrid")
+PAPER_NAMES = {
+    "sac": "SAC",
+    "navigation": "Navigation",
+    "sac_bc": "SAC with behavior cloning",
+    "bc": "Behavior cloning",
+    "hybrid": "Navigation with SAC (ours)",
+}
+#: the paper's Table 1: average reward per episode (10 reaches per cell, Gazebo, its own reward weights)
+PAPER_TABLE1 = {
+    "map1": {"sac": 105, "navigation": 126, "sac_bc": 110, "bc": -9, "hybrid": 119},
+    "map2": {"sac": 40, "navigation": 105, "sac_bc": 42, "bc": -53, "hybrid": 117},
+    "map3": {"sac": 114, "navigation": 94, "sac_bc": 13, "bc": -12, "hybrid": 119},
+}
+
+
+def benchmark(
+    out: str | pathlib.Path,
+    maps: Sequence[str] = ("map1", "map2", "map3"),
+    methods: Sequence[str] = TABLE1_METHODS,
+    episodes: int = 200,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run every method on every map; write the files listed in the module docstring; return the summaries."""
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summaries: list[dict[str, Any]] = []
+    firsts: dict[str, dict[str, EpisodeRecord]] = {}
+    t0 = time.perf_counter()
+    cells = [(m, meth) for m in maps for meth in methods]
+    for k, (m, meth) in enumerate(cells):
+        if progress:
+            print(f"[{k + 1}/{len(cells)}] {meth} on {m} ({(time.perf_counter() - t0) / 60:.1f} min)", file=sys.stderr)
+        summary, records = evaluate(meth, m, episodes, seed=seed, workers=workers, pose="noisy", progress=progress)
+        summaries.append(summary)
+        kept = [r for r in records if r.trajectory]
+        if kept:
+            firsts.setdefault(m, {})[meth] = kept[0]
+    (out / "results.json").write_text(json.dumps(summaries, indent=1))
+    _write_csv(summaries, out / "results.csv")
+    (out / "table1.md").write_text(table1_markdown(summaries, episodes, seed))
+    _bars(summaries, maps, methods, out / "bars.png")
+    for m, recs in firsts.items():
+        _trajectories(m, recs, out / f"trajectories_{m}.png")
+    return summaries
+
+
+def table1_markdown(summaries: list[dict[str, Any]], episodes: int, seed: int) -> str:
+    by = {(s["map"], s["method"]): s for s in summaries}
+    maps = list(dict.fromkeys(s["map"] for s in summaries))
+    methods = [m for m in TABLE1_METHODS if any(s["method"] == m for s in summaries)]
+    lines = [
+        f"# Table 1: average reward per episode ({episodes} episodes per cell, seed {seed}; paper in parentheses)",
+        "",
+        "| map | " + " | ".join(PAPER_NAMES[m] for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
+    for mp in maps:
+        cells = []
+        for meth in methods:
+            s = by.get((mp, meth))
+            paper = PAPER_TABLE1.get(mp, {}).get(meth)
+            ours = "-" if s is None else f"{s['mean_reward']:.1f}"
+            cells.append(ours + (f" ({paper})" if paper is not None else ""))
+        lines.append(f"| {mp} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "The rewards are this project's (the paper's weights are not published; ours are in `RewardConfig`), so",
+        "compare the ordering of the methods, not the values.",
+        "",
+        "## Beyond the paper: rates and path metrics with 95 % intervals",
+        "",
+        markdown_table([by[(mp, meth)] for mp in maps for meth in methods if (mp, meth) in by]),
+    ]
+    return "\n".join(lines)
+
+
+def _write_csv(summaries: list[dict[str, Any]], path: pathlib.Path) -> None:
+    keys = ["method", "map", "episodes", "success_rate", "collision_rate", "timeout_rate", "mean_reward"]
+    keys += ["mean_time_s", "mean_path_length_m", "spl"]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys + [k + "_ci95_lo" for k in keys[3:]] + [k + "_ci95_hi" for k in keys[3:]])
+        for s in summaries:
+            w.writerow(
+                [s[k] for k in keys] + [s[k + "_ci95"][0] for k in keys[3:]] + [s[k + "_ci95"][1] for k in keys[3:]]
+            )
+
+
+def _bars(summaries: list[dict[str, Any]], maps: Sequence[str], methods: Sequence[str], path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by = {(s["map"], s["method"]): s for s in summaries}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    width = 0.8 / len(methods)
+    x = np.arange(len(maps))
+    for j, meth in enumerate(methods):
+        for ax, key in zip(axes, ("mean_reward", "success_rate"), strict=True):
+            vals = np.array([by[(m, meth)][key] for m in maps])
+            ci = np.array([by[(m, meth)][key + "_ci95"] for m in maps])
+            err = np.abs(ci.T - vals)
+            ax.bar(x + j * width, vals, width, yerr=err, capsize=2, label=PAPER_NAMES.get(meth, meth))
+    for ax, title in zip(axes, ("average reward per episode (95 % CI)", "success rate (95 % CI)"), strict=True):
+        ax.set_xticks(x + width * (len(methods) - 1) / 2)
+        ax.set_xticklabels(list(maps))
+        ax.set_title(title)
+        ax.grid(axis="y", alpha=0.3)
+    axes[1].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _trajectories(map_name: str, recs: dict[str, EpisodeRecord], path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hybridnav.envs.render import TopDownRenderer
+
+    env = NavEnv(**env_kwargs_for("navigation", map_name))
+    r = TopDownRenderer(env.sim)
+    x0, _, _, y1 = env.sim.world.bounds
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
+    ax.imshow(np.asarray(r.background), extent=(x0, x0 + r.w / r.scale, y1 - r.h / r.scale, y1))
+    for meth, rec in recs.items():
+        t = np.array(rec.trajectory)
+        end = "reached" if rec.success else ("collision" if rec.collision else "timeout")
+        ax.plot(t[:, 0], t[:, 1], "-", lw=1.6, label=f"{PAPER_NAMES.get(meth, meth)} ({end})")
+    rec0 = next(iter(recs.values()))
+    ax.plot(rec0.start[0], rec0.start[1], "o", color="k", ms=5)
+    ax.plot(rec0.goal[0], rec0.goal[1], "s", color="tab:red", ms=7)
+    ax.set_title(f"{map_name}: episode 0 of every method (start: dot, target: square)", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
