@@ -15,7 +15,7 @@ import os
 import select
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import IO, Any
 
@@ -175,7 +175,7 @@ def teleop(
             state.v = state.w = 0.0
             state.next_episode = False
         if state.quit or state.next_episode:
-            # end this episode quickly: stand still until the time limit is cut short by the caller's env
+            # the operator skipped (n) or quit (q): drop this episode
             raise _EndEpisodeError
         apply_keys(state, keys(), v_step, w_step, (rc.min_v_mps, rc.max_v_mps), rc.max_w_radps)
         if show is not None:
@@ -221,12 +221,3 @@ def _drop_index(
 
 class _EndEpisodeError(Exception):
     """The operator skipped or quit the episode."""
-
-
-def scripted_keys(sequence: Iterator[list[str]]) -> KeySource:
-    """A key source that replays a sequence (one list of key names per step, then nothing): for tests and demos."""
-
-    def keys() -> list[str]:
-        return next(sequence, [])
-
-    return keys
