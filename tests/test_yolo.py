@@ -1,0 +1,67 @@
+"""YOLO-v7-tiny: the network's shapes and size, and its box decoding."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from hybridnav.perception.yolo import ANCHORS, YoloV7Tiny, decode
+
+
+def test_output_shapes_size_and_width() -> None:
+    m = YoloV7Tiny(classes=2).eval()
+    outs = m(torch.zeros(1, 3, 128, 160))
+    assert [tuple(o.shape) for o in outs] == [(1, 3, 16, 20, 7), (1, 3, 8, 10, 7), (1, 3, 4, 5, 7)]
+    n = sum(p.numel() for p in m.parameters())
+    assert 5.5e6 < n < 6.5e6  # the published YOLOv7-tiny has about 6 M parameters
+    small = YoloV7Tiny(classes=1, width=0.25)
+    assert sum(p.numel() for p in small.parameters()) < n / 8
+    with pytest.raises(ValueError, match="multiples of 32"):
+        m(torch.zeros(1, 3, 120, 160))
+
+
+def test_decode_places_boxes_by_cell_stride_and_anchor() -> None:
+    # zero logits: sigmoid 0.5 -> centre at (cell + 0.5) * stride, size = anchor
+    outs = [torch.zeros(1, 3, 32 // s, 64 // s, 6) for s in (8, 16, 32)]
+    boxes = decode(outs, torch.tensor(ANCHORS, dtype=torch.float32))
+    assert boxes.shape == (1, 3 * (4 * 8 + 2 * 4 + 1 * 2), 6)
+    first = boxes[0, 0]
+    assert first[:4].tolist() == pytest.approx([4.0, 4.0, 10.0, 13.0])
+    assert first[4:].tolist() == pytest.approx([0.5, 0.5])
+    # the last box of the stride-32 scale: cell (1, 0) of row 0, anchor 3
+    assert boxes[0, -1, :4].tolist() == pytest.approx([48.0, 16.0, 373.0, 326.0])
+
+
+def test_a_tiny_model_learns_a_few_steps_and_the_loss_falls() -> None:
+    from hybridnav.perception.yolo import YoloLoss, box_ciou
+
+    # CIoU: identical boxes 1, disjoint ones below 0
+    b = torch.tensor([[10.0, 10.0, 4.0, 6.0]])
+    assert float(box_ciou(b, b)) == pytest.approx(1.0, abs=1e-6)
+    assert float(box_ciou(b, torch.tensor([[30.0, 30.0, 4.0, 6.0]]))) < 0.0
+
+    g = torch.Generator().manual_seed(0)
+    imgs = torch.rand(8, 3, 64, 96, generator=g) * 0.3
+    targets = []
+    for i in range(8):
+        w, h = 8 + int(torch.randint(0, 16, (1,), generator=g)), 12 + int(torch.randint(0, 20, (1,), generator=g))
+        x0, y0 = int(torch.randint(0, 96 - w, (1,), generator=g)), int(torch.randint(0, 64 - h, (1,), generator=g))
+        imgs[i, 0, y0 : y0 + h, x0 : x0 + w] = 0.9  # a red box
+        targets.append([i, 0, x0 + w / 2, y0 + h / 2, w, h])
+    t = torch.tensor(targets, dtype=torch.float32)
+    torch.manual_seed(0)
+    model = YoloV7Tiny(classes=1, width=0.25)
+    loss_fn = YoloLoss(model)
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    losses = []
+    for _ in range(40):
+        loss, parts = loss_fn(model(imgs), t)
+        assert all(v == v for v in parts.values())  # finite parts
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    assert sum(losses[-5:]) / 5 < 0.5 * sum(losses[:5]) / 5
+    # no targets at all: only the objectness term, still finite
+    loss0, parts0 = loss_fn(model(imgs[:2]), torch.zeros((0, 6)))
+    assert torch.isfinite(loss0) and parts0["box"] == 0.0
