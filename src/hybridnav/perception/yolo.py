@@ -213,7 +213,7 @@ class YoloLoss:
         lbox = torch.zeros((), device=device)
         lobj = torch.zeros((), device=device)
         lcls = torch.zeros((), device=device)
-        anchors: torch.Tensor = self.model.anchors
+        anchors = torch.as_tensor(self.model.anchors)
         offsets = torch.tensor([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], device=device, dtype=torch.float32)
         for k, y in enumerate(outputs):
             h, w = y.shape[2], y.shape[3]
