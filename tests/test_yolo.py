@@ -65,3 +65,28 @@ def test_a_tiny_model_learns_a_few_steps_and_the_loss_falls() -> None:
     # no targets at all: only the objectness term, still finite
     loss0, parts0 = loss_fn(model(imgs[:2]), torch.zeros((0, 6)))
     assert torch.isfinite(loss0) and parts0["box"] == 0.0
+
+
+def test_detection_dataset_is_seeded_and_in_the_yolo_format(tmp_path: object) -> None:
+    import json
+    import pathlib
+
+    from hybridnav.cli import main
+
+    out = pathlib.Path(str(tmp_path))
+    assert main(["detect", "dataset", "--out", str(out / "a"), "--train", "24", "--val", "6", "--maps", "map2"]) == 0
+    main(["detect", "dataset", "--out", str(out / "b"), "--train", "24", "--val", "6", "--maps", "map2"])
+    meta = json.loads((out / "a" / "meta.json").read_text())
+    assert meta["counts"]["train"]["frames"] == 24 and 0 < meta["counts"]["train"]["with_target"] < 24
+    n_labelled = 0
+    for split in ("train", "val"):
+        for lab in sorted((out / "a" / "labels" / split).glob("*.txt")):
+            text = lab.read_text()
+            assert text == (out / "b" / "labels" / split / lab.name).read_text()  # same seed, same set
+            assert (out / "a" / "images" / split / (lab.stem + ".png")).exists()
+            if text:
+                c, *box = text.split()
+                assert c in ("0", "1") and all(0.0 < float(v) <= 1.0 for v in box)
+                n_labelled += 1
+    assert n_labelled == meta["counts"]["train"]["with_target"] + meta["counts"]["val"]["with_target"]
+    assert "names: ['box', 'trophy']" in (out / "a" / "data.yaml").read_text()

@@ -240,6 +240,14 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_detect(args: argparse.Namespace) -> int:
+    from hybridnav.perception.dataset import make_dataset
+
+    meta = make_dataset(args.out, n_train=args.train, n_val=args.val, seed=args.seed, maps=args.maps)
+    print(f"wrote {args.out}: {json.dumps(meta['counts'])}")
+    return 0
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     from hybridnav.world.registry import available_maps, load_map
 
@@ -353,6 +361,16 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default="runs/train", help="output folder (policy.npz, checkpoint.zip, train.json)")
     tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     tr.set_defaults(func=_cmd_train)
+
+    dt = sub.add_parser("detect", help="target detection: synthetic data sets (YOLO format) from the simulator")
+    dts = dt.add_subparsers(dest="detect", metavar="WHAT")
+    dd = dts.add_parser("dataset", help="render a seeded train/val set with YOLO txt labels")
+    dd.add_argument("--out", default="runs/detect_dataset")
+    dd.add_argument("--train", type=int, default=2000, help="training frames")
+    dd.add_argument("--val", type=int, default=400, help="validation frames")
+    dd.add_argument("--seed", type=int, default=0)
+    dd.add_argument("--maps", nargs="+", default=["map1", "map2", "map3", "turtlebot3_world", "aws_small_house"])
+    dd.set_defaults(func=_cmd_detect)
 
     bm = sub.add_parser("benchmark", help="the paper's Table 1: every method on every map, same seeded episodes")
     bm.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
