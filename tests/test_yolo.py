@@ -90,3 +90,46 @@ def test_detection_dataset_is_seeded_and_in_the_yolo_format(tmp_path: object) ->
                 n_labelled += 1
     assert n_labelled == meta["counts"]["train"]["with_target"] + meta["counts"]["val"]["with_target"]
     assert "names: ['box', 'trophy']" in (out / "a" / "data.yaml").read_text()
+
+
+def test_nms_and_postprocess_keep_the_best_of_overlapping_boxes() -> None:
+    from hybridnav.perception.yolo import nms, postprocess
+
+    boxes = torch.tensor([[0, 0, 10, 10], [1, 1, 11, 11], [50, 50, 60, 60]], dtype=torch.float32)
+    assert nms(boxes, torch.tensor([0.9, 0.8, 0.7]), 0.45).tolist() == [0, 2]
+    assert nms(boxes, torch.tensor([0.5, 0.8, 0.7]), 0.45).tolist() == [1, 2]
+    # decoded rows: cx, cy, w, h, objectness, p(class 0), p(class 1)
+    d = torch.tensor(
+        [
+            [
+                [5, 5, 10, 10, 0.9, 0.9, 0.1],
+                [6, 6, 10, 10, 0.8, 0.9, 0.1],
+                [6, 6, 10, 10, 0.8, 0.1, 0.9],
+                [55, 55, 10, 10, 0.1, 0.5, 0.5],
+            ]
+        ]
+    )
+    (out,) = postprocess(d, conf_threshold=0.25, iou_threshold=0.45)
+    # one box per class survives at the same place (class-aware NMS); the low-confidence one is dropped
+    assert out.shape == (2, 6) and sorted(out[:, 5].tolist()) == [0.0, 1.0]
+    assert out[0, :4].tolist() == pytest.approx([0, 0, 10, 10])
+
+
+def test_detector_training_writes_a_checkpoint_and_reports_map(tmp_path: object) -> None:
+    import json
+    import pathlib
+
+    from hybridnav.perception.dataset import make_dataset
+    from hybridnav.perception.train_detector import DetectTrainConfig, load_split, train_detector
+
+    root = pathlib.Path(str(tmp_path))
+    make_dataset(root / "ds", n_train=32, n_val=8, seed=1, maps=["map1"], progress=False)
+    imgs, labels = load_split(root / "ds", "val")
+    assert imgs.shape == (8, 120, 160, 3) and len(labels) == 8
+    s = train_detector(root / "ds", root / "det", DetectTrainConfig(epochs=2, batch_size=16), progress=False)
+    assert [h["epoch"] for h in s["history"]] == [1, 2]
+    assert all(0.0 <= h["map50"] <= 1.0 for h in s["history"])
+    ck = torch.load(root / "det" / "detector.pt", weights_only=False)
+    assert set(ck) >= {"state_dict", "config", "eval"} and json.loads((root / "det" / "train.json").read_text())
+    with pytest.raises(FileNotFoundError, match="detect dataset"):
+        load_split(root / "nothing", "train")

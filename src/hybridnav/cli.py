@@ -243,6 +243,13 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
 def _cmd_detect(args: argparse.Namespace) -> int:
     from hybridnav.perception.dataset import make_dataset
 
+    if args.detect == "train":
+        from hybridnav.perception.train_detector import DetectTrainConfig, train_detector
+
+        cfg = DetectTrainConfig(epochs=args.epochs, batch_size=args.batch_size, width=args.width, seed=args.seed)
+        s = train_detector(args.data, args.out, cfg)
+        print(f"best mAP@0.5 {s['best_map50']:.3f}; wrote {args.out}/detector.pt and train.json")
+        return 0
     meta = make_dataset(args.out, n_train=args.train, n_val=args.val, seed=args.seed, maps=args.maps)
     print(f"wrote {args.out}: {json.dumps(meta['counts'])}")
     return 0
@@ -371,6 +378,14 @@ def build_parser() -> argparse.ArgumentParser:
     dd.add_argument("--seed", type=int, default=0)
     dd.add_argument("--maps", nargs="+", default=["map1", "map2", "map3", "turtlebot3_world", "aws_small_house"])
     dd.set_defaults(func=_cmd_detect)
+    dtr = dts.add_parser("train", help="train YOLO-v7-tiny on a data set; mAP@0.5 (COCOeval) every epoch")
+    dtr.add_argument("--data", default="runs/detect_dataset", help="a `hybridnav detect dataset` folder")
+    dtr.add_argument("--out", default="runs/detector")
+    dtr.add_argument("--epochs", type=int, default=30)
+    dtr.add_argument("--batch-size", type=int, default=32)
+    dtr.add_argument("--width", type=float, default=0.25, help="channel width multiplier (1.0 = published size)")
+    dtr.add_argument("--seed", type=int, default=0)
+    dtr.set_defaults(func=_cmd_detect)
 
     bm = sub.add_parser("benchmark", help="the paper's Table 1: every method on every map, same seeded episodes")
     bm.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])

@@ -254,3 +254,41 @@ class YoloLoss:
         gb, go, gc = self.gains
         loss = (gb * lbox + go * lobj + gc * lcls) * outputs[0].shape[0]
         return loss, {"box": float(lbox.detach()), "obj": float(lobj.detach()), "cls": float(lcls.detach())}
+
+
+def nms(boxes: torch.Tensor, scores: torch.Tensor, iou_threshold: float) -> torch.Tensor:
+    """Greedy non-maximum suppression on (N, 4) x0, y0, x1, y1 boxes: indices kept, best score first."""
+    order = torch.argsort(scores, descending=True)
+    keep: list[int] = []
+    while order.numel():
+        i = int(order[0])
+        keep.append(i)
+        if order.numel() == 1:
+            break
+        rest = order[1:]
+        x0 = torch.maximum(boxes[i, 0], boxes[rest, 0])
+        y0 = torch.maximum(boxes[i, 1], boxes[rest, 1])
+        x1 = torch.minimum(boxes[i, 2], boxes[rest, 2])
+        y1 = torch.minimum(boxes[i, 3], boxes[rest, 3])
+        inter = (x1 - x0).clamp(0) * (y1 - y0).clamp(0)
+        area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+        iou = inter / (area[i] + area[rest] - inter + 1e-9)
+        order = rest[iou <= iou_threshold]
+    return torch.tensor(keep, dtype=torch.long)
+
+
+def postprocess(
+    decoded: torch.Tensor, conf_threshold: float = 0.25, iou_threshold: float = 0.45, max_det: int = 100
+) -> list[torch.Tensor]:
+    """Per image (K, 6): x0, y0, x1, y1 (input pixels), score (objectness x class probability), class."""
+    out = []
+    for d in decoded:
+        cls_p = d[:, 5:] if d.shape[1] > 5 else torch.ones_like(d[:, 4:5])
+        score, cls = (d[:, 4:5] * cls_p).max(1)
+        m = score > conf_threshold
+        d, score, cls = d[m], score[m], cls[m]
+        xyxy = torch.cat([d[:, :2] - d[:, 2:4] / 2, d[:, :2] + d[:, 2:4] / 2], 1)
+        # class-aware NMS: shift each class's boxes apart
+        keep = nms(xyxy + cls[:, None].float() * 4096.0, score, iou_threshold)[:max_det]
+        out.append(torch.cat([xyxy[keep], score[keep, None], cls[keep, None].float()], 1))
+    return out
