@@ -133,3 +133,66 @@ def test_detector_training_writes_a_checkpoint_and_reports_map(tmp_path: object)
     assert set(ck) >= {"state_dict", "config", "eval"} and json.loads((root / "det" / "train.json").read_text())
     with pytest.raises(FileNotFoundError, match="detect dataset"):
         load_split(root / "nothing", "train")
+
+
+def test_onnx_export_matches_pytorch_and_the_detector_checks_its_input(tmp_path: object) -> None:
+    import pathlib
+
+    import numpy as np
+    import onnxruntime as ort
+
+    from hybridnav.perception.onnx_detector import OnnxDetector
+    from hybridnav.perception.yolo import export_onnx
+
+    root = pathlib.Path(str(tmp_path))
+    torch.manual_seed(0)
+    model = YoloV7Tiny(classes=2, width=0.25).eval()
+    export_onnx(model, root / "m.onnx")
+    x = torch.rand(1, 3, 128, 160)
+    (ours,) = ort.InferenceSession(str(root / "m.onnx")).run(None, {"images": x.numpy()})
+    with torch.no_grad():
+        ref = decode(model(x), torch.as_tensor(model.anchors)).numpy()
+    np.testing.assert_allclose(ours, ref, rtol=1e-4, atol=1e-3)
+    det = OnnxDetector(root / "m.onnx", conf_threshold=0.0)
+    found = det.detect(np.zeros((120, 160, 3), dtype=np.uint8))
+    assert all(0 <= d.left <= d.right < 160 and 0 <= d.top <= d.bottom < 120 for d in found)
+    for bad, msg in [
+        (np.zeros((120, 160), dtype=np.uint8), "shape"),
+        (np.zeros((120, 160, 3), dtype=np.float32), "uint8"),
+        (np.zeros((0, 160, 3), dtype=np.uint8), "shape"),
+    ]:
+        with pytest.raises(ValueError, match=msg):
+            det.detect(bad)
+    (root / "bad.onnx").write_bytes(b"not a model")
+    with pytest.raises(ValueError, match="not a loadable ONNX model"):
+        OnnxDetector(root / "bad.onnx")
+    with pytest.raises(FileNotFoundError):
+        OnnxDetector(root / "none.onnx")
+
+
+def test_the_shipped_detector_finds_the_target_in_rendered_frames() -> None:
+    import importlib.resources
+    import math
+
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.perception.onnx_detector import OnnxDetector
+
+    path = importlib.resources.files("hybridnav.perception") / "models" / "target_yolov7tiny_w025.onnx"
+    det = OnnxDetector(str(path))
+    env = NavEnv(map="map2", frames=True)
+    hits, errors, frames = 0, [], 0
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        x, y, _ = info["pose"]
+        gx, gy = info["goal"]
+        _, info = env.reset(options={"start": (x, y, math.atan2(gy - y, gx - x)), "goal": (gx, gy)})
+        tb = info["target_bbox"]
+        if tb[0] < 0:
+            continue  # hidden behind a cylinder
+        frames += 1
+        found = det.detect(info["frame"])
+        if found:
+            hits += 1
+            errors.append(abs(found[0].center_column - (tb[0] + tb[2]) / 2))
+    assert frames >= 8 and hits >= frames - 1
+    assert sorted(errors)[len(errors) // 2] < 3.0  # median centre error (px) at 160 px width

@@ -292,3 +292,36 @@ def postprocess(
         keep = nms(xyxy + cls[:, None].float() * 4096.0, score, iou_threshold)[:max_det]
         out.append(torch.cat([xyxy[keep], score[keep, None], cls[keep, None].float()], 1))
     return out
+
+
+class _Decoded(nn.Module):  # type: ignore[misc]
+    """The network with its decoding, as exported: (B, N, 5 + classes) boxes in input pixels."""
+
+    def __init__(self, model: YoloV7Tiny) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return decode(self.model(x), torch.as_tensor(self.model.anchors))
+
+
+def export_onnx(model: YoloV7Tiny, path: str | Any, height: int = 128, width: int = 160) -> None:
+    """Write the model with its decoding as ONNX (input ``images`` (1, 3, H, W) float in [0, 1], output ``boxes``
+    (1, N, 5 + classes): cx, cy, w, h in input pixels, objectness, class probabilities); written atomically."""
+    import os
+    import warnings
+
+    model = model.eval()
+    tmp = str(path) + ".tmp"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # tracer warnings about the shape checks, which hold for this fixed input
+        torch.onnx.export(
+            _Decoded(model).eval(),  # a new module is in training mode, and export restores the mode it found
+            (torch.zeros(1, 3, height, width),),
+            tmp,
+            input_names=["images"],
+            output_names=["boxes"],
+            dynamo=False,
+            opset_version=17,
+        )
+    os.replace(tmp, path)
