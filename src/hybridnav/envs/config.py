@@ -128,6 +128,15 @@ def make_env_config(
     return merge(base, user)
 
 
+def with_overrides(kwargs: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Env keyword arguments with ``overrides`` applied; a dict override of a dict entry (e.g. ``lidar``) merges
+    into it one level deep instead of replacing it."""
+    out = dict(kwargs)
+    for k, v in (overrides or {}).items():
+        out[k] = {**out[k], **v} if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
 def env_config_from_yaml(text: str) -> EnvConfig:
     """Parse an :class:`EnvConfig` from YAML text (unknown keys are errors that name the close matches)."""
     import yaml

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError, unknown_name_message
+from hybridnav.envs.config import with_overrides
 from hybridnav.envs.nav import NavEnv
 from hybridnav.navigation.base import Navigator
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
@@ -343,12 +344,7 @@ def env_kwargs_for(
     beams = policy_beams(method, options, map_name) or DEFAULT_BEAMS.get(method)
     if beams:
         kw["lidar"] = {"beams": beams}
-    for k, v in (overrides or {}).items():
-        if isinstance(v, dict) and isinstance(kw.get(k), dict):
-            kw[k] = {**kw[k], **v}
-        else:
-            kw[k] = v
-    return kw
+    return with_overrides(kw, overrides)
 
 
 def evaluate(

@@ -69,10 +69,9 @@ class TrainConfig:
 
 
 def _env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
-    kw: dict[str, Any] = {"map": cfg.map, "lidar": {"beams": cfg.beams}}
-    for k, v in cfg.env_overrides.items():
-        kw[k] = {**kw[k], **v} if isinstance(v, dict) and isinstance(kw.get(k), dict) else v
-    return kw
+    from hybridnav.envs.config import with_overrides
+
+    return with_overrides({"map": cfg.map, "lidar": {"beams": cfg.beams}}, cfg.env_overrides)
 
 
 def evaluate_policy(

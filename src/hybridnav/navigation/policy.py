@@ -6,6 +6,7 @@ unchanged on a robot (the ROS node) and in any simulator.
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import pathlib
 from dataclasses import dataclass
@@ -40,10 +41,20 @@ def load_policy(path_or_map: str | pathlib.Path, method: str = "sac_bc") -> Nump
 
 
 def nearest_beams(scan_angles: np.ndarray, want: np.ndarray) -> np.ndarray:
-    """For each angle in ``want`` (rad), the index of the scan beam nearest to it (angles wrap at 2 pi)."""
-    a = np.asarray(scan_angles, dtype=np.float64)
-    d = np.abs(np.angle(np.exp(1j * (want[:, None] - a[None, :]))))
-    out: np.ndarray = np.argmin(d, axis=1)
+    """For each angle in ``want`` (rad), the index of the scan beam nearest to it (angles wrap at 2 pi).
+
+    A scanner's angles do not change between scans, so the answer is cached per (scan angles, wanted angles)."""
+    a = np.ascontiguousarray(scan_angles, dtype=np.float64)
+    w = np.ascontiguousarray(want, dtype=np.float64)
+    return _nearest_beams(a.tobytes(), w.tobytes())
+
+
+@functools.lru_cache(maxsize=16)
+def _nearest_beams(scan_angles: bytes, want: bytes) -> np.ndarray:
+    a = np.frombuffer(scan_angles, dtype=np.float64)
+    w = np.frombuffer(want, dtype=np.float64)
+    out: np.ndarray = np.argmin(np.abs(np.angle(np.exp(1j * (w[:, None] - a[None, :])))), axis=1)
+    out.flags.writeable = False
     return out
 
 
@@ -93,14 +104,13 @@ class PolicyNavigator:
             raise PolicyError("empty LiDAR scan")
         r = np.where(np.isnan(r), obs.scan.range_min, r)
         r = np.clip(r, 0.0, self.max_range_m) / self.max_range_m  # -inf / negative: 0 (an obstacle), inf: 1
-        if r.size != self.beams or not np.allclose(obs.scan.angles, self._angles, atol=1e-9):
-            r = r[nearest_beams(obs.scan.angles, self._angles)]
+        r = r[nearest_beams(obs.scan.angles, self._angles)]  # identity when the scan is the policy's layout
         t = self.absent if obs.target_column is None else float(np.clip(obs.target_column, -1.0, 1.0))
         return np.concatenate([[t], r]).astype(np.float64)
 
     def act(self, obs: NavObservation) -> Twist:
         """The policy's command (Eq. 1 scaled to m/s, rad/s), or Algorithm 1's override near an obstacle."""
-        o = self.observation(obs)
+        o = self.observation(obs)  # also validates the scan before either command is made
         lo, hi = self.v_lim
         if self.override is not None:
             cmd = self.override.command(obs.scan)

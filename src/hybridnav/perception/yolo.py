@@ -10,8 +10,8 @@ Raw outputs per scale: (B, anchors, H, W, 5 + classes) logits. :func:`decode` tu
 pixels with YOLOv7's parameterization: ``xy = (2 sigmoid(t) - 0.5 + cell) * stride``,
 ``wh = (2 sigmoid(t))^2 * anchor``, objectness and class scores by sigmoid.
 
-Status: the network and its decoding (issue 6, first step); loss, target assignment, training, NMS, the data set,
-ONNX export and the onnxruntime detector are not written yet.
+Also here: the CIoU / objectness / class loss with its target assignment (:class:`YoloLoss`), NMS and
+post-processing, and ONNX export with the decoding included (:func:`export_onnx`).
 """
 
 from __future__ import annotations
