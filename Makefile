@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint typecheck bench clean venv
+.PHONY: demo test test-all lint typecheck bench clean venv ros-deps
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,6 +35,17 @@ bench: $(STAMP)
 	$(BIN)/hybridnav bench sim --json
 	$(BIN)/hybridnav bench astar --json
 	$(BIN)/hybridnav bench dwa --json
+
+# ROS 1 (Noetic-era, Debian bookworm packages) for `hybridnav ros ...` and its tests; needs root or sudo
+ROS_DEBS := ros-core python3-rospy python3-rosbag python3-sensor-msgs python3-nav-msgs python3-geometry-msgs \
+	python3-std-msgs python3-tf2-msgs python3-rosgraph-msgs
+ros-deps:
+	@if dpkg -s $(ROS_DEBS) >/dev/null 2>&1; then \
+		echo "ROS 1 present"; \
+	else \
+		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+		$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(ROS_DEBS); \
+	fi
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -208,3 +208,52 @@ def test_benchmark_writes_table1_with_the_papers_numbers(tmp_path: object) -> No
     for name in ("results.csv", "bars.png", "trajectories_map1.png"):
         assert (out / name).stat().st_size > 0, name
     assert len((out / "results.csv").read_text().splitlines()) == 6
+
+
+def test_the_benchmark_adds_a_hybrid_column_per_further_detector(tmp_path: object) -> None:
+    import pathlib
+
+    from hybridnav.eval.benchmark import benchmark
+
+    out = pathlib.Path(str(tmp_path))
+    summaries = benchmark(
+        out, maps=["map1"], methods=["hybrid"], episodes=2, workers=1, progress=False, detectors=["threshold", "onnx"]
+    )
+    assert [(s["column"], s["detector"]) for s in summaries] == [("hybrid", "threshold"), ("hybrid [onnx]", "onnx")]
+    md = (out / "table1.md").read_text()
+    assert "Navigation with SAC (ours) [onnx]" in md and "| hybrid [onnx] | map1 |" in md
+
+
+def test_detector_names_and_the_navigators_that_use_them() -> None:
+    from hybridnav.config import ConfigError
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.eval.evaluate import env_kwargs_for, make_navigator, observation
+    from hybridnav.perception.detectors import TargetFinder, make_detector
+    from hybridnav.perception.onnx_detector import OnnxDetector
+    from hybridnav.perception.threshold import ThresholdDetector
+
+    assert isinstance(make_detector("threshold"), ThresholdDetector)
+    assert isinstance(make_detector(None), ThresholdDetector)  # the default
+    assert isinstance(make_detector("onnx"), OnnxDetector)
+    assert make_detector("exact") is None
+    with pytest.raises(ConfigError, match="did you mean 'threshold'"):
+        make_detector("treshold")
+    with pytest.raises(ConfigError, match="does not exist"):
+        make_detector("onnx:missing.onnx")
+    # a camera method renders frames unless the detector is exact; the classical one never needs them
+    assert env_kwargs_for("sac_bc", "map2", options={"detector": "onnx"})["frames"] is True
+    assert "frames" not in env_kwargs_for("sac_bc", "map2", options={"detector": "exact"})
+    assert "frames" not in env_kwargs_for("navigation", "map2")
+    # the policy navigator's Target comes from the detector on the frame, not from the simulator's column
+    env = NavEnv(**env_kwargs_for("sac_bc", "map2", options={"detector": "onnx"}))
+    _, info = env.reset(seed=0)
+    x, y, _ = info["pose"]
+    gx, gy = info["goal"]
+    _, info = env.reset(options={"start": (x, y, math.atan2(gy - y, gx - x)), "goal": (gx, gy)})
+    obs = observation(env, info)
+    assert obs.frame is not None and obs.target_column is not None
+    nav = make_navigator("sac_bc", env, "noisy", {"detector": "onnx"})
+    col = nav.finder.column(obs)  # type: ignore[attr-defined]
+    assert col is not None and abs(col - obs.target_column) < 0.05
+    blind = TargetFinder(ThresholdDetector(min_red=256))  # sees nothing
+    assert blind.column(obs) is None

@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from hybridnav.perception.yolo import ANCHORS, YoloV7Tiny, decode
+from hybridnav.perception.postprocess import ANCHORS
+from hybridnav.perception.yolo import YoloV7Tiny, decode
 
 
 def test_output_shapes_size_and_width() -> None:
@@ -92,14 +93,44 @@ def test_detection_dataset_is_seeded_and_in_the_yolo_format(tmp_path: object) ->
     assert "names: ['box', 'trophy']" in (out / "a" / "data.yaml").read_text()
 
 
-def test_nms_and_postprocess_keep_the_best_of_overlapping_boxes() -> None:
-    from hybridnav.perception.yolo import nms, postprocess
+def _reference_nms(boxes: object, scores: object, iou_threshold: float) -> list[int]:
+    """Greedy NMS from the full IoU matrix, written the slow obvious way."""
+    import numpy as np
 
-    boxes = torch.tensor([[0, 0, 10, 10], [1, 1, 11, 11], [50, 50, 60, 60]], dtype=torch.float32)
-    assert nms(boxes, torch.tensor([0.9, 0.8, 0.7]), 0.45).tolist() == [0, 2]
-    assert nms(boxes, torch.tensor([0.5, 0.8, 0.7]), 0.45).tolist() == [1, 2]
+    b, sc = np.asarray(boxes, dtype=np.float64), np.asarray(scores, dtype=np.float64)
+    n = len(b)
+    iou = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            iw = max(0.0, min(b[i, 2], b[j, 2]) - max(b[i, 0], b[j, 0]))
+            ih = max(0.0, min(b[i, 3], b[j, 3]) - max(b[i, 1], b[j, 1]))
+            area = (b[i, 2] - b[i, 0]) * (b[i, 3] - b[i, 1]) + (b[j, 2] - b[j, 0]) * (b[j, 3] - b[j, 1])
+            iou[i, j] = iw * ih / (area - iw * ih)
+    removed: set[int] = set()
+    keep = []
+    for i in sorted(range(n), key=lambda k: -sc[k]):
+        if i not in removed:
+            keep.append(i)
+            removed |= {j for j in range(n) if iou[i, j] > iou_threshold}
+    return keep
+
+
+def test_nms_matches_a_brute_force_reference_and_postprocess_is_class_aware() -> None:
+    import numpy as np
+
+    from hybridnav.perception.postprocess import nms, postprocess
+
+    boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [20, 20, 30, 30]], dtype=np.float32)
+    assert nms(boxes, np.array([0.9, 0.8, 0.7]), 0.45).tolist() == [0, 2]
+    assert nms(boxes, np.array([0.5, 0.8, 0.7]), 0.45).tolist() == [1, 2]
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        xy = rng.uniform(0, 50, (40, 2))
+        many = np.concatenate([xy, xy + rng.uniform(2, 20, (40, 2))], 1)
+        sc = rng.random(40)
+        assert nms(many, sc, 0.45).tolist() == _reference_nms(many, sc, 0.45)
     # decoded rows: cx, cy, w, h, objectness, p(class 0), p(class 1)
-    d = torch.tensor(
+    d = np.array(
         [
             [
                 [5, 5, 10, 10, 0.9, 0.9, 0.1],
@@ -113,14 +144,59 @@ def test_nms_and_postprocess_keep_the_best_of_overlapping_boxes() -> None:
     # one box per class survives at the same place (class-aware NMS); the low-confidence one is dropped
     assert out.shape == (2, 6) and sorted(out[:, 5].tolist()) == [0.0, 1.0]
     assert out[0, :4].tolist() == pytest.approx([0, 0, 10, 10])
+    with pytest.raises(ValueError, match="B, N, 5"):
+        postprocess(np.zeros((4, 7)))
+
+
+def test_numpy_decoding_matches_the_torch_decoding() -> None:
+    import numpy as np
+
+    from hybridnav.perception.postprocess import decode_raw
+
+    g = torch.Generator().manual_seed(0)
+    outs = [torch.randn(2, 3, 64 // s, 96 // s, 7, generator=g) * 3 for s in (8, 16, 32)]
+    ref = decode(outs, torch.tensor(ANCHORS, dtype=torch.float32)).numpy()
+    np.testing.assert_allclose(decode_raw([o.numpy() for o in outs]), ref, rtol=1e-5, atol=1e-4)
+
+
+def test_fitted_anchors_cover_the_box_sizes() -> None:
+    import numpy as np
+
+    from hybridnav.perception.yolo import fit_anchors
+
+    rng = np.random.default_rng(0)
+    # three size clusters: slivers, middling, large
+    wh = np.concatenate([rng.normal(c, 0.1 * np.asarray(c), (200, 2)) for c in ((2, 10), (12, 20), (30, 42))]).clip(1)
+    a = np.asarray(fit_anchors(wh, rng=np.random.default_rng(1)))
+    assert a.shape == (3, 3, 2)
+    areas = a.prod(2).ravel()
+    assert (np.diff(areas) >= 0).all()  # small anchors at stride 8, large at 32
+
+    # every box is within YOLO's 4x width / height ratio of some anchor; the published 640-px anchors miss slivers
+    def matched(anchors: object) -> float:
+        r = wh[:, None, :] / np.asarray(anchors).reshape(1, -1, 2)
+        return float((np.maximum(r, 1 / r).max(2) < 4.0).any(1).mean())
+
+    assert matched(a) == 1.0 and matched(ANCHORS) < 0.7
+    with pytest.raises(ValueError, match="at least 9 boxes"):
+        fit_anchors(wh[:3])
 
 
 def test_detector_training_writes_a_checkpoint_and_reports_map(tmp_path: object) -> None:
     import json
     import pathlib
 
+    import numpy as np
+
     from hybridnav.perception.dataset import make_dataset
-    from hybridnav.perception.train_detector import DetectTrainConfig, load_split, train_detector
+    from hybridnav.perception.onnx_detector import OnnxDetector
+    from hybridnav.perception.train_detector import (
+        DetectTrainConfig,
+        load_detector,
+        load_split,
+        to_tensor,
+        train_detector,
+    )
 
     root = pathlib.Path(str(tmp_path))
     make_dataset(root / "ds", n_train=32, n_val=8, seed=1, maps=["map1"], progress=False)
@@ -130,7 +206,20 @@ def test_detector_training_writes_a_checkpoint_and_reports_map(tmp_path: object)
     assert [h["epoch"] for h in s["history"]] == [1, 2]
     assert all(0.0 <= h["map50"] <= 1.0 for h in s["history"])
     ck = torch.load(root / "det" / "detector.pt", weights_only=False)
-    assert set(ck) >= {"state_dict", "config", "eval"} and json.loads((root / "det" / "train.json").read_text())
+    assert set(ck) >= {"state_dict", "config", "eval", "anchors"} and json.loads(
+        (root / "det" / "train.json").read_text()
+    )
+    assert np.asarray(ck["anchors"]).shape == (3, 3, 2)  # fitted to the data set's boxes
+    # the best epoch is exported too, and the ONNX model gives the checkpoint's boxes
+    model = load_detector(root / "det" / "detector.pt")
+    x = to_tensor(imgs[:1])
+    with torch.no_grad():
+        ref = decode(model(x), torch.as_tensor(model.anchors)).numpy()
+    det = OnnxDetector(root / "det" / "detector.onnx")
+    (ours,) = det.session.run(None, {"images": x.numpy()})
+    np.testing.assert_allclose(ours, ref, rtol=1e-4, atol=1e-3)
+    with pytest.raises(FileNotFoundError, match="detect train"):
+        load_detector(root / "nothing.pt")
     with pytest.raises(FileNotFoundError, match="detect dataset"):
         load_split(root / "nothing", "train")
 
@@ -163,11 +252,43 @@ def test_onnx_export_matches_pytorch_and_the_detector_checks_its_input(tmp_path:
     ]:
         with pytest.raises(ValueError, match=msg):
             det.detect(bad)
+    assert det.labels == ("box", "trophy") and not det.centre_pad  # from the model's metadata
     (root / "bad.onnx").write_bytes(b"not a model")
     with pytest.raises(ValueError, match="not a loadable ONNX model"):
         OnnxDetector(root / "bad.onnx")
     with pytest.raises(FileNotFoundError):
         OnnxDetector(root / "none.onnx")
+
+
+def test_the_official_yolov7_export_layouts_give_the_same_detections(tmp_path: object) -> None:
+    import pathlib
+
+    import numpy as np
+
+    from hybridnav.perception.onnx_detector import OnnxDetector
+    from hybridnav.perception.yolo import export_onnx
+
+    root = pathlib.Path(str(tmp_path))
+    torch.manual_seed(0)
+    model = YoloV7Tiny(classes=2, width=0.25).eval()
+    with torch.no_grad():  # an untrained net gives near-equal scores: spread them, and raise the objectness
+        for conv in model.detect:
+            conv.weight *= 30.0
+            conv.bias.view(3, -1)[:, 4] += 4.0
+    frame = (np.random.default_rng(0).random((120, 160, 3)) * 255).astype(np.uint8)
+    found = {}
+    for layout in ("yolov7-grid", "yolov7-raw", "yolov7-end2end"):
+        export_onnx(model, root / f"{layout}.onnx", layout=layout, conf_threshold=0.5)
+        det = OnnxDetector(root / f"{layout}.onnx", conf_threshold=0.5, labels=["a", "b"])
+        assert det.layout == layout and det.centre_pad and (det.in_h, det.in_w) == (128, 160)
+        d = det.raw_detections(frame)
+        found[layout] = d[np.lexsort(d.T[::-1])]  # NMS ties may come out in any order
+        assert len(d) > 3 and {x.label for x in det.detect(frame)} <= {"a", "b"}
+    np.testing.assert_allclose(found["yolov7-raw"], found["yolov7-grid"], atol=1e-3)
+    np.testing.assert_allclose(found["yolov7-end2end"], found["yolov7-grid"], atol=1e-3)
+    # the raw layout needs anchors of the right shape
+    with pytest.raises(ValueError, match="anchors must be"):
+        OnnxDetector(root / "yolov7-raw.onnx", anchors=[[1, 2]])
 
 
 def test_the_shipped_detector_finds_the_target_in_rendered_frames() -> None:
@@ -177,7 +298,7 @@ def test_the_shipped_detector_finds_the_target_in_rendered_frames() -> None:
     from hybridnav.envs.nav import NavEnv
     from hybridnav.perception.onnx_detector import OnnxDetector
 
-    path = importlib.resources.files("hybridnav.perception") / "models" / "target_yolov7tiny_w025.onnx"
+    path = importlib.resources.files("hybridnav.perception") / "models" / "target_yolov7tiny.onnx"
     det = OnnxDetector(str(path))
     env = NavEnv(map="map2", frames=True)
     hits, errors, frames = 0, [], 0
@@ -196,3 +317,58 @@ def test_the_shipped_detector_finds_the_target_in_rendered_frames() -> None:
             errors.append(abs(found[0].center_column - (tb[0] + tb[2]) / 2))
     assert frames >= 8 and hits >= frames - 1
     assert sorted(errors)[len(errors) // 2] < 3.0  # median centre error (px) at 160 px width
+
+
+def test_detector_training_resumes_where_it_stopped_and_evaluates_onnx(
+    tmp_path: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import json
+    import pathlib
+
+    from hybridnav.cli import main
+    from hybridnav.perception.dataset import make_dataset
+    from hybridnav.perception.train_detector import DetectTrainConfig, train_detector
+
+    root = pathlib.Path(str(tmp_path))
+    make_dataset(root / "ds", n_train=32, n_val=8, seed=2, maps=["map1"], progress=False)
+    one = DetectTrainConfig(epochs=2, batch_size=16)
+    full = train_detector(root / "ds", root / "a", one, progress=False)
+    # a run interrupted during its second epoch's evaluation continues from last.pt to the same result
+    import hybridnav.perception.train_detector as td
+
+    real = td.evaluate_detector
+    calls = []
+
+    def interrupted(*a: object, **k: object) -> dict[str, float]:
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(td, "evaluate_detector", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        train_detector(root / "ds", root / "b", one, progress=False)
+    monkeypatch.setattr(td, "evaluate_detector", real)
+    assert torch.load(root / "b" / "last.pt", weights_only=False)["epoch"] == 1
+    resumed = train_detector(root / "ds", root / "b", one, progress=False, resume=True)
+    assert [h["epoch"] for h in resumed["history"]] == [1, 2]
+    assert resumed["history"][1]["loss"] == pytest.approx(full["history"][1]["loss"], rel=1e-4)
+    with pytest.raises(ValueError, match="different configuration .*epochs"):
+        train_detector(root / "ds", root / "b", DetectTrainConfig(epochs=3, batch_size=16), resume=True)
+    with pytest.raises(FileNotFoundError, match="nothing to resume"):
+        train_detector(root / "ds", root / "c", one, resume=True)
+    assert full["best_map50"] >= 0.0
+    assert main(["detect", "eval", "--model", str(root / "a" / "detector.onnx"), "--data", str(root / "ds")]) == 0
+    assert main(["detect", "eval", "--data", str(root / "ds"), "--json", str(root / "e.json")]) == 0
+    assert json.loads((root / "e.json").read_text())["frames"] == 8.0
+
+
+def test_bench_detect_times_both_detectors(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from hybridnav.cli import main
+
+    assert main(["bench", "detect", "--quick", "--json"]) == 0
+    recs = json.loads(capsys.readouterr().out)
+    assert [r["detector"] for r in recs] == ["threshold", "onnx shipped"]
+    assert all(r["median_ms"] > 0 and r["p95_ms"] >= r["median_ms"] and r["frames"] == 40 for r in recs)

@@ -14,7 +14,7 @@ from typing import Any
 def _cmd_demo(args: argparse.Namespace) -> int:
     from hybridnav.demo import run_demo
 
-    for res in run_demo(maps=args.maps, seed=args.seed, out_dir=args.out, method=args.method):
+    for res in run_demo(maps=args.maps, seed=args.seed, out_dir=args.out, method=args.method, detector=args.detector):
         status = "reached the target" if res.reached else ("collided" if res.collided else "timed out")
         modes = ", ".join(f"{m} {100 * v:.0f}%" for m, v in res.modes.items())
         print(
@@ -28,6 +28,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what in ("astar", "dwa"):
         return _bench_planning(args)
+    if args.what == "detect":
+        from hybridnav.bench.detect import bench_detect
+
+        def show(r: dict[str, Any]) -> None:
+            print(
+                f"  {r['detector']:28s} {r.get('input', r['frame']):8s} median {r['median_ms']:8.3f} ms  "
+                f"p95 {r['p95_ms']:8.3f} ms  ({r['fps']:.0f} frames/s)",
+                file=sys.stderr,
+            )
+
+        if args.quick:
+            return _emit(bench_detect(frames=20, repeats=2, full=False, progress=show), args)
+        return _emit(bench_detect(progress=show), args)
     from hybridnav.bench.sim import run_sim_bench
 
     def progress(rec: Any) -> None:
@@ -140,7 +153,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from hybridnav.envs.nav import NavEnv
     from hybridnav.eval.evaluate import env_kwargs_for, evaluate, markdown_table, write_outputs
 
-    options: dict[str, object] = {}
+    options: dict[str, object] = {"detector": args.detector}
     if args.policy:
         options["policy"] = args.policy
     if args.slope != 1.0:
@@ -234,7 +247,9 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     from hybridnav.eval.benchmark import benchmark
 
-    benchmark(args.out, args.maps, args.methods, args.episodes, seed=args.seed, workers=args.workers)
+    benchmark(
+        args.out, args.maps, args.methods, args.episodes, seed=args.seed, workers=args.workers, detectors=args.detector
+    )
     print((pathlib.Path(args.out) / "table1.md").read_text(), end="")
     print(f"wrote {args.out}/table1.md, results.json, results.csv, bars.png, trajectories_<map>.png")
     return 0
@@ -246,13 +261,63 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     if args.detect == "train":
         from hybridnav.perception.train_detector import DetectTrainConfig, train_detector
 
-        cfg = DetectTrainConfig(epochs=args.epochs, batch_size=args.batch_size, width=args.width, seed=args.seed)
-        s = train_detector(args.data, args.out, cfg)
-        print(f"best mAP@0.5 {s['best_map50']:.3f}; wrote {args.out}/detector.pt and train.json")
+        cfg = DetectTrainConfig(
+            epochs=args.epochs,
+            batch_size=args.batch_size,
+            width=args.width,
+            seed=args.seed,
+            learning_rate=args.lr,
+            anchors=args.anchors,
+            ema=not args.no_ema,
+        )
+        s = train_detector(args.data, args.out, cfg, resume=args.resume)
+        print(f"best mAP@0.5 {s['best_map50']:.3f}; wrote {args.out}/detector.pt, detector.onnx and train.json")
+        return 0
+    if args.detect == "eval":
+        from hybridnav.perception.detectors import shipped_model_path
+        from hybridnav.perception.train_detector import evaluate_onnx
+
+        args.model = args.model or str(shipped_model_path())
+        r = evaluate_onnx(args.model, args.data, args.split)
+        print(
+            f"{args.model} on {args.data} ({args.split}, {r['frames']:.0f} frames): mAP@0.5 {r['map50']:.3f}, "
+            f"median centre error {r['center_error_px_median']:.2f} px, targets found {r['found']:.3f}"
+        )
+        if args.json:
+            pathlib.Path(args.json).write_text(json.dumps({"model": str(args.model), "data": str(args.data), **r}))
         return 0
     meta = make_dataset(args.out, n_train=args.train, n_val=args.val, seed=args.seed, maps=args.maps)
     print(f"wrote {args.out}: {json.dumps(meta['counts'])}")
     return 0
+
+
+def _cmd_ros(args: argparse.Namespace) -> int:
+    from hybridnav.ros import RosUnavailableError
+
+    ros_argv = ["hybridnav", *args.ros_args]
+    try:
+        if args.ros == "navigate":
+            from hybridnav.ros.node import run_node
+
+            return run_node(ros_argv)
+        if args.ros == "sim":
+            from hybridnav.ros.sim_bridge import run_sim
+
+            return run_sim(args.map, seed=args.seed, speed=args.speed, sim_clock=not args.wall_clock, argv=ros_argv)
+        from hybridnav.ros.record import DEFAULT_TOPICS, metrics, record
+
+        if args.ros == "record":
+            n = record(args.out, args.topics or DEFAULT_TOPICS, args.duration)
+            print(f"wrote {n} messages to {args.out}")
+            return 0
+        m = metrics(args.bag, args.reach)
+        print(json.dumps(m, indent=1))
+        if args.json:
+            pathlib.Path(args.json).write_text(json.dumps(m, indent=1))
+        return 0
+    except RosUnavailableError as e:
+        print(f"hybridnav ros: error: {e}", file=sys.stderr)
+        return 2
 
 
 def _cmd_maps(args: argparse.Namespace) -> int:
@@ -301,17 +366,25 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="the hybrid navigator on map3 and map2: GIFs, trajectory PNGs, summary")
     d.add_argument("--maps", nargs="+", default=["map3", "map2"], help="maps, one episode each (default: map3 map2)")
     d.add_argument("--method", default="hybrid", help="navigator (default: hybrid; any `evaluate` method)")
+    d.add_argument(
+        "--detector",
+        default="threshold",
+        help="target detector: threshold (the paper's, default), onnx (the shipped YOLO-v7-tiny), onnx:PATH, exact",
+    )
     d.add_argument("--seed", type=int, default=0, help="episode seed (default: 0)")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     d.set_defaults(func=_cmd_demo)
 
-    b = sub.add_parser("bench", help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference)")
-    b.add_argument("what", choices=["sim", "astar", "dwa"], help="what to time")
+    b = sub.add_parser(
+        "bench",
+        help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference), detect (latency)",
+    )
+    b.add_argument("what", choices=["sim", "astar", "dwa", "detect"], help="what to time")
     b.add_argument("--data", help="astar: the Moving AI folder (default: shared/data/movingai beside the repo)")
     b.add_argument("--queries", type=int, default=200, help="astar: queries per map (default 200)")
     b.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
     b.add_argument("--out", help="also write the JSON records to this file")
-    b.add_argument("--quick", action="store_true", help="shorter timing windows (noisier)")
+    b.add_argument("--quick", action="store_true", help="shorter timing windows (noisier); detect: shipped only")
     b.add_argument("--seed", type=int, default=0)
     b.set_defaults(func=_cmd_bench)
 
@@ -344,6 +417,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--avoid-samples", type=int, default=24, metavar="C", help="Algorithm 1's c (even)")
     ev.add_argument("--map", default="map2", help="map name or file")
+    ev.add_argument(
+        "--detector",
+        default="threshold",
+        help="target detector: threshold (the paper's, default), onnx (the shipped YOLO-v7-tiny), onnx:PATH, exact",
+    )
     ev.add_argument("--episodes", type=int, default=50)
     ev.add_argument("--seed", type=int, default=0, help="episode i resets the env with seed + i")
     ev.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
@@ -385,7 +463,19 @@ def build_parser() -> argparse.ArgumentParser:
     dtr.add_argument("--batch-size", type=int, default=32)
     dtr.add_argument("--width", type=float, default=0.25, help="channel width multiplier (1.0 = published size)")
     dtr.add_argument("--seed", type=int, default=0)
+    dtr.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule, AdamW)")
+    dtr.add_argument(
+        "--anchors", default="fit", choices=["fit", "coco"], help="k-means anchors from the data, or YOLOv7's"
+    )
+    dtr.add_argument("--no-ema", action="store_true", help="keep the raw weights, not their moving average")
+    dtr.add_argument("--resume", action="store_true", help="continue from --out/last.pt (same flags)")
     dtr.set_defaults(func=_cmd_detect)
+    dte = dts.add_parser("eval", help="mAP@0.5 (COCOeval) and centre error of an ONNX model on a data set split")
+    dte.add_argument("--model", default=None, help="an ONNX model (default: the shipped one)")
+    dte.add_argument("--data", default="runs/detect_dataset", help="a `hybridnav detect dataset` folder")
+    dte.add_argument("--split", default="val", choices=["train", "val"])
+    dte.add_argument("--json", default=None, help="also write the figures as JSON here")
+    dte.set_defaults(func=_cmd_detect)
 
     bm = sub.add_parser("benchmark", help="the paper's Table 1: every method on every map, same seeded episodes")
     bm.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
@@ -395,6 +485,13 @@ def build_parser() -> argparse.ArgumentParser:
     bm.add_argument("--episodes", type=int, default=200)
     bm.add_argument("--seed", type=int, default=0)
     bm.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bm.add_argument(
+        "--detector",
+        nargs="+",
+        default=["threshold"],
+        help="target detector(s) (threshold, onnx, onnx:PATH, exact): the first for every method; each further one "
+        "adds a `hybrid [name]` column, e.g. --detector threshold onnx",
+    )
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 
@@ -410,6 +507,31 @@ def build_parser() -> argparse.ArgumentParser:
     eb.add_argument("--config", default=None, help="YAML of TrainConfig fields shared by every run")
     eb.add_argument("--out", default="runs/experiment_beams")
     eb.set_defaults(func=_cmd_experiment)
+
+    ros = sub.add_parser(
+        "ros",
+        help="ROS 1: the navigator as a node, the simulator as a robot, session bags",
+        epilog="ROS private parameters and remappings follow the options, e.g. _method:=hybrid scan:=/base_scan",
+    )
+    rss = ros.add_subparsers(dest="ros", metavar="WHAT", required=True)
+    rn = rss.add_parser("navigate", help="run the navigator node (parameters: see hybridnav.ros.node)")
+    rn.set_defaults(func=_cmd_ros)
+    rsim = rss.add_parser("sim", help="run the simulator as a ROS robot (/cmd_vel in; /scan, /odom, /tf, ... out)")
+    rsim.add_argument("--map", default="map2")
+    rsim.add_argument("--seed", type=int, default=0, help="episode seed: the start pose and the target")
+    rsim.add_argument("--speed", type=float, default=1.0, help="times real time (sim clock only)")
+    rsim.add_argument("--wall-clock", action="store_true", help="no /clock: step on the wall clock")
+    rsim.set_defaults(func=_cmd_ros)
+    rrec = rss.add_parser("record", help="record a session's topics to a rosbag")
+    rrec.add_argument("--out", default="session.bag")
+    rrec.add_argument("--topics", nargs="+", default=None, help="default: scan, odom, cmd_vel, goal, mode, path")
+    rrec.add_argument("--duration", type=float, default=0.0, help="seconds (0: until Ctrl-C)")
+    rrec.set_defaults(func=_cmd_ros)
+    rmet = rss.add_parser("metrics", help="evaluate-style figures of a recorded session")
+    rmet.add_argument("bag")
+    rmet.add_argument("--reach", type=float, default=0.3, help="success radius around the goal (m)")
+    rmet.add_argument("--json", default=None)
+    rmet.set_defaults(func=_cmd_ros)
 
     rc = sub.add_parser("record", help="record demonstrations from a scripted expert (.npz)")
     rc.add_argument("--map", default="map1")
@@ -436,7 +558,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and getattr(args, "command", None) != "ros":
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.ros_args = extra  # ROS remappings and private parameters (name:=value, _param:=value)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s")
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # "no TPU" notices on every CPU machine
     if not getattr(args, "command", None):

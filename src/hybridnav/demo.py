@@ -11,7 +11,7 @@ import logging
 import pathlib
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -45,30 +45,31 @@ def run_demo(
     out_dir: str | pathlib.Path = "demo_out",
     gif_every: int = 2,
     method: str = "hybrid",
+    detector: str = "threshold",
 ) -> list[DemoResult]:
-    """One episode per map; the first map's files are ``demo.gif`` / ``demo.png``, the others ``demo_<map>.*``."""
+    """One episode per map; the first map's files are ``demo.gif`` / ``demo.png``, the others ``demo_<map>.*``.
+    ``detector``: a ``--detector`` name (:mod:`hybridnav.perception.detectors`)."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for k, m in enumerate(maps):
         stem = "demo" if k == 0 else f"demo_{m}"
-        results.append(_episode(m, seed, out, stem, gif_every, method))
+        results.append(_episode(m, seed, out, stem, gif_every, method, detector))
     (out / "demo.json").write_text(json.dumps([r.as_dict() for r in results], indent=2))
     return results
 
 
-def _episode(map_name: str, seed: int, out: pathlib.Path, stem: str, gif_every: int, method: str) -> DemoResult:
+def _episode(
+    map_name: str, seed: int, out: pathlib.Path, stem: str, gif_every: int, method: str, detector: str
+) -> DemoResult:
     import imageio.v2 as imageio
 
     from hybridnav.eval.evaluate import _normalize, env_kwargs_for, make_navigator, observation
-    from hybridnav.navigation.hybrid import HybridNavigator
-    from hybridnav.perception.threshold import ThresholdDetector
 
     t0 = time.perf_counter()
-    env = NavEnv(render_mode="rgb_array", frames=True, **env_kwargs_for(method, map_name))
-    nav = make_navigator(method, env, "noisy")
-    if isinstance(nav, HybridNavigator):
-        nav.detector = ThresholdDetector()  # the paper's simulation detector, on the rendered frames
+    options = {"detector": detector}
+    env = NavEnv(render_mode="rgb_array", **{**env_kwargs_for(method, map_name, options=options), "frames": True})
+    nav = make_navigator(method, env, "noisy", options)
     _, info = env.reset(seed=seed)
     nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed))
     rc = env.config.robot
@@ -77,7 +78,7 @@ def _episode(map_name: str, seed: int, out: pathlib.Path, stem: str, gif_every: 
     modes: list[str] = []
     terminated = truncated = False
     while not (terminated or truncated):
-        obs = replace(observation(env, info), frame=info.get("frame"))
+        obs = observation(env, info)
         cmd = nav.act(obs).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
         modes.append(nav.mode)
         a = np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)

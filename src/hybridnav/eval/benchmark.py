@@ -48,46 +48,78 @@ def benchmark(
     seed: int = 0,
     workers: int | None = None,
     progress: bool = True,
+    detectors: Sequence[str] = ("threshold",),
 ) -> list[dict[str, Any]]:
-    """Run every method on every map; write the files listed in the module docstring; return the summaries."""
+    """Run every method on every map; write the files listed in the module docstring; return the summaries.
+
+    ``detectors`` (``--detector`` names): the first is the one every camera method uses; each further one adds
+    a ``hybrid [NAME]`` column (the hybrid with that detector), e.g. ``("threshold", "onnx")``."""
+    if not detectors:
+        raise ValueError("benchmark needs at least one detector, e.g. ('threshold',)")
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summaries: list[dict[str, Any]] = []
     firsts: dict[str, dict[str, EpisodeRecord]] = {}
     t0 = time.perf_counter()
-    cells = [(m, meth) for m in maps for meth in methods]
-    for k, (m, meth) in enumerate(cells):
+    extra = [("hybrid", d) for d in detectors[1:]] if "hybrid" in methods else []
+    cells = [(m, meth, det) for m in maps for meth, det in [(x, detectors[0]) for x in methods] + extra]
+    columns = list(methods) + [column_name(meth, det) for meth, det in extra]
+    for k, (m, meth, det) in enumerate(cells):
+        col = meth if det == detectors[0] else column_name(meth, det)
         if progress:
-            print(f"[{k + 1}/{len(cells)}] {meth} on {m} ({(time.perf_counter() - t0) / 60:.1f} min)", file=sys.stderr)
-        summary, records = evaluate(meth, m, episodes, seed=seed, workers=workers, pose="noisy", progress=progress)
+            print(f"[{k + 1}/{len(cells)}] {col} on {m} ({(time.perf_counter() - t0) / 60:.1f} min)", file=sys.stderr)
+        opts = {"detector": det}
+        summary, records = evaluate(
+            meth, m, episodes, seed=seed, workers=workers, pose="noisy", progress=progress, options=opts
+        )
+        summary["column"] = col
+        summary["detector"] = det
         summaries.append(summary)
         kept = [r for r in records if r.trajectory]
         if kept:
-            firsts.setdefault(m, {})[meth] = kept[0]
+            firsts.setdefault(m, {})[col] = kept[0]
     (out / "results.json").write_text(json.dumps(summaries, indent=1))
     _write_csv(summaries, out / "results.csv")
     (out / "table1.md").write_text(table1_markdown(summaries, episodes, seed))
-    _bars(summaries, maps, methods, out / "bars.png")
+    _bars(summaries, maps, columns, out / "bars.png")
     for m, recs in firsts.items():
         _trajectories(m, recs, out / f"trajectories_{m}.png")
     return summaries
 
 
+def column_name(method: str, detector: str) -> str:
+    """The Table 1 column of ``method`` run with a further detector, e.g. ``hybrid [onnx]``."""
+    return f"{method} [{detector}]"
+
+
+def _column(s: dict[str, Any]) -> str:
+    return str(s.get("column", s["method"]))
+
+
+def _title(column: str) -> str:
+    base, _, det = column.partition(" [")
+    return PAPER_NAMES.get(base, base) + (f" [{det}" if det else "")
+
+
 def table1_markdown(summaries: list[dict[str, Any]], episodes: int, seed: int) -> str:
-    by = {(s["map"], s["method"]): s for s in summaries}
+    by = {(s["map"], _column(s)): s for s in summaries}
     maps = list(dict.fromkeys(s["map"] for s in summaries))
-    methods = [m for m in TABLE1_METHODS if any(s["method"] == m for s in summaries)]
+    methods = [m for m in TABLE1_METHODS if any(_column(s) == m for s in summaries)]
+    methods += [c for c in dict.fromkeys(_column(s) for s in summaries) if c not in TABLE1_METHODS]
+    dets = sorted({str(s.get("detector", "threshold")) for s in summaries if s["method"] != "navigation"})
     lines = [
         f"# Table 1: average reward per episode ({episodes} episodes per cell, seed {seed}; paper in parentheses)",
         "",
-        "| map | " + " | ".join(PAPER_NAMES[m] for m in methods) + " |",
+        f"Target detector: {', '.join(dets)} (a further one adds a `hybrid [name]` column).",
+        "",
+        "| map | " + " | ".join(_title(m) for m in methods) + " |",
         "|---|" + "---|" * len(methods),
     ]
     for mp in maps:
         cells = []
         for meth in methods:
             s = by.get((mp, meth))
-            paper = PAPER_TABLE1.get(mp, {}).get(meth)
+            paper = PAPER_TABLE1.get(mp, {}).get(meth.partition(" [")[0])
             ours = "-" if s is None else f"{s['mean_reward']:.1f}"
             cells.append(ours + (f" ({paper})" if paper is not None else ""))
         lines.append(f"| {mp} | " + " | ".join(cells) + " |")
@@ -121,7 +153,7 @@ def _bars(summaries: list[dict[str, Any]], maps: Sequence[str], methods: Sequenc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    by = {(s["map"], s["method"]): s for s in summaries}
+    by = {(s["map"], _column(s)): s for s in summaries}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     width = 0.8 / len(methods)
     x = np.arange(len(maps))
@@ -130,7 +162,7 @@ def _bars(summaries: list[dict[str, Any]], maps: Sequence[str], methods: Sequenc
             vals = np.array([by[(m, meth)][key] for m in maps])
             ci = np.array([by[(m, meth)][key + "_ci95"] for m in maps])
             err = np.abs(ci.T - vals)
-            ax.bar(x + j * width, vals, width, yerr=err, capsize=2, label=PAPER_NAMES.get(meth, meth))
+            ax.bar(x + j * width, vals, width, yerr=err, capsize=2, label=_title(meth))
     for ax, title in zip(axes, ("average reward per episode (95 % CI)", "success rate (95 % CI)"), strict=True):
         ax.set_xticks(x + width * (len(methods) - 1) / 2)
         ax.set_xticklabels(list(maps))
@@ -158,7 +190,7 @@ def _trajectories(map_name: str, recs: dict[str, EpisodeRecord], path: pathlib.P
     for meth, rec in recs.items():
         t = np.array(rec.trajectory)
         end = "reached" if rec.success else ("collision" if rec.collision else "timeout")
-        ax.plot(t[:, 0], t[:, 1], "-", lw=1.6, label=f"{PAPER_NAMES.get(meth, meth)} ({end})")
+        ax.plot(t[:, 0], t[:, 1], "-", lw=1.6, label=f"{_title(meth)} ({end})")
     rec0 = next(iter(recs.values()))
     ax.plot(rec0.start[0], rec0.start[1], "o", color="k", ms=5)
     ax.plot(rec0.goal[0], rec0.goal[1], "s", color="tab:red", ms=7)

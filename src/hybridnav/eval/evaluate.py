@@ -167,6 +167,8 @@ def _policy(method: str, env: NavEnv, pose: str, options: dict[str, Any]) -> Nav
     from hybridnav.navigation.policy import ObstacleOverride, PolicyNavigator, load_policy
 
     policy = load_policy(options.get("policy") or env.config.map, "sac_bc" if method == "hybrid" else method)
+    # the hybrid runs the detector itself and hands its policy the column
+    detector = None if method == "hybrid" else _detector(options)
     rc = env.config.robot
     avoid = options.get("avoid")
     return PolicyNavigator(
@@ -178,7 +180,14 @@ def _policy(method: str, env: NavEnv, pose: str, options: dict[str, Any]) -> Nav
         target_absent_value=env.config.observation.target_absent_value,
         slope=float(options.get("slope", 1.0)),
         override=ObstacleOverride(w_max_radps=rc.max_w_radps, **avoid) if isinstance(avoid, dict) else None,
+        detector=detector,
     )
+
+
+def _detector(options: dict[str, Any]) -> Any:
+    from hybridnav.perception.detectors import make_detector
+
+    return make_detector(options.get("detector"), threads=options.get("detector_threads"))
 
 
 def _hybrid(env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
@@ -194,7 +203,13 @@ def _hybrid(env: NavEnv, pose: str, options: dict[str, Any]) -> Navigator:
     limits = (rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
     hfov = math.radians(env.config.camera.hfov_deg)
     return HybridNavigator(
-        pol, _classical(env, pose, options), config=cfg, limits=limits, hfov_rad=hfov, robot_radius_m=rc.radius_m
+        pol,
+        _classical(env, pose, options),
+        detector=_detector(options),
+        config=cfg,
+        limits=limits,
+        hfov_rad=hfov,
+        robot_radius_m=rc.radius_m,
     )
 
 
@@ -239,6 +254,7 @@ def observation(env: NavEnv, info: dict[str, Any]) -> NavObservation:
         velocity=Twist(float(v[0]), float(v[1])),
         target_column=col,
         time_s=float(info["time_s"]),
+        frame=info.get("frame"),
     )
 
 
@@ -336,6 +352,13 @@ def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
     return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep)
 
 
+def uses_camera(method: str, options: dict[str, Any] | None) -> bool:
+    """Whether ``method`` finds the target with a detector on camera frames (all but ``navigation``, unless the
+    detector is ``exact``)."""
+    spec = str((options or {}).get("detector") or "threshold")
+    return method != "navigation" and spec != "exact"
+
+
 def env_kwargs_for(
     method: str, map_name: str, overrides: dict[str, Any] | None = None, options: dict[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -344,6 +367,8 @@ def env_kwargs_for(
     beams = policy_beams(method, options, map_name) or DEFAULT_BEAMS.get(method)
     if beams:
         kw["lidar"] = {"beams": beams}
+    if uses_camera(method, options):
+        kw["frames"] = True  # the detector reads the rendered camera frames
     return with_overrides(kw, overrides)
 
 
@@ -366,11 +391,13 @@ def evaluate(
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     options = dict(options or {})
+    workers = workers if workers is not None else min(mp.cpu_count(), 8)
+    if workers > 1 and "detector_threads" not in options:
+        options["detector_threads"] = 1  # one onnxruntime thread per worker process: no oversubscription
     kw = env_kwargs_for(method, map_name, env_overrides, options)
     # fail here, in the parent, on a bad configuration, method or policy (a failing pool initializer restarts forever)
     make_navigator(method, NavEnv(**kw), pose, options)
     jobs = [(i, seed, i < keep_trajectories) for i in range(episodes)]
-    workers = workers if workers is not None else min(mp.cpu_count(), 8)
     t0 = time.perf_counter()
     records: list[EpisodeRecord] = []
 
@@ -465,7 +492,7 @@ def markdown_table(summaries: list[dict[str, Any]]) -> str:
     ]
     for s in summaries:
         rows.append(
-            f"| {s['method']} | {s['map']} | {s['episodes']} | {_fmt(s, 'success_rate', True)} | "
+            f"| {s.get('column', s['method'])} | {s['map']} | {s['episodes']} | {_fmt(s, 'success_rate', True)} | "
             f"{_fmt(s, 'collision_rate', True)} | {_fmt(s, 'timeout_rate', True)} | {_fmt(s, 'mean_reward')} | "
             f"{_fmt(s, 'mean_time_s')} | {_fmt(s, 'mean_path_length_m')} | {_fmt(s, 'spl')} |"
         )

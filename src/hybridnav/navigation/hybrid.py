@@ -13,22 +13,16 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
-from typing import Protocol
 
 import numpy as np
 
 from hybridnav.navigation.base import Navigator
 from hybridnav.navigation.policy import PolicyNavigator
+from hybridnav.perception.detectors import Detector, TargetFinder
 from hybridnav.types import NavObservation, Twist
 from hybridnav.world.maps import WorldMap
 
 log = logging.getLogger(__name__)
-
-
-class Detector(Protocol):
-    """Finds the target in an RGB frame: the detections (each with ``normalized_center(width)``)."""
-
-    def detect(self, frame: np.ndarray) -> list: ...  # type: ignore[type-arg]
 
 
 @dataclass(frozen=True)
@@ -74,13 +68,13 @@ class HybridNavigator:
         self.radius = robot_radius_m
         self.classical = classical
         self.detector = detector
+        self.finder = TargetFinder(detector)
         self.config = config or HybridConfig()
         self.limits = limits
         self.mode = "classical"
         self.using_policy = False
         self._seen = 0
         self._lost = 0
-        self._detector_failed = False
         self.switches = 0
 
     def reset(self, goal: tuple[float, float], world: WorldMap, rng: np.random.Generator) -> None:
@@ -93,20 +87,8 @@ class HybridNavigator:
         self.mode = "classical"
 
     def target_column(self, obs: NavObservation) -> float | None:
-        """The target's normalized image column this step, or None."""
-        if self.detector is None or obs.frame is None:
-            return obs.target_column
-        try:
-            found = self.detector.detect(obs.frame)
-        except Exception as e:  # a broken detector must not stop the robot on a stale command
-            if not self._detector_failed:
-                log.warning("detector failed (%s); driving on the map until it recovers", e)
-                self._detector_failed = True
-            return None
-        if not found:
-            return None
-        best = max(found, key=lambda d: getattr(d, "score", 1.0))
-        return float(best.normalized_center(obs.frame.shape[1]))
+        """The target's normalized image column this step, or None (see :class:`TargetFinder`)."""
+        return self.finder.column(obs)
 
     def target_range(self, obs: NavObservation, col: float) -> float:
         """The LiDAR's distance (m) along the target's bearing (``col`` in [-1, 1], image right = robot right)."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hybridnav.learning.policy import NumpyPolicy, PolicyError
+from hybridnav.perception.detectors import Detector, TargetFinder
 from hybridnav.types import LaserScan, NavObservation, Twist
 from hybridnav.world.maps import WorldMap
 
@@ -76,6 +77,7 @@ class PolicyNavigator:
         target_absent_value: float = 2.0,
         slope: float = 1.0,
         override: ObstacleOverride | None = None,
+        detector: Detector | None = None,
     ) -> None:
         if not 0.0 < slope <= 1.0:
             raise PolicyError(f"tanh slope must be in (0, 1], got {slope}")
@@ -88,6 +90,8 @@ class PolicyNavigator:
         self.absent = target_absent_value
         self.slope = slope
         self.override = override
+        #: finds Target in the camera frame when given one (else the observation's column is used)
+        self.finder = TargetFinder(detector)
         self.beams = policy.obs_dim - 1
         #: the policy's beam angles (rad, robot frame): evenly spaced from 0 (ahead), counter-clockwise
         self._angles = np.arange(self.beams) * (2.0 * np.pi / self.beams)
@@ -105,7 +109,8 @@ class PolicyNavigator:
         r = np.where(np.isnan(r), obs.scan.range_min, r)
         r = np.clip(r, 0.0, self.max_range_m) / self.max_range_m  # -inf / negative: 0 (an obstacle), inf: 1
         r = r[nearest_beams(obs.scan.angles, self._angles)]  # identity when the scan is the policy's layout
-        t = self.absent if obs.target_column is None else float(np.clip(obs.target_column, -1.0, 1.0))
+        col = self.finder.column(obs)
+        t = self.absent if col is None else float(np.clip(col, -1.0, 1.0))
         return np.concatenate([[t], r]).astype(np.float64)
 
     def act(self, obs: NavObservation) -> Twist:

@@ -1,27 +1,56 @@
-"""``OnnxDetector``: a YOLO model exported by :func:`hybridnav.perception.yolo.export_onnx`, run with onnxruntime.
+"""``OnnxDetector``: a YOLO model in ONNX, run with onnxruntime (NumPy only, no PyTorch).
 
-Input frames are RGB uint8 (H, W, 3); they are letterboxed (scaled to fit, padded with grey) to the model's input
-size, the decoded boxes are filtered by score, reduced by class-aware NMS and mapped back to frame pixels.
-Accepted layout: one output (1, N, 5 + classes) of cx, cy, w, h, objectness, class probabilities (ours). (Models
-exported by the official YOLOv7 tooling are not accepted yet.)
+Frames are RGB uint8 (H, W, 3). They are letterboxed to the model's input size (scaled to fit, keeping the aspect
+ratio, padded with grey 114), run, decoded, filtered by score, reduced by class-aware NMS and mapped back to frame
+pixels.
+
+Accepted export layouts (found from the model's outputs, see :func:`hybridnav.perception.yolo.export_onnx`):
+
+- ``hybridnav``: ours; one output (1, N, 5 + classes) of cx, cy, w, h, objectness, class probabilities; class names
+  and the letterbox placement come from the model's metadata.
+- ``yolov7-grid``: the official YOLOv7 ``export.py --grid``: output (1, N, 5 + classes) as above (any further raw
+  outputs are ignored).
+- ``yolov7-raw``: the official ``export.py`` without ``--grid``: three raw head outputs (1, 3, H/s, W/s, 5 + classes)
+  of logits at strides 8, 16, 32, decoded here with ``anchors`` (default: YOLOv7 / YOLOv7-tiny's published ones;
+  pass yours if you trained with others).
+- ``yolov7-end2end``: the official ``export.py --grid --end2end --max-wh N`` (onnxruntime NMS inside the graph):
+  output (K, 7) of batch, x0, y0, x1, y1, class, score; the NMS and score thresholds baked in at export apply too.
+
+Not accepted: ``--end2end`` without ``--max-wh`` and ``--include-nms``, which need TensorRT's EfficientNMS plugin
+(onnxruntime cannot run it); re-export with ``--grid`` or ``--grid --end2end --max-wh 640``. Official exports have
+no class names: pass ``labels``. They were trained with centred letterbox padding, which is used unless the
+model's metadata says ``letterbox: top-left``. A model with dynamic input sizes runs at ``input_size`` (default
+640 x 640, YOLOv7's).
 """
 
 from __future__ import annotations
 
 import pathlib
+from collections.abc import Sequence
 
 import numpy as np
 
+from hybridnav.perception.postprocess import ANCHORS, STRIDES, decode_raw, postprocess
 from hybridnav.perception.threshold import Detection
 
 
 class OnnxDetector:
+    """Detections from an ONNX YOLO model; see the module docstring for the layouts it reads.
+
+    ``conf_threshold`` and ``iou_threshold`` are the score filter and NMS overlap; ``labels`` name the classes
+    (default: the model's metadata, else the class index); ``anchors`` (3 strides x 3 x (w, h) input pixels) decode
+    the ``yolov7-raw`` layout; ``input_size`` (height, width) is used when the model's input size is dynamic;
+    ``threads``: onnxruntime's intra-op threads (None: all cores; 1 in each of several worker processes)."""
+
     def __init__(
         self,
         path: str | pathlib.Path,
         conf_threshold: float = 0.25,
         iou_threshold: float = 0.45,
-        labels: tuple[str, ...] = ("box", "trophy"),
+        labels: Sequence[str] | None = None,
+        anchors: Sequence[object] = ANCHORS,
+        input_size: tuple[int, int] = (640, 640),
+        threads: int | None = None,
     ) -> None:
         import onnxruntime as ort
 
@@ -29,27 +58,54 @@ class OnnxDetector:
         if not path.exists():
             raise FileNotFoundError(f"detector model {path} does not exist")
         try:
-            self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+            opts = ort.SessionOptions()
+            if threads is not None:
+                opts.intra_op_num_threads = threads
+                opts.inter_op_num_threads = 1
+            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         except Exception as e:  # onnxruntime raises its own exception types for corrupt files
-            raise ValueError(f"{path}: not a loadable ONNX model ({e})") from e
+            hint = ""
+            if "TRT" in str(e) or "EfficientNMS" in str(e):
+                hint = (
+                    "; it uses TensorRT's NMS plugin (YOLOv7 --end2end without --max-wh, or --include-nms): "
+                    "re-export with --grid, or --grid --end2end --max-wh 640"
+                )
+            raise ValueError(f"{path}: not a loadable ONNX model ({e}){hint}") from e
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
-        self.in_h, self.in_w = int(inp.shape[2]), int(inp.shape[3])
+        self.input_dtype = np.float16 if "float16" in inp.type else np.float32
+        shape = inp.shape
+        if len(shape) != 4 or (isinstance(shape[1], int) and shape[1] != 3):
+            raise ValueError(f"{path}: expected an image input (1, 3, H, W), got {shape}")
+        hw = (shape[2], shape[3])
+        self.in_h, self.in_w = (int(hw[0]), int(hw[1])) if all(isinstance(v, int) for v in hw) else input_size
+        meta = self.session.get_modelmeta().custom_metadata_map
+        self.centre_pad = meta.get("letterbox", "centre") != "top-left"
+        names = meta.get("names")
+        self.labels = tuple(labels) if labels is not None else tuple(names.split(",")) if names else None
+        self.anchors = np.asarray(anchors, dtype=np.float64)
+        self.layout = self._layout(path)
         self.conf = conf_threshold
         self.iou = iou_threshold
-        self.labels = labels
 
-    def detect(self, frame: np.ndarray) -> list[Detection]:
-        """Detections in frame pixels, best first."""
-        import torch
+    def _layout(self, path: pathlib.Path) -> str:
+        outs = self.session.get_outputs()
+        names = {o.name for o in outs}
+        ranks = [len(o.shape) for o in outs]
+        if names & {"num_dets", "det_boxes", "det_scores", "det_classes"}:
+            raise ValueError(f"{path}: a TensorRT NMS export (outputs {sorted(names)}); re-export with --grid")
+        if ranks[0] == 3:
+            return "hybridnav" if outs[0].name == "boxes" else "yolov7-grid"
+        if ranks == [2] and outs[0].shape[1] == 7:
+            return "yolov7-end2end"
+        if len(ranks) == len(STRIDES) and all(r == 5 for r in ranks):
+            if self.anchors.shape[:2] != (len(STRIDES), outs[0].shape[1]) or self.anchors.shape[2:] != (2,):
+                raise ValueError(f"anchors must be ({len(STRIDES)}, {outs[0].shape[1]}, 2), got {self.anchors.shape}")
+            return "yolov7-raw"
+        shapes = [o.shape for o in outs]
+        raise ValueError(f"{path}: unknown YOLO output layout {shapes}; see OnnxDetector's docstring for the accepted")
 
-        from hybridnav.perception.yolo import postprocess
-
-        a = np.asarray(frame)
-        if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
-            raise ValueError(f"expected an RGB frame of shape (H, W, 3), got {a.shape}")
-        if a.dtype != np.uint8:
-            raise ValueError(f"expected a uint8 RGB frame, got dtype {a.dtype}")
+    def _letterbox(self, a: np.ndarray) -> tuple[np.ndarray, float, float, float]:
         h, w = a.shape[:2]
         scale = min(self.in_h / h, self.in_w / w)
         nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
@@ -57,17 +113,48 @@ class OnnxDetector:
             from PIL import Image
 
             a = np.asarray(Image.fromarray(a).resize((nw, nh), Image.Resampling.BILINEAR))
+        top, left = ((self.in_h - nh) // 2, (self.in_w - nw) // 2) if self.centre_pad else (0, 0)
         canvas = np.full((self.in_h, self.in_w, 3), 114, dtype=np.uint8)
-        canvas[:nh, :nw] = a
-        x = canvas.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
-        (boxes,) = self.session.run(None, {self.input_name: x})
-        (dets,) = postprocess(torch.from_numpy(boxes), self.conf, self.iou)
+        canvas[top : top + nh, left : left + nw] = a
+        x = (canvas.transpose(2, 0, 1)[None] / np.float32(255.0)).astype(self.input_dtype)
+        return x, scale, float(left), float(top)
+
+    def raw_detections(self, frame: np.ndarray) -> np.ndarray:
+        """(K, 6) float32 rows of x0, y0, x1, y1 (frame pixels, not clipped), score, class; best first."""
+        a = np.asarray(frame)
+        if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
+            raise ValueError(f"expected an RGB frame of shape (H, W, 3), got {a.shape}")
+        if a.dtype != np.uint8:
+            raise ValueError(f"expected a uint8 RGB frame, got dtype {a.dtype}; convert with .astype(np.uint8)")
+        x, scale, left, top = self._letterbox(a)
+        outs = [np.asarray(o, dtype=np.float32) for o in self.session.run(None, {self.input_name: x})]
+        if self.layout == "yolov7-end2end":
+            e = outs[0][outs[0][:, 0] == 0]
+            d = e[e[:, 6] > self.conf][:, [1, 2, 3, 4, 6, 5]]
+            d = d[np.argsort(-d[:, 4], kind="stable")]
+        else:
+            decoded = decode_raw(outs, self.anchors) if self.layout == "yolov7-raw" else outs[0]
+            (d,) = postprocess(decoded[:1], self.conf, self.iou)
+        d = np.array(d, dtype=np.float32)
+        d[:, [0, 2]] = (d[:, [0, 2]] - left) / scale
+        d[:, [1, 3]] = (d[:, [1, 3]] - top) / scale
+        return d
+
+    def detect(self, frame: np.ndarray) -> list[Detection]:
+        """Detections in frame pixels (boxes clipped to the frame), best first."""
+        h, w = np.asarray(frame).shape[:2]
         out = []
-        for x0, y0, x1, y1, score, c in dets.tolist():
-            left = int(np.clip(round(x0 / scale), 0, w - 1))
-            right = int(np.clip(round(x1 / scale), 0, w - 1))
-            top = int(np.clip(round(y0 / scale), 0, h - 1))
-            bottom = int(np.clip(round(y1 / scale), 0, h - 1))
-            label = self.labels[int(c)] if int(c) < len(self.labels) else str(int(c))
-            out.append(Detection(left, top, right, bottom, float(score), label))
+        for x0, y0, x1, y1, score, c in self.raw_detections(frame).tolist():
+            k = int(c)
+            label = self.labels[k] if self.labels is not None and k < len(self.labels) else str(k)
+            out.append(
+                Detection(
+                    int(np.clip(round(x0), 0, w - 1)),
+                    int(np.clip(round(y0), 0, h - 1)),
+                    int(np.clip(round(x1), 0, w - 1)),
+                    int(np.clip(round(y1), 0, h - 1)),
+                    float(score),
+                    label,
+                )
+            )
         return out

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from hybridnav.perception.yolo import YoloLoss, YoloV7Tiny, decode, postprocess
+from hybridnav.perception.postprocess import ANCHORS, postprocess
+from hybridnav.perception.yolo import YoloLoss, YoloV7Tiny, decode, export_onnx, fit_anchors
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,11 @@ class DetectTrainConfig:
     seed: int = 0
     classes: int = 2
     conf_threshold: float = 0.05
+    #: "fit": k-means anchors from the training boxes (:func:`fit_anchors`); "coco": YOLOv7's published ones
+    anchors: str = "fit"
+    #: evaluate, keep and ship an exponential moving average of the weights (YOLOv5/v7 do); its decay per update
+    ema: bool = True
+    ema_decay: float = 0.999
 
 
 def load_split(root: str | pathlib.Path, split: str) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -72,18 +78,37 @@ def targets_for(labels: list[np.ndarray], idx: np.ndarray, h: int, w: int, flip:
 def evaluate_detector(
     model: YoloV7Tiny, imgs: np.ndarray, labels: list[np.ndarray], conf_threshold: float = 0.05
 ) -> dict[str, float]:
-    """mAP@0.5 (COCOeval), median target-centre column error (px) and recall of the best box."""
+    """mAP@0.5 (COCOeval), median target-centre column error (px) and recall of the best box, of a PyTorch model."""
+    model.eval()
+    anchors = torch.as_tensor(model.anchors)
+    dets: list[np.ndarray] = []
+    with torch.no_grad():
+        for s in range(0, len(imgs), 64):
+            dets += postprocess(decode(model(to_tensor(imgs[s : s + 64])), anchors).numpy(), conf_threshold)
+    return detection_metrics(labels, dets, imgs.shape[2], imgs.shape[1], model.classes)
+
+
+def evaluate_onnx(path: str | pathlib.Path, data: str | pathlib.Path, split: str = "val") -> dict[str, float]:
+    """The same metrics for an ONNX model run through :class:`OnnxDetector` (letterbox included) on a split."""
+    from hybridnav.perception.onnx_detector import OnnxDetector
+
+    imgs, labels = load_split(data, split)
+    det = OnnxDetector(path, conf_threshold=0.05)
+    dets = [det.raw_detections(im) for im in imgs]
+    classes = max([int(lab[:, 0].max()) + 1 for lab in labels if len(lab)] + [1])
+    return {**detection_metrics(labels, dets, imgs.shape[2], imgs.shape[1], classes), "frames": float(len(imgs))}
+
+
+def detection_metrics(
+    labels: list[np.ndarray], dets: list[np.ndarray], w: int, h: int, classes: int
+) -> dict[str, float]:
+    """mAP@0.5 by pycocotools' COCOeval of per-image detections (K, 6: x0, y0, x1, y1, score, class in pixels)
+    against YOLO labels; the median |centre column error| (px) of the best box per labelled target; the share
+    of labelled targets in frames with any detection ("found")."""
     from pycocotools.coco import COCO
     from pycocotools.cocoeval import COCOeval
 
-    model.eval()
-    anchors = torch.as_tensor(model.anchors)
-    h, w = imgs.shape[1:3]
-    dets: list[torch.Tensor] = []
-    with torch.no_grad():
-        for s in range(0, len(imgs), 64):
-            dets += postprocess(decode(model(to_tensor(imgs[s : s + 64])), anchors), conf_threshold)
-    gt: dict[str, Any] = {"images": [], "annotations": [], "categories": [{"id": c} for c in range(model.classes)]}
+    gt: dict[str, Any] = {"images": [], "annotations": [], "categories": [{"id": c} for c in range(classes)]}
     res = []
     errs = []
     for i, (lab, d) in enumerate(zip(labels, dets, strict=True)):
@@ -100,9 +125,9 @@ def evaluate_detector(
                 }
             )
             if len(d):
-                best = d[int(torch.argmax(d[:, 4]))]
+                best = d[int(np.argmax(d[:, 4]))]
                 errs.append(abs(float(best[0] + best[2]) / 2 - cx * w))
-        for x0, y0, x1, y1, sc, c in d.tolist():
+        for x0, y0, x1, y1, sc, c in np.asarray(d).tolist():
             res.append({"image_id": i, "category_id": int(c), "bbox": [x0, y0, x1 - x0, y1 - y0], "score": sc})
     n_targets = len(gt["annotations"])
     if not res or not n_targets:
@@ -123,31 +148,112 @@ def evaluate_detector(
     }
 
 
+def load_detector(path: str | pathlib.Path) -> YoloV7Tiny:
+    """The model of a ``detector.pt`` checkpoint written by :func:`train_detector`, in eval mode."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no detector checkpoint at {path}; train one with `hybridnav detect train`")
+    ck = torch.load(path, weights_only=False)
+    cfg = ck["config"]
+    model = YoloV7Tiny(classes=cfg["classes"], width=cfg["width"], anchors=ck.get("anchors", ANCHORS))
+    model.load_state_dict(ck["state_dict"])
+    return model.eval()
+
+
+class ModelEma:
+    """An exponential moving average of a model's weights and buffers (as YOLOv5/v7 evaluate and ship), with the
+    decay ramped up over the first updates: ``d = decay * (1 - exp(-updates / ramp))``."""
+
+    def __init__(self, model: YoloV7Tiny, decay: float = 0.999, ramp: float = 500.0) -> None:
+        import copy
+
+        self.model = copy.deepcopy(model).eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.decay, self.ramp, self.updates = decay, ramp, 0
+
+    @torch.no_grad()  # type: ignore[untyped-decorator]
+    def update(self, model: YoloV7Tiny) -> None:
+        self.updates += 1
+        d = self.decay * (1.0 - float(np.exp(-self.updates / self.ramp)))
+        src = model.state_dict()
+        for k, v in self.model.state_dict().items():
+            if v.dtype.is_floating_point:
+                v.mul_(d).add_(src[k].detach(), alpha=1.0 - d)
+            else:
+                v.copy_(src[k])
+
+
+def _save_atomic(obj: Any, path: pathlib.Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
 def train_detector(
-    data: str | pathlib.Path, out: str | pathlib.Path, cfg: DetectTrainConfig | None = None, progress: bool = True
+    data: str | pathlib.Path,
+    out: str | pathlib.Path,
+    cfg: DetectTrainConfig | None = None,
+    progress: bool = True,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """Train, evaluating every epoch; writes ``out``/detector.pt (best mAP, atomically) and train.json."""
+    """Train, evaluating (the EMA weights, when ``cfg.ema``) every epoch; writes ``out``/detector.pt (best mAP),
+    ``last.pt`` (everything needed to resume, each epoch), the best epoch's ``detector.onnx`` (decoding included,
+    for :class:`OnnxDetector`) and train.json, all atomically. ``resume``: continue from ``out``/last.pt."""
     cfg = cfg or DetectTrainConfig()
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    last_path = out / "last.pt"
+    state: dict[str, Any] | None = None
+    if resume:
+        if not last_path.exists():
+            raise FileNotFoundError(f"nothing to resume: no {last_path}; start without --resume")
+        state = torch.load(last_path, weights_only=False)
+        if state["config"] != asdict(cfg):
+            changed = sorted(k for k, v in asdict(cfg).items() if state["config"].get(k) != v)
+            raise ValueError(f"--resume with a different configuration ({', '.join(changed)}); use the same flags")
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     tr_x, tr_y = load_split(data, "train")
     va_x, va_y = load_split(data, "val")
-    model = YoloV7Tiny(classes=cfg.classes, width=cfg.width)
+    h, w = tr_x.shape[1:3]
+    if state is not None:
+        anchors: Any = state["anchors"]
+    elif cfg.anchors == "fit":
+        wh = np.concatenate([lab[:, 3:5] * (w, h) for lab in tr_y if len(lab)] or [np.zeros((0, 2))])
+        anchors = fit_anchors(wh, rng=rng)
+    elif cfg.anchors == "coco":
+        anchors = ANCHORS
+    else:
+        raise ValueError(f"anchors must be 'fit' or 'coco', got {cfg.anchors!r}")
+    if progress:
+        print(f"anchors (w, h px) per stride 8/16/32: {anchors}", file=sys.stderr)
+    model = YoloV7Tiny(classes=cfg.classes, width=cfg.width, anchors=anchors)
     loss_fn = YoloLoss(model)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.learning_rate, weight_decay=5e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt, cfg.learning_rate, total_steps=cfg.epochs * (-(-len(tr_x) // cfg.batch_size))
     )
-    h, w = tr_x.shape[1:3]
-    history = []
+    ema = ModelEma(model, cfg.ema_decay) if cfg.ema else None
+    history: list[dict[str, Any]] = []
     best = -1.0
-    t0 = time.perf_counter()
-    for epoch in range(cfg.epochs):
+    start = 0
+    if state is not None:
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        if ema is not None:
+            ema.model.load_state_dict(state["ema"])
+            ema.updates = state["ema_updates"]
+        history, best, start = state["history"], state["best"], state["epoch"]
+    t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
+    for epoch in range(start, cfg.epochs):
         model.train()
         perm = rng.permutation(len(tr_x))
         total = 0.0
+        t_ep = time.perf_counter()
         for s in range(0, len(perm), cfg.batch_size):
             idx = perm[s : s + cfg.batch_size]
             flip = rng.random(len(idx)) < 0.5
@@ -158,23 +264,49 @@ def train_detector(
             loss.backward()  # type: ignore[no-untyped-call]
             opt.step()
             sched.step()
+            if ema is not None:
+                ema.update(model)
             total += float(loss.detach())
-        ev = evaluate_detector(model, va_x, va_y, cfg.conf_threshold)
+        imgs_per_s = len(perm) / (time.perf_counter() - t_ep)
+        final = ema.model if ema is not None else model
+        ev = evaluate_detector(final, va_x, va_y, cfg.conf_threshold)
         rec = {"epoch": epoch + 1, "loss": total / max(1, len(perm) // cfg.batch_size), **ev}
         rec["wall_s"] = time.perf_counter() - t0
+        rec["images_per_s"] = imgs_per_s
         history.append(rec)
         if progress:
             eta = rec["wall_s"] / (epoch + 1) * (cfg.epochs - epoch - 1)
             print(
                 f"epoch {epoch + 1}/{cfg.epochs}  loss {rec['loss']:.3f}  mAP@0.5 {ev['map50']:.3f}  centre error "
-                f"{ev['center_error_px_median']:.2f} px  found {ev['found']:.2f}  ETA {eta / 60:.1f} min",
+                f"{ev['center_error_px_median']:.2f} px  found {ev['found']:.2f}  {imgs_per_s:.0f} images/s  "
+                f"ETA {eta / 60:.1f} min",
                 file=sys.stderr,
             )
         if ev["map50"] > best:
             best = ev["map50"]
-            tmp = out / "detector.pt.tmp"
-            torch.save({"state_dict": model.state_dict(), "config": asdict(cfg), "eval": ev, "epoch": epoch + 1}, tmp)
-            os.replace(tmp, out / "detector.pt")
-    summary = {"config": asdict(cfg), "data": str(data), "history": history, "best_map50": best}
-    (out / "train.json").write_text(json.dumps(summary, indent=1))
+            ck = {"state_dict": final.state_dict(), "config": asdict(cfg), "eval": ev, "epoch": epoch + 1}
+            _save_atomic({**ck, "anchors": anchors}, out / "detector.pt")
+        _save_atomic(
+            {
+                "model": model.state_dict(),
+                "ema": ema.model.state_dict() if ema is not None else None,
+                "ema_updates": ema.updates if ema is not None else 0,
+                "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(),
+                "rng": rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
+                "history": history,
+                "best": best,
+                "epoch": epoch + 1,
+                "config": asdict(cfg),
+                "anchors": anchors,
+            },
+            last_path,
+        )
+    best_model = load_detector(out / "detector.pt")
+    export_onnx(best_model, out / "detector.onnx", height=-(-h // 32) * 32, width=-(-w // 32) * 32)
+    summary = {"config": asdict(cfg), "data": str(data), "anchors": anchors, "history": history, "best_map50": best}
+    tmp = out / "train.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    os.replace(tmp, out / "train.json")
     return summary

@@ -10,8 +10,9 @@ Raw outputs per scale: (B, anchors, H, W, 5 + classes) logits. :func:`decode` tu
 pixels with YOLOv7's parameterization: ``xy = (2 sigmoid(t) - 0.5 + cell) * stride``,
 ``wh = (2 sigmoid(t))^2 * anchor``, objectness and class scores by sigmoid.
 
-Also here: the CIoU / objectness / class loss with its target assignment (:class:`YoloLoss`), NMS and
-post-processing, and ONNX export with the decoding included (:func:`export_onnx`).
+Also here: anchors fitted to a data set (:func:`fit_anchors`), the CIoU / objectness / class loss with its target
+assignment (:class:`YoloLoss`) and ONNX export (:func:`export_onnx`); NMS and post-processing are NumPy, in
+:mod:`hybridnav.perception.postprocess`.
 """
 
 from __future__ import annotations
@@ -21,13 +22,7 @@ from typing import Any
 import torch
 from torch import nn
 
-#: YOLOv7-tiny's anchors (w, h in input pixels at 640), per stride 8, 16, 32
-ANCHORS: tuple[tuple[tuple[float, float], ...], ...] = (
-    ((10, 13), (16, 30), (33, 23)),
-    ((30, 61), (62, 45), (59, 119)),
-    ((116, 90), (156, 198), (373, 326)),
-)
-STRIDES = (8, 16, 32)
+from hybridnav.perception.postprocess import ANCHORS, STRIDES
 
 
 class CBL(nn.Module):  # type: ignore[misc]
@@ -144,6 +139,45 @@ class YoloV7Tiny(nn.Module):  # type: ignore[misc]
         return outs
 
 
+def fit_anchors(
+    wh: Any, strides: tuple[int, ...] = STRIDES, per_scale: int = 3, rng: Any = None, iters: int = 100
+) -> tuple[tuple[tuple[float, float], ...], ...]:
+    """Anchors fitted to a data set's box sizes ``wh`` (M, 2) in input pixels: k-means with the 1 - IoU distance
+    of boxes sharing a centre (YOLOv2's choice; YOLOv5/v7's autoanchor does the same before its genetic refinement),
+    seeded by ``rng`` (a ``numpy.random.Generator``), sorted by area and handed out ``per_scale`` to each stride.
+    The published anchors are sized for 640-pixel COCO images; at 160 x 128 most of them match no target."""
+    import numpy as np
+
+    x = np.asarray(wh, dtype=np.float64).reshape(-1, 2)
+    x = x[(x > 0).all(1)]
+    k = len(strides) * per_scale
+    if len(x) < k:
+        raise ValueError(f"fit_anchors needs at least {k} boxes, got {len(x)}")
+    rng = rng if rng is not None else np.random.default_rng(0)
+
+    def iou(a: Any, c: Any) -> Any:
+        inter = np.minimum(a[:, None, 0], c[None, :, 0]) * np.minimum(a[:, None, 1], c[None, :, 1])
+        return inter / (a[:, None].prod(2) + c[None].prod(2) - inter)
+
+    # k-means++ style start: spread the seeds over the sizes
+    centres = [x[int(rng.integers(len(x)))]]
+    for _ in range(k - 1):
+        d = 1.0 - iou(x, np.array(centres)).max(1)
+        centres.append(x[int(rng.choice(len(x), p=d / d.sum()))] if d.sum() > 0 else x[int(rng.integers(len(x)))])
+    c = np.array(centres)
+    for _ in range(iters):
+        assign = iou(x, c).argmax(1)
+        new = np.array([np.median(x[assign == j], 0) if (assign == j).any() else c[j] for j in range(k)])
+        if np.allclose(new, c):
+            break
+        c = new
+    c = c[np.argsort(c.prod(1))]
+    return tuple(
+        tuple((round(float(a), 2), round(float(b), 2)) for a, b in c[i * per_scale : (i + 1) * per_scale])
+        for i in range(len(strides))
+    )
+
+
 def decode(outputs: list[torch.Tensor], anchors: torch.Tensor) -> torch.Tensor:
     """(B, N, 5 + classes): boxes (cx, cy, w, h in input pixels), objectness and class probabilities."""
     rows = []
@@ -256,72 +290,109 @@ class YoloLoss:
         return loss, {"box": float(lbox.detach()), "obj": float(lobj.detach()), "cls": float(lcls.detach())}
 
 
-def nms(boxes: torch.Tensor, scores: torch.Tensor, iou_threshold: float) -> torch.Tensor:
-    """Greedy non-maximum suppression on (N, 4) x0, y0, x1, y1 boxes: indices kept, best score first."""
-    order = torch.argsort(scores, descending=True)
-    keep: list[int] = []
-    while order.numel():
-        i = int(order[0])
-        keep.append(i)
-        if order.numel() == 1:
-            break
-        rest = order[1:]
-        x0 = torch.maximum(boxes[i, 0], boxes[rest, 0])
-        y0 = torch.maximum(boxes[i, 1], boxes[rest, 1])
-        x1 = torch.minimum(boxes[i, 2], boxes[rest, 2])
-        y1 = torch.minimum(boxes[i, 3], boxes[rest, 3])
-        inter = (x1 - x0).clamp(0) * (y1 - y0).clamp(0)
-        area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
-        iou = inter / (area[i] + area[rest] - inter + 1e-9)
-        order = rest[iou <= iou_threshold]
-    return torch.tensor(keep, dtype=torch.long)
+#: ONNX layouts :func:`export_onnx` writes; the ``yolov7-*`` ones are those of the official YOLOv7 ``export.py``
+LAYOUTS = ("hybridnav", "yolov7-raw", "yolov7-grid", "yolov7-end2end")
 
 
-def postprocess(
-    decoded: torch.Tensor, conf_threshold: float = 0.25, iou_threshold: float = 0.45, max_det: int = 100
-) -> list[torch.Tensor]:
-    """Per image (K, 6): x0, y0, x1, y1 (input pixels), score (objectness x class probability), class."""
-    out = []
-    for d in decoded:
-        cls_p = d[:, 5:] if d.shape[1] > 5 else torch.ones_like(d[:, 4:5])
-        score, cls = (d[:, 4:5] * cls_p).max(1)
-        m = score > conf_threshold
-        d, score, cls = d[m], score[m], cls[m]
-        xyxy = torch.cat([d[:, :2] - d[:, 2:4] / 2, d[:, :2] + d[:, 2:4] / 2], 1)
-        # class-aware NMS: shift each class's boxes apart
-        keep = nms(xyxy + cls[:, None].float() * 4096.0, score, iou_threshold)[:max_det]
-        out.append(torch.cat([xyxy[keep], score[keep, None], cls[keep, None].float()], 1))
-    return out
+class _Exported(nn.Module):  # type: ignore[misc]
+    """The network as one of :data:`LAYOUTS` exports it (see :func:`export_onnx`)."""
 
-
-class _Decoded(nn.Module):  # type: ignore[misc]
-    """The network with its decoding, as exported: (B, N, 5 + classes) boxes in input pixels."""
-
-    def __init__(self, model: YoloV7Tiny) -> None:
+    def __init__(self, model: YoloV7Tiny, layout: str, max_det: int, iou: float, conf: float) -> None:
         super().__init__()
         self.model = model
+        self.layout = layout
+        self.max_det, self.iou, self.conf = max_det, iou, conf
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return decode(self.model(x), torch.as_tensor(self.model.anchors))
+    def forward(self, x: torch.Tensor) -> Any:
+        raw = self.model(x)
+        if self.layout == "yolov7-raw":
+            return tuple(raw)
+        boxes = decode(raw, torch.as_tensor(self.model.anchors))
+        if self.layout == "hybridnav":
+            return boxes
+        if self.layout == "yolov7-grid":
+            return (boxes, *raw)
+        # yolov7-end2end: onnxruntime's NonMaxSuppression; rows of batch, x0, y0, x1, y1, class, score
+        scores = boxes[..., 5:] * boxes[..., 4:5] if boxes.shape[-1] > 5 else boxes[..., 4:5]
+        xyxy = torch.cat([boxes[..., :2] - boxes[..., 2:4] / 2, boxes[..., :2] + boxes[..., 2:4] / 2], -1)
+        best, cls = scores.max(2, keepdim=True)
+        shifted = xyxy + cls.float() * 4096.0  # class-aware: classes never overlap
+        sel = _OrtNms.apply(shifted, best.transpose(1, 2).contiguous(), self.max_det, self.iou, self.conf)  # type: ignore[no-untyped-call]
+        b, i = sel[:, 0], sel[:, 2]
+        return torch.cat([b[:, None].float(), xyxy[b, i], cls[b, i].float(), best[b, i]], 1)
 
 
-def export_onnx(model: YoloV7Tiny, path: str | Any, height: int = 128, width: int = 160) -> None:
-    """Write the model with its decoding as ONNX (input ``images`` (1, 3, H, W) float in [0, 1], output ``boxes``
-    (1, N, 5 + classes): cx, cy, w, h in input pixels, objectness, class probabilities); written atomically."""
+class _OrtNms(torch.autograd.Function):  # type: ignore[misc]
+    """ONNX ``NonMaxSuppression`` (selected (K, 3): batch, class, box); tracing sees placeholder indices."""
+
+    @staticmethod
+    def forward(ctx: Any, boxes: torch.Tensor, scores: torch.Tensor, max_det: int, iou: float, conf: float) -> Any:
+        k = min(max_det, boxes.shape[1])
+        return torch.stack([torch.zeros(k), torch.zeros(k), torch.arange(k)], 1).long()
+
+    @staticmethod
+    def symbolic(g: Any, boxes: Any, scores: Any, max_det: int, iou: float, conf: float) -> Any:
+        return g.op(
+            "NonMaxSuppression",
+            boxes,
+            scores,
+            g.op("Constant", value_t=torch.tensor([max_det], dtype=torch.int64)),
+            g.op("Constant", value_t=torch.tensor([iou], dtype=torch.float32)),
+            g.op("Constant", value_t=torch.tensor([conf], dtype=torch.float32)),
+        )
+
+
+def export_onnx(
+    model: YoloV7Tiny,
+    path: str | Any,
+    height: int = 128,
+    width: int = 160,
+    layout: str = "hybridnav",
+    names: tuple[str, ...] = ("box", "trophy"),
+    max_det: int = 100,
+    iou_threshold: float = 0.45,
+    conf_threshold: float = 0.25,
+) -> None:
+    """Write the model as ONNX, atomically. Input ``images`` (1, 3, H, W) float RGB in [0, 1]. Layouts:
+
+    - ``hybridnav``: output ``boxes`` (1, N, 5 + classes): cx, cy, w, h in input pixels, objectness, class
+      probabilities; metadata ``names`` and ``letterbox`` = ``top-left`` (frames are padded right / bottom, as in
+      training).
+    - ``yolov7-grid`` (official ``export.py --grid``): output ``output`` as above, then the three raw head outputs.
+    - ``yolov7-raw`` (official ``export.py`` without ``--grid``): the three raw heads (1, 3, H/s, W/s, 5 + classes),
+      logits, to be decoded with the anchors.
+    - ``yolov7-end2end`` (official ``--grid --end2end --max-wh``): NMS inside the graph, output ``output`` (K, 7):
+      batch, x0, y0, x1, y1, class, score; ``max_det``, ``iou_threshold`` and ``conf_threshold`` are baked in.
+    """
     import os
     import warnings
 
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     model = model.eval()
+    outputs = {
+        "hybridnav": ["boxes"],
+        "yolov7-grid": ["output", "raw8", "raw16", "raw32"],
+        "yolov7-raw": ["raw8", "raw16", "raw32"],
+        "yolov7-end2end": ["output"],
+    }[layout]
     tmp = str(path) + ".tmp"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # tracer warnings about the shape checks, which hold for this fixed input
         torch.onnx.export(
-            _Decoded(model).eval(),  # a new module is in training mode, and export restores the mode it found
+            # a new module is in training mode, and export restores the mode it found
+            _Exported(model, layout, max_det, iou_threshold, conf_threshold).eval(),
             (torch.zeros(1, 3, height, width),),
             tmp,
             input_names=["images"],
-            output_names=["boxes"],
+            output_names=outputs,
             dynamo=False,
             opset_version=17,
         )
+    if layout == "hybridnav":
+        import onnx
+
+        m = onnx.load(tmp)
+        onnx.helper.set_model_props(m, {"names": ",".join(names), "letterbox": "top-left", "producer": "hybridnav"})
+        onnx.save(m, tmp)
     os.replace(tmp, path)

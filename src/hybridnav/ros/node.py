@@ -1,0 +1,321 @@
+"""``hybridnav ros navigate``: any hybridnav navigator (default: the paper's hybrid) as a ROS 1 node.
+
+Subscribes (names are ROS parameters, defaults for a TurtleBot3 / Limo):
+
+- ``~scan_topic`` (``/scan``, sensor_msgs/LaserScan): resampled by angle to the policy's beams
+- ``~odom_topic`` (``/odom``, nav_msgs/Odometry): pose and velocity; a ``map -> odom`` transform on ``/tf``
+  (AMCL, a SLAM node) is composed with it when present
+- ``~image_topic`` (``/camera/image_raw``, sensor_msgs/Image, rgb8 / bgr8 / rgba8 / bgra8 / mono8)
+- ``~map_topic`` (``/map``, nav_msgs/OccupancyGrid): what the map-based half plans on (or ``~world``: a
+  built-in map or a world file, when there is no map server)
+- ``~goal_topic`` (``/move_base_simple/goal``, geometry_msgs/PoseStamped, map frame): where the target is
+
+Publishes ``~cmd_topic`` (``/cmd_vel``, geometry_msgs/Twist) at ``~rate_hz`` (10), the mode (``~mode``,
+std_msgs/String) and the global path (``~path``, nav_msgs/Path). Other parameters: ``~method`` (hybrid,
+navigation, sac, sac_bc, bc), ``~policy`` (a policy file or a map name for a shipped policy; default
+``~policy_map``'s), ``~policy_map`` (map2: also gives the robot limits and LiDAR of that env),
+``~detector`` (threshold, onnx, onnx:PATH), ``~timeout_s`` (0.5), ``~stats_file``.
+
+Safety: zero velocity whenever the scan or the pose is older than ``~timeout_s`` (the watchdog), before a goal
+and a map arrive, and once the goal is reached; every command is clamped to the robot's limits; shutdown
+publishes a zero Twist; a malformed message is logged and dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from hybridnav.ros import convert
+from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+from hybridnav.world.maps import WorldMap
+
+
+@dataclass
+class NodeParams:
+    method: str = "hybrid"
+    policy_map: str = "map2"
+    policy: str = ""
+    detector: str = "threshold"
+    world: str = ""
+    rate_hz: float = 10.0
+    timeout_s: float = 0.5
+    reach_m: float = 0.3
+    scan_topic: str = "/scan"
+    odom_topic: str = "/odom"
+    image_topic: str = "/camera/image_raw"
+    map_topic: str = "/map"
+    goal_topic: str = "/move_base_simple/goal"
+    cmd_topic: str = "/cmd_vel"
+    mode_topic: str = "~mode"
+    path_topic: str = "~path"
+    map_frame: str = "map"
+    stats_file: str = ""
+    seed: int = 0
+
+    @classmethod
+    def from_ros(cls, rospy: Any) -> NodeParams:
+        kw = {}
+        for f in fields(cls):
+            default = getattr(cls(), f.name)
+            kw[f.name] = type(default)(rospy.get_param("~" + f.name, default))
+        return cls(**kw)
+
+
+@dataclass
+class _Stamped:
+    value: Any
+    t: float  # arrival time (s, the node's clock)
+
+
+@dataclass
+class NavigatorCore:
+    """The node's logic without rospy: feed it messages' contents, ask it for a command each control tick."""
+
+    params: NodeParams = field(default_factory=NodeParams)
+
+    def __post_init__(self) -> None:
+        from hybridnav.envs.nav import NavEnv
+        from hybridnav.eval.evaluate import env_kwargs_for, make_navigator
+
+        p = self.params
+        options: dict[str, Any] = {"detector": p.detector}
+        if p.policy:
+            options["policy"] = p.policy
+        self.env = NavEnv(**env_kwargs_for(p.method, p.policy_map, options=options))
+        self.nav = make_navigator(p.method, self.env, "ground_truth", options)
+        rc = self.env.config.robot
+        self.limits = (rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+        self.world: WorldMap | None = None
+        if p.world:
+            from hybridnav.world.registry import load_map
+
+            self.world = load_map(p.world)
+        self.goal: tuple[float, float] | None = None
+        self.scan: _Stamped | None = None
+        self.odom: _Stamped | None = None
+        self.image: _Stamped | None = None
+        self.map_to_odom = Pose2D(0.0, 0.0, 0.0)
+        self.mode = "idle"
+        self._ready = False
+        self._rng = np.random.default_rng(p.seed)
+        self.latencies_s: list[float] = []
+        self._scan_used = True
+
+    # ---- inputs
+    def on_scan(self, scan: LaserScan, t: float) -> None:
+        self.scan = _Stamped(scan, t)
+        self._scan_used = False
+
+    def on_odom(self, pose: Pose2D, velocity: Twist, t: float) -> None:
+        self.odom = _Stamped((pose, velocity), t)
+
+    def on_map_to_odom(self, tf: Pose2D) -> None:
+        self.map_to_odom = tf
+
+    def on_image(self, frame: np.ndarray, t: float) -> None:
+        self.image = _Stamped(frame, t)
+
+    def on_map(self, world: WorldMap) -> None:
+        self.world = world
+        self._ready = False
+
+    def on_goal(self, x: float, y: float) -> None:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise convert.MessageError(f"goal ({x}, {y}) is not finite")
+        self.goal = (x, y)
+        self._ready = False
+
+    # ---- output
+    def pose(self) -> Pose2D | None:
+        """The robot's pose in the map frame: ``map -> odom`` composed with the odometry pose."""
+        if self.odom is None:
+            return None
+        o: Pose2D = self.odom.value[0]
+        m = self.map_to_odom
+        c, s = math.cos(m.theta), math.sin(m.theta)
+        return Pose2D(m.x + c * o.x - s * o.y, m.y + s * o.x + c * o.y, m.theta + o.theta)
+
+    def step(self, now: float) -> Twist:
+        """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why."""
+        cmd = self._step(now)
+        return cmd.clamped(*self.limits) if math.isfinite(cmd.v) and math.isfinite(cmd.w) else Twist(0.0, 0.0)
+
+    def _step(self, now: float) -> Twist:
+        p = self.params
+        if self.goal is None:
+            self.mode = "idle: no goal"
+            return Twist(0.0, 0.0)
+        if self.world is None:
+            self.mode = "idle: no map"
+            return Twist(0.0, 0.0)
+        if self.scan is None or now - self.scan.t > p.timeout_s:
+            self.mode = "watchdog: scan stale"
+            return Twist(0.0, 0.0)
+        if self.odom is None or now - self.odom.t > p.timeout_s:
+            self.mode = "watchdog: pose stale"
+            return Twist(0.0, 0.0)
+        pose = self.pose()
+        assert pose is not None
+        if math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y) < p.reach_m:
+            self.mode = "reached"
+            return Twist(0.0, 0.0)
+        if not self._ready:
+            self.nav.reset(self.goal, self.world, self._rng)
+            self._ready = True
+        frame = self.image.value if self.image is not None and now - self.image.t <= p.timeout_s else None
+        obs = NavObservation(
+            scan=self.scan.value, pose=pose, velocity=self.odom.value[1], frame=frame, time_s=float(now)
+        )
+        cmd = self.nav.act(obs)
+        self.mode = self.nav.mode
+        return cmd
+
+    def global_path(self) -> np.ndarray | None:
+        """The map-based half's current path (P, 2) in the map frame, if it has one."""
+        nav = getattr(self.nav, "classical", self.nav)
+        path = getattr(nav, "path", None)
+        return None if path is None else np.asarray(path)
+
+    def note_published(self, now_wall: float, scan_wall: float | None) -> None:
+        """Record the latency from a scan's arrival to the first command computed from it."""
+        if scan_wall is not None and not self._scan_used:
+            self.latencies_s.append(now_wall - scan_wall)
+            self._scan_used = True
+
+    def latency_summary(self) -> dict[str, float]:
+        lat = sorted(self.latencies_s)
+        if not lat:
+            return {"samples": 0}
+        return {
+            "samples": len(lat),
+            "median_ms": 1e3 * statistics.median(lat),
+            "p95_ms": 1e3 * lat[int(0.95 * (len(lat) - 1))],
+            "max_ms": 1e3 * lat[-1],
+        }
+
+
+def run_node(argv: list[str] | None = None) -> int:
+    """Start the node (blocks until ROS shuts down)."""
+    from hybridnav.ros import import_rospy
+
+    rospy = import_rospy()
+    import geometry_msgs.msg as gm
+    import nav_msgs.msg as nm
+    import sensor_msgs.msg as sm
+    import std_msgs.msg as stdm
+    import tf2_msgs.msg as tfm
+
+    rospy.init_node("hybridnav_navigator", argv=argv)
+    params = NodeParams.from_ros(rospy)
+    core = NavigatorCore(params)
+    cmd_pub = rospy.Publisher(params.cmd_topic, gm.Twist, queue_size=1)
+    mode_pub = rospy.Publisher(params.mode_topic, stdm.String, queue_size=1, latch=True)
+    path_pub = rospy.Publisher(params.path_topic, nm.Path, queue_size=1, latch=True)
+    scan_wall: list[float | None] = [None]
+
+    def guarded(name: str, fn: Any) -> Any:
+        def cb(msg: Any) -> None:
+            try:
+                fn(msg)
+            except (convert.MessageError, ValueError, TypeError, AttributeError) as e:
+                rospy.logwarn_throttle(5.0, f"hybridnav: dropped a malformed {name} message: {e}")
+
+        return cb
+
+    def now() -> float:
+        return float(rospy.get_time())
+
+    def on_scan(msg: Any) -> None:
+        core.on_scan(convert.scan_from_msg(msg), now())
+        scan_wall[0] = time.perf_counter()
+
+    def on_odom(msg: Any) -> None:
+        core.on_odom(convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg), now())
+
+    def on_tf(msg: Any) -> None:
+        for t in msg.transforms:
+            if t.header.frame_id.lstrip("/") == params.map_frame and t.child_frame_id.lstrip("/") == "odom":
+                q = t.transform.rotation
+                core.on_map_to_odom(
+                    Pose2D(
+                        float(t.transform.translation.x),
+                        float(t.transform.translation.y),
+                        convert.yaw_from_quaternion(q),
+                    )
+                )
+
+    def on_map(msg: Any) -> None:
+        from hybridnav.world.maps import grid_world
+
+        core.on_map(grid_world(convert.grid_from_msg(msg), "ros_map"))
+
+    def on_goal(msg: Any) -> None:
+        core.on_goal(float(msg.pose.position.x), float(msg.pose.position.y))
+        rospy.loginfo(f"hybridnav: goal ({core.goal[0]:.2f}, {core.goal[1]:.2f})")  # type: ignore[index]
+
+    rospy.Subscriber(params.scan_topic, sm.LaserScan, guarded("LaserScan", on_scan), queue_size=1)
+    rospy.Subscriber(params.odom_topic, nm.Odometry, guarded("Odometry", on_odom), queue_size=1)
+    rospy.Subscriber("/tf", tfm.TFMessage, guarded("TFMessage", on_tf), queue_size=10)
+    rospy.Subscriber(
+        params.image_topic,
+        sm.Image,
+        guarded("Image", lambda m: core.on_image(convert.image_from_msg(m), now())),
+        queue_size=1,
+        buff_size=2**22,
+    )
+    rospy.Subscriber(params.map_topic, nm.OccupancyGrid, guarded("OccupancyGrid", on_map), queue_size=1)
+    rospy.Subscriber(params.goal_topic, gm.PoseStamped, guarded("PoseStamped", on_goal), queue_size=1)
+
+    def publish(cmd: Twist) -> None:
+        t = gm.Twist()
+        t.linear.x, t.angular.z = float(cmd.v), float(cmd.w)
+        cmd_pub.publish(t)
+
+    last: dict[str, Any] = {"mode": "", "path": None}
+
+    def tick(_: Any) -> None:
+        try:
+            cmd = core.step(now())
+        except Exception as e:  # never leave the robot moving on an exception
+            rospy.logerr_throttle(5.0, f"hybridnav: navigator failed ({e}); stopping")
+            cmd, core.mode = Twist(0.0, 0.0), "error"
+        publish(cmd)
+        core.note_published(time.perf_counter(), scan_wall[0])
+        if core.mode != last["mode"]:
+            mode_pub.publish(stdm.String(data=core.mode))
+            last["mode"] = core.mode
+        path = core.global_path()
+        if path is not None and path is not last["path"]:
+            msg = nm.Path()
+            msg.header.frame_id = params.map_frame
+            msg.header.stamp = rospy.Time.now()
+            for x, y in path:
+                ps = gm.PoseStamped()
+                ps.header.frame_id = params.map_frame
+                ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+                ps.pose.orientation.w = 1.0
+                msg.poses.append(ps)
+            path_pub.publish(msg)
+            last["path"] = path
+
+    def on_shutdown() -> None:
+        for _ in range(3):
+            publish(Twist(0.0, 0.0))
+        summary = core.latency_summary()
+        rospy.loginfo(f"hybridnav: scan-to-cmd_vel latency {json.dumps(summary)}")
+        if params.stats_file:
+            with open(params.stats_file, "w") as f:
+                json.dump({"latency": summary, "mode": core.mode}, f)
+
+    rospy.on_shutdown(on_shutdown)
+    rospy.Timer(rospy.Duration(1.0 / params.rate_hz), tick)
+    rospy.loginfo(f"hybridnav: {params.method} navigator up; waiting for a goal on {params.goal_topic}")
+    rospy.spin()
+    return 0

@@ -1,0 +1,99 @@
+"""``hybridnav ros record`` (a session's topics to a rosbag) and ``hybridnav ros metrics`` (evaluate-style
+figures from one). Uses ROS 1's own ``rosbag`` Python package (Debian: python3-rosbag)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from hybridnav.ros import convert, import_rospy
+
+DEFAULT_TOPICS = (
+    "/scan",
+    "/odom",
+    "/cmd_vel",
+    "/move_base_simple/goal",
+    "/hybridnav_navigator/mode",
+    "/hybridnav_navigator/path",
+    "/hybridnav_sim/status",
+)
+
+
+def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float = 0.0) -> int:
+    """Write every message on ``topics`` to the bag ``out`` (each with its receive time) until ``duration_s``
+    wall seconds pass (0: until ROS shuts down). Returns the number of messages written."""
+    rospy = import_rospy()
+    import rosbag
+
+    rospy.init_node("hybridnav_record", anonymous=True)
+    bag = rosbag.Bag(out, "w")
+    count = [0]
+
+    def writer(topic: str) -> Any:
+        def cb(msg: Any) -> None:
+            # AnyMsg keeps the serialized bytes and the type's md5: the bag stores the original message
+            bag.write(topic, msg, rospy.Time.now())
+            count[0] += 1
+
+        return cb
+
+    subs = [rospy.Subscriber(t, rospy.AnyMsg, writer(t), queue_size=100) for t in topics]
+    t0 = time.monotonic()
+    try:
+        while not rospy.is_shutdown() and (duration_s <= 0 or time.monotonic() - t0 < duration_s):
+            time.sleep(0.05)
+    finally:
+        for s in subs:
+            s.unregister()
+        bag.close()
+    return count[0]
+
+
+def metrics(path: str, reach_m: float = 0.3) -> dict[str, Any]:
+    """From a recorded bag: duration, path length, final distance to the goal, success (within ``reach_m``),
+    closest LiDAR return, commands sent and the simulator's own verdict when its status was recorded."""
+    import_rospy()
+    import rosbag
+
+    goal = None
+    poses: list[tuple[float, float, float]] = []
+    min_range = math.inf
+    cmds = 0
+    status: dict[str, Any] | None = None
+    with rosbag.Bag(path) as bag:
+        for topic, msg, t in bag.read_messages():
+            if topic == "/move_base_simple/goal":
+                goal = (float(msg.pose.position.x), float(msg.pose.position.y))
+            elif topic == "/odom":
+                p = convert.pose_from_msg(msg.pose.pose)
+                poses.append((t.to_sec(), p.x, p.y))
+            elif topic == "/scan":
+                s = convert.scan_from_msg(msg)
+                v = s.ranges[s.valid()]
+                if v.size:
+                    min_range = min(min_range, float(v.min()))
+            elif topic == "/cmd_vel":
+                cmds += 1
+            elif topic.endswith("/status"):
+                import json
+
+                status = json.loads(msg.data)
+    if not poses:
+        raise ValueError(f"{path}: no /odom messages recorded")
+    length = sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(poses, poses[1:], strict=False))
+    out: dict[str, Any] = {
+        "bag": path,
+        "duration_s": poses[-1][0] - poses[0][0],
+        "path_length_m": length,
+        "odom_messages": len(poses),
+        "cmd_vel_messages": cmds,
+        "closest_return_m": min_range,
+    }
+    if goal is not None:
+        d = math.hypot(goal[0] - poses[-1][1], goal[1] - poses[-1][2])
+        out.update(goal=list(goal), final_distance_m=d, success=d < reach_m)
+    if status is not None:
+        out["sim"] = {k: status[k] for k in ("success", "collision", "done", "t") if k in status}
+    return out

@@ -1,0 +1,200 @@
+"""``hybridnav ros sim --map MAP``: the simulator as a ROS 1 robot (what stage_ros is to Stage).
+
+Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``~cmd_timeout_s`` without one, as a base controller
+does). Publishes every step: ``/scan`` (sensor_msgs/LaserScan, frame ``base_scan``), ``/odom`` (nav_msgs/Odometry,
+``odom`` -> ``base_footprint``; the simulator's exact pose, ``odom`` = ``map``), ``/tf`` (``map`` -> ``odom``
+identity, ``odom`` -> ``base_footprint``, ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
+(sensor_msgs/Image rgb8) and ``~status`` (std_msgs/String, JSON: time, pose, goal, distance, success, collision,
+done); once, latched: ``/map`` (nav_msgs/OccupancyGrid of the static world) and, with ``~publish_goal``, the
+episode's target as ``/move_base_simple/goal``.
+
+Time: with ``~sim_clock`` (default) the bridge publishes ``/clock`` and sets ``/use_sim_time``, stepping
+``~speed`` times faster than real time (1.0: real time); without it, it steps on the wall clock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from hybridnav.ros import convert
+
+
+def run_sim(
+    map_name: str, seed: int = 0, speed: float = 1.0, sim_clock: bool = True, argv: list[str] | None = None
+) -> int:
+    """Run the bridge until ROS shuts down or, with ``~exit_when_done``, the episode ends."""
+    from hybridnav.ros import import_rospy
+
+    rospy = import_rospy()
+    import geometry_msgs.msg as gm
+    import nav_msgs.msg as nm
+    import rosgraph_msgs.msg as rgm
+    import sensor_msgs.msg as sm
+    import std_msgs.msg as stdm
+    import tf2_msgs.msg as tfm
+
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.eval.evaluate import _normalize
+    from hybridnav.planning.costmap import Costmap, CostmapConfig
+
+    if sim_clock:
+        rospy.set_param("/use_sim_time", True)
+    rospy.init_node("hybridnav_sim", argv=argv, disable_signals=False)
+    if sim_clock:
+
+        def forget_sim_time() -> None:  # nodes started after the simulator has gone use the wall clock again
+            with contextlib.suppress(Exception):  # the master may be gone already
+                rospy.delete_param("/use_sim_time")
+
+        rospy.on_shutdown(forget_sim_time)
+    beams = int(rospy.get_param("~beams", 360))
+    cmd_timeout = float(rospy.get_param("~cmd_timeout_s", 0.5))
+    publish_goal = bool(rospy.get_param("~publish_goal", True))
+    exit_when_done = bool(rospy.get_param("~exit_when_done", False))
+    env = NavEnv(map=map_name, frames=True, lidar={"beams": beams})
+    _, info = env.reset(seed=seed)
+    dt = env.config.dt_s
+    rc = env.config.robot
+    lc = env.config.lidar
+
+    clock_pub = rospy.Publisher("/clock", rgm.Clock, queue_size=1) if sim_clock else None
+    scan_pub = rospy.Publisher("/scan", sm.LaserScan, queue_size=1)
+    odom_pub = rospy.Publisher("/odom", nm.Odometry, queue_size=1)
+    tf_pub = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10)
+    img_pub = rospy.Publisher("/camera/image_raw", sm.Image, queue_size=1)
+    status_pub = rospy.Publisher("~status", stdm.String, queue_size=10, latch=True)
+    map_pub = rospy.Publisher("/map", nm.OccupancyGrid, queue_size=1, latch=True)
+    goal_pub = rospy.Publisher("/move_base_simple/goal", gm.PoseStamped, queue_size=1, latch=True)
+
+    sim_t = [0.0]
+    last_cmd: list[Any] = [None, -1e9]  # (v, w), wall time of arrival
+
+    def stamp() -> Any:
+        return rospy.Time.from_sec(sim_t[0]) if sim_clock else rospy.Time.now()
+
+    def on_cmd(msg: Any) -> None:
+        v, w = float(msg.linear.x), float(msg.angular.z)
+        if math.isfinite(v) and math.isfinite(w):
+            last_cmd[0], last_cmd[1] = (v, w), time.monotonic()
+
+    rospy.Subscriber("/cmd_vel", gm.Twist, on_cmd, queue_size=1)
+
+    def publish_clock() -> None:
+        if clock_pub is not None:
+            c = rgm.Clock()
+            c.clock = rospy.Time.from_sec(sim_t[0])
+            clock_pub.publish(c)
+
+    # the static map, as a map server would serve it
+    cm = Costmap.from_world(env.sim.world, CostmapConfig(inflation_radius_m=0.0, inscribed_radius_m=0.0))
+    grid = nm.OccupancyGrid()
+    grid.header.frame_id = "map"
+    grid.info.resolution = cm.resolution
+    grid.info.height, grid.info.width = cm.shape
+    grid.info.origin.position.x, grid.info.origin.position.y = cm.origin
+    grid.info.origin.orientation.w = 1.0
+    grid.data = convert.grid_to_msg_fields(cm.static_lethal, cm.unknown)
+    publish_clock()
+    grid.header.stamp = stamp()
+    map_pub.publish(grid)
+    goal = info["goal"]
+    if publish_goal:
+        g = gm.PoseStamped()
+        g.header.frame_id = "map"
+        g.header.stamp = stamp()
+        g.pose.position.x, g.pose.position.y = float(goal[0]), float(goal[1])
+        g.pose.orientation.w = 1.0
+        goal_pub.publish(g)
+
+    def tf(parent: str, child: str, x: float, y: float, yaw: float) -> Any:
+        t = gm.TransformStamped()
+        t.header.frame_id, t.child_frame_id = parent, child
+        t.header.stamp = stamp()
+        t.transform.translation.x, t.transform.translation.y = x, y
+        qx, qy, qz, qw = convert.quaternion_from_yaw(yaw)
+        t.transform.rotation.x, t.transform.rotation.y = qx, qy
+        t.transform.rotation.z, t.transform.rotation.w = qz, qw
+        return t
+
+    def publish_state(info: dict[str, Any], done: bool) -> None:
+        x, y, th = (float(v) for v in info["pose"])
+        vel = info["velocity"]
+        st = stamp()
+        scan = sm.LaserScan()
+        scan.header.frame_id, scan.header.stamp = "base_scan", st
+        ang = env.sim.angles
+        scan.angle_min = float(ang[0])
+        scan.angle_increment = float(ang[1] - ang[0]) if len(ang) > 1 else 0.0
+        scan.angle_max = float(ang[-1])
+        scan.range_min, scan.range_max = float(lc.min_range_m), float(lc.max_range_m)
+        scan.scan_time = scan.time_increment = 0.0
+        scan.ranges = [float(r) for r in env.sim.scans[0]]
+        odom = nm.Odometry()
+        odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", st, "base_footprint"
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        qx, qy, qz, qw = convert.quaternion_from_yaw(th)
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = qx, qy, qz, qw
+        odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(vel[0]), float(vel[1])
+        msg = tfm.TFMessage()
+        msg.transforms = [
+            tf("map", "odom", 0.0, 0.0, 0.0),
+            tf("odom", "base_footprint", x, y, th),
+            tf("base_footprint", "base_scan", 0.0, 0.0, 0.0),
+        ]
+        frame = info.get("frame")
+        scan_pub.publish(scan)
+        odom_pub.publish(odom)
+        tf_pub.publish(msg)
+        if frame is not None:
+            img = sm.Image()
+            img.header.frame_id, img.header.stamp = "camera", st
+            img.height, img.width = int(frame.shape[0]), int(frame.shape[1])
+            img.encoding, img.is_bigendian, img.step = "rgb8", 0, int(frame.shape[1]) * 3
+            img.data = np.ascontiguousarray(frame).tobytes()
+            img_pub.publish(img)
+        status = {
+            "t": sim_t[0],
+            "pose": [x, y, th],
+            "goal": [float(goal[0]), float(goal[1])],
+            "distance": math.hypot(goal[0] - x, goal[1] - y),
+            "success": bool(info.get("success", False)),
+            "collision": bool(info.get("collision", False)),
+            "done": done,
+        }
+        status_pub.publish(stdm.String(data=json.dumps(status)))
+
+    rospy.loginfo(f"hybridnav sim: {map_name} seed {seed}, target at ({goal[0]:.2f}, {goal[1]:.2f}), dt {dt} s")
+    publish_state(info, False)
+    done = False
+    next_wall = time.monotonic()
+    while not rospy.is_shutdown():
+        next_wall += dt / speed
+        if not done:
+            fresh = last_cmd[0] is not None and (time.monotonic() - last_cmd[1]) * speed <= cmd_timeout
+            v, w = last_cmd[0] if fresh else (0.0, 0.0)
+            a = np.array([_normalize(v, rc.min_v_mps, rc.max_v_mps), w / rc.max_w_radps], dtype=np.float32)
+            a[1] = np.clip(a[1], -1.0, 1.0)
+            if not fresh:
+                a[0] = _normalize(0.0, rc.min_v_mps, rc.max_v_mps)
+                a[1] = 0.0
+            _, _, terminated, truncated, info = env.step(a)
+            done = bool(terminated or truncated)
+        sim_t[0] += dt
+        publish_clock()
+        publish_state(info, done)
+        if done and exit_when_done:
+            rospy.sleep(0.0)
+            break
+        delay = next_wall - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        else:
+            next_wall = time.monotonic()
+    return 0

@@ -1,0 +1,273 @@
+"""ROS 1: message conversion (no ROS needed), and the node and the simulator bridge over a real roscore.
+
+The ROS tests skip where ROS 1 is not installed, except when HYBRIDNAV_REQUIRE_ROS=1 (set by ``.ci/run``, which
+installs it), where a missing ROS fails them: on CI they always run."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from types import SimpleNamespace as Msg
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hybridnav.ros import convert, ros_available
+
+
+def _quat(yaw: float) -> Msg:
+    x, y, z, w = convert.quaternion_from_yaw(yaw)
+    return Msg(x=x, y=y, z=z, w=w)
+
+
+def test_scan_image_pose_and_grid_conversions() -> None:
+    msg = Msg(
+        angle_min=-math.pi,
+        angle_increment=math.pi / 2,
+        range_min=0.1,
+        range_max=3.5,
+        ranges=[1.0, math.inf, math.nan, 0.05],
+    )
+    s = convert.scan_from_msg(msg)
+    assert s.angles.tolist() == pytest.approx([-math.pi, -math.pi / 2, 0.0, math.pi / 2])
+    assert s.valid().tolist() == [True, False, False, False]  # inf: no return; NaN and below range_min: invalid
+    for bad in (dict(angle_increment=0.0), dict(ranges=[]), dict(range_min=4.0), dict(angle_min=math.nan)):
+        with pytest.raises(convert.MessageError):
+            convert.scan_from_msg(Msg(**{**vars(msg), **bad}))
+    rgb = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3)
+    padded = np.zeros((2, 12), dtype=np.uint8)  # rows padded to a 12-byte step
+    padded[:, :9] = rgb.reshape(2, 9)
+    img = convert.image_from_msg(Msg(encoding="rgb8", height=2, width=3, step=12, data=padded.tobytes()))
+    assert (img == rgb).all()
+    bgr = convert.image_from_msg(Msg(encoding="bgr8", height=2, width=3, step=9, data=rgb[..., ::-1].tobytes()))
+    assert (bgr == rgb).all()
+    mono = convert.image_from_msg(Msg(encoding="mono8", height=1, width=2, step=2, data=bytes([7, 9])))
+    assert mono.shape == (1, 2, 3) and mono[0, 1].tolist() == [9, 9, 9]
+    with pytest.raises(convert.MessageError, match="not supported"):
+        convert.image_from_msg(Msg(encoding="yuv422", height=1, width=1, step=2, data=b"ab"))
+    with pytest.raises(convert.MessageError, match="data bytes"):
+        convert.image_from_msg(Msg(encoding="rgb8", height=2, width=3, step=9, data=b"short"))
+    for yaw in (-3.0, -1.0, 0.0, 0.5, 3.1):
+        assert convert.yaw_from_quaternion(_quat(yaw)) == pytest.approx(yaw)
+    with pytest.raises(convert.MessageError):
+        convert.yaw_from_quaternion(Msg(x=0.0, y=0.0, z=0.0, w=0.0))
+    occ = np.zeros((3, 4), dtype=bool)
+    occ[0, 1] = True  # bottom row, second column
+    unknown = np.zeros_like(occ)
+    unknown[2, 3] = True
+    info = Msg(
+        height=3, width=4, resolution=0.5, origin=Msg(position=Msg(x=-1.0, y=2.0, z=0.0), orientation=_quat(0.0))
+    )
+    g = convert.grid_from_msg(Msg(info=info, data=convert.grid_to_msg_fields(occ, unknown)))
+    assert g.data[0, 1] == 100 and g.data[2, 3] == -1 and g.data[1, 1] == 0 and g.origin == pytest.approx((-1, 2, 0))
+    with pytest.raises(convert.MessageError, match="holds 11 cells"):
+        convert.grid_from_msg(Msg(info=info, data=[0] * 11))
+
+
+def test_the_node_core_stops_on_stale_data_and_at_the_goal() -> None:
+    from hybridnav.ros.node import NavigatorCore, NodeParams
+    from hybridnav.types import LaserScan, Pose2D, Twist
+
+    core = NavigatorCore(NodeParams(method="navigation", world="map2", timeout_s=0.5))
+    scan = LaserScan(np.full(360, 3.0), np.radians(np.arange(360.0)), 0.12, 3.5)
+    assert core.step(0.0) == Twist(0.0, 0.0) and core.mode == "idle: no goal"
+    core.on_goal(1.5, 1.5)
+    core.on_scan(scan, 0.0)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.0)
+    cmd = core.step(0.1)
+    assert core.mode.startswith("navigate") or core.mode.startswith("recovery")
+    assert math.isfinite(cmd.v) and abs(cmd.v) <= 0.22 + 1e-9 and abs(cmd.w) <= 2.5 + 1e-9
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.9)
+    assert core.step(0.9) == Twist(0.0, 0.0) and core.mode == "watchdog: scan stale"
+    core.on_scan(scan, 1.0)
+    assert core.step(1.45) == Twist(0.0, 0.0) and core.mode == "watchdog: pose stale"
+    core.on_odom(Pose2D(1.4, 1.5, 0.0), Twist(0.0, 0.0), 1.7)
+    core.on_scan(scan, 1.7)
+    assert core.step(1.8) == Twist(0.0, 0.0) and core.mode == "reached"
+    # a map -> odom correction moves the pose the node plans from
+    core.on_map_to_odom(Pose2D(1.0, 0.0, math.pi / 2))
+    p = core.pose()
+    assert p is not None and (p.x, p.y) == pytest.approx((1.0 - 1.5, 1.4))
+    with pytest.raises(convert.MessageError):
+        core.on_goal(math.nan, 0.0)
+
+
+# ------------------------------------------------------------------------------------------------ over ROS
+
+needs_ros = pytest.mark.skipif(
+    not ros_available() and os.environ.get("HYBRIDNAV_REQUIRE_ROS") != "1",
+    reason="ROS 1 is not installed (HYBRIDNAV_REQUIRE_ROS=1 makes this a failure)",
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def roscore(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
+    from hybridnav.ros import import_rospy
+
+    import_rospy()  # fails (not skips) when ROS is required and missing
+    home = tmp_path_factory.mktemp("ros")
+    port = _free_port()
+    env = {**os.environ, "ROS_MASTER_URI": f"http://localhost:{port}", "ROS_HOME": str(home)}
+    env["ROS_LOG_DIR"] = str(home / "log")
+    proc = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    old = {k: os.environ.get(k) for k in ("ROS_MASTER_URI", "ROS_HOME", "ROS_LOG_DIR")}
+    os.environ.update({k: env[k] for k in old})
+    try:
+        deadline = time.monotonic() + 30
+        import rosgraph
+
+        while not rosgraph.is_master_online():
+            if time.monotonic() > deadline or proc.poll() is not None:
+                raise RuntimeError("roscore did not start")
+            time.sleep(0.2)
+        yield env
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _spawn(env: dict[str, str], *args: str, log: pathlib.Path) -> subprocess.Popen[bytes]:
+    f = open(log, "wb")  # noqa: SIM115 - closed with the process
+    return subprocess.Popen([sys.executable, "-m", "hybridnav.cli", *args], env=env, stdout=f, stderr=subprocess.STDOUT)
+
+
+def _stop(*procs: subprocess.Popen[bytes]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(2)  # SIGINT: rospy shuts down cleanly (the node sends its zero Twist)
+    for p in procs:
+        try:
+            p.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+_rospy: Any = None
+
+
+def _probe() -> Any:
+    global _rospy
+    if _rospy is None:
+        from hybridnav.ros import import_rospy
+
+        _rospy = import_rospy()
+        _rospy.init_node("hybridnav_test", anonymous=True, disable_signals=True)
+    return _rospy
+
+
+@needs_ros
+def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
+    roscore: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", log=tmp_path / "sim.log")
+    nav = _spawn(roscore, "ros", "navigate", f"_stats_file:={tmp_path / 'stats.json'}", log=tmp_path / "nav.log")
+    rospy = _probe()
+    import geometry_msgs.msg as gm
+    import std_msgs.msg as stdm
+
+    statuses: list[dict[str, Any]] = []
+    cmds: list[tuple[float, float]] = []
+    rospy.Subscriber("/hybridnav_sim/status", stdm.String, lambda m: statuses.append(json.loads(m.data)))
+    rospy.Subscriber("/cmd_vel", gm.Twist, lambda m: cmds.append((m.linear.x, m.angular.z)))
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and not (statuses and statuses[-1]["done"]):
+            assert sim.poll() is None and nav.poll() is None, (tmp_path / "nav.log").read_text()[-2000:]
+            time.sleep(0.5)
+        assert statuses, (tmp_path / "sim.log").read_text()[-2000:]
+        last = statuses[-1]
+        assert last["done"] and last["success"] and not last["collision"], last
+        assert len(cmds) > 20 and max(abs(v) for v, _ in cmds) <= 0.22 + 1e-9
+    finally:
+        _stop(nav, sim)
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["latency"]["samples"] > 10 and stats["latency"]["median_ms"] > 0
+
+
+@needs_ros
+def test_the_watchdog_stops_the_robot_and_malformed_messages_are_survived(
+    roscore: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    nav = _spawn(roscore, "ros", "navigate", "_method:=navigation", "_world:=map2", log=tmp_path / "nav.log")
+    rospy = _probe()
+    import geometry_msgs.msg as gm
+    import nav_msgs.msg as nm
+    import sensor_msgs.msg as sm
+    import std_msgs.msg as stdm
+
+    cmds: list[tuple[float, float, float]] = []
+    modes: list[str] = []
+    rospy.Subscriber("/cmd_vel", gm.Twist, lambda m: cmds.append((time.monotonic(), m.linear.x, m.angular.z)))
+    rospy.Subscriber("/hybridnav_navigator/mode", stdm.String, lambda m: modes.append(m.data))
+    scan_pub = rospy.Publisher("/scan", sm.LaserScan, queue_size=1)
+    odom_pub = rospy.Publisher("/odom", nm.Odometry, queue_size=1)
+    goal_pub = rospy.Publisher("/move_base_simple/goal", gm.PoseStamped, queue_size=1, latch=True)
+    img_pub = rospy.Publisher("/camera/image_raw", sm.Image, queue_size=1)
+
+    def scan() -> Any:
+        s = sm.LaserScan()
+        s.angle_min, s.angle_increment, s.range_min, s.range_max = 0.0, math.radians(1.0), 0.12, 3.5
+        s.ranges = [3.0] * 360
+        return s
+
+    def odom() -> Any:
+        o = nm.Odometry()
+        o.pose.pose.position.x, o.pose.pose.position.y = -1.5, -1.5
+        o.pose.pose.orientation.w = 1.0
+        return o
+
+    g = gm.PoseStamped()
+    g.pose.position.x, g.pose.position.y = 1.5, 1.5
+    g.pose.orientation.w = 1.0
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not any(abs(v) > 1e-3 or abs(w) > 1e-3 for _, v, w in cmds[-3:]):
+            goal_pub.publish(g)
+            scan_pub.publish(scan())
+            odom_pub.publish(odom())
+            time.sleep(0.1)
+        assert any(abs(v) > 1e-3 or abs(w) > 1e-3 for _, v, w in cmds[-3:]), (tmp_path / "nav.log").read_text()[-3000:]
+        # malformed messages: a scan with a zero angle step, an image with a bad encoding, a NaN pose
+        bad = scan()
+        bad.angle_increment = 0.0
+        scan_pub.publish(bad)
+        img = sm.Image(height=2, width=2, encoding="yuv422", step=4, data=b"\0" * 8)
+        img_pub.publish(img)
+        nan_odom = odom()
+        nan_odom.pose.pose.position.x = math.nan
+        odom_pub.publish(nan_odom)
+        # the scan stops (the pose keeps coming): within the 0.5 s timeout + a tick, the commands go to zero
+        t_stop = time.monotonic()
+        while time.monotonic() - t_stop < 1.5:
+            odom_pub.publish(odom())
+            time.sleep(0.1)
+        late = [(v, w) for t, v, w in cmds if t > t_stop + 0.8]
+        assert late and all(v == 0.0 and w == 0.0 for v, w in late)
+        assert "watchdog: scan stale" in modes
+        assert nav.poll() is None  # alive after the malformed messages
+        assert "dropped a malformed" in (tmp_path / "nav.log").read_text()
+        n = len(cmds)
+        time.sleep(0.5)
+        assert len(cmds) > n  # still publishing at its rate
+    finally:
+        _stop(nav)
+    assert nav.returncode == 0
