@@ -180,6 +180,8 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
 ) -> None:
     sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", log=tmp_path / "sim.log")
     nav = _spawn(roscore, "ros", "navigate", f"_stats_file:={tmp_path / 'stats.json'}", log=tmp_path / "nav.log")
+    bag = tmp_path / "session.bag"
+    rec = _spawn(roscore, "ros", "record", "--out", str(bag), log=tmp_path / "rec.log")
     rospy = _probe()
     import geometry_msgs.msg as gm
     import std_msgs.msg as stdm
@@ -198,9 +200,14 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
         assert last["done"] and last["success"] and not last["collision"], last
         assert len(cmds) > 20 and max(abs(v) for v, _ in cmds) <= 0.22 + 1e-9
     finally:
-        _stop(nav, sim)
+        _stop(nav, sim, rec)
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["latency"]["samples"] > 10 and stats["latency"]["median_ms"] > 0
+    # the recorded session gives the same verdict as the simulator
+    from hybridnav.ros.record import metrics
+
+    m = metrics(str(bag))
+    assert m["success"] and m["sim"]["success"] and m["path_length_m"] > 0.5 and m["cmd_vel_messages"] > 20
 
 
 @needs_ros

@@ -106,6 +106,8 @@ class NavigatorCore:
         self._ready = False
         self._rng = np.random.default_rng(p.seed)
         self.latencies_s: list[float] = []
+        #: wall time (s) of each tick's navigator step
+        self.step_s: list[float] = []
         self._scan_used = True
 
     # ---- inputs
@@ -144,7 +146,9 @@ class NavigatorCore:
 
     def step(self, now: float) -> Twist:
         """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why."""
+        t0 = time.perf_counter()
         cmd = self._step(now)
+        self.step_s.append(time.perf_counter() - t0)
         return cmd.clamped(*self.limits) if math.isfinite(cmd.v) and math.isfinite(cmd.w) else Twist(0.0, 0.0)
 
     def _step(self, now: float) -> Twist:
@@ -190,14 +194,19 @@ class NavigatorCore:
             self._scan_used = True
 
     def latency_summary(self) -> dict[str, float]:
+        """Scan arrival -> /cmd_vel publication (ms), and the navigator's own compute time per tick (ms)."""
         lat = sorted(self.latencies_s)
         if not lat:
             return {"samples": 0}
+        steps = sorted(self.step_s)
         return {
             "samples": len(lat),
             "median_ms": 1e3 * statistics.median(lat),
             "p95_ms": 1e3 * lat[int(0.95 * (len(lat) - 1))],
             "max_ms": 1e3 * lat[-1],
+            "step_median_ms": 1e3 * statistics.median(steps),
+            "step_p95_ms": 1e3 * steps[int(0.95 * (len(steps) - 1))],
+            "rate_hz": self.params.rate_hz,
         }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+import types
 from collections.abc import Sequence
 from typing import Any
 
@@ -33,8 +34,13 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
 
     def writer(topic: str) -> Any:
         def cb(msg: Any) -> None:
-            # AnyMsg keeps the serialized bytes and the type's md5: the bag stores the original message
-            bag.write(topic, msg, rospy.Time.now())
+            # AnyMsg keeps the serialized bytes; its connection header names the type and carries its definition,
+            # so the bag stores the original message of any type, as `rosbag record` does
+            h = msg._connection_header
+            header = {k: h[k] for k in ("type", "md5sum", "message_definition")}
+            pytype = types.SimpleNamespace(_md5sum=h["md5sum"], _full_text=h["message_definition"])
+            raw = (h["type"], bytes(msg._buff), h["md5sum"], pytype)
+            bag.write(topic, raw, rospy.Time.now(), raw=True, connection_header={"topic": topic, **header})
             count[0] += 1
 
         return cb
@@ -63,7 +69,8 @@ def metrics(path: str, reach_m: float = 0.3) -> dict[str, Any]:
     cmds = 0
     status: dict[str, Any] | None = None
     with rosbag.Bag(path) as bag:
-        for topic, msg, t in bag.read_messages():
+        wanted = ["/move_base_simple/goal", "/odom", "/scan", "/cmd_vel", "/hybridnav_sim/status"]
+        for topic, msg, t in bag.read_messages(topics=wanted):
             if topic == "/move_base_simple/goal":
                 goal = (float(msg.pose.position.x), float(msg.pose.position.y))
             elif topic == "/odom":
