@@ -109,6 +109,7 @@ class NavigatorCore:
         #: wall time (s) of each tick's navigator step
         self.step_s: list[float] = []
         self._scan_used = True
+        self._active = False
 
     # ---- inputs
     def on_scan(self, scan: LaserScan, t: float) -> None:
@@ -148,7 +149,9 @@ class NavigatorCore:
         """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why."""
         t0 = time.perf_counter()
         cmd = self._step(now)
-        self.step_s.append(time.perf_counter() - t0)
+        self._active = not self.mode.startswith(("idle", "watchdog", "reached"))
+        if self._active:  # the navigator ran: its compute time
+            self.step_s.append(time.perf_counter() - t0)
         return cmd.clamped(*self.limits) if math.isfinite(cmd.v) and math.isfinite(cmd.w) else Twist(0.0, 0.0)
 
     def _step(self, now: float) -> Twist:
@@ -188,8 +191,8 @@ class NavigatorCore:
         return None if path is None else np.asarray(path)
 
     def note_published(self, now_wall: float, scan_wall: float | None) -> None:
-        """Record the latency from a scan's arrival to the first command computed from it."""
-        if scan_wall is not None and not self._scan_used:
+        """Record the latency from a scan's arrival to the first navigator command computed from it."""
+        if scan_wall is not None and not self._scan_used and self._active:
             self.latencies_s.append(now_wall - scan_wall)
             self._scan_used = True
 
