@@ -4,6 +4,7 @@ figures from one). Uses ROS 1's own ``rosbag`` Python package (Debian: python3-r
 from __future__ import annotations
 
 import math
+import threading
 import time
 import types
 from collections.abc import Sequence
@@ -30,7 +31,9 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
 
     rospy.init_node("hybridnav_record", anonymous=True)
     bag = rosbag.Bag(out, "w")
+    lock = threading.Lock()  # rospy runs each topic's callbacks in its own thread; rosbag.Bag is not thread-safe
     count = [0]
+    closed: list[bool] = []
 
     def writer(topic: str) -> Any:
         def cb(msg: Any) -> None:
@@ -40,8 +43,11 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
             header = {k: h[k] for k in ("type", "md5sum", "message_definition")}
             pytype = types.SimpleNamespace(_md5sum=h["md5sum"], _full_text=h["message_definition"])
             raw = (h["type"], bytes(msg._buff), h["md5sum"], pytype)
-            bag.write(topic, raw, rospy.Time.now(), raw=True, connection_header={"topic": topic, **header})
-            count[0] += 1
+            with lock:
+                if closed:
+                    return
+                bag.write(topic, raw, rospy.Time.now(), raw=True, connection_header={"topic": topic, **header})
+                count[0] += 1
 
         return cb
 
@@ -53,7 +59,9 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
     finally:
         for s in subs:
             s.unregister()
-        bag.close()
+        with lock:
+            closed.append(True)
+            bag.close()
     return count[0]
 
 
