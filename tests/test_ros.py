@@ -278,3 +278,21 @@ def test_the_watchdog_stops_the_robot_and_malformed_messages_are_survived(
     finally:
         _stop(nav)
     assert nav.returncode == 0
+
+
+def test_without_ros_the_commands_say_how_to_install_it(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import hybridnav.ros as ros
+    from hybridnav.cli import main
+
+    monkeypatch.setitem(sys.modules, "rospy", None)  # `import rospy` raises ImportError
+    monkeypatch.setattr(ros, "_system_site_dirs", lambda: ())
+    with pytest.raises(ros.RosUnavailableError, match="apt-get install ros-core python3-rospy"):
+        ros.import_rospy()
+    assert not ros.ros_available()
+    assert main(["ros", "navigate"]) == 2
+    assert "ROS 1 is not installed" in capsys.readouterr().err
+    # ROS-style arguments are only accepted by the ros commands
+    with pytest.raises(SystemExit):
+        main(["maps", "_method:=hybrid"])
