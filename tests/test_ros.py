@@ -179,7 +179,14 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
     roscore: dict[str, str], tmp_path: pathlib.Path
 ) -> None:
     sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", log=tmp_path / "sim.log")
-    nav = _spawn(roscore, "ros", "navigate", f"_stats_file:={tmp_path / 'stats.json'}", log=tmp_path / "nav.log")
+    nav = _spawn(
+        roscore,
+        "ros",
+        "navigate",
+        "_publish_on_scan:=true",
+        f"_stats_file:={tmp_path / 'stats.json'}",
+        log=tmp_path / "nav.log",
+    )
     bag = tmp_path / "session.bag"
     rec = _spawn(roscore, "ros", "record", "--out", str(bag), log=tmp_path / "rec.log")
     rospy = _probe()

@@ -14,7 +14,8 @@ Publishes ``~cmd_topic`` (``/cmd_vel``, geometry_msgs/Twist) at ``~rate_hz`` (10
 std_msgs/String) and the global path (``~path``, nav_msgs/Path). Other parameters: ``~method`` (hybrid,
 navigation, sac, sac_bc, bc), ``~policy`` (a policy file or a map name for a shipped policy; default
 ``~policy_map``'s), ``~policy_map`` (map2: also gives the robot limits and LiDAR of that env),
-``~detector`` (threshold, onnx, onnx:PATH), ``~timeout_s`` (0.5), ``~stats_file``.
+``~detector`` (threshold, onnx, onnx:PATH), ``~timeout_s`` (0.5), ``~stats_file``, ``~publish_on_scan`` (also
+publish as soon as each scan arrives, for the lowest latency).
 
 Safety: zero velocity whenever the scan or the pose is older than ``~timeout_s`` (the watchdog), before a goal
 and a map arrive, and once the goal is reached; every command is clamped to the robot's limits; shutdown
@@ -26,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import statistics
+import threading
 import time
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -58,6 +60,9 @@ class NodeParams:
     map_frame: str = "map"
     stats_file: str = ""
     seed: int = 0
+    #: also compute and publish a command as soon as each scan arrives (the timer then only fills gaps, e.g.
+    #: the watchdog's zeros when the scan stops): latency = compute time instead of up to one timer period
+    publish_on_scan: bool = False
 
     @classmethod
     def from_ros(cls, rospy: Any) -> NodeParams:
@@ -72,6 +77,7 @@ class NodeParams:
 class _Stamped:
     value: Any
     t: float  # arrival time (s, the node's clock)
+    wall: float = 0.0  # arrival time (s, time.perf_counter), for latency figures
 
 
 @dataclass
@@ -108,13 +114,14 @@ class NavigatorCore:
         self.latencies_s: list[float] = []
         #: wall time (s) of each tick's navigator step
         self.step_s: list[float] = []
-        self._scan_used = True
+        self._used: _Stamped | None = None
+        self._counted: _Stamped | None = None
         self._active = False
 
     # ---- inputs
-    def on_scan(self, scan: LaserScan, t: float) -> None:
-        self.scan = _Stamped(scan, t)
-        self._scan_used = False
+    def on_scan(self, scan: LaserScan, t: float, wall: float = 0.0) -> None:
+        """A new scan, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``, s)."""
+        self.scan = _Stamped(scan, t, wall)
 
     def on_odom(self, pose: Pose2D, velocity: Twist, t: float) -> None:
         self.odom = _Stamped((pose, velocity), t)
@@ -148,6 +155,7 @@ class NavigatorCore:
     def step(self, now: float) -> Twist:
         """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why."""
         t0 = time.perf_counter()
+        self._used = self.scan  # the scan this command is computed from (another may arrive meanwhile)
         cmd = self._step(now)
         self._active = not self.mode.startswith(("idle", "watchdog", "reached"))
         if self._active:  # the navigator ran: its compute time
@@ -190,11 +198,12 @@ class NavigatorCore:
         path = getattr(nav, "path", None)
         return None if path is None else np.asarray(path)
 
-    def note_published(self, now_wall: float, scan_wall: float | None) -> None:
-        """Record the latency from a scan's arrival to the first navigator command computed from it."""
-        if scan_wall is not None and not self._scan_used and self._active:
-            self.latencies_s.append(now_wall - scan_wall)
-            self._scan_used = True
+    def note_published(self, now_wall: float) -> None:
+        """Record the latency from a scan's arrival to the publication of the first navigator command computed
+        from it (call right after publishing the command of :meth:`step`)."""
+        if self._active and self._used is not None and self._used is not self._counted:
+            self.latencies_s.append(now_wall - self._used.wall)
+            self._counted = self._used
 
     def latency_summary(self) -> dict[str, float]:
         """Scan arrival -> /cmd_vel publication (ms), and the navigator's own compute time per tick (ms)."""
@@ -230,7 +239,7 @@ def run_node(argv: list[str] | None = None) -> int:
     cmd_pub = rospy.Publisher(params.cmd_topic, gm.Twist, queue_size=1)
     mode_pub = rospy.Publisher(params.mode_topic, stdm.String, queue_size=1, latch=True)
     path_pub = rospy.Publisher(params.path_topic, nm.Path, queue_size=1, latch=True)
-    scan_wall: list[float | None] = [None]
+    ticker: list[Any] = []  # the tick function, once defined (scans may arrive before)
 
     def guarded(name: str, fn: Any) -> Any:
         def cb(msg: Any) -> None:
@@ -245,8 +254,10 @@ def run_node(argv: list[str] | None = None) -> int:
         return float(rospy.get_time())
 
     def on_scan(msg: Any) -> None:
-        core.on_scan(convert.scan_from_msg(msg), now())
-        scan_wall[0] = time.perf_counter()
+        arrived = time.perf_counter()
+        core.on_scan(convert.scan_from_msg(msg), now(), arrived)
+        if params.publish_on_scan and ticker:
+            ticker[0](None)
 
     def on_odom(msg: Any) -> None:
         core.on_odom(convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg), now())
@@ -292,14 +303,24 @@ def run_node(argv: list[str] | None = None) -> int:
 
     last: dict[str, Any] = {"mode": "", "path": None}
 
-    def tick(_: Any) -> None:
+    lock = threading.Lock()  # the timer and (with ~publish_on_scan) the scan callback both tick
+    last_pub = [-1e9]
+
+    def tick(event: Any) -> None:
+        with lock:
+            if event is not None and params.publish_on_scan and time.monotonic() - last_pub[0] < 0.9 / params.rate_hz:
+                return  # a scan-driven command went out within this period
+            last_pub[0] = time.monotonic()
+            _tick()
+
+    def _tick() -> None:
         try:
             cmd = core.step(now())
         except Exception as e:  # never leave the robot moving on an exception
             rospy.logerr_throttle(5.0, f"hybridnav: navigator failed ({e}); stopping")
             cmd, core.mode = Twist(0.0, 0.0), "error"
         publish(cmd)
-        core.note_published(time.perf_counter(), scan_wall[0])
+        core.note_published(time.perf_counter())
         if core.mode != last["mode"]:
             mode_pub.publish(stdm.String(data=core.mode))
             last["mode"] = core.mode
@@ -316,6 +337,8 @@ def run_node(argv: list[str] | None = None) -> int:
                 msg.poses.append(ps)
             path_pub.publish(msg)
             last["path"] = path
+
+    ticker.append(tick)
 
     def on_shutdown() -> None:
         for _ in range(3):
