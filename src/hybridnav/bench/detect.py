@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.bench import timing_ms
+
 
 def bench_frames(n: int = 50, seed: int = 0) -> list[np.ndarray]:
     """``n`` rendered frames from map 2, the robot turned towards the target (seeded)."""
@@ -45,13 +47,7 @@ def _time(fn: Callable[[np.ndarray], Any], frames: list[np.ndarray], repeats: in
             t0 = time.perf_counter()
             fn(f)
             times.append(time.perf_counter() - t0)
-    times.sort()
-    return {
-        "median_ms": 1e3 * statistics.median(times),
-        "p95_ms": 1e3 * times[int(0.95 * (len(times) - 1))],
-        "frames": len(times),
-        "fps": 1.0 / statistics.median(times),
-    }
+    return {**timing_ms(times), "frames": len(times), "fps": 1.0 / statistics.median(times)}
 
 
 def bench_detect(

@@ -67,7 +67,6 @@ class HybridNavigator:
         self.hfov = hfov_rad
         self.radius = robot_radius_m
         self.classical = classical
-        self.detector = detector
         self.finder = TargetFinder(detector)
         self.config = config or HybridConfig()
         self.limits = limits
@@ -76,6 +75,11 @@ class HybridNavigator:
         self._seen = 0
         self._lost = 0
         self.switches = 0
+
+    @property
+    def detector(self) -> Detector | None:
+        """The detector run on each camera frame (None: the observation's own target column)."""
+        return self.finder.detector
 
     def reset(self, goal: tuple[float, float], world: WorldMap, rng: np.random.Generator) -> None:
         """A new episode: the classical navigator plans to ``goal`` (the target's map position, m)."""

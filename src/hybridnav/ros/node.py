@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import math
-import statistics
 import threading
 import time
 from dataclasses import dataclass, field, fields
@@ -68,7 +67,7 @@ class NodeParams:
     def from_ros(cls, rospy: Any) -> NodeParams:
         kw = {}
         for f in fields(cls):
-            default = getattr(cls(), f.name)
+            default: Any = f.default  # every field has a plain default
             kw[f.name] = type(default)(rospy.get_param("~" + f.name, default))
         return cls(**kw)
 
@@ -207,17 +206,16 @@ class NavigatorCore:
 
     def latency_summary(self) -> dict[str, float]:
         """Scan arrival -> /cmd_vel publication (ms), and the navigator's own compute time per tick (ms)."""
-        lat = sorted(self.latencies_s)
-        if not lat:
+        from hybridnav.bench import timing_ms
+
+        if not self.latencies_s:
             return {"samples": 0}
-        steps = sorted(self.step_s)
+        steps = timing_ms(self.step_s)
         return {
-            "samples": len(lat),
-            "median_ms": 1e3 * statistics.median(lat),
-            "p95_ms": 1e3 * lat[int(0.95 * (len(lat) - 1))],
-            "max_ms": 1e3 * lat[-1],
-            "step_median_ms": 1e3 * statistics.median(steps),
-            "step_p95_ms": 1e3 * steps[int(0.95 * (len(steps) - 1))],
+            "samples": len(self.latencies_s),
+            **timing_ms(self.latencies_s),
+            "step_median_ms": steps["median_ms"],
+            "step_p95_ms": steps["p95_ms"],
             "rate_hz": self.params.rate_hz,
         }
 

@@ -181,16 +181,12 @@ def run_sim(
             v, w = last_cmd[0] if fresh else (0.0, 0.0)
             a = np.array([_normalize(v, rc.min_v_mps, rc.max_v_mps), w / rc.max_w_radps], dtype=np.float32)
             a[1] = np.clip(a[1], -1.0, 1.0)
-            if not fresh:
-                a[0] = _normalize(0.0, rc.min_v_mps, rc.max_v_mps)
-                a[1] = 0.0
             _, _, terminated, truncated, info = env.step(a)
             done = bool(terminated or truncated)
         sim_t[0] += dt
         publish_clock()
         publish_state(info, done)
         if done and exit_when_done:
-            rospy.sleep(0.0)
             break
         delay = next_wall - time.monotonic()
         if delay > 0:
