@@ -4,12 +4,11 @@ import pathlib
 
 import pytest
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
+#: test data shipped with the repository (maps, Moving AI benchmarks, peer worlds): see tests/data/README.md
+DATA = pathlib.Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture(scope="session")
-def shared_data() -> pathlib.Path:
-    data = SHARED / "data"
-    assert data.is_dir(), f"the tests read the benchmark data in {data} (../shared/data beside the repo)"
-    return data
+def test_data() -> pathlib.Path:
+    assert (DATA / "maps").is_dir(), f"the test data is missing: {DATA} (it is part of the repository)"
+    return DATA

@@ -28,8 +28,8 @@ MAPS = [
 ]
 
 
-def check_map(shared_data: pathlib.Path, name: str, every: int) -> int:
-    base = shared_data / "movingai"
+def check_map(test_data: pathlib.Path, name: str, every: int) -> int:
+    base = test_data / "movingai"
     cost = movingai_cost_grid(read_passable(base / f"{name}.map"))
     scen = read_scenarios(base / f"{name}.map.scen")
     assert scen and (scen[0].height, scen[0].width) == cost.shape
@@ -54,14 +54,14 @@ def check_map(shared_data: pathlib.Path, name: str, every: int) -> int:
 
 
 @pytest.mark.parametrize("name", MAPS)
-def test_astar_is_optimal_on_a_sample_of_movingai(shared_data: pathlib.Path, name: str) -> None:
-    assert check_map(shared_data, name, every=37) >= 5
+def test_astar_is_optimal_on_a_sample_of_movingai(test_data: pathlib.Path, name: str) -> None:
+    assert check_map(test_data, name, every=37) >= 5
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", MAPS)
-def test_astar_is_optimal_on_every_movingai_record(shared_data: pathlib.Path, name: str) -> None:
-    check_map(shared_data, name, every=1)
+def test_astar_is_optimal_on_every_movingai_record(test_data: pathlib.Path, name: str) -> None:
+    check_map(test_data, name, every=1)
 
 
 def test_corner_cutting_is_forbidden() -> None:

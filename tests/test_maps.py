@@ -16,7 +16,7 @@ from hybridnav.sim.scene import build_scene
 from hybridnav.world.maps import MapError, load_movingai_map, load_ros_map, world_from_dict
 from hybridnav.world.registry import available_maps, load_map
 
-# free / occupied / unknown shares listed in shared/data/maps/SOURCE.md (computed there by an independent parser)
+# free / occupied / unknown shares listed in tests/data/maps/SOURCE.md (computed there by an independent parser)
 ROS_MAPS = {
     "turtlebot3_world/map.yaml": ((384, 384), 0.05, (-10.0, -10.0, 0.0), (5.4, 0.6, 94.1)),
     "aws_small_house/map.yaml": ((500, 500), 0.05, (-12.5, -12.5, 0.0), (25.2, 1.4, 73.4)),
@@ -27,9 +27,9 @@ ROS_MAPS = {
 
 
 @pytest.mark.parametrize("rel", sorted(ROS_MAPS))
-def test_every_shared_ros_map_loads_with_map_server_semantics(shared_data: pathlib.Path, rel: str) -> None:
+def test_every_real_ros_map_loads_with_map_server_semantics(test_data: pathlib.Path, rel: str) -> None:
     shape, res, origin, shares = ROS_MAPS[rel]
-    g = load_ros_map(shared_data / "maps" / rel)
+    g = load_ros_map(test_data / "maps" / rel)
     assert g.shape == shape
     assert g.resolution == pytest.approx(res)
     assert g.origin == pytest.approx(origin)
@@ -68,8 +68,8 @@ def test_broken_pgm_is_a_clear_error(tmp_path: pathlib.Path) -> None:
         load_ros_map(tmp_path / "o.yaml")
 
 
-def test_movingai_map_orientation_and_cells(shared_data: pathlib.Path) -> None:
-    path = shared_data / "movingai" / "arena.map"
+def test_movingai_map_orientation_and_cells(test_data: pathlib.Path) -> None:
+    path = test_data / "movingai" / "arena.map"
     lines = path.read_text().splitlines()
     rows = lines[4:]
     g = load_movingai_map(path)
@@ -145,8 +145,8 @@ def test_map3_cylinders_orbit_with_a_40_s_period() -> None:
     assert st[:, :2] == pytest.approx(start[:, :2])
 
 
-def test_irsim_world_matches_the_peer_world(shared_data: pathlib.Path) -> None:
-    peer = yaml.safe_load((shared_data / "peers" / "irsim_robot_world.yaml").read_text())
+def test_irsim_world_matches_the_peer_world(test_data: pathlib.Path) -> None:
+    peer = yaml.safe_load((test_data / "peers" / "irsim_robot_world.yaml").read_text())
     ours = load_map("irsim_world")
     assert ours.bounds == (0.0, 0.0, float(peer["world"]["width"]), float(peer["world"]["height"]))
     statics = [o for o in peer["obstacle"] if o.get("kinematics", {}).get("name") == "static"]

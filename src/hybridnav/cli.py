@@ -380,7 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference), detect (latency)",
     )
     b.add_argument("what", choices=["sim", "astar", "dwa", "detect"], help="what to time")
-    b.add_argument("--data", help="astar: the Moving AI folder (default: shared/data/movingai beside the repo)")
+    b.add_argument("--data", help="astar: the Moving AI folder (default: tests/data/movingai of a source checkout)")
     b.add_argument("--queries", type=int, default=200, help="astar: queries per map (default 200)")
     b.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
     b.add_argument("--out", help="also write the JSON records to this file")

@@ -26,12 +26,16 @@ ASTAR_MAPS = ("32room_000", "maze-400-4", "den520d")
 
 
 def default_movingai_dir() -> pathlib.Path:
+    """The Moving AI maps of a source checkout (``tests/data/movingai`` of the repository this file is in)."""
     here = pathlib.Path(__file__).resolve()
     for up in here.parents:
-        cand = up.parent / "shared" / "data" / "movingai"
+        cand = up / "tests" / "data" / "movingai"
         if cand.is_dir():
             return cand
-    raise FileNotFoundError("no shared/data/movingai found beside the repo; pass --data DIR")
+    raise FileNotFoundError(
+        "no Moving AI maps found: pass --data DIR (a folder of .map + .map.scen files; a source checkout of "
+        "hybridnav has them in tests/data/movingai)"
+    )
 
 
 def _pick(scen: list[Any], n: int) -> list[Any]:
