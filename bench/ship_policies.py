@@ -3,7 +3,7 @@
 Usage: python bench/ship_policies.py RUN_DIR [RUN_DIR ...]   (each a ``hybridnav train --out`` folder)
 
 Each run's ``best_policy.npz`` (the best of the periodic evaluations on seeds 50000+, which are disjoint from
-``hybridnav evaluate``'s seeds 0..N-1) becomes ``src/hybridnav/learning/policies/<map>_<method>.npz``;
+``hybridnav evaluate``'s seeds 0..N-1) becomes ``src/hybridnav/policy/pretrained/<map>_<method>.npz``;
 ``README.md`` there lists the command, seed, env steps at selection, total steps and minutes of each.
 """
 
@@ -17,7 +17,7 @@ import sys
 from hybridnav.config import from_mapping
 from hybridnav.learning.train import TrainConfig, train_command
 
-DEST = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav" / "learning" / "policies"
+DEST = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav" / "policy" / "pretrained"
 
 
 def main(runs: list[str]) -> None:
@@ -44,7 +44,7 @@ def main(runs: list[str]) -> None:
         )
     head = (
         "# Shipped policies\n\n"
-        "Deployable numpy actors (`hybridnav.learning.policy.NumpyPolicy`), one per paper map and method, trained\n"
+        "Deployable numpy actors (`hybridnav.policy.NumpyPolicy`), one per paper map and method, trained\n"
         "on this project's simulator and selected as the best periodic evaluation (40 episodes, seeds 50000+)\n"
         "of the run (BC: the cloned actor itself).\n"
         "Written by `bench/ship_policies.py`; evaluate with `hybridnav evaluate --method METHOD --map MAP`.\n\n"

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridnav.learning.policy import NumpyPolicy, PolicyError
 from hybridnav.navigation.hybrid import HybridConfig, HybridNavigator
-from hybridnav.navigation.policy import ObstacleOverride, PolicyNavigator, shipped_policy_path
+from hybridnav.navigation.policy import ObstacleOverride, PolicyNavigator
+from hybridnav.policy import NumpyPolicy, PolicyError, shipped_policy_path
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 
 
@@ -72,7 +72,7 @@ class _FixedPolicy(PolicyNavigator):
     def __init__(self) -> None:
         rng = np.random.default_rng(0)
         pol = NumpyPolicy([(rng.normal(size=(25, 4)), np.zeros(4)), (np.zeros((4, 2)), np.array([3.0, 0.0]))])
-        super().__init__(pol, 0.22, -0.22, 2.5, 3.5)
+        super().__init__(pol)
 
 
 def test_hybrid_switches_with_hysteresis_and_keeps_the_classical_side_current() -> None:
@@ -121,14 +121,14 @@ def test_a_failing_detector_falls_back_to_the_map(caplog: pytest.LogCaptureFixtu
 )
 def test_learned_commands_stay_within_the_robot_limits(ranges: list[float], col: float | None, avoid: bool) -> None:
     pol = NumpyPolicy.load(shipped_policy_path("map2"))
-    nav = PolicyNavigator(pol, 0.22, -0.22, 2.5, 3.5, override=ObstacleOverride() if avoid else None)
+    nav = PolicyNavigator(pol, override=ObstacleOverride() if avoid else None)
     cmd = nav.act(NavObservation(scan=_scan(np.array(ranges)), pose=Pose2D(0, 0, 0), target_column=col))
     assert math.isfinite(cmd.v) and math.isfinite(cmd.w)
     assert -0.22 - 1e-9 <= cmd.v <= 0.22 + 1e-9 and abs(cmd.w) <= 2.5 + 1e-9
 
 
 def test_hybrid_with_the_override_reaches_targets_on_map2() -> None:
-    from hybridnav.eval.evaluate import evaluate
+    from hybridnav.eval.runner import evaluate
 
     summary, records = evaluate(
         "hybrid", "map2", 6, seed=0, workers=1, progress=False, options={"avoid": {"threshold_m": 0.25}}
@@ -176,19 +176,23 @@ def test_the_shield_hands_an_unsafe_policy_command_to_the_map() -> None:
 
 def test_bad_goals_and_policies_are_clear_errors(tmp_path: object) -> None:
     from hybridnav.config import ConfigError
-    from hybridnav.envs.nav import NavEnv
-    from hybridnav.eval.evaluate import make_navigator
+    from hybridnav.navigation.factory import build_navigator
+    from hybridnav.world.registry import load_map
 
-    env = NavEnv(map="map2", lidar={"beams": 360})
-    nav = make_navigator("hybrid", env, "noisy")
+    world = load_map("map2")
+    nav = build_navigator("hybrid", world)
     with pytest.raises(ConfigError, match="off the map"):
-        nav.reset((7.0, 0.0), env.sim.world, np.random.default_rng(0))
+        nav.reset((7.0, 0.0), world, np.random.default_rng(0))
     with pytest.raises(ConfigError, match="inside an obstacle"):
-        nav.reset((1.0, 1.0), env.sim.world, np.random.default_rng(0))  # a cylinder's centre
+        nav.reset((1.0, 1.0), world, np.random.default_rng(0))  # a cylinder's centre
     with pytest.raises(ConfigError, match="finite"):
-        nav.reset((math.nan, 0.0), env.sim.world, np.random.default_rng(0))
+        nav.reset((math.nan, 0.0), world, np.random.default_rng(0))
     with pytest.raises(PolicyError, match="does not exist"):
-        make_navigator("hybrid", env, "noisy", {"policy": "missing_policy.npz"})
+        build_navigator("hybrid", world, options={"policy": "missing_policy.npz"})
+    with pytest.raises(ConfigError, match="did you mean 'slope'"):
+        build_navigator("hybrid", world, options={"slop": 0.5})
+    with pytest.raises(ConfigError, match="'navigation' does not use the option"):
+        build_navigator("navigation", world, options={"slope": 0.5})
 
 
 def test_benchmark_writes_table1_with_the_papers_numbers(tmp_path: object) -> None:
@@ -225,9 +229,11 @@ def test_the_benchmark_adds_a_hybrid_column_per_further_detector(tmp_path: objec
 
 
 def test_detector_names_and_the_navigators_that_use_them() -> None:
+    from hybridnav.closed_loop import observation
     from hybridnav.config import ConfigError
     from hybridnav.envs.nav import NavEnv
-    from hybridnav.eval.evaluate import env_kwargs_for, make_navigator, observation
+    from hybridnav.eval.runner import env_kwargs_for
+    from hybridnav.navigation.factory import build_navigator
     from hybridnav.perception.detectors import TargetFinder, make_detector
     from hybridnav.perception.onnx_detector import OnnxDetector
     from hybridnav.perception.threshold import ThresholdDetector
@@ -252,7 +258,7 @@ def test_detector_names_and_the_navigators_that_use_them() -> None:
     _, info = env.reset(options={"start": (x, y, math.atan2(gy - y, gx - x)), "goal": (gx, gy)})
     obs = observation(env, info)
     assert obs.frame is not None and obs.target_column is not None
-    nav = make_navigator("sac_bc", env, "noisy", {"detector": "onnx"})
+    nav = build_navigator("sac_bc", env.sim.world, env.config.robot_config(), {"detector": "onnx"})
     col = nav.finder.column(obs)  # type: ignore[attr-defined]
     assert col is not None and abs(col - obs.target_column) < 0.05
     blind = TargetFinder(ThresholdDetector(min_red=256))  # sees nothing

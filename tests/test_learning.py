@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hybridnav.envs.nav import NavEnv
-from hybridnav.learning.policy import NumpyPolicy, PolicyError, from_sbx_params
+from hybridnav.policy import NumpyPolicy, PolicyError, from_sbx_params
 
 
 @pytest.fixture(scope="module")

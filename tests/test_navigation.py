@@ -9,7 +9,9 @@ import pathlib
 import numpy as np
 import pytest
 
-from hybridnav.eval.evaluate import evaluate, mean_interval, summarize, wilson_interval, write_outputs
+from hybridnav.eval.report import write_outputs
+from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.stats import mean_interval, summarize, wilson_interval
 from hybridnav.planning.costmap import Costmap
 from hybridnav.planning.localization import GroundTruthPose, NoisyPose, OdometryPose, make_pose_source
 from hybridnav.planning.tracker import ObstacleTracker
@@ -107,9 +109,9 @@ def test_classical_navigator_reaches_targets_with_noisy_localization(map_name: s
     # the same seeds give the same episodes
     again, _ = evaluate("navigation", map_name, 3, seed=100, workers=1, progress=False)
     assert [r.reward for r in records[:3]] == [pytest.approx(x) for x in [r.reward for r in _]]
-    from hybridnav.envs.nav import NavEnv
+    from hybridnav.world.registry import load_map
 
-    written = write_outputs(summary, records, tmp_path / "out.json", NavEnv(map=map_name))
+    written = write_outputs(summary, records, tmp_path / "out.json", load_map(map_name))
     data = json.loads((tmp_path / "out.json").read_text())
     assert data["method"] == "navigation" and data["map"] == map_name
     assert any(p.endswith(".png") for p in written) and (tmp_path / "out.md").read_text().startswith("| method")
@@ -117,8 +119,6 @@ def test_classical_navigator_reaches_targets_with_noisy_localization(map_name: s
 
 
 def test_summary_from_records_counts_outcomes() -> None:
-    from hybridnav.eval.evaluate import EpisodeRecord
-
     recs = [
         EpisodeRecord(i, i, i < 8, i == 8, i == 9, 10.0 * i, 10, 1.0, 1.0, 1.0, 0.5, [0, 0, 0], [1, 1])
         for i in range(10)

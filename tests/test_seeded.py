@@ -14,7 +14,8 @@ from collections import defaultdict
 
 import pytest
 
-from hybridnav.eval.evaluate import evaluate
+from hybridnav.eval.runner import evaluate
+from hybridnav.navigation.factory import options_for
 
 REFERENCE = pathlib.Path(__file__).resolve().parent / "data" / "seeded_episodes_reference.json"
 
@@ -41,7 +42,7 @@ def test_seeded_episodes_reproduce(case: tuple[str, str, str]) -> None:
         seed=first,
         workers=1,
         progress=False,
-        options={"detector": detector},
+        options=options_for(method, {"detector": detector}),
         keep_trajectories=len(want),
     )
     for rec, ref in zip(records, want, strict=True):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hybridnav.envs.nav import NavEnv
-from hybridnav.learning.policy import NumpyPolicy, PolicyError
+from hybridnav.policy import NumpyPolicy, PolicyError, shipped_policy_path
 
 
 def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path) -> None:
@@ -124,7 +124,7 @@ def test_teleop_records_an_operator_who_drives_to_the_target(tmp_path: pathlib.P
 
 
 def test_policy_navigator_equals_the_policy_in_the_env_and_reads_real_scans() -> None:
-    from hybridnav.eval.evaluate import evaluate
+    from hybridnav.eval.runner import evaluate
     from hybridnav.learning.train import evaluate_policy
     from hybridnav.navigation.policy import PolicyNavigator
     from hybridnav.types import LaserScan, NavObservation, Pose2D
@@ -136,7 +136,7 @@ def test_policy_navigator_equals_the_policy_in_the_env_and_reads_real_scans() ->
     # the same episodes up to float rounding (the navigator rebuilds the observation from the scan in float64)
     assert np.mean([r.reward for r in records]) == pytest.approx(direct["mean_reward"], rel=1e-3)
 
-    nav = PolicyNavigator(pol, 0.22, -0.22, 2.5, 3.5)
+    nav = PolicyNavigator(pol)
     k = 360
     ranges = np.full(k, np.inf)
     ranges[15] = np.nan  # a broken reading counts as an obstacle at the minimum range
@@ -147,12 +147,10 @@ def test_policy_navigator_equals_the_policy_in_the_env_and_reads_real_scans() ->
     cmd = nav.act(NavObservation(scan=scan, pose=Pose2D(0, 0, 0), target_column=0.1))
     assert -0.22 <= cmd.v <= 0.22 and abs(cmd.w) <= 2.5
     with pytest.raises(PolicyError, match="no pretrained sac policy"):
-        evaluate("sac", "turtlebot3_world", 1, workers=1, progress=False)
+        shipped_policy_path("turtlebot3_world", "sac")
 
 
 def _shipped(name: str) -> pathlib.Path:
-    from hybridnav.navigation.policy import shipped_policy_path
-
     return shipped_policy_path(name)
 
 

@@ -125,48 +125,73 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _plot_plan(world: Any, cm: Any, pts: Any, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
+    from hybridnav.eval.plots import map_axes, save_figure
+
+    fig, ax = map_axes(world, title=f"{world.name}: costmap and path")
     h, w = cm.shape
     x0, y0 = cm.origin
     ext = (x0, x0 + w * cm.resolution, y0, y0 + h * cm.resolution)
-    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
-    shown = np.where(cm.cost == 255, np.nan, cm.cost.astype(float))
-    ax.imshow(shown, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=254)
+    shown = np.where(cm.cost == 0, np.nan, cm.cost.astype(float))  # the inflation over the map, free cells clear
+    ax.imshow(shown, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=254, alpha=0.6)
     ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:blue", lw=2, label="A* path")
     ax.plot(pts[0, 0], pts[0, 1], "o", color="tab:green", label="start")
     ax.plot(pts[-1, 0], pts[-1, 1], "*", color="tab:red", ms=12, label="goal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{world.name}: costmap and path")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
-def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from hybridnav.envs.nav import NavEnv
-    from hybridnav.eval.evaluate import env_kwargs_for, evaluate, markdown_table, write_outputs
-
-    options: dict[str, object] = {"detector": args.detector}
+def _nav_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The navigator options the evaluate flags set (only those given, so a method is not handed an option it does
+    not read)."""
+    options: dict[str, Any] = {}
     if args.policy:
         options["policy"] = args.policy
     if args.slope != 1.0:
         options["slope"] = args.slope
     if args.avoid is not None:
         options["avoid"] = {"threshold_m": args.avoid, "samples": args.avoid_samples}
+    return options
+
+
+def _env_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The env overrides of ``--max-steps`` (None without it)."""
+    if args.max_steps is None:
+        return None
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    return {"task": {"max_steps": args.max_steps}}
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from hybridnav.eval.report import markdown_table, write_outputs
+    from hybridnav.eval.runner import evaluate
+    from hybridnav.navigation.factory import method_spec
+    from hybridnav.world.registry import load_map
+
+    options = _nav_options(args)
+    spec = method_spec(args.method)
+    if "detector" in spec.reads:
+        options["detector"] = args.detector
+    elif args.detector != "threshold":
+        raise ValueError(f"--detector: method {args.method!r} does not look for the target with a camera")
+    if "pose" in spec.reads:
+        options["pose"] = args.pose
+    elif args.pose != "noisy":
+        raise ValueError(f"--pose: method {args.method!r} does not use a pose estimate (it drives from the sensors)")
     summary, records = evaluate(
-        args.method, args.map, args.episodes, seed=args.seed, workers=args.workers, pose=args.pose, options=options
+        args.method,
+        args.map,
+        args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        options=options,
+        env_overrides=_env_overrides(args),
     )
     print(markdown_table([summary]), end="")
     if args.json:
-        env = NavEnv(**env_kwargs_for(args.method, args.map, options=options))
-        for p in write_outputs(summary, records, args.json, env):
+        for p in write_outputs(summary, records, args.json, load_map(args.map)):
             print(f"wrote {p}")
     return 0
 
@@ -247,8 +272,16 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     from hybridnav.eval.benchmark import benchmark
 
+    _env_overrides(args)  # validates --max-steps
     benchmark(
-        args.out, args.maps, args.methods, args.episodes, seed=args.seed, workers=args.workers, detectors=args.detector
+        args.out,
+        args.maps,
+        args.methods,
+        args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        detectors=args.detector,
+        max_steps=args.max_steps,
     )
     print((pathlib.Path(args.out) / "table1.md").read_text(), end="")
     print(f"wrote {args.out}/table1.md, results.json, results.csv, bars.png, trajectories_<map>.png")
@@ -350,7 +383,15 @@ def _cmd_maps(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_STEPS_HELP = (
+    "episode limit in control steps (default: the map's: 500 on map1-3; elsewhere from each episode's shortest path: "
+    "ceil((2 L / v_max + 30 s) / dt))"
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from hybridnav.navigation.factory import METHODS, methods_help
+
     p = argparse.ArgumentParser(
         prog="hybridnav",
         description=(
@@ -399,13 +440,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_cmd_plan)
 
     ev = sub.add_parser("evaluate", help="run seeded closed-loop episodes of a method; metrics with 95%% CIs")
+    ev.add_argument("--method", default="navigation", help=f"navigator (default: navigation): {methods_help()}")
     ev.add_argument(
-        "--method",
-        default="navigation",
-        help="navigator: navigation (A* + DWA), or a learned policy: sac, sac_bc, bc (with --policy)",
-    )
-    ev.add_argument(
-        "--policy", help="learned methods: a policy .npz (default: the shipped policy of --map, if there is one)"
+        "--policy",
+        help="learned methods and hybrid: a policy .npz or a paper map's name (default: the shipped policy of --map; "
+        "on a map without one, map3's)",
     )
     ev.add_argument("--slope", type=float, default=1.0, help="learned methods: tanh slope factor in (0, 1] (Fig. 22)")
     ev.add_argument(
@@ -431,6 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["noisy", "ground_truth", "odometry"],
         help="localization for map-based methods (default: noisy)",
     )
+    ev.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     ev.set_defaults(func=_cmd_evaluate)
 
@@ -479,9 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bm = sub.add_parser("benchmark", help="the paper's Table 1: every method on every map, same seeded episodes")
     bm.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
-    bm.add_argument(
-        "--methods", nargs="+", default=["sac", "navigation", "sac_bc", "bc", "hybrid"], help="default: all five"
-    )
+    bm.add_argument("--methods", nargs="+", default=list(METHODS), help=f"default: all five: {methods_help()}")
     bm.add_argument("--episodes", type=int, default=200)
     bm.add_argument("--seed", type=int, default=0)
     bm.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
@@ -492,6 +530,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="target detector(s) (threshold, onnx, onnx:PATH, exact): the first for every method; each further one "
         "adds a `hybrid [name]` column, e.g. --detector threshold onnx",
     )
+    bm.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 

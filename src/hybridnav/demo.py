@@ -16,8 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.envs.nav import NavEnv
-
 log = logging.getLogger(__name__)
 
 
@@ -64,25 +62,24 @@ def _episode(
 ) -> DemoResult:
     import imageio.v2 as imageio
 
-    from hybridnav.eval.evaluate import _normalize, env_kwargs_for, make_navigator, observation
+    from hybridnav.closed_loop import closed_loop_step, start_episode
+    from hybridnav.eval.plots import plot_modes
+    from hybridnav.eval.runner import env_kwargs_for, make_env_and_navigator
+    from hybridnav.navigation.factory import options_for
 
     t0 = time.perf_counter()
-    options = {"detector": detector}
-    env = NavEnv(render_mode="rgb_array", **{**env_kwargs_for(method, map_name, options=options), "frames": True})
-    nav = make_navigator(method, env, "noisy", options)
-    _, info = env.reset(seed=seed)
-    nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed))
-    rc = env.config.robot
+    options = options_for(method, {"detector": detector, "pose": "noisy"})
+    kw = {**env_kwargs_for(method, map_name, options=options), "frames": True}
+    env, nav = make_env_and_navigator(method, kw, options, render_mode="rgb_array")
+    info = start_episode(env, nav, seed, np.random.default_rng(seed))
     frames = [_annotate(env.render(), "start")]
     poses = [info["pose"].copy()]
     modes: list[str] = []
     terminated = truncated = False
     while not (terminated or truncated):
-        obs = observation(env, info)
-        cmd = nav.act(obs).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
-        modes.append(nav.mode)
-        a = np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
-        _, _, terminated, truncated, info = env.step(a)
+        st = closed_loop_step(env, nav, info)
+        info, terminated, truncated = st.info, st.terminated, st.truncated
+        modes.append(st.mode)
         poses.append(info["pose"].copy())
         if len(poses) % gif_every == 0 or terminated or truncated:
             frames.append(_annotate(env.render(), nav.mode))
@@ -90,7 +87,7 @@ def _episode(
     imageio.mimsave(gif, [f for f in frames if f is not None], duration=0.1 * gif_every, loop=0)
     traj = np.array(poses)
     png = out / f"{stem}.png"
-    plot_trajectory(env, traj, info["goal"], png, modes=modes, title=f"{map_name}: {method}")
+    plot_modes(env.sim.world, traj, info["goal"], png, modes=modes, title=f"{map_name}: {method}")
     length = float(np.sum(np.hypot(*np.diff(traj[:, :2], axis=0).T)))
     share = {mo: modes.count(mo) / len(modes) for mo in sorted(set(modes))}
     return DemoResult(
@@ -119,43 +116,3 @@ def _annotate(frame: np.ndarray | None, mode: str) -> np.ndarray | None:
     d.rectangle((0, y, 8 + 7 * (len(mode) + 6), y + 16), fill=(255, 255, 255))
     d.text((4, y + 3), f"mode: {mode}", fill=(0, 0, 0))
     return np.asarray(img)
-
-
-def plot_trajectory(
-    env: NavEnv,
-    traj: np.ndarray,
-    goal: np.ndarray,
-    path: pathlib.Path,
-    modes: Sequence[str] | None = None,
-    title: str | None = None,
-) -> None:
-    """A top-down trajectory plot (map frame, metres) as PNG; with ``modes`` (one per step) coloured by mode."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hybridnav.envs.render import TopDownRenderer
-
-    r = TopDownRenderer(env.sim)
-    x0, _, _, y1 = env.sim.world.bounds
-    fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
-    ax.imshow(np.asarray(r.background), extent=(x0, x0 + r.w / r.scale, y1 - r.h / r.scale, y1))
-    if modes:
-        kinds = [m.split(":")[0] for m in modes]
-        colours = {"classical": "tab:blue", "policy": "tab:orange"}
-        for kind, colour in colours.items():
-            seg = np.array([kk == kind for kk in kinds])
-            pts = np.where(seg[:, None], traj[1:, :2], np.nan)
-            ax.plot(pts[:, 0], pts[:, 1], ".", color=colour, ms=3, label=f"{kind} drives")
-    else:
-        ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:orange", lw=2, label="robot")
-    ax.plot(traj[0, 0], traj[0, 1], "o", color="k", label="start")
-    ax.plot(goal[0], goal[1], "s", color="tab:red", ms=8, label="target")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(title or env.sim.world.name)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)

@@ -1,9 +1,9 @@
-"""Gymnasium environments and their registration."""
+"""Gymnasium environments; importing this package registers their ids (``hybridnav/Map2-v0`` ...)."""
 
 from __future__ import annotations
 
-from hybridnav.envs.config import EnvConfig, ObservationConfig, RewardConfig, TaskConfig
 from hybridnav.envs.nav import NavEnv, NavVectorEnv
+from hybridnav.sim.config import EnvConfig, ObservationConfig, RewardConfig, TaskConfig
 
 ENV_IDS = {
     "hybridnav/Map1-v0": {"map": "map1"},
@@ -39,3 +39,5 @@ __all__ = [
     "TaskConfig",
     "register_envs",
 ]
+
+register_envs()

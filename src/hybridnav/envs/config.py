@@ -1,140 +1,22 @@
-"""Configuration of the navigation task and environment (frozen dataclasses, SI units in the names)."""
+"""Configuration of the navigation environments: :class:`EnvConfig` and its parts live in
+:mod:`hybridnav.sim.config` (the simulator reads them); this module gives them to env users, with YAML parsing."""
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any, Literal
-
-from hybridnav.config import ConfigError, from_mapping, merge
-from hybridnav.sim.config import CameraConfig, LidarConfig, RobotConfig, TargetConfig
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """Reward terms of the paper (section 3.1.3), each with a weight; the paper gives no numbers, these are ours.
-
-    Per step: ``w_distance / (d + lambda_m)`` (Eq. 4), ``-w_angle * |wrap(theta_goal - theta_yaw)|`` (Eq. 5),
-    ``w_action * (v - |w|)`` (Eq. 6, v in m/s, w in rad/s), ``-w_scan`` when the smallest LiDAR range is below
-    ``scan_threshold_m`` (r_scan), ``w_progress * (d_prev - d)`` (not in the paper; 0 by default);
-    at the end: ``+reach_bonus`` on reaching the target, ``-collision_penalty`` on a collision.
-    """
-
-    w_distance: float = 0.1
-    lambda_m: float = 0.01
-    w_angle: float = 0.1
-    w_action: float = 0.1
-    w_scan: float = 0.5
-    scan_threshold_m: float = 0.25
-    w_progress: float = 0.0
-    reach_bonus: float = 200.0
-    collision_penalty: float = 100.0
-
-    def __post_init__(self) -> None:
-        if self.lambda_m <= 0:
-            raise ConfigError(f"reward.lambda_m must be > 0 (it keeps Eq. 4 finite), got {self.lambda_m}")
-
-
-#: the paper's reward schemes: map 1 uses distance + angle + action; maps 2-3 add r_scan
-REWARD_SCHEMES: dict[str, RewardConfig] = {
-    "map1": RewardConfig(w_scan=0.0),
-    "obstacles": RewardConfig(),
-}
-
-
-@dataclass(frozen=True)
-class TaskConfig:
-    """Episode rules: reaching, time limit, and how starts and targets are drawn."""
-
-    #: the target is reached when the robot centre is within this distance of the target centre (m)
-    reach_radius_m: float = 0.3
-    #: episodes are truncated after this many control steps
-    max_steps: int = 500
-    #: start-target distance bounds (m) for drawn episodes
-    min_goal_distance_m: float = 1.0
-    max_goal_distance_m: float = math.inf
-    #: extra clearance (m) beyond the robot radius / target footprint at spawn
-    spawn_margin_m: float = 0.05
-
-    def __post_init__(self) -> None:
-        if self.reach_radius_m <= 0 or self.max_steps < 1:
-            raise ConfigError("task.reach_radius_m must be > 0 and task.max_steps >= 1")
-        if not 0 <= self.min_goal_distance_m < self.max_goal_distance_m:
-            raise ConfigError("task needs 0 <= min_goal_distance_m < max_goal_distance_m")
-
-
-@dataclass(frozen=True)
-class ObservationConfig:
-    """Observation layout. Default: the paper's Eq. 3, ``[Target, scan_1 .. scan_k]``.
-
-    ``Target`` is the centre column of the target in the camera image (Eq. 2) mapped to [-1, 1]
-    (-1 = left image edge, +1 = right edge); when the target is not visible it is ``target_absent_value``
-    (default 2.0, outside [-1, 1], so a policy can tell). Ranges are divided by the LiDAR's max range, so they
-    lie in [0, 1], with no return (inf) read as 1. Options append: a 0/1 visibility ``target_flag``;
-    ``goal`` = (distance / map diagonal, bearing / pi) in the robot frame; ``last_action`` = (v, w) / limits.
-    """
-
-    target_absent_value: float = 2.0
-    target_flag: bool = False
-    goal: bool = False
-    last_action: bool = False
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """Everything that defines a navigation environment; YAML and keyword overrides load into it."""
-
-    map: str = "map2"
-    #: control period (s)
-    dt_s: float = 0.1
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    lidar: LidarConfig = field(default_factory=LidarConfig)
-    camera: CameraConfig = field(default_factory=CameraConfig)
-    target: TargetConfig = field(default_factory=TargetConfig)
-    #: None: the map's reward scheme (``REWARD_SCHEMES``)
-    reward: RewardConfig | None = None
-    task: TaskConfig = field(default_factory=TaskConfig)
-    observation: ObservationConfig = field(default_factory=ObservationConfig)
-    #: render camera frames every step (``info["frame"]``) and take Target from binarizing them, as the paper's
-    #: simulation does; off, Target comes from the same per-column ray casts without drawing pixels
-    frames: bool = False
-    #: "map": obstacles move as the map says; "wander": every moving obstacle random-walks instead
-    obstacle_motion: Literal["map", "wander"] = "map"
-
-    def __post_init__(self) -> None:
-        if not self.dt_s > 0:
-            raise ConfigError(f"dt_s must be > 0, got {self.dt_s}")
-
-
-def make_env_config(
-    config: EnvConfig | Mapping[str, Any] | None = None,
-    map_defaults: Mapping[str, Any] | None = None,
-    **overrides: Any,
-) -> EnvConfig:
-    """An :class:`EnvConfig` from defaults, the map's suggested defaults, then ``config`` and ``overrides``.
-
-    An explicit :class:`EnvConfig` is taken as it is (keyword overrides still apply).
-    """
-    if isinstance(config, EnvConfig):
-        return merge(config, overrides)
-    base = EnvConfig()
-    user: dict[str, Any] = dict(config or {})
-    user.update(overrides)
-    if "map" in user:
-        base = merge(base, {"map": user["map"]})
-    if map_defaults:
-        base = merge(base, map_defaults)
-    return merge(base, user)
-
-
-def with_overrides(kwargs: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Env keyword arguments with ``overrides`` applied; a dict override of a dict entry (e.g. ``lidar``) merges
-    into it one level deep instead of replacing it."""
-    out = dict(kwargs)
-    for k, v in (overrides or {}).items():
-        out[k] = {**out[k], **v} if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
-    return out
+from hybridnav.config import from_mapping
+from hybridnav.sim.config import (
+    REWARD_SCHEMES,
+    BodyConfig,
+    CameraConfig,
+    EnvConfig,
+    LidarConfig,
+    ObservationConfig,
+    RewardConfig,
+    TargetConfig,
+    TaskConfig,
+    make_env_config,
+    with_overrides,
+)
 
 
 def env_config_from_yaml(text: str) -> EnvConfig:
@@ -143,3 +25,19 @@ def env_config_from_yaml(text: str) -> EnvConfig:
 
     data = yaml.safe_load(text) or {}
     return from_mapping(EnvConfig, data)
+
+
+__all__ = [
+    "REWARD_SCHEMES",
+    "BodyConfig",
+    "CameraConfig",
+    "EnvConfig",
+    "LidarConfig",
+    "ObservationConfig",
+    "RewardConfig",
+    "TargetConfig",
+    "TaskConfig",
+    "env_config_from_yaml",
+    "make_env_config",
+    "with_overrides",
+]

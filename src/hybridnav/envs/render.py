@@ -9,32 +9,36 @@ from PIL import Image, ImageDraw
 
 from hybridnav.sim.engine import BatchSim
 from hybridnav.sim.scene import PALETTE
+from hybridnav.world.maps import WorldMap
 
 BACKGROUND = (250, 250, 248)
 FREE_GRID = (250, 250, 248)
 UNKNOWN_GRID = (205, 205, 210)
 
 
-class TopDownRenderer:
-    """Draws env ``i`` of a :class:`BatchSim`; the static map is rasterized once."""
+class MapRaster:
+    """The static map of ``world`` drawn once as an RGB image (``background``), ``size_px`` on its longer side."""
 
-    def __init__(self, sim: BatchSim, size_px: int = 480) -> None:
-        self.sim = sim
-        x0, y0, x1, y1 = sim.world.bounds
+    def __init__(self, world: WorldMap, size_px: int = 480) -> None:
+        self.world = world
+        x0, y0, x1, y1 = world.bounds
         self.scale = size_px / max(x1 - x0, y1 - y0)  # px per m
         self.w = int(math.ceil((x1 - x0) * self.scale))
         self.h = int(math.ceil((y1 - y0) * self.scale))
         self.x0, self.y1 = x0, y1
-        self.trail: list[tuple[float, float]] = []
-        self.modes: list[str] = []
         self.background = self._draw_static()
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(left, right, bottom, top) of ``background`` in the map frame (m), for matplotlib's ``imshow``."""
+        return (self.x0, self.x0 + self.w / self.scale, self.y1 - self.h / self.scale, self.y1)
 
     def px(self, x: float, y: float) -> tuple[float, float]:
         """Map-frame metres -> image pixels (y down)."""
         return ((x - self.x0) * self.scale, (self.y1 - y) * self.scale)
 
     def _draw_static(self) -> Image.Image:
-        world = self.sim.world
+        world = self.world
         img = Image.new("RGB", (self.w, self.h), BACKGROUND)
         if world.grid is not None:
             g = world.grid
@@ -86,6 +90,15 @@ class TopDownRenderer:
         px, py = self.px(x, y)
         rr = r * self.scale
         d.ellipse((px - rr, py - rr, px + rr, py + rr), fill=fill, outline=outline)
+
+
+class TopDownRenderer(MapRaster):
+    """Draws env ``i`` of a :class:`BatchSim` over its static map (rasterized once)."""
+
+    def __init__(self, sim: BatchSim, size_px: int = 480) -> None:
+        super().__init__(sim.world, size_px)
+        self.sim = sim
+        self.trail: list[tuple[float, float]] = []
 
     def reset(self) -> None:
         self.trail = [(float(self.sim.poses[0, 0]), float(self.sim.poses[0, 1]))]

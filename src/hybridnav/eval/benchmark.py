@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.envs.nav import NavEnv
-from hybridnav.eval.evaluate import EpisodeRecord, env_kwargs_for, evaluate, markdown_table
+from hybridnav.eval.report import markdown_table
+from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.navigation.factory import options_for
 
 #: Table 1's columns, in the paper's order, and their names there
 TABLE1_METHODS = ("sac", "navigation", "sac_bc", "bc", "hybrid")
@@ -49,11 +50,13 @@ def benchmark(
     workers: int | None = None,
     progress: bool = True,
     detectors: Sequence[str] = ("threshold",),
+    max_steps: int | None = None,
 ) -> list[dict[str, Any]]:
     """Run every method on every map; write the files listed in the module docstring; return the summaries.
 
     ``detectors`` (``--detector`` names): the first is the one every camera method uses; each further one adds
-    a ``hybrid [NAME]`` column (the hybrid with that detector), e.g. ``("threshold", "onnx")``."""
+    a ``hybrid [NAME]`` column (the hybrid with that detector), e.g. ``("threshold", "onnx")``. ``max_steps``:
+    the episode limit in control steps (None: each map's, see :class:`~hybridnav.sim.config.TaskConfig`)."""
     if not detectors:
         raise ValueError("benchmark needs at least one detector, e.g. ('threshold',)")
     out = pathlib.Path(out)
@@ -68,9 +71,15 @@ def benchmark(
         col = meth if det == detectors[0] else column_name(meth, det)
         if progress:
             print(f"[{k + 1}/{len(cells)}] {col} on {m} ({(time.perf_counter() - t0) / 60:.1f} min)", file=sys.stderr)
-        opts = {"detector": det}
         summary, records = evaluate(
-            meth, m, episodes, seed=seed, workers=workers, pose="noisy", progress=progress, options=opts
+            meth,
+            m,
+            episodes,
+            seed=seed,
+            workers=workers,
+            progress=progress,
+            options=options_for(meth, {"detector": det, "pose": "noisy"}),
+            env_overrides={"task": {"max_steps": max_steps}} if max_steps is not None else None,
         )
         summary["column"] = col
         summary["detector"] = det
@@ -175,29 +184,8 @@ def _bars(summaries: list[dict[str, Any]], maps: Sequence[str], methods: Sequenc
 
 
 def _trajectories(map_name: str, recs: dict[str, EpisodeRecord], path: pathlib.Path) -> None:
-    import matplotlib
+    from hybridnav.eval.plots import plot_methods
+    from hybridnav.world.registry import load_map
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hybridnav.envs.render import TopDownRenderer
-
-    env = NavEnv(**env_kwargs_for("navigation", map_name))
-    r = TopDownRenderer(env.sim)
-    x0, _, _, y1 = env.sim.world.bounds
-    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
-    ax.imshow(np.asarray(r.background), extent=(x0, x0 + r.w / r.scale, y1 - r.h / r.scale, y1))
-    for meth, rec in recs.items():
-        t = np.array(rec.trajectory)
-        end = "reached" if rec.success else ("collision" if rec.collision else "timeout")
-        ax.plot(t[:, 0], t[:, 1], "-", lw=1.6, label=f"{_title(meth)} ({end})")
-    rec0 = next(iter(recs.values()))
-    ax.plot(rec0.start[0], rec0.start[1], "o", color="k", ms=5)
-    ax.plot(rec0.goal[0], rec0.goal[1], "s", color="tab:red", ms=7)
-    ax.set_title(f"{map_name}: episode 0 of every method (start: dot, target: square)", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    title = f"{map_name}: episode 0 of every method (start: dot, target: square)"
+    plot_methods(load_map(map_name), {_title(m): r for m, r in recs.items()}, path, title)

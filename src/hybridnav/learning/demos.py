@@ -213,17 +213,16 @@ def record_seeker(env: NavEnv, episodes: int, seed: int, only_success: bool = Tr
 
 def record_expert(env: NavEnv, episodes: int, seed: int, only_success: bool = True) -> Demonstrations:
     """Drive ``episodes`` episodes (seeds seed, seed+1, ...) with the classical navigator on ground truth."""
-    from hybridnav.eval.evaluate import _normalize, make_navigator, observation
+    from hybridnav.closed_loop import navigator_action
+    from hybridnav.navigation.factory import build_navigator
 
-    nav = make_navigator("navigation", env, "ground_truth")
-    rc = env.config.robot
+    nav = build_navigator("navigation", env.sim.world, env.config.robot_config(), {"pose": "ground_truth"})
     current = [-1]
 
     def act(i: int, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         if current[0] != i:  # a new episode: aim the navigator at its target
             current[0] = i
             nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, np.random.default_rng(seed + i))
-        cmd = nav.act(observation(env, info)).clamped(rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
-        return np.array([_normalize(cmd.v, rc.min_v_mps, rc.max_v_mps), cmd.w / rc.max_w_radps], dtype=np.float32)
+        return navigator_action(env, nav, info)[0]
 
     return record(env, act, episodes, seed, "classical navigator, ground-truth pose", only_success)

@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hybridnav.learning.policy import NumpyPolicy, from_sbx_params
+from hybridnav.policy import NumpyPolicy, from_sbx_params
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ import numpy as np
 from hybridnav.navigation.base import Navigator
 from hybridnav.navigation.policy import PolicyNavigator
 from hybridnav.perception.detectors import Detector, TargetFinder
+from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
 from hybridnav.types import NavObservation, Twist
 from hybridnav.world.maps import WorldMap
 
@@ -59,17 +60,18 @@ class HybridNavigator:
         classical: Navigator,
         detector: Detector | None = None,
         config: HybridConfig | None = None,
-        limits: tuple[float, float, float] = (-0.22, 0.22, 2.5),
-        hfov_rad: float = np.radians(60.0),
-        robot_radius_m: float = 0.105,
+        robot: RobotConfig = TURTLEBOT3_BURGER,
     ) -> None:
+        """``robot``: its limits clamp every command, its camera's field of view turns the target's image column
+        into a bearing, its radius sizes the safety shield."""
         self.policy = policy
-        self.hfov = hfov_rad
-        self.radius = robot_radius_m
+        self.robot = robot
+        self.hfov = robot.hfov_rad
+        self.radius = robot.radius_m
         self.classical = classical
         self.finder = TargetFinder(detector)
         self.config = config or HybridConfig()
-        self.limits = limits
+        self.limits = robot.limits
         self.mode = "classical"
         self.using_policy = False
         self._seen = 0

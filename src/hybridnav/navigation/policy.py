@@ -7,38 +7,15 @@ unchanged on a robot (the ROS node) and in any simulator.
 from __future__ import annotations
 
 import functools
-import importlib.resources
-import pathlib
 from dataclasses import dataclass
 
 import numpy as np
 
-from hybridnav.learning.policy import NumpyPolicy, PolicyError
 from hybridnav.perception.detectors import Detector, TargetFinder
+from hybridnav.policy import NumpyPolicy, PolicyError
+from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
 from hybridnav.types import LaserScan, NavObservation, Twist
 from hybridnav.world.maps import WorldMap
-
-#: the policies shipped with the package: ``hybridnav/learning/policies/<map>_<method>.npz``
-SHIPPED_POLICY_MAPS = ("map1", "map2", "map3")
-SHIPPED_POLICY_METHODS = ("sac", "sac_bc", "bc")
-
-
-def shipped_policy_path(map_name: str, method: str = "sac_bc") -> pathlib.Path:
-    """Path of the pretrained ``method`` policy for a built-in map (README there: how each was trained)."""
-    if map_name not in SHIPPED_POLICY_MAPS or method not in SHIPPED_POLICY_METHODS:
-        raise PolicyError(
-            f"no pretrained {method} policy for map {map_name!r} (there are {', '.join(SHIPPED_POLICY_METHODS)} "
-            f"for {', '.join(SHIPPED_POLICY_MAPS)}); train one with `hybridnav train --map ...` and pass --policy FILE"
-        )
-    return pathlib.Path(str(importlib.resources.files("hybridnav.learning") / "policies" / f"{map_name}_{method}.npz"))
-
-
-def load_policy(path_or_map: str | pathlib.Path, method: str = "sac_bc") -> NumpyPolicy:
-    """A policy file, or the shipped ``method`` policy when given a map name."""
-    p = pathlib.Path(path_or_map)
-    if isinstance(path_or_map, str) and not p.exists() and not p.suffix and "/" not in path_or_map:
-        return NumpyPolicy.load(shipped_policy_path(path_or_map, method))  # a map name
-    return NumpyPolicy.load(p)
 
 
 def nearest_beams(scan_angles: np.ndarray, want: np.ndarray) -> np.ndarray:
@@ -70,23 +47,24 @@ class PolicyNavigator:
     def __init__(
         self,
         policy: NumpyPolicy,
-        max_v_mps: float,
-        min_v_mps: float,
-        max_w_radps: float,
-        max_range_m: float,
-        target_absent_value: float = 2.0,
+        robot: RobotConfig = TURTLEBOT3_BURGER,
         slope: float = 1.0,
         override: ObstacleOverride | None = None,
         detector: Detector | None = None,
+        target_absent_value: float | None = None,
     ) -> None:
+        """``robot``: its limits scale the policy's actions (Eq. 1), its LiDAR's max range normalizes the scan;
+        ``target_absent_value``: Target when the target is not seen (default: the policy's own, from its file's
+        metadata, else 2.0 as :class:`~hybridnav.sim.config.ObservationConfig`)."""
         if not 0.0 < slope <= 1.0:
             raise PolicyError(f"tanh slope must be in (0, 1], got {slope}")
-        if not max_range_m > 0:
-            raise PolicyError(f"max_range_m must be > 0, got {max_range_m}")
         self.policy = policy
-        self.v_lim = (min_v_mps, max_v_mps)
-        self.w_max = max_w_radps
-        self.max_range_m = max_range_m
+        self.robot = robot
+        self.v_lim = (robot.body.min_v_mps, robot.body.max_v_mps)
+        self.w_max = robot.body.max_w_radps
+        self.max_range_m = robot.lidar.max_range_m
+        if target_absent_value is None:
+            target_absent_value = float(policy.meta.get("target_absent_value", 2.0))
         self.absent = target_absent_value
         self.slope = slope
         self.override = override

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -19,6 +19,7 @@ from hybridnav.planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, Costm
 from hybridnav.planning.dwa import DWAConfig, DWAPlanner
 from hybridnav.planning.localization import GroundTruthPose, PoseSource
 from hybridnav.planning.tracker import ObstacleTracker, TrackerConfig
+from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
 from hybridnav.types import NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
 
@@ -70,15 +71,13 @@ class ClassicalNavigator:
         world: WorldMap,
         config: ClassicalConfig | None = None,
         pose_source: PoseSource | None = None,
-        dt_s: float = 0.1,
-        max_v_mps: float = 0.22,
-        min_v_mps: float = -0.22,
-        max_w_radps: float = 2.5,
-        robot_radius_m: float = 0.105,
+        robot: RobotConfig = TURTLEBOT3_BURGER,
     ) -> None:
+        """``robot``: its footprint sizes the costmap's inscribed zone and the DWA's collision checks, its limits
+        and control period the DWA's velocity window."""
         cfg = config or ClassicalConfig()
-        from dataclasses import replace
-
+        b = robot.body
+        dt_s, min_v_mps, max_v_mps, max_w_radps, robot_radius_m = robot.dt_s, *b.limits, b.radius_m
         cfg = replace(
             cfg,
             # a cell's cost is measured between cell centres: add half a cell diagonal, and a padding for the
@@ -102,7 +101,8 @@ class ClassicalNavigator:
         self.world = world
         self.pose_source: PoseSource = pose_source or GroundTruthPose()
         self.dt = dt_s
-        self.limits = (min_v_mps, max_v_mps, max_w_radps)
+        self.robot = robot
+        self.limits = b.limits
         self._static = Costmap.from_world(world, cfg.costmap)
         self.costmap = self._static.copy()
         self.dynamic = np.zeros((0, 5))

@@ -86,21 +86,20 @@ class NavigatorCore:
     params: NodeParams = field(default_factory=NodeParams)
 
     def __post_init__(self) -> None:
-        from hybridnav.envs.nav import NavEnv
-        from hybridnav.eval.evaluate import env_kwargs_for, make_navigator
+        from hybridnav.navigation.factory import build_navigator, options_for
+        from hybridnav.robot import RobotConfig
+        from hybridnav.world.registry import load_map
 
         p = self.params
-        options: dict[str, Any] = {"detector": p.detector}
-        if p.policy:
-            options["policy"] = p.policy
-        self.env = NavEnv(**env_kwargs_for(p.method, p.policy_map, options=options))
-        self.nav = make_navigator(p.method, self.env, "ground_truth", options)
-        rc = self.env.config.robot
-        self.limits = (rc.min_v_mps, rc.max_v_mps, rc.max_w_radps)
+        # the robot: TurtleBot3 Burger, with what ~policy_map's world says of it (its env_defaults)
+        policy_world = load_map(p.policy_map)
+        self.robot = RobotConfig.from_env_defaults(policy_world.env_defaults)
+        options = options_for(p.method, {"detector": p.detector, "policy": p.policy or None, "pose": "ground_truth"})
+        # the map the navigator is built on is replaced by /map (or ~world) at every reset
+        self.nav = build_navigator(p.method, policy_world, self.robot, options, map_name=p.policy_map)
+        self.limits = self.robot.limits
         self.world: WorldMap | None = None
         if p.world:
-            from hybridnav.world.registry import load_map
-
             self.world = load_map(p.world)
         self.goal: tuple[float, float] | None = None
         self.scan: _Stamped | None = None

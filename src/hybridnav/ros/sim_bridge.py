@@ -40,8 +40,8 @@ def run_sim(
     import tf2_msgs.msg as tfm
 
     from hybridnav.envs.nav import NavEnv
-    from hybridnav.eval.evaluate import _normalize
     from hybridnav.planning.costmap import Costmap, CostmapConfig
+    from hybridnav.types import Twist
 
     if sim_clock:
         rospy.set_param("/use_sim_time", True)
@@ -179,9 +179,7 @@ def run_sim(
         if not done:
             fresh = last_cmd[0] is not None and (time.monotonic() - last_cmd[1]) * speed <= cmd_timeout
             v, w = last_cmd[0] if fresh else (0.0, 0.0)
-            a = np.array([_normalize(v, rc.min_v_mps, rc.max_v_mps), w / rc.max_w_radps], dtype=np.float32)
-            a[1] = np.clip(a[1], -1.0, 1.0)
-            _, _, terminated, truncated, info = env.step(a)
+            _, _, terminated, truncated, info = env.step(rc.to_action(Twist(v, w)))
             done = bool(terminated or truncated)
         sim_t[0] += dt
         publish_clock()

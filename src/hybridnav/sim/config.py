@@ -1,85 +1,17 @@
-"""Configuration of the simulated robot and its sensors (frozen dataclasses, SI units in the names)."""
+"""Configuration of a simulated episode: the robot and its sensors (:mod:`hybridnav.robot`), the target object,
+the task (reaching, time limit, spawning), the reward terms and the observation layout (frozen dataclasses, SI
+units in the names). :class:`EnvConfig` holds them all; the Gymnasium envs (:mod:`hybridnav.envs`) and the batched
+simulator (:mod:`hybridnav.sim.engine`) read it."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
-from hybridnav.config import ConfigError
-
-
-@dataclass(frozen=True)
-class RobotConfig:
-    """Differential-drive robot with a circular footprint (TurtleBot3 Burger defaults)."""
-
-    radius_m: float = 0.105
-    min_v_mps: float = -0.22
-    max_v_mps: float = 0.22
-    max_w_radps: float = 2.5
-    #: acceleration limits; 0 means unlimited (the command is applied at once)
-    acc_lim_v_mps2: float = 0.0
-    acc_lim_w_radps2: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.radius_m <= 0:
-            raise ConfigError(f"robot.radius_m must be > 0, got {self.radius_m}")
-        if not self.min_v_mps <= self.max_v_mps:
-            raise ConfigError(f"robot.min_v_mps ({self.min_v_mps}) must be <= max_v_mps ({self.max_v_mps})")
-        if self.max_w_radps <= 0:
-            raise ConfigError(f"robot.max_w_radps must be > 0, got {self.max_w_radps}")
-        if self.acc_lim_v_mps2 < 0 or self.acc_lim_w_radps2 < 0:
-            raise ConfigError("robot acceleration limits must be >= 0 (0 = unlimited)")
-
-
-@dataclass(frozen=True)
-class LidarConfig:
-    """2D LiDAR at the robot centre (LDS-01 defaults: 0.12-3.5 m).
-
-    Beam angles, in the robot frame (counter-clockwise from the heading): a full circle (fov 360 deg) has
-    beam i at 2*pi*i/beams, beam 0 straight ahead, as the LDS-01's LaserScan; a partial field of view spans
-    -fov/2 .. +fov/2 with both ends included.
-    Readings below ``min_range_m``, beyond ``max_range_m``, and random dropouts read as ``no_return``:
-    ``"inf"`` (ROS LaserScan convention) or ``"zero"`` (what many drivers, the LDS-01's included, send).
-    """
-
-    beams: int = 24
-    fov_deg: float = 360.0
-    min_range_m: float = 0.12
-    max_range_m: float = 3.5
-    noise_std_m: float = 0.0
-    dropout_prob: float = 0.0
-    no_return: Literal["inf", "zero"] = "inf"
-    height_m: float = 0.17
-
-    def __post_init__(self) -> None:
-        if self.beams < 1:
-            raise ConfigError(f"lidar.beams must be >= 1, got {self.beams}")
-        if not 0 < self.fov_deg <= 360:
-            raise ConfigError(f"lidar.fov_deg must be in (0, 360], got {self.fov_deg}")
-        if not 0 <= self.min_range_m < self.max_range_m:
-            raise ConfigError("lidar ranges need 0 <= min_range_m < max_range_m")
-        if self.noise_std_m < 0 or not 0 <= self.dropout_prob <= 1:
-            raise ConfigError("lidar.noise_std_m must be >= 0 and dropout_prob in [0, 1]")
-
-
-@dataclass(frozen=True)
-class CameraConfig:
-    """Forward pinhole camera at the robot centre, optical axis along the heading, level."""
-
-    width: int = 160
-    height: int = 120
-    hfov_deg: float = 60.0
-    height_m: float = 0.12
-    #: height of walls and obstacles as drawn (m); all are taller than the camera
-    wall_height_m: float = 0.5
-
-    def __post_init__(self) -> None:
-        if self.width < 8 or self.height < 8:
-            raise ConfigError(f"camera resolution must be at least 8x8, got {self.width}x{self.height}")
-        if not 1 <= self.hfov_deg < 179:
-            raise ConfigError(f"camera.hfov_deg must be in [1, 179), got {self.hfov_deg}")
-        if not 0 < self.height_m < self.wall_height_m:
-            raise ConfigError("camera.height_m must be in (0, wall_height_m)")
+from hybridnav.config import ConfigError, merge
+from hybridnav.robot import BodyConfig, CameraConfig, LidarConfig, RobotConfig
 
 
 @dataclass(frozen=True)
@@ -92,3 +24,149 @@ class TargetConfig:
     box_height_m: float = 0.3
     #: trophy scale factor on its built-in shape (cup r 0.1 m, total height 0.34 m)
     trophy_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward terms of the paper (section 3.1.3), each with a weight; the paper gives no numbers, these are ours.
+
+    Per step: ``w_distance / (d + lambda_m)`` (Eq. 4), ``-w_angle * |wrap(theta_goal - theta_yaw)|`` (Eq. 5),
+    ``w_action * (v - |w|)`` (Eq. 6, v in m/s, w in rad/s), ``-w_scan`` when the smallest LiDAR range is below
+    ``scan_threshold_m`` (r_scan), ``w_progress * (d_prev - d)`` (not in the paper; 0 by default);
+    at the end: ``+reach_bonus`` on reaching the target, ``-collision_penalty`` on a collision.
+    """
+
+    w_distance: float = 0.1
+    lambda_m: float = 0.01
+    w_angle: float = 0.1
+    w_action: float = 0.1
+    w_scan: float = 0.5
+    scan_threshold_m: float = 0.25
+    w_progress: float = 0.0
+    reach_bonus: float = 200.0
+    collision_penalty: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.lambda_m <= 0:
+            raise ConfigError(f"reward.lambda_m must be > 0 (it keeps Eq. 4 finite), got {self.lambda_m}")
+
+
+#: the paper's reward schemes: map 1 uses distance + angle + action; maps 2-3 add r_scan
+REWARD_SCHEMES: dict[str, RewardConfig] = {
+    "map1": RewardConfig(w_scan=0.0),
+    "obstacles": RewardConfig(),
+}
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Episode rules: reaching, time limit, and how starts and targets are drawn."""
+
+    #: the target is reached when the robot centre is within this distance of the target centre (m)
+    reach_radius_m: float = 0.3
+    #: episodes are truncated after this many control steps
+    max_steps: int = 500
+    #: start-target distance bounds (m) for drawn episodes
+    min_goal_distance_m: float = 1.0
+    max_goal_distance_m: float = math.inf
+    #: extra clearance (m) beyond the robot radius / target footprint at spawn
+    spawn_margin_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.reach_radius_m <= 0 or self.max_steps < 1:
+            raise ConfigError("task.reach_radius_m must be > 0 and task.max_steps >= 1")
+        if not 0 <= self.min_goal_distance_m < self.max_goal_distance_m:
+            raise ConfigError("task needs 0 <= min_goal_distance_m < max_goal_distance_m")
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Observation layout. Default: the paper's Eq. 3, ``[Target, scan_1 .. scan_k]``.
+
+    ``Target`` is the centre column of the target in the camera image (Eq. 2) mapped to [-1, 1]
+    (-1 = left image edge, +1 = right edge); when the target is not visible it is ``target_absent_value``
+    (default 2.0, outside [-1, 1], so a policy can tell). Ranges are divided by the LiDAR's max range, so they
+    lie in [0, 1], with no return (inf) read as 1. Options append: a 0/1 visibility ``target_flag``;
+    ``goal`` = (distance / map diagonal, bearing / pi) in the robot frame; ``last_action`` = (v, w) / limits.
+    """
+
+    target_absent_value: float = 2.0
+    target_flag: bool = False
+    goal: bool = False
+    last_action: bool = False
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines a navigation environment; YAML and keyword overrides load into it."""
+
+    map: str = "map2"
+    #: control period (s)
+    dt_s: float = 0.1
+    #: the robot's body: footprint and limits
+    robot: BodyConfig = field(default_factory=BodyConfig)
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    #: None: the map's reward scheme (``REWARD_SCHEMES``)
+    reward: RewardConfig | None = None
+    task: TaskConfig = field(default_factory=TaskConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    #: render camera frames every step (``info["frame"]``) and take Target from binarizing them, as the paper's
+    #: simulation does; off, Target comes from the same per-column ray casts without drawing pixels
+    frames: bool = False
+    #: "map": obstacles move as the map says; "wander": every moving obstacle random-walks instead
+    obstacle_motion: Literal["map", "wander"] = "map"
+
+    def __post_init__(self) -> None:
+        if not self.dt_s > 0:
+            raise ConfigError(f"dt_s must be > 0, got {self.dt_s}")
+
+    def robot_config(self) -> RobotConfig:
+        """The robot of this env (body, LiDAR, camera, control period), as navigators are built from it."""
+        return RobotConfig(body=self.robot, lidar=self.lidar, camera=self.camera, dt_s=self.dt_s)
+
+
+def make_env_config(
+    config: EnvConfig | Mapping[str, Any] | None = None,
+    map_defaults: Mapping[str, Any] | None = None,
+    **overrides: Any,
+) -> EnvConfig:
+    """An :class:`EnvConfig` from defaults, the map's suggested defaults, then ``config`` and ``overrides``.
+
+    An explicit :class:`EnvConfig` is taken as it is (keyword overrides still apply).
+    """
+    if isinstance(config, EnvConfig):
+        return merge(config, overrides)
+    base = EnvConfig()
+    user: dict[str, Any] = dict(config or {})
+    user.update(overrides)
+    if "map" in user:
+        base = merge(base, {"map": user["map"]})
+    if map_defaults:
+        base = merge(base, map_defaults)
+    return merge(base, user)
+
+
+def with_overrides(kwargs: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Env keyword arguments with ``overrides`` applied; a dict override of a dict entry (e.g. ``lidar``) merges
+    into it one level deep instead of replacing it."""
+    out = dict(kwargs)
+    for k, v in (overrides or {}).items():
+        out[k] = {**out[k], **v} if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
+__all__ = [
+    "BodyConfig",
+    "CameraConfig",
+    "EnvConfig",
+    "LidarConfig",
+    "ObservationConfig",
+    "RewardConfig",
+    "RobotConfig",
+    "TargetConfig",
+    "TaskConfig",
+    "make_env_config",
+    "with_overrides",
+]

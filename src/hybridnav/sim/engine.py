@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError
-from hybridnav.envs.config import REWARD_SCHEMES, EnvConfig
 from hybridnav.sim import batch as B
 from hybridnav.sim import core as C
+from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig
 from hybridnav.sim.scene import PALETTE, Scene, build_scene
 from hybridnav.world.maps import WorldMap
 from hybridnav.world.registry import load_map

@@ -1,0 +1,233 @@
+"""Closed-loop evaluation of a navigation method: seeded episodes, in parallel processes, -> records and a summary.
+
+Episode i of an evaluation with seed S is the env's ``reset(seed=S + i)`` (same starts and targets for every
+method), with its localization noise drawn from ``default_rng([S, i])``. Metrics (:mod:`hybridnav.eval.stats`):
+success / collision / timeout rates, mean episode reward, time to goal, path length, and SPL (success weighted by
+path length: ``S_i * l_i / max(p_i, l_i)`` with ``l_i`` the shortest collision-free path from the start to the
+reach circle around the target, by A* on the static map).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from hybridnav.closed_loop import closed_loop_step, start_episode
+from hybridnav.config import ConfigError, to_dict
+from hybridnav.envs.nav import NavEnv
+from hybridnav.eval.stats import summarize
+from hybridnav.navigation.base import Navigator
+from hybridnav.navigation.factory import NavigatorOptions, build_navigator, method_spec, parse_options
+from hybridnav.sim.config import with_overrides
+
+
+@dataclass
+class EpisodeRecord:
+    """One evaluated episode (poses in the map frame: x, y m, theta rad)."""
+
+    index: int
+    seed: int
+    success: bool
+    collision: bool
+    timeout: bool
+    reward: float
+    steps: int
+    time_s: float
+    path_length_m: float
+    shortest_m: float
+    spl: float
+    start: list[float]
+    goal: list[float]
+    modes: dict[str, float] = field(default_factory=dict)
+    trajectory: list[list[float]] = field(default_factory=list)
+
+
+def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
+    """Length (m) of the shortest collision-free path from ``start`` to within the reach radius of ``goal``."""
+    from hybridnav.planning.shortest import ShortestPaths
+
+    key = "_spl_paths"
+    sp = getattr(env, key, None)
+    if sp is None:
+        sp = ShortestPaths(env.sim.world, env.config.robot.radius_m)
+        setattr(env, key, sp)
+    return sp.to_reach(start, goal, env.config.task.reach_radius_m)
+
+
+def run_episode(env: NavEnv, nav: Navigator, index: int, seed: int, keep_trajectory: bool = False) -> EpisodeRecord:
+    """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``)."""
+    info = start_episode(env, nav, seed + index, np.random.default_rng([seed, index]))
+    start = info["pose"].copy()
+    goal = info["goal"].copy()
+    traj = [start.tolist()]
+    total = 0.0
+    modes: dict[str, int] = {}
+    terminated = truncated = False
+    steps = 0
+    length = 0.0
+    while not (terminated or truncated):
+        prev = info["pose"]
+        st = closed_loop_step(env, nav, info)
+        info, terminated, truncated = st.info, st.terminated, st.truncated
+        modes[st.mode] = modes.get(st.mode, 0) + 1
+        total += st.reward
+        steps += 1
+        length += float(math.hypot(info["pose"][0] - prev[0], info["pose"][1] - prev[1]))
+        if keep_trajectory:
+            traj.append(info["pose"].tolist())
+    shortest = shortest_length(env, start, goal)
+    success = bool(info["success"])
+    spl = (shortest / max(length, shortest)) if success and shortest > 0 else (1.0 if success else 0.0)
+    return EpisodeRecord(
+        index=index,
+        seed=seed + index,
+        success=success,
+        collision=bool(info["collision"]),
+        timeout=bool(truncated and not terminated),
+        reward=float(total),
+        steps=steps,
+        time_s=float(info["time_s"]),
+        path_length_m=length,
+        shortest_m=shortest,
+        spl=float(spl),
+        start=start.tolist(),
+        goal=goal.tolist(),
+        modes={k: v / steps for k, v in modes.items()},
+        trajectory=traj if keep_trajectory else [],
+    )
+
+
+def env_kwargs_for(
+    method: str,
+    map_name: str,
+    overrides: Mapping[str, Any] | None = None,
+    options: NavigatorOptions | Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The env a method is evaluated in: the map, the LiDAR the method reads (a policy: its beam count) and camera
+    frames when it looks for the target with a detector."""
+    spec = method_spec(method)
+    kw: dict[str, Any] = {"map": map_name, "lidar": {"beams": spec.beams(options, map_name)}}
+    if spec.uses_camera(options):
+        kw["frames"] = True  # the detector reads the rendered camera frames
+    return with_overrides(kw, overrides)
+
+
+def make_env_and_navigator(
+    method: str, env_kwargs: Mapping[str, Any], options: NavigatorOptions, **env_extra: Any
+) -> tuple[NavEnv, Navigator]:
+    """The evaluation env and the ``method`` navigator built for its robot and map."""
+    env = NavEnv(**env_kwargs, **env_extra)
+    nav = build_navigator(method, env.sim.world, env.config.robot_config(), options, map_name=env.config.map)
+    return env, nav
+
+
+# ---------------------------------------------------------------------------------------------- parallel runs
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOptions) -> None:
+    # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
+    try:
+        _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options)
+    except Exception as e:
+        _WORKER["error"] = e
+
+
+def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
+    if "error" in _WORKER:
+        raise _WORKER["error"]
+    index, seed, keep = job
+    return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep)
+
+
+def evaluate(
+    method: str,
+    map_name: str,
+    episodes: int,
+    seed: int = 0,
+    workers: int | None = None,
+    pose: str | None = None,
+    env_overrides: Mapping[str, Any] | None = None,
+    keep_trajectories: int = 9,
+    progress: bool = True,
+    options: NavigatorOptions | Mapping[str, Any] | None = None,
+) -> tuple[dict[str, Any], list[EpisodeRecord]]:
+    """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
+
+    ``options``: the method's :class:`~hybridnav.navigation.factory.NavigatorOptions` (or a mapping of them);
+    ``pose``, when given, overrides their pose source; ``env_overrides``: :class:`~hybridnav.sim.config.EnvConfig`
+    fields (e.g. ``{"task": {"max_steps": 1000}}``)."""
+    if episodes < 1:
+        raise ConfigError(f"episodes must be >= 1, got {episodes}")
+    opts = parse_options(options)
+    if pose is not None and pose != opts.pose:
+        opts = replace(opts, pose=pose)
+    workers = workers if workers is not None else min(mp.cpu_count(), 8)
+    if workers > 1 and opts.detector_threads is None and "detector_threads" in method_spec(method).reads:
+        # one onnxruntime thread per worker process: no oversubscription
+        opts = replace(opts, detector_threads=1)
+    kw = env_kwargs_for(method, map_name, env_overrides, opts)
+    # fail here, in the parent, on a bad configuration, method or policy (a failing pool initializer restarts forever)
+    make_env_and_navigator(method, kw, opts)
+    jobs = [(i, seed, i < keep_trajectories) for i in range(episodes)]
+    t0 = time.perf_counter()
+    records: list[EpisodeRecord] = []
+
+    def report(rec: EpisodeRecord) -> None:
+        records.append(rec)
+        if not progress:
+            return
+        done = len(records)
+        el = time.perf_counter() - t0
+        eta = el / done * (episodes - done)
+        sr = sum(r.success for r in records) / done
+        print(
+            f"\r{method} on {map_name}: {done}/{episodes} episodes, success {sr:.3f}, "
+            f"{done / el:.2f} episodes/s, ETA {eta:4.0f} s",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    if workers <= 1:
+        _init_worker(method, kw, opts)
+        for job in jobs:
+            report(_work(job))
+    else:
+        # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, opts)) as pool:
+            for rec in pool.imap_unordered(_work, jobs, chunksize=max(1, episodes // (8 * workers))):
+                report(rec)
+    if progress:
+        print(file=sys.stderr)
+    records.sort(key=lambda r: r.index)
+    summary = summarize(
+        method,
+        map_name,
+        records,
+        {
+            "seed": seed,
+            "pose_source": opts.pose,
+            "wall_s": time.perf_counter() - t0,
+            "env": kw,
+            "localization": _pose_params(opts.pose),
+            "options": to_dict(opts),
+        },
+    )
+    return summary, records
+
+
+def _pose_params(pose: str) -> dict[str, Any]:
+    from hybridnav.planning.localization import make_pose_source
+
+    src = make_pose_source(pose)
+    return {"name": pose, **{k: v for k, v in vars(src).items() if not k.startswith("_")}}

@@ -1,0 +1,53 @@
+"""The pretrained policies shipped in ``hybridnav/policy/pretrained/<map>_<method>.npz`` and how a method finds
+its policy.
+
+Rule (:func:`resolve_policy`): an explicit ``--policy`` (a file, or the name of a paper map for its shipped
+policy) wins; otherwise the shipped policy of the map being driven; on any other map (a user's own map, the
+real ROS maps) the shipped policy of :data:`DEFAULT_POLICY_MAP`, map3: it was trained among moving obstacles,
+and its input (the target column and 24 LiDAR ranges, no map) does not depend on the map it was trained on.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import pathlib
+
+from hybridnav.policy.numpy_policy import NumpyPolicy, PolicyError
+
+#: the maps and methods with a shipped policy
+SHIPPED_POLICY_MAPS = ("map1", "map2", "map3")
+SHIPPED_POLICY_METHODS = ("sac", "sac_bc", "bc")
+#: whose shipped policy drives on a map without one of its own
+DEFAULT_POLICY_MAP = "map3"
+
+
+def shipped_policy_path(map_name: str, method: str = "sac_bc") -> pathlib.Path:
+    """Path of the pretrained ``method`` policy for a paper map (README there: how each was trained)."""
+    if map_name not in SHIPPED_POLICY_MAPS or method not in SHIPPED_POLICY_METHODS:
+        raise PolicyError(
+            f"no pretrained {method} policy for map {map_name!r} (there are {', '.join(SHIPPED_POLICY_METHODS)} "
+            f"for {', '.join(SHIPPED_POLICY_MAPS)}); train one with `hybridnav train --map ...` and pass --policy FILE"
+        )
+    return pathlib.Path(str(importlib.resources.files("hybridnav.policy") / "pretrained" / f"{map_name}_{method}.npz"))
+
+
+def _is_map_name(text: str) -> bool:
+    p = pathlib.Path(text)
+    return not p.exists() and not p.suffix and "/" not in text
+
+
+def load_policy(path_or_map: str | pathlib.Path, method: str = "sac_bc") -> NumpyPolicy:
+    """A policy file, or the shipped ``method`` policy when given the name of a paper map."""
+    if isinstance(path_or_map, str) and _is_map_name(path_or_map):
+        return NumpyPolicy.load(shipped_policy_path(path_or_map, method))
+    return NumpyPolicy.load(pathlib.Path(path_or_map))
+
+
+def resolve_policy(method: str, policy: str | None, map_name: str | None) -> tuple[str, bool]:
+    """What ``load_policy`` should load for ``method`` driving on ``map_name``: (file or map name, whether it is
+    the :data:`DEFAULT_POLICY_MAP` fallback for a map without a shipped policy). See the module docstring."""
+    if policy:
+        return policy, False
+    if map_name in SHIPPED_POLICY_MAPS:
+        return str(map_name), False
+    return DEFAULT_POLICY_MAP, True

@@ -1,0 +1,109 @@
+"""The package's shape: an acyclic import graph between subpackages, the layers in order, light imports."""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+import subprocess
+import sys
+from collections import defaultdict
+
+import pytest
+
+SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav"
+
+#: lower layers never import higher ones (a package may import any package of a lower layer)
+LAYERS = [
+    {"types", "config", "io"},
+    {"robot", "world"},
+    {"sim"},
+    {"envs", "planning", "policy"},
+    {"perception"},
+    {"navigation"},
+    {"closed_loop"},
+    {"learning", "bench"},
+    {"eval"},
+    {"demo", "ros"},
+    {"cli"},
+]
+
+
+def import_graph() -> dict[str, dict[str, list[str]]]:
+    """Subpackage -> subpackages it imports (anywhere in its modules, inside functions too) -> where."""
+    graph: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for f in SRC.rglob("*.py"):
+        rel = f.relative_to(SRC)
+        src = rel.parts[0].removesuffix(".py") if rel.parts[0] != "__init__.py" else "__init__"
+        for node in ast.walk(ast.parse(f.read_text())):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            for name in names:
+                parts = name.split(".")
+                if parts[0] == "hybridnav" and len(parts) > 1 and parts[1] != src:
+                    graph[src][parts[1]].append(f"{rel}:{node.lineno}")
+    return graph
+
+
+def test_the_package_import_graph_has_no_cycles() -> None:
+    graph = import_graph()
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(n: str) -> None:
+        state[n] = 1
+        stack.append(n)
+        for m in graph.get(n, {}):
+            if state.get(m) == 1:
+                cycle = [*stack[stack.index(m) :], m]
+                where = {f"{a}->{b}": graph[a][b][:2] for a, b in zip(cycle, cycle[1:], strict=False)}
+                pytest.fail(f"import cycle {' -> '.join(cycle)}: {where}")
+            if m not in state:
+                visit(m)
+        stack.pop()
+        state[n] = 2
+
+    for n in sorted(graph):
+        if n not in state:
+            visit(n)
+
+
+def test_every_import_goes_down_the_layers() -> None:
+    level = {p: k for k, layer in enumerate(LAYERS) for p in layer}
+    packages = {
+        p.name.removesuffix(".py")
+        for p in SRC.iterdir()
+        if p.name != "__init__.py" and not p.name.startswith((".", "_"))
+    }
+    packages -= {"py.typed"}
+    assert packages <= set(level), f"place the new package(s) {sorted(packages - set(level))} in LAYERS"
+    bad = [
+        f"{a} -> {b} ({where[0]})"
+        for a, deps in import_graph().items()
+        if a != "__init__"
+        for b, where in deps.items()
+        if level[b] >= level[a]
+    ]
+    assert not bad, "imports that go up or sideways: " + "; ".join(bad)
+
+
+def _loaded_after(statement: str) -> set[str]:
+    code = f"import sys; {statement}; print('\\n'.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return set(out.split())
+
+
+def test_the_planners_and_the_ros_node_load_no_simulator_env() -> None:
+    for statement in ("import hybridnav.planning.navigator", "import hybridnav.navigation.factory", "import hybridnav"):
+        mods = _loaded_after(statement)
+        assert "gymnasium" not in mods and "hybridnav.envs" not in mods, statement
+        assert "hybridnav.sim.engine" not in mods, statement
+    mods = _loaded_after("import hybridnav.ros.node")
+    assert not any(m.startswith("hybridnav.envs") for m in mods) and "gymnasium" not in mods
+
+
+def test_importing_the_envs_registers_the_gymnasium_ids() -> None:
+    mods = _loaded_after("import hybridnav.envs, gymnasium as g; assert 'hybridnav/Map2-v0' in g.registry")
+    assert "hybridnav.envs.nav" in mods
