@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pathlib
 import warnings
 
 import gymnasium as gym
@@ -10,7 +11,6 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import hybridnav  # noqa: F401  (registers the ids)
 from hybridnav.config import ConfigError
 from hybridnav.envs import ENV_IDS
 from hybridnav.envs.nav import NavEnv, NavVectorEnv
@@ -306,3 +306,45 @@ def test_sb3_can_learn_on_the_vector_env_for_a_few_steps() -> None:
     model = SAC("MlpPolicy", venv, learning_starts=50, batch_size=32, seed=0, policy_kwargs={"net_arch": [32, 32]})
     model.learn(total_timesteps=200)
     assert model.num_timesteps >= 200
+
+
+def _room_map(tmp_path: pathlib.Path, w_m: float = 8.0, h_m: float = 3.0) -> str:
+    """A ROS map_server map of an empty walled room (0.05 m cells), with no env_defaults of its own."""
+    res = 0.05
+    h, w = round(h_m / res), round(w_m / res)
+    img = np.full((h, w), 254, dtype=np.uint8)
+    img[:3], img[-3:], img[:, :3], img[:, -3:] = 0, 0, 0, 0
+    (tmp_path / "room.pgm").write_bytes(f"P5\n{w} {h}\n255\n".encode() + img.tobytes())
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n")
+    return str(tmp_path / "room.yaml")
+
+
+def test_the_step_limit_follows_the_shortest_path_unless_the_map_sets_one(tmp_path: pathlib.Path) -> None:
+    from hybridnav.planning.shortest import ShortestPaths
+
+    env = NavEnv(map=_room_map(tmp_path), lidar={"beams": 24})
+    assert env.config.task.max_steps is None
+    paths = ShortestPaths(env.sim.world, env.config.robot.radius_m)
+    for seed in range(4):
+        _, info = env.reset(seed=seed)
+        # an empty room: the shortest path is the straight line to the reach circle
+        length = paths.to_reach(info["pose"], info["goal"], 0.3)
+        straight = math.hypot(*(info["goal"] - info["pose"][:2])) - 0.3
+        assert length == pytest.approx(straight, abs=0.08)
+        assert info["step_limit"] == math.ceil((2.0 * length / 0.22 + 30.0) / 0.1)
+    # placing the robot and the target recomputes it; the episode is truncated exactly there
+    _, info = env.reset(options={"start": (0.5, 1.5, 0.0), "goal": (7.5, 1.5)})
+    limit = info["step_limit"]
+    assert limit == math.ceil((2.0 * paths.to_reach(np.array([0.5, 1.5]), np.array([7.5, 1.5]), 0.3) / 0.22 + 30) / 0.1)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))  # stand still
+        steps += 1
+        assert not terminated
+    assert steps == limit
+    # the paper maps and a flag keep a fixed limit
+    assert NavEnv(map="map2").reset(seed=0)[1]["step_limit"] == 500
+    assert NavEnv(map=_room_map(tmp_path), task={"max_steps": 40}).reset(seed=0)[1]["step_limit"] == 40
+    vec = NavVectorEnv(3, map=_room_map(tmp_path))
+    _, infos = vec.reset(seed=5)
+    assert np.all(infos["step_limit"] > 300)

@@ -8,7 +8,9 @@ reproduces N single envs seeded s, s+1, ..., s+N-1 step for step.
 * Action: ``Box([-1, -1], [1, 1])``: normalized (v, w), scaled to the robot's limits (Eq. 1).
 * Reward: the paper's terms (:class:`~hybridnav.envs.config.RewardConfig`), each reported in ``info``.
 * Episode: ends on reaching the target (``info["success"]``) or a collision (``info["collision"]``);
-  truncated after ``task.max_steps`` steps.
+  truncated after ``info["step_limit"]`` steps: ``task.max_steps`` when the config or the map sets it (map1-3:
+  500), else from the episode's shortest path L: ``ceil((2 L / v_max + 30 s) / dt)``
+  (:meth:`~hybridnav.sim.config.TaskConfig.step_limit`; L by A* on the static map, as for SPL).
 """
 
 from __future__ import annotations
@@ -93,6 +95,7 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         self.render_mode = render_mode
         self._rngs: list[np.random.Generator] = []
         self._renderer: Any = None
+        self._paths: Any = None  # shortest paths on the map, for the step limits (built when first needed)
 
     # -------------------------------------------------------------------------------------------- API
 
@@ -111,6 +114,7 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             self.sim.keys[:] = [int(r.integers(0, 2**63 - 1)) for r in self._rngs]
             self.sim.episodes[:] = 0
         self.sim.reset_envs(np.ones(n, dtype=np.bool_))
+        self.update_limits(np.arange(n))
         if self._renderer is not None:
             self._renderer.reset()
         return self.sim.obs.copy(), self.sim.info_arrays()
@@ -132,11 +136,28 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             infos["_final_info"] = done
             sim.episodes[done] += 1
             sim.reset_envs(done)
+            self.update_limits(np.flatnonzero(done))
             if self._renderer is not None:
                 self._renderer.on_reset(np.flatnonzero(done))
         if self._renderer is not None:
             self._renderer.record()
         return sim.obs.copy(), rewards, terminated, truncated, infos
+
+    def update_limits(self, idx: np.ndarray) -> None:
+        """Set the step limit of the episodes just started in envs ``idx`` from their shortest paths (nothing to do
+        when ``task.max_steps`` is set)."""
+        task = self.config.task
+        if task.max_steps is not None or len(idx) == 0:
+            return
+        if self._paths is None:
+            from hybridnav.planning.shortest import ShortestPaths
+
+            self._paths = ShortestPaths(self.sim.world, self.config.robot.radius_m)
+        sim = self.sim
+        path_m = [self._paths.to_reach(sim.poses[i], sim.tgt[i, :2], task.reach_radius_m) for i in idx]
+        sim.set_limits(
+            idx, np.array([task.step_limit(m, self.config.robot.max_v_mps, self.config.dt_s) for m in path_m])
+        )
 
     def render(self) -> Any:
         """Top-down RGB view of env 0 (map, robot, rays, target, trail) with its camera frame inset."""
@@ -200,6 +221,7 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             if unknown:
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid: 'start', 'goal'")
             sim.place(0, options.get("start"), options.get("goal"))
+        self._vec.update_limits(np.zeros(1, dtype=np.int64))
         self._needs_reset = False
         if self._renderer is not None:
             self._renderer.reset()
@@ -236,6 +258,7 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             target_bbox=tb.copy(),
             time_s=float(sim.times[0]),
             episode_step=int(sim.steps[0]),
+            step_limit=int(sim.limits[0]),
         )
         if sim.frames is not None:
             info["frame"] = sim.frames[0].copy()

@@ -1,8 +1,22 @@
 """Batched kernels over N independent envs (numba, parallel over envs): step, reset, observe, render.
 
-``P`` is a float64 parameter vector, indexed by the ``P_*`` constants below; ``W`` holds the reward
-weights, indexed by ``W_*``. Observation layout (float32), per env:
-``[target, scan_1/max_range .. scan_k/max_range, (flag), (goal_dist, goal_angle), (last_v, last_w)]``.
+Inputs, as :class:`~hybridnav.sim.engine.BatchSim` packs them:
+
+- ``P``: float64 parameter vector, indexed by the ``P_*`` constants below; ``W``: the reward weights, ``W_*``.
+- ``angles``: (2, k) cos and sin of the k beam angles (robot frame).
+- ``X``, the state of every env (one row per env), in the order of ``STATE``: ``poses`` (N, 3) [x, y, theta] in
+  the map frame (m, rad); ``vels`` (N, 2) [v m/s, w rad/s]; ``times`` (N,) s; ``steps`` (N,) int64 control steps
+  this episode; ``episodes`` (N,) int64 episode counters; ``keys`` (N,) uint64 random-stream keys; ``obst``
+  (N, km, 3) moving-obstacle states; ``dboxes`` (N, nb, 7) and ``dcircles`` (N, nc, 4) moving obstacles as
+  drawn; ``tgt`` (N, 4) target [x, y, cos yaw, sin yaw]; ``limits`` (N,) int64 step limit of each episode.
+- ``Y``, what the sensors write, in the order of ``SENSED``: ``scans`` (N, k) m; ``obs`` (N, obs_dim) float32,
+  ``[target, scan_1/max_range .. scan_k/max_range, (flag), (goal_dist, goal_angle), (last_v, last_w)]``;
+  ``tbox`` (N, 4) int64 target box in the image (left, top, right, bottom; -1 when unseen); ``min_range`` (N,)
+  the true nearest obstacle distance (m).
+- ``R``, a step's outcome, in the order of ``OUTCOME``: ``reward`` (N,); ``terms`` (N, len(TERM_NAMES));
+  ``terminated``, ``truncated``, ``success``, ``collision`` (N,) bool.
+- ``S``, ``M``, ``T``: the static scene, the moving-obstacle specification and the target shape
+  (:class:`~hybridnav.sim.scene.Scene`).
 """
 
 from __future__ import annotations
@@ -34,7 +48,6 @@ from hybridnav.sim import kernels as K
     P_CAM_W,
     P_CAM_HPX,
     P_REACH,
-    P_MAX_STEPS,
     P_ABSENT,
     P_OBS_FLAG,
     P_OBS_GOAL,
@@ -46,37 +59,28 @@ from hybridnav.sim import kernels as K
     P_TARGET_NEED,
     P_WALL_H,
     P_SIZE,
-) = range(29)
+) = range(28)
 
 # reward weights layout
 (W_DIS, W_LAMBDA, W_ANGLE, W_ACTION, W_SCAN, W_SCAN_THR, W_REACH, W_COLLISION, W_PROGRESS, W_SIZE) = range(10)
 
 # reward terms reported, in this order
 TERM_NAMES = ("r_dis", "r_angle", "r_action", "r_scan", "r_progress", "r_terminal")
+(TERM_DIS, TERM_ANGLE, TERM_ACTION, TERM_SCAN, TERM_PROGRESS, TERM_TERMINAL) = range(6)
+
+#: the bundles' members, in order (see the module docstring)
+STATE = ("poses", "vels", "times", "steps", "episodes", "keys", "obst", "dboxes", "dcircles", "tgt", "limits")
+SENSED = ("scans", "obs", "tbox", "min_range")
+OUTCOME = ("reward", "terms", "terminated", "truncated", "success", "collision")
 
 
 @njit(cache=True)
-def observe_one(
-    i: int,
-    P: np.ndarray,
-    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
-    poses: np.ndarray,
-    vels: np.ndarray,
-    steps: np.ndarray,
-    episodes: np.ndarray,
-    keys: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
-    S: tuple,
-    T: tuple,
-    scans: np.ndarray,
-    obs: np.ndarray,
-    tbox: np.ndarray,
-) -> float:
-    """Scan, locate the target in the image and write env i's observation; returns the true min range (m)."""
+def observe_one(i: int, P: np.ndarray, angles: np.ndarray, X: tuple, Y: tuple, S: tuple, T: tuple) -> None:
+    """Scan, locate the target in the image and write env i's observation and true minimum range (m)."""
+    poses, vels, _, steps, episodes, keys, _, dboxes, dcircles, tgt, _ = X
+    scans, obs, tbox, min_range = Y
     counter = (episodes[i] << 32) + steps[i]
-    true_min = C.lidar_scan(
+    min_range[i] = C.lidar_scan(
         poses[i],
         angles[0],
         angles[1],
@@ -129,35 +133,23 @@ def observe_one(
         vr = max(abs(P[P_VMAX]), abs(P[P_VMIN]), 1e-9)
         obs[i, col] = vels[i, 0] / vr
         obs[i, col + 1] = vels[i, 1] / P[P_WMAX]
-    return true_min
 
 
 @njit(cache=True)
 def reset_one(
     i: int,
     P: np.ndarray,
-    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
-    poses: np.ndarray,
-    vels: np.ndarray,
-    times: np.ndarray,
-    steps: np.ndarray,
-    episodes: np.ndarray,
-    keys: np.ndarray,
-    obst: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
+    angles: np.ndarray,
+    X: tuple,
+    Y: tuple,
     cells: np.ndarray,
     cell_res: float,
     S: tuple,
     M: tuple,
     T: tuple,
-    scans: np.ndarray,
-    obs: np.ndarray,
-    tbox: np.ndarray,
-    min_range: np.ndarray,
 ) -> bool:
     """Start episode ``episodes[i]`` of env i: obstacles at t = 0, a sampled start and target, first obs."""
+    poses, vels, times, steps, episodes, keys, obst, dboxes, dcircles, tgt, _ = X
     times[i] = 0.0
     steps[i] = 0
     vels[i, 0] = 0.0
@@ -181,9 +173,7 @@ def reset_one(
         tgt[i],
         2000,
     )
-    min_range[i] = observe_one(
-        i, P, angles, poses, vels, steps, episodes, keys, dboxes, dcircles, tgt, S, T, scans, obs, tbox
-    )
+    observe_one(i, P, angles, X, Y, S, T)
     return ok
 
 
@@ -191,55 +181,20 @@ def reset_one(
 def reset_batch(
     mask: np.ndarray,
     P: np.ndarray,
-    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
-    poses: np.ndarray,
-    vels: np.ndarray,
-    times: np.ndarray,
-    steps: np.ndarray,
-    episodes: np.ndarray,
-    keys: np.ndarray,
-    obst: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
+    angles: np.ndarray,
+    X: tuple,
+    Y: tuple,
     cells: np.ndarray,
     cell_res: float,
     S: tuple,
     M: tuple,
     T: tuple,
-    scans: np.ndarray,
-    obs: np.ndarray,
-    tbox: np.ndarray,
-    min_range: np.ndarray,
     ok: np.ndarray,
 ) -> None:
     """Reset every env with ``mask[i]``; ``ok[i]`` is False where no collision-free spawn was found."""
     for i in prange(mask.shape[0]):
         if mask[i]:
-            ok[i] = reset_one(
-                i,
-                P,
-                angles,
-                poses,
-                vels,
-                times,
-                steps,
-                episodes,
-                keys,
-                obst,
-                dboxes,
-                dcircles,
-                tgt,
-                cells,
-                cell_res,
-                S,
-                M,
-                T,
-                scans,
-                obs,
-                tbox,
-                min_range,
-            )
+            ok[i] = reset_one(i, P, angles, X, Y, cells, cell_res, S, M, T)
 
 
 @njit(cache=True)
@@ -248,33 +203,19 @@ def step_one(
     act: np.ndarray,
     P: np.ndarray,
     W: np.ndarray,
-    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
-    poses: np.ndarray,
-    vels: np.ndarray,
-    times: np.ndarray,
-    steps: np.ndarray,
-    episodes: np.ndarray,
-    keys: np.ndarray,
-    obst: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
+    angles: np.ndarray,
+    X: tuple,
+    Y: tuple,
+    R: tuple,
     S: tuple,
     M: tuple,
     T: tuple,
-    scans: np.ndarray,
-    obs: np.ndarray,
-    tbox: np.ndarray,
-    min_range: np.ndarray,
-    reward: np.ndarray,
-    terms: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    success: np.ndarray,
-    collision: np.ndarray,
 ) -> None:
     """One control period of env i: command from the normalized action (Eq. 1), acceleration limits, exact
     arc integration with collision checks along it, obstacle motion, sensing, reward and termination."""
+    poses, vels, times, steps, episodes, keys, obst, dboxes, dcircles, tgt, limits = X
+    min_range = Y[3]
+    reward, terms, terminated, truncated, success, collision = R
     dt = P[P_DT]
     radius = P[P_RADIUS]
     a0 = min(1.0, max(-1.0, act[i, 0]))
@@ -312,10 +253,8 @@ def step_one(
     poses[i, 0] = x
     poses[i, 1] = y
     poses[i, 2] = th
-    true_min = observe_one(
-        i, P, angles, poses, vels, steps, episodes, keys, dboxes, dcircles, tgt, S, T, scans, obs, tbox
-    )
-    min_range[i] = true_min
+    observe_one(i, P, angles, X, Y, S, T)
+    true_min = min_range[i]
     d = math.hypot(tgt[i, 0] - x, tgt[i, 1] - y)
     reached = (not hit) and d <= P[P_REACH]
     # paper Eqs. 4-6, r_scan, and the terminal terms
@@ -330,17 +269,17 @@ def step_one(
         r_term = -W[W_COLLISION]
     elif reached:
         r_term = W[W_REACH]
-    terms[i, 0] = r_dis
-    terms[i, 1] = r_angle
-    terms[i, 2] = r_action
-    terms[i, 3] = r_scan
-    terms[i, 4] = r_prog
-    terms[i, 5] = r_term
+    terms[i, TERM_DIS] = r_dis
+    terms[i, TERM_ANGLE] = r_angle
+    terms[i, TERM_ACTION] = r_action
+    terms[i, TERM_SCAN] = r_scan
+    terms[i, TERM_PROGRESS] = r_prog
+    terms[i, TERM_TERMINAL] = r_term
     reward[i] = r_dis + r_angle + r_action + r_scan + r_prog + r_term
     collision[i] = hit
     success[i] = reached
     terminated[i] = hit or reached
-    truncated[i] = (not terminated[i]) and steps[i] >= P[P_MAX_STEPS]
+    truncated[i] = (not terminated[i]) and steps[i] >= limits[i]
 
 
 @njit(cache=True, parallel=True)
@@ -348,63 +287,35 @@ def step_batch(
     act: np.ndarray,
     P: np.ndarray,
     W: np.ndarray,
-    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
-    poses: np.ndarray,
-    vels: np.ndarray,
-    times: np.ndarray,
-    steps: np.ndarray,
-    episodes: np.ndarray,
-    keys: np.ndarray,
-    obst: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
+    angles: np.ndarray,
+    X: tuple,
+    Y: tuple,
+    R: tuple,
     S: tuple,
     M: tuple,
     T: tuple,
-    scans: np.ndarray,
-    obs: np.ndarray,
-    tbox: np.ndarray,
-    min_range: np.ndarray,
-    reward: np.ndarray,
-    terms: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    success: np.ndarray,
-    collision: np.ndarray,
 ) -> None:
-    """Step every env once (see :func:`step_one`)."""
+    """Step every env once (see :func:`step_one`), envs spread over the thread pool."""
     for i in prange(act.shape[0]):
-        step_one(
-            i,
-            act,
-            P,
-            W,
-            angles,
-            poses,
-            vels,
-            times,
-            steps,
-            episodes,
-            keys,
-            obst,
-            dboxes,
-            dcircles,
-            tgt,
-            S,
-            M,
-            T,
-            scans,
-            obs,
-            tbox,
-            min_range,
-            reward,
-            terms,
-            terminated,
-            truncated,
-            success,
-            collision,
-        )
+        step_one(i, act, P, W, angles, X, Y, R, S, M, T)
+
+
+@njit(cache=True)
+def step_batch_serial(
+    act: np.ndarray,
+    P: np.ndarray,
+    W: np.ndarray,
+    angles: np.ndarray,
+    X: tuple,
+    Y: tuple,
+    R: tuple,
+    S: tuple,
+    M: tuple,
+    T: tuple,
+) -> None:
+    """:func:`step_batch` in this thread (faster for a few envs)."""
+    for i in range(act.shape[0]):
+        step_one(i, act, P, W, angles, X, Y, R, S, M, T)
 
 
 @njit(cache=True, parallel=True)
@@ -461,67 +372,3 @@ def binarize_columns(frames: np.ndarray, idx: np.ndarray, r_min: float, ratio: f
                 right = c
         out[q, 0] = left
         out[q, 1] = right
-
-
-@njit(cache=True)
-def step_batch_serial(
-    act: np.ndarray,
-    P: np.ndarray,
-    W: np.ndarray,
-    angles: np.ndarray,  # (2, k): cos and sin of the beam angles
-    poses: np.ndarray,
-    vels: np.ndarray,
-    times: np.ndarray,
-    steps: np.ndarray,
-    episodes: np.ndarray,
-    keys: np.ndarray,
-    obst: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
-    S: tuple,
-    M: tuple,
-    T: tuple,
-    scans: np.ndarray,
-    obs: np.ndarray,
-    tbox: np.ndarray,
-    min_range: np.ndarray,
-    reward: np.ndarray,
-    terms: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    success: np.ndarray,
-    collision: np.ndarray,
-) -> None:
-    """:func:`step_batch` without the thread pool (faster for a few envs)."""
-    for i in range(act.shape[0]):
-        step_one(
-            i,
-            act,
-            P,
-            W,
-            angles,
-            poses,
-            vels,
-            times,
-            steps,
-            episodes,
-            keys,
-            obst,
-            dboxes,
-            dcircles,
-            tgt,
-            S,
-            M,
-            T,
-            scans,
-            obs,
-            tbox,
-            min_range,
-            reward,
-            terms,
-            terminated,
-            truncated,
-            success,
-            collision,
-        )

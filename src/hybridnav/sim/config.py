@@ -64,8 +64,14 @@ class TaskConfig:
 
     #: the target is reached when the robot centre is within this distance of the target centre (m)
     reach_radius_m: float = 0.3
-    #: episodes are truncated after this many control steps
-    max_steps: int = 500
+    #: episodes are truncated after this many control steps; None (the default, unless the map's ``env_defaults``
+    #: set a number, as map1-3 do: 500): from each episode's shortest path, see :meth:`step_limit`
+    max_steps: int | None = None
+    #: the time limit rule for ``max_steps: None``: ``path_time_factor`` x the time to drive the shortest path at
+    #: top speed ...
+    path_time_factor: float = 2.0
+    #: ... plus this much for turning on the spot, looking around and recovering (s)
+    extra_time_s: float = 30.0
     #: start-target distance bounds (m) for drawn episodes
     min_goal_distance_m: float = 1.0
     max_goal_distance_m: float = math.inf
@@ -73,10 +79,21 @@ class TaskConfig:
     spawn_margin_m: float = 0.05
 
     def __post_init__(self) -> None:
-        if self.reach_radius_m <= 0 or self.max_steps < 1:
-            raise ConfigError("task.reach_radius_m must be > 0 and task.max_steps >= 1")
+        if self.reach_radius_m <= 0 or (self.max_steps is not None and self.max_steps < 1):
+            raise ConfigError("task.reach_radius_m must be > 0 and task.max_steps >= 1 (or null: from the path)")
+        if not (self.path_time_factor >= 1.0 and self.extra_time_s >= 0.0):
+            raise ConfigError("task.path_time_factor must be >= 1 and task.extra_time_s >= 0")
         if not 0 <= self.min_goal_distance_m < self.max_goal_distance_m:
             raise ConfigError("task needs 0 <= min_goal_distance_m < max_goal_distance_m")
+
+    def step_limit(self, path_m: float, max_v_mps: float, dt_s: float) -> int:
+        """The step limit of an episode whose shortest path is ``path_m`` (m): ``max_steps`` if set, else
+        ``ceil((path_time_factor * path_m / max_v_mps + extra_time_s) / dt_s)``; a NaN path (no path found)
+        counts as the extra time alone."""
+        if self.max_steps is not None:
+            return self.max_steps
+        drive = self.path_time_factor * path_m / max_v_mps if math.isfinite(path_m) and max_v_mps > 0 else 0.0
+        return max(1, math.ceil((drive + self.extra_time_s) / dt_s))
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,16 @@ def camera_focal_px(width: int, hfov_deg: float) -> float:
     return (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
 
 
+def default_step_limit(config: EnvConfig, world: WorldMap) -> int:
+    """``task.max_steps`` if set; otherwise the rule of :meth:`~hybridnav.sim.config.TaskConfig.step_limit` with
+    the map's bounding-box half-perimeter as the path length (what a batch simulator without a planner can know;
+    the envs replace it with each episode's shortest path)."""
+    if config.task.max_steps is not None:
+        return config.task.max_steps
+    x0, y0, x1, y1 = world.bounds
+    return config.task.step_limit((x1 - x0) + (y1 - y0), config.robot.max_v_mps, config.dt_s)
+
+
 class BatchSim:
     """N robots in N copies of ``config.map``; see the module docstring for frames and units."""
 
@@ -98,7 +108,6 @@ class BatchSim:
         P[B.P_CAM_HPX] = cam.height
         P[B.P_WALL_H] = cam.wall_height_m
         P[B.P_REACH] = config.task.reach_radius_m
-        P[B.P_MAX_STEPS] = config.task.max_steps
         P[B.P_ABSENT] = config.observation.target_absent_value
         P[B.P_OBS_FLAG] = float(config.observation.target_flag)
         P[B.P_OBS_GOAL] = float(config.observation.goal)
@@ -138,6 +147,9 @@ class BatchSim:
         self.dcircles = np.zeros((n, sc.n_dcircle, 4))
         self.tgt = np.zeros((n, 4))
         self.tgt[:, 2] = 1.0
+        #: each env's step limit this episode: task.max_steps, or what the env sets from the episode's shortest
+        #: path (:meth:`set_limits`); until then the map-size rule of :func:`default_step_limit`
+        self.limits = np.full(n, default_step_limit(config, world), dtype=np.int64)
         # outputs
         self.scans = np.zeros((n, k))
         self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
@@ -156,6 +168,23 @@ class BatchSim:
         self._parallel = n >= PARALLEL_MIN_ENVS
         self._all = np.arange(n, dtype=np.int64)
 
+    # ------------------------------------------------------------------------------------------ kernel bundles
+
+    @property
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The state arrays in the kernels' order (:data:`hybridnav.sim.batch.STATE`)."""
+        return tuple(getattr(self, name) for name in B.STATE)
+
+    @property
+    def sensed(self) -> tuple[np.ndarray, ...]:
+        """The sensed arrays in the kernels' order (:data:`hybridnav.sim.batch.SENSED`)."""
+        return tuple(getattr(self, name) for name in B.SENSED)
+
+    @property
+    def outcome(self) -> tuple[np.ndarray, ...]:
+        """The step-outcome arrays in the kernels' order (:data:`hybridnav.sim.batch.OUTCOME`)."""
+        return tuple(getattr(self, name) for name in B.OUTCOME)
+
     # ------------------------------------------------------------------------------------------ episodes
 
     def reset_envs(self, mask: np.ndarray) -> None:
@@ -165,25 +194,13 @@ class BatchSim:
             mask,
             self.P,
             self.beam_cs,
-            self.poses,
-            self.vels,
-            self.times,
-            self.steps,
-            self.episodes,
-            self.keys,
-            self.obst,
-            self.dboxes,
-            self.dcircles,
-            self.tgt,
+            self.state,
+            self.sensed,
             self.scene.spawn_cells,
             self.scene.spawn_res,
             self.S,
             self.M,
             self.T,
-            self.scans,
-            self.obs,
-            self.tbox,
-            self.min_range,
             self._ok,
         )
         if not self._ok[mask].all():
@@ -200,6 +217,10 @@ class BatchSim:
         self.reward[mask] = 0.0
         if self.frames is not None:
             self.refresh_frames(np.flatnonzero(mask))
+
+    def set_limits(self, idx: np.ndarray, steps: np.ndarray) -> None:
+        """Set the step limit of the current episode of envs ``idx`` (each >= 1)."""
+        self.limits[idx] = np.maximum(1, np.asarray(steps, dtype=np.int64))
 
     def place(self, i: int, start: tuple[float, float, float] | None, goal: tuple[float, float] | None) -> None:
         """Put env ``i``'s robot at ``start`` [x, y, theta] and/or its target at ``goal`` [x, y] (map frame, m)
@@ -226,24 +247,7 @@ class BatchSim:
                     f"{need:.3f} m of clearance, it has {c:.3f} m"
                 )
             self.tgt[i] = (gx, gy, 1.0, 0.0)
-        self.min_range[i] = B.observe_one(
-            i,
-            self.P,
-            self.beam_cs,
-            self.poses,
-            self.vels,
-            self.steps,
-            self.episodes,
-            self.keys,
-            self.dboxes,
-            self.dcircles,
-            self.tgt,
-            self.S,
-            self.T,
-            self.scans,
-            self.obs,
-            self.tbox,
-        )
+        B.observe_one(i, self.P, self.beam_cs, self.state, self.sensed, self.S, self.T)
         if self.frames is not None:
             self.refresh_frames(np.array([i], dtype=np.int64))
 
@@ -260,35 +264,7 @@ class BatchSim:
                 f"action of env {bad[0]} is not finite ({act[bad[0]].tolist()}); actions are (v, w) in [-1, 1]"
             )
         fn = B.step_batch if self._parallel else B.step_batch_serial
-        fn(
-            act,
-            self.P,
-            self.W,
-            self.beam_cs,
-            self.poses,
-            self.vels,
-            self.times,
-            self.steps,
-            self.episodes,
-            self.keys,
-            self.obst,
-            self.dboxes,
-            self.dcircles,
-            self.tgt,
-            self.S,
-            self.M,
-            self.T,
-            self.scans,
-            self.obs,
-            self.tbox,
-            self.min_range,
-            self.reward,
-            self.terms,
-            self.terminated,
-            self.truncated,
-            self.success,
-            self.collision,
-        )
+        fn(act, self.P, self.W, self.beam_cs, self.state, self.sensed, self.outcome, self.S, self.M, self.T)
         if self.frames is not None:
             self.refresh_frames(self._all)
 
@@ -365,6 +341,7 @@ class BatchSim:
             target_bbox=tb,
             time_s=self.times.copy(),
             episode_step=self.steps.copy(),
+            step_limit=self.limits.copy(),
         )
         if self.frames is not None:
             info["frame"] = self.frames.copy()

@@ -10,3 +10,7 @@ boxes:
   - {center: [0.0, -2.425], size: [5.0, 0.15]}
   - {center: [2.425, 0.0], size: [0.15, 5.0]}
   - {center: [-2.425, 0.0], size: [0.15, 5.0]}
+# a fixed 50 s limit (500 steps of 0.1 s), as every Table 1 figure was measured; maps that set none get one
+# from each episode's shortest path (TaskConfig.step_limit)
+env_defaults:
+  task: {max_steps: 500}

@@ -14,3 +14,7 @@ circles:
   - {center: [-1.0, 1.0], radius: 0.15}
   - {center: [-1.0, -1.0], radius: 0.15}
   - {center: [1.0, -1.0], radius: 0.15}
+# a fixed 50 s limit (500 steps of 0.1 s), as every Table 1 figure was measured; maps that set none get one
+# from each episode's shortest path (TaskConfig.step_limit)
+env_defaults:
+  task: {max_steps: 500}

@@ -16,3 +16,7 @@ moving:
   - {shape: circle, radius: 0.15, motion: {type: orbit, center: [0, 0], radius: 1.4142135623730951, period_s: 40, phase_deg: 135}}
   - {shape: circle, radius: 0.15, motion: {type: orbit, center: [0, 0], radius: 1.4142135623730951, period_s: 40, phase_deg: 225}}
   - {shape: circle, radius: 0.15, motion: {type: orbit, center: [0, 0], radius: 1.4142135623730951, period_s: 40, phase_deg: 315}}
+# a fixed 50 s limit (500 steps of 0.1 s), as every Table 1 figure was measured; maps that set none get one
+# from each episode's shortest path (TaskConfig.step_limit)
+env_defaults:
+  task: {max_steps: 500}
