@@ -8,8 +8,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from hybridnav.planning.astar import AStarPlanner, GridAStar, movingai_cost_grid
-from hybridnav.planning.costmap import Costmap, PlanningError
+from hybridnav.planning.astar import AStarPlanner, GridAStar, densify, movingai_cost_grid
+from hybridnav.planning.costmap import INSCRIBED, Costmap, CostmapConfig, PlanningError
 from hybridnav.planning.movingai import read_passable, read_scenarios
 from hybridnav.world.registry import load_map
 
@@ -120,3 +120,25 @@ def test_unknown_cells_blocked_unless_allowed() -> None:
     cm = Costmap(lethal, unknown, 0.1, (0.0, 0.0))
     assert not AStarPlanner().plan(cm, (0.5, 0.5), (2.5, 0.5)).ok
     assert AStarPlanner(allow_unknown=True).plan(cm, (0.5, 0.5), (2.5, 0.5)).ok
+
+
+def test_a_start_in_the_inscribed_zone_plans_its_way_out_and_does_not_hug_the_wall() -> None:
+    # a corridor 1.2 m wide along a wall; the robot's (estimated) centre is 0.12 m from the wall, inside the
+    # inscribed zone (0.16 m): the path must lead out of it and then keep the corridor's clearance
+    res = 0.05
+    lethal = np.zeros((24, 200), dtype=bool)
+    lethal[:2] = lethal[-2:] = True  # walls at y < 0.1 and y >= 1.1
+    cm = Costmap(lethal, np.zeros_like(lethal), res, (0.0, 0.0), CostmapConfig(inscribed_radius_m=0.16))
+    start, goal = (0.5, 0.1 + 0.12), (9.0, 0.6)
+    assert cm.cost_at(np.array([start]))[0] >= INSCRIBED
+    plan = AStarPlanner().plan(cm, start, goal)
+    assert plan.ok and plan.path is not None
+    pts = plan.path.points
+    inside = cm.cost_at(densify(pts, 0.02)) >= INSCRIBED
+    # once out of the inscribed zone the path never returns into it, and it leaves within the zone's width
+    first_out = int(np.argmin(inside))
+    assert first_out > 0 and not inside[first_out:].any()
+    assert np.hypot(*(densify(pts, 0.02)[first_out] - start)) < 0.2
+    # beyond the escape it keeps clear of the inscribed edge (y 0.26) on its way to the goal (y 0.6)
+    far = densify(pts, 0.05)
+    assert np.all(far[far[:, 0] > 1.5][:, 1] > 0.3)

@@ -316,6 +316,21 @@ class GridAStar:
         return float(length), int(exp), rows * w + cols
 
 
+def escape_start(cost: np.ndarray, sj: int, si: int, radius_cells: float) -> np.ndarray:
+    """A copy of ``cost`` with the inscribed (not lethal, not unknown) cells within ``radius_cells`` + 1 of the
+    start cell (``sj``, ``si``) set just below inscribed, so that a search can leave the inscribed zone."""
+    out = cost.copy()
+    r = int(math.ceil(radius_cells)) + 1
+    j0, j1 = max(0, sj - r), min(cost.shape[0], sj + r + 1)
+    i0, i1 = max(0, si - r), min(cost.shape[1], si + r + 1)
+    jj, ii = np.mgrid[j0:j1, i0:i1]
+    win = out[j0:j1, i0:i1]
+    opened = ((jj - sj) ** 2 + (ii - si) ** 2 <= r * r) & (win >= INSCRIBED) & (win != LETHAL) & (win != NO_INFORMATION)
+    win[opened] = INSCRIBED - 1
+    out[sj, si] = INSCRIBED - 1
+    return out
+
+
 class AStarPlanner:
     """Global planner on a :class:`Costmap` (map frame, metres).
 
@@ -360,9 +375,11 @@ class AStarPlanner:
             raise PlanningError(f"start ({start[0]:.3f}, {start[1]:.3f}) is in a lethal cell (row {sj}, col {si})")
         start_cost = int(cost[sj, si])
         if start_cost >= INSCRIBED and start_cost != NO_INFORMATION:
-            # the estimated start is within the inscribed radius of an obstacle: search from it anyway
-            cost = cost.copy()
-            cost[sj, si] = INSCRIBED - 1
+            # the estimated start is within the inscribed radius of an obstacle (a localization error, or a
+            # controller that cut a corner): open the non-lethal cells within that radius of it, so that the
+            # path first leads out of the inscribed zone instead of there being none (which left the robot
+            # recovering on the spot until the episode ended)
+            cost = escape_start(cost, sj, si, cm.config.inscribed_radius_m / cm.resolution)
         goal_blocked = not (cost[gj, gi] < INSCRIBED or (self.search.allow_unknown and cost[gj, gi] == NO_INFORMATION))
         if goal_blocked and self.goal_tolerance_m <= 0:
             raise PlanningError(
@@ -399,7 +416,11 @@ class AStarPlanner:
         if target == (gj, gi):
             pts[-1] = goal
         if self.smooth and len(pts) > 2:
-            pts = shortcut(pts, cm)
+            # shortcut from where the path leaves the inscribed zone: a start inside it would otherwise allow
+            # shortcuts that run along obstacles at the inscribed distance
+            inside = cm.cost_at(pts) >= INSCRIBED
+            k = int(np.argmin(inside)) if not inside.all() else 0
+            pts = np.concatenate([pts[:k], shortcut(pts[k:], cm)]) if len(pts) - k > 2 else pts
         return PlanResult(
             Path(pts, cost=length, expansions=expansions), "", expansions, time.perf_counter() - t0, target
         )
