@@ -9,7 +9,8 @@ import pytest
 
 from hybridnav.planning.astar import AStarPlanner
 from hybridnav.planning.costmap import Costmap
-from hybridnav.planning.dwa import DWAConfig, DWAPlanner, dynamic_window, score_reference, score_samples
+from hybridnav.planning.dwa import DWAConfig, DWAPlanner, dynamic_window, score_samples
+from hybridnav.planning.reference import score_samples_reference
 from hybridnav.types import LaserScan, Pose2D, Twist
 from hybridnav.world.registry import load_map
 
@@ -40,6 +41,7 @@ def test_compiled_scoring_equals_the_reference(seed: int) -> None:
     path_map, goal_map, j0, i0, _ = dwa.prepare(pose, res.path.points, cm)
     vs, ws = dynamic_window(dwa.config, float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-2, 2)))
     forbid = (rng.random(4) < 0.2).astype(float)
+    start_inscribed = bool(seed % 2)  # the escape rule: both must treat it alike
     # two moving obstacles near the robot
     dyn = np.column_stack(
         [
@@ -69,9 +71,12 @@ def test_compiled_scoring_equals_the_reference(seed: int) -> None:
         dwa.weights(),
         forbid,
         dyn,
+        start_inscribed,
         fast,
     )
-    ref = score_reference(pose, vs, ws, 15, 0.1, cm, path_map, goal_map, j0, i0, dwa.weights(), forbid, dyn)
+    ref = score_samples_reference(
+        pose, vs, ws, 15, 0.1, cm, path_map, goal_map, j0, i0, dwa.weights(), forbid, dyn, start_inscribed
+    )
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
     assert (fast >= 0).sum() > 10
     assert int(np.argmin(np.where(fast >= 0, fast, np.inf))) == int(np.argmin(np.where(ref >= 0, ref, np.inf)))

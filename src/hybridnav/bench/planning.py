@@ -143,7 +143,8 @@ def dwa_case() -> tuple[Any, Any, Any, Any]:
 
 
 def bench_dwa(cycles: int = 1000, reference_cycles: int = 30) -> dict[str, Any]:
-    from hybridnav.planning.dwa import dynamic_window, score_reference
+    from hybridnav.planning.dwa import dynamic_window
+    from hybridnav.planning.reference import score_samples_reference
 
     dwa, pose, twist, (path, cm) = dwa_case()
     dwa.command(pose, twist, path, cm)  # warm-up
@@ -159,7 +160,7 @@ def bench_dwa(cycles: int = 1000, reference_cycles: int = 30) -> dict[str, Any]:
         t0 = time.perf_counter()
         vs, ws = dynamic_window(cfg, twist.v, twist.w)
         path_map, goal_map, j0, i0, _ = dwa.prepare(pose, path, cm)
-        costs = score_reference(
+        costs = score_samples_reference(
             pose,
             vs,
             ws,

@@ -8,6 +8,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from hybridnav.sim.engine import BatchSim
+from hybridnav.sim.layout import MAT_MOVING, MAT_OBSTACLE, MAT_WALL, SHAPE_BOX, TIER_HALF_L, TIER_HALF_W, TIER_SHAPE
 from hybridnav.sim.scene import PALETTE
 from hybridnav.world.maps import WorldMap
 
@@ -58,8 +59,8 @@ class MapRaster:
             px, py = self.px(ox, ex[3])
             img.paste(gimg, (int(round(px)), int(round(py))))
         d = ImageDraw.Draw(img)
-        wall = tuple(int(c * 0.6) for c in PALETTE[0])
-        obst = tuple(int(c) for c in PALETTE[1])
+        wall = tuple(int(c * 0.6) for c in PALETTE[MAT_WALL])
+        obst = tuple(int(c) for c in PALETTE[MAT_OBSTACLE])
         for b in world.boxes:
             d.polygon(self._box_corners(b.center[0], b.center[1], b.yaw, b.size[0] / 2, b.size[1] / 2), fill=wall)
         for c in world.circles:
@@ -115,7 +116,7 @@ class TopDownRenderer(MapRaster):
         sim = self.sim
         img = self.background.copy()
         d = ImageDraw.Draw(img)
-        moving = tuple(int(c) for c in PALETTE[2])
+        moving = tuple(int(c) for c in PALETTE[MAT_MOVING])
         for b in sim.dboxes[i]:
             hl, hw = b[4], b[5]
             yaw = math.atan2(b[3], b[2])
@@ -126,10 +127,11 @@ class TopDownRenderer(MapRaster):
         tg = sim.tgt[i]
         tcol = tuple(int(c) for c in PALETTE[sim.scene.t_material])
         tiers = sim.scene.t_tiers
-        if tiers[0, 0] == 0.0:
-            d.polygon(self._box_corners(tg[0], tg[1], math.atan2(tg[3], tg[2]), tiers[0, 1], tiers[0, 2]), fill=tcol)
+        if tiers[0, TIER_SHAPE] == SHAPE_BOX:
+            hl, hw = tiers[0, TIER_HALF_L], tiers[0, TIER_HALF_W]
+            d.polygon(self._box_corners(tg[0], tg[1], math.atan2(tg[3], tg[2]), hl, hw), fill=tcol)
         else:
-            self._disc(d, tg[0], tg[1], float(tiers[:, 1].max()), tcol)
+            self._disc(d, tg[0], tg[1], float(tiers[:, TIER_HALF_L].max()), tcol)
         reach = sim.config.task.reach_radius_m
         px, py = self.px(tg[0], tg[1])
         rr = reach * self.scale

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap, PlanningError
+from hybridnav.planning.heap import replace_root_indexed, sift_up_indexed
 from hybridnav.types import Path
 
 SQRT2 = math.sqrt(2.0)
@@ -73,29 +74,9 @@ def astar_kernel(
     exp = 0
     while size > 0:
         node = hn[0]
-        size -= 1
         node_sp[node] = qs  # closed
-        if size > 0:
-            lk = hk[size]
-            ln = hn[size]
-            k = 0
-            while True:
-                c1 = 2 * k + 1
-                if c1 >= size:
-                    break
-                m = c1
-                if c1 + 1 < size and hk[c1 + 1] < hk[c1]:
-                    m = c1 + 1
-                if hk[m] < lk:
-                    hk[k] = hk[m]
-                    hn[k] = hn[m]
-                    node_sp[hn[k]] = qs | (k + 1)
-                    k = m
-                else:
-                    break
-            hk[k] = lk
-            hn[k] = ln
-            node_sp[ln] = qs | (k + 1)
+        size -= 1
+        replace_root_indexed(hk, hn, size, node_sp, qs)
         exp += 1
         if node == goal:
             return g[node], exp
@@ -127,19 +108,7 @@ def astar_kernel(
                 size += 1
             g[nb] = ng
             parent[nb] = node
-            nk = ng + hval
-            while k > 0:
-                p = (k - 1) >> 1
-                if nk < hk[p]:
-                    hk[k] = hk[p]
-                    hn[k] = hn[p]
-                    node_sp[hn[k]] = qs | (k + 1)
-                    k = p
-                else:
-                    break
-            hk[k] = nk
-            hn[k] = nb
-            node_sp[nb] = qs | (k + 1)
+            sift_up_indexed(hk, hn, k, ng + hval, nb, node_sp, qs)
     return -1.0, exp
 
 

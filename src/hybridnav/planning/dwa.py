@@ -14,8 +14,9 @@ Each control cycle: the dynamic window around the current (v, w) (acceleration l
   moved ``oscillation_reset_dist_m`` or turned ``oscillation_reset_angle_rad``;
 * backward: ``backward_penalty`` per m/s of reverse speed (not in ROS; 0 makes it ROS's behaviour).
 
-Rollouts and critics for all samples run in one compiled kernel; :func:`score_reference` is the same computation
-one sample at a time in plain Python, which a test holds equal.
+Rollouts and critics for all samples run in one compiled kernel;
+:func:`hybridnav.planning.reference.score_samples_reference` is the same computation one sample at a time in plain
+Python, which a test holds equal.
 """
 
 from __future__ import annotations
@@ -29,11 +30,28 @@ from numba import njit
 from hybridnav.config import ConfigError
 from hybridnav.planning.astar import densify
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
+from hybridnav.planning.heap import replace_root, sift_up
 from hybridnav.types import Pose2D, Twist
 
 SQRT2 = math.sqrt(2.0)
 UNREACHABLE = 1e9
 _NO_DYNAMIC = np.zeros((0, 5))
+
+#: the critics' weights vector of :func:`score_samples` (:meth:`DWAPlanner.weights`), by slot
+(
+    CRIT_PATH,  # path_distance_bias
+    CRIT_GOAL,  # goal_distance_bias
+    CRIT_OCC,  # occdist_scale
+    CRIT_FORWARD_M,  # forward_point_distance_m (0 near the goal: the rollout's end alone)
+    CRIT_BACKWARD,  # backward_penalty per m/s of reverse speed
+    CRIT_RADIUS_M,  # robot_radius_m, for the moving-obstacle critic
+    CRIT_DYN_COLLISION,  # dynamic_collision_cost
+    CRIT_DYN_SCALE,  # dynamic_scale
+    CRIT_DYN_MARGIN_M,  # dynamic_margin_m
+    N_CRITICS,
+) = range(10)
+#: the oscillation critic's flags (1 = that sign is forbidden until the robot has moved or turned enough)
+FORBID_TURN_LEFT, FORBID_TURN_RIGHT, FORBID_FORWARD, FORBID_BACKWARD, N_FORBID = range(5)
 
 
 @dataclass(frozen=True)
@@ -113,44 +131,15 @@ def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1
         i = seeds[s, 1] - i0
         if 0 <= j < h and 0 <= i < w and cost[seeds[s, 0], seeds[s, 1]] < INSCRIBED and dist[j, i] > 0.0:
             dist[j, i] = 0.0
-            # push
-            k = size
+            sift_up(hf, hn, size, 0.0, j * w + i)
             size += 1
-            while k > 0:
-                p = (k - 1) // 2
-                if hf[p] > 0.0:
-                    hf[k] = hf[p]
-                    hn[k] = hn[p]
-                    k = p
-                else:
-                    break
-            hf[k] = 0.0
-            hn[k] = j * w + i
     dj = (0, 1, 0, -1, 1, 1, -1, -1)
     di = (1, 0, -1, 0, 1, -1, 1, -1)
     while size > 0:
         d0 = hf[0]
         node = hn[0]
         size -= 1
-        if size > 0:
-            lf = hf[size]
-            ln = hn[size]
-            k = 0
-            while True:
-                c1 = 2 * k + 1
-                if c1 >= size:
-                    break
-                m = c1
-                if c1 + 1 < size and hf[c1 + 1] < hf[c1]:
-                    m = c1 + 1
-                if hf[m] < lf:
-                    hf[k] = hf[m]
-                    hn[k] = hn[m]
-                    k = m
-                else:
-                    break
-            hf[k] = lf
-            hn[k] = ln
+        replace_root(hf, hn, size)
         j = node // w
         i = node - j * w
         if d0 > dist[j, i]:
@@ -172,18 +161,8 @@ def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1
                 dist[nj, ni] = nd
                 if size >= cap:
                     continue
-                k = size
+                sift_up(hf, hn, size, nd, nj * w + ni)
                 size += 1
-                while k > 0:
-                    p = (k - 1) // 2
-                    if hf[p] > nd:
-                        hf[k] = hf[p]
-                        hn[k] = hn[p]
-                        k = p
-                    else:
-                        break
-                hf[k] = nd
-                hn[k] = nj * w + ni
     return dist
 
 
@@ -260,14 +239,15 @@ def score_samples(
     weights: np.ndarray,
     forbid: np.ndarray,
     dyn: np.ndarray,
+    start_inscribed: bool,
     out: np.ndarray,
 ) -> None:
     """Roll out every (v, w) pair and write its total cost into ``out`` (len(vs) * len(ws)), -1 if invalid.
 
-    ``weights`` = [path, goal, occ, forward_point_m, backward, robot_radius_m, dyn_collision, dyn_scale,
-    dyn_margin_m, start_in_inscribed_zone]; ``forbid`` = [w > 0, w < 0, v > 0, v < 0] (1 = the oscillation
-    critic forbids that sign);
-    ``dyn`` (D, 5) = predicted moving obstacles [x, y, vx, vy, r] (map frame, m, m/s)."""
+    ``weights`` (N_CRITICS,): the critics' weights by their ``CRIT_*`` slots; ``forbid`` (N_FORBID,): the
+    oscillation critic's ``FORBID_*`` flags; ``dyn`` (D, 5) = predicted moving obstacles [x, y, vx, vy, r] (map
+    frame, m, m/s); ``start_inscribed``: the robot starts inside the inscribed zone (a rollout may then cross
+    it on its way out, never re-enter it)."""
     h, w = cost.shape
     nw = ws.shape[0]
     cth = math.cos(th)
@@ -277,17 +257,17 @@ def score_samples(
         for b in range(nw):
             om = ws[b]
             k = a * nw + b
-            if (forbid[0] > 0 and om > 1e-9) or (forbid[1] > 0 and om < -1e-9):
+            if (forbid[FORBID_TURN_LEFT] > 0 and om > 1e-9) or (forbid[FORBID_TURN_RIGHT] > 0 and om < -1e-9):
                 out[k] = -1.0
                 continue
-            if (forbid[2] > 0 and v > 1e-9) or (forbid[3] > 0 and v < -1e-9):
+            if (forbid[FORBID_FORWARD] > 0 and v > 1e-9) or (forbid[FORBID_BACKWARD] > 0 and v < -1e-9):
                 out[k] = -1.0
                 continue
             px = x
             py = y
             worst = 0
             ok = True
-            escaping = weights[9] > 0
+            escaping = start_inscribed
             dyn_pen = 0.0
             clear = 1e9
             # sin/cos of th + om * s * dt by rotating one step at a time (the exact arc, no trig per step)
@@ -323,9 +303,9 @@ def score_samples(
                 if dyn_pen == 0.0:
                     for q in range(dyn.shape[0]):
                         gap = math.hypot(px - dyn[q, 0] - dyn[q, 2] * t, py - dyn[q, 1] - dyn[q, 3] * t)
-                        gap -= dyn[q, 4] + weights[5]
+                        gap -= dyn[q, 4] + weights[CRIT_RADIUS_M]
                         if gap < 0.0:
-                            dyn_pen = weights[6] * (n_steps - s + 1) / n_steps
+                            dyn_pen = weights[CRIT_DYN_COLLISION] * (n_steps - s + 1) / n_steps
                         clear = min(clear, gap)
             if not ok:
                 out[k] = -1.0
@@ -335,123 +315,24 @@ def score_samples(
             if pd >= UNREACHABLE or gd >= UNREACHABLE:
                 out[k] = -1.0
                 continue
-            fx = px + weights[3] * cs
-            fy = py + weights[3] * sn
+            fwd = weights[CRIT_FORWARD_M]
+            fx = px + fwd * cs
+            fy = py + fwd * sn
             fpd = _lookup(path_map, fx, fy, ox, oy, res, j0, i0)
             fgd = _lookup(goal_map, fx, fy, ox, oy, res, j0, i0)
             if fpd >= UNREACHABLE:
-                fpd = pd + weights[3] / res
+                fpd = pd + fwd / res
             if fgd >= UNREACHABLE:
-                fgd = gd + weights[3] / res
-            total = 0.5 * weights[0] * (pd + fpd) * res + 0.5 * weights[1] * (gd + fgd) * res
-            total += weights[2] * worst
+                fgd = gd + fwd / res
+            total = 0.5 * weights[CRIT_PATH] * (pd + fpd) * res + 0.5 * weights[CRIT_GOAL] * (gd + fgd) * res
+            total += weights[CRIT_OCC] * worst
             if v < 0.0:
-                total += weights[4] * (-v)
+                total += weights[CRIT_BACKWARD] * (-v)
             total += dyn_pen
-            if clear < weights[8]:
-                total += weights[7] * (weights[8] - clear) / weights[8]
+            margin = weights[CRIT_DYN_MARGIN_M]
+            if clear < margin:
+                total += weights[CRIT_DYN_SCALE] * (margin - clear) / margin
             out[k] = total
-
-
-def score_reference(
-    pose: Pose2D,
-    vs: np.ndarray,
-    ws: np.ndarray,
-    n_steps: int,
-    dt: float,
-    cm: Costmap,
-    path_map: np.ndarray,
-    goal_map: np.ndarray,
-    j0: int,
-    i0: int,
-    weights: np.ndarray,
-    forbid: np.ndarray,
-    dyn: np.ndarray,
-) -> np.ndarray:
-    """The critics of :func:`score_samples`, one sample at a time in plain Python (the slow reference)."""
-    res = cm.resolution
-    ox, oy = cm.origin
-    h, w = cm.shape
-    out = np.empty(len(vs) * len(ws))
-
-    def lookup(dmap: np.ndarray, px: float, py: float) -> float:
-        i = math.floor((px - ox) / res) - i0
-        j = math.floor((py - oy) / res) - j0
-        if j < 0 or i < 0 or j >= dmap.shape[0] or i >= dmap.shape[1]:
-            return UNREACHABLE
-        return float(dmap[j, i])
-
-    for a, v in enumerate(vs):
-        for b, om in enumerate(ws):
-            k = a * len(ws) + b
-            if (
-                (forbid[0] and om > 1e-9)
-                or (forbid[1] and om < -1e-9)
-                or (forbid[2] and v > 1e-9)
-                or (forbid[3] and v < -1e-9)
-            ):
-                out[k] = -1.0
-                continue
-            traj = []
-            for s in range(1, n_steps + 1):
-                t = s * dt
-                if abs(om) > 1e-9:
-                    pt = pose.theta + om * t
-                    px = pose.x + v / om * (math.sin(pt) - math.sin(pose.theta))
-                    py = pose.y - v / om * (math.cos(pt) - math.cos(pose.theta))
-                else:
-                    pt = pose.theta
-                    px = pose.x + v * t * math.cos(pose.theta)
-                    py = pose.y + v * t * math.sin(pose.theta)
-                traj.append((px, py, pt))
-            worst = 0
-            valid = True
-            escaping = weights[9] > 0
-            dyn_pen, clear = 0.0, 1e9
-            for s_, (px, py, _) in enumerate(traj, start=1):
-                t = s_ * dt
-                ci, cj = math.floor((px - ox) / res), math.floor((py - oy) / res)
-                if not (0 <= ci < w and 0 <= cj < h):
-                    valid = False
-                    break
-                c = int(cm.cost[cj, ci])
-                if c == NO_INFORMATION:
-                    c = LETHAL - 2
-                if c >= INSCRIBED:
-                    if not (escaping and c < LETHAL):
-                        valid = False
-                        break
-                else:
-                    escaping = False
-                worst = max(worst, c)
-                if dyn_pen == 0.0:
-                    for ox_, oy_, vx_, vy_, r_ in dyn:
-                        gap = math.hypot(px - ox_ - vx_ * t, py - oy_ - vy_ * t) - r_ - weights[5]
-                        if gap < 0:
-                            dyn_pen = weights[6] * (n_steps - s_ + 1) / n_steps
-                        clear = min(clear, gap)
-            if not valid:
-                out[k] = -1.0
-                continue
-            px, py, pt = traj[-1]
-            pd, gd = lookup(path_map, px, py), lookup(goal_map, px, py)
-            if pd >= UNREACHABLE or gd >= UNREACHABLE:
-                out[k] = -1.0
-                continue
-            fx, fy = px + weights[3] * math.cos(pt), py + weights[3] * math.sin(pt)
-            fpd, fgd = lookup(path_map, fx, fy), lookup(goal_map, fx, fy)
-            if fpd >= UNREACHABLE:
-                fpd = pd + weights[3] / res
-            if fgd >= UNREACHABLE:
-                fgd = gd + weights[3] / res
-            total = 0.5 * weights[0] * (pd + fpd) * res + 0.5 * weights[1] * (gd + fgd) * res + weights[2] * worst
-            if v < 0:
-                total += weights[4] * (-v)
-            total += dyn_pen
-            if clear < weights[8]:
-                total += weights[7] * (weights[8] - clear) / weights[8]
-            out[k] = total
-    return out
 
 
 @dataclass
@@ -470,7 +351,7 @@ class DWAPlanner:
 
     def __init__(self, config: DWAConfig | None = None) -> None:
         self.config = config or DWAConfig()
-        self._forbid = np.zeros(4)
+        self._forbid = np.zeros(N_FORBID)
         self._osc_origin: tuple[float, float, float] | None = None
         self._weights: np.ndarray | None = None
 
@@ -486,20 +367,17 @@ class DWAPlanner:
 
     def _weight_vector(self) -> np.ndarray:
         c = self.config
-        return np.array(
-            [
-                c.path_distance_bias,
-                c.goal_distance_bias,
-                c.occdist_scale,
-                c.forward_point_distance_m,
-                c.backward_penalty,
-                c.robot_radius_m,
-                c.dynamic_collision_cost,
-                c.dynamic_scale,
-                c.dynamic_margin_m,
-                0.0,  # set per cycle: the start lies in the inscribed zone
-            ]
-        )
+        w = np.zeros(N_CRITICS)
+        w[CRIT_PATH] = c.path_distance_bias
+        w[CRIT_GOAL] = c.goal_distance_bias
+        w[CRIT_OCC] = c.occdist_scale
+        w[CRIT_FORWARD_M] = c.forward_point_distance_m
+        w[CRIT_BACKWARD] = c.backward_penalty
+        w[CRIT_RADIUS_M] = c.robot_radius_m
+        w[CRIT_DYN_COLLISION] = c.dynamic_collision_cost
+        w[CRIT_DYN_SCALE] = c.dynamic_scale
+        w[CRIT_DYN_MARGIN_M] = c.dynamic_margin_m
+        return w
 
     def prepare(
         self, pose: Pose2D, path: np.ndarray, cm: Costmap
@@ -539,10 +417,10 @@ class DWAPlanner:
         ):
             # close to the goal a point ahead of the robot overshoots it and cancels the goal critic; as ROS
             # does for alignment, score the rollout's end alone
-            weights[3] = 0.0
+            weights[CRIT_FORWARD_M] = 0.0
         sj, si = cm.world_to_cell(pose.x, pose.y)
         start_cost = int(cm.cost[sj, si]) if cm.in_bounds(sj, si) else LETHAL
-        weights[9] = 1.0 if INSCRIBED <= start_cost < LETHAL else 0.0
+        start_inscribed = INSCRIBED <= start_cost < LETHAL
         score_samples(
             pose.x,
             pose.y,
@@ -562,6 +440,7 @@ class DWAPlanner:
             weights,
             self._forbid,
             _NO_DYNAMIC if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64),
+            start_inscribed,
             costs,
         )
         k = _best(costs)
@@ -584,18 +463,19 @@ class DWAPlanner:
     def _set_oscillation(self, pose: Pose2D, cmd: Twist) -> None:
         """After turning in place one way, forbid the other way (and likewise for driving direction) until reset."""
         changed = False
+        f = self._forbid
         if abs(cmd.v) < 0.02:
-            if cmd.w > 0.05 and not self._forbid[1]:
-                self._forbid[1] = 1
+            if cmd.w > 0.05 and not f[FORBID_TURN_RIGHT]:
+                f[FORBID_TURN_RIGHT] = 1
                 changed = True
-            elif cmd.w < -0.05 and not self._forbid[0]:
-                self._forbid[0] = 1
+            elif cmd.w < -0.05 and not f[FORBID_TURN_LEFT]:
+                f[FORBID_TURN_LEFT] = 1
                 changed = True
-        if cmd.v > 0.02 and not self._forbid[3]:
-            self._forbid[3] = 1
+        if cmd.v > 0.02 and not f[FORBID_BACKWARD]:
+            f[FORBID_BACKWARD] = 1
             changed = True
-        elif cmd.v < -0.02 and not self._forbid[2]:
-            self._forbid[2] = 1
+        elif cmd.v < -0.02 and not f[FORBID_FORWARD]:
+            f[FORBID_FORWARD] = 1
             changed = True
         if changed and self._osc_origin is None:
             self._osc_origin = (pose.x, pose.y, pose.theta)

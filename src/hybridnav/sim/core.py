@@ -18,6 +18,47 @@ import numpy as np
 from numba import njit
 
 from hybridnav.sim import kernels as K
+from hybridnav.sim.layout import (
+    BOX_COS,
+    BOX_HALF_L,
+    BOX_HALF_W,
+    BOX_MAT,
+    BOX_SIN,
+    BOX_X,
+    BOX_Y,
+    CIRCLE_MAT,
+    CIRCLE_R,
+    CIRCLE_X,
+    CIRCLE_Y,
+    FLOOR_RGB,
+    KIND_CIRCLE,
+    LOOP_SPEED,
+    LOOP_YAW,
+    MAT_MOVING,
+    MOTION_ORBIT,
+    MOTION_RANDOM,
+    MOTION_WAYPOINTS,
+    ORBIT_CX,
+    ORBIT_CY,
+    ORBIT_PHASE,
+    ORBIT_R,
+    ORBIT_RATE,
+    ORBIT_YAW,
+    SHAPE_BOX,
+    SKY_RGB,
+    TIER_HALF_L,
+    TIER_HALF_W,
+    TIER_SHAPE,
+    TIER_Z0,
+    TIER_Z1,
+    WALK_HAS_START,
+    WALK_SPEED,
+    WALK_TURN_STD,
+    WALK_X0,
+    WALK_X1,
+    WALK_Y0,
+    WALK_Y1,
+)
 
 STREAM_LIDAR = 1
 STREAM_SPAWN = 2
@@ -36,17 +77,17 @@ def obstacle_pose(k: int, t: float, M: tuple, state: np.ndarray) -> None:
     """Write the pose at time ``t`` (s) of analytically moving obstacle ``k`` into ``state[k]``."""
     m_type = M[2]
     p = M[3]
-    if m_type[k] == 1:  # orbit
-        a = p[k, 4] + p[k, 3] * t
-        state[k, 0] = p[k, 0] + p[k, 2] * math.cos(a)
-        state[k, 1] = p[k, 1] + p[k, 2] * math.sin(a)
-        state[k, 2] = a + p[k, 5]
-    elif m_type[k] == 2:  # waypoint loop at constant speed
+    if m_type[k] == MOTION_ORBIT:
+        a = p[k, ORBIT_PHASE] + p[k, ORBIT_RATE] * t
+        state[k, 0] = p[k, ORBIT_CX] + p[k, ORBIT_R] * math.cos(a)
+        state[k, 1] = p[k, ORBIT_CY] + p[k, ORBIT_R] * math.sin(a)
+        state[k, 2] = a + p[k, ORBIT_YAW]
+    elif m_type[k] == MOTION_WAYPOINTS:  # a closed loop at constant speed
         wp = M[4]
         cum = M[5]
         n = M[6][k]
         total = cum[k, n - 1]
-        s = (p[k, 0] * t) % total if total > 0 else 0.0
+        s = (p[k, LOOP_SPEED] * t) % total if total > 0 else 0.0
         j = 0
         while j < n - 2 and cum[k, j + 1] < s:
             j += 1
@@ -54,7 +95,7 @@ def obstacle_pose(k: int, t: float, M: tuple, state: np.ndarray) -> None:
         u = (s - cum[k, j]) / seg if seg > 0 else 0.0
         state[k, 0] = wp[k, j, 0] + u * (wp[k, j + 1, 0] - wp[k, j, 0])
         state[k, 1] = wp[k, j, 1] + u * (wp[k, j + 1, 1] - wp[k, j, 1])
-        state[k, 2] = p[k, 1]
+        state[k, 2] = p[k, LOOP_YAW]
 
 
 @njit(cache=True)
@@ -67,14 +108,16 @@ def init_obstacles(key: int, episode: int, M: tuple, state: np.ndarray) -> None:
     m_size = M[1]
     kk = K.stream_key(key, STREAM_WANDER_INIT, episode)
     for k in range(m_type.shape[0]):
-        if m_type[k] == 3:
+        if m_type[k] == MOTION_RANDOM:
             inset = max(m_size[k, 0], m_size[k, 1])
-            if p[k, 6] > 0:
+            if p[k, WALK_HAS_START] > 0:
                 state[k, 0] = wp[k, 0, 0]
                 state[k, 1] = wp[k, 0, 1]
             else:
-                state[k, 0] = p[k, 2] + inset + K.uniform01(kk, 3 * k) * max(p[k, 4] - p[k, 2] - 2 * inset, 0.0)
-                state[k, 1] = p[k, 3] + inset + K.uniform01(kk, 3 * k + 1) * max(p[k, 5] - p[k, 3] - 2 * inset, 0.0)
+                span_x = max(p[k, WALK_X1] - p[k, WALK_X0] - 2 * inset, 0.0)
+                span_y = max(p[k, WALK_Y1] - p[k, WALK_Y0] - 2 * inset, 0.0)
+                state[k, 0] = p[k, WALK_X0] + inset + K.uniform01(kk, 3 * k) * span_x
+                state[k, 1] = p[k, WALK_Y0] + inset + K.uniform01(kk, 3 * k + 1) * span_y
             state[k, 2] = 2.0 * math.pi * K.uniform01(kk, 3 * k + 2)
         else:
             obstacle_pose(k, 0.0, M, state)
@@ -88,15 +131,15 @@ def advance_obstacles(key: int, episode: int, step: int, t: float, dt: float, M:
     m_size = M[1]
     kk = K.stream_key(key, STREAM_WANDER, (episode << 32) + step)
     for k in range(m_type.shape[0]):
-        if m_type[k] == 3:
-            head = state[k, 2] + p[k, 1] * math.sqrt(dt) * K.normal01(kk, k)
-            x = state[k, 0] + p[k, 0] * dt * math.cos(head)
-            y = state[k, 1] + p[k, 0] * dt * math.sin(head)
+        if m_type[k] == MOTION_RANDOM:
+            head = state[k, 2] + p[k, WALK_TURN_STD] * math.sqrt(dt) * K.normal01(kk, k)
+            x = state[k, 0] + p[k, WALK_SPEED] * dt * math.cos(head)
+            y = state[k, 1] + p[k, WALK_SPEED] * dt * math.sin(head)
             inset = max(m_size[k, 0], m_size[k, 1])
-            lo_x = p[k, 2] + inset
-            hi_x = p[k, 4] - inset
-            lo_y = p[k, 3] + inset
-            hi_y = p[k, 5] - inset
+            lo_x = p[k, WALK_X0] + inset
+            hi_x = p[k, WALK_X1] - inset
+            lo_y = p[k, WALK_Y0] + inset
+            hi_y = p[k, WALK_Y1] - inset
             if x < lo_x or x > hi_x:
                 head = math.pi - head
                 x = min(max(x, lo_x), hi_x)
@@ -118,19 +161,19 @@ def write_dynamic(M: tuple, state: np.ndarray, dboxes: np.ndarray, dcircles: np.
     m_slot = M[7]
     for k in range(m_kind.shape[0]):
         s = m_slot[k]
-        if m_kind[k] == 0:
-            dcircles[s, 0] = state[k, 0]
-            dcircles[s, 1] = state[k, 1]
-            dcircles[s, 2] = m_size[k, 0]
-            dcircles[s, 3] = 2.0
+        if m_kind[k] == KIND_CIRCLE:
+            dcircles[s, CIRCLE_X] = state[k, 0]
+            dcircles[s, CIRCLE_Y] = state[k, 1]
+            dcircles[s, CIRCLE_R] = m_size[k, 0]
+            dcircles[s, CIRCLE_MAT] = MAT_MOVING
         else:
-            dboxes[s, 0] = state[k, 0]
-            dboxes[s, 1] = state[k, 1]
-            dboxes[s, 2] = math.cos(state[k, 2])
-            dboxes[s, 3] = math.sin(state[k, 2])
-            dboxes[s, 4] = m_size[k, 0]
-            dboxes[s, 5] = m_size[k, 1]
-            dboxes[s, 6] = 2.0
+            dboxes[s, BOX_X] = state[k, 0]
+            dboxes[s, BOX_Y] = state[k, 1]
+            dboxes[s, BOX_COS] = math.cos(state[k, 2])
+            dboxes[s, BOX_SIN] = math.sin(state[k, 2])
+            dboxes[s, BOX_HALF_L] = m_size[k, 0]
+            dboxes[s, BOX_HALF_W] = m_size[k, 1]
+            dboxes[s, BOX_MAT] = MAT_MOVING
 
 
 # ---------------------------------------------------------------------------------------------- target shape
@@ -139,9 +182,9 @@ def write_dynamic(M: tuple, state: np.ndarray, dboxes: np.ndarray, dcircles: np.
 @njit(cache=True, inline="always")
 def ray_tier(ox: float, oy: float, dx: float, dy: float, tg: np.ndarray, tiers: np.ndarray, ti: int) -> float:
     """Distance along a ray to tier ``ti`` of the target standing at ``tg = [x, y, cos, sin]``."""
-    if tiers[ti, 0] == 0.0:
-        return K.ray_box(ox, oy, dx, dy, tg[0], tg[1], tg[2], tg[3], tiers[ti, 1], tiers[ti, 2])
-    return K.ray_circle(ox, oy, dx, dy, tg[0], tg[1], tiers[ti, 1])
+    if tiers[ti, TIER_SHAPE] == SHAPE_BOX:
+        return K.ray_box(ox, oy, dx, dy, tg[0], tg[1], tg[2], tg[3], tiers[ti, TIER_HALF_L], tiers[ti, TIER_HALF_W])
+    return K.ray_circle(ox, oy, dx, dy, tg[0], tg[1], tiers[ti, TIER_HALF_L])
 
 
 # ---------------------------------------------------------------------------------------------- ray fans
@@ -229,10 +272,24 @@ def cast_fan(
     if T[1] >= 0:
         tiers = T[0]
         ti = T[1]
-        if tiers[ti, 0] == 0.0:
-            _fan_box(ox, oy, dxs, dys, tg[0], tg[1], tg[2], tg[3], tiers[ti, 1], tiers[ti, 2], T[2], dist, mat)
+        if tiers[ti, TIER_SHAPE] == SHAPE_BOX:
+            _fan_box(
+                ox,
+                oy,
+                dxs,
+                dys,
+                tg[0],
+                tg[1],
+                tg[2],
+                tg[3],
+                tiers[ti, TIER_HALF_L],
+                tiers[ti, TIER_HALF_W],
+                T[2],
+                dist,
+                mat,
+            )
         else:
-            _fan_circle(ox, oy, dxs, dys, tg[0], tg[1], tiers[ti, 1], T[2], dist, mat)
+            _fan_circle(ox, oy, dxs, dys, tg[0], tg[1], tiers[ti, TIER_HALF_L], T[2], dist, mat)
     grid = S[4]
     if grid.shape[0] > 0:
         gmeta = S[5]
@@ -457,7 +514,7 @@ def target_rows(
     for ti in range(tiers.shape[0]):
         d = ray_tier(ox, oy, dx, dy, tg, tiers, ti)
         if d < occ and d > 1e-9:
-            a0, a1 = row_span(d * cphi, tiers[ti, 3], tiers[ti, 4], cam_h, f, cy, height)
+            a0, a1 = row_span(d * cphi, tiers[ti, TIER_Z0], tiers[ti, TIER_Z1], cam_h, f, cy, height)
             if a0 <= a1:
                 r0 = min(r0, a0)
                 r1 = max(r1, a1)
@@ -487,7 +544,7 @@ def target_box_in_image(
     tiers = T[0]
     rad = 0.0
     for ti in range(tiers.shape[0]):
-        rad = max(rad, math.hypot(tiers[ti, 1], tiers[ti, 2]))
+        rad = max(rad, math.hypot(tiers[ti, TIER_HALF_L], tiers[ti, TIER_HALF_W]))
     if dist <= rad:
         spread = math.pi
     else:
@@ -602,7 +659,7 @@ def render_frame(
             ti = order[q]
             d = tdist[ti]
             if d < occ and d > 1e-9:
-                r0, r1 = row_span(d * ca[c], tiers[ti, 3], tiers[ti, 4], cam_h, f, cy, height)
+                r0, r1 = row_span(d * ca[c], tiers[ti, TIER_Z0], tiers[ti, TIER_Z1], cam_h, f, cy, height)
                 if r0 <= r1:
                     any_target = True
                     t_r0[q, c] = r0
@@ -624,13 +681,13 @@ def render_frame(
                 out[r, c, 2] = wall_rgb[c, 2]
             elif floor:
                 s = max(0.35, 1.0 / (1.0 + zf * inv_cphi[c]))
-                out[r, c, 0] = int(118 * s)
-                out[r, c, 1] = int(104 * s)
-                out[r, c, 2] = int(92 * s)
+                out[r, c, 0] = int(FLOOR_RGB[0] * s)
+                out[r, c, 1] = int(FLOOR_RGB[1] * s)
+                out[r, c, 2] = int(FLOOR_RGB[2] * s)
             else:
-                out[r, c, 0] = 222
-                out[r, c, 1] = 224
-                out[r, c, 2] = 230
+                out[r, c, 0] = SKY_RGB[0]
+                out[r, c, 1] = SKY_RGB[1]
+                out[r, c, 2] = SKY_RGB[2]
         if any_target:
             for q in range(nt):
                 for c in range(width):
@@ -650,11 +707,12 @@ def near_obstacle_paths(x: float, y: float, need: float, M: tuple) -> bool:
     p = M[3]
     m_size = M[1]
     for k in range(m_type.shape[0]):
-        size = max(m_size[k, 0], m_size[k, 1]) if M[0][k] == 0 else math.hypot(m_size[k, 0], m_size[k, 1])
-        if m_type[k] == 1:
-            if abs(math.hypot(x - p[k, 0], y - p[k, 1]) - p[k, 2]) < need + size:
+        circle = M[0][k] == KIND_CIRCLE
+        size = max(m_size[k, 0], m_size[k, 1]) if circle else math.hypot(m_size[k, 0], m_size[k, 1])
+        if m_type[k] == MOTION_ORBIT:
+            if abs(math.hypot(x - p[k, ORBIT_CX], y - p[k, ORBIT_CY]) - p[k, ORBIT_R]) < need + size:
                 return True
-        elif m_type[k] == 2:
+        elif m_type[k] == MOTION_WAYPOINTS:
             wp = M[4]
             for j in range(M[6][k] - 1):
                 d = K.dist_point_segment(x, y, wp[k, j, 0], wp[k, j, 1], wp[k, j + 1, 0], wp[k, j + 1, 1])

@@ -10,15 +10,39 @@ from numba import njit
 
 from hybridnav.sim import kernels as K
 from hybridnav.sim.config import TargetConfig
+from hybridnav.sim.layout import (
+    KIND_BOX,
+    KIND_CIRCLE,
+    LOOP_SPEED,
+    LOOP_YAW,
+    MAT_GRID,
+    MAT_OBSTACLE,
+    MAT_TARGET_BOX,
+    MAT_TARGET_TROPHY,
+    MAT_WALL,
+    MOTION_ORBIT,
+    MOTION_RANDOM,
+    MOTION_WAYPOINTS,
+    ORBIT_CX,
+    ORBIT_CY,
+    ORBIT_PHASE,
+    ORBIT_R,
+    ORBIT_RATE,
+    ORBIT_YAW,
+    SHAPE_BOX,
+    SHAPE_DISC,
+    WALK_HAS_START,
+    WALK_SPEED,
+    WALK_TURN_STD,
+    WALK_X0,
+    WALK_X1,
+    WALK_Y0,
+    WALK_Y1,
+    WALK_YAW,
+)
 from hybridnav.world.maps import WorldMap
 
-# materials: index into PALETTE (RGB) for the camera and the top-down view
-MAT_WALL = 0
-MAT_OBSTACLE = 1
-MAT_MOVING = 2
-MAT_GRID = 3
-MAT_TARGET_BOX = 4
-MAT_TARGET_TROPHY = 5
+#: RGB of each material (rows indexed by the MAT_* codes of :mod:`hybridnav.sim.layout`)
 PALETTE = np.array(
     [
         [176, 172, 160],  # wall
@@ -30,11 +54,6 @@ PALETTE = np.array(
     ],
     dtype=np.float64,
 )
-
-# moving obstacle motion codes
-MOTION_ORBIT = 1
-MOTION_WAYPOINTS = 2
-MOTION_RANDOM = 3
 
 
 @dataclass(frozen=True)
@@ -82,13 +101,13 @@ def target_tiers(cfg: TargetConfig) -> tuple[np.ndarray, int]:
     """The target's shape as stacked tiers, and the material index."""
     if cfg.kind == "box":
         hl, hw = cfg.box_size_m[0] / 2, cfg.box_size_m[1] / 2
-        return np.array([[0.0, hl, hw, 0.0, cfg.box_height_m]]), MAT_TARGET_BOX
+        return np.array([[SHAPE_BOX, hl, hw, 0.0, cfg.box_height_m]]), MAT_TARGET_BOX
     s = cfg.trophy_scale
     tiers = np.array(
         [
-            [1.0, 0.08 * s, 0.0, 0.00 * s, 0.04 * s],  # base
-            [1.0, 0.025 * s, 0.0, 0.04 * s, 0.20 * s],  # stem
-            [1.0, 0.10 * s, 0.0, 0.20 * s, 0.34 * s],  # cup
+            [SHAPE_DISC, 0.08 * s, 0.0, 0.00 * s, 0.04 * s],  # base
+            [SHAPE_DISC, 0.025 * s, 0.0, 0.04 * s, 0.20 * s],  # stem
+            [SHAPE_DISC, 0.10 * s, 0.0, 0.20 * s, 0.34 * s],  # cup
         ]
     )
     return tiers, MAT_TARGET_TROPHY
@@ -207,26 +226,23 @@ def build_scene(
     n_dbox = n_dcircle = 0
     for i, m in enumerate(world.moving):
         if m.shape == "circle":
-            m_kind[i] = 0
+            m_kind[i] = KIND_CIRCLE
             m_size[i] = (m.radius, 0.0)
             m_slot[i] = n_dcircle
             n_dcircle += 1
         else:
-            m_kind[i] = 1
+            m_kind[i] = KIND_BOX
             m_size[i] = (m.size[0] / 2, m.size[1] / 2)
             m_slot[i] = n_dbox
             n_dbox += 1
         mo = m.motion
         if mo.type == "orbit":
             m_type[i] = MOTION_ORBIT
-            m_params[i, :6] = (
-                mo.center[0],
-                mo.center[1],
-                mo.radius,
-                2 * math.pi / mo.period_s,
-                math.radians(mo.phase_deg),
-                m.yaw,
-            )
+            m_params[i, ORBIT_CX], m_params[i, ORBIT_CY] = mo.center
+            m_params[i, ORBIT_R] = mo.radius
+            m_params[i, ORBIT_RATE] = 2 * math.pi / mo.period_s
+            m_params[i, ORBIT_PHASE] = math.radians(mo.phase_deg)
+            m_params[i, ORBIT_YAW] = m.yaw
         elif mo.type == "waypoints":
             m_type[i] = MOTION_WAYPOINTS
             pts = np.array(list(mo.waypoints) + [mo.waypoints[0]], dtype=np.float64)
@@ -235,23 +251,18 @@ def build_scene(
             seg_len = np.hypot(*(pts[1:] - pts[:-1]).T)
             m_cum[i, 1:n] = np.cumsum(seg_len)
             m_nwp[i] = n
-            m_params[i, 0] = mo.speed_mps
-            m_params[i, 1] = m.yaw
+            m_params[i, LOOP_SPEED] = mo.speed_mps
+            m_params[i, LOOP_YAW] = m.yaw
         else:
             m_type[i] = MOTION_RANDOM
             region = mo.region or world.bounds
-            m_params[i, :7] = (
-                mo.speed_mps,
-                math.radians(mo.turn_std_deg),
-                region[0],
-                region[1],
-                region[2],
-                region[3],
-                -1.0 if m.start is None else 1.0,
-            )
+            m_params[i, WALK_SPEED] = mo.speed_mps
+            m_params[i, WALK_TURN_STD] = math.radians(mo.turn_std_deg)
+            m_params[i, WALK_X0], m_params[i, WALK_Y0], m_params[i, WALK_X1], m_params[i, WALK_Y1] = region
+            m_params[i, WALK_HAS_START] = -1.0 if m.start is None else 1.0
             if m.start is not None:
                 m_wp[i, 0] = m.start
-            m_params[i, 7] = m.yaw
+            m_params[i, WALK_YAW] = m.yaw
 
     tiers, tmat = target_tiers(target)
     lidar_tier = -1
