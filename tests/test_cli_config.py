@@ -7,6 +7,7 @@ import pathlib
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from hybridnav.cli import main
@@ -65,3 +66,96 @@ def test_plan_command_prints_length_and_draws(tmp_path: pathlib.Path, capsys: py
     assert "length" in out and "expansions" in out and png.read_bytes()[:4] == b"\x89PNG"
     assert main(["plan", "--map", "map2", "--start", "1", "1", "--goal", "2", "2"]) == 2
     assert "lethal" in capsys.readouterr().err
+
+
+def test_evaluate_through_the_command_line(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "ev" / "nav.json"
+    argv = ["evaluate", "--method", "navigation", "--map", "map2", "--episodes", "2", "--workers", "1"]
+    assert main([*argv, "--seed", "3", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| navigation | map2 | 2 |" in text and f"wrote {out}" in text
+    summary = json.loads(out.read_text())
+    assert summary["episodes"] == 2 and summary["seed"] == 3 and summary["pose_source"] == "noisy"
+    episodes = json.loads(out.with_name("nav_episodes.json").read_text())
+    assert [e["seed"] for e in episodes] == [3, 4] and all(e["steps"] <= 500 for e in episodes)
+    assert out.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
+    # --max-steps truncates every episode there
+    assert main([*argv, "--max-steps", "5", "--json", str(out)]) == 0
+    capsys.readouterr()
+    assert [e["steps"] for e in json.loads(out.with_name("nav_episodes.json").read_text())] == [5, 5]
+    # options a method does not read, unknown methods and bad limits are one-line errors
+    assert main([*argv, "--slope", "0.5"]) == 2
+    assert "does not use the option(s) slope" in capsys.readouterr().err
+    assert main([*argv, "--detector", "onnx"]) == 2
+    assert "does not look for the target with a camera" in capsys.readouterr().err
+    assert main(["evaluate", "--method", "hybird", "--episodes", "1"]) == 2
+    assert "did you mean 'hybrid'" in capsys.readouterr().err
+    assert main([*argv, "--max-steps", "0"]) == 2
+    assert "--max-steps must be >= 1" in capsys.readouterr().err
+
+
+def test_evaluate_help_lists_every_method(capsys: pytest.CaptureFixture[str]) -> None:
+    from hybridnav.navigation.factory import METHODS
+
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name in METHODS:
+        assert f"{name} (" in text, name
+    assert "--max-steps" in text
+
+
+def test_the_hybrid_runs_on_a_map_without_a_policy_of_its_own(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    import logging
+
+    import numpy as np
+
+    res = 0.05
+    img = np.full((80, 120), 254, dtype=np.uint8)  # 6 m x 4 m, walled, with a pillar
+    img[:3], img[-3:], img[:, :3], img[:, -3:] = 0, 0, 0, 0
+    img[35:45, 55:65] = 0
+    (tmp_path / "shop.pgm").write_bytes(b"P5\n120 80\n255\n" + img.tobytes())
+    (tmp_path / "shop.yaml").write_text(f"image: shop.pgm\nresolution: {res}\norigin: [0.0, 0.0, 0.0]\n")
+    argv = ["evaluate", "--method", "hybrid", "--map", str(tmp_path / "shop.yaml"), "--episodes", "2"]
+    with caplog.at_level(logging.INFO, logger="hybridnav.navigation.factory"):
+        assert main([*argv, "--workers", "1", "--detector", "exact"]) == 0
+    assert "has no shipped policy; using the sac_bc policy of map3" in caplog.text
+    assert "| hybrid |" in capsys.readouterr().out
+
+
+def test_benchmark_and_record_through_the_command_line(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "t1"
+    argv = ["benchmark", "--maps", "map1", "--methods", "navigation", "bc", "--episodes", "1", "--workers", "1"]
+    assert main([*argv, "--max-steps", "60", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "Behavior cloning" in text and "(126)" in text  # the paper's navigation figure beside ours
+    rows = json.loads((out / "results.json").read_text())
+    assert [r["method"] for r in rows] == ["navigation", "bc"] and all(
+        r["env"]["task"]["max_steps"] == 60 for r in rows
+    )
+    demos = tmp_path / "demos.npz"
+    assert main(["record", "--expert", "navigator", "--episodes", "2", "--seed", "1", "--out", str(demos)]) == 0
+    assert "successful episodes" in capsys.readouterr().out
+    from hybridnav.learning.demos import Demonstrations
+
+    d = Demonstrations.load(demos)
+    assert len(d) > 20 and d.obs.shape[1] == 25 and np.abs(d.act).max() <= 1.0
+
+
+def test_train_through_the_command_line(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "bc.yaml"
+    cfg.write_text("demo_episodes: 3\nbc_iterations: 50\neval_episodes: 2\ntensorboard: false\n")
+    out = tmp_path / "run"
+    assert main(["train", "--method", "bc", "--map", "map1", "--config", str(cfg), "--out", str(out)]) == 0
+    assert "trained bc on map1 (24 beams)" in capsys.readouterr().out
+    from hybridnav.policy import NumpyPolicy
+
+    pol = NumpyPolicy.load(out / "policy.npz")
+    assert pol.obs_dim == 25 and pol.meta["method"] == "bc"
+    cfg.write_text("demo_episode: 3\n")
+    assert main(["train", "--method", "bc", "--config", str(cfg), "--out", str(out)]) == 2
+    assert "did you mean 'demo_episodes'" in capsys.readouterr().err

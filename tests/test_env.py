@@ -298,14 +298,23 @@ def test_sb3_vec_env_adapter() -> None:
 
 
 def test_sb3_can_learn_on_the_vector_env_for_a_few_steps() -> None:
+    import torch
     from stable_baselines3 import SAC
 
     from hybridnav.envs.sb3 import SB3VecEnv
 
     venv = SB3VecEnv(4, map="map1")
     model = SAC("MlpPolicy", venv, learning_starts=50, batch_size=32, seed=0, policy_kwargs={"net_arch": [32, 32]})
+    before = [p.detach().clone() for p in model.actor.parameters()]
     model.learn(total_timesteps=200)
-    assert model.num_timesteps >= 200
+    # 50 vector steps of 4 envs went into the buffer, with finite rewards and observations in the space
+    assert model.num_timesteps == 200 and model.replay_buffer.size() == 50
+    rb = model.replay_buffer
+    assert np.isfinite(rb.rewards[:50]).all() and (np.abs(rb.actions[:50]) <= 1.0).all()
+    assert venv.observation_space.contains(rb.observations[0, 0].astype(np.float32))
+    # and SAC took gradient steps that changed the actor
+    assert model._n_updates > 0
+    assert any(not torch.equal(a, b.detach()) for a, b in zip(before, model.actor.parameters(), strict=True))
 
 
 def _room_map(tmp_path: pathlib.Path, w_m: float = 8.0, h_m: float = 3.0) -> str:

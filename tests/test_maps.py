@@ -94,10 +94,30 @@ def test_unknown_world_key_names_close_matches() -> None:
 
 
 @pytest.mark.parametrize("name", available_maps())
-def test_builtin_maps_build_and_have_spawn_space(name: str) -> None:
+def test_builtin_maps_build_and_every_spawn_cell_fits_the_robot(name: str) -> None:
     world = load_map(name)
+    need = 0.105 + 0.05
     scene = build_scene(world, 0.105, TargetConfig(), 0.05, 0.17)
-    assert scene.spawn_cells.shape[0] > 100
+    cells, res = scene.spawn_cells, scene.spawn_res
+    assert cells.shape[0] > 100
+    S = (scene.boxes, scene.circles, scene.segs, scene.polys, scene.grid, scene.gmeta)
+    no_boxes, no_circles = np.zeros((0, 7)), np.zeros((0, 4))
+    rng = np.random.default_rng(0)
+    for x, y in cells[rng.choice(len(cells), size=min(300, len(cells)), replace=False)] + res / 2:
+        assert C.clearance(x, y, need, S, no_boxes, no_circles) >= need - 1e-9, (x, y)
+    x0, y0, x1, y1 = world.spawn_region or world.bounds
+    assert np.all((cells >= np.array([x0, y0]) - 1e-9) & (cells + res <= np.array([x1, y1]) + 1e-9))
+
+
+@pytest.mark.parametrize(
+    ("name", "free_m2"), [("map1", (4.7 - 0.31) ** 2), ("map2", (4.7 - 0.31) ** 2 - 4 * math.pi * 0.305**2)]
+)
+def test_spawn_space_of_the_paper_maps_is_their_free_area(name: str, free_m2: float) -> None:
+    # where a robot of radius 0.105 m with a 0.05 m margin can stand: the 4.7 m interior shrunk by 0.155 m on each
+    # side, less (map2) four discs of 0.15 + 0.155 m around the cylinders
+    scene = build_scene(load_map(name), 0.105, TargetConfig(), 0.05, 0.17)
+    area = scene.spawn_cells.shape[0] * scene.spawn_res**2
+    assert area == pytest.approx(free_m2, rel=0.03)
 
 
 def fan(scene: object, x: float, y: float, angles: np.ndarray) -> np.ndarray:
