@@ -167,23 +167,17 @@ class BatchSim:
             self.frames = np.zeros((n, cam.height, cam.width, 3), dtype=np.uint8)
         self._parallel = n >= PARALLEL_MIN_ENVS
         self._all = np.arange(n, dtype=np.int64)
+        self._bundle()
 
     # ------------------------------------------------------------------------------------------ kernel bundles
 
-    @property
-    def state(self) -> tuple[np.ndarray, ...]:
-        """The state arrays in the kernels' order (:data:`hybridnav.sim.batch.STATE`)."""
-        return tuple(getattr(self, name) for name in B.STATE)
-
-    @property
-    def sensed(self) -> tuple[np.ndarray, ...]:
-        """The sensed arrays in the kernels' order (:data:`hybridnav.sim.batch.SENSED`)."""
-        return tuple(getattr(self, name) for name in B.SENSED)
-
-    @property
-    def outcome(self) -> tuple[np.ndarray, ...]:
-        """The step-outcome arrays in the kernels' order (:data:`hybridnav.sim.batch.OUTCOME`)."""
-        return tuple(getattr(self, name) for name in B.OUTCOME)
+    def _bundle(self) -> None:
+        """The kernels' argument bundles: the state (:data:`hybridnav.sim.batch.STATE`), sensed
+        (:data:`~hybridnav.sim.batch.SENSED`) and outcome (:data:`~hybridnav.sim.batch.OUTCOME`) arrays, in the
+        kernels' order. They hold the very array objects, which are updated in place and never rebound."""
+        self.state = tuple(getattr(self, name) for name in B.STATE)
+        self.sensed = tuple(getattr(self, name) for name in B.SENSED)
+        self.outcome = tuple(getattr(self, name) for name in B.OUTCOME)
 
     # ------------------------------------------------------------------------------------------ episodes
 
