@@ -391,6 +391,7 @@ MAX_STEPS_HELP = (
 
 def build_parser() -> argparse.ArgumentParser:
     from hybridnav.navigation.factory import METHODS, methods_help
+    from hybridnav.robot import TURTLEBOT3_BURGER
 
     p = argparse.ArgumentParser(
         prog="hybridnav",
@@ -434,7 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--start", type=float, nargs=2, required=True, metavar=("X", "Y"), help="start (m, map frame)")
     pl.add_argument("--goal", type=float, nargs=2, required=True, metavar=("X", "Y"), help="goal (m, map frame)")
     pl.add_argument("--png", help="draw the costmap and the path into this PNG")
-    pl.add_argument("--radius", type=float, default=0.105, help="robot radius for the inscribed zone (m)")
+    pl.add_argument(
+        "--radius", type=float, default=TURTLEBOT3_BURGER.radius_m, help="robot radius for the inscribed zone (m)"
+    )
     pl.add_argument("--cost-multiplier", type=float, default=2.0, help="costmap weight of the step cost")
     pl.add_argument("--tolerance", type=float, default=0.0, help="goal tolerance (m)")
     pl.set_defaults(func=_cmd_plan)

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from hybridnav.config import ConfigError
+from hybridnav.robot import TURTLEBOT3_BURGER
 from hybridnav.sim import kernels as K
 from hybridnav.types import LaserScan, Pose2D
 from hybridnav.world.maps import WorldMap
@@ -40,7 +41,7 @@ class CostmapConfig:
     inflation_radius_m: float = 1.0
     cost_scaling_factor: float = 3.0
     #: the robot's inscribed radius (m); a circular robot's radius
-    inscribed_radius_m: float = 0.105
+    inscribed_radius_m: float = TURTLEBOT3_BURGER.radius_m
     #: LiDAR hits closer than this mark the obstacle layer (m)
     obstacle_range_m: float = 3.0
     #: rays clear the obstacle layer up to their hit or this range (m)

@@ -31,11 +31,13 @@ from hybridnav.config import ConfigError
 from hybridnav.planning.astar import densify
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from hybridnav.planning.heap import replace_root, sift_up
+from hybridnav.robot import TURTLEBOT3_BURGER
 from hybridnav.types import Pose2D, Twist
 
 SQRT2 = math.sqrt(2.0)
 UNREACHABLE = 1e9
 _NO_DYNAMIC = np.zeros((0, 5))
+_TB3 = TURTLEBOT3_BURGER.body
 
 #: the critics' weights vector of :func:`score_samples` (:meth:`DWAPlanner.weights`), by slot
 (
@@ -58,9 +60,10 @@ FORBID_TURN_LEFT, FORBID_TURN_RIGHT, FORBID_FORWARD, FORBID_BACKWARD, N_FORBID =
 class DWAConfig:
     """DWA parameters; defaults from the TurtleBot3 Burger configuration where it has them."""
 
-    max_vel_x_mps: float = 0.22
-    min_vel_x_mps: float = -0.22
-    max_vel_theta_radps: float = 2.5
+    #: the velocity limits and the radius below are the robot's (ClassicalNavigator sets them from its RobotConfig)
+    max_vel_x_mps: float = _TB3.max_v_mps
+    min_vel_x_mps: float = _TB3.min_v_mps
+    max_vel_theta_radps: float = _TB3.max_w_radps
     acc_lim_x_mps2: float = 2.5
     acc_lim_theta_radps2: float = 3.2
     vx_samples: int = 20
@@ -78,7 +81,7 @@ class DWAConfig:
     oscillation_reset_angle_rad: float = 0.2
     backward_penalty: float = 100.0
     #: the robot's radius for the moving-obstacle critic (m)
-    robot_radius_m: float = 0.105
+    robot_radius_m: float = _TB3.radius_m
     #: a rollout that meets a predicted moving obstacle costs this, scaled by how early it meets it
     dynamic_collision_cost: float = 500.0
     #: and one passing within ``dynamic_margin_m`` of one costs up to ``dynamic_scale``

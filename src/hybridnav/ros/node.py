@@ -13,7 +13,8 @@ Subscribes (names are ROS parameters, defaults for a TurtleBot3 / Limo):
 Publishes ``~cmd_topic`` (``/cmd_vel``, geometry_msgs/Twist) at ``~rate_hz`` (10), the mode (``~mode``,
 std_msgs/String) and the global path (``~path``, nav_msgs/Path). Other parameters: ``~method`` (hybrid,
 navigation, sac, sac_bc, bc), ``~policy`` (a policy file or a map name for a shipped policy; default
-``~policy_map``'s), ``~policy_map`` (map2: also gives the robot limits and LiDAR of that env),
+``~policy_map``'s), ``~policy_map`` (map2; its world's ``env_defaults`` may also describe the robot: limits,
+LiDAR, camera; TurtleBot3 Burger otherwise),
 ``~detector`` (threshold, onnx, onnx:PATH), ``~timeout_s`` (0.5), ``~stats_file``, ``~publish_on_scan`` (also
 publish as soon as each scan arrives, for the lowest latency).
 

@@ -220,13 +220,13 @@ def cast_fan(
             oy,
             dxs,
             dys,
-            boxes[b, 0],
-            boxes[b, 1],
-            boxes[b, 2],
-            boxes[b, 3],
-            boxes[b, 4],
-            boxes[b, 5],
-            int(boxes[b, 6]),
+            boxes[b, BOX_X],
+            boxes[b, BOX_Y],
+            boxes[b, BOX_COS],
+            boxes[b, BOX_SIN],
+            boxes[b, BOX_HALF_L],
+            boxes[b, BOX_HALF_W],
+            int(boxes[b, BOX_MAT]),
             dist,
             mat,
         )
@@ -236,21 +236,43 @@ def cast_fan(
             oy,
             dxs,
             dys,
-            dboxes[b, 0],
-            dboxes[b, 1],
-            dboxes[b, 2],
-            dboxes[b, 3],
-            dboxes[b, 4],
-            dboxes[b, 5],
-            int(dboxes[b, 6]),
+            dboxes[b, BOX_X],
+            dboxes[b, BOX_Y],
+            dboxes[b, BOX_COS],
+            dboxes[b, BOX_SIN],
+            dboxes[b, BOX_HALF_L],
+            dboxes[b, BOX_HALF_W],
+            int(dboxes[b, BOX_MAT]),
             dist,
             mat,
         )
     circles = S[1]
     for c in range(circles.shape[0]):
-        _fan_circle(ox, oy, dxs, dys, circles[c, 0], circles[c, 1], circles[c, 2], int(circles[c, 3]), dist, mat)
+        _fan_circle(
+            ox,
+            oy,
+            dxs,
+            dys,
+            circles[c, CIRCLE_X],
+            circles[c, CIRCLE_Y],
+            circles[c, CIRCLE_R],
+            int(circles[c, CIRCLE_MAT]),
+            dist,
+            mat,
+        )
     for c in range(dcircles.shape[0]):
-        _fan_circle(ox, oy, dxs, dys, dcircles[c, 0], dcircles[c, 1], dcircles[c, 2], int(dcircles[c, 3]), dist, mat)
+        _fan_circle(
+            ox,
+            oy,
+            dxs,
+            dys,
+            dcircles[c, CIRCLE_X],
+            dcircles[c, CIRCLE_Y],
+            dcircles[c, CIRCLE_R],
+            int(dcircles[c, CIRCLE_MAT]),
+            dist,
+            mat,
+        )
     segs = S[2]
     for q in range(segs.shape[0]):
         x0 = segs[q, 0]

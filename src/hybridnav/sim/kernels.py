@@ -22,6 +22,20 @@ from typing import Any
 import numpy as np
 from numba import njit, uint64
 
+from hybridnav.sim.layout import (
+    BOX_COS,
+    BOX_HALF_L,
+    BOX_HALF_W,
+    BOX_MAT,
+    BOX_SIN,
+    BOX_X,
+    BOX_Y,
+    CIRCLE_MAT,
+    CIRCLE_R,
+    CIRCLE_X,
+    CIRCLE_Y,
+)
+
 INF = np.inf
 
 # --------------------------------------------------------------------------------------------------------------
@@ -269,15 +283,26 @@ def cast_static(
     best = INF
     mat = -1
     for i in range(boxes.shape[0]):
-        t = ray_box(ox, oy, dx, dy, boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3], boxes[i, 4], boxes[i, 5])
+        t = ray_box(
+            ox,
+            oy,
+            dx,
+            dy,
+            boxes[i, BOX_X],
+            boxes[i, BOX_Y],
+            boxes[i, BOX_COS],
+            boxes[i, BOX_SIN],
+            boxes[i, BOX_HALF_L],
+            boxes[i, BOX_HALF_W],
+        )
         if t < best:
             best = t
-            mat = int(boxes[i, 6])
+            mat = int(boxes[i, BOX_MAT])
     for i in range(circles.shape[0]):
-        t = ray_circle(ox, oy, dx, dy, circles[i, 0], circles[i, 1], circles[i, 2])
+        t = ray_circle(ox, oy, dx, dy, circles[i, CIRCLE_X], circles[i, CIRCLE_Y], circles[i, CIRCLE_R])
         if t < best:
             best = t
-            mat = int(circles[i, 3])
+            mat = int(circles[i, CIRCLE_MAT])
     for i in range(segs.shape[0]):
         t = ray_segment(ox, oy, dx, dy, segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3])
         if t < best:
@@ -304,15 +329,26 @@ def cast_dynamic(
 ) -> tuple[float, int]:
     """Improve (best, mat) with one env's moving boxes (D, 7) and circles (D, 4)."""
     for i in range(dboxes.shape[0]):
-        t = ray_box(ox, oy, dx, dy, dboxes[i, 0], dboxes[i, 1], dboxes[i, 2], dboxes[i, 3], dboxes[i, 4], dboxes[i, 5])
+        t = ray_box(
+            ox,
+            oy,
+            dx,
+            dy,
+            dboxes[i, BOX_X],
+            dboxes[i, BOX_Y],
+            dboxes[i, BOX_COS],
+            dboxes[i, BOX_SIN],
+            dboxes[i, BOX_HALF_L],
+            dboxes[i, BOX_HALF_W],
+        )
         if t < best:
             best = t
-            mat = int(dboxes[i, 6])
+            mat = int(dboxes[i, BOX_MAT])
     for i in range(dcircles.shape[0]):
-        t = ray_circle(ox, oy, dx, dy, dcircles[i, 0], dcircles[i, 1], dcircles[i, 2])
+        t = ray_circle(ox, oy, dx, dy, dcircles[i, CIRCLE_X], dcircles[i, CIRCLE_Y], dcircles[i, CIRCLE_R])
         if t < best:
             best = t
-            mat = int(dcircles[i, 3])
+            mat = int(dcircles[i, CIRCLE_MAT])
     return best, mat
 
 
@@ -411,10 +447,19 @@ def static_clearance(
     """Distance from a point to the nearest static solid, 0 inside one; grids are searched to ``horizon``."""
     best = INF
     for i in range(boxes.shape[0]):
-        d = dist_point_box(px, py, boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3], boxes[i, 4], boxes[i, 5])
+        d = dist_point_box(
+            px,
+            py,
+            boxes[i, BOX_X],
+            boxes[i, BOX_Y],
+            boxes[i, BOX_COS],
+            boxes[i, BOX_SIN],
+            boxes[i, BOX_HALF_L],
+            boxes[i, BOX_HALF_W],
+        )
         best = min(best, d)
     for i in range(circles.shape[0]):
-        d = max(0.0, math.hypot(px - circles[i, 0], py - circles[i, 1]) - circles[i, 2])
+        d = max(0.0, math.hypot(px - circles[i, CIRCLE_X], py - circles[i, CIRCLE_Y]) - circles[i, CIRCLE_R])
         best = min(best, d)
     for i in range(segs.shape[0]):
         d = dist_point_segment(px, py, segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3])
@@ -431,10 +476,19 @@ def dynamic_clearance(px: float, py: float, dboxes: np.ndarray, dcircles: np.nda
     """Distance from a point to one env's nearest moving solid."""
     best = INF
     for i in range(dboxes.shape[0]):
-        d = dist_point_box(px, py, dboxes[i, 0], dboxes[i, 1], dboxes[i, 2], dboxes[i, 3], dboxes[i, 4], dboxes[i, 5])
+        d = dist_point_box(
+            px,
+            py,
+            dboxes[i, BOX_X],
+            dboxes[i, BOX_Y],
+            dboxes[i, BOX_COS],
+            dboxes[i, BOX_SIN],
+            dboxes[i, BOX_HALF_L],
+            dboxes[i, BOX_HALF_W],
+        )
         best = min(best, d)
     for i in range(dcircles.shape[0]):
-        d = max(0.0, math.hypot(px - dcircles[i, 0], py - dcircles[i, 1]) - dcircles[i, 2])
+        d = max(0.0, math.hypot(px - dcircles[i, CIRCLE_X], py - dcircles[i, CIRCLE_Y]) - dcircles[i, CIRCLE_R])
         best = min(best, d)
     return best
 
