@@ -48,7 +48,9 @@ def _fmt(summary: dict[str, Any], name: str, pct: bool = False) -> str:
         return "-"
     if pct:
         return f"{100 * v:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
-    return f"{v:.2f} [{lo:.2f}, {hi:.2f}]"
+    n = summary.get(name + "_n")
+    shown = f"{v:.2f} [{lo:.2f}, {hi:.2f}]"
+    return shown if n is None or n == summary.get("episodes") else f"{shown} (n={n})"
 
 
 def markdown_table(summaries: Sequence[dict[str, Any]]) -> str:

@@ -1,4 +1,5 @@
-"""Statistics of evaluated episodes: rates with Wilson intervals, means with t intervals, the evaluate summary."""
+"""Statistics of evaluated episodes: rates with Wilson intervals, means with percentile-bootstrap intervals (which
+stay within the range of the data: a time to goal never gets a negative bound), the evaluate summary."""
 
 from __future__ import annotations
 
@@ -55,13 +56,35 @@ def mean_interval(x: Sequence[float]) -> tuple[float, tuple[float, float]]:
     return m, (m - half, m + half)
 
 
+#: resamples of the percentile bootstrap (seeded: the same records give the same interval)
+BOOTSTRAP_RESAMPLES = 4000
+
+
+def bootstrap_interval(
+    x: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0
+) -> tuple[float, tuple[float, float]]:
+    """Mean and its 95% percentile-bootstrap interval (NaN when empty; the value itself for one sample). The
+    bounds are means of resamples, so they lie within [min(x), max(x)]."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.size == 0:
+        return math.nan, (math.nan, math.nan)
+    m = float(a.mean())
+    if a.size == 1 or float(a.min()) == float(a.max()):
+        return m, (m, m)
+    rng = np.random.default_rng(seed)
+    means = a[rng.integers(0, a.size, size=(resamples, a.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return m, (float(lo), float(hi))
+
+
 def summarize(
     method: str, map_name: str, records: Sequence[Episode], extra: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The evaluate JSON: one object with each metric and its ``<name>_ci95``.
+    """The evaluate JSON: one object with each metric, its ``<name>_ci95`` and its ``<name>_n`` (episodes it
+    averages over).
 
-    Rates (success, collision, timeout) over all episodes; mean reward and SPL over all episodes; time to goal and
-    path length over the successful ones."""
+    Rates (success, collision, timeout) over all episodes, with Wilson intervals; mean reward and SPL over all
+    episodes; time to goal and path length over the successful ones, with percentile-bootstrap intervals."""
     n = len(records)
     out: dict[str, Any] = {"method": method, "map": map_name, "episodes": n}
     for name, flag in (("success_rate", "success"), ("collision_rate", "collision"), ("timeout_rate", "timeout")):
@@ -75,9 +98,10 @@ def summarize(
         ("mean_path_length_m", [r.path_length_m for r in ok]),
         ("spl", [r.spl for r in records]),
     ):
-        m, ci = mean_interval(vals)
+        m, ci = bootstrap_interval(vals)
         out[name] = m
         out[name + "_ci95"] = list(ci)
+        out[name + "_n"] = len(vals)
     if extra:
         out.update(extra)
     return out
