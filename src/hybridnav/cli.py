@@ -164,6 +164,19 @@ def _env_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
     return {"task": {"max_steps": args.max_steps}}
 
 
+def _conditions(args: argparse.Namespace) -> Any:
+    """The evaluation conditions the flags describe (``--target-error SIGMA``: Gaussian, m per axis)."""
+    from hybridnav.conditions import IDEAL, Conditions, TargetError
+
+    if not args.target_error:
+        return IDEAL
+    if args.target_error < 0:
+        raise ValueError(f"--target-error must be >= 0 m, got {args.target_error}")
+    return Conditions(
+        name=f"target_error_{args.target_error:g}m", target_error=TargetError("gaussian", args.target_error)
+    )
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from hybridnav.eval.report import markdown_table, write_outputs
     from hybridnav.eval.runner import evaluate
@@ -188,6 +201,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         workers=args.workers,
         options=options,
         env_overrides=_env_overrides(args),
+        conditions=_conditions(args),
     )
     print(markdown_table([summary]), end="")
     if args.json:
@@ -282,6 +296,7 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
         workers=args.workers,
         detectors=args.detector,
         max_steps=args.max_steps,
+        conditions=_conditions(args),
     )
     print((pathlib.Path(args.out) / "table1.md").read_text(), end="")
     print(f"wrote {args.out}/table1.md, results.json, results.csv, bars.png, trajectories_<map>.png")
@@ -383,6 +398,10 @@ def _cmd_maps(args: argparse.Namespace) -> int:
     return 0
 
 
+TARGET_ERROR_HELP = (
+    "the map-based methods get the target's position with a Gaussian error of SIGMA m per axis, drawn per episode, "
+    "as when a person marks it on the map (default 0: exact; 0.15 is hybridnav.conditions' documented estimate)"
+)
 MAX_STEPS_HELP = (
     "episode limit in control steps (default: the map's: 500 on map1-3; elsewhere from each episode's shortest path: "
     "ceil((2 L / v_max + 30 s) / dt))"
@@ -474,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="localization for map-based methods (default: noisy)",
     )
     ev.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
+    ev.add_argument("--target-error", type=float, default=0.0, metavar="SIGMA", help=TARGET_ERROR_HELP)
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     ev.set_defaults(func=_cmd_evaluate)
 
@@ -534,6 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
         "adds a `hybrid [name]` column, e.g. --detector threshold onnx",
     )
     bm.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
+    bm.add_argument("--target-error", type=float, default=0.0, metavar="SIGMA", help=TARGET_ERROR_HELP)
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 

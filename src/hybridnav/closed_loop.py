@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.conditions import TargetError
 from hybridnav.envs.nav import NavEnv
 from hybridnav.navigation.base import Navigator
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
@@ -35,10 +36,44 @@ def observation(env: NavEnv, info: dict[str, Any]) -> NavObservation:
     )
 
 
-def start_episode(env: NavEnv, nav: Navigator, seed: int | None, rng: np.random.Generator) -> dict[str, Any]:
-    """Reset ``env`` with ``seed`` and aim ``nav`` at the episode's target (its map position); returns the info."""
+def marked_target(
+    env: NavEnv, target: np.ndarray, error: TargetError | None, rng: np.random.Generator | None
+) -> np.ndarray:
+    """The target position (x, y, map frame, m) as the map-based navigators are told it: ``target`` itself, or with
+    ``error`` drawn from ``rng`` until the marked point is on the map and off its static obstacles."""
+    target = np.asarray(target[:2], dtype=np.float64)
+    if error is None or not error.active:
+        return target.copy()
+    if rng is None:
+        raise ValueError("a target error needs a random generator")
+    from hybridnav.sim import core as C
+
+    sim = env.sim
+    x0, y0, x1, y1 = sim.world.bounds
+    no_boxes, no_circles = np.zeros((0, 7)), np.zeros((0, 4))
+    for _ in range(error.max_draws):
+        p: np.ndarray = target + error.offset(rng)
+        inside = x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+        if inside and C.clearance(p[0], p[1], error.clearance_m, sim.S, no_boxes, no_circles) >= error.clearance_m:
+            return p
+    return target.copy()
+
+
+def start_episode(
+    env: NavEnv,
+    nav: Navigator,
+    seed: int | None,
+    rng: np.random.Generator,
+    target_error: TargetError | None = None,
+    error_rng: np.random.Generator | None = None,
+) -> dict[str, Any]:
+    """Reset ``env`` with ``seed`` and aim ``nav`` at the episode's target as marked on the map (its true position,
+    or with ``target_error`` drawn from ``error_rng``); returns the info, with that position as
+    ``info["marked_goal"]``."""
     _, info = env.reset(seed=seed)
-    nav.reset((float(info["goal"][0]), float(info["goal"][1])), env.sim.world, rng)
+    marked = marked_target(env, info["goal"], target_error, error_rng)
+    info["marked_goal"] = marked
+    nav.reset((float(marked[0]), float(marked[1])), env.sim.world, rng)
     return info
 
 

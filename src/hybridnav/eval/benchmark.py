@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.eval.report import markdown_table
 from hybridnav.eval.runner import EpisodeRecord, evaluate
 from hybridnav.navigation.factory import options_for
@@ -51,12 +52,14 @@ def benchmark(
     progress: bool = True,
     detectors: Sequence[str] = ("threshold",),
     max_steps: int | None = None,
+    conditions: Conditions = IDEAL,
 ) -> list[dict[str, Any]]:
     """Run every method on every map; write the files listed in the module docstring; return the summaries.
 
     ``detectors`` (``--detector`` names): the first is the one every camera method uses; each further one adds
     a ``hybrid [NAME]`` column (the hybrid with that detector), e.g. ``("threshold", "onnx")``. ``max_steps``:
-    the episode limit in control steps (None: each map's, see :class:`~hybridnav.sim.config.TaskConfig`)."""
+    the episode limit in control steps (None: each map's, see :class:`~hybridnav.sim.config.TaskConfig`);
+    ``conditions``: what the map-based methods are told of the target (:mod:`hybridnav.conditions`)."""
     if not detectors:
         raise ValueError("benchmark needs at least one detector, e.g. ('threshold',)")
     out = pathlib.Path(out)
@@ -80,6 +83,7 @@ def benchmark(
             progress=progress,
             options=options_for(meth, {"detector": det, "pose": "noisy"}),
             env_overrides={"task": {"max_steps": max_steps}} if max_steps is not None else None,
+            conditions=conditions,
         )
         summary["column"] = col
         summary["detector"] = det

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.closed_loop import closed_loop_step, start_episode
+from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import ConfigError, to_dict
 from hybridnav.envs.nav import NavEnv
 from hybridnav.eval.stats import summarize
@@ -47,6 +48,8 @@ class EpisodeRecord:
     goal: list[float]
     modes: dict[str, float] = field(default_factory=dict)
     trajectory: list[list[float]] = field(default_factory=list)
+    #: the target position the map-based navigators were given (``goal`` + the conditions' target error)
+    marked_goal: list[float] = field(default_factory=list)
 
 
 def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
@@ -61,11 +64,27 @@ def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
     return sp.to_reach(start, goal, env.config.task.reach_radius_m)
 
 
-def run_episode(env: NavEnv, nav: Navigator, index: int, seed: int, keep_trajectory: bool = False) -> EpisodeRecord:
-    """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``)."""
-    info = start_episode(env, nav, seed + index, np.random.default_rng([seed, index]))
+def run_episode(
+    env: NavEnv,
+    nav: Navigator,
+    index: int,
+    seed: int,
+    keep_trajectory: bool = False,
+    conditions: Conditions = IDEAL,
+) -> EpisodeRecord:
+    """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``) under ``conditions``; the target
+    error comes from its own stream ``default_rng([seed, index, 1])``, so it leaves the pose noise unchanged."""
+    info = start_episode(
+        env,
+        nav,
+        seed + index,
+        np.random.default_rng([seed, index]),
+        conditions.target_error,
+        np.random.default_rng([seed, index, 1]),
+    )
     start = info["pose"].copy()
     goal = info["goal"].copy()
+    info_marked = info["marked_goal"]
     traj = [start.tolist()]
     total = 0.0
     modes: dict[str, int] = {}
@@ -101,6 +120,7 @@ def run_episode(env: NavEnv, nav: Navigator, index: int, seed: int, keep_traject
         goal=goal.tolist(),
         modes={k: v / steps for k, v in modes.items()},
         trajectory=traj if keep_trajectory else [],
+        marked_goal=[float(v) for v in info_marked],
     )
 
 
@@ -133,10 +153,11 @@ def make_env_and_navigator(
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOptions) -> None:
+def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOptions, conditions: Conditions) -> None:
     # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
     try:
         _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options)
+        _WORKER["conditions"] = conditions
     except Exception as e:
         _WORKER["error"] = e
 
@@ -145,7 +166,7 @@ def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
     if "error" in _WORKER:
         raise _WORKER["error"]
     index, seed, keep = job
-    return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep)
+    return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep, _WORKER["conditions"])
 
 
 def evaluate(
@@ -159,12 +180,14 @@ def evaluate(
     keep_trajectories: int = 9,
     progress: bool = True,
     options: NavigatorOptions | Mapping[str, Any] | None = None,
+    conditions: Conditions = IDEAL,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
     """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
 
     ``options``: the method's :class:`~hybridnav.navigation.factory.NavigatorOptions` (or a mapping of them);
     ``pose``, when given, overrides their pose source; ``env_overrides``: :class:`~hybridnav.sim.config.EnvConfig`
-    fields (e.g. ``{"task": {"max_steps": 1000}}``)."""
+    fields (e.g. ``{"task": {"max_steps": 1000}}``); ``conditions``: what the map-based methods are told of the
+    target (:mod:`hybridnav.conditions`)."""
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     opts = parse_options(options)
@@ -198,13 +221,13 @@ def evaluate(
         )
 
     if workers <= 1:
-        _init_worker(method, kw, opts)
+        _init_worker(method, kw, opts, conditions)
         for job in jobs:
             report(_work(job))
     else:
         # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
         ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, opts)) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, opts, conditions)) as pool:
             for rec in pool.imap_unordered(_work, jobs, chunksize=max(1, episodes // (8 * workers))):
                 report(rec)
     if progress:
@@ -221,6 +244,7 @@ def evaluate(
             "env": kw,
             "localization": _pose_params(opts.pose),
             "options": to_dict(opts),
+            "conditions": to_dict(conditions),
         },
     )
     return summary, records

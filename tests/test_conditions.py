@@ -1,0 +1,53 @@
+"""Evaluation conditions: the target position the map-based navigators are told, as a person would mark it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hybridnav.closed_loop import marked_target
+from hybridnav.conditions import Conditions, TargetError, paper_target_error
+from hybridnav.config import ConfigError
+from hybridnav.envs.nav import NavEnv
+from hybridnav.eval.runner import evaluate
+
+
+def test_the_marked_target_is_the_true_one_plus_an_error_off_the_obstacles() -> None:
+    env = NavEnv(map="map2")
+    true = np.array([1.0, 0.62])  # 0.47 m from a cylinder's centre: many draws would land on it
+    assert np.array_equal(marked_target(env, true, None, None), true)
+    assert np.array_equal(marked_target(env, true, TargetError(), np.random.default_rng(0)), true)
+    err = TargetError("gaussian", 0.3)
+    rng = np.random.default_rng(3)
+    marks = np.array([marked_target(env, true, err, rng) for _ in range(300)])
+    # the error has the configured size: 0.3 m per axis, and the marks avoid the cylinder at (1, 1)
+    d = marks - true
+    assert d.std(axis=0).min() > 0.24 and d.std(axis=0).max() < 0.36
+    assert np.all(np.hypot(marks[:, 0] - 1.0, marks[:, 1] - 1.0) >= 0.15 + 0.05 - 1e-9)
+    assert np.all(np.abs(marks) <= 2.5 - 0.075 - 0.05 + 1e-9)  # inside the walls
+    disc = np.array([marked_target(env, true, TargetError("disc", 0.2), rng) for _ in range(300)])
+    assert np.hypot(*(disc - true).T).max() <= 0.2 + 1e-12
+    # seeded
+    a = marked_target(env, true, err, np.random.default_rng(9))
+    assert np.array_equal(a, marked_target(env, true, err, np.random.default_rng(9)))
+    assert paper_target_error().size_m == 0.15 and paper_target_error().kind == "gaussian"
+    with pytest.raises(ConfigError, match="needs size_m > 0"):
+        TargetError("gaussian", 0.0)
+    with pytest.raises(ConfigError, match="finite"):
+        TargetError("gaussian", math.nan)
+
+
+def test_a_wrong_map_position_costs_the_map_based_navigator_but_success_is_the_true_target() -> None:
+    far = Conditions("far", TargetError("disc", 0.6))
+    ideal, recs0 = evaluate("navigation", "map2", 6, seed=40, workers=1, progress=False)
+    worse, recs = evaluate("navigation", "map2", 6, seed=40, workers=1, progress=False, conditions=far)
+    assert worse["conditions"]["target_error"]["size_m"] == 0.6 and ideal["conditions"]["name"] == "ideal"
+    for r0, r in zip(recs0, recs, strict=True):
+        assert r0.goal == r.goal and r0.marked_goal == r0.goal  # the same episodes; ideal marks the true target
+        assert 0 < math.dist(r.marked_goal, r.goal) <= 0.6 + 1e-9
+    assert worse["success_rate"] < ideal["success_rate"] == 1.0
+    # an episode that ends at a marked position far from the target is not a success: it times out there
+    off = [r for r in recs if math.dist(r.marked_goal, r.goal) > 0.45]
+    assert off and not any(r.success for r in off)
