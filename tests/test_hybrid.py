@@ -263,3 +263,79 @@ def test_detector_names_and_the_navigators_that_use_them() -> None:
     assert col is not None and abs(col - obs.target_column) < 0.05
     blind = TargetFinder(ThresholdDetector(min_red=256))  # sees nothing
     assert blind.column(obs) is None
+
+
+class _Tracking(_Fixed):
+    """A stand-in map-based navigator with a pose estimate, a goal, retargeting and a plausibility check."""
+
+    def __init__(self, mode: str = "navigate", blocked: tuple[float, float] | None = None) -> None:
+        super().__init__(Twist(0.1, 0.0), mode)
+        self.pose_estimate = Pose2D(0.0, 0.0, 0.0)
+        self.goal = (0.0, 0.0)
+        self.retargeted: list[tuple[float, float]] = []
+        self.blocked = blocked
+
+    def reset(self, goal: tuple[float, float], world: object, rng: np.random.Generator) -> None:
+        self.goal = goal
+
+    def retarget(self, goal: tuple[float, float]) -> None:
+        self.goal = goal
+        self.retargeted.append(goal)
+
+    def could_stand_at(self, xy: tuple[float, float], radius_m: float) -> bool:
+        return self.blocked is None or math.dist(xy, self.blocked) > 0.3
+
+
+def test_the_hybrid_aims_the_map_half_at_the_target_it_sees() -> None:
+    classical = _Tracking()
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(near_m=0.5))  # type: ignore[arg-type]
+    hyb.reset((1.5, 0.4), None, np.random.default_rng(0))  # type: ignore[arg-type]
+    # the camera sees the target 15 degrees to the left (column -0.5 of a 60-degree image), the LiDAR 1.2 m away
+    r = np.full(360, 3.0)
+    r[15] = 1.2
+    obs = NavObservation(scan=_scan(r), pose=Pose2D(0, 0, 0), target_column=-0.5)
+    m = hyb.measure_target(obs, -0.5)
+    assert m is not None and m == pytest.approx((1.3 * math.cos(math.radians(15)), 1.3 * math.sin(math.radians(15))))
+    for k in range(3):
+        hyb.act(obs)
+        assert len(classical.retargeted) == (1 if k == 2 else 0)  # from the third consistent measurement on
+    assert classical.goal == pytest.approx(m) and hyb.target_estimate == pytest.approx(m) and not hyb.using_policy
+    # far from where the map says (beyond track_gate_m), or where an obstacle stands: not the target
+    for marked, blocked in (((3.5, -2.0), None), ((1.5, 0.4), m)):
+        classical = _Tracking(blocked=blocked)
+        hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(near_m=0.5))  # type: ignore[arg-type]
+        hyb.reset(marked, None, np.random.default_rng(0))  # type: ignore[arg-type]
+        for _ in range(5):
+            hyb.act(obs)
+        assert classical.retargeted == [] and hyb.target_estimate is None
+
+
+def test_at_the_maps_target_position_without_the_target_in_view_the_hybrid_looks_around() -> None:
+    classical = _Tracking(mode="goal_reached")
+    hyb = HybridNavigator(_FixedPolicy(), classical)  # type: ignore[arg-type]
+    hyb.reset((0.0, 0.0), None, np.random.default_rng(0))  # type: ignore[arg-type]
+    cmd = hyb.act(NavObservation(scan=_scan(np.full(360, 2.0)), pose=Pose2D(0, 0, 0), target_column=None))
+    assert hyb.mode == "classical:search" and cmd == Twist(0.0, 1.0)
+    still = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(search_turn_radps=0.0))  # type: ignore[arg-type]
+    still.reset((0.0, 0.0), None, np.random.default_rng(0))  # type: ignore[arg-type]
+    assert still.act(NavObservation(scan=_scan(np.full(360, 2.0)), pose=Pose2D(0, 0, 0))).w == pytest.approx(0.0)
+
+
+def test_the_classical_navigator_retargets_and_knows_where_an_object_could_stand() -> None:
+    from hybridnav.config import ConfigError
+    from hybridnav.planning.navigator import ClassicalNavigator
+    from hybridnav.world.registry import load_map
+
+    world = load_map("map2")
+    nav = ClassicalNavigator(world)
+    nav.reset((1.5, -1.5), world, np.random.default_rng(0))
+    nav.path = np.zeros((2, 2))
+    nav.retarget((0.5, 0.5))
+    assert nav.goal == (0.5, 0.5) and nav.path is None  # re-planned on the next step
+    with pytest.raises(ConfigError, match="inside an obstacle"):
+        nav.retarget((1.0, 1.0))
+    assert nav.goal == (0.5, 0.5)
+    assert nav.could_stand_at((0.0, 0.0), 0.1) and not nav.could_stand_at((1.0, 1.2), 0.1)  # beside a cylinder
+    assert not nav.could_stand_at((9.0, 0.0), 0.1)
+    nav.dynamic = np.array([[0.0, 0.0, 0.0, 0.0, 0.15]])  # a tracked moving obstacle at the origin
+    assert not nav.could_stand_at((0.1, 0.0), 0.1) and nav.could_stand_at((0.6, 0.0), 0.1)

@@ -43,12 +43,39 @@ class HybridConfig:
     #: navigator's command is used this step instead. None: no shield
     shield_horizon_s: float | None = 1.0
     shield_margin_m: float = 0.05
+    #: aim the map-based half at where the camera and the LiDAR put the target (the detection's bearing, the LiDAR
+    #: range along it, the pose estimate), not only where the map says it is: the map position is approximate
+    track_target: bool = True
+    #: the estimate is the median of the last ``track_window`` measurements, used from ``track_min_obs`` on
+    track_window: int = 8
+    track_min_obs: int = 3
+    #: measurements farther than this are not used (m): the LiDAR's range along a bearing is less sure far away
+    track_max_range_m: float = 3.0
+    #: half-width (deg) of the LiDAR cone around the bearing that measures the target's distance for tracking:
+    #: narrow, so that an obstacle beside the line of sight is not taken for the target
+    track_cone_deg: float = 1.0
+    #: re-plan to the estimate when it is this far from the current goal (m)
+    retarget_m: float = 0.1
+    #: from the LiDAR return on the target's face to its centre (m): half the target's depth
+    target_half_depth_m: float = 0.1
+    #: measurements farther than this from where the map says the target is are not used (m): the map position is
+    #: approximate, not wrong (a LiDAR range along the bearing that meets an obstacle in front of the target is)
+    track_gate_m: float = 1.0
+    #: when the map-based half has arrived where the map says the target is and the camera does not see it, turn
+    #: on the spot at this rate (rad/s) to look for it; 0: stand still there, as the classical navigator does
+    search_turn_radps: float = 1.0
 
     def __post_init__(self) -> None:
         if self.seen_frames < 1 or self.lost_frames < 1:
             raise ValueError("hybrid: seen_frames and lost_frames must be >= 1")
         if self.near_m is not None and not self.near_m > 0:
             raise ValueError(f"hybrid: near_m must be > 0 or None, got {self.near_m}")
+        if self.track_window < 1 or not 1 <= self.track_min_obs <= self.track_window:
+            raise ValueError("hybrid: need 1 <= track_min_obs <= track_window")
+        if not (self.track_max_range_m > 0 and self.retarget_m >= 0 and self.target_half_depth_m >= 0):
+            raise ValueError("hybrid: track_max_range_m must be > 0, retarget_m and target_half_depth_m >= 0")
+        if not self.track_gate_m > 0:
+            raise ValueError(f"hybrid: track_gate_m must be > 0, got {self.track_gate_m}")
 
 
 class HybridNavigator:
@@ -77,6 +104,11 @@ class HybridNavigator:
         self._seen = 0
         self._lost = 0
         self.switches = 0
+        #: measured target positions (map frame, m), newest last, and the current estimate (None before enough)
+        self._measured: list[tuple[float, float]] = []
+        self._marked: tuple[float, float] | None = None
+        self.target_estimate: tuple[float, float] | None = None
+        self.retargets = 0
 
     @property
     def detector(self) -> Detector | None:
@@ -90,20 +122,66 @@ class HybridNavigator:
         self.using_policy = False
         self._seen = self._lost = 0
         self.switches = 0
+        self._measured = []
+        self._marked = (float(goal[0]), float(goal[1]))
+        self.target_estimate = None
+        self.retargets = 0
         self.mode = "classical"
 
     def target_column(self, obs: NavObservation) -> float | None:
         """The target's normalized image column this step, or None (see :class:`TargetFinder`)."""
         return self.finder.column(obs)
 
-    def target_range(self, obs: NavObservation, col: float) -> float:
-        """The LiDAR's distance (m) along the target's bearing (``col`` in [-1, 1], image right = robot right)."""
+    def target_range(self, obs: NavObservation, col: float, cone_deg: float | None = None) -> float:
+        """The LiDAR's distance (m) along the target's bearing (``col`` in [-1, 1], image right = robot right): the
+        nearest return within ``cone_deg`` (default ``range_cone_deg``) of it."""
         bearing = -col * self.hfov / 2.0
         a = np.asarray(obs.scan.angles, dtype=np.float64)
-        near = np.abs(np.angle(np.exp(1j * (a - bearing)))) <= np.radians(self.config.range_cone_deg)
+        cone = self.config.range_cone_deg if cone_deg is None else cone_deg
+        near = np.abs(np.angle(np.exp(1j * (a - bearing)))) <= np.radians(cone)
         r = np.asarray(obs.scan.ranges, dtype=np.float64)[near]
         r = r[np.isfinite(r) & (r >= obs.scan.range_min)]
         return float(r.min()) if r.size else float("inf")
+
+    def measure_target(self, obs: NavObservation, col: float) -> tuple[float, float] | None:
+        """Where the target is (map frame, m) by this detection: the bearing of image column ``col``, the LiDAR
+        range along it plus half the target's depth, from the map-based half's pose estimate; None when the LiDAR
+        has no return there within ``track_max_range_m`` or there is no pose estimate."""
+        pose = getattr(self.classical, "pose_estimate", None)
+        if pose is None:
+            return None
+        d = self.target_range(obs, col, self.config.track_cone_deg)
+        if not (np.isfinite(d) and d <= self.config.track_max_range_m):
+            return None
+        a = pose.theta - col * self.hfov / 2.0
+        r = d + self.config.target_half_depth_m
+        return (float(pose.x + r * np.cos(a)), float(pose.y + r * np.sin(a)))
+
+    def _track(self, obs: NavObservation, col: float) -> None:
+        """Add this frame's measurement; once there are enough, re-aim the map-based half at their median."""
+        m = self.measure_target(obs, col)
+        if m is None:
+            return
+        cfg = self.config
+        if self._marked is not None and np.hypot(m[0] - self._marked[0], m[1] - self._marked[1]) > cfg.track_gate_m:
+            return
+        plausible = getattr(self.classical, "could_stand_at", None)
+        if plausible is not None and not plausible(m, cfg.target_half_depth_m):
+            return  # on a static obstacle or a tracked moving one: the LiDAR met that, not the target
+        self._measured = [*self._measured[-(cfg.track_window - 1) :], m]
+        if len(self._measured) < cfg.track_min_obs:
+            return
+        est = np.median(np.asarray(self._measured), axis=0)
+        self.target_estimate = (float(est[0]), float(est[1]))
+        retarget = getattr(self.classical, "retarget", None)
+        goal = getattr(self.classical, "goal", None)
+        if retarget is None or goal is None or np.hypot(est[0] - goal[0], est[1] - goal[1]) < cfg.retarget_m:
+            return
+        try:
+            retarget(self.target_estimate)
+            self.retargets += 1
+        except ValueError:  # the estimate lies in an obstacle or off the map: keep the goal it has
+            log.debug("target estimate %s not on free map; goal kept", self.target_estimate)
 
     def safe(self, cmd: Twist, obs: NavObservation, col: float | None) -> bool:
         """Whether following ``cmd`` for the shield horizon keeps the robot clear of the current LiDAR returns."""
@@ -150,12 +228,18 @@ class HybridNavigator:
             self.switches += 1
             log.debug("t = %.1f s: %s drives", obs.time_s, "the policy" if self.using_policy else "the map")
         classical_cmd = self.classical.act(obs)
+        if col is not None and self.config.track_target:
+            self._track(obs, col)
         if self.using_policy:
             cmd = self.policy.act(replace(obs, target_column=col))
             self.mode = self.policy.mode
             if self.config.shield_horizon_s is not None and not self.safe(cmd, obs, col):
                 cmd = classical_cmd
                 self.mode = "classical:shield"
+        elif self.classical.mode == "goal_reached" and col is None and self.config.search_turn_radps:
+            # at the map's target position and the target is not in view: the position was wrong; look around
+            cmd = Twist(0.0, self.config.search_turn_radps)
+            self.mode = "classical:search"
         else:
             cmd = classical_cmd
             self.mode = f"classical:{self.classical.mode}"

@@ -151,6 +151,26 @@ class ClassicalNavigator:
         self.pose_source.reset(start or Pose2D(0.0, 0.0, 0.0), rng or np.random.default_rng(0))
         self._started = start is not None
 
+    def retarget(self, goal: tuple[float, float]) -> None:
+        """Drive to ``goal`` (x, y, map frame, m) from now on, keeping the costmap, the tracker and the pose
+        estimate (the hybrid calls this when the camera shows the target elsewhere than the map said). A goal off
+        the map or inside a static obstacle is a ``ConfigError``, and the old goal stays."""
+        g = (float(goal[0]), float(goal[1]))
+        self._check_goal(g)
+        self.goal = g
+        self.path = None  # plan to it on the next step
+
+    def could_stand_at(self, xy: tuple[float, float], radius_m: float) -> bool:
+        """Whether an object of ``radius_m`` could stand at ``xy`` (map frame, m): on the map, outside the static
+        map's inscribed zone, and clear of the moving obstacles tracked now."""
+        j, i = self._static.world_to_cell(xy[0], xy[1])
+        if not self._static.in_bounds(j, i):
+            return False
+        if int(self._static.cost_at(np.array([xy], dtype=np.float64))[0]) >= INSCRIBED:
+            return False
+        d = self.dynamic
+        return not (len(d) and np.any(np.hypot(d[:, 0] - xy[0], d[:, 1] - xy[1]) < d[:, 4] + radius_m))
+
     def act(self, obs: NavObservation) -> Twist:
         if not self._started:
             self.pose_source.reset(obs.pose, np.random.default_rng(0))
