@@ -51,3 +51,26 @@ def test_a_wrong_map_position_costs_the_map_based_navigator_but_success_is_the_t
     # an episode that ends at a marked position far from the target is not a success: it times out there
     off = [r for r in recs if math.dist(r.marked_goal, r.goal) > 0.45]
     assert off and not any(r.success for r in off)
+
+
+def test_the_target_error_experiment_writes_its_table_and_resumes(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from hybridnav.cli import main
+
+    out = tmp_path / "te"
+    argv = ["experiment", "target-error", "--maps", "map2", "--errors", "0", "0.4", "--methods", "navigation"]
+    argv += ["--episodes", "3", "--workers", "1", "--out", str(out)]
+    assert main(argv) == 0
+    assert "## map2" in capsys.readouterr().out
+    rows = json.loads((out / "results.json").read_text())
+    assert [(r["method"], r["target_error_m"]) for r in rows] == [("navigation", 0.0), ("navigation", 0.4)]
+    assert rows[0]["success_rate"] >= rows[1]["success_rate"] and rows[0]["episodes"] == 3
+    assert (out / "map2.png").read_bytes()[:4] == b"\x89PNG" and (out / "results.csv").exists()
+    cell = out / "cells" / "map2_navigation_0.4.json"
+    stamp = cell.stat().st_mtime_ns
+    assert main(argv) == 0  # a finished cell is read back, not run again
+    assert cell.stat().st_mtime_ns == stamp
+    bad = ["experiment", "target-error", "--maps", "map2", "--errors", "-1", "--episodes", "1", "--out", str(out)]
+    assert main(bad) == 2
+    assert "finite and >= 0" in capsys.readouterr().err

@@ -241,6 +241,22 @@ def _train_config(args: argparse.Namespace, cli: dict[str, Any]) -> Any:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
+    if args.experiment == "target-error":
+        from hybridnav.eval.target_error import target_error_experiment
+
+        target_error_experiment(
+            args.out,
+            args.maps,
+            args.errors,
+            args.methods,
+            args.episodes,
+            seed=args.seed,
+            workers=args.workers,
+            detector=args.detector,
+        )
+        print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
+        print(f"wrote {args.out}/results.csv, results.json, summary.md and one PNG per map")
+        return 0
     from hybridnav.learning.experiment import beams_experiment
 
     base = _train_config(args, {"steps": args.steps, "n_envs": args.n_envs})
@@ -558,8 +574,10 @@ def build_parser() -> argparse.ArgumentParser:
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 
-    ex = sub.add_parser("experiment", help="the paper's training experiments (LiDAR beams; SAC vs SAC+BC)")
-    exs = ex.add_subparsers(dest="experiment", metavar="EXPERIMENT")
+    ex = sub.add_parser(
+        "experiment", help="the paper's experiments: LiDAR beams and SAC vs SAC+BC; the target position's error"
+    )
+    exs = ex.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
     eb = exs.add_parser("beams", help="reward curves for each map x beams x method x seed (PNG + CSV)")
     eb.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
     eb.add_argument("--beams", nargs="+", type=int, default=[24, 50, 100])
@@ -570,6 +588,18 @@ def build_parser() -> argparse.ArgumentParser:
     eb.add_argument("--config", default=None, help="YAML of TrainConfig fields shared by every run")
     eb.add_argument("--out", default="runs/experiment_beams")
     eb.set_defaults(func=_cmd_experiment)
+    et = exs.add_parser(
+        "target-error", help="success and reward of navigation, hybrid and sac_bc against the target position's error"
+    )
+    et.add_argument("--maps", nargs="+", default=["map2", "map3"])
+    et.add_argument("--errors", nargs="+", type=float, default=[0.0, 0.1, 0.2, 0.3, 0.5], help="sigma per axis (m)")
+    et.add_argument("--methods", nargs="+", default=["navigation", "hybrid", "sac_bc"])
+    et.add_argument("--episodes", type=int, default=100)
+    et.add_argument("--seed", type=int, default=0)
+    et.add_argument("--workers", type=int, default=None)
+    et.add_argument("--detector", default="threshold", help="threshold (default), onnx, onnx:PATH, exact")
+    et.add_argument("--out", default="results/target_error")
+    et.set_defaults(func=_cmd_experiment)
 
     ros = sub.add_parser(
         "ros",
