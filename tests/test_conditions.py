@@ -74,3 +74,30 @@ def test_the_target_error_experiment_writes_its_table_and_resumes(tmp_path, caps
     bad = ["experiment", "target-error", "--maps", "map2", "--errors", "-1", "--episodes", "1", "--out", str(out)]
     assert main(bad) == 2
     assert "finite and >= 0" in capsys.readouterr().err
+
+
+def test_latency_delays_what_the_navigator_sees_and_when_its_commands_act() -> None:
+    from hybridnav.closed_loop import DelayLine
+    from hybridnav.conditions import Latency
+    from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+
+    scan = LaserScan(np.full(4, 1.0), np.arange(4) * np.pi / 2, 0.1, 3.5)
+    d = DelayLine(Latency(sense_steps=2, act_steps=1), np.random.default_rng(0))
+    seen, applied = [], []
+    for t in range(6):
+        obs = NavObservation(scan=scan, pose=Pose2D(float(t), 0.0), time_s=0.1 * t)
+        seen.append(d.sensed(obs).time_s)
+        applied.append(d.actuated(Twist(0.01 * (t + 1), 0.0)).v)
+    assert seen == pytest.approx([0.0, 0.0, 0.0, 0.1, 0.2, 0.3])  # two periods late (the first one until then)
+    assert applied == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04, 0.05])  # one period late, zero at first
+    jit = DelayLine(Latency(sense_steps=0, jitter_prob=1.0), np.random.default_rng(0))
+    lags = [jit.sensed(NavObservation(scan=scan, pose=Pose2D(0, 0), time_s=0.1 * t)).time_s for t in range(3)]
+    assert lags == pytest.approx([0.0, 0.0, 0.1])
+    with pytest.raises(ConfigError, match="jitter_prob"):
+        Latency(jitter_prob=2.0)
+    # in an evaluation: recorded, and it costs the classical navigator time on the same episodes
+    slow = Conditions("late", latency=Latency(sense_steps=2, act_steps=1))
+    fast, recs0 = evaluate("navigation", "map2", 4, seed=3, workers=1, progress=False)
+    late, recs = evaluate("navigation", "map2", 4, seed=3, workers=1, progress=False, conditions=slow)
+    assert late["conditions"]["latency"] == {"sense_steps": 2, "act_steps": 1, "jitter_prob": 0.0}
+    assert [r.steps for r in recs] != [r.steps for r in recs0]

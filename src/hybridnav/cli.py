@@ -165,16 +165,19 @@ def _env_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def _conditions(args: argparse.Namespace) -> Any:
-    """The evaluation conditions the flags describe (``--target-error SIGMA``: Gaussian, m per axis)."""
-    from hybridnav.conditions import IDEAL, Conditions, TargetError
+    """The evaluation conditions the flags describe (``--target-error SIGMA``: Gaussian, m per axis;
+    ``--latency SENSE ACT``: control periods)."""
+    from hybridnav.conditions import IDEAL, Conditions, Latency, TargetError
 
-    if not args.target_error:
+    sense, act = args.latency
+    if not args.target_error and not (sense or act):
         return IDEAL
     if args.target_error < 0:
         raise ValueError(f"--target-error must be >= 0 m, got {args.target_error}")
-    return Conditions(
-        name=f"target_error_{args.target_error:g}m", target_error=TargetError("gaussian", args.target_error)
-    )
+    error = TargetError("gaussian", args.target_error) if args.target_error else TargetError()
+    parts = [f"target_error_{args.target_error:g}m"] if args.target_error else []
+    parts += [f"latency_{sense}+{act}"] if sense or act else []
+    return Conditions(name="_".join(parts), target_error=error, latency=Latency(sense, act))
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -418,6 +421,10 @@ TARGET_ERROR_HELP = (
     "the map-based methods get the target's position with a Gaussian error of SIGMA m per axis, drawn per episode, "
     "as when a person marks it on the map (default 0: exact; 0.15 is hybridnav.conditions' documented estimate)"
 )
+LATENCY_HELP = (
+    "the navigator acts on observations SENSE control periods old and its commands reach the wheels ACT periods "
+    "later (default 0 0)"
+)
 MAX_STEPS_HELP = (
     "episode limit in control steps (default: the map's: 500 on map1-3; elsewhere from each episode's shortest path: "
     "ceil((2 L / v_max + 30 s) / dt))"
@@ -510,6 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
     ev.add_argument("--target-error", type=float, default=0.0, metavar="SIGMA", help=TARGET_ERROR_HELP)
+    ev.add_argument("--latency", type=int, nargs=2, default=[0, 0], metavar=("SENSE", "ACT"), help=LATENCY_HELP)
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     ev.set_defaults(func=_cmd_evaluate)
 
@@ -571,6 +579,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bm.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
     bm.add_argument("--target-error", type=float, default=0.0, metavar="SIGMA", help=TARGET_ERROR_HELP)
+    bm.add_argument("--latency", type=int, nargs=2, default=[0, 0], metavar=("SENSE", "ACT"), help=LATENCY_HELP)
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 

@@ -8,12 +8,13 @@ limits and turned into the env's normalized action (the inverse of the paper's E
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hybridnav.conditions import TargetError
+from hybridnav.conditions import Latency, TargetError
 from hybridnav.envs.nav import NavEnv
 from hybridnav.navigation.base import Navigator
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
@@ -77,11 +78,41 @@ def start_episode(
     return info
 
 
-def navigator_action(env: NavEnv, nav: Navigator, info: dict[str, Any]) -> tuple[np.ndarray, Twist]:
-    """The env action (float32 (2,), normalized) for ``nav``'s command this step, and the clamped command."""
+class DelayLine:
+    """The latency between the world and a navigator (:class:`~hybridnav.conditions.Latency`): observations go in
+    as they are taken and come out ``sense_steps`` (+1 with ``jitter_prob``) periods later; commands go in as the
+    navigator makes them and reach the wheels ``act_steps`` periods later (zero before the first one arrives)."""
+
+    def __init__(self, latency: Latency, rng: np.random.Generator) -> None:
+        self.latency = latency
+        self._rng = rng
+        self._seen: deque[NavObservation] = deque(maxlen=latency.sense_steps + 2)
+        self._commands: deque[Twist] = deque([Twist(0.0, 0.0)] * latency.act_steps)
+
+    def sensed(self, obs: NavObservation) -> NavObservation:
+        """The observation the navigator gets now, given the one just taken."""
+        self._seen.append(obs)
+        lag = self.latency.sense_steps
+        if self.latency.jitter_prob > 0 and self._rng.random() < self.latency.jitter_prob:
+            lag += 1
+        return self._seen[max(0, len(self._seen) - 1 - lag)]
+
+    def actuated(self, cmd: Twist) -> Twist:
+        """The command that reaches the wheels now, given the one just made."""
+        self._commands.append(cmd)
+        return self._commands.popleft()
+
+
+def navigator_action(
+    env: NavEnv, nav: Navigator, info: dict[str, Any], delay: DelayLine | None = None
+) -> tuple[np.ndarray, Twist]:
+    """The env action (float32 (2,), normalized) for ``nav``'s command this step, and the clamped command the
+    navigator made; with ``delay``, the navigator sees a late observation and its command arrives late."""
     body = env.config.robot
-    cmd = body.clamp(nav.act(observation(env, info)))
-    return body.to_action(cmd), cmd
+    obs = observation(env, info)
+    cmd = body.clamp(nav.act(delay.sensed(obs) if delay is not None else obs))
+    applied = delay.actuated(cmd) if delay is not None else cmd
+    return body.to_action(applied), cmd
 
 
 @dataclass(frozen=True)
@@ -96,9 +127,9 @@ class LoopStep:
     info: dict[str, Any]
 
 
-def closed_loop_step(env: NavEnv, nav: Navigator, info: dict[str, Any]) -> LoopStep:
-    """Ask ``nav`` for a command on the observation behind ``info``, step ``env`` with it."""
-    action, cmd = navigator_action(env, nav, info)
+def closed_loop_step(env: NavEnv, nav: Navigator, info: dict[str, Any], delay: DelayLine | None = None) -> LoopStep:
+    """Ask ``nav`` for a command on the observation behind ``info`` (through ``delay``, if any), step ``env``."""
+    action, cmd = navigator_action(env, nav, info, delay)
     mode = nav.mode
     _, reward, terminated, truncated, new_info = env.step(action)
     return LoopStep(cmd, mode, float(reward), bool(terminated), bool(truncated), new_info)

@@ -1,4 +1,5 @@
-"""The conditions a navigator is evaluated under, as data: what the map-based methods are told of the target.
+"""The conditions a navigator is evaluated under, as data: what the map-based methods are told of the target, and
+how late the navigator sees the world and acts on it.
 
 The paper's reason for the hybrid (sections 1 and 4.3.1): a map-based navigator "can only provide approximate
 coordinates of the target locations ... since the actual coordinates of the target locations are estimated
@@ -65,12 +66,37 @@ def paper_target_error() -> TargetError:
 
 
 @dataclass(frozen=True)
+class Latency:
+    """Delays between the world and the navigator, in whole control periods (0.1 s): the navigator acts on an
+    observation ``sense_steps`` periods old (LiDAR and camera transport, processing), and its command reaches the
+    wheels ``act_steps`` periods later (the base controller). With ``jitter_prob`` the observation of a period is
+    one period older still (a late scan). Zero by default, as in the paper's Gazebo training."""
+
+    sense_steps: int = 0
+    act_steps: int = 0
+    jitter_prob: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.sense_steps < 0 or self.act_steps < 0:
+            raise ConfigError(
+                f"latency: sense_steps and act_steps must be >= 0, got {self.sense_steps}, {self.act_steps}"
+            )
+        if not 0.0 <= self.jitter_prob <= 1.0:
+            raise ConfigError(f"latency: jitter_prob must be in [0, 1], got {self.jitter_prob}")
+
+    @property
+    def active(self) -> bool:
+        return self.sense_steps > 0 or self.act_steps > 0 or self.jitter_prob > 0
+
+
+@dataclass(frozen=True)
 class Conditions:
-    """Everything about an evaluation that is not the method: so far, the target position's error. Recorded in
-    every result JSON."""
+    """Everything about an evaluation that is not the method: the target position's error and the latency.
+    Recorded in every result JSON."""
 
     name: str = "ideal"
     target_error: TargetError = field(default_factory=TargetError)
+    latency: Latency = field(default_factory=Latency)
 
 
 #: today's conditions: the map-based methods get the target's exact position

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.closed_loop import closed_loop_step, start_episode
+from hybridnav.closed_loop import DelayLine, closed_loop_step, start_episode
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import ConfigError, to_dict
 from hybridnav.envs.nav import NavEnv
@@ -73,7 +73,8 @@ def run_episode(
     conditions: Conditions = IDEAL,
 ) -> EpisodeRecord:
     """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``) under ``conditions``; the target
-    error comes from its own stream ``default_rng([seed, index, 1])``, so it leaves the pose noise unchanged."""
+    error comes from its own stream ``default_rng([seed, index, 1])`` and the latency jitter from
+    ``default_rng([seed, index, 2])``, so they leave the pose noise unchanged."""
     info = start_episode(
         env,
         nav,
@@ -91,9 +92,11 @@ def run_episode(
     terminated = truncated = False
     steps = 0
     length = 0.0
+    lat = conditions.latency
+    delay = DelayLine(lat, np.random.default_rng([seed, index, 2])) if lat.active else None
     while not (terminated or truncated):
         prev = info["pose"]
-        st = closed_loop_step(env, nav, info)
+        st = closed_loop_step(env, nav, info, delay)
         info, terminated, truncated = st.info, st.terminated, st.truncated
         modes[st.mode] = modes.get(st.mode, 0) + 1
         total += st.reward
