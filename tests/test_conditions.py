@@ -101,3 +101,31 @@ def test_latency_delays_what_the_navigator_sees_and_when_its_commands_act() -> N
     late, recs = evaluate("navigation", "map2", 4, seed=3, workers=1, progress=False, conditions=slow)
     assert late["conditions"]["latency"] == {"sense_steps": 2, "act_steps": 1, "jitter_prob": 0.0}
     assert [r.steps for r in recs] != [r.steps for r in recs0]
+
+
+def test_the_slope_experiment_measures_oscillation(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from hybridnav.cli import main
+    from hybridnav.eval.runner import oscillation
+
+    # the measure itself: w alternating +-1 rad/s over 2 m changes sign 5 times (2.5 per m), |dw| = 2 each period
+    o = oscillation(np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0]), 2.0)
+    assert o == {"w_sign_changes_per_m": 2.5, "mean_abs_dw_radps": 2.0}
+    assert oscillation(np.array([0.5, 0.5, 0.01, 0.5]), 1.0)["w_sign_changes_per_m"] == 0.0  # dead band
+    out = tmp_path / "slope"
+    argv = ["experiment", "slope", "--slopes", "1", "0.25", "--episodes", "2", "--workers", "1", "--detector"]
+    assert main([*argv, "exact", "--out", str(out)]) == 0
+    assert "Tanh slope against oscillation" in capsys.readouterr().out
+    rows = json.loads((out / "results.json").read_text())
+    assert [(r["latency"][:4], r["slope"]) for r in rows] == [
+        ("none", 1.0),
+        ("none", 0.25),
+        ("2+1 ", 1.0),
+        ("2+1 ", 0.25),
+    ]
+    # a smaller slope turns more gently: the mean change of w per period falls
+    assert rows[1]["mean_abs_dw_radps"] < rows[0]["mean_abs_dw_radps"]
+    for name in ("trajectories.png", "trajectories_latency.png", "oscillation.png", "results.csv", "summary.md"):
+        assert (out / name).stat().st_size > 0, name
+    assert main([*argv, "exact", "--slopes", "1.5", "--out", str(out)]) == 2

@@ -260,6 +260,24 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
         print(f"wrote {args.out}/results.csv, results.json, summary.md and one PNG per map")
         return 0
+    if args.experiment == "slope":
+        from hybridnav.eval.slope import slope_experiment
+
+        slope_experiment(
+            args.out,
+            args.map,
+            args.slopes,
+            tuple(args.latency),
+            args.method,
+            args.episodes,
+            seed=args.seed,
+            workers=args.workers,
+            detector=args.detector,
+            policy=args.policy,
+        )
+        print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
+        print(f"wrote {args.out}/results.csv, results.json, summary.md, trajectories*.png, oscillation.png")
+        return 0
     from hybridnav.learning.experiment import beams_experiment
 
     base = _train_config(args, {"steps": args.steps, "n_envs": args.n_envs})
@@ -609,6 +627,20 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--detector", default="threshold", help="threshold (default), onnx, onnx:PATH, exact")
     et.add_argument("--out", default="results/target_error")
     et.set_defaults(func=_cmd_experiment)
+    es = exs.add_parser("slope", help="the paper's tanh slope factor against oscillation, with and without latency")
+    es.add_argument("--map", default="map1")
+    es.add_argument("--method", default="sac_bc", choices=["sac", "sac_bc", "bc"])
+    es.add_argument("--policy", default=None, help="a policy .npz (default: the shipped one of --map)")
+    es.add_argument("--slopes", nargs="+", type=float, default=[1.0, 0.75, 0.5, 0.25])
+    es.add_argument(
+        "--latency", type=int, nargs=2, default=[2, 1], metavar=("SENSE", "ACT"), help="the latency case (0 0: none)"
+    )
+    es.add_argument("--episodes", type=int, default=100)
+    es.add_argument("--seed", type=int, default=0)
+    es.add_argument("--workers", type=int, default=None)
+    es.add_argument("--detector", default="threshold", help="threshold (default), onnx, onnx:PATH, exact")
+    es.add_argument("--out", default="results/slope")
+    es.set_defaults(func=_cmd_experiment)
 
     ros = sub.add_parser(
         "ros",

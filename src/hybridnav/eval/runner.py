@@ -50,6 +50,10 @@ class EpisodeRecord:
     trajectory: list[list[float]] = field(default_factory=list)
     #: the target position the map-based navigators were given (``goal`` + the conditions' target error)
     marked_goal: list[float] = field(default_factory=list)
+    #: oscillation of the commanded turn rate: sign changes of w (|w| > 0.05 rad/s) per metre driven, and the mean
+    #: |w_t - w_(t-1)| (rad/s) per control period (the paper's Fig. 22-23 concern)
+    w_sign_changes_per_m: float = 0.0
+    mean_abs_dw_radps: float = 0.0
 
 
 def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
@@ -94,9 +98,11 @@ def run_episode(
     length = 0.0
     lat = conditions.latency
     delay = DelayLine(lat, np.random.default_rng([seed, index, 2])) if lat.active else None
+    ws: list[float] = []
     while not (terminated or truncated):
         prev = info["pose"]
         st = closed_loop_step(env, nav, info, delay)
+        ws.append(st.command.w)
         info, terminated, truncated = st.info, st.terminated, st.truncated
         modes[st.mode] = modes.get(st.mode, 0) + 1
         total += st.reward
@@ -124,7 +130,21 @@ def run_episode(
         modes={k: v / steps for k, v in modes.items()},
         trajectory=traj if keep_trajectory else [],
         marked_goal=[float(v) for v in info_marked],
+        **oscillation(np.asarray(ws), length),
     )
+
+
+def oscillation(w: np.ndarray, length_m: float, dead_band_radps: float = 0.05) -> dict[str, float]:
+    """How much a sequence of commanded turn rates ``w`` (rad/s, one per control period) oscillates over a drive of
+    ``length_m``: sign changes of w outside the dead band per metre, and the mean absolute change per period."""
+    if w.size < 2:
+        return {"w_sign_changes_per_m": 0.0, "mean_abs_dw_radps": 0.0}
+    signs = np.sign(w[np.abs(w) > dead_band_radps])
+    changes = int(np.count_nonzero(np.diff(signs))) if signs.size > 1 else 0
+    return {
+        "w_sign_changes_per_m": changes / length_m if length_m > 1e-6 else 0.0,
+        "mean_abs_dw_radps": float(np.mean(np.abs(np.diff(w)))),
+    }
 
 
 def env_kwargs_for(
