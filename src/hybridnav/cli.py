@@ -165,19 +165,12 @@ def _env_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def _conditions(args: argparse.Namespace) -> Any:
-    """The evaluation conditions the flags describe (``--target-error SIGMA``: Gaussian, m per axis;
-    ``--latency SENSE ACT``: control periods)."""
-    from hybridnav.conditions import IDEAL, Conditions, Latency, TargetError
+    """The evaluation conditions of ``--target-error SIGMA`` (Gaussian, m per axis) and ``--latency SENSE ACT``."""
+    from hybridnav.conditions import make_conditions
 
-    sense, act = args.latency
-    if not args.target_error and not (sense or act):
-        return IDEAL
     if args.target_error < 0:
         raise ValueError(f"--target-error must be >= 0 m, got {args.target_error}")
-    error = TargetError("gaussian", args.target_error) if args.target_error else TargetError()
-    parts = [f"target_error_{args.target_error:g}m"] if args.target_error else []
-    parts += [f"latency_{sense}+{act}"] if sense or act else []
-    return Conditions(name="_".join(parts), target_error=error, latency=Latency(sense, act))
+    return make_conditions(args.target_error, tuple(args.latency))
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:

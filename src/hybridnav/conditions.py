@@ -101,3 +101,17 @@ class Conditions:
 
 #: today's conditions: the map-based methods get the target's exact position
 IDEAL = Conditions()
+
+
+def make_conditions(target_error_m: float = 0.0, latency: tuple[int, int] = (0, 0)) -> Conditions:
+    """Conditions from the command-line knobs: a Gaussian target error of ``target_error_m`` per axis (0: exact)
+    and ``latency`` = (sense, act) control periods; :data:`IDEAL` when both are zero. The name says what is set."""
+    sense, act = latency
+    if not (math.isfinite(target_error_m) and target_error_m >= 0):
+        raise ConfigError(f"target error must be a finite number >= 0 m, got {target_error_m}")
+    if not target_error_m and not (sense or act):
+        return IDEAL
+    parts = [f"target_error_{target_error_m:g}m"] if target_error_m else []
+    parts += [f"latency_{sense}+{act}"] if sense or act else []
+    error = TargetError("gaussian", target_error_m) if target_error_m else TargetError()
+    return Conditions(name="_".join(parts), target_error=error, latency=Latency(sense, act))

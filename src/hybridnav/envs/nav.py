@@ -95,7 +95,10 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         self.render_mode = render_mode
         self._rngs: list[np.random.Generator] = []
         self._renderer: Any = None
-        self._paths: Any = None  # shortest paths on the map, for the step limits (built when first needed)
+        self._paths: Any = None  # shortest paths on the map (built when first needed)
+        #: each env's shortest path (m) from its start to the reach circle this episode, when the step limit needed
+        #: it (NaN otherwise)
+        self.path_m = np.full(num_envs, np.nan)
 
     # -------------------------------------------------------------------------------------------- API
 
@@ -114,6 +117,7 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             self.sim.keys[:] = [int(r.integers(0, 2**63 - 1)) for r in self._rngs]
             self.sim.episodes[:] = 0
         self.sim.reset_envs(np.ones(n, dtype=np.bool_))
+        self.path_m[:] = np.nan
         self.update_limits(np.arange(n))
         if self._renderer is not None:
             self._renderer.reset()
@@ -136,6 +140,7 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             infos["_final_info"] = done
             sim.episodes[done] += 1
             sim.reset_envs(done)
+            self.path_m[done] = np.nan
             self.update_limits(np.flatnonzero(done))
             if self._renderer is not None:
                 self._renderer.on_reset(np.flatnonzero(done))
@@ -149,15 +154,22 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         task = self.config.task
         if task.max_steps is not None or len(idx) == 0:
             return
+        sim = self.sim
+        paths = self.shortest_paths()
+        path_m = [paths.to_reach(sim.poses[i], sim.tgt[i, :2], task.reach_radius_m) for i in idx]
+        self.path_m[idx] = path_m
+        sim.set_limits(
+            idx, np.array([task.step_limit(m, self.config.robot.max_v_mps, self.config.dt_s) for m in path_m])
+        )
+
+    def shortest_paths(self) -> Any:
+        """The shortest-path planner of this env's static map and robot
+        (:class:`~hybridnav.planning.shortest.ShortestPaths`, built once)."""
         if self._paths is None:
             from hybridnav.planning.shortest import ShortestPaths
 
             self._paths = ShortestPaths(self.sim.world, self.config.robot.radius_m)
-        sim = self.sim
-        path_m = [self._paths.to_reach(sim.poses[i], sim.tgt[i, :2], task.reach_radius_m) for i in idx]
-        sim.set_limits(
-            idx, np.array([task.step_limit(m, self.config.robot.max_v_mps, self.config.dt_s) for m in path_m])
-        )
+        return self._paths
 
     def render(self) -> Any:
         """Top-down RGB view of env 0 (map, robot, rays, target, trail) with its camera frame inset."""
@@ -221,6 +233,7 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             if unknown:
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid: 'start', 'goal'")
             sim.place(0, options.get("start"), options.get("goal"))
+        self._vec.path_m[0] = np.nan
         self._vec.update_limits(np.zeros(1, dtype=np.int64))
         self._needs_reset = False
         if self._renderer is not None:
@@ -260,6 +273,8 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             episode_step=int(sim.steps[0]),
             step_limit=int(sim.limits[0]),
         )
+        if np.isfinite(self._vec.path_m[0]):  # known when the step limit came from it
+            info["shortest_path_m"] = float(self._vec.path_m[0])
         if sim.frames is not None:
             info["frame"] = sim.frames[0].copy()
         return info
@@ -276,6 +291,10 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             self._renderer.reset()
         frame: np.ndarray = self._renderer.draw(0)
         return frame
+
+    def shortest_paths(self) -> Any:
+        """The shortest-path planner of this env's static map and robot (shared with the step-limit rule)."""
+        return self._vec.shortest_paths()
 
     def camera_frame(self) -> np.ndarray:
         """The robot's camera frame (H, W, 3) uint8 now."""

@@ -58,14 +58,7 @@ class EpisodeRecord:
 
 def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
     """Length (m) of the shortest collision-free path from ``start`` to within the reach radius of ``goal``."""
-    from hybridnav.planning.shortest import ShortestPaths
-
-    key = "_spl_paths"
-    sp = getattr(env, key, None)
-    if sp is None:
-        sp = ShortestPaths(env.sim.world, env.config.robot.radius_m)
-        setattr(env, key, sp)
-    return sp.to_reach(start, goal, env.config.task.reach_radius_m)
+    return float(env.shortest_paths().to_reach(start, goal, env.config.task.reach_radius_m))
 
 
 def run_episode(
@@ -90,6 +83,7 @@ def run_episode(
     start = info["pose"].copy()
     goal = info["goal"].copy()
     info_marked = info["marked_goal"]
+    first_path_m = float(info.get("shortest_path_m", math.nan))
     traj = [start.tolist()]
     total = 0.0
     modes: dict[str, int] = {}
@@ -110,7 +104,8 @@ def run_episode(
         length += float(math.hypot(info["pose"][0] - prev[0], info["pose"][1] - prev[1]))
         if keep_trajectory:
             traj.append(info["pose"].tolist())
-    shortest = shortest_length(env, start, goal)
+    # the env has it already when the episode's step limit came from it
+    shortest = first_path_m if np.isfinite(first_path_m) else shortest_length(env, start, goal)
     success = bool(info["success"])
     spl = (shortest / max(length, shortest)) if success and shortest > 0 else (1.0 if success else 0.0)
     return EpisodeRecord(

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.conditions import Conditions, Latency
+from hybridnav.conditions import IDEAL, Conditions, make_conditions
 from hybridnav.eval.runner import EpisodeRecord, evaluate
 from hybridnav.eval.stats import bootstrap_interval
 from hybridnav.io import atomic_write_text
@@ -47,9 +47,9 @@ def slope_experiment(
         raise ValueError(f"slopes must be in (0, 1], got {list(slopes)}")
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cases: list[tuple[str, Conditions, dict[str, Any] | None]] = [("none", Conditions(), None)]
+    cases: list[tuple[str, Conditions, dict[str, Any] | None]] = [("none", IDEAL, None)]
     if any(latency):
-        lat = Conditions(name=f"latency_{latency[0]}+{latency[1]}", latency=Latency(*latency))
+        lat = make_conditions(latency=latency)
         cases.append((f"{latency[0]}+{latency[1]} periods, acceleration limits", lat, TB3_ACCELERATION))
     rows: list[dict[str, Any]] = []
     firsts: dict[tuple[str, float], EpisodeRecord] = {}

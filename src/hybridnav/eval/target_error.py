@@ -20,20 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.conditions import Conditions, TargetError
+from hybridnav.conditions import make_conditions
 from hybridnav.eval.runner import evaluate
 from hybridnav.io import atomic_write_text
 from hybridnav.navigation.factory import options_for
 
 DEFAULT_ERRORS = (0.0, 0.1, 0.2, 0.3, 0.5)
 DEFAULT_METHODS = ("navigation", "hybrid", "sac_bc")
-
-
-def conditions_for(sigma_m: float) -> Conditions:
-    """The conditions of one column: the exact position at 0, a Gaussian error of ``sigma_m`` per axis otherwise."""
-    if sigma_m == 0:
-        return Conditions()
-    return Conditions(name=f"target_error_{sigma_m:g}m", target_error=TargetError("gaussian", sigma_m))
 
 
 def target_error_experiment(
@@ -69,7 +62,7 @@ def target_error_experiment(
                 workers=workers,
                 progress=progress,
                 options=options_for(meth, {"detector": detector, "pose": "noisy"}),
-                conditions=conditions_for(e),
+                conditions=make_conditions(e),
             )
             atomic_write_text(path, json.dumps(summary, indent=1))
         rows.append({"map": m, "method": meth, "target_error_m": e, **_row(summary)})
