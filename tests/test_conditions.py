@@ -129,3 +129,67 @@ def test_the_slope_experiment_measures_oscillation(tmp_path, capsys) -> None:  #
     for name in ("trajectories.png", "trajectories_latency.png", "oscillation.png", "results.csv", "summary.md"):
         assert (out / name).stat().st_size > 0, name
     assert main([*argv, "exact", "--slopes", "1.5", "--out", str(out)]) == 2
+
+
+def test_named_conditions_and_the_knobs_that_change_them() -> None:
+    from hybridnav.closed_loop import apply_conditions
+    from hybridnav.conditions import IDEAL, TB3_ACCELERATION, make_conditions, named_conditions
+    from hybridnav.navigation.factory import NavigatorOptions
+
+    paper = named_conditions("paper")
+    assert paper.pose == "amcl" and paper.detector == "onnx" and paper.acceleration == TB3_ACCELERATION
+    assert paper.target_error == paper_target_error() and paper.latency.act_steps == 1
+    assert named_conditions("ideal") is IDEAL
+    with pytest.raises(ConfigError, match="did you mean 'paper'"):
+        named_conditions("papr")
+    assert make_conditions() is IDEAL and make_conditions(0.0, (0, 0)) is IDEAL
+    c = make_conditions(0.3, None, paper)
+    assert c.name == "paper+target_error_0.3m" and c.target_error.size_m == 0.3 and c.pose == "amcl"
+    assert make_conditions(None, (2, 1)).name == "latency_2+1"
+    # a method gets the parts it reads: the pose source and the detector, and every env the base's limits
+    opts, env = apply_conditions("navigation", NavigatorOptions(), None, paper)
+    assert opts.pose == "amcl" and opts.detector == "threshold"
+    assert env == {"robot": {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2}}
+    opts, env = apply_conditions("sac_bc", NavigatorOptions(), {"robot": {"radius_m": 0.2}}, paper)
+    assert opts.pose == "noisy" and opts.detector == "onnx" and env == {"robot": {"radius_m": 0.2}}
+    with pytest.raises(ConfigError, match="acceleration"):
+        Conditions(acceleration=(0.0, 1.0))
+
+
+def test_evaluate_under_paper_conditions_records_them(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from hybridnav.cli import main
+
+    out = tmp_path / "nav.json"
+    argv = ["evaluate", "--method", "navigation", "--map", "map2", "--episodes", "2", "--workers", "1"]
+    assert main([*argv, "--conditions", "paper", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["conditions"]["name"] == "paper" and s["options"]["pose"] == "amcl"
+    assert s["localization"]["name"] == "amcl" and s["env"]["robot"]["acc_lim_v_mps2"] == 2.5
+    assert s["conditions"]["latency"] == {"sense_steps": 1, "act_steps": 1, "jitter_prob": 0.2}
+    # an explicit flag changes one part and the name says so
+    assert main([*argv, "--conditions", "paper", "--pose", "noisy", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["options"]["pose"] == "noisy" and s["conditions"]["name"] == "paper+pose_noisy"
+    with pytest.raises(SystemExit):
+        main([*argv, "--conditions", "real"])
+    assert "invalid choice: 'real'" in capsys.readouterr().err
+
+
+def test_the_benchmark_table_names_its_conditions(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from hybridnav.conditions import named_conditions
+    from hybridnav.eval.benchmark import benchmark
+
+    cond = named_conditions("paper")
+    from dataclasses import replace
+
+    sums = benchmark(
+        tmp_path, ["map1"], ["navigation"], 2, workers=1, progress=False, conditions=replace(cond, detector="exact")
+    )
+    assert sums[0]["conditions"]["name"] == "paper" and sums[0]["options"]["pose"] == "amcl"
+    md = (tmp_path / "table1.md").read_text()
+    assert "Conditions: `paper` (target position gaussian 0.15 m, pose amcl" in md
+    assert json.loads((tmp_path / "results.json").read_text())[0]["conditions"]["acceleration"] == [2.5, 3.2]

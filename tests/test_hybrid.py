@@ -174,6 +174,23 @@ def test_the_shield_hands_an_unsafe_policy_command_to_the_map() -> None:
     assert hyb.mode == "policy"
 
 
+def test_the_shield_also_stops_the_policy_driving_into_a_moving_obstacle_that_is_coming() -> None:
+    classical = _Fixed(Twist(0.0, 1.0), "navigate")
+    classical.pose_estimate = Pose2D(1.0, 2.0, math.pi / 2)  # type: ignore[attr-defined]
+    # a cylinder 0.45 m to the right (map frame: the robot faces +y) that crosses its path at 0.3 m/s: within
+    # the shield's second the two meet
+    classical.dynamic = np.array([[1.45, 2.2, -0.3, 0.0, 0.15]])  # type: ignore[attr-defined]
+    cfg = HybridConfig(seen_frames=1, near_m=None, shield_horizon_s=1.0)
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=cfg)  # type: ignore[arg-type]
+    obs = NavObservation(scan=_scan(np.full(360, 3.0)), pose=Pose2D(1.0, 2.0, math.pi / 2), target_column=-0.9)
+    hyb.act(obs)
+    assert hyb.mode == "classical:shield"
+    # the same obstacle going away from the path: the policy drives
+    classical.dynamic = np.array([[1.45, 2.2, 0.3, 0.0, 0.15]])  # type: ignore[attr-defined]
+    hyb.act(obs)
+    assert hyb.mode == "policy"
+
+
 def test_bad_goals_and_policies_are_clear_errors(tmp_path: object) -> None:
     from hybridnav.config import ConfigError
     from hybridnav.navigation.factory import build_navigator

@@ -15,7 +15,7 @@ from hybridnav.eval.stats import bootstrap_interval, mean_interval, summarize, w
 from hybridnav.planning.costmap import Costmap
 from hybridnav.planning.localization import GroundTruthPose, NoisyPose, OdometryPose, make_pose_source
 from hybridnav.planning.tracker import ObstacleTracker
-from hybridnav.types import LaserScan, Pose2D, Twist
+from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 from hybridnav.world.registry import load_map
 
 
@@ -148,3 +148,22 @@ def test_summary_from_records_counts_outcomes() -> None:
     s = summarize("navigation", "map1", recs)
     assert (s["success_rate"], s["collision_rate"], s["timeout_rate"]) == (0.8, 0.1, 0.1)
     assert s["mean_reward"] == 45.0 and s["spl"] == 0.5
+
+
+def test_a_recovery_gives_way_to_the_dwa_when_a_moving_obstacle_is_coming() -> None:
+    from hybridnav.planning.navigator import ClassicalConfig, ClassicalNavigator
+
+    nav = ClassicalNavigator(load_map("map1"), ClassicalConfig(track_moving=False), GroundTruthPose())
+    nav.reset((1.5, 1.5), rng=np.random.default_rng(0), start=Pose2D(-1.0, -1.0, 0.0))
+    k = 360
+    scan = LaserScan(np.full(k, np.inf), np.arange(k) * 2 * np.pi / k, 0.12, 3.5)  # nothing near
+    obs = NavObservation(scan=scan, pose=Pose2D(-1.0, -1.0, 0.0))
+    nav._start_recovery(obs.pose, "test")
+    nav._start_recovery(obs.pose, "test")  # the second level: rotate in place, some 40 periods
+    assert nav.mode == "recovery:rotate" and len(nav._recovery) > 10
+    nav.dynamic = np.zeros((0, 5))
+    nav.act(obs)
+    assert nav._recovery and "recoveries_aborted" not in nav.stats  # nothing coming: it keeps rotating
+    nav.dynamic = np.array([[-0.4, -1.0, -0.3, 0.0, 0.15]])  # 0.6 m ahead, coming at 0.3 m/s
+    nav.act(obs)
+    assert not nav._recovery and nav.stats["recoveries_aborted"] == 1 and nav.mode == "navigate"

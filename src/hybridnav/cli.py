@@ -14,7 +14,11 @@ from typing import Any
 def _cmd_demo(args: argparse.Namespace) -> int:
     from hybridnav.demo import run_demo
 
-    for res in run_demo(maps=args.maps, seed=args.seed, out_dir=args.out, method=args.method, detector=args.detector):
+    conditions = _conditions(args)
+    detector = args.detector or conditions.detector or "threshold"
+    for res in run_demo(
+        maps=args.maps, seed=args.seed, out_dir=args.out, method=args.method, detector=detector, conditions=conditions
+    ):
         status = "reached the target" if res.reached else ("collided" if res.collided else "timed out")
         modes = ", ".join(f"{m} {100 * v:.0f}%" for m, v in res.modes.items())
         print(
@@ -28,6 +32,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what in ("astar", "dwa"):
         return _bench_planning(args)
+    if args.what == "localization":
+        from hybridnav.bench.localization import LOCALIZATION_MAPS, default_progress, run_localization_bench
+
+        recs = run_localization_bench(
+            tuple(args.maps or LOCALIZATION_MAPS), args.episodes, args.seed, args.quick, default_progress
+        )
+        print(file=sys.stderr)
+        for r in recs:
+            print(
+                "  " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()),
+                file=sys.stderr,
+            )
+        return _emit(recs, args)
     if args.what == "detect":
         from hybridnav.bench.detect import bench_detect
 
@@ -164,13 +181,26 @@ def _env_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
     return {"task": {"max_steps": args.max_steps}}
 
 
-def _conditions(args: argparse.Namespace) -> Any:
-    """The evaluation conditions of ``--target-error SIGMA`` (Gaussian, m per axis) and ``--latency SENSE ACT``."""
-    from hybridnav.conditions import make_conditions
+def _conditions(args: argparse.Namespace, knobs: bool = True) -> Any:
+    """The evaluation conditions: the named set of ``--conditions``, with ``--target-error SIGMA`` (Gaussian, m per
+    axis), ``--latency SENSE ACT``, ``--pose`` and ``--detector`` where they are given (and ``knobs``)."""
+    from hybridnav.conditions import make_conditions, named_conditions
 
-    if args.target_error < 0:
-        raise ValueError(f"--target-error must be >= 0 m, got {args.target_error}")
-    return make_conditions(args.target_error, tuple(args.latency))
+    base = named_conditions(args.conditions)
+    if not knobs:
+        return base
+    te = getattr(args, "target_error", None)
+    if te is not None and te < 0:
+        raise ValueError(f"--target-error must be >= 0 m, got {te}")
+    lat = getattr(args, "latency", None)
+    det = getattr(args, "detector", None)
+    return make_conditions(
+        te,
+        tuple(lat) if lat is not None else None,
+        base,
+        pose=getattr(args, "pose", None),
+        detector=det if isinstance(det, str) else None,
+    )
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -181,14 +211,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     options = _nav_options(args)
     spec = method_spec(args.method)
-    if "detector" in spec.reads:
-        options["detector"] = args.detector
-    elif args.detector != "threshold":
+    if args.detector is not None and "detector" not in spec.reads:
         raise ValueError(f"--detector: method {args.method!r} does not look for the target with a camera")
-    if "pose" in spec.reads:
-        options["pose"] = args.pose
-    elif args.pose != "noisy":
+    if args.pose is not None and "pose" not in spec.reads:
         raise ValueError(f"--pose: method {args.method!r} does not use a pose estimate (it drives from the sensors)")
+    if "detector" in spec.reads:
+        options["detector"] = args.detector or "threshold"
+    if "pose" in spec.reads:
+        options["pose"] = args.pose or "noisy"
     summary, records = evaluate(
         args.method,
         args.map,
@@ -236,7 +266,19 @@ def _train_config(args: argparse.Namespace, cli: dict[str, Any]) -> Any:
     return from_mapping(TrainConfig, {**extra, **{k: v for k, v in cli.items() if v is not None}})
 
 
+def _experiment_conditions(args: argparse.Namespace) -> tuple[Any, str]:
+    """The experiment's base conditions (``--conditions``) and detector (``--detector``, else the conditions')."""
+    from dataclasses import replace
+
+    cond = _conditions(args, knobs=False)
+    if args.detector is not None and cond.detector is not None:
+        cond = replace(cond, detector=args.detector)
+    return cond, args.detector or cond.detector or "threshold"
+
+
 def _cmd_experiment(args: argparse.Namespace) -> int:
+    if args.experiment in ("target-error", "slope"):
+        cond, detector = _experiment_conditions(args)
     if args.experiment == "target-error":
         from hybridnav.eval.target_error import target_error_experiment
 
@@ -248,7 +290,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             args.episodes,
             seed=args.seed,
             workers=args.workers,
-            detector=args.detector,
+            detector=detector,
+            conditions=cond,
         )
         print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
         print(f"wrote {args.out}/results.csv, results.json, summary.md and one PNG per map")
@@ -265,8 +308,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             args.episodes,
             seed=args.seed,
             workers=args.workers,
-            detector=args.detector,
+            detector=detector,
             policy=args.policy,
+            conditions=cond,
         )
         print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
         print(f"wrote {args.out}/results.csv, results.json, summary.md, trajectories*.png, oscillation.png")
@@ -428,13 +472,18 @@ def _cmd_maps(args: argparse.Namespace) -> int:
     return 0
 
 
+CONDITIONS_HELP = (
+    "a named set of conditions: ideal (default: the target's exact position, the noisy pose source, no latency) or "
+    "paper (the real robot's: the target marked by hand with 0.15 m error, AMCL, 1+1 periods of latency with "
+    "jitter, the TurtleBot3's acceleration limits, the shipped YOLO detector); the flags below change single parts"
+)
 TARGET_ERROR_HELP = (
     "the map-based methods get the target's position with a Gaussian error of SIGMA m per axis, drawn per episode, "
-    "as when a person marks it on the map (default 0: exact; 0.15 is hybridnav.conditions' documented estimate)"
+    "as when a person marks it on the map (default: the conditions'; 0: exact; 0.15 is the documented estimate)"
 )
 LATENCY_HELP = (
     "the navigator acts on observations SENSE control periods old and its commands reach the wheels ACT periods "
-    "later (default 0 0)"
+    "later (default: the conditions'; 0 0 under ideal)"
 )
 MAX_STEPS_HELP = (
     "episode limit in control steps (default: the map's: 500 on map1-3; elsewhere from each episode's shortest path: "
@@ -444,6 +493,7 @@ MAX_STEPS_HELP = (
 
 def build_parser() -> argparse.ArgumentParser:
     from hybridnav.navigation.factory import METHODS, methods_help
+    from hybridnav.planning.localization import POSE_SOURCES
     from hybridnav.robot import TURTLEBOT3_BURGER
 
     p = argparse.ArgumentParser(
@@ -463,18 +513,26 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--method", default="hybrid", help="navigator (default: hybrid; any `evaluate` method)")
     d.add_argument(
         "--detector",
-        default="threshold",
+        default=None,
         help="target detector: threshold (the paper's, default), onnx (the shipped YOLO-v7-tiny), onnx:PATH, exact",
     )
     d.add_argument("--seed", type=int, default=0, help="episode seed (default: 0)")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    d.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     d.set_defaults(func=_cmd_demo)
 
     b = sub.add_parser(
         "bench",
-        help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference), detect (latency)",
+        help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference), detect (latency), "
+        "localization (AMCL accuracy and update time)",
     )
-    b.add_argument("what", choices=["sim", "astar", "dwa", "detect"], help="what to time")
+    b.add_argument(
+        "what", choices=["sim", "astar", "dwa", "detect", "localization"], help="what to time (localization: AMCL)"
+    )
+    b.add_argument("--episodes", type=int, default=50, help="localization: episodes per map (default 50)")
+    b.add_argument(
+        "--maps", nargs="+", help="localization: maps (default: map1 map2 map3 turtlebot3_world aws_small_house)"
+    )
     b.add_argument("--data", help="astar: the Moving AI folder (default: tests/data/movingai of a source checkout)")
     b.add_argument("--queries", type=int, default=200, help="astar: queries per map (default 200)")
     b.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
@@ -514,7 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--map", default="map2", help="map name or file")
     ev.add_argument(
         "--detector",
-        default="threshold",
+        default=None,
         help="target detector: threshold (the paper's, default), onnx (the shipped YOLO-v7-tiny), onnx:PATH, exact",
     )
     ev.add_argument("--episodes", type=int, default=50)
@@ -522,13 +580,15 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     ev.add_argument(
         "--pose",
-        default="noisy",
-        choices=["noisy", "ground_truth", "odometry"],
-        help="localization for map-based methods (default: noisy)",
+        default=None,
+        choices=list(POSE_SOURCES),
+        help="localization for map-based methods: noisy (default), ground_truth, odometry (dead reckoning), "
+        "amcl (a particle filter on the LiDAR scan, Nav2 AMCL's model and defaults)",
     )
     ev.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
-    ev.add_argument("--target-error", type=float, default=0.0, metavar="SIGMA", help=TARGET_ERROR_HELP)
-    ev.add_argument("--latency", type=int, nargs=2, default=[0, 0], metavar=("SENSE", "ACT"), help=LATENCY_HELP)
+    ev.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
+    ev.add_argument("--target-error", type=float, default=None, metavar="SIGMA", help=TARGET_ERROR_HELP)
+    ev.add_argument("--latency", type=int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP)
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     ev.set_defaults(func=_cmd_evaluate)
 
@@ -584,13 +644,14 @@ def build_parser() -> argparse.ArgumentParser:
     bm.add_argument(
         "--detector",
         nargs="+",
-        default=["threshold"],
+        default=None,
         help="target detector(s) (threshold, onnx, onnx:PATH, exact): the first for every method; each further one "
         "adds a `hybrid [name]` column, e.g. --detector threshold onnx",
     )
     bm.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
-    bm.add_argument("--target-error", type=float, default=0.0, metavar="SIGMA", help=TARGET_ERROR_HELP)
-    bm.add_argument("--latency", type=int, nargs=2, default=[0, 0], metavar=("SENSE", "ACT"), help=LATENCY_HELP)
+    bm.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
+    bm.add_argument("--target-error", type=float, default=None, metavar="SIGMA", help=TARGET_ERROR_HELP)
+    bm.add_argument("--latency", type=int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP)
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 
@@ -617,7 +678,8 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--episodes", type=int, default=100)
     et.add_argument("--seed", type=int, default=0)
     et.add_argument("--workers", type=int, default=None)
-    et.add_argument("--detector", default="threshold", help="threshold (default), onnx, onnx:PATH, exact")
+    et.add_argument("--detector", default=None, help="threshold (default), onnx, onnx:PATH, exact")
+    et.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     et.add_argument("--out", default="results/target_error")
     et.set_defaults(func=_cmd_experiment)
     es = exs.add_parser("slope", help="the paper's tanh slope factor against oscillation, with and without latency")
@@ -631,7 +693,8 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--episodes", type=int, default=100)
     es.add_argument("--seed", type=int, default=0)
     es.add_argument("--workers", type=int, default=None)
-    es.add_argument("--detector", default="threshold", help="threshold (default), onnx, onnx:PATH, exact")
+    es.add_argument("--detector", default=None, help="threshold (default), onnx, onnx:PATH, exact")
+    es.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     es.add_argument("--out", default="results/slope")
     es.set_defaults(func=_cmd_experiment)
 

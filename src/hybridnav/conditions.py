@@ -17,8 +17,8 @@ itself a guess at its centre): each of those is of the order of 0.05-0.15 m, tog
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
 
@@ -91,27 +91,100 @@ class Latency:
 
 @dataclass(frozen=True)
 class Conditions:
-    """Everything about an evaluation that is not the method: the target position's error and the latency.
-    Recorded in every result JSON."""
+    """Everything about an evaluation that is not the method: the target position's error, the latency, how the
+    map-based methods localize, how the camera methods find the target, the robot's acceleration limits.
+    Recorded in every result JSON.
+
+    ``pose`` and ``detector`` (None: the method's options decide) apply to the methods that read them;
+    ``acceleration`` = (m/s^2, rad/s^2) limits of the simulated base (None: the map's, unlimited on map1-3)."""
 
     name: str = "ideal"
     target_error: TargetError = field(default_factory=TargetError)
     latency: Latency = field(default_factory=Latency)
+    pose: str | None = None
+    detector: str | None = None
+    acceleration: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.acceleration is not None and not all(math.isfinite(a) and a > 0 for a in self.acceleration):
+            raise ConfigError(f"conditions {self.name!r}: acceleration limits must be > 0, got {self.acceleration}")
+
+    def env_overrides(self) -> dict[str, Any]:
+        """The env fields these conditions set (the base's acceleration limits)."""
+        if self.acceleration is None:
+            return {}
+        return {"robot": {"acc_lim_v_mps2": self.acceleration[0], "acc_lim_w_radps2": self.acceleration[1]}}
 
 
 #: today's conditions: the map-based methods get the target's exact position
 IDEAL = Conditions()
 
+#: the TurtleBot3 Burger's acceleration limits (m/s^2, rad/s^2; its Nav2 DWB parameters)
+TB3_ACCELERATION = (2.5, 3.2)
 
-def make_conditions(target_error_m: float = 0.0, latency: tuple[int, int] = (0, 0)) -> Conditions:
-    """Conditions from the command-line knobs: a Gaussian target error of ``target_error_m`` per axis (0: exact)
-    and ``latency`` = (sense, act) control periods; :data:`IDEAL` when both are zero. The name says what is set."""
-    sense, act = latency
-    if not (math.isfinite(target_error_m) and target_error_m >= 0):
-        raise ConfigError(f"target error must be a finite number >= 0 m, got {target_error_m}")
-    if not target_error_m and not (sense or act):
-        return IDEAL
-    parts = [f"target_error_{target_error_m:g}m"] if target_error_m else []
-    parts += [f"latency_{sense}+{act}"] if sense or act else []
-    error = TargetError("gaussian", target_error_m) if target_error_m else TargetError()
-    return Conditions(name="_".join(parts), target_error=error, latency=Latency(sense, act))
+
+def paper_conditions() -> Conditions:
+    """The conditions of the paper's real robot (section 4.3): the target marked by hand (:func:`paper_target_error`,
+    0.15 m per axis), localization by AMCL on the LiDAR, one control period (0.1 s) from sensing to the navigator
+    plus one more, for a fifth of the periods, when a scan or frame comes late (LDS-01 at 5 Hz, YOLO on the
+    robot's computer), one period from command to wheels (the base controller), the TurtleBot3's acceleration
+    limits, and the shipped YOLO-v7-tiny detector (ONNX) on the camera frames."""
+    return Conditions(
+        name="paper",
+        target_error=paper_target_error(),
+        latency=Latency(sense_steps=1, act_steps=1, jitter_prob=0.2),
+        pose="amcl",
+        detector="onnx",
+        acceleration=TB3_ACCELERATION,
+    )
+
+
+#: the named sets of ``--conditions``
+NAMED_CONDITIONS = {"ideal": lambda: IDEAL, "paper": paper_conditions}
+
+
+def named_conditions(name: str) -> Conditions:
+    """``ideal`` (today's: exact target, noisy pose, no latency) or ``paper`` (:func:`paper_conditions`)."""
+    from hybridnav.config import unknown_name_message
+
+    if name not in NAMED_CONDITIONS:
+        raise ConfigError(unknown_name_message("conditions", name, NAMED_CONDITIONS))
+    return NAMED_CONDITIONS[name]()
+
+
+def make_conditions(
+    target_error_m: float | None = None,
+    latency: tuple[int, int] | None = None,
+    base: Conditions = IDEAL,
+    pose: str | None = None,
+    detector: str | None = None,
+) -> Conditions:
+    """``base`` with the command-line knobs that were given (None: keep the base's): a Gaussian target error of
+    ``target_error_m`` per axis (0: exact), ``latency`` = (sense, act) control periods (no jitter), the pose source
+    and the detector. The name is the base's with what was changed, e.g. ``paper+target_error_0.3m``;
+    :data:`IDEAL` stays ``ideal`` when nothing is set."""
+    parts = []
+    c = base
+    if target_error_m is not None:
+        if not (math.isfinite(target_error_m) and target_error_m >= 0):
+            raise ConfigError(f"target error must be a finite number >= 0 m, got {target_error_m}")
+        error = TargetError("gaussian", target_error_m) if target_error_m else TargetError()
+        if error != c.target_error:
+            c = replace(c, target_error=error)
+            parts.append(f"target_error_{target_error_m:g}m")
+    if latency is not None:
+        sense, act = latency
+        lat = Latency(sense, act)
+        if lat != c.latency:
+            c = replace(c, latency=lat)
+            parts.append(f"latency_{sense}+{act}")
+    if pose is not None and pose != c.pose:
+        c = replace(c, pose=pose)
+        parts.append(f"pose_{pose}")
+    if detector is not None and detector != c.detector:
+        c = replace(c, detector=detector)
+        parts.append(f"detector_{detector}")
+    if not parts:
+        return base
+    name = "_".join(parts) if base.name == "ideal" else base.name + "+" + "_".join(parts)
+    return replace(c, name=name)

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.conditions import IDEAL, Conditions
+
 log = logging.getLogger(__name__)
 
 
@@ -44,40 +46,58 @@ def run_demo(
     gif_every: int = 2,
     method: str = "hybrid",
     detector: str = "threshold",
+    conditions: Conditions = IDEAL,
 ) -> list[DemoResult]:
     """One episode per map; the first map's files are ``demo.gif`` / ``demo.png``, the others ``demo_<map>.*``.
-    ``detector``: a ``--detector`` name (:mod:`hybridnav.perception.detectors`)."""
+    ``detector``: a ``--detector`` name (:mod:`hybridnav.perception.detectors`); ``conditions``: what the
+    navigator is told and how late it sees and acts (:mod:`hybridnav.conditions`), recorded in demo.json."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for k, m in enumerate(maps):
         stem = "demo" if k == 0 else f"demo_{m}"
-        results.append(_episode(m, seed, out, stem, gif_every, method, detector))
-    (out / "demo.json").write_text(json.dumps([r.as_dict() for r in results], indent=2))
+        results.append(_episode(m, seed, out, stem, gif_every, method, detector, conditions))
+    from hybridnav.config import to_dict
+
+    payload = [{**r.as_dict(), "conditions": to_dict(conditions)} for r in results]
+    (out / "demo.json").write_text(json.dumps(payload, indent=2))
     return results
 
 
 def _episode(
-    map_name: str, seed: int, out: pathlib.Path, stem: str, gif_every: int, method: str, detector: str
+    map_name: str,
+    seed: int,
+    out: pathlib.Path,
+    stem: str,
+    gif_every: int,
+    method: str,
+    detector: str,
+    conditions: Conditions,
 ) -> DemoResult:
     import imageio.v2 as imageio
 
-    from hybridnav.closed_loop import closed_loop_step, start_episode
+    from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step, start_episode
     from hybridnav.eval.plots import plot_modes
     from hybridnav.eval.runner import env_kwargs_for, make_env_and_navigator
     from hybridnav.navigation.factory import options_for
 
     t0 = time.perf_counter()
-    options = options_for(method, {"detector": detector, "pose": "noisy"})
-    kw = {**env_kwargs_for(method, map_name, options=options), "frames": True}
+    options, overrides = apply_conditions(
+        method, options_for(method, {"detector": detector, "pose": "noisy"}), None, conditions
+    )
+    kw = {**env_kwargs_for(method, map_name, overrides, options), "frames": True}
     env, nav = make_env_and_navigator(method, kw, options, render_mode="rgb_array")
-    info = start_episode(env, nav, seed, np.random.default_rng(seed))
+    info = start_episode(
+        env, nav, seed, np.random.default_rng(seed), conditions.target_error, np.random.default_rng([seed, 1])
+    )
+    lat = conditions.latency
+    delay = DelayLine(lat, np.random.default_rng([seed, 2])) if lat.active else None
     frames = [_annotate(env.render(), "start")]
     poses = [info["pose"].copy()]
     modes: list[str] = []
     terminated = truncated = False
     while not (terminated or truncated):
-        st = closed_loop_step(env, nav, info)
+        st = closed_loop_step(env, nav, info, delay)
         info, terminated, truncated = st.info, st.terminated, st.truncated
         modes.append(st.mode)
         poses.append(info["pose"].copy())

@@ -16,6 +16,7 @@ import pathlib
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -50,7 +51,7 @@ def benchmark(
     seed: int = 0,
     workers: int | None = None,
     progress: bool = True,
-    detectors: Sequence[str] = ("threshold",),
+    detectors: Sequence[str] | None = None,
     max_steps: int | None = None,
     conditions: Conditions = IDEAL,
 ) -> list[dict[str, Any]]:
@@ -60,6 +61,8 @@ def benchmark(
     a ``hybrid [NAME]`` column (the hybrid with that detector), e.g. ``("threshold", "onnx")``. ``max_steps``:
     the episode limit in control steps (None: each map's, see :class:`~hybridnav.sim.config.TaskConfig`);
     ``conditions``: what the map-based methods are told of the target (:mod:`hybridnav.conditions`)."""
+    if detectors is None:
+        detectors = (conditions.detector or "threshold",)
     if not detectors:
         raise ValueError("benchmark needs at least one detector, e.g. ('threshold',)")
     out = pathlib.Path(out)
@@ -83,7 +86,8 @@ def benchmark(
             progress=progress,
             options=options_for(meth, {"detector": det, "pose": "noisy"}),
             env_overrides={"task": {"max_steps": max_steps}} if max_steps is not None else None,
-            conditions=conditions,
+            # the column's detector, also where the conditions name one
+            conditions=replace(conditions, detector=det) if conditions.detector is not None else conditions,
         )
         summary["column"] = col
         summary["detector"] = det
@@ -93,11 +97,27 @@ def benchmark(
             firsts.setdefault(m, {})[col] = kept[0]
     (out / "results.json").write_text(json.dumps(summaries, indent=1))
     _write_csv(summaries, out / "results.csv")
-    (out / "table1.md").write_text(table1_markdown(summaries, episodes, seed))
+    (out / "table1.md").write_text(table1_markdown(summaries, episodes, seed, conditions))
     _bars(summaries, maps, columns, out / "bars.png")
     for m, recs in firsts.items():
         _trajectories(m, recs, out / f"trajectories_{m}.png")
     return summaries
+
+
+def describe_conditions(c: Conditions) -> str:
+    """One line for a table: the conditions' name and what they set."""
+    te = c.target_error
+    parts = [
+        f"target position {'exact' if not te.active else f'{te.kind} {te.size_m:g} m'}",
+        f"pose {c.pose or 'noisy'}",
+        f"latency {c.latency.sense_steps}+{c.latency.act_steps} periods"
+        + (f" (+1 with p {c.latency.jitter_prob:g})" if c.latency.jitter_prob else ""),
+    ]
+    if c.acceleration is not None:
+        parts.append(f"acceleration limits {c.acceleration[0]:g} m/s^2, {c.acceleration[1]:g} rad/s^2")
+    if c.detector is not None:
+        parts.append(f"detector {c.detector}")
+    return f"`{c.name}` ({', '.join(parts)})"
 
 
 def column_name(method: str, detector: str) -> str:
@@ -114,7 +134,7 @@ def _title(column: str) -> str:
     return PAPER_NAMES.get(base, base) + (f" [{det}" if det else "")
 
 
-def table1_markdown(summaries: list[dict[str, Any]], episodes: int, seed: int) -> str:
+def table1_markdown(summaries: list[dict[str, Any]], episodes: int, seed: int, conditions: Conditions = IDEAL) -> str:
     by = {(s["map"], _column(s)): s for s in summaries}
     maps = list(dict.fromkeys(s["map"] for s in summaries))
     methods = [m for m in TABLE1_METHODS if any(_column(s) == m for s in summaries)]
@@ -124,6 +144,8 @@ def table1_markdown(summaries: list[dict[str, Any]], episodes: int, seed: int) -
         f"# Table 1: average reward per episode ({episodes} episodes per cell, seed {seed}; paper in parentheses)",
         "",
         f"Target detector: {', '.join(dets)} (a further one adds a `hybrid [name]` column).",
+        "",
+        f"Conditions: {describe_conditions(conditions)}.",
         "",
         "| map | " + " | ".join(_title(m) for m in methods) + " |",
         "|---|" + "---|" * len(methods),

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.closed_loop import DelayLine, closed_loop_step, start_episode
+from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step, start_episode
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import ConfigError, to_dict
 from hybridnav.envs.nav import NavEnv
@@ -211,6 +211,7 @@ def evaluate(
     opts = parse_options(options)
     if pose is not None and pose != opts.pose:
         opts = replace(opts, pose=pose)
+    opts, env_overrides = apply_conditions(method, opts, env_overrides, conditions)
     workers = workers if workers is not None else min(mp.cpu_count(), 8)
     if workers > 1 and opts.detector_threads is None and "detector_threads" in method_spec(method).reads:
         # one onnxruntime thread per worker process: no oversubscription
@@ -269,7 +270,6 @@ def evaluate(
 
 
 def _pose_params(pose: str) -> dict[str, Any]:
-    from hybridnav.planning.localization import make_pose_source
+    from hybridnav.planning.localization import pose_source_params
 
-    src = make_pose_source(pose)
-    return {"name": pose, **{k: v for k, v in vars(src).items() if not k.startswith("_")}}
+    return pose_source_params(pose)

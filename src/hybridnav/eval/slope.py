@@ -15,18 +15,18 @@ import json
 import pathlib
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from hybridnav.conditions import IDEAL, Conditions, make_conditions
+from hybridnav.conditions import IDEAL, TB3_ACCELERATION, Conditions, make_conditions
 from hybridnav.eval.runner import EpisodeRecord, evaluate
 from hybridnav.eval.stats import bootstrap_interval
 from hybridnav.io import atomic_write_text
 
 DEFAULT_SLOPES = (1.0, 0.75, 0.5, 0.25)
 #: the TurtleBot3 Burger's acceleration limits (its DWA configuration), on when latency is
-TB3_ACCELERATION = {"robot": {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2}}
 
 
 def slope_experiment(
@@ -41,19 +41,20 @@ def slope_experiment(
     detector: str = "threshold",
     policy: str | None = None,
     progress: bool = True,
+    conditions: Conditions = IDEAL,
 ) -> list[dict[str, Any]]:
     """Run every (latency, slope) cell and write the files listed in the module docstring; returns the rows."""
     if any(not 0.0 < s <= 1.0 for s in slopes):
         raise ValueError(f"slopes must be in (0, 1], got {list(slopes)}")
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cases: list[tuple[str, Conditions, dict[str, Any] | None]] = [("none", IDEAL, None)]
+    cases: list[tuple[str, Conditions]] = [("none" if conditions is IDEAL else conditions.name, conditions)]
     if any(latency):
-        lat = make_conditions(latency=latency)
-        cases.append((f"{latency[0]}+{latency[1]} periods, acceleration limits", lat, TB3_ACCELERATION))
+        lat = replace(make_conditions(latency=latency, base=conditions), acceleration=TB3_ACCELERATION)
+        cases.append((f"{latency[0]}+{latency[1]} periods, acceleration limits", lat))
     rows: list[dict[str, Any]] = []
     firsts: dict[tuple[str, float], EpisodeRecord] = {}
-    for label, cond, env_overrides in cases:
+    for label, cond in cases:
         for s in slopes:
             if progress:
                 print(f"{method} on {map_name}, slope {s:g}, latency {label}", file=sys.stderr)
@@ -69,7 +70,6 @@ def slope_experiment(
                 progress=progress,
                 options=opts,
                 conditions=cond,
-                env_overrides=env_overrides,
                 keep_trajectories=1,
             )
             firsts[(label, s)] = recs[0]

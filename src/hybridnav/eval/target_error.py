@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.conditions import make_conditions
+from hybridnav.conditions import IDEAL, Conditions, make_conditions
 from hybridnav.eval.runner import evaluate
 from hybridnav.io import atomic_write_text
 from hybridnav.navigation.factory import options_for
@@ -39,6 +39,7 @@ def target_error_experiment(
     workers: int | None = None,
     detector: str = "threshold",
     progress: bool = True,
+    conditions: Conditions = IDEAL,
 ) -> list[dict[str, Any]]:
     """Run (or read back) every cell and write the files listed in the module docstring; returns the rows."""
     if any(not (e >= 0 and np.isfinite(e)) for e in errors):
@@ -62,7 +63,7 @@ def target_error_experiment(
                 workers=workers,
                 progress=progress,
                 options=options_for(meth, {"detector": detector, "pose": "noisy"}),
-                conditions=make_conditions(e),
+                conditions=make_conditions(e, base=conditions),
             )
             atomic_write_text(path, json.dumps(summary, indent=1))
         rows.append({"map": m, "method": meth, "target_error_m": e, **_row(summary)})

@@ -50,7 +50,7 @@ class NavigatorOptions:
     the default in a field it does not read is an error (so a misplaced flag never passes silently)."""
 
     #: how the map-based methods estimate the pose: "noisy" (the evaluation default), "ground_truth" (also what a
-    #: robot's own localization gives), "odometry"
+    #: robot's own localization gives), "odometry", "amcl" (a particle filter on the scan, as on the robot)
     pose: str = "noisy"
     #: learned methods and the hybrid: a policy file, or the name of a paper map for its shipped policy; None: the
     #: shipped policy of the map driven on, or map3's on a map without one (:mod:`hybridnav.policy.shipped`)
@@ -138,7 +138,7 @@ def _classical(ctx: BuildContext) -> Navigator:
     from hybridnav.planning.localization import make_pose_source
     from hybridnav.planning.navigator import ClassicalNavigator
 
-    return ClassicalNavigator(ctx.world, pose_source=make_pose_source(ctx.options.pose), robot=ctx.robot)
+    return ClassicalNavigator(ctx.world, pose_source=make_pose_source(ctx.options.pose, ctx.world), robot=ctx.robot)
 
 
 def _detector(options: NavigatorOptions) -> Any:

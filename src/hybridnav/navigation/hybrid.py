@@ -197,15 +197,28 @@ class HybridNavigator:
                 tx, ty = (d + 0.1) * np.cos(b), (d + 0.1) * np.sin(b)
                 keep = np.hypot(px - tx, py - ty) > 0.3
                 px, py = px[keep], py[keep]
-        if px.size == 0:
-            return True
         t = np.linspace(0.1, horizon, max(1, int(round(horizon / 0.1))))
         if abs(cmd.w) < 1e-6:
             ax, ay = cmd.v * t, np.zeros_like(t)
         else:
             ax, ay = cmd.v / cmd.w * np.sin(cmd.w * t), cmd.v / cmd.w * (1.0 - np.cos(cmd.w * t))
-        dmin = np.min(np.hypot(ax[:, None] - px[None, :], ay[:, None] - py[None, :]))
-        return bool(dmin > self.radius + self.config.shield_margin_m)
+        seen = getattr(self.classical, "pose_estimate", None)
+        margin = self.radius + self.config.shield_margin_m
+        if px.size and np.min(np.hypot(ax[:, None] - px[None, :], ay[:, None] - py[None, :])) <= margin:
+            return False
+        # the moving obstacles the map half tracks, where they will be along the arc
+        dyn = getattr(self.classical, "dynamic", None)
+        if seen is None or dyn is None or len(dyn) == 0:
+            return True
+        c0, s0 = np.cos(seen.theta), np.sin(seen.theta)
+        rx = c0 * (dyn[:, 0] - seen.x) + s0 * (dyn[:, 1] - seen.y)
+        ry = -s0 * (dyn[:, 0] - seen.x) + c0 * (dyn[:, 1] - seen.y)
+        rvx = c0 * dyn[:, 2] + s0 * dyn[:, 3]
+        rvy = -s0 * dyn[:, 2] + c0 * dyn[:, 3]
+        ox = rx[None, :] + rvx[None, :] * t[:, None]
+        oy = ry[None, :] + rvy[None, :] * t[:, None]
+        gap = np.hypot(ax[:, None] - ox, ay[:, None] - oy) - dyn[None, :, 4]
+        return bool(np.min(gap) > margin)
 
     def act(self, obs: NavObservation) -> Twist:
         col = self.target_column(obs)

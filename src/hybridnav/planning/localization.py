@@ -13,15 +13,17 @@ from typing import Protocol
 
 import numpy as np
 
-from hybridnav.types import Pose2D, Twist
+from hybridnav.types import LaserScan, Pose2D, Twist
+from hybridnav.world.maps import WorldMap
 
 
 class PoseSource(Protocol):
-    """Turns the measured pose (ground truth in simulation) into the navigator's estimate."""
+    """Turns the measured pose (ground truth in simulation) into the navigator's estimate, each control period of
+    ``dt`` s; ``scan`` is that period's LiDAR scan (robot frame), which a localizer such as AMCL reads."""
 
     def reset(self, pose: Pose2D, rng: np.random.Generator) -> None: ...
 
-    def estimate(self, pose: Pose2D, velocity: Twist, dt: float) -> Pose2D: ...
+    def estimate(self, pose: Pose2D, velocity: Twist, dt: float, scan: LaserScan | None = None) -> Pose2D: ...
 
 
 class GroundTruthPose:
@@ -30,7 +32,7 @@ class GroundTruthPose:
     def reset(self, pose: Pose2D, rng: np.random.Generator) -> None:
         return None
 
-    def estimate(self, pose: Pose2D, velocity: Twist, dt: float) -> Pose2D:
+    def estimate(self, pose: Pose2D, velocity: Twist, dt: float, scan: LaserScan | None = None) -> Pose2D:
         return pose
 
 
@@ -53,7 +55,7 @@ class NoisyPose:
         self._rng = rng
         self._bias = np.zeros(3)
 
-    def estimate(self, pose: Pose2D, velocity: Twist, dt: float) -> Pose2D:
+    def estimate(self, pose: Pose2D, velocity: Twist, dt: float, scan: LaserScan | None = None) -> Pose2D:
         r = self._rng
         sq = math.sqrt(max(dt, 0.0))
         self._bias[:2] += r.normal(0.0, self.bias_walk_xy_m * sq, 2)
@@ -88,7 +90,7 @@ class OdometryPose:
         self._rng = rng
         self._est = pose.as_array()
 
-    def estimate(self, pose: Pose2D, velocity: Twist, dt: float) -> Pose2D:
+    def estimate(self, pose: Pose2D, velocity: Twist, dt: float, scan: LaserScan | None = None) -> Pose2D:
         v = velocity.v * (1.0 + self._rng.normal(0.0, self.slip_v))
         w = velocity.w * (1.0 + self._rng.normal(0.0, self.slip_w))
         x, y, th = self._est
@@ -103,14 +105,33 @@ class OdometryPose:
         return Pose2D.from_array(self._est)
 
 
-POSE_SOURCES = {"ground_truth": GroundTruthPose, "noisy": NoisyPose, "odometry": OdometryPose}
+POSE_SOURCES = ("ground_truth", "noisy", "odometry", "amcl")
 
 
-def make_pose_source(name: str) -> PoseSource:
-    """A pose source by name: ground_truth, noisy (the evaluation default), odometry."""
+def make_pose_source(name: str, world: WorldMap | None = None) -> PoseSource:
+    """A pose source by name: ground_truth, noisy (the evaluation default), odometry, amcl (a particle filter on
+    the scan against ``world``'s map, :mod:`hybridnav.planning.amcl`)."""
     from hybridnav.config import ConfigError, unknown_name_message
 
     if name not in POSE_SOURCES:
         raise ConfigError(unknown_name_message("pose source", name, POSE_SOURCES))
-    src: PoseSource = POSE_SOURCES[name]()
+    if name == "amcl":
+        if world is None:
+            raise ConfigError("pose source 'amcl' needs the map it localizes on")
+        from hybridnav.planning.amcl import AmclPose
+
+        return AmclPose(world)
+    src: PoseSource = {"ground_truth": GroundTruthPose, "noisy": NoisyPose, "odometry": OdometryPose}[name]()
     return src
+
+
+def pose_source_params(name: str) -> dict[str, object]:
+    """The named pose source's parameters, for result files."""
+    if name == "amcl":
+        from dataclasses import asdict
+
+        from hybridnav.planning.amcl import AmclConfig
+
+        return {"name": name, **asdict(AmclConfig())}
+    src = make_pose_source(name)
+    return {"name": name, **{k: v for k, v in vars(src).items() if not k.startswith("_")}}

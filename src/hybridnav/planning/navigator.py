@@ -53,6 +53,10 @@ class ClassicalConfig:
     #: the global planner avoids where tracked moving obstacles will be within this horizon (s)
     predict_for_planning_s: float = 2.0
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    #: a recovery (rotate, back up) is abandoned when a tracked moving obstacle would reach the robot within this
+    #: horizon (s) and margin (m): recoveries do not look, the DWA does
+    threat_horizon_s: float = 2.0
+    threat_margin_m: float = 0.1
     rotate_speed_radps: float = 1.5
     backup_speed_mps: float = -0.1
     backup_time_s: float = 1.0
@@ -119,6 +123,8 @@ class ClassicalNavigator:
         self._recovery_level = 0
         self._recovery: list[Twist] = []
         self.stats: dict[str, int] = {}
+        self._pose_rng = np.random.default_rng(0)
+        self._started = False
 
     # ------------------------------------------------------------------------------------------ Navigator API
 
@@ -148,8 +154,12 @@ class ClassicalNavigator:
         self._recovery = []
         self.mode = "navigate"
         self.stats = {"plans": 0, "plan_failures": 0, "recoveries": 0, "dwa_failures": 0}
-        self.pose_source.reset(start or Pose2D(0.0, 0.0, 0.0), rng or np.random.default_rng(0))
+        # the pose source starts at the first observation unless the start is given; either way it draws from
+        # this episode's generator
+        self._pose_rng = rng or np.random.default_rng(0)
         self._started = start is not None
+        if start is not None:
+            self.pose_source.reset(start, self._pose_rng)
 
     def retarget(self, goal: tuple[float, float]) -> None:
         """Drive to ``goal`` (x, y, map frame, m) from now on, keeping the costmap, the tracker and the pose
@@ -173,9 +183,9 @@ class ClassicalNavigator:
 
     def act(self, obs: NavObservation) -> Twist:
         if not self._started:
-            self.pose_source.reset(obs.pose, np.random.default_rng(0))
+            self.pose_source.reset(obs.pose, self._pose_rng)
             self._started = True
-        pose = self.pose_source.estimate(obs.pose, obs.velocity, self.dt)
+        pose = self.pose_source.estimate(obs.pose, obs.velocity, self.dt, obs.scan)
         self.pose_estimate = pose
         self._t = obs.time_s
         cfg = self.config
@@ -191,6 +201,9 @@ class ClassicalNavigator:
         if math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y) < cfg.xy_goal_tolerance_m:
             self.mode = "goal_reached"
             return Twist(0.0, 0.0)
+        if self._recovery and self._threatened(pose):
+            self._recovery = []  # a recovery is blind: let the DWA evade the moving obstacle that is coming
+            self.stats["recoveries_aborted"] = self.stats.get("recoveries_aborted", 0) + 1
         if self._recovery:
             return self._clamp(self._recovery.pop(0))
         if self._stuck(pose):
@@ -267,6 +280,19 @@ class ClassicalNavigator:
         dense = densify(keep, 0.5 * self.costmap.resolution)
         c = self.costmap.cost_at(dense[1:])  # the first point is where the (estimated) robot is
         return bool(np.any((c >= INSCRIBED) & (c != NO_INFORMATION)))
+
+    def _threatened(self, pose: Pose2D) -> bool:
+        """Whether a tracked moving obstacle is predicted to reach the robot where it stands within
+        ``threat_horizon_s`` (its radius + the robot's + ``threat_margin_m``)."""
+        d = self.dynamic
+        if not len(d):
+            return False
+        cfg = self.config
+        t = np.arange(0.0, cfg.threat_horizon_s + 1e-9, self.dt)
+        gx = d[None, :, 0] + t[:, None] * d[None, :, 2] - pose.x
+        gy = d[None, :, 1] + t[:, None] * d[None, :, 3] - pose.y
+        reach = d[None, :, 4] + self.robot.radius_m + cfg.threat_margin_m
+        return bool(np.any(np.hypot(gx, gy) < reach))
 
     def _stuck(self, pose: Pose2D) -> bool:
         cfg = self.config

@@ -133,3 +133,108 @@ def score_samples_reference(
                 total += weights[CRIT_DYN_SCALE] * (margin - clear) / margin
             out[k] = total
     return out
+
+
+# ---------------------------------------------------------------------------------------------- AMCL
+
+
+def motion_update_reference(
+    particles: np.ndarray, delta: tuple[float, float, float], noise: np.ndarray, alphas: tuple[float, ...]
+) -> np.ndarray:
+    """The odometry motion model (Probabilistic Robotics, Table 5.6, with AMCL's backward-driving rotation noise),
+    one particle at a time; returns the moved copy."""
+    rot1, trans, rot2 = delta
+    a1, a2, a3, a4 = alphas
+
+    def wrap(a: float) -> float:
+        return math.atan2(math.sin(a), math.cos(a))
+
+    r1n = min(abs(wrap(rot1)), abs(wrap(rot1 - math.pi)))
+    r2n = min(abs(wrap(rot2)), abs(wrap(rot2 - math.pi)))
+    out = particles.copy()
+    for k in range(len(out)):
+        r1h = rot1 - math.sqrt(a1 * r1n**2 + a2 * trans**2) * noise[k, 0]
+        th = trans - math.sqrt(a3 * trans**2 + a4 * r1n**2 + a4 * r2n**2) * noise[k, 1]
+        r2h = rot2 - math.sqrt(a1 * r2n**2 + a2 * trans**2) * noise[k, 2]
+        x, y, t = out[k]
+        out[k] = (x + th * math.cos(t + r1h), y + th * math.sin(t + r1h), wrap(t + r1h + r2h))
+    return out
+
+
+def likelihood_reference(
+    particle: np.ndarray,
+    ranges: np.ndarray,
+    angles: np.ndarray,
+    distance_m: np.ndarray,
+    origin: tuple[float, float],
+    resolution: float,
+    range_min: float,
+    range_max: float,
+    z_hit: float,
+    z_rand: float,
+    sigma_hit: float,
+    max_dist: float,
+) -> float:
+    """AMCL's likelihood-field factor of one particle: p = 1 + sum over beams with a return of pz^3, pz = z_hit
+    N(d; 0, sigma) (unnormalized) + z_rand / range_max, d the capped distance of the beam's end to an obstacle
+    (``distance_m`` per cell; off the map: ``max_dist``)."""
+    h, w = distance_m.shape
+    p = 1.0
+    for r, a in zip(ranges, angles, strict=True):
+        if not (math.isfinite(r) and range_min <= r < range_max):
+            continue
+        ex = particle[0] + r * math.cos(particle[2] + a)
+        ey = particle[1] + r * math.sin(particle[2] + a)
+        i = math.floor((ex - origin[0]) / resolution)
+        j = math.floor((ey - origin[1]) / resolution)
+        d = min(float(distance_m[j, i]), max_dist) if (0 <= i < w and 0 <= j < h) else max_dist
+        pz = z_hit * math.exp(-(d * d) / (2.0 * sigma_hit**2)) + z_rand / range_max
+        p += pz**3
+    return p
+
+
+def distance_reference(occupied: np.ndarray, resolution: float) -> np.ndarray:
+    """Distance (m) from each cell centre to the nearest occupied cell centre, by trying every occupied cell."""
+    occ = np.argwhere(occupied)
+    out = np.full(occupied.shape, math.inf)
+    for j in range(occupied.shape[0]):
+        for i in range(occupied.shape[1]):
+            for oj, oi in occ:
+                out[j, i] = min(out[j, i], math.hypot(float(j - oj), float(i - oi)) * resolution)
+    return out
+
+
+def low_variance_reference(weights: np.ndarray, m: int, u0: float) -> list[int]:
+    """Low-variance resampling as Probabilistic Robotics (Table 4.4) writes it: pointer k is (u0 + k) / m; it takes
+    the first particle whose cumulative weight reaches it."""
+    out = []
+    c = float(weights[0])
+    i = 0
+    for k in range(m):
+        u = (u0 + k) / m
+        while u > c and i < len(weights) - 1:
+            i += 1
+            c += float(weights[i])
+        out.append(i)
+    return out
+
+
+def kld_limit_reference(k: int, err: float, z: float, n_min: int, n_max: int) -> int:
+    """Fox's KLD bound in the Wilson-Hilferty form AMCL uses, clamped to [n_min, n_max]; k <= 1 -> n_max."""
+    if k <= 1:
+        return n_max
+    n = math.ceil((k - 1) / (2 * err) * (1 - 2 / (9 * (k - 1)) + math.sqrt(2 / (9 * (k - 1))) * z) ** 3)
+    return min(max(n, n_min), n_max)
+
+
+def kld_count_reference(
+    samples: np.ndarray, bin_xy: float, bin_theta: float, err: float, z: float, n_min: int, n_max: int
+) -> int:
+    """How many of ``samples`` KLD sampling keeps: add them in order to a set of histogram bins until the count
+    exceeds the bound for the bins seen (AMCL's loop)."""
+    bins: set[tuple[int, int, int]] = set()
+    for t, (x, y, th) in enumerate(samples):
+        bins.add((math.floor(x / bin_xy), math.floor(y / bin_xy), math.floor(th / bin_theta)))
+        if t + 1 >= n_max or t + 1 > kld_limit_reference(len(bins), err, z, n_min, n_max):
+            return t + 1
+    return len(samples)
