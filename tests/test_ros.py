@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from types import SimpleNamespace as Msg
 from typing import Any
 
@@ -70,6 +71,44 @@ def test_scan_image_pose_and_grid_conversions() -> None:
     assert g.data[0, 1] == 100 and g.data[2, 3] == -1 and g.data[1, 1] == 0 and g.origin == pytest.approx((-1, 2, 0))
     with pytest.raises(convert.MessageError, match="holds 11 cells"):
         convert.grid_from_msg(Msg(info=info, data=[0] * 11))
+
+
+def test_builtin_localization_finds_map_to_odom_while_the_node_drives_the_robot() -> None:
+    from hybridnav.closed_loop import observation
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.planning.amcl import compose, inverse
+    from hybridnav.ros.node import NavigatorCore, NodeParams
+    from hybridnav.types import Pose2D, Twist
+
+    env = NavEnv(map="map2", lidar={"beams": 360})
+    _, info = env.reset(seed=4)
+    start = Pose2D.from_array(info["pose"])
+    truth = np.array([0.3, -0.2, 0.1])  # map -> odom: where the robot's odometry frame lies in the map
+    params = NodeParams(method="navigation", world="map2", localization="builtin")
+    core = NavigatorCore(replace(params, initial_x=start.x, initial_y=start.y, initial_yaw=start.theta))
+    core.on_goal(float(info["goal"][0]), float(info["goal"][1]))
+    core.on_map_to_odom(Pose2D(5.0, 5.0, 0.0))  # an external transform is ignored
+    errors = []
+    for k in range(300):
+        t = 0.1 * k
+        o = observation(env, info)
+        odom = Pose2D.from_array(compose(inverse(truth), o.pose.as_array()))
+        core.on_odom(odom, o.velocity, t)
+        core.on_scan(o.scan, t)
+        cmd = core.step(t)
+        est = core.pose()
+        assert est is not None
+        errors.append(math.hypot(est.x - o.pose.x, est.y - o.pose.y))
+        _, _, term, trunc, info = env.step(env.config.robot.to_action(Twist(cmd.v, cmd.w)))
+        if term or trunc:
+            break
+    assert info["success"], info
+    assert core.localizer is not None and core.localizer.updates > 5
+    m = core.map_to_odom
+    assert math.hypot(m.x - truth[0], m.y - truth[1]) < 0.1 and abs(m.theta - truth[2]) < 0.1
+    assert np.median(errors) < 0.08
+    with pytest.raises(ValueError, match="localization"):
+        NavigatorCore(NodeParams(method="navigation", world="map2", localization="amcl"))
 
 
 def test_the_node_core_stops_on_stale_data_and_at_the_goal() -> None:

@@ -461,6 +461,13 @@ class AmclPose:
         self.update_times_s = []
         self._set_estimate()
 
+    def start(self, map_pose: Pose2D, odom_pose: Pose2D, rng: np.random.Generator) -> None:
+        """Start on a robot: particles around ``map_pose`` (the initial pose, map frame), and the odometry read
+        from then on as increments of ``odom_pose`` (odom frame) and the poses passed to :meth:`estimate` after it.
+        With ``odom_slip`` = ``odom_scale_sigma`` = 0 the increments are taken as they are."""
+        self.reset(map_pose, rng)
+        self._true_prev = odom_pose.as_array()
+
     def estimate(self, pose: Pose2D, velocity: Twist, dt: float, scan: LaserScan | None = None) -> Pose2D:
         """The pose in the map frame after this control period: odometry moves it, the filter updates on ``scan``
         when the odometry has moved enough (or on the first scan)."""

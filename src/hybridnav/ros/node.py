@@ -18,6 +18,11 @@ LiDAR, camera; TurtleBot3 Burger otherwise),
 ``~detector`` (threshold, onnx, onnx:PATH), ``~timeout_s`` (0.5), ``~stats_file``, ``~publish_on_scan`` (also
 publish as soon as each scan arrives, for the lowest latency).
 
+Localization: ``~localization`` = ``external`` (default: ``map -> odom`` from /tf) or ``builtin`` (hybridnav's AMCL
+on /scan, /odom and the map, Nav2 AMCL's model and defaults; it starts around ``~initial_x``, ``~initial_y``,
+``~initial_yaw`` or the pose on ``/initialpose`` and broadcasts ``map -> odom`` on /tf each tick), for a robot that
+has no localization of its own.
+
 Safety: zero velocity whenever the scan or the pose is older than ``~timeout_s`` (the watchdog), before a goal
 and a map arrive, and once the goal is reached; every command is clamped to the robot's limits; shutdown
 publishes a zero Twist; a malformed message is logged and dropped.
@@ -63,6 +68,13 @@ class NodeParams:
     #: also compute and publish a command as soon as each scan arrives (the timer then only fills gaps, e.g.
     #: the watchdog's zeros when the scan stops): latency = compute time instead of up to one timer period
     publish_on_scan: bool = False
+    #: "external": the map -> odom transform comes from /tf (AMCL, a SLAM node); "builtin": this node localizes
+    #: with hybridnav's AMCL on /scan, /odom and the map, and broadcasts map -> odom itself
+    localization: str = "external"
+    #: builtin localization: the initial pose in the map frame (m, rad), until one arrives on /initialpose
+    initial_x: float = 0.0
+    initial_y: float = 0.0
+    initial_yaw: float = 0.0
 
     @classmethod
     def from_ros(cls, rospy: Any) -> NodeParams:
@@ -116,6 +128,12 @@ class NavigatorCore:
         self._used: _Stamped | None = None
         self._counted: _Stamped | None = None
         self._active = False
+        if p.localization not in ("external", "builtin"):
+            raise ValueError(f"~localization must be 'external' or 'builtin', got {p.localization!r}")
+        self.localizer: Any = None
+        self._localized_world: WorldMap | None = None
+        self._localized_scan: _Stamped | None = None
+        self.initial_pose = Pose2D(p.initial_x, p.initial_y, p.initial_yaw)
 
     # ---- inputs
     def on_scan(self, scan: LaserScan, t: float, wall: float = 0.0) -> None:
@@ -126,7 +144,33 @@ class NavigatorCore:
         self.odom = _Stamped((pose, velocity), t)
 
     def on_map_to_odom(self, tf: Pose2D) -> None:
-        self.map_to_odom = tf
+        if self.params.localization == "external":
+            self.map_to_odom = tf
+
+    def on_initial_pose(self, pose: Pose2D) -> None:
+        """A new initial pose (map frame): builtin localization starts again around it."""
+        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta)):
+            raise convert.MessageError(f"initial pose {pose} is not finite")
+        self.initial_pose = pose
+        self.localizer = None
+
+    def localize(self) -> None:
+        """Builtin localization: feed the newest scan (once) and odometry to AMCL and keep its map -> odom."""
+        if self.params.localization != "builtin" or self.world is None or self.odom is None or self.scan is None:
+            return
+        from hybridnav.planning.amcl import AmclConfig, AmclPose, compose, inverse
+
+        odom_pose, velocity = self.odom.value
+        if self.localizer is None or self._localized_world is not self.world:
+            self.localizer = AmclPose(self.world, AmclConfig(odom_slip=0.0, odom_scale_sigma=0.0))
+            self.localizer.start(self.initial_pose, odom_pose, self._rng)
+            self._localized_world = self.world
+        if self.scan is self._localized_scan:
+            return
+        self._localized_scan = self.scan
+        est = self.localizer.estimate(odom_pose, velocity, 1.0 / self.params.rate_hz, self.scan.value)
+        m = compose(est.as_array(), inverse(odom_pose.as_array()))
+        self.map_to_odom = Pose2D(float(m[0]), float(m[1]), float(m[2]))
 
     def on_image(self, frame: np.ndarray, t: float) -> None:
         self.image = _Stamped(frame, t)
@@ -163,6 +207,7 @@ class NavigatorCore:
 
     def _step(self, now: float) -> Twist:
         p = self.params
+        self.localize()
         if self.goal is None:
             self.mode = "idle: no goal"
             return Twist(0.0, 0.0)
@@ -260,7 +305,13 @@ def run_node(argv: list[str] | None = None) -> int:
     def on_odom(msg: Any) -> None:
         core.on_odom(convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg), now())
 
+    def on_initialpose(msg: Any) -> None:
+        core.on_initial_pose(convert.pose_from_msg(msg.pose.pose))
+        rospy.loginfo(f"hybridnav: initial pose {core.initial_pose}")
+
     def on_tf(msg: Any) -> None:
+        if params.localization == "builtin":
+            return
         for t in msg.transforms:
             if t.header.frame_id.lstrip("/") == params.map_frame and t.child_frame_id.lstrip("/") == "odom":
                 q = t.transform.rotation
@@ -284,6 +335,11 @@ def run_node(argv: list[str] | None = None) -> int:
     rospy.Subscriber(params.scan_topic, sm.LaserScan, guarded("LaserScan", on_scan), queue_size=1)
     rospy.Subscriber(params.odom_topic, nm.Odometry, guarded("Odometry", on_odom), queue_size=1)
     rospy.Subscriber("/tf", tfm.TFMessage, guarded("TFMessage", on_tf), queue_size=10)
+    tf_pub = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10) if params.localization == "builtin" else None
+    if tf_pub is not None:
+        rospy.Subscriber(
+            "/initialpose", gm.PoseWithCovarianceStamped, guarded("PoseWithCovarianceStamped", on_initialpose)
+        )
     rospy.Subscriber(
         params.image_topic,
         sm.Image,
@@ -319,6 +375,13 @@ def run_node(argv: list[str] | None = None) -> int:
             cmd, core.mode = Twist(0.0, 0.0), "error"
         publish(cmd)
         core.note_published(time.perf_counter())
+        if tf_pub is not None and core.localizer is not None:
+            m = core.map_to_odom
+            t = gm.TransformStamped()
+            t.header.frame_id, t.header.stamp, t.child_frame_id = params.map_frame, rospy.Time.now(), "odom"
+            t.transform.translation.x, t.transform.translation.y = m.x, m.y
+            t.transform.rotation.z, t.transform.rotation.w = math.sin(m.theta / 2), math.cos(m.theta / 2)
+            tf_pub.publish(tfm.TFMessage(transforms=[t]))
         if core.mode != last["mode"]:
             mode_pub.publish(stdm.String(data=core.mode))
             last["mode"] = core.mode
