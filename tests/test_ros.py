@@ -257,6 +257,54 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
 
 
 @needs_ros
+def test_the_node_localizes_itself_over_ros_and_broadcasts_map_to_odom(
+    roscore: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    from hybridnav.envs.nav import NavEnv
+
+    _, info = NavEnv(map="map2", lidar={"beams": 360}).reset(seed=0)  # where the simulated robot starts
+    x, y, yaw = (float(v) for v in info["pose"])
+    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", log=tmp_path / "sim.log")
+    nav = _spawn(
+        roscore,
+        "ros",
+        "navigate",
+        "_method:=navigation",
+        "_localization:=builtin",
+        f"_initial_x:={x}",
+        f"_initial_y:={y}",
+        f"_initial_yaw:={yaw}",
+        log=tmp_path / "nav.log",
+    )
+    rospy = _probe()
+    import std_msgs.msg as stdm
+    import tf2_msgs.msg as tfm
+
+    statuses: list[dict[str, Any]] = []
+    estimated: list[tuple[float, float]] = []
+
+    def on_tf(msg: Any) -> None:
+        for t in msg.transforms:
+            tr = t.transform.translation
+            if t.child_frame_id == "odom" and (tr.x, tr.y) != (0.0, 0.0):  # the simulator's own is the identity
+                estimated.append((tr.x, tr.y))
+
+    rospy.Subscriber("/hybridnav_sim/status", stdm.String, lambda m: statuses.append(json.loads(m.data)))
+    rospy.Subscriber("/tf", tfm.TFMessage, on_tf)
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and not (statuses and statuses[-1]["done"]):
+            assert sim.poll() is None and nav.poll() is None, (tmp_path / "nav.log").read_text()[-2000:]
+            time.sleep(0.5)
+        assert statuses and statuses[-1]["done"] and statuses[-1]["success"], statuses[-1:]
+    finally:
+        _stop(nav, sim)
+    # the simulator's odometry is exact (odom = map): the node's map -> odom stays near the identity
+    assert len(estimated) > 10
+    assert max(math.hypot(a, b) for a, b in estimated[len(estimated) // 2 :]) < 0.15
+
+
+@needs_ros
 def test_the_watchdog_stops_the_robot_and_malformed_messages_are_survived(
     roscore: dict[str, str], tmp_path: pathlib.Path
 ) -> None:
