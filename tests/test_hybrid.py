@@ -354,5 +354,8 @@ def test_the_classical_navigator_retargets_and_knows_where_an_object_could_stand
     assert nav.goal == (0.5, 0.5)
     assert nav.could_stand_at((0.0, 0.0), 0.1) and not nav.could_stand_at((1.0, 1.2), 0.1)  # beside a cylinder
     assert not nav.could_stand_at((9.0, 0.0), 0.1)
-    nav.dynamic = np.array([[0.0, 0.0, 0.0, 0.0, 0.15]])  # a tracked moving obstacle at the origin
+    nav.dynamic = np.array([[0.0, 0.0, 0.2, 0.0, 0.15]])  # a tracked moving obstacle at the origin
     assert not nav.could_stand_at((0.1, 0.0), 0.1) and nav.could_stand_at((0.6, 0.0), 0.1)
+    # a tracked cluster that stands still may be the object itself (the map does not have it)
+    nav.dynamic = np.array([[0.0, 0.0, 0.02, 0.01, 0.15]])
+    assert nav.could_stand_at((0.1, 0.0), 0.1)

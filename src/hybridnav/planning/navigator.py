@@ -170,16 +170,22 @@ class ClassicalNavigator:
         self.goal = g
         self.path = None  # plan to it on the next step
 
-    def could_stand_at(self, xy: tuple[float, float], radius_m: float) -> bool:
+    def could_stand_at(self, xy: tuple[float, float], radius_m: float, moving_mps: float = 0.1) -> bool:
         """Whether an object of ``radius_m`` could stand at ``xy`` (map frame, m): on the map, outside the static
-        map's inscribed zone, and clear of the moving obstacles tracked now."""
+        map's inscribed zone, and clear of the obstacles tracked now that move faster than ``moving_mps``. (A
+        tracked cluster that stands still may be the object itself: the map does not have it, so the tracker
+        follows it like any unexplained return until the goal is moved onto it.)"""
         j, i = self._static.world_to_cell(xy[0], xy[1])
         if not self._static.in_bounds(j, i):
             return False
         if int(self._static.cost_at(np.array([xy], dtype=np.float64))[0]) >= INSCRIBED:
             return False
         d = self.dynamic
-        return not (len(d) and np.any(np.hypot(d[:, 0] - xy[0], d[:, 1] - xy[1]) < d[:, 4] + radius_m))
+        if not len(d):
+            return True
+        moving = np.hypot(d[:, 2], d[:, 3]) > moving_mps
+        near = np.hypot(d[:, 0] - xy[0], d[:, 1] - xy[1]) < d[:, 4] + radius_m
+        return not bool(np.any(moving & near))
 
     def act(self, obs: NavObservation) -> Twist:
         if not self._started:
