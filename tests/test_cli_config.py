@@ -57,6 +57,14 @@ def test_demo_writes_gif_png_and_summary(tmp_path: pathlib.Path, capsys: pytest.
     assert (tmp_path / "demo.gif").read_bytes()[:6] == b"GIF89a"
     assert (tmp_path / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "reached the target" in capsys.readouterr().out
+    assert summary[0]["conditions"]["name"] == "ideal"
+
+
+def test_the_demo_runs_under_the_papers_conditions(tmp_path: pathlib.Path) -> None:
+    assert main(["demo", "--maps", "map2", "--conditions", "paper", "--out", str(tmp_path)]) == 0
+    (r,) = json.loads((tmp_path / "demo.json").read_text())
+    assert r["reached"] and r["conditions"]["name"] == "paper" and r["conditions"]["detector"] == "onnx"
+    assert r["conditions"]["latency"]["sense_steps"] == 1
 
 
 def test_plan_command_prints_length_and_draws(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -516,7 +516,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="target detector: threshold (the paper's, default), onnx (the shipped YOLO-v7-tiny), onnx:PATH, exact",
     )
-    d.add_argument("--seed", type=int, default=0, help="episode seed (default: 0)")
+    d.add_argument("--seed", type=int, default=1, help="episode seed (default: 1)")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     d.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     d.set_defaults(func=_cmd_demo)

@@ -41,7 +41,7 @@ class DemoResult:
 
 def run_demo(
     maps: Sequence[str] = ("map3", "map2"),
-    seed: int = 0,
+    seed: int = 1,
     out_dir: str | pathlib.Path = "demo_out",
     gif_every: int = 2,
     method: str = "hybrid",
