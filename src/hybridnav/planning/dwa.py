@@ -39,6 +39,10 @@ UNREACHABLE = 1e9
 _NO_DYNAMIC = np.zeros((0, 5))
 _TB3 = TURTLEBOT3_BURGER.body
 
+#: tracked obstacles faster than this (m/s) are kept at ``dynamic_margin_m``; slower ones (an object the map does
+#: not have, such as the target itself) only may not be run into
+MOVING_MPS = 0.1
+
 #: the critics' weights vector of :func:`score_samples` (:meth:`DWAPlanner.weights`), by slot
 (
     CRIT_PATH,  # path_distance_bias
@@ -84,7 +88,8 @@ class DWAConfig:
     robot_radius_m: float = _TB3.radius_m
     #: a rollout that meets a predicted moving obstacle costs this, scaled by how early it meets it
     dynamic_collision_cost: float = 500.0
-    #: and one passing within ``dynamic_margin_m`` of one costs up to ``dynamic_scale``. 50 (was 10): under the
+    #: and one passing within ``dynamic_margin_m`` of one that moves (faster than ``MOVING_MPS``) costs up to
+    #: ``dynamic_scale``. 50 (was 10): under the
     #: paper's latency, map3's cylinders (as fast as the robot) hit it in 9-13 % of the episodes at 10 and 2-4 % at
     #: 50 (100 held-out episodes each, hybrid and navigation); with the exact target and no latency, 0.96 -> 0.99
     dynamic_scale: float = 50.0
@@ -311,7 +316,8 @@ def score_samples(
                         gap -= dyn[q, 4] + weights[CRIT_RADIUS_M]
                         if gap < 0.0:
                             dyn_pen = weights[CRIT_DYN_COLLISION] * (n_steps - s + 1) / n_steps
-                        clear = min(clear, gap)
+                        if dyn[q, 2] * dyn[q, 2] + dyn[q, 3] * dyn[q, 3] > MOVING_MPS * MOVING_MPS:
+                            clear = min(clear, gap)
             if not ok:
                 out[k] = -1.0
                 continue

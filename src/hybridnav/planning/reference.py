@@ -22,6 +22,7 @@ from hybridnav.planning.dwa import (
     FORBID_FORWARD,
     FORBID_TURN_LEFT,
     FORBID_TURN_RIGHT,
+    MOVING_MPS,
     UNREACHABLE,
 )
 from hybridnav.types import Pose2D
@@ -105,7 +106,8 @@ def score_samples_reference(
                         gap = math.hypot(px - ox_ - vx_ * t, py - oy_ - vy_ * t) - r_ - weights[CRIT_RADIUS_M]
                         if gap < 0:
                             dyn_pen = weights[CRIT_DYN_COLLISION] * (n_steps - s_ + 1) / n_steps
-                        clear = min(clear, gap)
+                        if math.hypot(vx_, vy_) > MOVING_MPS:
+                            clear = min(clear, gap)
             if not valid:
                 out[k] = -1.0
                 continue
