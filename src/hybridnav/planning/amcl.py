@@ -23,10 +23,10 @@ The model and defaults are Nav2 ``amcl``'s (and ROS 1's), so a result here trans
   sample of the weighted set.
 * **estimate**: the weighted mean of the heaviest cluster (the particles within ``cluster_radius_m`` and
   ``cluster_radius_rad`` of the heaviest histogram bin), as AMCL publishes its heaviest cluster's mean.
-* **initial pose**: the start as a person marks it ("2D Pose Estimate"): the true start plus an error drawn from
-  N(0, ``initial_sigma_xy_m`` = 0.25 m per axis, ``initial_sigma_theta_rad`` = 0.2 rad), and the particles spread
-  with the same sigmas around that mark (ROS 1 AMCL's default initial covariance is 0.5 m, 0.26 rad; 0.25 m is a
-  careful click on a 0.05 m map).
+* **initial pose**: particles from N(start, ``initial_sigma_xy_m`` = 0.25 m per axis, ``initial_sigma_theta_rad``
+  = 0.2 rad): a careful "2D Pose Estimate" on a 0.05 m map (ROS 1 AMCL's default initial covariance is 0.5 m,
+  0.26 rad). ``initial_mark_error_*`` (0 by default) moves the start as given away from the true one, as a
+  person's click would.
 
 Beyond AMCL's defaults, both optional: recovery by random particles (``recovery_alpha_slow`` /
 ``recovery_alpha_fast``, AMCL's 0.001 / 0.1 turn it on; 0 = off, AMCL's default) and global localization from a
@@ -444,16 +444,16 @@ class AmclPose:
         self._true_prev = start.copy()
         self._odom = start.copy()  # the odom frame starts where the map frame puts the robot
         n = cfg.max_particles
+        s_xy, s_th = cfg.initial_mark_error_xy_m, cfg.initial_mark_error_theta_rad
+        mark = start + (rng.normal(0.0, 1.0, 3) * [s_xy, s_xy, s_th] if s_xy > 0 or s_th > 0 else 0.0)
+        mark[2] = _wrap(mark[2])
         if cfg.global_localization:
             self.particles = self.uniform_particles(n)
         else:
-            s_xy, s_th = cfg.initial_mark_error_xy_m, cfg.initial_mark_error_theta_rad
-            mark = start + (rng.normal(0.0, 1.0, 3) * [s_xy, s_xy, s_th] if s_xy > 0 or s_th > 0 else 0.0)
-            mark[2] = _wrap(mark[2])
             self.particles = self.gaussian_particles(mark, n)
         self.weights = np.full(n, 1.0 / n)
-        self._initial = mark_or_start = self.particles.mean(axis=0) if cfg.global_localization else mark
-        self._odom_map = compose(mark_or_start, inverse(self._odom))
+        # odometry-only localization starts from the pose as given (with global localization, a reference only)
+        self._odom_map = compose(mark, inverse(self._odom))
         self._pf_odom = None
         self._w_slow = self._w_fast = 0.0
         self._resample_count = 0
