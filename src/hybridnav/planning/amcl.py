@@ -475,12 +475,12 @@ class AmclPose:
         if scan is not None:
             if self._pf_odom is None:
                 self._pf_odom = self._odom.copy()
-                self._timed_update(scan, moved=False)
+                self._timed_update(scan, None)
             else:
                 rot1, trans, rot2 = odometry_delta(self._pf_odom, self._odom)
                 turn = abs(_wrap(self._odom[2] - self._pf_odom[2]))
                 if trans >= self.config.update_min_d or turn >= self.config.update_min_a:
-                    self._timed_update(scan, moved=True, delta=(rot1, trans, rot2))
+                    self._timed_update(scan, (rot1, trans, rot2))
         return Pose2D.from_array(compose(self._map_odom, self._odom))
 
     # ------------------------------------------------------------------------------------------ parts
@@ -553,9 +553,9 @@ class AmclPose:
         ok = np.isfinite(r) & (r >= scan.range_min) & (r < scan.range_max)
         return np.ascontiguousarray(r[ok]), np.ascontiguousarray(cs[0][ok]), np.ascontiguousarray(cs[1][ok])
 
-    def _timed_update(self, scan: LaserScan, moved: bool, delta: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    def _timed_update(self, scan: LaserScan, delta: tuple[float, float, float] | None) -> None:
         t0 = time.perf_counter()
-        self.update(scan, delta if moved else None)
+        self.update(scan, delta)
         self.update_times_s.append(time.perf_counter() - t0)
 
     def update(self, scan: LaserScan, delta: tuple[float, float, float] | None) -> None:
