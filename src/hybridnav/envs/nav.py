@@ -25,6 +25,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from hybridnav.envs.config import EnvConfig, make_env_config
+from hybridnav.policy.memory import MEMORY_FEATURES, TargetMemory, motion_in_frame
 from hybridnav.sim.batch import TERM_NAMES as _TERMS
 from hybridnav.sim.engine import BatchSim
 from hybridnav.world.maps import WorldMap
@@ -56,7 +57,18 @@ def observation_space(sim: BatchSim) -> spaces.Box:
         col += 2
     if cfg.observation.last_action:
         low[col : col + 2] = -1.0
+    if cfg.observation.memory:
+        low = np.concatenate([low, np.array([0.0, -1.0, -1.0, 0.0, 0.0], dtype=np.float32)])
+        high = np.concatenate([high, np.ones(MEMORY_FEATURES, dtype=np.float32)])
     return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def make_memory(sim: BatchSim) -> TargetMemory | None:
+    """The target memory of ``sim``'s robots when its observation asks for one."""
+    cfg = sim.config
+    if not cfg.observation.memory:
+        return None
+    return TargetMemory(sim.num_envs, sim.angles, cfg.lidar.max_range_m, float(np.radians(cfg.camera.hfov_deg)))
 
 
 ACTION_SPACE = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
@@ -86,6 +98,8 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         self.config = resolve_config(config, overrides)
         self.sim = BatchSim(num_envs, self.config, world=world)
         self.num_envs = num_envs
+        #: the target memory appended to the observation (``observation.memory``), else None
+        self.memory = make_memory(self.sim)
         self.single_observation_space = observation_space(self.sim)
         self.single_action_space = ACTION_SPACE
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
@@ -121,19 +135,39 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         self.update_limits(np.arange(n))
         if self._renderer is not None:
             self._renderer.reset()
-        return self.sim.obs.copy(), self.sim.info_arrays()
+        return self.restart_memory(np.ones(n, dtype=np.bool_)), self.sim.info_arrays()
+
+    def observations(self) -> np.ndarray:
+        """This period's observations (N, obs_dim): the simulator's, with the memory features when configured."""
+        if self.memory is None:
+            return self.sim.obs.copy()
+        return np.concatenate([self.sim.obs, self.memory.features()], axis=1)
+
+    def restart_memory(self, mask: np.ndarray) -> np.ndarray:
+        """Forget the memory of the envs where ``mask`` (their episodes just began), take their first sighting,
+        and return the observations of all envs."""
+        if self.memory is not None:
+            self.memory.reset(mask)
+            seen = self.sim.obs.copy()
+            seen[~mask, 0] = self.config.observation.target_absent_value  # the others saw theirs this period
+            self.memory.see(seen)
+        return self.observations()
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         sim = self.sim
+        before = sim.poses.copy() if self.memory is not None else None
         sim.step(actions)
+        if self.memory is not None:
+            self.memory.step(sim.obs, motion_in_frame(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
+        obs = self.observations()
         rewards = sim.reward.copy()
         terminated = sim.terminated.copy()
         truncated = sim.truncated.copy()
         infos = sim.info_arrays()
         done = terminated | truncated
         if done.any():
-            final_obs = np.zeros_like(sim.obs)
-            final_obs[done] = sim.obs[done]
+            final_obs = np.zeros_like(obs)
+            final_obs[done] = obs[done]
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done
             infos["final_info"] = {k: v for k, v in infos.items() if k not in ("final_obs", "_final_obs")}
@@ -144,9 +178,10 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             self.update_limits(np.flatnonzero(done))
             if self._renderer is not None:
                 self._renderer.on_reset(np.flatnonzero(done))
+            obs = self.restart_memory(done)
         if self._renderer is not None:
             self._renderer.record()
-        return sim.obs.copy(), rewards, terminated, truncated, infos
+        return obs, rewards, terminated, truncated, infos
 
     def update_limits(self, idx: np.ndarray) -> None:
         """Set the step limit of the episodes just started in envs ``idx`` from their shortest paths (nothing to do
@@ -238,20 +273,24 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
         self._needs_reset = False
         if self._renderer is not None:
             self._renderer.reset()
-        return sim.obs[0].copy(), self._info()
+        return self._vec.restart_memory(np.ones(1, dtype=np.bool_))[0], self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step(), and again after an episode ends")
         a = np.asarray(action, dtype=np.float64).reshape(1, 2)
         sim = self.sim
+        memory = self._vec.memory
+        before = sim.poses.copy() if memory is not None else None
         sim.step(a)
+        if memory is not None:
+            memory.step(sim.obs, motion_in_frame(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
         terminated = bool(sim.terminated[0])
         truncated = bool(sim.truncated[0])
         self._needs_reset = terminated or truncated
         if self._renderer is not None:
             self._renderer.record()
-        return sim.obs[0].copy(), float(sim.reward[0]), terminated, truncated, self._info()
+        return self._vec.observations()[0], float(sim.reward[0]), terminated, truncated, self._info()
 
     def _info(self) -> dict[str, Any]:
         sim = self.sim

@@ -226,3 +226,75 @@ def record_expert(env: NavEnv, episodes: int, seed: int, only_success: bool = Tr
         return navigator_action(env, nav, info)[0]
 
     return record(env, act, episodes, seed, "classical navigator, ground-truth pose", only_success)
+
+
+class MemorySeeker:
+    """An expert for the memory observation (``observation.memory``, :class:`~hybridnav.policy.memory.TargetMemory`):
+    it acts on [Target, scan, memory] alone, batched over robots, so a policy with the same input can imitate it.
+
+    - never seen the target: turn on the spot for ``spin_s`` (a full look around), then search with a left arc;
+    - seen (now or before): head for where it was last seen, pushed away from close LiDAR returns (but not from
+      the target itself: returns near its bearing and at its distance) and steered past an obstacle on the side
+      where the target lies, so it goes around a cylinder that hides the target instead of stopping in front of it;
+    - slow down with little room ahead; turn on the spot when the way to go is more than 60 degrees off.
+    """
+
+    def __init__(
+        self,
+        config: Any,
+        beam_angles: np.ndarray,
+        spin_s: float = 3.0,
+        search_heading_deg: float = 25.0,
+        target_cone_deg: float = 20.0,
+        influence_m: float = 0.6,
+    ) -> None:
+        from hybridnav.policy.memory import MEMORY_FEATURES, TargetMemory
+
+        if not config.observation.memory:
+            raise ValueError("MemorySeeker acts on the memory observation: set observation.memory")
+        self.cfg = config
+        self.mem = TargetMemory(1, beam_angles, config.lidar.max_range_m, float(np.radians(config.camera.hfov_deg)))
+        self.nf = MEMORY_FEATURES
+        self.a = self.mem.angles
+        self.k = len(self.a)
+        self.max_r = config.lidar.max_range_m
+        self.spin_s = spin_s
+        self.search = np.radians(search_heading_deg)
+        self.cone = np.radians(target_cone_deg)
+        self.influence = influence_m
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Normalized actions (N, 2) (Eq. 1) for observations (N, obs_dim) with the memory features last."""
+        o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        n, k, a = len(o), self.k, self.a
+        col = o[:, 0]
+        ranges = o[:, 1 : 1 + k] * self.max_r
+        mem = o[:, -self.nf :]
+        visible = np.abs(col) <= 1.0
+        known = mem[:, 0] > 0.5
+        mx, my = mem[:, 1] * self.max_r, mem[:, 2] * self.max_r
+        bearing = np.where(visible, self.mem.bearing(np.clip(col, -1, 1)), np.arctan2(my, mx))
+        bearing = np.where(known | visible, bearing, self.search)
+        dist = np.where(known, np.hypot(mx, my), np.inf)
+        spin = ~known & ~visible & (mem[:, 4] * self.mem.episode_s < self.spin_s)
+        diff = np.arctan2(np.sin(a[None, :] - bearing[:, None]), np.cos(a[None, :] - bearing[:, None]))
+        is_target = (known | visible)[:, None] & (np.abs(diff) < self.cone) & (ranges >= dist[:, None] - 0.25)
+        close = (ranges < self.influence) & ~is_target
+        push = np.where(close, 0.25 * (1.0 / np.maximum(ranges, 0.05) - 1.0 / self.influence), 0.0)
+        # pass an obstacle on the target's side: the tangent of each close return, turned towards the target
+        side = np.where(diff < 0, 1.0, -1.0)  # target left of the return (diff < 0 from the return's view): +90 deg
+        tang = a[None, :] + side * (np.pi / 2)
+        seek = (known | visible)[:, None]
+        fx = np.cos(bearing) - np.sum(push * np.cos(a), axis=1) + np.sum(seek * push * np.cos(tang), axis=1)
+        fy = np.sin(bearing) - np.sum(push * np.sin(a), axis=1) + np.sum(seek * push * np.sin(tang), axis=1)
+        heading = np.arctan2(fy, fx)
+        w = np.clip(2.0 * heading / np.pi * 1.6, -1.0, 1.0)
+        front = (np.abs(a) < np.radians(30))[None, :] & ~is_target
+        front_min = np.where(front, ranges, self.max_r).min(axis=1)
+        speed = np.maximum(0.0, np.cos(heading)) * np.minimum(1.0, front_min / 0.4)
+        speed = np.where(np.abs(heading) > np.radians(60), 0.0, speed)
+        speed = np.where(spin, 0.0, speed)
+        w = np.where(spin, 1.0, w)
+        vmin, vmax = self.cfg.robot.min_v_mps, self.cfg.robot.max_v_mps
+        v = speed * vmax
+        return np.stack([2.0 * (v - vmin) / (vmax - vmin) - 1.0, w], axis=1).astype(np.float32)

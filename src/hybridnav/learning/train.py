@@ -28,7 +28,7 @@ class TrainConfig:
 
     map: str = "map1"
     beams: int = 24
-    method: Literal["sac", "sac_bc", "bc"] = "sac"
+    method: Literal["sac", "sac_bc", "bc", "dagger"] = "sac"
     steps: int = 100_000
     seed: int = 0
     n_envs: int = 8
@@ -66,6 +66,15 @@ class TrainConfig:
     #: write TensorBoard event files to ``out``/tb (losses, temperature, episode reward / success, evaluations)
     tensorboard: bool = True
     env_overrides: dict[str, Any] = field(default_factory=dict)
+    #: dagger: iterations (the first records the expert), env steps per iteration, expert share decay
+    #: (beta = dagger_beta ** iteration), action noise on the expert's own steps, fitting updates per iteration
+    dagger_iterations: int = 10
+    dagger_steps: int = 20_000
+    dagger_beta: float = 0.5
+    dagger_noise: float = 0.1
+    dagger_updates: int = 2_000
+    dagger_batch_size: int = 512
+    dagger_learning_rate: float = 1e-3
 
 
 def _env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
@@ -146,6 +155,10 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
     from hybridnav.learning.demos import Demonstrations, record_seeker
     from hybridnav.learning.sacbc import sac_with_bc, seed_replay_buffer
 
+    if cfg.method == "dagger":
+        from hybridnav.learning.dagger import train_dagger
+
+        return train_dagger(cfg, out, resume=resume, progress=progress)
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     env_kwargs = _env_kwargs(cfg)

@@ -104,13 +104,16 @@ class ObservationConfig:
     (-1 = left image edge, +1 = right edge); when the target is not visible it is ``target_absent_value``
     (default 2.0, outside [-1, 1], so a policy can tell). Ranges are divided by the LiDAR's max range, so they
     lie in [0, 1], with no return (inf) read as 1. Options append: a 0/1 visibility ``target_flag``;
-    ``goal`` = (distance / map diagonal, bearing / pi) in the robot frame; ``last_action`` = (v, w) / limits.
+    ``goal`` = (distance / map diagonal, bearing / pi) in the robot frame; ``last_action`` = (v, w) / limits;
+    ``memory`` = the five features of :class:`~hybridnav.policy.memory.TargetMemory` (where the target was last
+    seen, carried along by odometry, how long ago, time in the episode), appended last.
     """
 
     target_absent_value: float = 2.0
     target_flag: bool = False
     goal: bool = False
     last_action: bool = False
+    memory: bool = False
 
 
 @dataclass(frozen=True)
