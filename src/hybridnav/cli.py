@@ -757,6 +757,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    from hybridnav.threads import single_blas_thread
+
+    single_blas_thread()
     try:
         rc: int = args.func(args)
     except (ValueError, FileNotFoundError) as e:  # ConfigError, PolicyError and bad files: say what, not a trace

@@ -25,7 +25,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from hybridnav.envs.config import EnvConfig, make_env_config
-from hybridnav.policy.memory import MEMORY_FEATURES, TargetMemory, motion_in_frame
+from hybridnav.policy.memory import TargetMemory, memory_size, motion_in_frame
 from hybridnav.sim.batch import TERM_NAMES as _TERMS
 from hybridnav.sim.engine import BatchSim
 from hybridnav.world.maps import WorldMap
@@ -58,8 +58,9 @@ def observation_space(sim: BatchSim) -> spaces.Box:
     if cfg.observation.last_action:
         low[col : col + 2] = -1.0
     if cfg.observation.memory:
-        low = np.concatenate([low, np.array([0.0, -1.0, -1.0, 0.0, 0.0], dtype=np.float32)])
-        high = np.concatenate([high, np.ones(MEMORY_FEATURES, dtype=np.float32)])
+        k = cfg.lidar.beams
+        low = np.concatenate([low, np.zeros(k, dtype=np.float32), np.array([0, -1, -1, 0, 0], dtype=np.float32)])
+        high = np.concatenate([high, np.ones(memory_size(k), dtype=np.float32)])
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
@@ -147,10 +148,7 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         """Forget the memory of the envs where ``mask`` (their episodes just began), take their first sighting,
         and return the observations of all envs."""
         if self.memory is not None:
-            self.memory.reset(mask)
-            seen = self.sim.obs.copy()
-            seen[~mask, 0] = self.config.observation.target_absent_value  # the others saw theirs this period
-            self.memory.see(seen)
+            self.memory.reset(self.sim.obs, mask)
         return self.observations()
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:

@@ -173,6 +173,9 @@ _WORKER: dict[str, Any] = {}
 
 def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOptions, conditions: Conditions) -> None:
     # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
+    from hybridnav.threads import single_blas_thread
+
+    single_blas_thread()
     try:
         _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options)
         _WORKER["conditions"] = conditions

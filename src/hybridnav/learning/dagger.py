@@ -120,7 +120,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
     env_kwargs = memory_env_kwargs(_env_kwargs(cfg))
     venv = NavVectorEnv(cfg.n_envs, **env_kwargs)
     expert = MemorySeeker(venv.config, venv.sim.angles)
-    obs_dim = int(venv.single_observation_space.shape[0])
+    obs_dim = int(np.prod(venv.single_observation_space.shape or (0,)))
     sizes = [obs_dim, *cfg.net_arch, 2]
     meta: dict[str, Any] = {
         "map": cfg.map,
@@ -225,4 +225,5 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
                 f"(collisions {ev['collision_rate']:.2f}), reward {ev['mean_reward']:.1f}, ETA {left / 60:.1f} min",
                 file=sys.stderr,
             )
-    return json.loads((out / "train.json").read_text())
+    done: dict[str, Any] = json.loads((out / "train.json").read_text())
+    return done

@@ -154,7 +154,9 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
     from hybridnav.learning.bc import behavior_clone
     from hybridnav.learning.demos import Demonstrations, record_seeker
     from hybridnav.learning.sacbc import sac_with_bc, seed_replay_buffer
+    from hybridnav.threads import single_blas_thread
 
+    single_blas_thread()
     if cfg.method == "dagger":
         from hybridnav.learning.dagger import train_dagger
 

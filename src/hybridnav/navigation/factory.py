@@ -12,6 +12,8 @@ navigation    A* + DWA on the map with a pose source (Table 1's "Navigation")
 sac           the SAC policy, end to end from [Target, scan] (Eq. 3)
 sac_bc        the SAC policy started from behavior cloning
 bc            the behavior-cloned policy alone
+dagger        DAgger imitation of the memory expert, from [Target, scan, memory] (issue 14)
+learned       the best learned policy shipped for the map, whatever its observation (now: dagger)
 hybrid        A* + DWA when the target is not seen (or far), the sac_bc policy when it is: the paper's
               "Navigation with SAC" (Fig. 11)
 ============  =====================================================================================
@@ -109,7 +111,7 @@ class MethodSpec:
         """The LiDAR beam count this method reads: its fixed scan, else its policy's."""
         if self.scan_beams is not None:
             return self.scan_beams
-        return policy_for(self, parse_options(options), map_name, quiet=True).obs_dim - 1
+        return policy_for(self, parse_options(options), map_name, quiet=True).beams
 
     def uses_camera(self, options: NavigatorOptions | Mapping[str, Any] | None = None) -> bool:
         """Whether it needs rendered camera frames (a camera method with a detector other than ``exact``)."""
@@ -197,6 +199,18 @@ METHODS: dict[str, MethodSpec] = {
         MethodSpec("navigation", "A* + DWA on the map", _classical, None, 360, False, frozenset({"pose"})),
         MethodSpec("sac_bc", "SAC started from behavior cloning", _learned, "sac_bc", None, True, _POLICY_READS),
         MethodSpec("bc", "behavior cloning alone", _learned, "bc", None, True, _POLICY_READS),
+        MethodSpec(
+            "dagger",
+            "DAgger on the memory expert, [Target, scan, memory]",
+            _learned,
+            "dagger",
+            None,
+            True,
+            _POLICY_READS,
+        ),
+        MethodSpec(
+            "learned", "the best learned policy shipped for the map", _learned, "learned", None, True, _POLICY_READS
+        ),
         MethodSpec(
             "hybrid",
             "A* + DWA, the sac_bc policy when the target is seen near (the paper's)",

@@ -1,7 +1,9 @@
 """The learned end-to-end navigator: a deployable numpy policy driving from [Target, scan] (paper Eq. 3).
 
-It ignores the pose and the map: its whole input is the target's image column and the LiDAR ranges, so it runs
-unchanged on a robot (the ROS node) and in any simulator.
+It ignores the map: its whole input is the target's image column and the LiDAR ranges, plus, for a policy trained
+with the memory observation, the previous scan and where the target was last seen, carried along by the robot's
+own motion (:class:`~hybridnav.policy.memory.TargetMemory`: the change of the measured pose between calls, which
+on a robot is its odometry). It runs unchanged on a robot (the ROS node) and in any simulator.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 
 from hybridnav.perception.detectors import Detector, TargetFinder
 from hybridnav.policy import NumpyPolicy, PolicyError
+from hybridnav.policy.memory import TargetMemory, motion_in_frame
 from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
 from hybridnav.types import LaserScan, NavObservation, Twist
 from hybridnav.world.maps import WorldMap
@@ -70,14 +73,18 @@ class PolicyNavigator:
         self.override = override
         #: finds Target in the camera frame when given one (else the observation's column is used)
         self.finder = TargetFinder(detector)
-        self.beams = policy.obs_dim - 1
+        self.beams = policy.beams
         #: the policy's beam angles (rad, robot frame): evenly spaced from 0 (ahead), counter-clockwise
         self._angles = np.arange(self.beams) * (2.0 * np.pi / self.beams)
         self.mode = "policy"
+        #: the memory a memory policy reads (None for the paper's memoryless [Target, scan])
+        self.memory = TargetMemory(1, self._angles, self.max_range_m, robot.hfov_rad) if policy.memory else None
+        self._last: tuple[np.ndarray, float] | None = None  # (pose, time) of the last observation
 
     def reset(self, goal: tuple[float, float], world: WorldMap, rng: np.random.Generator) -> None:
-        """Nothing to plan: the policy needs no goal coordinates and no map."""
+        """Nothing to plan: the policy needs no goal coordinates and no map; the memory is cleared."""
         self.mode = "policy"
+        self._last = None
 
     def observation(self, obs: NavObservation) -> np.ndarray:
         """The Eq. 3 vector ``[Target, r_1/r_max, ..., r_k/r_max]`` for this step."""
@@ -89,7 +96,31 @@ class PolicyNavigator:
         r = r[nearest_beams(obs.scan.angles, self._angles)]  # identity when the scan is the policy's layout
         col = self.finder.column(obs)
         t = self.absent if col is None else float(np.clip(col, -1.0, 1.0))
-        return np.concatenate([[t], r]).astype(np.float64)
+        core = np.concatenate([[t], r]).astype(np.float64)
+        if self.memory is None:
+            return core
+        return np.concatenate([core, self._remember(core, obs)])
+
+    def _remember(self, core: np.ndarray, obs: NavObservation) -> np.ndarray:
+        """Update the memory with this observation (once per control period) and return its features. A gap of
+        more than 1.5 control periods since the last call (the hybrid's map drove in between) keeps the target's
+        point, moved by the whole motion, but takes no rate of approach from the stale scan."""
+        assert self.memory is not None
+        pose = np.array([obs.pose.x, obs.pose.y, obs.pose.theta], dtype=np.float64)
+        if not np.all(np.isfinite(pose)):
+            raise PolicyError(f"the memory policy needs a finite pose (odometry), got {pose.tolist()}")
+        mem = self.memory
+        if self._last is None:
+            mem.reset(core[None, :])
+        else:
+            last_pose, last_t = self._last
+            dt = obs.time_s - last_t if obs.time_s > last_t else self.robot.dt_s
+            mem.step(core[None, :], motion_in_frame(last_pose[None, :], pose[None, :]), dt)
+            if dt > 1.5 * self.robot.dt_s:
+                mem.prev[:] = mem.cur
+        self._last = (pose, obs.time_s)
+        feats: np.ndarray = mem.features()[0].astype(np.float64)
+        return feats
 
     def act(self, obs: NavObservation) -> Twist:
         """The policy's command (Eq. 1 scaled to m/s, rad/s), or Algorithm 1's override near an obstacle."""

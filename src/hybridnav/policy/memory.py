@@ -1,11 +1,15 @@
-"""Memory for a policy that sees only [Target, scan]: where the target was last seen, carried along by odometry.
+"""Memory for a policy that sees only [Target, scan]: the previous scan, and where the target was last seen,
+carried along by odometry.
 
-A memoryless policy cannot tell which way to go around a cylinder that hides the target, nor whether it has
-already looked around (issue 14's finding on map2/map3). :class:`TargetMemory` adds five numbers to the
-observation, computed from what the robot itself knows (the camera's target column, the LiDAR, its own motion):
+A memoryless policy cannot tell which way to go around a cylinder that hides the target, whether it has already
+looked around, or whether an obstacle is coming at it (issue 14's findings on map2/map3). :class:`TargetMemory`
+adds ``k + 5`` numbers to the observation, computed from what the robot itself knows (the camera's target column,
+the LiDAR, its own motion):
 
-``[known, x / r_max, y / r_max, age / horizon, elapsed / episode]``
+``[prev_1 .. prev_k, known, x / r_max, y / r_max, age / horizon, elapsed / episode]``
 
+- ``prev``: the previous period's normalized ranges, beam for beam (equal to the current ones in an episode's
+  first period), from which a return's rate of approach can be read;
 - ``known``: 1 once the target has been seen this episode, else 0;
 - ``(x, y)``: the target's last seen position in the robot frame now (m, x ahead, y left), divided by the LiDAR's
   max range and clipped to [-1, 1]. When the target is seen, its bearing comes from the image column (pinhole
@@ -23,8 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 
-#: entries :class:`TargetMemory` appends to the observation
+#: entries :class:`TargetMemory` appends to the observation after the previous scan's ``k`` ranges
 MEMORY_FEATURES = 5
+
+
+def memory_size(beams: int) -> int:
+    """How many entries the memory appends to an observation with ``beams`` LiDAR ranges."""
+    return beams + MEMORY_FEATURES
 
 
 def motion_in_frame(before: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -66,14 +75,28 @@ class TargetMemory:
         self.known = np.zeros(n, dtype=np.bool_)
         self.age_s = np.zeros(n)
         self.elapsed_s = np.zeros(n)
+        self.prev = np.ones((n, self.k), dtype=np.float32)
+        self.cur = np.ones((n, self.k), dtype=np.float32)
 
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        """Forget everything for the robots where ``mask`` (all when None): a new episode."""
+    @property
+    def size(self) -> int:
+        """Entries of :meth:`features` per robot."""
+        return memory_size(self.k)
+
+    def reset(self, obs: np.ndarray, mask: np.ndarray | None = None) -> None:
+        """Start a new episode for the robots where ``mask`` (all when None) from their first observations
+        ``obs`` (N, >= 1 + k; rows outside ``mask`` are ignored)."""
         m = np.ones(self.n, dtype=np.bool_) if mask is None else np.asarray(mask, dtype=np.bool_)
         self.xy[m] = 0.0
         self.known[m] = False
         self.age_s[m] = 0.0
         self.elapsed_s[m] = 0.0
+        o = np.asarray(obs, dtype=np.float32).reshape(self.n, -1)
+        self.prev[m] = o[m, 1 : 1 + self.k]
+        self.cur[m] = o[m, 1 : 1 + self.k]
+        first = np.array(o[:, : 1 + self.k])
+        first[~m, 0] = 2.0  # not a sighting: only the restarted robots look
+        self.see(first)
 
     def bearing(self, column: np.ndarray) -> np.ndarray:
         """The bearing (rad, robot frame, left positive) of image columns in [-1, 1] (-1 = left edge)."""
@@ -109,16 +132,22 @@ class TargetMemory:
         self.age_s[idx] = 0.0
 
     def features(self) -> np.ndarray:
-        """The (N, 5) float32 features of the module docstring."""
-        out = np.empty((self.n, MEMORY_FEATURES), dtype=np.float32)
-        out[:, 0] = self.known
-        out[:, 1:3] = np.clip(self.xy / self.max_r, -1.0, 1.0) * self.known[:, None]
-        out[:, 3] = np.where(self.known, np.minimum(self.age_s / self.horizon_s, 1.0), 1.0)
-        out[:, 4] = np.minimum(self.elapsed_s / self.episode_s, 1.0)
+        """The (N, k + 5) float32 features of the module docstring."""
+        out = np.empty((self.n, self.size), dtype=np.float32)
+        k = self.k
+        out[:, :k] = self.prev
+        out[:, k] = self.known
+        out[:, k + 1 : k + 3] = np.clip(self.xy / self.max_r, -1.0, 1.0) * self.known[:, None]
+        out[:, k + 3] = np.where(self.known, np.minimum(self.age_s / self.horizon_s, 1.0), 1.0)
+        out[:, k + 4] = np.minimum(self.elapsed_s / self.episode_s, 1.0)
         return out
 
     def step(self, obs: np.ndarray, motion: np.ndarray, dt_s: float) -> np.ndarray:
-        """:meth:`move` by ``motion``, :meth:`see` ``obs``, and return the :meth:`features`."""
+        """The next period: :meth:`move` by ``motion``, keep the last scan, :meth:`see` ``obs``; the
+        :meth:`features`."""
         self.move(motion, dt_s)
-        self.see(obs)
+        o = np.asarray(obs, dtype=np.float32).reshape(self.n, -1)
+        self.prev[:] = self.cur
+        self.cur[:] = o[:, 1 : 1 + self.k]
+        self.see(o)
         return self.features()

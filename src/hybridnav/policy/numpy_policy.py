@@ -36,14 +36,30 @@ class NumpyPolicy:
     def obs_dim(self) -> int:
         return int(self.weights[0][0].shape[0])
 
+    @property
+    def memory(self) -> bool:
+        """Whether the policy reads the memory observation (:mod:`hybridnav.policy.memory`) after [Target, scan]."""
+        return self.meta.get("observation") == "memory"
+
+    @property
+    def beams(self) -> int:
+        """The LiDAR ranges in its observation."""
+        from hybridnav.policy.memory import MEMORY_FEATURES
+
+        if self.memory:  # [Target, k ranges, k previous ranges, 5 features]
+            return (self.obs_dim - 1 - MEMORY_FEATURES) // 2
+        return self.obs_dim - 1
+
     def mean(self, obs: np.ndarray) -> np.ndarray:
         """The pre-tanh mean (..., 2) for observations (..., obs_dim)."""
         x = np.asarray(obs, dtype=np.float64)
         if x.shape[-1] != self.obs_dim:
-            beams = self.meta.get("beams", self.obs_dim - 1)
+            what = f"Target + {self.beams} ranges" + (" + memory" if self.memory else "")
             raise PolicyError(
-                f"the policy expects {self.obs_dim} observation entries (Target + {beams} ranges), got {x.shape[-1]}; "
-                "use an env with the policy's beam count or resample the scan"
+                f"the policy expects {self.obs_dim} observation entries ({what}), got {x.shape[-1]}; "
+                "use an env with the policy's beam count"
+                + (" and observation.memory" if self.memory else "")
+                + " or resample the scan"
             )
         if not np.all(np.isfinite(x)):
             raise PolicyError("observation has NaN/inf entries; normalize ranges (no return = 1.0) first")

@@ -16,13 +16,19 @@ from hybridnav.policy.numpy_policy import NumpyPolicy, PolicyError
 
 #: the maps and methods with a shipped policy
 SHIPPED_POLICY_MAPS = ("map1", "map2", "map3")
-SHIPPED_POLICY_METHODS = ("sac", "sac_bc", "bc")
+SHIPPED_POLICY_METHODS = ("sac", "sac_bc", "bc", "dagger")
+#: the best shipped policy of each map, by its deterministic success on seeds 0-199 (README): what ``learned``
+#: names
+BEST_LEARNED = {"map1": "dagger", "map2": "dagger", "map3": "dagger"}
 #: whose shipped policy drives on a map without one of its own
 DEFAULT_POLICY_MAP = "map3"
 
 
 def shipped_policy_path(map_name: str, method: str = "sac_bc") -> pathlib.Path:
-    """Path of the pretrained ``method`` policy for a paper map (README there: how each was trained)."""
+    """Path of the pretrained ``method`` policy for a paper map (README there: how each was trained); ``learned``
+    is the map's best (:data:`BEST_LEARNED`)."""
+    if method == "learned" and map_name in BEST_LEARNED:
+        method = BEST_LEARNED[map_name]
     if map_name not in SHIPPED_POLICY_MAPS or method not in SHIPPED_POLICY_METHODS:
         raise PolicyError(
             f"no pretrained {method} policy for map {map_name!r} (there are {', '.join(SHIPPED_POLICY_METHODS)} "

@@ -1,0 +1,26 @@
+"""One BLAS thread: every matrix product here is small (a policy's MLP on tens of robots, AMCL's poses), and an
+idle multi-threaded OpenBLAS keeps its threads spinning on the cores the simulator's numba threads need.
+
+Measured on this 2-core machine: 32 robots stepped by the vectorized simulator with the numpy policy acting
+took 9.2 ms per period with OpenBLAS's default threads and 0.79 ms with one (``hybridnav bench`` and the
+training loops call :func:`single_blas_thread` first).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+_LIMIT: Any = None
+
+
+def single_blas_thread() -> None:
+    """Limit numpy's BLAS to one thread for the rest of the process (idempotent; no-op without threadpoolctl)."""
+    global _LIMIT
+    if _LIMIT is not None:
+        return
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; kept optional for embedding users
+        _LIMIT = False
+        return
+    _LIMIT = threadpool_limits(limits=1, user_api="blas")
