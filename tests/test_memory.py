@@ -95,8 +95,8 @@ def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path
     cfg = TrainConfig(
         map="map2",
         method="dagger",
-        n_envs=16,
-        net_arch=(64, 64),
+        dagger_envs=16,
+        dagger_net_arch=(64, 64),
         dagger_iterations=2,
         dagger_steps=4_000,
         dagger_updates=400,
@@ -129,3 +129,26 @@ def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path
         options={"policy": str(out / "best_policy.npz"), "detector": "exact"},
     )
     assert np.mean([r.success for r in records]) == pytest.approx(want["success_rate"])
+
+
+def test_the_randomized_delay_shows_old_observations_and_applies_old_actions() -> None:
+    delay = {"max_sense_steps": 2, "max_act_steps": 1}
+    late = NavVectorEnv(6, map="map2", delay=delay, task={"max_steps": 1000})
+    now = NavVectorEnv(6, map="map2", task={"max_steps": 1000})
+    lo, _ = late.reset(seed=3)
+    no, _ = now.reset(seed=3)
+    assert late.delay is not None and set(late.delay.sense) | set(late.delay.act) != {0}
+    sense, act = late.delay.sense.copy(), late.delay.act.copy()
+    rng = np.random.default_rng(4)
+    chosen = [np.zeros((6, 2))] * 3
+    seen = [no]
+    for t in range(40):
+        a = rng.uniform(-1, 1, (6, 2))
+        chosen.append(a)
+        lo, *_ = late.step(a)
+        # the twin gets what reached the late env's wheels: the action chosen act periods ago (0 at first)
+        applied = np.array([chosen[-1 - act[i]][i] if t >= act[i] else np.zeros(2) for i in range(6)])
+        no, *_ = now.step(applied)
+        seen.append(no)
+        want = np.array([seen[max(0, len(seen) - 1 - sense[i])][i] for i in range(6)])
+        np.testing.assert_allclose(lo, want, atol=1e-6)

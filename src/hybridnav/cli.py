@@ -595,7 +595,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train a policy (SAC, SAC from behavior cloning, or BC alone) with SBX")
     tr.add_argument("--map", default=None, help="map (default map1)")
     tr.add_argument("--beams", type=int, default=None, help="LiDAR beams (default 24)")
-    tr.add_argument("--method", default=None, choices=["sac", "sac_bc", "bc", "dagger"], help="default sac")
+    tr.add_argument("--method", default=None, choices=["sac", "sac_bc", "bc", "dagger", "ppo"], help="default sac")
     tr.add_argument("--steps", type=int, default=None, help="env steps, all envs together (default 100000)")
     tr.add_argument("--seed", type=int, default=None, help="default 0")
     tr.add_argument("--n-envs", type=int, default=None, help="robots in the vector env (default 8)")

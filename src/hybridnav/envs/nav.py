@@ -75,6 +75,49 @@ def make_memory(sim: BatchSim) -> TargetMemory | None:
 ACTION_SPACE = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
 
 
+class DelayLines:
+    """Per-env latency for :class:`NavVectorEnv` (:class:`~hybridnav.sim.config.DelayConfig`), batched: each env
+    draws its sensing and actuation lags at the start of every episode from its own generator."""
+
+    def __init__(self, n: int, config: Any, obs_dim: int) -> None:
+        self.cfg = config
+        self.h = config.max_sense_steps + 2
+        self.obs = np.zeros((n, self.h, obs_dim), dtype=np.float32)
+        self.count = np.zeros(n, dtype=np.int64)
+        self.a = config.max_act_steps
+        self.actions = np.zeros((n, self.a + 1, 2))
+        self.sense = np.zeros(n, dtype=np.int64)
+        self.act = np.zeros(n, dtype=np.int64)
+
+    def restart(self, mask: np.ndarray, first_obs: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        """New episodes where ``mask``: new lags, the history holding only ``first_obs``, no command on its way."""
+        for i in np.flatnonzero(mask):
+            self.sense[i] = rngs[i].integers(0, self.cfg.max_sense_steps + 1)
+            self.act[i] = rngs[i].integers(0, self.a + 1)
+        self.obs[mask] = first_obs[mask][:, None, :]
+        self.count[mask] = 1
+        self.actions[mask] = 0.0
+
+    def actuated(self, actions: np.ndarray) -> np.ndarray:
+        """The actions that reach the wheels now, given the ones just chosen (N, 2)."""
+        self.actions[:, :-1] = self.actions[:, 1:]
+        self.actions[:, -1] = actions
+        out: np.ndarray = self.actions[np.arange(len(actions)), self.a - self.act]
+        return out
+
+    def sensed(self, obs: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
+        """The observations the policy gets now (N, D), given the ones just taken."""
+        self.obs[:, :-1] = self.obs[:, 1:]
+        self.obs[:, -1] = obs
+        self.count = np.minimum(self.count + 1, self.h)
+        lag = self.sense.copy()
+        if self.cfg.jitter_prob > 0:
+            lag += np.array([r.random() < self.cfg.jitter_prob for r in rngs], dtype=np.int64)
+        lag = np.minimum(lag, self.count - 1)
+        out: np.ndarray = self.obs[np.arange(len(obs)), self.h - 1 - lag].copy()
+        return out
+
+
 class NavVectorEnv(VectorEnv):  # type: ignore[misc]
     """N robots stepped together by one kernel call; Gymnasium's ``VectorEnv`` with same-step autoreset.
 
@@ -101,6 +144,12 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         self.num_envs = num_envs
         #: the target memory appended to the observation (``observation.memory``), else None
         self.memory = make_memory(self.sim)
+        #: the per-episode latency (``delay``), else None
+        self.delay = DelayLines(
+            num_envs, self.config.delay, self.sim.obs_dim + (self.memory.size if self.memory else 0)
+        )
+        if not self.config.delay.active:
+            self.delay = None
         self.single_observation_space = observation_space(self.sim)
         self.single_action_space = ACTION_SPACE
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
@@ -136,7 +185,11 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         self.update_limits(np.arange(n))
         if self._renderer is not None:
             self._renderer.reset()
-        return self.restart_memory(np.ones(n, dtype=np.bool_)), self.sim.info_arrays()
+        everyone = np.ones(n, dtype=np.bool_)
+        obs = self.restart_memory(everyone)
+        if self.delay is not None:
+            self.delay.restart(everyone, obs, self._rngs)
+        return obs, self.sim.info_arrays()
 
     def observations(self) -> np.ndarray:
         """This period's observations (N, obs_dim): the simulator's, with the memory features when configured."""
@@ -154,10 +207,14 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         sim = self.sim
         before = sim.poses.copy() if self.memory is not None else None
+        if self.delay is not None:
+            actions = self.delay.actuated(np.asarray(actions, dtype=np.float64))
         sim.step(actions)
         if self.memory is not None:
             self.memory.step(sim.obs, motion_in_frame(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
         obs = self.observations()
+        if self.delay is not None:
+            obs = self.delay.sensed(obs, self._rngs)
         rewards = sim.reward.copy()
         terminated = sim.terminated.copy()
         truncated = sim.truncated.copy()
@@ -176,7 +233,10 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             self.update_limits(np.flatnonzero(done))
             if self._renderer is not None:
                 self._renderer.on_reset(np.flatnonzero(done))
-            obs = self.restart_memory(done)
+            fresh = self.restart_memory(done)
+            obs[done] = fresh[done]
+            if self.delay is not None:
+                self.delay.restart(done, fresh, self._rngs)
         if self._renderer is not None:
             self._renderer.record()
         return obs, rewards, terminated, truncated, infos
@@ -271,7 +331,10 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
         self._needs_reset = False
         if self._renderer is not None:
             self._renderer.reset()
-        return self._vec.restart_memory(np.ones(1, dtype=np.bool_))[0], self._info()
+        obs = self._vec.restart_memory(np.ones(1, dtype=np.bool_))
+        if self._vec.delay is not None:
+            self._vec.delay.restart(np.ones(1, dtype=np.bool_), obs, [self.np_random])
+        return obs[0], self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -280,6 +343,9 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
         sim = self.sim
         memory = self._vec.memory
         before = sim.poses.copy() if memory is not None else None
+        delay = self._vec.delay
+        if delay is not None:
+            a = delay.actuated(a)
         sim.step(a)
         if memory is not None:
             memory.step(sim.obs, motion_in_frame(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
@@ -288,7 +354,10 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
         self._needs_reset = terminated or truncated
         if self._renderer is not None:
             self._renderer.record()
-        return self._vec.observations()[0], float(sim.reward[0]), terminated, truncated, self._info()
+        obs = self._vec.observations()
+        if delay is not None:
+            obs = delay.sensed(obs, [self.np_random])
+        return obs[0], float(sim.reward[0]), terminated, truncated, self._info()
 
     def _info(self) -> dict[str, Any]:
         sim = self.sim

@@ -118,10 +118,10 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     env_kwargs = memory_env_kwargs(_env_kwargs(cfg))
-    venv = NavVectorEnv(cfg.n_envs, **env_kwargs)
+    venv = NavVectorEnv(cfg.dagger_envs, **env_kwargs)
     expert = MemorySeeker(venv.config, venv.sim.angles)
     obs_dim = int(np.prod(venv.single_observation_space.shape or (0,)))
-    sizes = [obs_dim, *cfg.net_arch, 2]
+    sizes = [obs_dim, *cfg.dagger_net_arch, 2]
     meta: dict[str, Any] = {
         "map": cfg.map,
         "beams": cfg.beams,
@@ -159,7 +159,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
         if progress:
             print(f"resumed from {state_path}: {len(data_o)} labelled steps, iteration {start_it}", file=sys.stderr)
     rng = np.random.default_rng(cfg.seed)
-    n = cfg.n_envs
+    n = cfg.dagger_envs
     for it in range(start_it, cfg.dagger_iterations):
         t0 = time.perf_counter()
         beta = 1.0 if it == 0 else cfg.dagger_beta**it

@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hybridnav.policy import NumpyPolicy, from_sbx_params
+from hybridnav.policy import NumpyPolicy, from_sbx_params, from_sbx_ppo_params
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,7 @@ class TrainConfig:
 
     map: str = "map1"
     beams: int = 24
-    method: Literal["sac", "sac_bc", "bc", "dagger"] = "sac"
+    method: Literal["sac", "sac_bc", "bc", "dagger", "ppo"] = "sac"
     steps: int = 100_000
     seed: int = 0
     n_envs: int = 8
@@ -66,15 +66,25 @@ class TrainConfig:
     #: write TensorBoard event files to ``out``/tb (losses, temperature, episode reward / success, evaluations)
     tensorboard: bool = True
     env_overrides: dict[str, Any] = field(default_factory=dict)
+    #: dagger: robots in its vector env and the actor's hidden layers (a 256x256 MLP fits the expert's switching
+    #: rules better than SAC's 64x64 and costs nothing at this scale)
+    dagger_envs: int = 32
+    dagger_net_arch: tuple[int, ...] = (256, 256)
     #: dagger: iterations (the first records the expert), env steps per iteration, expert share decay
     #: (beta = dagger_beta ** iteration), action noise on the expert's own steps, fitting updates per iteration
     dagger_iterations: int = 10
-    dagger_steps: int = 20_000
+    dagger_steps: int = 30_000
     dagger_beta: float = 0.5
     dagger_noise: float = 0.1
-    dagger_updates: int = 2_000
+    dagger_updates: int = 3_000
     dagger_batch_size: int = 512
     dagger_learning_rate: float = 1e-3
+    #: stop training (any method but bc / dagger) after this many minutes of wall time, whatever ``steps`` says
+    max_minutes: float | None = None
+    #: ppo (SBX PPO, "what a user would pick instead"): rollout length per env, minibatch, epochs per rollout
+    ppo_n_steps: int = 256
+    ppo_batch_size: int = 1024
+    ppo_epochs: int = 10
 
 
 def _env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
@@ -116,7 +126,7 @@ def config_changes(cfg: TrainConfig) -> dict[str, Any]:
 def train_command(cfg: TrainConfig, out: str | pathlib.Path) -> str:
     """The ``hybridnav train`` command line that reproduces ``cfg`` (``--config`` YAML for the other fields)."""
     cmd = f"hybridnav train --map {cfg.map} --beams {cfg.beams} --method {cfg.method} "
-    if cfg.method != "bc":
+    if cfg.method not in ("bc", "dagger"):
         cmd += f"--steps {cfg.steps} "
     cmd += f"--seed {cfg.seed} --out {out}"
     if cfg.demos:
@@ -204,13 +214,31 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             demos.save(demos_path)
         if cfg.method == "sac_bc" and cfg.bc_weight > 0:
             sac_cls = sac_with_bc(demos, cfg.bc_weight, cfg.bc_decay_updates, cfg.batch_size)
+    if cfg.method == "ppo":
+        from sbx import PPO
+
+        sac_cls = PPO
     if resume and ckpt.exists():
         model = sac_cls.load(ckpt, env=venv)
-        if buf.exists():
+        if buf.exists() and cfg.method != "ppo":
             model.load_replay_buffer(buf)
         hist_path = out / "train.json"
         if hist_path.exists():
             history = json.loads(hist_path.read_text()).get("history", [])
+    elif cfg.method == "ppo":
+        model = sac_cls(
+            "MlpPolicy",
+            venv,
+            learning_rate=cfg.learning_rate,
+            n_steps=cfg.ppo_n_steps,
+            batch_size=cfg.ppo_batch_size,
+            n_epochs=cfg.ppo_epochs,
+            gamma=cfg.gamma,
+            seed=cfg.seed,
+            policy_kwargs={"net_arch": list(cfg.net_arch)},
+            tensorboard_log=str(out / "tb") if cfg.tensorboard else None,
+            verbose=0,
+        )
     else:
         lr: Any = cfg.learning_rate
         if cfg.method == "sac_bc" and cfg.critic_warmup_steps > 0:
@@ -266,7 +294,8 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         os.replace(tmp, best_path)
 
     def policy_now() -> NumpyPolicy:
-        return from_sbx_params(model.policy.actor_state.params, {**meta, "steps": int(model.num_timesteps)})
+        convert = from_sbx_ppo_params if cfg.method == "ppo" else from_sbx_params
+        return convert(model.policy.actor_state.params, {**meta, "steps": int(model.num_timesteps)})
 
     class Progress(BaseCallback):  # type: ignore[misc]
         def __init__(self) -> None:
@@ -334,7 +363,11 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             if n >= self.next_ckpt:
                 self.next_ckpt += cfg.checkpoint_every
                 _atomic_save(model, ckpt)
-                model.save_replay_buffer(buf)
+                if cfg.method != "ppo":
+                    model.save_replay_buffer(buf)
+            if cfg.max_minutes is not None and time.perf_counter() - t_start > 60.0 * cfg.max_minutes:
+                meta["stopped"] = f"the {cfg.max_minutes} min budget ran out at {n} env steps"
+                return False
             return True
 
     remaining = max(0, cfg.steps - int(model.num_timesteps))
@@ -347,7 +380,8 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             log_interval=20,
         )
         _atomic_save(model, ckpt)
-        model.save_replay_buffer(buf)
+        if cfg.method != "ppo":
+            model.save_replay_buffer(buf)
     policy = policy_now()
     policy.save(out / "policy.npz")
     final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)

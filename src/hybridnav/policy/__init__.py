@@ -6,7 +6,7 @@ Neither JAX nor torch is needed to load or run one.
 
 from __future__ import annotations
 
-from hybridnav.policy.numpy_policy import NumpyPolicy, PolicyError, from_sbx_params
+from hybridnav.policy.numpy_policy import NumpyPolicy, PolicyError, from_sbx_params, from_sbx_ppo_params
 from hybridnav.policy.shipped import (
     DEFAULT_POLICY_MAP,
     SHIPPED_POLICY_MAPS,
@@ -23,6 +23,7 @@ __all__ = [
     "NumpyPolicy",
     "PolicyError",
     "from_sbx_params",
+    "from_sbx_ppo_params",
     "load_policy",
     "resolve_policy",
     "shipped_policy_path",

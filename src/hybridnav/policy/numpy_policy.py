@@ -1,7 +1,7 @@
 """The deployable policy: the SAC actor's weights run with numpy alone (no JAX, no torch at run time).
 
-The actor is an MLP (ReLU hidden layers) whose mean head gives the deterministic action ``tanh(mean)`` in
-[-1, 1]^2 (Eq. 1's normalized (v, w)). At deployment the paper multiplies the tanh input by a slope factor in
+The actor is an MLP (ReLU hidden layers; tanh for a PPO actor, ``meta["activation"]``) whose mean head gives the
+deterministic action ``tanh(mean)`` (``clip(mean)`` for a PPO actor, ``meta["output"] == "clip"``) in [-1, 1]^2 (Eq. 1's normalized (v, w)). At deployment the paper multiplies the tanh input by a slope factor in
 (0, 1] to damp oscillation (section 4.3.2, Fig. 22): ``tanh(slope * mean)``.
 
 File format: ``.npz`` with ``W0, b0, W1, b1, ...`` (the mean head last) and ``meta`` (JSON: obs_dim, beams, map,
@@ -63,17 +63,21 @@ class NumpyPolicy:
             )
         if not np.all(np.isfinite(x)):
             raise PolicyError("observation has NaN/inf entries; normalize ranges (no return = 1.0) first")
+        tanh_hidden = self.meta.get("activation", "relu") == "tanh"
         for k, (w, b) in enumerate(self.weights):
             x = x @ w + b
             if k < len(self.weights) - 1:
-                x = np.maximum(x, 0.0)
+                x = np.tanh(x) if tanh_hidden else np.maximum(x, 0.0)
         return x
 
     def act(self, obs: np.ndarray, slope: float = 1.0) -> np.ndarray:
         """Deterministic normalized action(s) in [-1, 1]: ``tanh(slope * mean)``, slope in (0, 1]."""
         if not 0.0 < slope <= 1.0:
             raise PolicyError(f"tanh slope must be in (0, 1], got {slope}")
-        out: np.ndarray = np.tanh(slope * self.mean(obs))
+        if self.meta.get("output", "tanh") == "clip":  # a Gaussian policy without squashing (PPO): clip(mean)
+            out: np.ndarray = np.clip(slope * self.mean(obs), -1.0, 1.0)
+        else:
+            out = np.tanh(slope * self.mean(obs))
         return out.astype(np.float32)
 
     # ------------------------------------------------------------------------------------------ files
@@ -126,3 +130,11 @@ def from_sbx_params(params: Any, meta: dict[str, Any] | None = None) -> NumpyPol
     names = sorted((k for k in p if k.startswith("Dense_")), key=lambda k: int(k.split("_")[1]))
     layers = [(np.asarray(p[k]["kernel"], dtype=np.float64), np.asarray(p[k]["bias"], dtype=np.float64)) for k in names]
     return NumpyPolicy(layers[:-1], dict(meta or {}))
+
+
+def from_sbx_ppo_params(params: Any, meta: dict[str, Any] | None = None) -> NumpyPolicy:
+    """The deterministic actor of an SBX PPO ``Actor``: tanh hidden layers, the mean head last, ``clip(mean)``."""
+    p = params.get("params", params)
+    names = sorted((k for k in p if k.startswith("Dense_")), key=lambda k: int(k.split("_")[1]))
+    layers = [(np.asarray(p[k]["kernel"], dtype=np.float64), np.asarray(p[k]["bias"], dtype=np.float64)) for k in names]
+    return NumpyPolicy(layers, {**(meta or {}), "activation": "tanh", "output": "clip"})

@@ -117,6 +117,27 @@ class ObservationConfig:
 
 
 @dataclass(frozen=True)
+class DelayConfig:
+    """A real robot's latency, drawn anew for each episode (training randomization, issue 14): the policy sees an
+    observation ``sense`` periods old, ``sense`` uniform in 0..``max_sense_steps`` (one period older still with
+    ``jitter_prob``, a late scan), and its action reaches the wheels ``act`` periods later, ``act`` uniform in
+    0..``max_act_steps`` (zero before the first one arrives). The same model as the evaluation's
+    :class:`~hybridnav.conditions.Latency`, whose fixed values it spans. Off (all 0) by default."""
+
+    max_sense_steps: int = 0
+    max_act_steps: int = 0
+    jitter_prob: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.max_sense_steps < 0 or self.max_act_steps < 0 or not 0.0 <= self.jitter_prob <= 1.0:
+            raise ConfigError("delay: max_sense_steps and max_act_steps must be >= 0 and jitter_prob in [0, 1]")
+
+    @property
+    def active(self) -> bool:
+        return self.max_sense_steps > 0 or self.max_act_steps > 0 or self.jitter_prob > 0
+
+
+@dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines a navigation environment; YAML and keyword overrides load into it."""
 
@@ -135,6 +156,8 @@ class EnvConfig:
     #: render camera frames every step (``info["frame"]``) and take Target from binarizing them, as the paper's
     #: simulation does; off, Target comes from the same per-column ray casts without drawing pixels
     frames: bool = False
+    #: latency randomized per episode (what the env returns and applies; the simulation itself is not delayed)
+    delay: DelayConfig = field(default_factory=DelayConfig)
     #: "map": obstacles move as the map says; "wander": every moving obstacle random-walks instead
     obstacle_motion: Literal["map", "wander"] = "map"
 
