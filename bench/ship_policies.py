@@ -40,7 +40,8 @@ def main(runs: list[str]) -> None:
         shutil.copyfile(src, DEST / f"{m}_{meth}.npz")
         rows[f"{m}_{meth}"] = (
             f"| {m} | {s['meta']['beams']} | {meth} | {s['meta']['seed']} | `{command}` | "
-            f"{best.get('steps', best.get('labelled_steps'))} | {s['env_steps']} | {s['wall_s'] / 60:.1f} | {best['success_rate']:.3f} |"
+            f"{best.get('steps', best.get('labelled_steps'))} | {s['env_steps']} | {s['wall_s'] / 60:.1f} | "
+            f"{best['success_rate']:.3f} |"
         )
     head = (
         "# Shipped policies\n\n"

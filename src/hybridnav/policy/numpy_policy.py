@@ -1,7 +1,8 @@
 """The deployable policy: the SAC actor's weights run with numpy alone (no JAX, no torch at run time).
 
 The actor is an MLP (ReLU hidden layers; tanh for a PPO actor, ``meta["activation"]``) whose mean head gives the
-deterministic action ``tanh(mean)`` (``clip(mean)`` for a PPO actor, ``meta["output"] == "clip"``) in [-1, 1]^2 (Eq. 1's normalized (v, w)). At deployment the paper multiplies the tanh input by a slope factor in
+deterministic action ``tanh(mean)`` (``clip(mean)`` for a PPO actor, ``meta["output"] == "clip"``) in [-1, 1]^2
+(Eq. 1's normalized (v, w)). At deployment the paper multiplies the tanh input by a slope factor in
 (0, 1] to damp oscillation (section 4.3.2, Fig. 22): ``tanh(slope * mean)``.
 
 File format: ``.npz`` with ``W0, b0, W1, b1, ...`` (the mean head last) and ``meta`` (JSON: obs_dim, beams, map,
