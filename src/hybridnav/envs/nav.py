@@ -145,11 +145,10 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
         #: the target memory appended to the observation (``observation.memory``), else None
         self.memory = make_memory(self.sim)
         #: the per-episode latency (``delay``), else None
-        self.delay = DelayLines(
-            num_envs, self.config.delay, self.sim.obs_dim + (self.memory.size if self.memory else 0)
-        )
-        if not self.config.delay.active:
-            self.delay = None
+        self.delay: DelayLines | None = None
+        if self.config.delay.active:
+            dim = self.sim.obs_dim + (self.memory.size if self.memory else 0)
+            self.delay = DelayLines(num_envs, self.config.delay, dim)
         self.single_observation_space = observation_space(self.sim)
         self.single_action_space = ACTION_SPACE
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
