@@ -72,7 +72,7 @@ def test_the_memory_env_passes_check_env_and_the_vector_env_reproduces_single_en
 
 
 def _episodes(policy: object, env_kwargs: dict[str, object], n: int, seed: int) -> dict[str, float]:
-    from hybridnav.learning.dagger import evaluate_vector
+    from hybridnav.learning.train import evaluate_vector
 
     return evaluate_vector(policy, env_kwargs, n, seed)
 

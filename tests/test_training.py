@@ -13,12 +13,14 @@ from hybridnav.envs.nav import NavEnv
 from hybridnav.policy import NumpyPolicy, PolicyError, shipped_policy_path
 
 
-def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path) -> None:
+@pytest.mark.parametrize("trainer", ["fast", "sbx"])
+def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path, trainer: str) -> None:
     from hybridnav.learning.train import TrainConfig, evaluate_policy, train
 
     cfg = TrainConfig(
         map="map1",
         method="sac",
+        trainer=trainer,  # type: ignore[arg-type]
         steps=32_000,
         net_arch=(64, 64),
         log_every=4_000,
@@ -42,7 +44,8 @@ def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path) -> N
     assert after["mean_reward"] > before["mean_reward"] + 20.0
     assert s0["env_steps"] == 0
     # files: the deployable policy, the best one by evaluation, the checkpoint + buffer, the summary
-    for name in ("policy.npz", "best_policy.npz", "best.json", "checkpoint.zip", "replay_buffer.pkl", "train.json"):
+    saved = ("checkpoint.npz",) if trainer == "fast" else ("checkpoint.zip", "replay_buffer.pkl")
+    for name in ("policy.npz", "best_policy.npz", "best.json", *saved, "train.json"):
         assert (out / name).exists(), name
     assert list((out / "tb").rglob("events.out.tfevents.*")), "TensorBoard event files"
     assert pol.meta["steps"] == 32_000 and pol.meta["method"] == "sac"
@@ -187,3 +190,80 @@ def test_beams_experiment_writes_curves_plots_and_resumes(tmp_path: pathlib.Path
     stamp = (tmp_path / "runs" / "map1_8_sac_s0" / "train.json").stat().st_mtime_ns
     beams_experiment(tmp_path, progress=False, **kw)  # type: ignore[arg-type]
     assert (tmp_path / "runs" / "map1_8_sac_s0" / "train.json").stat().st_mtime_ns == stamp
+
+
+def test_the_vectorized_evaluation_equals_single_env_episodes() -> None:
+    """``evaluate_policy`` steps all episodes in one vector env; the reference drives them one by one."""
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.learning.train import evaluate_policy
+    from hybridnav.policy import load_policy
+
+    pol = load_policy("map2", "sac_bc")
+    kw = {"map": "map2", "lidar": {"beams": pol.beams}}
+    env = NavEnv(**kw)
+    succ, rewards = [], []
+    for i in range(8):
+        obs, _ = env.reset(seed=300 + i)
+        total, done = 0.0, False
+        while not done:
+            obs, r, te, tr, info = env.step(pol.act(obs, 0.8))
+            total += r
+            done = te or tr
+        succ.append(info["success"])
+        rewards.append(total)
+    fast = evaluate_policy(pol, kw, 8, seed=300, slope=0.8)
+    assert fast["success_rate"] == np.mean(succ)
+    assert fast["mean_reward"] == pytest.approx(np.mean(rewards), rel=1e-9)
+
+
+def test_the_fast_sac_log_probability_is_the_squashed_gaussian_density() -> None:
+    """log pi(a|s) of the tanh-squashed Gaussian against the change-of-variables formula in plain numpy."""
+    import jax
+
+    from hybridnav.learning.fastsac import actor_forward, init_params, sample_action
+
+    params = init_params(jax.random.PRNGKey(3), 7, (16, 16))
+    obs = np.random.default_rng(0).random((64, 7)).astype(np.float32)
+    key = jax.random.PRNGKey(4)
+    a, logp = sample_action(params["actor"], obs, key)
+    mean, log_std = (np.asarray(x, dtype=np.float64) for x in actor_forward(params["actor"], obs))
+    a = np.asarray(a, dtype=np.float64)
+    u = np.arctanh(np.clip(a, -1 + 1e-7, 1 - 1e-7))
+    std = np.exp(log_std)
+    ref = np.sum(-0.5 * ((u - mean) / std) ** 2 - log_std - 0.5 * np.log(2 * np.pi) - np.log(1 - a**2), axis=1)
+    np.testing.assert_allclose(np.asarray(logp), ref, rtol=2e-3, atol=2e-3)
+    # the deployable actor is the mean head through tanh
+    from hybridnav.learning.fastsac import to_numpy_policy
+
+    np.testing.assert_allclose(to_numpy_policy(params["actor"], {}).act(obs), np.tanh(mean), atol=1e-5)
+
+
+def test_the_fast_sac_bc_term_pulls_the_actor_towards_the_demonstrations() -> None:
+    import jax
+    import jax.numpy as jnp
+
+    from hybridnav.learning.demos import record_seeker
+    from hybridnav.learning.fastsac import ReplayBuffer, actor_forward, init_params, make_update
+    from hybridnav.learning.train import TrainConfig
+
+    demos = record_seeker(NavEnv(map="map1"), 3, seed=1000)
+    cfg = TrainConfig(method="sac_bc", bc_weight=1000.0, bc_decay_updates=10**9, batch_size=64)
+    update = make_update(cfg, 0.005, (jnp.asarray(demos.obs), jnp.asarray(demos.act)))
+    state = update.init_state(init_params(jax.random.PRNGKey(0), demos.obs.shape[1], (32, 32)), 1.0)
+    rb = ReplayBuffer(10_000, demos.obs.shape[1])
+    rb.add(demos.obs, demos.act, demos.reward, demos.next_obs, demos.terminated.astype(np.float32))
+
+    def bc_error() -> float:
+        mean, _ = actor_forward(state["params"]["actor"], demos.obs)
+        return float(np.mean((np.tanh(np.asarray(mean)) - demos.act) ** 2))
+
+    before = bc_error()
+    rng, key = np.random.default_rng(0), jax.random.PRNGKey(1)
+    for _ in range(25):
+        state, key, _m = update(state, rb.sample(rng, 8, 64), key, jnp.asarray(True))
+    assert bc_error() < 0.5 * before
+    # frozen actor (the critic warm-up): the actor does not move
+    frozen = jax.tree.map(np.asarray, state["params"]["actor"])
+    state, key, _m = update(state, rb.sample(rng, 8, 64), key, jnp.asarray(False))
+    for a, b in zip(jax.tree.leaves(frozen), jax.tree.leaves(state["params"]["actor"]), strict=True):
+        np.testing.assert_array_equal(a, np.asarray(b))

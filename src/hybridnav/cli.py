@@ -45,6 +45,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
         return _emit(recs, args)
+    if args.what == "train":
+        from hybridnav.bench.train import bench_train
+
+        def show_train(r: dict[str, Any]) -> None:
+            print(
+                f"  SAC {r['map']} n_envs={r['n_envs']} gradient_steps={r['gradient_steps']}: ours "
+                f"{r['ours_env_steps_per_s']:.0f} env steps/s ({r['ours_gradient_steps_per_s']:.0f} gradient steps/s), "
+                f"SBX alone {r['sbx_env_steps_per_s']:.0f}; ours / SBX {r['ours_over_sbx']:.2f}",
+                file=sys.stderr,
+            )
+
+        steps = 10_000 if args.quick else 40_000
+        return _emit(
+            bench_train(args.maps[0] if args.maps else "map2", steps, seed=args.seed, progress=show_train), args
+        )
     if args.what == "detect":
         from hybridnav.bench.detect import bench_detect
 
@@ -524,10 +539,12 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser(
         "bench",
         help="benchmarks: sim (robot-steps/s, memory), astar (vs peers), dwa (vs reference), detect (latency), "
-        "localization (AMCL accuracy and update time)",
+        "localization (AMCL accuracy and update time), train (SAC env steps/s, ours vs SBX)",
     )
     b.add_argument(
-        "what", choices=["sim", "astar", "dwa", "detect", "localization"], help="what to time (localization: AMCL)"
+        "what",
+        choices=["sim", "astar", "dwa", "detect", "localization", "train"],
+        help="what to time (localization: AMCL; train: SAC training throughput against plain SBX)",
     )
     b.add_argument("--episodes", type=int, default=50, help="localization: episodes per map (default 50)")
     b.add_argument(

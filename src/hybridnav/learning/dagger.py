@@ -33,33 +33,6 @@ def memory_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     return with_overrides(env_kwargs, {"observation": {"memory": True}})
 
 
-def evaluate_vector(policy: Any, env_kwargs: dict[str, Any], episodes: int, seed: int) -> dict[str, float]:
-    """Deterministic episodes ``seed .. seed + episodes - 1`` of ``policy`` (``act(obs (N, D)) -> (N, 2)``), all at
-    once in one vector env (env i seeded ``seed + i``, as a single env with that seed): success, collision and
-    timeout rates and the mean reward of the first episode of each."""
-    from hybridnav.envs.nav import NavVectorEnv
-
-    env = NavVectorEnv(episodes, **env_kwargs)
-    obs, _ = env.reset(seed=seed)
-    total = np.zeros(episodes)
-    done = np.zeros(episodes, dtype=bool)
-    outcome = np.full(episodes, 2)  # 0 success, 1 collision, 2 timeout
-    while not done.all():
-        obs, r, te, tr, info = env.step(np.asarray(policy.act(obs), dtype=np.float64))
-        total += np.where(done, 0.0, r)
-        end = (te | tr) & ~done
-        if end.any():
-            fi = info["final_info"]
-            outcome[end] = np.where(fi["success"][end], 0, np.where(fi["collision"][end], 1, 2))
-            done |= end
-    return {
-        "success_rate": float(np.mean(outcome == 0)),
-        "collision_rate": float(np.mean(outcome == 1)),
-        "timeout_rate": float(np.mean(outcome == 2)),
-        "mean_reward": float(total.mean()),
-    }
-
-
 def _init(key: Any, sizes: list[int]) -> list[tuple[Any, Any]]:
     import jax
     import jax.numpy as jnp
@@ -112,7 +85,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
 
     from hybridnav.envs.nav import NavVectorEnv
     from hybridnav.learning.demos import MemorySeeker
-    from hybridnav.learning.train import _env_kwargs, train_command
+    from hybridnav.learning.train import _env_kwargs, evaluate_vector, train_command
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)

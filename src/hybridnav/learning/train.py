@@ -79,6 +79,9 @@ class TrainConfig:
     dagger_updates: int = 3_000
     dagger_batch_size: int = 512
     dagger_learning_rate: float = 1e-3
+    #: sac / sac_bc: "fast" (:mod:`hybridnav.learning.fastsac`, the same algorithm in one jitted update) or "sbx"
+    #: (SBX's SAC with :mod:`hybridnav.learning.sacbc`)
+    trainer: Literal["fast", "sbx"] = "fast"
     #: stop training (any method but bc / dagger) after this many minutes of wall time, whatever ``steps`` says
     max_minutes: float | None = None
     #: ppo (SBX PPO, "what a user would pick instead"): rollout length per env, minibatch, epochs per rollout
@@ -93,24 +96,47 @@ def _env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     return with_overrides({"map": cfg.map, "lidar": {"beams": cfg.beams}}, cfg.env_overrides)
 
 
+def evaluate_vector(policy: Any, env_kwargs: dict[str, Any], episodes: int, seed: int) -> dict[str, float]:
+    """Deterministic episodes ``seed .. seed + episodes - 1`` of ``policy`` (``act(obs (N, D)) -> (N, 2)``), all at
+    once in one vector env (env i seeded ``seed + i``, which reproduces a single env with that seed step for step):
+    success, collision and timeout rates and the mean reward of the first episode of each."""
+    from hybridnav.envs.nav import NavVectorEnv
+
+    env = NavVectorEnv(episodes, **env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    total = np.zeros(episodes)
+    done = np.zeros(episodes, dtype=bool)
+    outcome = np.full(episodes, 2)  # 0 success, 1 collision, 2 timeout
+    while not done.all():
+        obs, r, te, tr, info = env.step(np.asarray(policy.act(obs), dtype=np.float64))
+        total += np.where(done, 0.0, r)
+        end = (te | tr) & ~done
+        if end.any():
+            fi = info["final_info"]
+            outcome[end] = np.where(fi["success"][end], 0, np.where(fi["collision"][end], 1, 2))
+            done |= end
+    return {
+        "success_rate": float(np.mean(outcome == 0)),
+        "collision_rate": float(np.mean(outcome == 1)),
+        "timeout_rate": float(np.mean(outcome == 2)),
+        "mean_reward": float(total.mean()),
+    }
+
+
+class _Sloped:
+    def __init__(self, policy: NumpyPolicy, slope: float) -> None:
+        self.policy, self.slope = policy, slope
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.policy.act(obs, self.slope)
+
+
 def evaluate_policy(
     policy: NumpyPolicy, env_kwargs: dict[str, Any], episodes: int, seed: int, slope: float = 1.0
 ) -> dict[str, float]:
-    """Deterministic episodes of the numpy policy: success rate and mean reward."""
-    from hybridnav.envs.nav import NavEnv
-
-    env = NavEnv(**env_kwargs)
-    succ, rew = 0, []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        total, done = 0.0, False
-        while not done:
-            obs, r, te, tr, info = env.step(policy.act(obs, slope))
-            total += r
-            done = te or tr
-        succ += int(info["success"])
-        rew.append(total)
-    return {"success_rate": succ / episodes, "mean_reward": float(np.mean(rew))}
+    """Deterministic episodes of the numpy policy (seeds ``seed``..): success rate and mean reward (and collision
+    and timeout rates), all episodes stepped together (:func:`evaluate_vector`)."""
+    return evaluate_vector(_Sloped(policy, slope), env_kwargs, episodes, seed)
 
 
 def config_changes(cfg: TrainConfig) -> dict[str, Any]:
@@ -214,6 +240,10 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             demos.save(demos_path)
         if cfg.method == "sac_bc" and cfg.bc_weight > 0:
             sac_cls = sac_with_bc(demos, cfg.bc_weight, cfg.bc_decay_updates, cfg.batch_size)
+    if cfg.trainer == "fast" and cfg.method in ("sac", "sac_bc"):
+        from hybridnav.learning.fastsac import train_fast_sac
+
+        return train_fast_sac(cfg, out, resume=resume, progress=progress, demos=demos)
     if cfg.method == "ppo":
         from sbx import PPO
 
@@ -371,6 +401,8 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             return True
 
     remaining = max(0, cfg.steps - int(model.num_timesteps))
+    t_learn = time.perf_counter()
+    steps_before = int(model.num_timesteps)
     if cfg.method != "bc" and remaining > 0:
         model.learn(
             total_timesteps=remaining,
@@ -382,6 +414,7 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         _atomic_save(model, ckpt)
         if cfg.method != "ppo":
             model.save_replay_buffer(buf)
+    learn_s = time.perf_counter() - t_learn
     policy = policy_now()
     policy.save(out / "policy.npz")
     final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)
@@ -394,6 +427,9 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         "history": history,
         "env_steps": int(model.num_timesteps),
         "wall_s": time.perf_counter() - t_start,
+        #: the learning loop alone (periodic evaluations and checkpoints included, set-up and BC not)
+        "learn_s": learn_s,
+        "learn_env_steps_per_s": (int(model.num_timesteps) - steps_before) / max(learn_s, 1e-9),
     }
     tmp = out / "train.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
