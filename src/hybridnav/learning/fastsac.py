@@ -284,7 +284,7 @@ def _load_state(path: pathlib.Path, like: Any) -> tuple[Any, Any]:
 
     z = np.load(path, allow_pickle=False)
     treedef = jax.tree.structure(like)
-    n = treedef.num_leaves
+    n = len(jax.tree.leaves(like))
     return jax.tree.unflatten(treedef, [jnp.asarray(z[f"leaf{i}"]) for i in range(n)]), z
 
 
