@@ -92,3 +92,20 @@ def test_bc_from_the_observation_only_expert_drives_to_targets() -> None:
     trained = evaluate_policy(from_sbx_params(model.policy.actor_state.params), {"map": "map1"}, 10, seed=7)
     assert trained["success_rate"] >= 0.8 > untrained["success_rate"]
     assert trained["mean_reward"] > untrained["mean_reward"]
+
+
+def test_a_ppo_actor_runs_as_a_numpy_policy() -> None:
+    """SBX PPO's deterministic action (the Gaussian's mean, clipped to the action box) equals the numpy policy's."""
+    from sbx import PPO
+
+    from hybridnav.envs.sb3 import SB3VecEnv
+    from hybridnav.policy import from_sbx_ppo_params
+
+    venv = SB3VecEnv(4, map="map1")
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, seed=0, policy_kwargs={"net_arch": [16, 16]})
+    model.learn(256)
+    obs = venv.reset()
+    want, _ = model.predict(obs, deterministic=True)
+    pol = from_sbx_ppo_params(model.policy.actor_state.params)
+    np.testing.assert_allclose(pol.act(obs), np.clip(want, -1, 1), atol=1e-5)
+    assert pol.meta["activation"] == "tanh" and pol.meta["output"] == "clip"
