@@ -2,6 +2,8 @@
 
 The policy sees [Target, scan, memory] (:class:`~hybridnav.policy.memory.TargetMemory`); the expert
 (:class:`~hybridnav.learning.demos.MemorySeeker`) acts on exactly that input, so its actions can be imitated.
+With a randomized latency (``env_overrides.delay``) the expert labels each step from the observation just taken
+while the policy sees the late one, so the policy learns to act on late data (``dagger_live_labels``).
 Iteration 0 records the expert (with a little action noise, so the data shows it recovering); each later
 iteration drives the vector env with the current policy (the expert in a shrinking share ``beta`` of the
 episodes), labels every visited observation with the expert's action, adds them to the data set and fits the
@@ -143,7 +145,10 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
         new_o = np.empty((steps * n, obs_dim), dtype=np.float32)
         new_a = np.empty((steps * n, 2), dtype=np.float32)
         for s in range(steps):
-            a_exp = expert.act(obs)
+            # with a randomized latency, the expert labels what the robot should do now, from the observation
+            # just taken (not yet delayed); the policy learns it from the late one (and its memory)
+            live = venv.delay.obs[:, -1] if venv.delay is not None and cfg.dagger_live_labels else obs
+            a_exp = expert.act(live)
             new_o[s * n : (s + 1) * n] = obs
             new_a[s * n : (s + 1) * n] = a_exp
             noisy = np.clip(a_exp + rng.normal(0.0, cfg.dagger_noise, a_exp.shape), -1.0, 1.0)

@@ -79,6 +79,8 @@ class TrainConfig:
     dagger_updates: int = 3_000
     dagger_batch_size: int = 512
     dagger_learning_rate: float = 1e-3
+    #: dagger with a randomized latency: the expert labels the observation just taken, the policy sees the late one
+    dagger_live_labels: bool = True
     #: sac / sac_bc: "fast" (:mod:`hybridnav.learning.fastsac`, the same algorithm in one jitted update) or "sbx"
     #: (SBX's SAC with :mod:`hybridnav.learning.sacbc`)
     trainer: Literal["fast", "sbx"] = "fast"

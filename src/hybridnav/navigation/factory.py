@@ -14,8 +14,8 @@ sac_bc        the SAC policy started from behavior cloning
 bc            the behavior-cloned policy alone
 dagger        DAgger imitation of the memory expert, from [Target, scan, memory] (issue 14)
 learned       the best learned policy shipped for the map, whatever its observation (now: dagger)
-hybrid        A* + DWA when the target is not seen (or far), the sac_bc policy when it is: the paper's
-              "Navigation with SAC" (Fig. 11)
+hybrid        A* + DWA when the target is not seen (or far), the best learned policy (``learned``) when it is:
+              the paper's "Navigation with SAC" (Fig. 11)
 ============  =====================================================================================
 """
 
@@ -213,9 +213,9 @@ METHODS: dict[str, MethodSpec] = {
         ),
         MethodSpec(
             "hybrid",
-            "A* + DWA, the sac_bc policy when the target is seen near (the paper's)",
+            "A* + DWA, the best learned policy when the target is seen near (the paper's)",
             _hybrid,
-            "sac_bc",
+            "learned",
             360,
             True,
             _POLICY_READS | {"pose", "hybrid"},
