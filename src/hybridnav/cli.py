@@ -255,7 +255,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from hybridnav.learning.train import train
 
     cli = {"map": args.map, "beams": args.beams, "method": args.method, "steps": args.steps, "seed": args.seed}
-    cli |= {"n_envs": args.n_envs, "demos": args.demos}
+    cli |= {"n_envs": args.n_envs, "demos": args.demos, "robust": args.robust}
     cfg = _train_config(args, cli)
     summary = train(cfg, args.out, resume=args.resume)
     ev = summary["final_eval"]
@@ -615,8 +615,15 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--method", default=None, choices=["sac", "sac_bc", "bc", "dagger", "ppo"], help="default sac")
     tr.add_argument("--steps", type=int, default=None, help="env steps, all envs together (default 100000)")
     tr.add_argument("--seed", type=int, default=None, help="default 0")
-    tr.add_argument("--n-envs", type=int, default=None, help="robots in the vector env (default 8)")
+    tr.add_argument("--n-envs", type=int, default=None, help="robots in the vector env (default 32)")
     tr.add_argument("--demos", default=None, help="sac_bc / bc: demonstrations .npz (default: record the seeker)")
+    tr.add_argument(
+        "--robust",
+        action="store_true",
+        default=None,
+        help="train under a randomized latency (sensing 0-2 periods late, commands 0-1) and the TurtleBot3's "
+        "acceleration limits",
+    )
     tr.add_argument("--config", default=None, help="YAML of TrainConfig fields (the flags above override it)")
     tr.add_argument("--out", default="runs/train", help="output folder (policy.npz, checkpoint.zip, train.json)")
     tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -774,9 +781,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
-    from hybridnav.threads import single_blas_thread
+    from hybridnav.threads import single_blas_thread, single_thread_xla
 
     single_blas_thread()
+    if (
+        args.command == "train"
+        or getattr(args, "what", None) == "train"
+        or getattr(args, "experiment", None) == "beams"
+    ):
+        single_thread_xla()
     try:
         rc: int = args.func(args)
     except (ValueError, FileNotFoundError) as e:  # ConfigError, PolicyError and bad files: say what, not a trace

@@ -24,3 +24,20 @@ def single_blas_thread() -> None:
         _LIMIT = False
         return
     _LIMIT = threadpool_limits(limits=1, user_api="blas")
+
+
+#: XLA on one thread: the SAC update's matrices are small, and on 2 cores one XLA thread beside the simulator's
+#: thread beats XLA's thread pool fighting it (measured: 0.90 vs 1.25 ms per gradient step, 8 steps per call)
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def single_thread_xla() -> bool:
+    """Ask XLA for one CPU thread, unless JAX is already running or ``XLA_FLAGS`` is set (the user's choice
+    wins); returns whether the setting took effect."""
+    import os
+    import sys
+
+    if "jax" in sys.modules or os.environ.get("XLA_FLAGS"):
+        return False
+    os.environ["XLA_FLAGS"] = XLA_ONE_THREAD
+    return True

@@ -162,6 +162,23 @@ def critic_forward(critic: Any, obs: Any, act: Any) -> Any:
     return jax.vmap(one)(critic)
 
 
+def host_actor(actor: dict[str, Any]) -> list[np.ndarray]:
+    """The actor's weights as numpy arrays (trunk layers, then the mean and log-std heads), for acting on the host."""
+    out = [np.asarray(x, dtype=np.float32) for w_b in actor["trunk"] for x in w_b]
+    return out + [np.asarray(x, dtype=np.float32) for x in (*actor["mean"], *actor["log_std"])]
+
+
+def sample_numpy(weights: list[np.ndarray], obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A squashed Gaussian sample ``tanh(mean + std * eps)`` (N, 2) from :func:`host_actor` weights."""
+    x = np.asarray(obs, dtype=np.float32)
+    for i in range(0, len(weights) - 4, 2):
+        x = np.maximum(x @ weights[i] + weights[i + 1], 0.0)
+    mean = x @ weights[-4] + weights[-3]
+    log_std = np.clip(x @ weights[-2] + weights[-1], LOG_STD_MIN, LOG_STD_MAX)
+    out: np.ndarray = np.tanh(mean + np.exp(log_std) * rng.standard_normal(mean.shape, dtype=np.float32))
+    return out.astype(np.float32)
+
+
 def to_numpy_policy(actor: dict[str, Any], meta: dict[str, Any]) -> NumpyPolicy:
     """The deployable actor: the trunk's layers and the mean head, ``tanh(mean)``."""
     layers = [(np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in actor["trunk"]]
@@ -326,6 +343,8 @@ def train_fast_sac(
     t_start = time.perf_counter()
     env_kwargs = _env_kwargs(cfg)
     venv = NavVectorEnv(cfg.n_envs, **env_kwargs)
+    # one core for the simulator, the other for the update running beside it (numba's two threads would fight it)
+    venv.sim.parallel = False
     obs_dim = int(np.prod(venv.single_observation_space.shape or (0,)))
     n = cfg.n_envs
     meta: dict[str, Any] = {
@@ -373,10 +392,6 @@ def train_fast_sac(
         if progress:
             print(f"resumed from {ckpt} at {steps_done} env steps ({len(rb)} transitions)", file=sys.stderr)
 
-    @jax.jit
-    def act_fn(actor: Any, o: Any, k: Any) -> Any:
-        return sample_action(actor, o, k)[0]
-
     def policy_now() -> NumpyPolicy:
         return to_numpy_policy(state["params"]["actor"], {**meta, "steps": steps_done})
 
@@ -408,13 +423,17 @@ def train_fast_sac(
     next_ckpt = steps_done + cfg.checkpoint_every
     t0, s0 = time.perf_counter(), steps_done
     t_learn = time.perf_counter()
-    metrics = np.zeros(3)
+    metrics: Any = np.zeros(3)
+    # JAX dispatches the update asynchronously and runs it on its own thread: the robots act with a numpy copy
+    # of the actor taken before the update in flight, so the simulator steps on one core while the update runs
+    # on the other (the actions lag the newest weights by one update, as in asynchronous actor-learner setups)
+    acting = host_actor(state["params"]["actor"])
+    pending: Any = None
     while steps_done < cfg.steps:
         if steps_done < cfg.learning_starts and not bc:
             action = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
         else:
-            key, k = jax.random.split(key)
-            action = np.asarray(act_fn(state["params"]["actor"], jnp.asarray(obs), k))
+            action = sample_numpy(acting, obs, rng)
         nxt, r, te, tr, info = venv.step(action.astype(np.float64))
         done = te | tr
         real_next = nxt
@@ -430,10 +449,11 @@ def train_fast_sac(
         obs = nxt
         steps_done += n
         if steps_done >= cfg.learning_starts and len(rb) >= cfg.batch_size:
-            key, k = jax.random.split(key)
             batch = rb.sample(rng, cfg.gradient_steps, cfg.batch_size)
-            state, key, m = update(state, batch, k, jnp.asarray(steps_done > warm))
-            metrics = m
+            if pending is not None:
+                acting = host_actor(pending)  # the previous update's actor (done by now, or nearly)
+            state, key, metrics = update(state, batch, key, jnp.asarray(steps_done > warm))
+            pending = state["params"]["actor"]
         if steps_done >= next_log:
             next_log += cfg.log_every
             el = time.perf_counter() - t0
@@ -444,7 +464,7 @@ def train_fast_sac(
                 "gradient_steps_per_s": sps * cfg.gradient_steps / n,
                 "mean_reward": float(np.mean(returns)) if returns else None,
                 "success_rate": float(np.mean(success)) if success else None,
-                "critic_loss": float(metrics[0]),
+                "critic_loss": float(metrics[0]),  # (waits for the update in flight)
                 "actor_loss": float(metrics[1]),
                 "ent_coef": float(metrics[2]),
                 "wall_s": time.perf_counter() - t_start,

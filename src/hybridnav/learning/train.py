@@ -31,7 +31,9 @@ class TrainConfig:
     method: Literal["sac", "sac_bc", "bc", "dagger", "ppo"] = "sac"
     steps: int = 100_000
     seed: int = 0
-    n_envs: int = 8
+    #: robots in the vector env; with gradient_steps 8 that is SAC's usual 1 update per 4 env steps, and 32 x 8
+    #: trains 1.2x faster than 8 x 2 here (``hybridnav bench train``)
+    n_envs: int = 32
     #: 64x64 trains ~2.6x faster than 256x256 here and reached the same success on map1
     net_arch: tuple[int, ...] = (64, 64)
     learning_rate: float = 3e-4
@@ -41,7 +43,7 @@ class TrainConfig:
     tau: float = 0.005
     learning_starts: int = 2_000
     #: gradient steps per vector-env step (each vector step is n_envs env steps)
-    gradient_steps: int = 2
+    gradient_steps: int = 8
     target_entropy: float = -2.0
     demo_episodes: int = 20
     #: sac_bc / bc: a demonstrations .npz (e.g. from ``hybridnav teleop``) instead of recording the target seeker
@@ -84,6 +86,9 @@ class TrainConfig:
     #: sac / sac_bc: "fast" (:mod:`hybridnav.learning.fastsac`, the same algorithm in one jitted update) or "sbx"
     #: (SBX's SAC with :mod:`hybridnav.learning.sacbc`)
     trainer: Literal["fast", "sbx"] = "fast"
+    #: train under the real robot's latency, drawn per episode (sensing 0-2 periods late, one more in a fifth of
+    #: them, commands 0-1 periods late) and the TurtleBot3's acceleration limits (``--robust``)
+    robust: bool = False
     #: stop training (any method but bc / dagger) after this many minutes of wall time, whatever ``steps`` says
     max_minutes: float | None = None
     #: ppo (SBX PPO, "what a user would pick instead"): rollout length per env, minibatch, epochs per rollout
@@ -92,10 +97,20 @@ class TrainConfig:
     ppo_epochs: int = 10
 
 
+#: what ``robust`` adds to the env: the latency randomization and the TurtleBot3's acceleration limits
+ROBUST_ENV = {
+    "delay": {"max_sense_steps": 2, "max_act_steps": 1, "jitter_prob": 0.2},
+    "robot": {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2},
+}
+
+
 def _env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     from hybridnav.envs.config import with_overrides
 
-    return with_overrides({"map": cfg.map, "lidar": {"beams": cfg.beams}}, cfg.env_overrides)
+    kw: dict[str, Any] = {"map": cfg.map, "lidar": {"beams": cfg.beams}}
+    if cfg.robust:
+        kw = with_overrides(kw, ROBUST_ENV)
+    return with_overrides(kw, cfg.env_overrides)
 
 
 def evaluate_vector(policy: Any, env_kwargs: dict[str, Any], episodes: int, seed: int) -> dict[str, float]:
@@ -147,7 +162,7 @@ def config_changes(cfg: TrainConfig) -> dict[str, Any]:
     return {
         k: v
         for k, v in asdict(cfg).items()
-        if v != base[k] and k not in ("map", "beams", "method", "steps", "seed", "demos")
+        if v != base[k] and k not in ("map", "beams", "method", "steps", "seed", "demos", "robust")
     }
 
 
@@ -159,6 +174,8 @@ def train_command(cfg: TrainConfig, out: str | pathlib.Path) -> str:
     cmd += f"--seed {cfg.seed} --out {out}"
     if cfg.demos:
         cmd += f" --demos {cfg.demos}"
+    if cfg.robust:
+        cmd += " --robust"
     changes = config_changes(cfg)
     if changes:
         cmd += " --config CONFIG.yaml  # CONFIG.yaml: " + json.dumps(changes)
@@ -192,9 +209,10 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
     from hybridnav.learning.bc import behavior_clone
     from hybridnav.learning.demos import Demonstrations, record_seeker
     from hybridnav.learning.sacbc import sac_with_bc, seed_replay_buffer
-    from hybridnav.threads import single_blas_thread
+    from hybridnav.threads import single_blas_thread, single_thread_xla
 
     single_blas_thread()
+    single_thread_xla()  # effective when nothing has started JAX yet (the command line)
     if cfg.method == "dagger":
         from hybridnav.learning.dagger import train_dagger
 

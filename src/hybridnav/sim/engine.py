@@ -165,7 +165,8 @@ class BatchSim:
         self.frames: np.ndarray | None = None
         if config.frames:
             self.frames = np.zeros((n, cam.height, cam.width, 3), dtype=np.uint8)
-        self._parallel = n >= PARALLEL_MIN_ENVS
+        #: step the robots on numba's threads (from PARALLEL_MIN_ENVS robots on); False: on the calling thread
+        self.parallel = n >= PARALLEL_MIN_ENVS
         self._all = np.arange(n, dtype=np.int64)
         self._bundle()
 
@@ -257,7 +258,7 @@ class BatchSim:
             raise ValueError(
                 f"action of env {bad[0]} is not finite ({act[bad[0]].tolist()}); actions are (v, w) in [-1, 1]"
             )
-        fn = B.step_batch if self._parallel else B.step_batch_serial
+        fn = B.step_batch if self.parallel else B.step_batch_serial
         fn(act, self.P, self.W, self.beam_cs, self.state, self.sensed, self.outcome, self.S, self.M, self.T)
         if self.frames is not None:
             self.refresh_frames(self._all)
