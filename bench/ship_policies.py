@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import json
 import pathlib
-import shutil
 import sys
 
 from hybridnav.config import from_mapping
 from hybridnav.learning.train import TrainConfig, train_command
+from hybridnav.policy import NumpyPolicy
 
 DEST = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav" / "policy" / "pretrained"
 
@@ -37,7 +37,10 @@ def main(runs: list[str]) -> None:
         meth = s["meta"]["method"]
         command = train_command(from_mapping(TrainConfig, s["config"]), f"runs/{m}_{meth}")
         src = r / ("policy.npz" if meth == "bc" else "best_policy.npz")
-        shutil.copyfile(src, DEST / f"{m}_{meth}.npz")
+        # the policy carries the command that made it, with the run folder as README names it (no local paths)
+        pol = NumpyPolicy.load(src)
+        pol.meta["command"] = command
+        pol.save(DEST / f"{m}_{meth}.npz")
         rows[f"{m}_{meth}"] = (
             f"| {m} | {s['meta']['beams']} | {meth} | {s['meta']['seed']} | `{command}` | "
             f"{best.get('steps', best.get('labelled_steps'))} | {s['env_steps']} | {s['wall_s'] / 60:.1f} | "
