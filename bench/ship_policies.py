@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import re
 import sys
 
 from hybridnav.config import from_mapping
@@ -35,7 +36,11 @@ def main(runs: list[str]) -> None:
         best = s["best_eval"]
         m = s["meta"]["map"]
         meth = s["meta"]["method"]
-        command = train_command(from_mapping(TrainConfig, s["config"]), f"runs/{m}_{meth}")
+        # the command as the run recorded it (with that day's defaults), its output folder named as in README
+        recorded = s["meta"].get("command") or train_command(from_mapping(TrainConfig, s["config"]), "OUT")
+        command = re.sub(r"--out \S+", f"--out runs/{m}_{meth}", recorded)
+        if meth == "dagger":  # dagger's budget is its iterations; --steps (recorded by older versions) is unused
+            command = re.sub(r"--steps \d+ ", "", command)
         src = r / ("policy.npz" if meth == "bc" else "best_policy.npz")
         # the policy carries the command that made it, with the run folder as README names it (no local paths)
         pol = NumpyPolicy.load(src)

@@ -507,7 +507,8 @@ MAX_STEPS_HELP = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hybridnav.navigation.factory import METHODS, methods_help
+    from hybridnav.eval.benchmark import DEFAULT_METHODS
+    from hybridnav.navigation.factory import methods_help
     from hybridnav.planning.localization import POSE_SOURCES
     from hybridnav.robot import TURTLEBOT3_BURGER
 
@@ -661,7 +662,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     bm = sub.add_parser("benchmark", help="the paper's Table 1: every method on every map, same seeded episodes")
     bm.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
-    bm.add_argument("--methods", nargs="+", default=list(METHODS), help=f"default: all five: {methods_help()}")
+    bm.add_argument(
+        "--methods",
+        nargs="+",
+        default=list(DEFAULT_METHODS),
+        help=f"default: Table 1's five and dagger; any of: {methods_help()}",
+    )
     bm.add_argument("--episodes", type=int, default=200)
     bm.add_argument("--seed", type=int, default=0)
     bm.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")

@@ -34,7 +34,11 @@ PAPER_NAMES = {
     "sac_bc": "SAC with behavior cloning",
     "bc": "Behavior cloning",
     "hybrid": "Navigation with SAC (ours)",
+    "dagger": "DAgger, memory (not in the paper)",
+    "learned": "best learned (not in the paper)",
 }
+#: what ``hybridnav benchmark`` runs by default: Table 1's five and the best learned policy alone
+DEFAULT_METHODS = (*TABLE1_METHODS, "dagger")
 #: the paper's Table 1: average reward per episode (10 reaches per cell, Gazebo, its own reward weights)
 PAPER_TABLE1 = {
     "map1": {"sac": 105, "navigation": 126, "sac_bc": 110, "bc": -9, "hybrid": 119},
