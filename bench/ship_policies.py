@@ -36,6 +36,8 @@ def main(runs: list[str]) -> None:
         best = s["best_eval"]
         m = s["meta"]["map"]
         meth = s["meta"]["method"]
+        if s["config"].get("robust") and not meth.endswith("_robust"):  # (older runs did not say so in meta)
+            meth += "_robust"
         # the command as the run recorded it (with that day's defaults), its output folder named as in README
         recorded = s["meta"].get("command") or train_command(from_mapping(TrainConfig, s["config"]), "OUT")
         command = re.sub(r"--out \S+", f"--out runs/{m}_{meth}", recorded)
@@ -45,6 +47,7 @@ def main(runs: list[str]) -> None:
         # the policy carries the command that made it, with the run folder as README names it (no local paths)
         pol = NumpyPolicy.load(src)
         pol.meta["command"] = command
+        pol.meta["method"] = meth
         pol.save(DEST / f"{m}_{meth}.npz")
         rows[f"{m}_{meth}"] = (
             f"| {m} | {s['meta']['beams']} | {meth} | {s['meta']['seed']} | `{command}` | "

@@ -100,7 +100,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
     meta: dict[str, Any] = {
         "map": cfg.map,
         "beams": cfg.beams,
-        "method": "dagger",
+        "method": "dagger_robust" if cfg.robust else "dagger",
         "seed": cfg.seed,
         "observation": "memory",
         "command": train_command(cfg, out),

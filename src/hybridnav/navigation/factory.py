@@ -13,6 +13,7 @@ sac           the SAC policy, end to end from [Target, scan] (Eq. 3)
 sac_bc        the SAC policy started from behavior cloning
 bc            the behavior-cloned policy alone
 dagger        DAgger imitation of the memory expert, from [Target, scan, memory] (issue 14)
+dagger_robust the same, trained under a latency drawn per episode and the TurtleBot3's acceleration limits
 learned       the best learned policy shipped for the map, whatever its observation (now: dagger)
 hybrid        A* + DWA when the target is not seen (or far), the best learned policy (``learned``) when it is:
               the paper's "Navigation with SAC" (Fig. 11)
@@ -204,6 +205,15 @@ METHODS: dict[str, MethodSpec] = {
             "DAgger on the memory expert, [Target, scan, memory]",
             _learned,
             "dagger",
+            None,
+            True,
+            _POLICY_READS,
+        ),
+        MethodSpec(
+            "dagger_robust",
+            "dagger trained under a randomized latency (train --robust)",
+            _learned,
+            "dagger_robust",
             None,
             True,
             _POLICY_READS,

@@ -16,7 +16,7 @@ from hybridnav.policy.numpy_policy import NumpyPolicy, PolicyError
 
 #: the maps and methods with a shipped policy
 SHIPPED_POLICY_MAPS = ("map1", "map2", "map3")
-SHIPPED_POLICY_METHODS = ("sac", "sac_bc", "bc", "dagger")
+SHIPPED_POLICY_METHODS = ("sac", "sac_bc", "bc", "dagger", "dagger_robust")
 #: the best shipped policy of each map, by its deterministic success on seeds 0-199 (README): what ``learned``
 #: names
 BEST_LEARNED = {"map1": "dagger", "map2": "dagger", "map3": "dagger"}
