@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/hybridnav bench dwa --json
 	$(BIN)/hybridnav bench detect --json
 	$(BIN)/hybridnav bench localization --json
+	$(BIN)/hybridnav bench train --json
 
 # ROS 1 (Noetic-era, Debian bookworm packages) for `hybridnav ros ...` and its tests; needs root or sudo
 ROS_DEBS := ros-core python3-rospy python3-rosbag python3-sensor-msgs python3-nav-msgs python3-geometry-msgs \

@@ -129,7 +129,7 @@ def test_the_hybrid_runs_on_a_map_without_a_policy_of_its_own(
     argv = ["evaluate", "--method", "hybrid", "--map", str(tmp_path / "shop.yaml"), "--episodes", "2"]
     with caplog.at_level(logging.INFO, logger="hybridnav.navigation.factory"):
         assert main([*argv, "--workers", "1", "--detector", "exact"]) == 0
-    assert "has no shipped policy; using the sac_bc policy of map3" in caplog.text
+    assert "has no shipped policy; using the learned policy of map3" in caplog.text
     assert "| hybrid |" in capsys.readouterr().out
 
 

@@ -46,7 +46,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             )
         return _emit(recs, args)
     if args.what == "train":
-        from hybridnav.bench.train import bench_train
+        from hybridnav.learning.throughput import bench_train
 
         def show_train(r: dict[str, Any]) -> None:
             print(

@@ -35,6 +35,7 @@ PAPER_NAMES = {
     "bc": "Behavior cloning",
     "hybrid": "Navigation with SAC (ours)",
     "dagger": "DAgger, memory (not in the paper)",
+    "dagger_robust": "DAgger, memory, latency-trained (not in the paper)",
     "learned": "best learned (not in the paper)",
 }
 #: what ``hybridnav benchmark`` runs by default: Table 1's five and the best learned policy alone
