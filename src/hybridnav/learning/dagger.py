@@ -15,16 +15,15 @@ the data set and the weights, atomically); ``--resume`` continues from it.
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import sys
-import tempfile
 import time
 from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
+from hybridnav.io import atomic_savez, atomic_write_text
 from hybridnav.policy import NumpyPolicy
 
 
@@ -59,23 +58,6 @@ def _forward(params: list[tuple[Any, Any]], x: Any) -> Any:
 
 def _to_policy(params: list[tuple[Any, Any]], meta: dict[str, Any]) -> NumpyPolicy:
     return NumpyPolicy([(np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in params], meta)
-
-
-def _atomic_npz(path: pathlib.Path, **arrays: np.ndarray) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def _atomic_text(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
@@ -184,7 +166,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
         policy.save(out / "policy.npz")
         weights = {f"W{i}": np.asarray(w) for i, (w, _) in enumerate(params)}
         weights |= {f"b{i}": np.asarray(b) for i, (_, b) in enumerate(params)}
-        _atomic_npz(state_path, obs=data_o, act=data_a, iteration=np.array(it), **weights)
+        atomic_savez(state_path, obs=data_o, act=data_a, iteration=np.array(it), **weights)
         summary = {
             "config": asdict(cfg),
             "meta": meta,
@@ -194,7 +176,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
             "env_steps": int(len(data_o)),
             "wall_s": time.perf_counter() - t_start,
         }
-        _atomic_text(out / "train.json", json.dumps(summary, indent=1))
+        atomic_write_text(out / "train.json", json.dumps(summary, indent=1))
         if progress:
             left = (cfg.dagger_iterations - it - 1) * (time.perf_counter() - t0)
             print(

@@ -19,7 +19,6 @@ import json
 import os
 import pathlib
 import sys
-import tempfile
 import time
 from collections import deque
 from dataclasses import asdict
@@ -27,6 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from hybridnav.io import atomic_savez
 from hybridnav.policy import NumpyPolicy
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -285,14 +285,7 @@ def _save_state(path: pathlib.Path, state: Any, extra: dict[str, np.ndarray]) ->
     import jax
 
     leaves = jax.tree.leaves(state)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **{f"leaf{i}": np.asarray(x) for i, x in enumerate(leaves)}, **extra)  # type: ignore[arg-type]
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_savez(path, **{f"leaf{i}": np.asarray(x) for i, x in enumerate(leaves)}, **extra)
 
 
 def _load_state(path: pathlib.Path, like: Any) -> tuple[Any, Any]:

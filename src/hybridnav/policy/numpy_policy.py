@@ -12,14 +12,14 @@ method, seed, steps, command, created).
 from __future__ import annotations
 
 import json
-import os
 import pathlib
-import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from hybridnav.io import atomic_savez
 
 
 class PolicyError(ValueError):
@@ -93,14 +93,7 @@ class NumpyPolicy:
             arrays[f"b{k}"] = np.asarray(b, dtype=np.float32)
         meta = {"created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **self.meta}
         arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, **arrays)  # type: ignore[arg-type]
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        atomic_savez(path, **arrays)
         return path
 
     @staticmethod
