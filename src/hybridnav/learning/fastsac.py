@@ -21,7 +21,6 @@ import pathlib
 import sys
 import time
 from collections import deque
-from dataclasses import asdict
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -329,7 +328,7 @@ def train_fast_sac(
     import jax.numpy as jnp
 
     from hybridnav.envs.nav import NavVectorEnv
-    from hybridnav.learning.train import _env_kwargs, evaluate_policy, train_command
+    from hybridnav.learning.train import _env_kwargs, evaluate_policy, finish, train_command
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -501,21 +500,6 @@ def train_fast_sac(
         writer.close()
     save_checkpoint()
     policy = policy_now()
-    policy.save(out / "policy.npz")
     final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)
     keep_if_best(policy, final)
-    summary = {
-        "config": asdict(cfg),
-        "meta": meta,
-        "final_eval": final,
-        "best_eval": dict(best),
-        "history": history,
-        "env_steps": steps_done,
-        "wall_s": time.perf_counter() - t_start,
-        "learn_s": learn_s,
-        "learn_env_steps_per_s": (steps_done - s0) / max(learn_s, 1e-9),
-    }
-    tmp = out / "train.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1))
-    os.replace(tmp, out / "train.json")
-    return summary
+    return finish(cfg, out, policy, meta, final, best, history, steps_done, s0, t_start, learn_s)

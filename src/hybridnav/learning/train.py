@@ -436,22 +436,41 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             model.save_replay_buffer(buf)
     learn_s = time.perf_counter() - t_learn
     policy = policy_now()
-    policy.save(out / "policy.npz")
     final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)
     keep_if_best(policy, final, int(model.num_timesteps))
+    return finish(
+        cfg, out, policy, meta, final, best, history, int(model.num_timesteps), steps_before, t_start, learn_s
+    )
+
+
+def finish(
+    cfg: TrainConfig,
+    out: pathlib.Path,
+    policy: NumpyPolicy,
+    meta: dict[str, Any],
+    final: dict[str, float],
+    best: dict[str, Any],
+    history: list[dict[str, Any]],
+    env_steps: int,
+    steps_before: int,
+    t_start: float,
+    learn_s: float,
+) -> dict[str, Any]:
+    """Write the last policy (``policy.npz``) and the run's summary (``train.json``, atomically); return it.
+    ``learn_s``: the learning loop alone (periodic evaluations and checkpoints included, set-up and BC not)."""
+    from hybridnav.io import atomic_write_text
+
+    policy.save(out / "policy.npz")
     summary = {
         "config": asdict(cfg),
         "meta": meta,
         "final_eval": final,
         "best_eval": dict(best),
         "history": history,
-        "env_steps": int(model.num_timesteps),
+        "env_steps": env_steps,
         "wall_s": time.perf_counter() - t_start,
-        #: the learning loop alone (periodic evaluations and checkpoints included, set-up and BC not)
         "learn_s": learn_s,
-        "learn_env_steps_per_s": (int(model.num_timesteps) - steps_before) / max(learn_s, 1e-9),
+        "learn_env_steps_per_s": (env_steps - steps_before) / max(learn_s, 1e-9),
     }
-    tmp = out / "train.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1))
-    os.replace(tmp, out / "train.json")
+    atomic_write_text(out / "train.json", json.dumps(summary, indent=1))
     return summary
