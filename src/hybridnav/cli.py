@@ -787,6 +787,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    from hybridnav.config import WorkerDiedError
     from hybridnav.threads import single_blas_thread, single_thread_xla
 
     single_blas_thread()
@@ -798,7 +799,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         single_thread_xla()
     try:
         rc: int = args.func(args)
-    except (ValueError, FileNotFoundError) as e:  # ConfigError, PolicyError and bad files: say what, not a trace
+    except (ValueError, FileNotFoundError, WorkerDiedError) as e:  # ConfigError, PolicyError, bad files: say what
         if args.verbose:
             raise
         print(f"hybridnav {args.command}: error: {e}", file=sys.stderr)

@@ -24,6 +24,10 @@ class ConfigError(ValueError):
     """A configuration value or key is wrong; the message says which and how to fix it."""
 
 
+class WorkerDiedError(RuntimeError):
+    """A worker process died (killed, out of memory) while running a parallel job, twice."""
+
+
 def close_matches(word: str, choices: typing.Iterable[str]) -> list[str]:
     """The valid names closest to ``word`` (for 'did you mean' hints)."""
     return difflib.get_close_matches(word, list(choices), n=3, cutoff=0.5)

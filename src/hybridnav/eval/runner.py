@@ -9,11 +9,12 @@ reach circle around the target, by A* on the static map).
 
 from __future__ import annotations
 
+import logging
 import math
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -21,12 +22,14 @@ import numpy as np
 
 from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step, start_episode
 from hybridnav.conditions import IDEAL, Conditions
-from hybridnav.config import ConfigError, to_dict
+from hybridnav.config import ConfigError, WorkerDiedError, to_dict
 from hybridnav.envs.nav import NavEnv
 from hybridnav.eval.stats import summarize
 from hybridnav.navigation.base import Navigator
 from hybridnav.navigation.factory import NavigatorOptions, build_navigator, method_spec, parse_options
 from hybridnav.sim.config import with_overrides
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -190,6 +193,41 @@ def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
     return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep, _WORKER["conditions"])
 
 
+def run_parallel(
+    jobs: list[tuple[int, int, bool]],
+    workers: int,
+    initargs: tuple[Any, ...],
+    report: Callable[[EpisodeRecord], None],
+) -> None:
+    """Run ``jobs`` on ``workers`` processes, calling ``report`` as each episode finishes. A worker that dies (a
+    pool cannot tell a hang from it otherwise) breaks the pool: the unfinished episodes run once more in a new pool,
+    and a second death raises :class:`WorkerDiedError` instead of waiting forever."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
+    ctx = mp.get_context("spawn")
+    todo = list(jobs)
+    for attempt in range(2):
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=initargs) as pool:
+            pending = {pool.submit(_work, job): job for job in todo}
+            try:
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        job = pending.pop(fut)
+                        report(fut.result())
+                        todo.remove(job)
+                return
+            except BrokenProcessPool:
+                if attempt == 1:
+                    raise WorkerDiedError(
+                        f"a worker process died twice while running episodes ({len(todo)} left, e.g. seed offset "
+                        f"{todo[0][0]}); it may have been killed for memory: rerun with fewer --workers"
+                    ) from None
+                log.warning("a worker process died; running the %d unfinished episodes again", len(todo))
+
+
 def evaluate(
     method: str,
     map_name: str,
@@ -247,11 +285,7 @@ def evaluate(
         for job in jobs:
             report(_work(job))
     else:
-        # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(method, kw, opts, conditions)) as pool:
-            for rec in pool.imap_unordered(_work, jobs, chunksize=max(1, episodes // (8 * workers))):
-                report(rec)
+        run_parallel(jobs, workers, (method, kw, opts, conditions), report)
     if progress:
         print(file=sys.stderr)
     records.sort(key=lambda r: r.index)
