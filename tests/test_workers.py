@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from hybridnav.eval.runner import evaluate
+from hybridnav.eval.runner import EpisodeRecord, evaluate
 
 N = 40
 
@@ -44,7 +44,7 @@ def test_a_killed_worker_reruns_its_episodes_instead_of_hanging(caplog: pytest.L
     assert killed, "no worker process seen"
     assert "error" not in out, out.get("error")
     assert "a worker process died; running the" in caplog.text  # the kill landed mid-run and was recovered
-    summary, records = out["result"]  # type: ignore[misc]
+    records: list[EpisodeRecord] = out["result"][1]  # type: ignore[index]
     assert sorted(r.index for r in records) == list(range(N))
     # the same episodes as a serial run: a rerun episode is seeded as before
     _, serial = evaluate("navigation", "map2", N, seed=0, workers=1, progress=False, pose="ground_truth")
