@@ -139,6 +139,41 @@ def test_the_node_core_stops_on_stale_data_and_at_the_goal() -> None:
         core.on_goal(math.nan, 0.0)
 
 
+def test_a_scan_that_cannot_be_trusted_stops_the_robot_until_a_good_one_comes() -> None:
+    """10 ranges claimed over 360 degrees, 5000 over 360 degrees, all NaN: errors, and the core commands zero."""
+    from hybridnav.ros.node import NavigatorCore, NodeParams
+    from hybridnav.types import LaserScan, Pose2D, Twist
+
+    inc = 2 * math.pi / 360
+    good = Msg(
+        angle_min=0.0, angle_max=359 * inc, angle_increment=inc, range_min=0.12, range_max=3.5, ranges=[3.0] * 360
+    )
+    assert convert.scan_from_msg(good).ranges.size == 360
+    # a driver that counts the end twice (angle_max = angle_min + N * increment) is accepted
+    assert convert.scan_from_msg(Msg(**{**vars(good), "angle_max": 360 * inc})).ranges.size == 360
+    for bad, what in (
+        (dict(ranges=[3.0] * 10), "has 10 ranges"),
+        (dict(ranges=[3.0] * 5000), "has 5000 ranges"),
+        (dict(ranges=[math.nan] * 360), "no valid range"),
+        (dict(ranges=[0.01] * 360), "no valid range"),
+        (dict(angle_max=math.inf), "misconfigured"),
+    ):
+        with pytest.raises(convert.MessageError, match=what):
+            convert.scan_from_msg(Msg(**{**vars(good), **bad}))
+    core = NavigatorCore(NodeParams(method="navigation", world="map2", timeout_s=0.5))
+    scan = LaserScan(np.full(360, 3.0), np.radians(np.arange(360.0)), 0.12, 3.5)
+    core.on_goal(1.5, 1.5)
+    core.on_scan(scan, 0.0)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.0)
+    assert core.step(0.05) != Twist(0.0, 0.0) or core.mode.startswith(("navigate", "recovery"))
+    core.reject_scan("LaserScan has 10 ranges")
+    assert core.step(0.1) == Twist(0.0, 0.0) and core.mode.startswith("stopped: bad scan")
+    core.on_scan(scan, 0.15)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.15)
+    core.step(0.2)
+    assert not core.mode.startswith("stopped")
+
+
 # ------------------------------------------------------------------------------------------------ over ROS
 
 needs_ros = pytest.mark.skipif(
@@ -299,10 +334,11 @@ def test_the_node_localizes_itself_over_ros_and_broadcasts_map_to_odom(
         assert statuses and statuses[-1]["done"] and statuses[-1]["success"], statuses[-1:]
     finally:
         _stop(nav, sim)
-    # the simulator's odometry is exact (odom = map): the node's map -> odom stays near the identity (the run's
-    # timing varies over ROS, so its median, not its worst instant)
     assert len(estimated) > 10
-    assert float(np.median([math.hypot(a, b) for a, b in estimated])) < 0.1
+    # the simulator's odom frame is its map frame, so map -> odom is the filter's error plus the skew between a scan
+    # and the odometry it is paired with (the sim runs at 2x; up to ~0.1 m on a loaded machine); a filter that lost
+    # the robot is off by metres
+    assert float(np.median([math.hypot(a, b) for a, b in estimated])) < 0.2
 
 
 @needs_ros
@@ -328,6 +364,7 @@ def test_the_watchdog_stops_the_robot_and_malformed_messages_are_survived(
     def scan() -> Any:
         s = sm.LaserScan()
         s.angle_min, s.angle_increment, s.range_min, s.range_max = 0.0, math.radians(1.0), 0.12, 3.5
+        s.angle_max = math.radians(359.0)
         s.ranges = [3.0] * 360
         return s
 
@@ -357,14 +394,15 @@ def test_the_watchdog_stops_the_robot_and_malformed_messages_are_survived(
         nan_odom = odom()
         nan_odom.pose.pose.position.x = math.nan
         odom_pub.publish(nan_odom)
-        # the scan stops (the pose keeps coming): within the 0.5 s timeout + a tick, the commands go to zero
+        # then no scan comes (the pose keeps coming): within the 0.5 s timeout + a tick, the commands are zero
         t_stop = time.monotonic()
         while time.monotonic() - t_stop < 1.5:
             odom_pub.publish(odom())
             time.sleep(0.1)
         late = [(v, w) for t, v, w in cmds if t > t_stop + 0.8]
         assert late and all(v == 0.0 and w == 0.0 for v, w in late)
-        assert "watchdog: scan stale" in modes
+        # the malformed scan stops the robot at once (not only when the watchdog finds the scans stale)
+        assert any(m.startswith("stopped: bad scan") for m in modes), modes
         assert nav.poll() is None  # alive after the malformed messages
         assert "dropped a malformed" in (tmp_path / "nav.log").read_text()
         n = len(cmds)

@@ -47,7 +47,19 @@ def scan_from_msg(msg: Any) -> LaserScan:
     rmin, rmax = float(msg.range_min), float(msg.range_max)
     if not (math.isfinite(rmin) and math.isfinite(rmax) and 0.0 <= rmin < rmax):
         raise MessageError(f"LaserScan range_min / range_max must satisfy 0 <= min < max, got {rmin}, {rmax}")
-    angles = float(msg.angle_min) + inc * np.arange(r.size)
+    amin = float(msg.angle_min)
+    amax = getattr(msg, "angle_max", None)
+    if amax is not None:
+        # angle_max = angle_min + (N - 1) * increment; one beam of slack for drivers that count the end twice
+        span = (float(amax) - amin) / inc + 1.0 if math.isfinite(float(amax)) else math.nan
+        if not abs(span - r.size) <= 1.01:
+            raise MessageError(
+                f"LaserScan has {r.size} ranges, but angle_min {amin:.4f} .. angle_max {float(amax):.4f} rad at "
+                f"{inc:.6f} rad per beam spans {span:.0f}: the scanner's driver is misconfigured; the robot stops"
+            )
+    if not np.any((r >= rmin) & ~np.isnan(r)):
+        raise MessageError(f"LaserScan has no valid range (all {r.size} NaN or below range_min); the robot stops")
+    angles = amin + inc * np.arange(r.size)
     return LaserScan(r, angles, rmin, rmax)
 
 

@@ -53,7 +53,9 @@ class NodeParams:
     world: str = ""
     rate_hz: float = 10.0
     timeout_s: float = 0.5
-    reach_m: float = 0.3
+    #: the node stops (zero command, mode "reached") within this distance of the goal by its own pose estimate (m);
+    #: below the simulator's 0.3 m success radius, so a few cm of localization error do not stop it just outside
+    reach_m: float = 0.2
     scan_topic: str = "/scan"
     odom_topic: str = "/odom"
     image_topic: str = "/camera/image_raw"
@@ -116,6 +118,8 @@ class NavigatorCore:
             self.world = load_map(p.world)
         self.goal: tuple[float, float] | None = None
         self.scan: _Stamped | None = None
+        #: why the newest scan was rejected (the node commands zero until a good scan arrives), else None
+        self.bad_scan: str | None = None
         self.odom: _Stamped | None = None
         self.image: _Stamped | None = None
         self.map_to_odom = Pose2D(0.0, 0.0, 0.0)
@@ -139,6 +143,11 @@ class NavigatorCore:
     def on_scan(self, scan: LaserScan, t: float, wall: float = 0.0) -> None:
         """A new scan, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``, s)."""
         self.scan = _Stamped(scan, t, wall)
+        self.bad_scan = None
+
+    def reject_scan(self, reason: str) -> None:
+        """The newest scan could not be trusted (inconsistent, all invalid): command zero until a good one comes."""
+        self.bad_scan = reason
 
     def on_odom(self, pose: Pose2D, velocity: Twist, t: float) -> None:
         self.odom = _Stamped((pose, velocity), t)
@@ -213,6 +222,9 @@ class NavigatorCore:
             return Twist(0.0, 0.0)
         if self.world is None:
             self.mode = "idle: no map"
+            return Twist(0.0, 0.0)
+        if self.bad_scan is not None:
+            self.mode = f"stopped: bad scan ({self.bad_scan})"
             return Twist(0.0, 0.0)
         if self.scan is None or now - self.scan.t > p.timeout_s:
             self.mode = "watchdog: scan stale"
@@ -298,7 +310,14 @@ def run_node(argv: list[str] | None = None) -> int:
 
     def on_scan(msg: Any) -> None:
         arrived = time.perf_counter()
-        core.on_scan(convert.scan_from_msg(msg), now(), arrived)
+        try:
+            scan = convert.scan_from_msg(msg)
+        except convert.MessageError as e:
+            core.reject_scan(str(e))  # stop now, not when the watchdog notices; the wrapper warns (throttled)
+            if params.publish_on_scan and ticker:
+                ticker[0](None)
+            raise
+        core.on_scan(scan, now(), arrived)
         if params.publish_on_scan and ticker:
             ticker[0](None)
 
