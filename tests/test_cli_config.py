@@ -98,8 +98,10 @@ def test_evaluate_through_the_command_line(tmp_path: pathlib.Path, capsys: pytes
     assert "does not look for the target with a camera" in capsys.readouterr().err
     assert main(["evaluate", "--method", "hybird", "--episodes", "1"]) == 2
     assert "did you mean 'hybrid'" in capsys.readouterr().err
-    assert main([*argv, "--max-steps", "0"]) == 2
-    assert "--max-steps must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as bad_steps:  # argparse's usage error names the flag
+        main([*argv, "--max-steps", "0"])
+    assert bad_steps.value.code == 2
+    assert "argument --max-steps: must be a whole number >= 1" in capsys.readouterr().err
 
 
 def test_evaluate_help_lists_every_method(capsys: pytest.CaptureFixture[str]) -> None:
@@ -167,3 +169,25 @@ def test_train_through_the_command_line(tmp_path: pathlib.Path, capsys: pytest.C
     cfg.write_text("demo_episode: 3\n")
     assert main(["train", "--method", "bc", "--config", str(cfg), "--out", str(out)]) == 2
     assert "did you mean 'demo_episodes'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["evaluate", "--episodes", "0"], "--episodes"),
+        (["evaluate", "--workers", "-2"], "--workers"),
+        (["train", "--steps", "-5"], "--steps"),
+        (["benchmark", "--episodes", "ten"], "--episodes"),
+        (["evaluate", "--latency", "-1", "0"], "--latency"),
+    ],
+)
+def test_counts_below_their_minimum_are_one_line_usage_errors(
+    argv: list[str], flag: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hybridnav.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"argument {flag}: must be a whole number" in err

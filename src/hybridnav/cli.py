@@ -7,7 +7,7 @@ import json
 import logging
 import pathlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 
@@ -506,6 +506,26 @@ MAX_STEPS_HELP = (
 )
 
 
+def _int_at_least(lo: int, what: str) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``lo`` (a bad one is a one-line usage error naming the flag)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {lo} ({what}), got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {lo} ({what}), got {v}")
+        return v
+
+    return parse
+
+
+#: counts (episodes, workers, steps, beams, ...) and control periods of latency
+positive_int = _int_at_least(1, "a count")
+nonnegative_int = _int_at_least(0, "control periods")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from hybridnav.eval.benchmark import DEFAULT_METHODS
     from hybridnav.navigation.factory import methods_help
@@ -547,12 +567,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["sim", "astar", "dwa", "detect", "localization", "train"],
         help="what to time (localization: AMCL; train: SAC training throughput against plain SBX)",
     )
-    b.add_argument("--episodes", type=int, default=50, help="localization: episodes per map (default 50)")
+    b.add_argument("--episodes", type=positive_int, default=50, help="localization: episodes per map (default 50)")
     b.add_argument(
         "--maps", nargs="+", help="localization: maps (default: map1 map2 map3 turtlebot3_world aws_small_house)"
     )
     b.add_argument("--data", help="astar: the Moving AI folder (default: tests/data/movingai of a source checkout)")
-    b.add_argument("--queries", type=int, default=200, help="astar: queries per map (default 200)")
+    b.add_argument("--queries", type=positive_int, default=200, help="astar: queries per map (default 200)")
     b.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
     b.add_argument("--out", help="also write the JSON records to this file")
     b.add_argument("--quick", action="store_true", help="shorter timing windows (noisier); detect: shipped only")
@@ -593,9 +613,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="target detector: threshold (the paper's, default), onnx (the shipped YOLO-v7-tiny), onnx:PATH, exact",
     )
-    ev.add_argument("--episodes", type=int, default=50)
+    ev.add_argument("--episodes", type=positive_int, default=50)
     ev.add_argument("--seed", type=int, default=0, help="episode i resets the env with seed + i")
-    ev.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    ev.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
     ev.add_argument(
         "--pose",
         default=None,
@@ -603,20 +623,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="localization for map-based methods: noisy (default), ground_truth, odometry (dead reckoning), "
         "amcl (a particle filter on the LiDAR scan, Nav2 AMCL's model and defaults)",
     )
-    ev.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
+    ev.add_argument("--max-steps", type=positive_int, default=None, help=MAX_STEPS_HELP)
     ev.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     ev.add_argument("--target-error", type=float, default=None, metavar="SIGMA", help=TARGET_ERROR_HELP)
-    ev.add_argument("--latency", type=int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP)
+    ev.add_argument(
+        "--latency", type=nonnegative_int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP
+    )
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     ev.set_defaults(func=_cmd_evaluate)
 
     tr = sub.add_parser("train", help="train a policy (SAC, SAC from behavior cloning, or BC alone) with SBX")
     tr.add_argument("--map", default=None, help="map (default map1)")
-    tr.add_argument("--beams", type=int, default=None, help="LiDAR beams (default 24)")
+    tr.add_argument("--beams", type=positive_int, default=None, help="LiDAR beams (default 24)")
     tr.add_argument("--method", default=None, choices=["sac", "sac_bc", "bc", "dagger", "ppo"], help="default sac")
-    tr.add_argument("--steps", type=int, default=None, help="env steps, all envs together (default 100000)")
+    tr.add_argument("--steps", type=positive_int, default=None, help="env steps, all envs together (default 100000)")
     tr.add_argument("--seed", type=int, default=None, help="default 0")
-    tr.add_argument("--n-envs", type=int, default=None, help="robots in the vector env (default 32)")
+    tr.add_argument("--n-envs", type=positive_int, default=None, help="robots in the vector env (default 32)")
     tr.add_argument("--demos", default=None, help="sac_bc / bc: demonstrations .npz (default: record the seeker)")
     tr.add_argument(
         "--robust",
@@ -634,16 +656,16 @@ def build_parser() -> argparse.ArgumentParser:
     dts = dt.add_subparsers(dest="detect", metavar="WHAT")
     dd = dts.add_parser("dataset", help="render a seeded train/val set with YOLO txt labels")
     dd.add_argument("--out", default="runs/detect_dataset")
-    dd.add_argument("--train", type=int, default=2000, help="training frames")
-    dd.add_argument("--val", type=int, default=400, help="validation frames")
+    dd.add_argument("--train", type=positive_int, default=2000, help="training frames")
+    dd.add_argument("--val", type=positive_int, default=400, help="validation frames")
     dd.add_argument("--seed", type=int, default=0)
     dd.add_argument("--maps", nargs="+", default=["map1", "map2", "map3", "turtlebot3_world", "aws_small_house"])
     dd.set_defaults(func=_cmd_detect)
     dtr = dts.add_parser("train", help="train YOLO-v7-tiny on a data set; mAP@0.5 (COCOeval) every epoch")
     dtr.add_argument("--data", default="runs/detect_dataset", help="a `hybridnav detect dataset` folder")
     dtr.add_argument("--out", default="runs/detector")
-    dtr.add_argument("--epochs", type=int, default=30)
-    dtr.add_argument("--batch-size", type=int, default=32)
+    dtr.add_argument("--epochs", type=positive_int, default=30)
+    dtr.add_argument("--batch-size", type=positive_int, default=32)
     dtr.add_argument("--width", type=float, default=0.25, help="channel width multiplier (1.0 = published size)")
     dtr.add_argument("--seed", type=int, default=0)
     dtr.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule, AdamW)")
@@ -668,9 +690,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=list(DEFAULT_METHODS),
         help=f"default: Table 1's five and dagger; any of: {methods_help()}",
     )
-    bm.add_argument("--episodes", type=int, default=200)
+    bm.add_argument("--episodes", type=positive_int, default=200)
     bm.add_argument("--seed", type=int, default=0)
-    bm.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bm.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
     bm.add_argument(
         "--detector",
         nargs="+",
@@ -678,10 +700,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="target detector(s) (threshold, onnx, onnx:PATH, exact): the first for every method; each further one "
         "adds a `hybrid [name]` column, e.g. --detector threshold onnx",
     )
-    bm.add_argument("--max-steps", type=int, default=None, help=MAX_STEPS_HELP)
+    bm.add_argument("--max-steps", type=positive_int, default=None, help=MAX_STEPS_HELP)
     bm.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     bm.add_argument("--target-error", type=float, default=None, metavar="SIGMA", help=TARGET_ERROR_HELP)
-    bm.add_argument("--latency", type=int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP)
+    bm.add_argument(
+        "--latency", type=nonnegative_int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP
+    )
     bm.add_argument("--out", default="results/table1")
     bm.set_defaults(func=_cmd_benchmark)
 
@@ -691,11 +715,11 @@ def build_parser() -> argparse.ArgumentParser:
     exs = ex.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
     eb = exs.add_parser("beams", help="reward curves for each map x beams x method x seed (PNG + CSV)")
     eb.add_argument("--maps", nargs="+", default=["map1", "map2", "map3"])
-    eb.add_argument("--beams", nargs="+", type=int, default=[24, 50, 100])
+    eb.add_argument("--beams", nargs="+", type=positive_int, default=[24, 50, 100])
     eb.add_argument("--methods", nargs="+", default=["sac", "sac_bc"], choices=["sac", "sac_bc"])
     eb.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    eb.add_argument("--steps", type=int, default=None, help="env steps per run (default: TrainConfig's)")
-    eb.add_argument("--n-envs", type=int, default=None)
+    eb.add_argument("--steps", type=positive_int, default=None, help="env steps per run (default: TrainConfig's)")
+    eb.add_argument("--n-envs", type=positive_int, default=None)
     eb.add_argument("--config", default=None, help="YAML of TrainConfig fields shared by every run")
     eb.add_argument("--out", default="runs/experiment_beams")
     eb.set_defaults(func=_cmd_experiment)
@@ -705,9 +729,9 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--maps", nargs="+", default=["map2", "map3"])
     et.add_argument("--errors", nargs="+", type=float, default=[0.0, 0.1, 0.2, 0.3, 0.5], help="sigma per axis (m)")
     et.add_argument("--methods", nargs="+", default=["navigation", "hybrid", "sac_bc"])
-    et.add_argument("--episodes", type=int, default=100)
+    et.add_argument("--episodes", type=positive_int, default=100)
     et.add_argument("--seed", type=int, default=0)
-    et.add_argument("--workers", type=int, default=None)
+    et.add_argument("--workers", type=positive_int, default=None)
     et.add_argument("--detector", default=None, help="threshold (default), onnx, onnx:PATH, exact")
     et.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     et.add_argument("--out", default="results/target_error")
@@ -718,11 +742,16 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--policy", default=None, help="a policy .npz (default: the shipped one of --map)")
     es.add_argument("--slopes", nargs="+", type=float, default=[1.0, 0.75, 0.5, 0.25])
     es.add_argument(
-        "--latency", type=int, nargs=2, default=[2, 1], metavar=("SENSE", "ACT"), help="the latency case (0 0: none)"
+        "--latency",
+        type=nonnegative_int,
+        nargs=2,
+        default=[2, 1],
+        metavar=("SENSE", "ACT"),
+        help="the latency case (0 0: none)",
     )
-    es.add_argument("--episodes", type=int, default=100)
+    es.add_argument("--episodes", type=positive_int, default=100)
     es.add_argument("--seed", type=int, default=0)
-    es.add_argument("--workers", type=int, default=None)
+    es.add_argument("--workers", type=positive_int, default=None)
     es.add_argument("--detector", default=None, help="threshold (default), onnx, onnx:PATH, exact")
     es.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     es.add_argument("--out", default="results/slope")
@@ -755,17 +784,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     rc = sub.add_parser("record", help="record demonstrations from a scripted expert (.npz)")
     rc.add_argument("--map", default="map1")
-    rc.add_argument("--beams", type=int, default=24)
+    rc.add_argument("--beams", type=positive_int, default=24)
     rc.add_argument("--expert", default="seeker", choices=["seeker", "navigator"])
-    rc.add_argument("--episodes", type=int, default=20)
+    rc.add_argument("--episodes", type=positive_int, default=20)
     rc.add_argument("--seed", type=int, default=10_000)
     rc.add_argument("--out", default="demos.npz")
     rc.set_defaults(func=_cmd_record)
 
     tp = sub.add_parser("teleop", help="drive with the arrow keys in this terminal and record demonstrations")
     tp.add_argument("--map", default="map1")
-    tp.add_argument("--beams", type=int, default=24)
-    tp.add_argument("--episodes", type=int, default=20)
+    tp.add_argument("--beams", type=positive_int, default=24)
+    tp.add_argument("--episodes", type=positive_int, default=20)
     tp.add_argument("--seed", type=int, default=10_000)
     tp.add_argument("--out", default="teleop_demos.npz")
     tp.set_defaults(func=_cmd_teleop)
