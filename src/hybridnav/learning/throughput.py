@@ -21,26 +21,12 @@ def _plain_sbx(map_name: str, steps: int, n_envs: int, gradient_steps: int, seed
     from sbx import SAC
 
     from hybridnav.envs.sb3 import SB3VecEnv
-    from hybridnav.learning.train import TrainConfig, _env_kwargs
+    from hybridnav.learning.train import TrainConfig, _env_kwargs, sbx_sac_kwargs
 
-    cfg = TrainConfig(map=map_name, n_envs=n_envs, gradient_steps=gradient_steps)
+    cfg = TrainConfig(map=map_name, n_envs=n_envs, gradient_steps=gradient_steps, seed=seed)
     venv = SB3VecEnv(n_envs, **_env_kwargs(cfg))
     venv.seed(seed)
-    model = SAC(
-        "MlpPolicy",
-        venv,
-        learning_rate=cfg.learning_rate,
-        buffer_size=cfg.buffer_size,
-        batch_size=cfg.batch_size,
-        gamma=cfg.gamma,
-        tau=cfg.tau,
-        learning_starts=cfg.learning_starts,
-        gradient_steps=gradient_steps,
-        target_entropy=cfg.target_entropy,
-        seed=seed,
-        policy_kwargs={"net_arch": list(cfg.net_arch)},
-        verbose=0,
-    )
+    model = SAC("MlpPolicy", venv, learning_rate=cfg.learning_rate, **sbx_sac_kwargs(cfg))
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     return time.perf_counter() - t0

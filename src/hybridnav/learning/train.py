@@ -192,6 +192,22 @@ def _ent_coef(text: str) -> str | float:
         raise ValueError(f'ent_coef must be "auto", "auto_X" or a number, got {text!r}') from None
 
 
+def sbx_sac_kwargs(cfg: TrainConfig) -> dict[str, Any]:
+    """SBX ``SAC`` arguments from ``cfg`` common to ``train`` and ``hybridnav bench train``'s plain-SBX baseline."""
+    return {
+        "buffer_size": cfg.buffer_size,
+        "batch_size": cfg.batch_size,
+        "gamma": cfg.gamma,
+        "tau": cfg.tau,
+        "learning_starts": cfg.learning_starts,
+        "gradient_steps": cfg.gradient_steps,
+        "target_entropy": cfg.target_entropy,
+        "seed": cfg.seed,
+        "policy_kwargs": {"net_arch": list(cfg.net_arch)},
+        "verbose": 0,
+    }
+
+
 def _atomic_save(model: Any, path: pathlib.Path) -> None:
     """Save the model next to ``path`` and rename it over ``path``: a crash never leaves half a checkpoint."""
     tmp = path.with_name(path.stem + ".tmp.zip")
@@ -304,17 +320,8 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             learning_rate=lr,
             qf_learning_rate=cfg.learning_rate,
             ent_coef=_ent_coef(cfg.ent_coef or ("0.005" if cfg.method == "sac_bc" else "auto")),
-            buffer_size=cfg.buffer_size,
-            batch_size=cfg.batch_size,
-            gamma=cfg.gamma,
-            tau=cfg.tau,
-            learning_starts=cfg.learning_starts,
-            gradient_steps=cfg.gradient_steps,
-            target_entropy=cfg.target_entropy,
-            seed=cfg.seed,
-            policy_kwargs={"net_arch": list(cfg.net_arch)},
             tensorboard_log=str(out / "tb") if cfg.tensorboard else None,
-            verbose=0,
+            **sbx_sac_kwargs(cfg),
         )
         if demos is not None:
             bc = behavior_clone(model, demos, iterations=cfg.bc_iterations, rng=np.random.default_rng(cfg.seed))
