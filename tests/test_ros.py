@@ -172,6 +172,42 @@ def test_a_scan_that_cannot_be_trusted_stops_the_robot_until_a_good_one_comes() 
     core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.15)
     core.step(0.2)
     assert not core.mode.startswith("stopped")
+    # consistent but implausible: 5000 ranges over one degree (blind to the sides), 30 000 ranges over 360 degrees
+    for n, span, what in ((5000, 1.0, "covers 1.0 deg"), (30_000, 360.0, "more than ~max_scan_ranges")):
+        narrow = LaserScan(np.full(n, 3.0), np.radians(np.linspace(0.0, span, n, endpoint=False)), 0.12, 3.5)
+        with pytest.raises(convert.MessageError, match=what):
+            core.on_scan(narrow, 0.25)
+        assert core.step(0.3) == Twist(0.0, 0.0) and core.mode.startswith("stopped: bad scan")
+
+
+def test_the_wall_clock_watchdog_stops_the_robot_when_the_inputs_or_the_clock_stop() -> None:
+    """With use_sim_time the node's clock is the simulator's: when it stops, so does the node-time watchdog; the
+    wall-clock one (time.perf_counter) still says stop."""
+    from hybridnav.ros.node import NavigatorCore, NodeParams
+    from hybridnav.types import LaserScan, Pose2D, Twist
+
+    core = NavigatorCore(NodeParams(method="navigation", world="map2", timeout_s=0.5))
+    scan = LaserScan(np.full(360, 3.0), np.radians(np.arange(360.0)), 0.12, 3.5)
+    core.on_goal(1.5, 1.5)
+    core.on_scan(scan, 5.0, wall=100.0)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 5.0, wall=100.0)
+    core.step(5.0, wall=100.05)
+    assert core.mode.startswith(("navigate", "recovery"))
+    # the simulator died: its clock stays at 5.1 s and nothing more arrives, while wall time goes on
+    core.on_scan(scan, 5.1, wall=100.1)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 5.1, wall=100.1)
+    assert core.step(5.1, wall=100.2) != Twist(0.0, 0.0) or core.mode.startswith(("navigate", "recovery"))
+    assert core.wall_stale(5.1, 100.5) is None  # within the 0.5 s timeout
+    assert core.step(5.1, wall=100.7) == Twist(0.0, 0.0) and core.mode == "watchdog: scan stopped (wall clock)"
+    # scans keep coming (a bridge that relays a stale simulation) but the clock does not move: stop as well
+    core.on_scan(scan, 5.1, wall=100.8)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 5.1, wall=100.8)
+    assert core.step(5.1, wall=100.85) == Twist(0.0, 0.0) and core.mode == "watchdog: clock stopped"
+    # the clock moves again: driving resumes
+    core.on_scan(scan, 5.2, wall=100.9)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 5.2, wall=100.9)
+    core.step(5.2, wall=100.95)
+    assert core.mode.startswith(("navigate", "recovery"))
 
 
 # ------------------------------------------------------------------------------------------------ over ROS
@@ -411,6 +447,102 @@ def test_the_watchdog_stops_the_robot_and_malformed_messages_are_survived(
     finally:
         _stop(nav)
     assert nav.returncode == 0
+
+
+@needs_ros
+def test_under_sim_time_the_node_survives_bursts_of_bad_input_and_stops_when_the_simulator_dies(
+    roscore: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    """A 1 kHz burst of inconsistent, oversized and all-NaN scans and NaN odometry: the commands stay within the
+    robot's limits and the node keeps running; untrustworthy scans alone: zero commands; then /clock and every
+    input stop (the simulator died): the node's timer runs on that clock and stops too, and the wall-clock
+    watchdog still puts zero on /cmd_vel."""
+    rospy = _probe()
+    import geometry_msgs.msg as gm
+    import nav_msgs.msg as nm
+    import rosgraph_msgs.msg as rgm
+    import sensor_msgs.msg as sm
+    import std_msgs.msg as stdm
+
+    rospy.set_param("/use_sim_time", True)
+    nav = _spawn(roscore, "ros", "navigate", "_method:=navigation", "_world:=map2", log=tmp_path / "nav.log")
+    cmds: list[tuple[float, float, float]] = []
+    modes: list[str] = []
+    rospy.Subscriber("/cmd_vel", gm.Twist, lambda m: cmds.append((time.monotonic(), m.linear.x, m.angular.z)))
+    rospy.Subscriber("/hybridnav_navigator/mode", stdm.String, lambda m: modes.append(m.data))
+    clock_pub = rospy.Publisher("/clock", rgm.Clock, queue_size=10)
+    scan_pub = rospy.Publisher("/scan", sm.LaserScan, queue_size=100)
+    odom_pub = rospy.Publisher("/odom", nm.Odometry, queue_size=100)
+    goal_pub = rospy.Publisher("/move_base_simple/goal", gm.PoseStamped, queue_size=1, latch=True)
+    sim = [1.0]
+
+    def tick_clock(dt: float) -> None:
+        sim[0] += dt
+        clock_pub.publish(rgm.Clock(clock=rospy.Time.from_sec(sim[0])))
+
+    def scan(n: int = 360, value: float = 3.0, span: float = 359.0) -> Any:
+        s = sm.LaserScan()
+        s.angle_min, s.angle_increment, s.range_min, s.range_max = 0.0, math.radians(span / (n - 1)), 0.12, 3.5
+        s.angle_max = math.radians(span)
+        s.ranges = [value] * n
+        return s
+
+    def odom(x: float = -1.5) -> Any:
+        o = nm.Odometry()
+        o.pose.pose.position.x, o.pose.pose.position.y = x, -1.5
+        o.pose.pose.orientation.w = 1.0
+        return o
+
+    def moving(window: list[tuple[float, float, float]]) -> bool:
+        return any(abs(v) > 1e-3 or abs(w) > 1e-3 for _, v, w in window)
+
+    def drive_until_moving() -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not moving(cmds[-3:]):
+            tick_clock(0.1)
+            goal_pub.publish(g)
+            scan_pub.publish(scan())
+            odom_pub.publish(odom())
+            time.sleep(0.1)
+        assert moving(cmds[-3:]), (tmp_path / "nav.log").read_text()[-3000:]
+
+    g = gm.PoseStamped()
+    g.pose.position.x, g.pose.position.y = 1.5, 1.5
+    g.pose.orientation.w = 1.0
+    try:
+        drive_until_moving()
+        bad = [scan(n=10, span=359.0), scan(n=5000, span=1.0), scan(value=math.nan), scan(value=math.inf)]
+        bad[0].ranges = [3.0] * 5000  # 5000 ranges claimed over 10 beams' angles
+        t_burst = time.monotonic()
+        for i in range(1000):  # about 1 kHz for a second
+            scan_pub.publish(bad[i % 4] if i % 5 else scan())
+            odom_pub.publish(odom(math.nan) if i % 7 == 0 else odom())
+            if i % 10 == 0:
+                tick_clock(0.01)
+            time.sleep(0.001)
+        burst = [(v, w) for t, v, w in cmds if t >= t_burst]
+        assert burst and all(abs(v) <= 0.22 + 1e-6 and abs(w) <= 2.84 + 1e-6 for v, w in burst)
+        assert nav.poll() is None, (tmp_path / "nav.log").read_text()[-3000:]
+        t_bad = time.monotonic()  # then only untrustworthy scans (and good odometry): zero, at once
+        while time.monotonic() - t_bad < 1.0:
+            tick_clock(0.02)
+            scan_pub.publish(bad[int(10 * (time.monotonic() - t_bad)) % 3])
+            odom_pub.publish(odom())
+            time.sleep(0.02)
+        stopped = [(v, w) for t, v, w in cmds if t > t_bad + 0.3]
+        assert stopped and all(v == 0.0 and w == 0.0 for v, w in stopped)
+        assert any(m.startswith("stopped: bad scan") for m in modes), modes
+        drive_until_moving()  # good input again: it drives again
+        t_stop = time.monotonic()  # now the simulator dies: no clock, no scan, no odometry
+        time.sleep(1.6)
+        late = [(v, w) for t, v, w in cmds if t > t_stop + 0.8]
+        assert late and all(v == 0.0 and w == 0.0 for v, w in late), (late[-5:], modes[-5:])
+        assert any(("wall clock" in m) or m == "watchdog: clock stopped" for m in modes), modes
+        assert nav.poll() is None
+    finally:
+        _stop(nav)
+        rospy.delete_param("/use_sim_time")
+    assert nav.returncode == 0, (tmp_path / "nav.log").read_text()[-3000:]
 
 
 def test_without_ros_the_commands_say_how_to_install_it(

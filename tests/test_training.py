@@ -44,9 +44,12 @@ def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path, trai
     assert after["mean_reward"] > before["mean_reward"] + 20.0
     assert s0["env_steps"] == 0
     # files: the deployable policy, the best one by evaluation, the checkpoint + buffer, the summary
-    saved = ("checkpoint.npz",) if trainer == "fast" else ("checkpoint.zip", "replay_buffer.pkl")
-    for name in ("policy.npz", "best_policy.npz", "best.json", *saved, "train.json"):
+    for name in ("policy.npz", "best_policy.npz", "best.json", "checkpoint.json", "train.json"):
         assert (out / name).exists(), name
+    manifest = json.loads((out / "checkpoint.json").read_text())
+    assert set(manifest["parts"]) == ({"state"} if trainer == "fast" else {"model", "buffer"})
+    assert all((out / p["file"]).stat().st_size == p["bytes"] for p in manifest["parts"].values())
+    assert len(list(out.glob("ckpt*"))) == len(manifest["parts"])  # the earlier generation is gone
     assert list((out / "tb").rglob("events.out.tfevents.*")), "TensorBoard event files"
     assert pol.meta["steps"] == 32_000 and pol.meta["method"] == "sac"
     # resuming continues from the checkpoint's step count, not from zero

@@ -10,6 +10,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from hybridnav.io import atomic_write_text
+
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from hybridnav.demo import run_demo
@@ -95,8 +97,7 @@ def _emit(recs: list[dict[str, Any]], args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(recs, indent=1))
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(recs, f, indent=1)
+        atomic_write_text(args.out, json.dumps(recs, indent=1))
     return 0
 
 
@@ -234,6 +235,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         options["detector"] = args.detector or "threshold"
     if "pose" in spec.reads:
         options["pose"] = args.pose or "noisy"
+    sink = EpisodeSink(args.json) if args.json else None
     summary, records = evaluate(
         args.method,
         args.map,
@@ -243,12 +245,39 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         options=options,
         env_overrides=_env_overrides(args),
         conditions=_conditions(args),
+        on_episode=sink.write if sink else None,
     )
     print(markdown_table([summary]), end="")
-    if args.json:
+    if args.json and sink:
         for p in write_outputs(summary, records, args.json, load_map(args.map)):
             print(f"wrote {p}")
+        sink.done()
     return 0
+
+
+class EpisodeSink:
+    """Each finished episode appended (one JSON line, flushed) to ``<json stem>_episodes.partial.jsonl`` as it
+    arrives, so that a run that dies (a worker, the machine, an output that fails at the end) keeps them; the file
+    goes once the final outputs are written."""
+
+    def __init__(self, json_path: str) -> None:
+        from hybridnav.io import check_writable
+
+        check_writable(json_path, "--json")
+        p = pathlib.Path(json_path)
+        self.path = p.with_name(p.stem + "_episodes.partial.jsonl")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "w")  # noqa: SIM115 - closed in done()
+
+    def write(self, rec: Any) -> None:
+        from dataclasses import asdict
+
+        self._f.write(json.dumps(asdict(rec)) + "\n")
+        self._f.flush()
+
+    def done(self) -> None:
+        self._f.close()
+        self.path.unlink(missing_ok=True)
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -257,7 +286,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cli = {"map": args.map, "beams": args.beams, "method": args.method, "steps": args.steps, "seed": args.seed}
     cli |= {"n_envs": args.n_envs, "demos": args.demos, "robust": args.robust}
     cfg = _train_config(args, cli)
-    summary = train(cfg, args.out, resume=args.resume)
+    summary = train(cfg, args.out, resume=args.resume, overwrite=args.overwrite)
     ev = summary["final_eval"]
     print(
         f"trained {cfg.method} on {cfg.map} ({cfg.beams} beams) for {summary['env_steps']} env steps in "
@@ -421,7 +450,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
             f"median centre error {r['center_error_px_median']:.2f} px, targets found {r['found']:.3f}"
         )
         if args.json:
-            pathlib.Path(args.json).write_text(json.dumps({"model": str(args.model), "data": str(args.data), **r}))
+            atomic_write_text(args.json, json.dumps({"model": str(args.model), "data": str(args.data), **r}))
         return 0
     meta = make_dataset(args.out, n_train=args.train, n_val=args.val, seed=args.seed, maps=args.maps)
     print(f"wrote {args.out}: {json.dumps(meta['counts'])}")
@@ -450,7 +479,7 @@ def _cmd_ros(args: argparse.Namespace) -> int:
         m = metrics(args.bag, args.reach)
         print(json.dumps(m, indent=1))
         if args.json:
-            pathlib.Path(args.json).write_text(json.dumps(m, indent=1))
+            atomic_write_text(args.json, json.dumps(m, indent=1))
         return 0
     except RosUnavailableError as e:
         print(f"hybridnav ros: error: {e}", file=sys.stderr)
@@ -648,8 +677,14 @@ def build_parser() -> argparse.ArgumentParser:
         "acceleration limits",
     )
     tr.add_argument("--config", default=None, help="YAML of TrainConfig fields (the flags above override it)")
-    tr.add_argument("--out", default="runs/train", help="output folder (policy.npz, checkpoint.zip, train.json)")
-    tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    tr.add_argument(
+        "--out", default="runs/train", help="output folder (policy.npz, checkpoint.json + parts, train.json)"
+    )
+    once = tr.add_mutually_exclusive_group()
+    once.add_argument("--resume", action="store_true", help="continue from the (verified) checkpoint in --out")
+    once.add_argument(
+        "--overwrite", action="store_true", help="start again in an --out that holds a training checkpoint"
+    )
     tr.set_defaults(func=_cmd_train)
 
     dt = sub.add_parser("detect", help="target detection: synthetic data sets (YOLO format) from the simulator")
@@ -827,13 +862,69 @@ def main(argv: Sequence[str] | None = None) -> int:
     ):
         single_thread_xla()
     try:
+        _check_outputs(args)
         rc: int = args.func(args)
-    except (ValueError, FileNotFoundError, WorkerDiedError) as e:  # ConfigError, PolicyError, bad files: say what
+    except KeyboardInterrupt:
+        print(f"hybridnav {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError, WorkerDiedError) as e:  # ConfigError, PolicyError, bad files, outputs: say what
         if args.verbose:
             raise
-        print(f"hybridnav {args.command}: error: {e}", file=sys.stderr)
+        print(f"hybridnav {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return 2
+    except Exception as e:  # a bug: a short message, and the traceback where it can be read and reported
+        if args.verbose:
+            raise
+        where = _log_traceback(args.command)
+        print(
+            f"hybridnav {args.command}: error: unexpected {type(e).__name__}: {_one_line(e)} (a bug in hybridnav; "
+            f"the traceback is in {where}; run with -v to see it here)",
+            file=sys.stderr,
+        )
+        return 1
     return rc
+
+
+#: arguments that name a file or folder a command writes (checked before any work)
+OUTPUT_ARGS = ("out", "json", "png", "mcap")
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output named on the command line must be writable before the work that fills it starts."""
+    from hybridnav.io import check_writable
+
+    for name in OUTPUT_ARGS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and value:
+            check_writable(value, f"--{name}")
+
+
+def _one_line(e: BaseException) -> str:
+    """An exception's message on one line (``OSError``s as 'what: file')."""
+    if isinstance(e, OSError) and e.strerror and e.filename is not None and not str(e).startswith(str(e.filename)):
+        text = f"{e.filename}: {e.strerror}"
+    else:
+        text = str(e) or type(e).__name__
+    return " ".join(text.split())
+
+
+def _log_traceback(command: str) -> str:
+    """Write the current exception's traceback to a log file (``$HYBRIDNAV_LOG_DIR``, else the user cache
+    folder, else the temporary folder); returns its path."""
+    import os
+    import tempfile
+    import time
+    import traceback
+
+    text = f"hybridnav {' '.join(sys.argv[1:]) or command}\n{traceback.format_exc()}"
+    name = f"crash-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+    homes = [os.environ.get("HYBRIDNAV_LOG_DIR"), os.path.join(os.path.expanduser("~"), ".cache", "hybridnav")]
+    for folder in [h for h in homes if h] + [tempfile.gettempdir()]:
+        try:
+            return str(atomic_write_text(pathlib.Path(folder) / name, text))
+        except OSError:
+            continue
+    return "(nowhere: no writable log folder)"
 
 
 if __name__ == "__main__":

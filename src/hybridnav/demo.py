@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.conditions import IDEAL, Conditions
+from hybridnav.io import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +61,7 @@ def run_demo(
     from hybridnav.config import to_dict
 
     payload = [{**r.as_dict(), "conditions": to_dict(conditions)} for r in results]
-    (out / "demo.json").write_text(json.dumps(payload, indent=2))
+    atomic_write_text(out / "demo.json", json.dumps(payload, indent=2))
     return results
 
 

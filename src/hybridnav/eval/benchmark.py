@@ -24,6 +24,7 @@ import numpy as np
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.eval.report import markdown_table
 from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.io import atomic_open, atomic_path, atomic_write_text
 from hybridnav.navigation.factory import options_for
 
 #: Table 1's columns, in the paper's order, and their names there
@@ -97,12 +98,15 @@ def benchmark(
         summary["column"] = col
         summary["detector"] = det
         summaries.append(summary)
+        # as each cell finishes: an interrupted benchmark keeps the cells it has (results.json is complete again,
+        # with the tables and plots, at the end)
+        atomic_write_text(out / "results.json", json.dumps(summaries, indent=1))
         kept = [r for r in records if r.trajectory]
         if kept:
             firsts.setdefault(m, {})[col] = kept[0]
-    (out / "results.json").write_text(json.dumps(summaries, indent=1))
+    atomic_write_text(out / "results.json", json.dumps(summaries, indent=1))
     _write_csv(summaries, out / "results.csv")
-    (out / "table1.md").write_text(table1_markdown(summaries, episodes, seed, conditions))
+    atomic_write_text(out / "table1.md", table1_markdown(summaries, episodes, seed, conditions))
     _bars(summaries, maps, columns, out / "bars.png")
     for m, recs in firsts.items():
         _trajectories(m, recs, out / f"trajectories_{m}.png")
@@ -178,7 +182,7 @@ def table1_markdown(summaries: list[dict[str, Any]], episodes: int, seed: int, c
 def _write_csv(summaries: list[dict[str, Any]], path: pathlib.Path) -> None:
     keys = ["method", "map", "episodes", "success_rate", "collision_rate", "timeout_rate", "mean_reward"]
     keys += ["mean_time_s", "mean_path_length_m", "spl"]
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(keys + [k + "_ci95_lo" for k in keys[3:]] + [k + "_ci95_hi" for k in keys[3:]])
         for s in summaries:
@@ -210,7 +214,8 @@ def _bars(summaries: list[dict[str, Any]], maps: Sequence[str], methods: Sequenc
         ax.grid(axis="y", alpha=0.3)
     axes[1].legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.io import atomic_path
 from hybridnav.world.maps import WorldMap
 
 
@@ -35,7 +36,8 @@ def save_figure(fig: Any, path: str | pathlib.Path) -> None:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
 
 

@@ -240,13 +240,15 @@ def evaluate(
     progress: bool = True,
     options: NavigatorOptions | Mapping[str, Any] | None = None,
     conditions: Conditions = IDEAL,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
     """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
 
     ``options``: the method's :class:`~hybridnav.navigation.factory.NavigatorOptions` (or a mapping of them);
     ``pose``, when given, overrides their pose source; ``env_overrides``: :class:`~hybridnav.sim.config.EnvConfig`
     fields (e.g. ``{"task": {"max_steps": 1000}}``); ``conditions``: what the map-based methods are told of the
-    target (:mod:`hybridnav.conditions`)."""
+    target (:mod:`hybridnav.conditions`); ``on_episode`` is called with each record as it finishes (in the order
+    they finish), e.g. to write it at once."""
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     opts = parse_options(options)
@@ -266,6 +268,8 @@ def evaluate(
 
     def report(rec: EpisodeRecord) -> None:
         records.append(rec)
+        if on_episode is not None:
+            on_episode(rec)
         if not progress:
             return
         done = len(records)

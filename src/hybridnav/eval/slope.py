@@ -23,7 +23,7 @@ import numpy as np
 from hybridnav.conditions import IDEAL, TB3_ACCELERATION, Conditions, make_conditions
 from hybridnav.eval.runner import EpisodeRecord, evaluate
 from hybridnav.eval.stats import bootstrap_interval
-from hybridnav.io import atomic_write_text
+from hybridnav.io import atomic_open, atomic_write_text
 
 DEFAULT_SLOPES = (1.0, 0.75, 0.5, 0.25)
 #: the TurtleBot3 Burger's acceleration limits (its DWA configuration), on when latency is
@@ -76,7 +76,7 @@ def slope_experiment(
             row = {"latency": label, "slope": s, **_row(summary, recs)}
             rows.append(row)
     atomic_write_text(out / "results.json", json.dumps(rows, indent=1))
-    with open(out / "results.csv", "w", newline="") as f:
+    with atomic_open(out / "results.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=[k for k in rows[0] if not k.endswith("_ci95")])
         w.writeheader()
         w.writerows([{k: v for k, v in r.items() if not k.endswith("_ci95")} for r in rows])

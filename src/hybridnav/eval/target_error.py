@@ -22,7 +22,7 @@ import numpy as np
 
 from hybridnav.conditions import IDEAL, Conditions, make_conditions
 from hybridnav.eval.runner import evaluate
-from hybridnav.io import atomic_write_text
+from hybridnav.io import atomic_open, atomic_write_text
 from hybridnav.navigation.factory import options_for
 
 DEFAULT_ERRORS = (0.0, 0.1, 0.2, 0.3, 0.5)
@@ -86,7 +86,7 @@ def _row(summary: dict[str, Any]) -> dict[str, Any]:
 def _write_csv(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     keys = ["map", "method", "target_error_m", "episodes", "success_rate", "collision_rate", "timeout_rate"]
     keys += ["mean_reward", "spl"]
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow([*keys, "success_lo", "success_hi", "reward_lo", "reward_hi"])
         for r in rows:

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.io import atomic_savez, atomic_write_text
+from hybridnav.io import atomic_write_text
+from hybridnav.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hybridnav.policy import NumpyPolicy
 
 
@@ -69,7 +70,7 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
 
     from hybridnav.envs.nav import NavVectorEnv
     from hybridnav.learning.demos import MemorySeeker
-    from hybridnav.learning.train import _env_kwargs, evaluate_vector, train_command
+    from hybridnav.learning.train import _env_kwargs, evaluate_vector, resumed_note, train_command
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -97,24 +98,31 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
         upd, s = opt.update(g, s, p)
         return optax.apply_updates(p, upd), s, loss
 
-    state_path = out / "dagger.npz"
+    trainer = "dagger"
     data_o = np.zeros((0, obs_dim), dtype=np.float32)
     data_a = np.zeros((0, 2), dtype=np.float32)
     history: list[dict[str, Any]] = []
     best: dict[str, Any] = {}
     start_it = 0
-    if resume and state_path.exists():
-        with np.load(state_path, allow_pickle=False) as z:
-            data_o, data_a = z["obs"], z["act"]
-            params = [(jnp.asarray(z[f"W{i}"]), jnp.asarray(z[f"b{i}"])) for i in range(len(sizes) - 1)]
-            start_it = int(z["iteration"]) + 1
+    if resume:
+        ck = load_checkpoint(out, trainer)
+        try:
+            with np.load(ck.parts["state"], allow_pickle=False) as z:
+                data_o, data_a = z["obs"], z["act"]
+                params = [(jnp.asarray(z[f"W{i}"]), jnp.asarray(z[f"b{i}"])) for i in range(len(sizes) - 1)]
+                start_it = int(z["iteration"]) + 1
+            if data_o.shape[1:] != (obs_dim,) or any(
+                w.shape != (a, b) for (w, _), a, b in zip(params, sizes[:-1], sizes[1:], strict=True)
+            ):
+                raise ValueError(f"observations {data_o.shape[1:]}, weights {[w.shape for w, _ in params]}")
+        except (KeyError, ValueError) as e:
+            raise CheckpointError(
+                f"{ck.parts['state']}: does not fit this run ({e}); resume with the config the run was started "
+                "with (dagger_net_arch, beams, observation), or start again with --overwrite"
+            ) from e
         opt_state = opt.init(params)
-        hist_path = out / "train.json"
-        if hist_path.exists():
-            saved = json.loads(hist_path.read_text())
-            history, best = saved.get("history", []), saved.get("best_eval", {})
-        if progress:
-            print(f"resumed from {state_path}: {len(data_o)} labelled steps, iteration {start_it}", file=sys.stderr)
+        history, best = list(ck.state.get("history", [])), dict(ck.state.get("best", {}))
+        meta["resumed_from"] = resumed_note(ck, progress, f"{len(data_o)} labelled steps, iteration {start_it}")
     rng = np.random.default_rng(cfg.seed)
     n = cfg.dagger_envs
     for it in range(start_it, cfg.dagger_iterations):
@@ -166,8 +174,11 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
         policy.save(out / "policy.npz")
         weights = {f"W{i}": np.asarray(w) for i, (w, _) in enumerate(params)}
         weights |= {f"b{i}": np.asarray(b) for i, (_, b) in enumerate(params)}
-        atomic_savez(state_path, obs=data_o, act=data_a, iteration=np.array(it), **weights)
+        arrays: dict[str, Any] = {"obs": data_o, "act": data_a, "iteration": np.array(it), **weights}
+        parts = {"state": (".npz", lambda p: np.savez(p, **arrays))}  # noqa: B023 - called at once
+        save_checkpoint(out, trainer, int(len(data_o)), parts, {"history": history, "best": best, "iteration": it})
         summary = {
+            "status": "running" if it + 1 < cfg.dagger_iterations else "finished",
             "config": asdict(cfg),
             "meta": meta,
             "best_eval": best,

@@ -12,7 +12,6 @@ replay buffer also ``reward`` (N,) float32, ``next_obs`` (N, obs_dim) float32 an
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.envs.nav import NavEnv
+from hybridnav.io import atomic_path
 
 
 @dataclass
@@ -47,16 +47,15 @@ class Demonstrations:
         extra: dict[str, np.ndarray] = {}
         if self.reward is not None and self.next_obs is not None and self.terminated is not None:
             extra = {"reward": self.reward, "next_obs": self.next_obs, "terminated": self.terminated}
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(
-            tmp,
-            obs=self.obs,
-            act=self.act,
-            episode=self.episode,
-            meta=np.frombuffer(json.dumps(self.meta).encode(), dtype=np.uint8),
-            **extra,  # type: ignore[arg-type]
-        )
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            np.savez_compressed(
+                tmp,
+                obs=self.obs,
+                act=self.act,
+                episode=self.episode,
+                meta=np.frombuffer(json.dumps(self.meta).encode(), dtype=np.uint8),
+                **extra,  # type: ignore[arg-type]
+            )
 
     @staticmethod
     def load(path: str | pathlib.Path) -> Demonstrations:

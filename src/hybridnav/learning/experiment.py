@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.io import atomic_open, atomic_path, atomic_write_text
+from hybridnav.learning.checkpoint import has_checkpoint
 from hybridnav.learning.train import TrainConfig, train
 
 
@@ -52,8 +54,10 @@ def beams_experiment(
         done = False
         if summary_path.exists():
             prev = json.loads(summary_path.read_text())
-            done = prev.get("env_steps", 0) >= cfg.steps and prev.get("config", {}) == json.loads(
-                json.dumps(asdict(cfg))
+            done = (
+                prev.get("status") != "running"
+                and prev.get("env_steps", 0) >= cfg.steps
+                and prev.get("config", {}) == json.loads(json.dumps(asdict(cfg)))
             )
         if progress:
             el = time.perf_counter() - t0
@@ -63,7 +67,7 @@ def beams_experiment(
                 file=sys.stderr,
             )
         if not done:
-            train(cfg, run_dir, resume=(run_dir / "checkpoint.zip").exists(), progress=progress)
+            train(cfg, run_dir, resume=has_checkpoint(run_dir), progress=progress)
         summary = json.loads(summary_path.read_text())
         for h in summary["history"]:
             if h.get("mean_reward") is not None:
@@ -92,7 +96,7 @@ def beams_experiment(
                 "best_success": summary.get("best_eval", {}).get("success_rate"),
             }
         )
-    with open(out / "curves.csv", "w", newline="") as f:
+    with atomic_open(out / "curves.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["map"])
         w.writeheader()
         w.writerows(rows)
@@ -102,8 +106,8 @@ def beams_experiment(
             _plot(rows, m, None, beams, out / f"{m}_bc.png", by="method")
     result = {"config": asdict(base), "maps": list(maps), "beams": list(beams), "methods": list(methods)}
     result |= {"seeds": list(seeds), "runs": finals}
-    (out / "summary.json").write_text(json.dumps(result, indent=1))
-    (out / "summary.md").write_text(_markdown(finals))
+    atomic_write_text(out / "summary.json", json.dumps(result, indent=1))
+    atomic_write_text(out / "summary.md", _markdown(finals))
     return result
 
 
@@ -154,7 +158,8 @@ def _plot(
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 

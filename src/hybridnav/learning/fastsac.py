@@ -25,7 +25,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from hybridnav.io import atomic_savez
 from hybridnav.policy import NumpyPolicy
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -68,19 +67,26 @@ class ReplayBuffer:
         return Batch(self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.done[idx])
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """The filled part (for a checkpoint; :meth:`restore` reads it back)."""
+        n = len(self)
         return {
-            "rb_obs": self.obs,
-            "rb_next_obs": self.next_obs,
-            "rb_act": self.act,
-            "rb_rew": self.rew,
-            "rb_done": self.done,
+            "rb_obs": self.obs[:n],
+            "rb_next_obs": self.next_obs[:n],
+            "rb_act": self.act[:n],
+            "rb_rew": self.rew[:n],
+            "rb_done": self.done[:n],
             "rb_pos": np.array([self.pos, int(self.full)]),
         }
 
     def restore(self, z: Any) -> None:
-        self.obs[:], self.next_obs[:], self.act[:] = z["rb_obs"], z["rb_next_obs"], z["rb_act"]
-        self.rew[:], self.done[:] = z["rb_rew"], z["rb_done"]
-        self.pos, self.full = int(z["rb_pos"][0]), bool(z["rb_pos"][1])
+        """Refill from :meth:`arrays`' output; ``ValueError`` when it does not fit this buffer."""
+        n = len(z["rb_obs"])
+        pos, full = int(z["rb_pos"][0]), bool(z["rb_pos"][1])
+        if n > self.size or (full and n != self.size) or (not full and pos != n):
+            raise ValueError(f"a replay buffer of {n} transitions (position {pos}) does not fit one of {self.size}")
+        self.obs[:n], self.next_obs[:n], self.act[:n] = z["rb_obs"], z["rb_next_obs"], z["rb_act"]
+        self.rew[:n], self.done[:n] = z["rb_rew"], z["rb_done"]
+        self.pos, self.full = pos, full
 
 
 def _dense_init(key: Any, n_in: int, n_out: int) -> tuple[Any, Any]:
@@ -280,11 +286,12 @@ def make_update(cfg: Any, fixed_alpha: float | None, demos: tuple[Any, Any] | No
     return update
 
 
-def _save_state(path: pathlib.Path, state: Any, extra: dict[str, np.ndarray]) -> None:
+def _save_state(path: pathlib.Path, state: Any, extra: dict[str, Any]) -> None:
+    """The update's state (its pytree's leaves in order) and ``extra`` arrays to ``path`` (a plain ``.npz``)."""
     import jax
 
-    leaves = jax.tree.leaves(state)
-    atomic_savez(path, **{f"leaf{i}": np.asarray(x) for i, x in enumerate(leaves)}, **extra)
+    arrays: dict[str, Any] = {f"leaf{i}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(state))}
+    np.savez(path, **arrays, **extra)
 
 
 def _load_state(path: pathlib.Path, like: Any) -> tuple[Any, Any]:
@@ -328,7 +335,16 @@ def train_fast_sac(
     import jax.numpy as jnp
 
     from hybridnav.envs.nav import NavVectorEnv
-    from hybridnav.learning.train import _env_kwargs, evaluate_policy, finish, train_command
+    from hybridnav.learning.checkpoint import CheckpointError, load_checkpoint
+    from hybridnav.learning.checkpoint import save_checkpoint as save_checkpoint_set
+    from hybridnav.learning.train import (
+        _env_kwargs,
+        evaluate_policy,
+        finish,
+        resumed_note,
+        train_command,
+        write_running,
+    )
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -365,30 +381,40 @@ def train_fast_sac(
     steps_done = 0
     history: list[dict[str, Any]] = []
     best: dict[str, Any] = {}
-    ckpt = out / "checkpoint.npz"
-    if bc and demos is not None and not (resume and ckpt.exists()):
+    trainer = f"fast-{cfg.method}"
+    if bc and demos is not None and not resume:
         params["actor"] = bc_fit(params["actor"], demos.obs, demos.act, cfg.bc_iterations, cfg.learning_rate, cfg.seed)
         meta["bc"] = {"pairs": int(len(demos.obs)), "iterations": cfg.bc_iterations}
         if cfg.demo_replay and demos.has_transitions:
             rb.add(demos.obs, demos.act, demos.reward, demos.next_obs, demos.terminated.astype(np.float32))
             meta["demo_transitions_in_buffer"] = int(len(demos.obs))
     state = update.init_state(params, init_alpha)
-    if resume and ckpt.exists():
-        state, z = _load_state(ckpt, state)
-        rb.restore(z)
+    if resume:
+        ck = load_checkpoint(out, trainer)
+        try:
+            state, z = _load_state(ck.parts["state"], state)
+            rb.restore(z)
+        except (KeyError, ValueError) as e:
+            raise CheckpointError(
+                f"{ck.parts['state']}: does not fit this run ({e}); resume with the config the run was started "
+                "with (net_arch, buffer_size, beams), or start again with --overwrite"
+            ) from e
         steps_done = int(z["steps"][0])
         rng = np.random.default_rng([cfg.seed, steps_done])
         key = jax.random.PRNGKey(cfg.seed + steps_done)
-        saved = json.loads((out / "train.json").read_text()) if (out / "train.json").exists() else {}
-        history, best = saved.get("history", []), saved.get("best_eval", {})
-        if progress:
-            print(f"resumed from {ckpt} at {steps_done} env steps ({len(rb)} transitions)", file=sys.stderr)
+        history, best = list(ck.state.get("history", [])), dict(ck.state.get("best", {}))
+        meta["resumed_from"] = resumed_note(
+            ck, progress, f"{steps_done} env steps, {len(rb)} transitions in the replay buffer"
+        )
 
     def policy_now() -> NumpyPolicy:
         return to_numpy_policy(state["params"]["actor"], {**meta, "steps": steps_done})
 
     def save_checkpoint() -> None:
-        _save_state(ckpt, state, {**rb.arrays(), "steps": np.array([steps_done])})
+        arrays = {**rb.arrays(), "steps": np.array([steps_done])}
+        parts = {"state": (".npz", lambda p: _save_state(p, state, arrays))}
+        save_checkpoint_set(out, trainer, steps_done, parts, {"history": history, "best": best})
+        write_running(out, cfg, meta, history, best, steps_done)
 
     def keep_if_best(pol: NumpyPolicy, ev: dict[str, float]) -> None:
         nonlocal best

@@ -208,21 +208,50 @@ def sbx_sac_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     }
 
 
-def _atomic_save(model: Any, path: pathlib.Path) -> None:
-    """Save the model next to ``path`` and rename it over ``path``: a crash never leaves half a checkpoint."""
-    tmp = path.with_name(path.stem + ".tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+def train(
+    cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progress: bool = True, overwrite: bool = False
+) -> dict[str, Any]:
+    """Train and write ``out``/policy.npz, best_policy.npz, the checkpoint (``checkpoint.json`` and its parts:
+    :mod:`hybridnav.learning.checkpoint`) and train.json; returns the summary.
+
+    ``out`` is locked for the run (a second run into it refuses at once). ``resume`` continues from the verified
+    checkpoint (its history and replay buffer included) and refuses clearly when there is none or it does not
+    match its manifest; without it, a folder that holds a checkpoint is refused unless ``overwrite``."""
+    from hybridnav.io import locked_folder
+    from hybridnav.learning.checkpoint import prepare_output
+
+    out = pathlib.Path(out)
+    with locked_folder(out, "hybridnav train"):
+        prepare_output(out, resume, overwrite)
+        return _train(cfg, out, resume, progress)
 
 
-def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Train and write ``out``/policy.npz, checkpoint.zip (+ replay buffer), train.json; returns the summary."""
+def resumed_note(ck: Any, progress: bool, what: str) -> dict[str, Any]:
+    """Say what a run resumed from (stderr with ``progress``); the dict goes into the summary's meta."""
+    if progress:
+        print(f"resumed from {ck.describe()}: {what}", file=sys.stderr)
+    return {"checkpoint": str(ck.folder / "checkpoint.json"), "generation": ck.generation, "steps": ck.steps}
+
+
+def write_running(
+    out: pathlib.Path, cfg: TrainConfig, meta: dict[str, Any], history: list[Any], best: Any, steps: int
+) -> None:
+    """``train.json`` while the run goes on (status ``running``): a killed run keeps its history readable."""
+    from hybridnav.io import atomic_write_text
+
+    summary = {"status": "running", "config": asdict(cfg), "meta": meta, "best_eval": dict(best), "history": history}
+    atomic_write_text(out / "train.json", json.dumps(summary | {"env_steps": int(steps)}, indent=1))
+
+
+def _train(cfg: TrainConfig, out: pathlib.Path, resume: bool, progress: bool) -> dict[str, Any]:
     from sbx import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
     from hybridnav.envs.nav import NavEnv
     from hybridnav.envs.sb3 import SB3VecEnv
     from hybridnav.learning.bc import behavior_clone
+    from hybridnav.learning.checkpoint import load_checkpoint
+    from hybridnav.learning.checkpoint import save_checkpoint as save_checkpoint_set
     from hybridnav.learning.demos import Demonstrations, record_seeker
     from hybridnav.learning.sacbc import sac_with_bc, seed_replay_buffer
     from hybridnav.threads import single_blas_thread, single_thread_xla
@@ -233,13 +262,10 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         from hybridnav.learning.dagger import train_dagger
 
         return train_dagger(cfg, out, resume=resume, progress=progress)
-    out = pathlib.Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     env_kwargs = _env_kwargs(cfg)
     venv = SB3VecEnv(cfg.n_envs, **env_kwargs)
     venv.seed(cfg.seed)
-    ckpt = out / "checkpoint.zip"
-    buf = out / "replay_buffer.pkl"
+    trainer = f"sbx-{cfg.method}"
     meta = {
         "map": cfg.map,
         "beams": cfg.beams,
@@ -284,13 +310,16 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
         from sbx import PPO
 
         sac_cls = PPO
-    if resume and ckpt.exists():
-        model = sac_cls.load(ckpt, env=venv)
-        if buf.exists() and cfg.method != "ppo":
-            model.load_replay_buffer(buf)
-        hist_path = out / "train.json"
-        if hist_path.exists():
-            history = json.loads(hist_path.read_text()).get("history", [])
+    best: dict[str, Any] = {}
+    if resume:
+        ck = load_checkpoint(out, trainer)
+        model = sac_cls.load(ck.parts["model"], env=venv)
+        if "buffer" in ck.parts:
+            model.load_replay_buffer(ck.parts["buffer"])
+        history, best = list(ck.state.get("history", [])), dict(ck.state.get("best", {}))
+        rows = model.replay_buffer.size() * model.n_envs if "buffer" in ck.parts else 0
+        held = f", {rows} transitions in the replay buffer" if "buffer" in ck.parts else ""
+        meta["resumed_from"] = resumed_note(ck, progress, f"{int(model.num_timesteps)} env steps{held}")
     elif cfg.method == "ppo":
         model = sac_cls(
             "MlpPolicy",
@@ -336,7 +365,14 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
                 )
 
     best_path = out / "best.json"
-    best: dict[str, Any] = json.loads(best_path.read_text()) if resume and best_path.exists() else {}
+
+    def save_checkpoint() -> None:
+        parts: dict[str, Any] = {"model": (".zip", model.save)}
+        if cfg.method != "ppo":
+            parts["buffer"] = (".pkl", model.save_replay_buffer)
+        n = int(model.num_timesteps)
+        save_checkpoint_set(out, trainer, n, parts, {"history": history, "best": best})
+        write_running(out, cfg, meta, history, best, n)
 
     def keep_if_best(pol: NumpyPolicy, ev: dict[str, float], steps: int) -> None:
         """Model selection on the evaluation seeds (50 000 + i, disjoint from ``hybridnav evaluate``'s)."""
@@ -417,15 +453,17 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
                         f"{n:>8d} steps  eval: success {ev['success_rate']:.2f}, reward {ev['mean_reward']:.1f}",
                         file=sys.stderr,
                     )
-            if n >= self.next_ckpt:
-                self.next_ckpt += cfg.checkpoint_every
-                _atomic_save(model, ckpt)
-                if cfg.method != "ppo":
-                    model.save_replay_buffer(buf)
             if cfg.max_minutes is not None and time.perf_counter() - t_start > 60.0 * cfg.max_minutes:
                 meta["stopped"] = f"the {cfg.max_minutes} min budget ran out at {n} env steps"
                 return False
             return True
+
+        def _on_rollout_end(self) -> None:
+            # here, not in _on_step: SB3 stores a step's transitions after _on_step, so a checkpoint taken there
+            # would miss the newest ones
+            if self.num_timesteps >= self.next_ckpt:
+                self.next_ckpt += cfg.checkpoint_every
+                save_checkpoint()
 
     remaining = max(0, cfg.steps - int(model.num_timesteps))
     t_learn = time.perf_counter()
@@ -438,9 +476,7 @@ def train(cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progr
             tb_log_name=cfg.method,
             log_interval=20,
         )
-        _atomic_save(model, ckpt)
-        if cfg.method != "ppo":
-            model.save_replay_buffer(buf)
+        save_checkpoint()
     learn_s = time.perf_counter() - t_learn
     policy = policy_now()
     final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)
@@ -469,6 +505,7 @@ def finish(
 
     policy.save(out / "policy.npz")
     summary = {
+        "status": "finished",
         "config": asdict(cfg),
         "meta": meta,
         "final_eval": final,

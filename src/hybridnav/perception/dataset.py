@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.envs.nav import NavEnv
+from hybridnav.io import atomic_write_text
 
 CLASSES = ("box", "trophy")
 DEFAULT_MAPS = ("map1", "map2", "map3", "turtlebot3_world", "aws_small_house")
@@ -112,9 +113,9 @@ def make_dataset(
             if progress and (i + 1) % 200 == 0:
                 print(f"{split}: {i + 1}/{n} frames, target in {seen / (i + 1):.0%}", flush=True)
         counts[split] = {"frames": n, "with_target": seen}
-    (out / "data.yaml").write_text(
-        f"path: {out.resolve()}\ntrain: images/train\nval: images/val\nnames: {list(CLASSES)}\n"
+    atomic_write_text(
+        out / "data.yaml", f"path: {out.resolve()}\ntrain: images/train\nval: images/val\nnames: {list(CLASSES)}\n"
     )
     meta = {"seed": seed, "maps": list(maps), "classes": list(CLASSES), "counts": counts}
-    (out / "meta.json").write_text(json.dumps(meta, indent=1))
+    atomic_write_text(out / "meta.json", json.dumps(meta, indent=1))  # last: the set is complete
     return meta

@@ -23,9 +23,13 @@ on /scan, /odom and the map, Nav2 AMCL's model and defaults; it starts around ``
 ``~initial_yaw`` or the pose on ``/initialpose`` and broadcasts ``map -> odom`` on /tf each tick), for a robot that
 has no localization of its own.
 
-Safety: zero velocity whenever the scan or the pose is older than ``~timeout_s`` (the watchdog), before a goal
-and a map arrive, and once the goal is reached; every command is clamped to the robot's limits; shutdown
-publishes a zero Twist; a malformed message is logged and dropped.
+Safety: zero velocity whenever the scan or the pose is older than ``~timeout_s`` (the watchdog, on the node's
+clock and on the wall clock: with use_sim_time a simulator that dies stops /clock, and with it rospy's timers, so
+a wall-clock thread then publishes the zeros, also when the clock alone stops), before a goal and a map arrive,
+once the goal is reached, and from a scan that cannot be trusted (range count inconsistent with its angles, no
+valid range, more than ``~max_scan_ranges``, a field of view under ``~min_scan_fov_deg``) until a good one comes;
+every command is clamped to the robot's limits; shutdown publishes a zero Twist; a malformed message is logged
+(throttled, per type) and dropped.
 """
 
 from __future__ import annotations
@@ -77,6 +81,11 @@ class NodeParams:
     initial_x: float = 0.0
     initial_y: float = 0.0
     initial_yaw: float = 0.0
+    #: a scan must cover at least this field of view (deg); 0: 90 % of the robot's LiDAR (360 deg for the
+    #: TurtleBot3): a scan of a few degrees cannot show the obstacles the navigator steers around
+    min_scan_fov_deg: float = 0.0
+    #: a scan with more ranges than this is implausible for a 2-D LiDAR and stops the robot
+    max_scan_ranges: int = 20_000
 
     @classmethod
     def from_ros(cls, rospy: Any) -> NodeParams:
@@ -138,10 +147,26 @@ class NavigatorCore:
         self._localized_world: WorldMap | None = None
         self._localized_scan: _Stamped | None = None
         self.initial_pose = Pose2D(p.initial_x, p.initial_y, p.initial_yaw)
+        #: (the node clock's last value, the wall time it took it), for :meth:`wall_stale`
+        self._clock: tuple[float, float] | None = None
 
     # ---- inputs
     def on_scan(self, scan: LaserScan, t: float, wall: float = 0.0) -> None:
-        """A new scan, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``, s)."""
+        """A new scan, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``, s). An implausible one
+        (too many ranges, too narrow a field of view) raises :class:`~hybridnav.ros.convert.MessageError` and
+        stops the robot until a good one comes."""
+        p = self.params
+        n = int(np.asarray(scan.ranges).size)
+        fov = float(np.degrees(abs(scan.angles[-1] - scan.angles[0]) * n / max(n - 1, 1))) if n > 1 else 0.0
+        need = p.min_scan_fov_deg or 0.9 * self.robot.lidar.fov_deg
+        why = None
+        if n > p.max_scan_ranges:
+            why = f"LaserScan has {n} ranges, more than ~max_scan_ranges {p.max_scan_ranges}; the robot stops"
+        elif fov < need:
+            why = f"LaserScan covers {fov:.1f} deg, less than the {need:.0f} deg the navigator needs; the robot stops"
+        if why is not None:
+            self.reject_scan(why)
+            raise convert.MessageError(why)
         self.scan = _Stamped(scan, t, wall)
         self.bad_scan = None
 
@@ -149,8 +174,24 @@ class NavigatorCore:
         """The newest scan could not be trusted (inconsistent, all invalid): command zero until a good one comes."""
         self.bad_scan = reason
 
-    def on_odom(self, pose: Pose2D, velocity: Twist, t: float) -> None:
-        self.odom = _Stamped((pose, velocity), t)
+    def on_odom(self, pose: Pose2D, velocity: Twist, t: float, wall: float = 0.0) -> None:
+        """A new odometry pose and velocity, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``)."""
+        self.odom = _Stamped((pose, velocity), t, wall)
+
+    def wall_stale(self, now: float, wall: float) -> str | None:
+        """Why the robot must stop by the wall clock (``time.perf_counter``, s), whatever the node's clock says, or
+        None: the scan or the odometry has not arrived for ``~timeout_s`` of wall time, or the node's clock (a
+        simulator's /clock with use_sim_time) has not advanced for that long. Call it at least once per tick."""
+        if self._clock is None or now != self._clock[0]:
+            self._clock = (now, wall)
+        limit = self.params.timeout_s
+        if self.scan is not None and self.scan.wall and wall - self.scan.wall > limit:
+            return "scan stopped (wall clock)"
+        if self.odom is not None and self.odom.wall and wall - self.odom.wall > limit:
+            return "odometry stopped (wall clock)"
+        if self.scan is not None and wall - self._clock[1] > limit:
+            return "clock stopped"
+        return None
 
     def on_map_to_odom(self, tf: Pose2D) -> None:
         if self.params.localization == "external":
@@ -204,11 +245,17 @@ class NavigatorCore:
         c, s = math.cos(m.theta), math.sin(m.theta)
         return Pose2D(m.x + c * o.x - s * o.y, m.y + s * o.x + c * o.y, m.theta + o.theta)
 
-    def step(self, now: float) -> Twist:
-        """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why."""
+    def step(self, now: float, wall: float | None = None) -> Twist:
+        """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why.
+        ``now``: the node's clock (s); ``wall``: ``time.perf_counter()`` (s), for the wall-clock watchdog."""
         t0 = time.perf_counter()
         self._used = self.scan  # the scan this command is computed from (another may arrive meanwhile)
-        cmd = self._step(now)
+        stale = self.wall_stale(now, wall) if wall is not None else None
+        if stale is not None:
+            self.mode = f"watchdog: {stale}"
+            cmd = Twist(0.0, 0.0)
+        else:
+            cmd = self._step(now)
         self._active = not self.mode.startswith(("idle", "watchdog", "reached"))
         if self._active:  # the navigator ran: its compute time
             self.step_s.append(time.perf_counter() - t0)
@@ -296,12 +343,17 @@ def run_node(argv: list[str] | None = None) -> int:
     path_pub = rospy.Publisher(params.path_topic, nm.Path, queue_size=1, latch=True)
     ticker: list[Any] = []  # the tick function, once defined (scans may arrive before)
 
+    warned: dict[str, float] = {}
+
     def guarded(name: str, fn: Any) -> Any:
         def cb(msg: Any) -> None:
             try:
                 fn(msg)
             except (convert.MessageError, ValueError, TypeError, AttributeError) as e:
-                rospy.logwarn_throttle(5.0, f"hybridnav: dropped a malformed {name} message: {e}")
+                # throttled per message type (rospy's throttle is per source line: one type would hide the others)
+                if time.monotonic() - warned.get(name, -1e9) > 5.0:
+                    warned[name] = time.monotonic()
+                    rospy.logwarn(f"hybridnav: dropped a malformed {name} message: {e}")
 
         return cb
 
@@ -311,18 +363,18 @@ def run_node(argv: list[str] | None = None) -> int:
     def on_scan(msg: Any) -> None:
         arrived = time.perf_counter()
         try:
-            scan = convert.scan_from_msg(msg)
+            core.on_scan(convert.scan_from_msg(msg), now(), arrived)
         except convert.MessageError as e:
             core.reject_scan(str(e))  # stop now, not when the watchdog notices; the wrapper warns (throttled)
             if params.publish_on_scan and ticker:
                 ticker[0](None)
             raise
-        core.on_scan(scan, now(), arrived)
         if params.publish_on_scan and ticker:
             ticker[0](None)
 
     def on_odom(msg: Any) -> None:
-        core.on_odom(convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg), now())
+        pose, twist = convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg)
+        core.on_odom(pose, twist, now(), time.perf_counter())
 
     def on_initialpose(msg: Any) -> None:
         core.on_initial_pose(convert.pose_from_msg(msg.pose.pose))
@@ -388,7 +440,7 @@ def run_node(argv: list[str] | None = None) -> int:
 
     def _tick() -> None:
         try:
-            cmd = core.step(now())
+            cmd = core.step(now(), time.perf_counter())
         except Exception as e:  # never leave the robot moving on an exception
             rospy.logerr_throttle(5.0, f"hybridnav: navigator failed ({e}); stopping")
             cmd, core.mode = Twist(0.0, 0.0), "error"
@@ -426,11 +478,34 @@ def run_node(argv: list[str] | None = None) -> int:
         summary = core.latency_summary()
         rospy.loginfo(f"hybridnav: scan-to-cmd_vel latency {json.dumps(summary)}")
         if params.stats_file:
-            with open(params.stats_file, "w") as f:
-                json.dump({"latency": summary, "mode": core.mode}, f)
+            from hybridnav.io import atomic_write_text
+
+            atomic_write_text(params.stats_file, json.dumps({"latency": summary, "mode": core.mode}))
 
     rospy.on_shutdown(on_shutdown)
     rospy.Timer(rospy.Duration(1.0 / params.rate_hz), tick)
+
+    def wall_watchdog() -> None:
+        # rospy's Timer runs on the node's clock: with use_sim_time it stops when /clock stops (a simulator that
+        # died), and so would the commands, leaving the last one on the wire; this thread, on the wall clock,
+        # publishes zero whenever the timer has not ticked for 1.5 periods and the inputs or the clock have stopped
+        period = 1.0 / params.rate_hz
+        while not rospy.is_shutdown():
+            time.sleep(period)
+            with lock:
+                if time.monotonic() - last_pub[0] < 1.5 * period:
+                    continue
+                stale = core.wall_stale(now(), time.perf_counter())
+                if stale is None:
+                    continue
+                publish(Twist(0.0, 0.0))
+                if core.mode != f"watchdog: {stale}":
+                    core.mode = f"watchdog: {stale}"
+                    mode_pub.publish(stdm.String(data=core.mode))
+                    last["mode"] = core.mode
+                rospy.logwarn_throttle(5.0, f"hybridnav: {stale}; commanding zero")
+
+    threading.Thread(target=wall_watchdog, name="hybridnav-wall-watchdog", daemon=True).start()
     rospy.loginfo(f"hybridnav: {params.method} navigator up; waiting for a goal on {params.goal_topic}")
     rospy.spin()
     return 0
