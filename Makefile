@@ -28,7 +28,7 @@ test: lint typecheck
 	$(BIN)/python -m pytest
 
 test-all: lint typecheck
-	$(BIN)/python -m pytest -m ''
+	HYPOTHESIS_PROFILE=all $(BIN)/python -m pytest -m ''
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'

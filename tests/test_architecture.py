@@ -14,6 +14,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav"
 
 #: lower layers never import higher ones (a package may import any package of a lower layer)
 LAYERS = [
+    {"errors"},
     {"types", "config", "io", "threads"},
     {"conditions"},
     {"robot", "world"},

@@ -56,7 +56,7 @@ def test_policy_errors_are_clear(tmp_path: pathlib.Path) -> None:
     with pytest.raises(PolicyError, match="does not exist"):
         NumpyPolicy.load(tmp_path / "none.npz")
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
-    with pytest.raises(PolicyError, match="not a hybridnav policy"):
+    with pytest.raises(PolicyError, match="not a (readable|hybridnav) policy"):
         NumpyPolicy.load(tmp_path / "bad.npz")
     rng = np.random.default_rng(0)
     pol = NumpyPolicy([(rng.normal(size=(25, 8)), np.zeros(8)), (rng.normal(size=(8, 2)), np.zeros(2))], {"beams": 24})

@@ -130,20 +130,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     import time
 
     from hybridnav.planning.astar import AStarPlanner
-    from hybridnav.planning.costmap import Costmap, CostmapConfig, PlanningError
+    from hybridnav.planning.costmap import Costmap, CostmapConfig
     from hybridnav.world.registry import load_map
 
     world = load_map(args.map)
     cm = Costmap.from_world(world, CostmapConfig(inscribed_radius_m=args.radius))
     planner = AStarPlanner(cost_multiplier=args.cost_multiplier, goal_tolerance_m=args.tolerance)
-    try:
-        planner.plan(cm, (args.start[0], args.start[1]), (args.goal[0], args.goal[1]))  # loads the compiled code
-        t0 = time.perf_counter()
-        res = planner.plan(cm, (args.start[0], args.start[1]), (args.goal[0], args.goal[1]))
-        dt = time.perf_counter() - t0
-    except PlanningError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    # a PlanningError (start or goal off the map, not finite) is main's one-line error
+    planner.plan(cm, (args.start[0], args.start[1]), (args.goal[0], args.goal[1]))  # loads the compiled code
+    t0 = time.perf_counter()
+    res = planner.plan(cm, (args.start[0], args.start[1]), (args.goal[0], args.goal[1]))
+    dt = time.perf_counter() - t0
     if res.path is None:
         print(f"no path: {res.reason} ({res.expansions} expansions, {1e3 * dt:.1f} ms)")
         return 1
@@ -298,15 +295,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _train_config(args: argparse.Namespace, cli: dict[str, Any]) -> Any:
     """A TrainConfig from ``--config`` YAML, then the flags given (unknown YAML keys name the close matches)."""
-    from hybridnav.config import from_mapping
+    from hybridnav.config import ConfigError, from_mapping, read_yaml
     from hybridnav.learning.train import TrainConfig
 
     extra: dict[str, Any] = {}
     if args.config:
-        import yaml
-
-        with open(args.config) as f:
-            extra = dict(yaml.safe_load(f) or {})
+        loaded = read_yaml(args.config, "training config")
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{args.config}: a training config must be a mapping of TrainConfig fields")
+        extra = dict(loaded or {})
     return from_mapping(TrainConfig, {**extra, **{k: v for k, v in cli.items() if v is not None}})
 
 
@@ -798,9 +795,23 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="ROS private parameters and remappings follow the options, e.g. _method:=hybrid scan:=/base_scan",
     )
     rss = ros.add_subparsers(dest="ros", metavar="WHAT", required=True)
-    rn = rss.add_parser("navigate", help="run the navigator node (parameters: see hybridnav.ros.node)")
+    from hybridnav.ros.node import param_help
+
+    rn = rss.add_parser(
+        "navigate",
+        help="run the navigator node (parameters: see its --help)",
+        description="The navigator as a ROS 1 node: /scan, /odom, /tf, camera, /map and the goal in; /cmd_vel out.",
+        epilog=param_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     rn.set_defaults(func=_cmd_ros)
-    rsim = rss.add_parser("sim", help="run the simulator as a ROS robot (/cmd_vel in; /scan, /odom, /tf, ... out)")
+    rsim = rss.add_parser(
+        "sim",
+        help="run the simulator as a ROS robot (/cmd_vel in; /scan, /odom, /tf, ... out)",
+        epilog="parameters (_name:=value): _beams [360] LiDAR beams; _cmd_timeout_s [0.5] stop the robot when "
+        "/cmd_vel is older than this (s); _publish_goal [True] latch the target on /move_base_simple/goal; "
+        "_exit_when_done [False] exit when the episode ends",
+    )
     rsim.add_argument("--map", default="map2")
     rsim.add_argument("--seed", type=int, default=0, help="episode seed: the start pose and the target")
     rsim.add_argument("--speed", type=float, default=1.0, help="times real time (sim clock only)")

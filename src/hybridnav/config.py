@@ -12,19 +12,23 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
+import pathlib
 import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
+from hybridnav.errors import HybridnavError
+
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class ConfigError(HybridnavError, ValueError):
     """A configuration value or key is wrong; the message says which and how to fix it."""
 
 
-class WorkerDiedError(RuntimeError):
+class WorkerDiedError(HybridnavError, RuntimeError):
     """A worker process died (killed, out of memory) while running a parallel job, twice."""
 
 
@@ -52,7 +56,7 @@ def unknown_name_message(kind: str, name: str, valid: typing.Iterable[str]) -> s
     return msg + f" valid: {', '.join(valid)}"
 
 
-def _convert(tp: Any, value: Any, where: str) -> Any:
+def _convert(tp: Any, value: Any, where: str, allow_inf: bool = False) -> Any:
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         if isinstance(value, tp):
@@ -87,9 +91,15 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
         if len(args) != len(value):
             raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
         return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    if origin in (dict, Mapping):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if math.isnan(value) or (math.isinf(value) and not allow_inf):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -106,6 +116,25 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
     return value
 
 
+def check_value(tp: Any, value: Any, where: str) -> Any:
+    """``value`` checked against (and converted to) the type ``tp`` (float, int, bool, str, Literal, tuples,
+    unions, dataclasses); :class:`ConfigError` naming ``where`` otherwise. Floats must be finite."""
+    return _convert(tp, value, where)
+
+
+def read_yaml(path: str | pathlib.Path, what: str = "YAML file", error: type[Exception] = ConfigError) -> Any:
+    """The parsed contents of a YAML file; ``error`` (one of ours) saying why when it cannot be read or parsed."""
+    import yaml
+
+    try:
+        return yaml.safe_load(pathlib.Path(path).read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        detail = " ".join(str(e).split())
+        raise error(f"{path}: cannot read the {what}: {detail}") from e
+    except RecursionError as e:
+        raise error(f"{path}: cannot read the {what}: nested too deeply") from e
+
+
 def from_mapping(cls: type[T], data: Mapping[str, Any], where: str | None = None) -> T:
     """Build the frozen dataclass ``cls`` from ``data``; unknown keys raise ``ConfigError`` with hints."""
     where = where or cls.__name__
@@ -118,7 +147,9 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str | None = None
     for key, value in data.items():
         if key not in fields:
             raise unknown_key_error(key, where, fields)
-        kwargs[key] = _convert(hints[key], value, f"{where}.{key}")
+        default = fields[key].default
+        unbounded = isinstance(default, float) and math.isinf(default)  # e.g. "no limit": inf stays allowed
+        kwargs[key] = _convert(hints[key], value, f"{where}.{key}", allow_inf=unbounded)
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as e:

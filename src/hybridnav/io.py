@@ -10,6 +10,8 @@ import tempfile
 from collections.abc import Iterator
 from typing import IO, Any
 
+from hybridnav.errors import HybridnavError
+
 
 def atomic_write_bytes(path: str | pathlib.Path, data: bytes) -> pathlib.Path:
     """Write ``data`` to ``path`` atomically (its folder is created if needed)."""
@@ -99,7 +101,7 @@ def check_writable(path: str | pathlib.Path, what: str = "output") -> None:
         raise OutputError(f"{what} {str(p)!r} cannot be written ({e.strerror or e}); choose another path") from None
 
 
-class OutputError(OSError):
+class OutputError(HybridnavError, OSError):
     """An output cannot be written (checked before the work that produces it)."""
 
 
@@ -140,3 +142,23 @@ def locked_folder(folder: str | pathlib.Path, what: str = "run") -> Iterator[pat
         yield folder
     finally:
         f.close()
+
+
+def read_npz(path: str | pathlib.Path, what: str, error: type[Exception]) -> dict[str, Any]:
+    """Every array of a ``.npz`` (no pickles), read at once; ``error`` (one of ours) when the file is missing,
+    truncated, corrupt or not an ``.npz`` at all (numpy and zipfile raise a dozen exception types for those)."""
+    import numpy as np
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise error(f"{what} {path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if not hasattr(z, "files"):
+                raise ValueError("a single .npy array, not an .npz archive")
+            return {k: z[k] for k in z.files}
+    except MemoryError:
+        raise
+    except Exception as e:  # the decoder's errors (BadZipFile, EOFError, zlib.error, ...): all mean a bad file
+        detail = " ".join(str(e).split()) or type(e).__name__
+        raise error(f"{path}: not a readable {what} ({detail}); write it again with hybridnav") from e

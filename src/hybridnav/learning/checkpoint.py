@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from hybridnav.errors import HybridnavError
 from hybridnav.io import atomic_path, atomic_write_text
 
 MANIFEST = "checkpoint.json"
@@ -23,7 +24,7 @@ FORMAT = "hybridnav-checkpoint/1"
 LEGACY = ("checkpoint.zip", "checkpoint.npz", "replay_buffer.pkl", "dagger.npz")
 
 
-class CheckpointError(ValueError):
+class CheckpointError(HybridnavError, ValueError):
     """A checkpoint is missing, incomplete, from another trainer, or does not match its manifest."""
 
 

@@ -59,20 +59,33 @@ class Demonstrations:
 
     @staticmethod
     def load(path: str | pathlib.Path) -> Demonstrations:
-        """Read a ``.npz`` written by :meth:`save` (or by hand in the same format)."""
+        """Read a ``.npz`` written by :meth:`save` (or by hand in the same format); :class:`ConfigError` saying
+        what is wrong with a file that is not one."""
+        from hybridnav.config import ConfigError
+        from hybridnav.io import read_npz
+
+        z = read_npz(path, "demonstrations .npz", ConfigError)
+        missing = [k for k in ("obs", "act", "episode", "meta") if k not in z]
+        if missing:
+            raise ConfigError(f"{path}: demonstrations need arrays obs, act, episode, meta; missing {missing}")
         try:
-            z = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise ValueError(f"{path}: not a demonstrations .npz ({e})") from e
-        with z:
-            missing = [k for k in ("obs", "act", "episode", "meta") if k not in z.files]
-            if missing:
-                raise ValueError(f"{path}: demonstrations need arrays obs, act, episode, meta; missing {missing}")
-            d = Demonstrations(z["obs"], z["act"], z["episode"], json.loads(bytes(z["meta"]).decode()))
-            if all(k in z.files for k in ("reward", "next_obs", "terminated")):
-                d.reward, d.next_obs, d.terminated = z["reward"], z["next_obs"], z["terminated"]
-        if d.obs.ndim != 2 or d.act.shape != (len(d.obs), 2) or d.episode.shape != (len(d.obs),):
-            raise ValueError(f"{path}: shapes obs {d.obs.shape}, act {d.act.shape}, episode {d.episode.shape} disagree")
+            meta = json.loads(bytes(z["meta"]).decode())
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{path}: the demonstrations' meta is not JSON ({e})") from e
+        d = Demonstrations(z["obs"], z["act"], z["episode"], meta if isinstance(meta, dict) else {})
+        if all(k in z for k in ("reward", "next_obs", "terminated")):
+            d.reward, d.next_obs, d.terminated = z["reward"], z["next_obs"], z["terminated"]
+        n = len(d.obs) if d.obs.ndim else -1
+        if d.obs.ndim != 2 or d.act.shape != (n, 2) or d.episode.shape != (n,):
+            raise ConfigError(
+                f"{path}: shapes obs {d.obs.shape}, act {d.act.shape}, episode {d.episode.shape} disagree"
+            )
+        extra = [a for a in (d.reward, d.next_obs, d.terminated) if a is not None]
+        if extra and (len(d.reward) != n or d.next_obs.shape != d.obs.shape or len(d.terminated) != n):  # type: ignore[arg-type, union-attr]
+            raise ConfigError(f"{path}: reward / next_obs / terminated do not match obs {d.obs.shape}")
+        for name, a in (("obs", d.obs), ("act", d.act), ("reward", d.reward), ("next_obs", d.next_obs)):
+            if a is not None and (not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a))):
+                raise ConfigError(f"{path}: {name} must be finite numbers; record the demonstrations again")
         return d
 
     def concat(self, other: Demonstrations) -> Demonstrations:

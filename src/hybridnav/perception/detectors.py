@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.resources
 import logging
+import math
 import pathlib
 from typing import Protocol
 
@@ -76,7 +77,12 @@ class TargetFinder:
                 log.warning("detector failed (%s); treating the target as not seen until it recovers", e)
                 self._failed = True
             return None
-        if not found:
+        width = obs.frame.shape[1]
+        good = [d for d in found if math.isfinite(d.score) and math.isfinite(d.normalized_center(width))]
+        if len(good) < len(found) and not self._failed:
+            log.warning("the detector returned NaN/inf detections; they count as not seen (is its model corrupt?)")
+            self._failed = True
+        if not good:
             return None
-        best = max(found, key=lambda d: d.score)
-        return float(best.normalized_center(obs.frame.shape[1]))
+        best = max(good, key=lambda d: d.score)
+        return float(best.normalized_center(width))

@@ -87,6 +87,23 @@ class OnnxDetector:
         self.layout = self._layout(path)
         self.conf = conf_threshold
         self.iou = iou_threshold
+        self._self_test(path)
+
+    def _self_test(self, path: pathlib.Path) -> None:
+        """One inference on a grey frame: a model whose outputs are NaN/inf (corrupt or diverged weights) would
+        never report a detection, silently; refuse it here instead."""
+        x = np.full((1, 3, self.in_h, self.in_w), 0.5, dtype=self.input_dtype)
+        try:
+            outs = self.session.run(None, {self.input_name: x})
+        except Exception as e:  # onnxruntime's own exception types
+            raise ValueError(f"{path}: the model fails on a test frame ({e})") from e
+        for o, meta in zip(outs, self.session.get_outputs(), strict=True):
+            a = np.asarray(o)
+            if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
+                raise ValueError(
+                    f"{path}: output {meta.name!r} is NaN/inf on a test frame (corrupt or diverged weights); "
+                    "export the model again"
+                )
 
     def _layout(self, path: pathlib.Path) -> str:
         outs = self.session.get_outputs()

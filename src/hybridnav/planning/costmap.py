@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from hybridnav.config import ConfigError
+from hybridnav.errors import HybridnavError
 from hybridnav.robot import TURTLEBOT3_BURGER
 from hybridnav.sim import kernels as K
 from hybridnav.types import LaserScan, Pose2D
@@ -29,7 +30,7 @@ LETHAL = 254
 NO_INFORMATION = 255
 
 
-class PlanningError(ValueError):
+class PlanningError(HybridnavError, ValueError):
     """A planning request is invalid (start or goal off the map or in an obstacle); the message says where."""
 
 

@@ -19,10 +19,11 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.errors import HybridnavError
 from hybridnav.io import atomic_savez
 
 
-class PolicyError(ValueError):
+class PolicyError(HybridnavError, ValueError):
     """A policy file is missing, corrupt, or does not fit the observation it is given."""
 
 
@@ -98,18 +99,27 @@ class NumpyPolicy:
 
     @staticmethod
     def load(path: str | pathlib.Path) -> NumpyPolicy:
+        from hybridnav.io import read_npz
+
         path = pathlib.Path(path)
-        if not path.exists():
-            raise PolicyError(f"policy file {path} does not exist")
+        z = read_npz(path, "policy file", PolicyError)
+        n = sum(1 for k in z if k.startswith("W"))
         try:
-            with np.load(path, allow_pickle=False) as z:
-                n = sum(1 for k in z.files if k.startswith("W"))
-                weights = [(z[f"W{k}"].astype(np.float64), z[f"b{k}"].astype(np.float64)) for k in range(n)]
-                meta = json.loads(bytes(z["meta"]).decode()) if "meta" in z.files else {}
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as e:
+            weights = [(np.asarray(z[f"W{k}"], np.float64), np.asarray(z[f"b{k}"], np.float64)) for k in range(n)]
+            meta = json.loads(bytes(z["meta"]).decode()) if "meta" in z else {}
+        except (KeyError, TypeError, ValueError) as e:  # a missing layer, text arrays, meta that is not JSON
             raise PolicyError(f"{path}: not a hybridnav policy file ({e})") from e
+        if not isinstance(meta, dict):
+            raise PolicyError(f"{path}: not a hybridnav policy file (its meta is not a JSON object)")
         if not weights:
             raise PolicyError(f"{path}: no layers in the policy file")
+        for k, (w, b) in enumerate(weights):
+            if w.ndim != 2 or b.shape != (w.shape[1],) or w.size == 0:
+                raise PolicyError(f"{path}: layer {k} has weights {w.shape} and biases {b.shape}, which do not fit")
+            if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise PolicyError(
+                    f"{path}: layer {k} has NaN/inf weights (a diverged training?); train again or use another policy"
+                )
         for k in range(1, len(weights)):
             if weights[k][0].shape[0] != weights[k - 1][0].shape[1]:
                 raise PolicyError(f"{path}: layer {k} does not fit layer {k - 1}")

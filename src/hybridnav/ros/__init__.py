@@ -14,8 +14,10 @@ import subprocess
 import sys
 from typing import Any
 
+from hybridnav.errors import HybridnavError
 
-class RosUnavailableError(RuntimeError):
+
+class RosUnavailableError(HybridnavError, RuntimeError):
     """ROS 1 (rospy and its message packages) is not installed."""
 
 
@@ -76,3 +78,27 @@ def ros_available() -> bool:
     except RosUnavailableError:
         return False
     return True
+
+
+def require_master() -> None:
+    """Raise :class:`RosUnavailableError` at once when no ROS master answers at ``ROS_MASTER_URI`` (rospy would
+    wait, then fail with a ``ROSInitException`` traceback)."""
+    import_rospy()
+    import os
+    import socket
+
+    import rosgraph
+
+    uri = rosgraph.get_master_uri()
+    old = socket.getdefaulttimeout()
+    socket.setdefaulttimeout(3.0)
+    try:
+        online = rosgraph.is_master_online()
+    finally:
+        socket.setdefaulttimeout(old)
+    if not online:
+        where = "ROS_MASTER_URI" if os.environ.get("ROS_MASTER_URI") else "the default ROS_MASTER_URI"
+        raise RosUnavailableError(
+            f"no ROS master answers at {uri} ({where}): start one with `roscore`, or set ROS_MASTER_URI to the "
+            "robot's (e.g. http://ROBOT:11311)"
+        )

@@ -15,11 +15,12 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.errors import HybridnavError
 from hybridnav.types import LaserScan, Pose2D, Twist
 from hybridnav.world.maps import OccupancyGrid
 
 
-class MessageError(ValueError):
+class MessageError(HybridnavError, ValueError):
     """A ROS message that cannot be used (the node logs it and drops the message)."""
 
 

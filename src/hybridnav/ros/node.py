@@ -89,11 +89,62 @@ class NodeParams:
 
     @classmethod
     def from_ros(cls, rospy: Any) -> NodeParams:
+        """The node's private parameters (``~name``), each checked against its default's type."""
+        from hybridnav.config import check_value
+
         kw = {}
         for f in fields(cls):
             default: Any = f.default  # every field has a plain default
-            kw[f.name] = type(default)(rospy.get_param("~" + f.name, default))
+            kw[f.name] = check_value(type(default), rospy.get_param("~" + f.name, default), f"parameter ~{f.name}")
         return cls(**kw)
+
+    def __post_init__(self) -> None:
+        from hybridnav.config import ConfigError
+
+        for name in ("rate_hz", "timeout_s", "reach_m"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"parameter ~{name} must be positive, got {getattr(self, name)}")
+        if self.max_scan_ranges < 1 or not 0 <= self.min_scan_fov_deg <= 360:
+            raise ConfigError("parameters: ~max_scan_ranges must be >= 1 and ~min_scan_fov_deg in [0, 360]")
+
+
+#: ``hybridnav ros navigate --help``: each parameter (``_name:=value`` on the command line), with its unit
+PARAM_HELP: dict[str, str] = {
+    "method": "navigator: hybrid, navigation, learned, sac, sac_bc, bc, dagger, ...",
+    "policy_map": "map whose shipped policy and robot description (env_defaults) are used",
+    "policy": "a policy .npz, or a map name for its shipped policy (default: policy_map's)",
+    "detector": "target detector: threshold, onnx (shipped YOLO-v7-tiny), onnx:PATH",
+    "world": "built-in map or world file to plan on when there is no /map (default: /map)",
+    "rate_hz": "control rate (Hz)",
+    "timeout_s": "watchdog: zero /cmd_vel when the scan or pose is older than this (s, node and wall clock)",
+    "reach_m": "stop within this distance of the goal by the pose estimate (m)",
+    "scan_topic": "sensor_msgs/LaserScan in",
+    "odom_topic": "nav_msgs/Odometry in",
+    "image_topic": "sensor_msgs/Image in (rgb8, bgr8, rgba8, bgra8, mono8)",
+    "map_topic": "nav_msgs/OccupancyGrid in",
+    "goal_topic": "geometry_msgs/PoseStamped in (map frame): the target",
+    "cmd_topic": "geometry_msgs/Twist out",
+    "mode_topic": "std_msgs/String out: what the navigator is doing",
+    "path_topic": "nav_msgs/Path out: the global path",
+    "map_frame": "frame of /map and the goal",
+    "stats_file": "write the scan-to-command latency figures (JSON) here on shutdown",
+    "seed": "seed of the navigator's randomness (localization particles)",
+    "publish_on_scan": "also publish a command as soon as each scan arrives (lowest latency)",
+    "localization": "external (map -> odom from /tf) or builtin (hybridnav's AMCL)",
+    "initial_x": "builtin localization: initial x in the map frame (m)",
+    "initial_y": "builtin localization: initial y in the map frame (m)",
+    "initial_yaw": "builtin localization: initial heading in the map frame (rad)",
+    "min_scan_fov_deg": "a scan must cover this field of view (deg; 0: 90 % of the robot's LiDAR)",
+    "max_scan_ranges": "a scan with more ranges stops the robot",
+}
+
+
+def param_help() -> str:
+    """The node's parameters with their defaults and units, for ``--help``."""
+    lines = ["parameters (ROS private parameters: _name:=value; defaults in brackets):"]
+    for f in fields(NodeParams):
+        lines.append(f"  _{f.name} [{f.default!r}]: {PARAM_HELP.get(f.name, '')}")
+    return "\n".join(lines)
 
 
 @dataclass
@@ -335,6 +386,9 @@ def run_node(argv: list[str] | None = None) -> int:
     import std_msgs.msg as stdm
     import tf2_msgs.msg as tfm
 
+    from hybridnav.ros import require_master
+
+    require_master()
     rospy.init_node("hybridnav_navigator", argv=argv)
     params = NodeParams.from_ros(rospy)
     core = NavigatorCore(params)

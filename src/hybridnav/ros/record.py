@@ -29,6 +29,9 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
     rospy = import_rospy()
     import rosbag
 
+    from hybridnav.ros import require_master
+
+    require_master()
     rospy.init_node("hybridnav_record", anonymous=True)
     bag = rosbag.Bag(out, "w")
     lock = threading.Lock()  # rospy runs each topic's callbacks in its own thread; rosbag.Bag is not thread-safe

@@ -45,6 +45,9 @@ def run_sim(
 
     if sim_clock:
         rospy.set_param("/use_sim_time", True)
+    from hybridnav.ros import require_master
+
+    require_master()
     rospy.init_node("hybridnav_sim", argv=argv, disable_signals=False)
     if sim_clock:
 

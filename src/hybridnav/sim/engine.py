@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError
+from hybridnav.errors import HybridnavError
 from hybridnav.sim import batch as B
 from hybridnav.sim import core as C
 from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig
@@ -25,7 +26,11 @@ from hybridnav.world.registry import load_map
 PARALLEL_MIN_ENVS = 32
 
 
-class SpawnError(RuntimeError):
+class ActionError(HybridnavError, ValueError):
+    """An action the simulator cannot apply (wrong shape, NaN or inf): nothing moves."""
+
+
+class SpawnError(HybridnavError, RuntimeError):
     """No collision-free start and target could be drawn (the map is too cluttered for the robot)."""
 
 
@@ -252,10 +257,10 @@ class BatchSim:
         """Advance every env by one control period with normalized actions (N, 2) in [-1, 1] (Eq. 1)."""
         act = np.asarray(actions, dtype=np.float64)
         if act.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {act.shape}")
+            raise ActionError(f"actions must have shape ({self.num_envs}, 2), got {act.shape}")
         if not np.isfinite(act).all():
             bad = np.argwhere(~np.isfinite(act))[0]
-            raise ValueError(
+            raise ActionError(
                 f"action of env {bad[0]} is not finite ({act[bad[0]].tolist()}); actions are (v, w) in [-1, 1]"
             )
         fn = B.step_batch if self.parallel else B.step_batch_serial

@@ -18,14 +18,14 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 
-from hybridnav.config import ConfigError, close_matches, from_mapping, unknown_key_error
+from hybridnav.config import ConfigError, check_value, close_matches, from_mapping, read_yaml, unknown_key_error
+from hybridnav.errors import HybridnavError
 
 Vec2 = tuple[float, float]
 
 
-class MapError(ValueError):
+class MapError(HybridnavError, ValueError):
     """A map file or map description is malformed; the message names the file and the problem."""
 
 
@@ -138,8 +138,10 @@ class OccupancyGrid:
     def __post_init__(self) -> None:
         if self.data.ndim != 2 or self.data.size == 0:
             raise MapError(f"{self.source or 'grid'}: occupancy data must be a non-empty 2-D array")
-        if not self.resolution > 0:
-            raise MapError(f"{self.source or 'grid'}: resolution must be positive, got {self.resolution}")
+        if not (math.isfinite(self.resolution) and self.resolution > 0):
+            raise MapError(f"{self.source or 'grid'}: resolution must be positive and finite, got {self.resolution}")
+        if not all(math.isfinite(v) for v in self.origin):
+            raise MapError(f"{self.source or 'grid'}: origin must be finite, got {self.origin}")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -290,10 +292,7 @@ def load_ros_map(yaml_path: str | pathlib.Path) -> OccupancyGrid:
     become 0..99 percent; ``raw``: the pixel value itself.
     """
     yaml_path = pathlib.Path(yaml_path)
-    try:
-        meta = yaml.safe_load(yaml_path.read_text())
-    except (OSError, yaml.YAMLError) as e:
-        raise MapError(f"{yaml_path}: cannot read the map YAML: {e}") from e
+    meta = read_yaml(yaml_path, "map YAML", MapError)
     if not isinstance(meta, dict):
         raise MapError(f"{yaml_path}: the map YAML must be a mapping with image, resolution and origin")
     unknown = set(meta) - _ROS_MAP_KEYS
@@ -309,19 +308,26 @@ def load_ros_map(yaml_path: str | pathlib.Path) -> OccupancyGrid:
         if key not in meta:
             raise MapError(f"{yaml_path}: missing required key {key!r}")
     try:
-        resolution = float(meta["resolution"])
-        origin = tuple(float(v) for v in meta["origin"])
-        negate = int(meta.get("negate", 0))
-        occ_th = float(meta.get("occupied_thresh", 0.65))
-        free_th = float(meta.get("free_thresh", 0.196))
-    except (TypeError, ValueError) as e:
-        raise MapError(f"{yaml_path}: bad value: {e}") from e
-    if len(origin) != 3:
-        raise MapError(f"{yaml_path}: origin must be [x, y, yaw], got {meta['origin']}")
-    mode = str(meta.get("mode", "trinary"))
+        where = str(yaml_path)
+        resolution = check_value(float, meta["resolution"], f"{where}: resolution")
+        origin = check_value(tuple[float, float, float], meta["origin"], f"{where}: origin [x, y, yaw]")
+        negate = check_value(int, meta.get("negate", 0), f"{where}: negate")
+        occ_th = check_value(float, meta.get("occupied_thresh", 0.65), f"{where}: occupied_thresh")
+        free_th = check_value(float, meta.get("free_thresh", 0.196), f"{where}: free_thresh")
+        image = check_value(str, meta["image"], f"{where}: image")
+    except ConfigError as e:
+        raise MapError(str(e)) from None
+    if resolution <= 0:
+        raise MapError(f"{yaml_path}: resolution must be positive (m per cell), got {resolution}")
+    if negate not in (0, 1) or not 0.0 <= free_th <= occ_th <= 1.0:
+        raise MapError(
+            f"{yaml_path}: need negate 0 or 1 and 0 <= free_thresh <= occupied_thresh <= 1, got negate {negate}, "
+            f"free_thresh {free_th}, occupied_thresh {occ_th}"
+        )
+    mode = meta.get("mode", "trinary")
     if mode not in ("trinary", "scale", "raw"):
         raise MapError(f"{yaml_path}: mode must be trinary, scale or raw, got {mode!r}")
-    img = _read_image(yaml_path.parent / str(meta["image"]))
+    img = _read_image(yaml_path.parent / image)
     img = img[::-1]  # image row 0 is the top; grid row 0 is the bottom
     v = img.astype(np.float64)
     if mode == "raw":
@@ -353,8 +359,8 @@ def load_movingai_map(path: str | pathlib.Path, resolution: float = 1.0) -> Occu
     path = pathlib.Path(path)
     try:
         lines = path.read_text().splitlines()
-    except OSError as e:
-        raise MapError(f"{path}: cannot read: {e}") from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise MapError(f"{path}: cannot read the Moving AI map: {e}") from e
     header: dict[str, str] = {}
     i = 0
     while i < len(lines) and lines[i].strip() != "map":
@@ -370,6 +376,8 @@ def load_movingai_map(path: str | pathlib.Path, resolution: float = 1.0) -> Occu
         h, w = int(header["height"]), int(header["width"])
     except (KeyError, ValueError) as e:
         raise MapError(f"{path}: header needs integer 'height' and 'width'") from e
+    if h < 1 or w < 1:
+        raise MapError(f"{path}: height and width must be >= 1, got {h} x {w}")
     rows = lines[i + 1 : i + 1 + h]
     if len(rows) < h or any(len(r) < w for r in rows):
         raise MapError(f"{path}: expected {h} rows of {w} cells after 'map'")
@@ -432,33 +440,31 @@ def world_from_dict(data: Mapping[str, Any], base_dir: pathlib.Path | None = Non
         if grid is None:
             raise ConfigError(f"{where}: bounds [xmin, ymin, xmax, ymax] is required for a world without a grid")
         bounds = grid.extent()
-    bounds_t = tuple(float(b) for b in bounds)
-    if len(bounds_t) != 4:
-        raise ConfigError(f"{where}.bounds: expected [xmin, ymin, xmax, ymax], got {bounds}")
+    quad = tuple[float, float, float, float]
+    bounds_t = check_value(quad, list(bounds), f"{where}.bounds")
     spawn = data.get("spawn_region")
     return WorldMap(
-        name=str(data.get("name", where)),
-        bounds=(bounds_t[0], bounds_t[1], bounds_t[2], bounds_t[3]),
+        name=check_value(str, data.get("name", where), f"{where}.name"),
+        bounds=bounds_t,
         boxes=many(Box, "boxes"),
         circles=many(Circle, "circles"),
         polygons=many(Polygon, "polygons"),
         lines=many(LineString, "lines"),
         moving=many(MovingObstacle, "moving"),
         grid=grid,
-        unknown_is_occupied=bool(data.get("unknown_is_occupied", True)),
-        spawn_region=None if spawn is None else (float(spawn[0]), float(spawn[1]), float(spawn[2]), float(spawn[3])),
-        env_defaults=dict(data.get("env_defaults") or {}),
-        reward_scheme=data.get("reward_scheme", "obstacles"),
-        description=str(data.get("description", "")),
-        attribution=str(data.get("attribution", "")),
+        unknown_is_occupied=check_value(bool, data.get("unknown_is_occupied", True), f"{where}.unknown_is_occupied"),
+        spawn_region=None if spawn is None else check_value(quad, spawn, f"{where}.spawn_region"),
+        env_defaults=dict(check_value(Mapping[str, Any], data.get("env_defaults") or {}, f"{where}.env_defaults")),
+        reward_scheme=check_value(
+            Literal["map1", "obstacles"], data.get("reward_scheme", "obstacles"), f"{where}.reward_scheme"
+        ),
+        description=check_value(str, data.get("description", ""), f"{where}.description"),
+        attribution=check_value(str, data.get("attribution", ""), f"{where}.attribution"),
     )
 
 
 def load_world_yaml(path: str | pathlib.Path) -> WorldMap:
     """Load a YAML world file (primitives, moving obstacles, an optional grid reference)."""
     path = pathlib.Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as e:
-        raise MapError(f"{path}: cannot read the world YAML: {e}") from e
+    data = read_yaml(path, "world YAML", MapError)
     return world_from_dict(data, base_dir=path.parent, where=str(path.name))

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import functools
 import pathlib
+from typing import Any
 
-import yaml
-
-from hybridnav.config import unknown_name_message
+from hybridnav.config import read_yaml, unknown_name_message
 from hybridnav.world.maps import (
     MapError,
     WorldMap,
@@ -35,13 +34,44 @@ def available_maps() -> list[str]:
     return sorted(BUILTIN_MAPS)
 
 
-@functools.lru_cache(maxsize=32)
 def load_map(name_or_path: str) -> WorldMap:
     """A built-in map by name, or a map file by path.
 
     A path may be a YAML world (primitives), a ROS map_server YAML (it has an ``image`` key), or a Moving AI
-    ``.map`` file (1 m cells). An unknown name lists the built-in ones and the closest matches.
+    ``.map`` file (1 m cells). An unknown name lists the built-in ones and the closest matches. Maps are cached,
+    keyed on the files' modification times and sizes: a file edited since it was loaded is read again.
     """
+    if name_or_path in BUILTIN_MAPS:
+        return _load_cached(name_or_path, ())
+    return _load_cached(name_or_path, _stamps(name_or_path))
+
+
+def _stamps(name_or_path: str) -> tuple[tuple[str, int, int], ...]:
+    """(path, mtime_ns, size) of a map file and of the files it refers to (a ROS map's image, a world's grid)."""
+    path = pathlib.Path(name_or_path)
+    files = [path]
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        try:
+            head = read_yaml(path, "map file", MapError)
+        except MapError:
+            head = None
+        if isinstance(head, dict):
+            grid: dict[str, Any] = head["grid"] if isinstance(head.get("grid"), dict) else {}
+            for ref in (head.get("image"), grid.get("ros_map"), grid.get("movingai")):
+                if isinstance(ref, str):
+                    files.append(path.parent / ref)
+    out = []
+    for f in files:
+        try:
+            st = f.stat()
+            out.append((str(f), st.st_mtime_ns, st.st_size))
+        except OSError:
+            out.append((str(f), -1, -1))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=32)
+def _load_cached(name_or_path: str, stamps: tuple[tuple[str, int, int], ...]) -> WorldMap:
     if name_or_path in BUILTIN_MAPS:
         return load_world_yaml(DATA_DIR / BUILTIN_MAPS[name_or_path])
     path = pathlib.Path(name_or_path)
@@ -52,10 +82,7 @@ def load_map(name_or_path: str) -> WorldMap:
     if path.suffix == ".map":
         return grid_world(load_movingai_map(path), name=path.stem)
     if path.suffix in (".yaml", ".yml"):
-        try:
-            head = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as e:
-            raise MapError(f"{path}: cannot read: {e}") from e
+        head = read_yaml(path, "map file", MapError)
         if isinstance(head, dict) and "image" in head:
             return grid_world(load_ros_map(path), name=path.stem)
         return load_world_yaml(path)

@@ -1,0 +1,353 @@
+"""Property: no input reaches a Python traceback. Every loader, fed mutated valid files, random bytes and random
+field values, returns a valid object or raises the project's own error (:class:`HybridnavError`); so do the env's
+``reset`` and ``step``. The number of generated cases is reported at the end of the run (``conftest.py``).
+
+``make test`` runs the ``default`` Hypothesis profile; ``make test-all`` sets ``HYPOTHESIS_PROFILE=all`` (10x)."""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import math
+import os
+import pathlib
+import zipfile
+from collections import Counter
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from hybridnav.errors import HybridnavError
+
+settings.register_profile(
+    "default", max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True
+)
+settings.register_profile("all", max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+DATA = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav" / "world" / "data"
+
+#: generated cases per property (reported by conftest.py's terminal summary)
+CASES: Counter[str] = Counter()
+
+#: any value a YAML or JSON file can hold, non-finite numbers included
+scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**12), 10**12),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+)
+values = st.recursive(
+    scalars,
+    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=10,
+)
+
+
+def _paths(tree: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    """Every path (keys / indices) into a nested structure of dicts and lists."""
+    out = [prefix]
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            out += _paths(v, (*prefix, k))
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            out += _paths(v, (*prefix, i))
+    return out
+
+
+def _mutate(tree: Any, data: st.DataObject) -> Any:
+    """``tree`` with one node replaced by a random value, deleted, or given an unknown key."""
+    tree = copy.deepcopy(tree)
+    paths = [p for p in _paths(tree) if p]
+    path = data.draw(st.sampled_from(paths))
+    parent = tree
+    for k in path[:-1]:
+        parent = parent[k]
+    how = data.draw(st.sampled_from(["replace", "replace", "replace", "delete", "extra"]))
+    if how == "replace":
+        parent[path[-1]] = data.draw(values)
+    elif how == "delete":
+        del parent[path[-1]]
+    elif isinstance(parent, dict):
+        parent[data.draw(st.text(min_size=1, max_size=8))] = data.draw(values)
+    return tree
+
+
+def _expect_ours(fn: Any, *args: Any) -> Any:
+    """Call ``fn``; any exception must be the project's own (with a one-line-able message)."""
+    try:
+        return fn(*args)
+    except HybridnavError as e:
+        assert str(e).strip(), f"{type(e).__name__} without a message"
+        return None
+
+
+def _bytes_mutations(data: st.DataObject, raw: bytes) -> bytes:
+    kind = data.draw(st.sampled_from(["truncate", "flip", "random", "empty", "splice"]))
+    if kind == "truncate":
+        return raw[: data.draw(st.integers(0, max(len(raw) - 1, 0)))]
+    if kind == "flip":
+        b = bytearray(raw)
+        for _ in range(data.draw(st.integers(1, 8))):
+            i = data.draw(st.integers(0, len(b) - 1))
+            b[i] = data.draw(st.integers(0, 255))
+        return bytes(b)
+    if kind == "random":
+        return data.draw(st.binary(max_size=2048))
+    if kind == "empty":
+        return b""
+    i = data.draw(st.integers(0, len(raw)))
+    return raw[:i] + data.draw(st.binary(max_size=64)) + raw[i:]
+
+
+# ------------------------------------------------------------------------------------------------ worlds
+
+
+def _use_world(world: Any) -> None:
+    """A world that loaded must work: an env on it resets and steps (or says it cannot place the robot)."""
+    from hybridnav.envs.nav import NavEnv
+
+    env = NavEnv({"task": {"max_steps": 5}}, world=world)
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+
+
+@pytest.mark.parametrize("name", ["map1", "map2", "map3", "irsim_world"])
+@given(data=st.data())
+def test_world_yaml_fuzz(name: str, data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.world.registry import load_map
+
+    CASES["world YAML"] += 1
+    good = yaml.safe_load((DATA / f"{name}.yaml").read_text())
+    tree = _mutate(good, data)
+    path = tmp_path_factory.mktemp("w") / "world.yaml"
+    if data.draw(st.booleans()):
+        path.write_text(yaml.safe_dump(tree))
+    else:
+        path.write_bytes(_bytes_mutations(data, (DATA / f"{name}.yaml").read_bytes()))
+    world = _expect_ours(load_map, str(path))
+    if world is not None:
+        _expect_ours(_use_world, world)
+
+
+@given(data=st.data())
+def test_ros_map_and_pgm_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.world.maps import load_ros_map
+
+    CASES["ROS map YAML + PGM"] += 1
+    folder = tmp_path_factory.mktemp("rosmap")
+    h, w = data.draw(st.integers(1, 12)), data.draw(st.integers(1, 12))
+    pixels = data.draw(st.binary(min_size=h * w, max_size=h * w))
+    pgm = f"P5\n{w} {h}\n255\n".encode() + pixels
+    meta: dict[str, Any] = {
+        "image": "m.pgm",
+        "resolution": 0.05,
+        "origin": [-1.0, -1.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    if data.draw(st.booleans()):
+        meta = _mutate(meta, data)
+    else:
+        pgm = _bytes_mutations(data, pgm)
+    (folder / "m.pgm").write_bytes(pgm)
+    (folder / "m.yaml").write_text(yaml.safe_dump(meta) if isinstance(meta, dict) else str(meta))
+    grid = _expect_ours(load_ros_map, folder / "m.yaml")
+    if grid is not None:
+        assert np.isfinite(grid.resolution) and grid.resolution > 0
+        assert all(math.isfinite(v) for v in grid.extent())
+
+
+@given(data=st.data())
+def test_movingai_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.world.maps import load_movingai_map
+
+    CASES["Moving AI map"] += 1
+    rows = ["".join(data.draw(st.sampled_from([".", "@", "T", "G"])) for _ in range(6)) for _ in range(5)]
+    raw = ("type octile\nheight 5\nwidth 6\nmap\n" + "\n".join(rows) + "\n").encode()
+    raw = _bytes_mutations(data, raw) if data.draw(st.booleans()) else raw
+    path = tmp_path_factory.mktemp("mai") / "m.map"
+    path.write_bytes(raw)
+    res = data.draw(st.sampled_from([1.0, 0.5, 0.0, -1.0, math.nan, math.inf]))
+    grid = _expect_ours(load_movingai_map, path, res)
+    if grid is not None:
+        assert grid.resolution > 0 and math.isfinite(grid.resolution)
+
+
+# ------------------------------------------------------------------------------------------------ policies, data
+
+
+def _policy_bytes() -> bytes:
+    from hybridnav.policy import NumpyPolicy
+
+    rng = np.random.default_rng(0)
+    pol = NumpyPolicy([(rng.normal(size=(25, 8)), np.zeros(8)), (rng.normal(size=(8, 2)), np.zeros(2))], {"beams": 24})
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        **{f"W{i}": w for i, (w, _) in enumerate(pol.weights)},
+        **{f"b{i}": b for i, (_, b) in enumerate(pol.weights)},
+    )
+    return buf.getvalue()
+
+
+@given(data=st.data())
+def test_policy_file_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.policy import NumpyPolicy
+
+    CASES["policy file"] += 1
+    raw = _policy_bytes()
+    path = tmp_path_factory.mktemp("pol") / "p.npz"
+    kind = data.draw(st.sampled_from(["bytes", "arrays"]))
+    if kind == "bytes":
+        path.write_bytes(_bytes_mutations(data, raw))
+    else:  # well-formed npz, wrong contents: shapes, dtypes, NaN weights, odd metadata
+        with np.load(io.BytesIO(raw)) as z:
+            arrays = {k: z[k] for k in z.files}
+        key = data.draw(st.sampled_from(sorted(arrays)))
+        arrays[key] = data.draw(
+            st.sampled_from(
+                [
+                    np.full_like(arrays[key], np.nan),
+                    np.full_like(arrays[key], np.inf),
+                    arrays[key].T,
+                    arrays[key][..., :1],
+                    np.zeros(0),
+                    np.array("text"),
+                    arrays[key].astype(np.int8),
+                ]
+            )
+        )
+        if data.draw(st.booleans()):
+            arrays["meta"] = np.frombuffer(json.dumps(data.draw(values)).encode(), dtype=np.uint8)
+        np.savez(path, **arrays)
+    pol = _expect_ours(NumpyPolicy.load, path)
+    if pol is not None:
+        obs = np.zeros(pol.weights[0][0].shape[0])
+        act = pol.act(obs)
+        assert act.shape == (2,) and np.all(np.isfinite(act)) and np.all(np.abs(act) <= 1.0)
+
+
+@given(data=st.data())
+def test_demonstrations_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.learning.demos import Demonstrations
+
+    CASES["demonstrations"] += 1
+    n = data.draw(st.integers(1, 20))
+    demos = Demonstrations(
+        obs=np.zeros((n, 25), np.float32), act=np.zeros((n, 2), np.float32), episode=np.zeros(n, np.int64), meta={}
+    )
+    path = tmp_path_factory.mktemp("demo") / "d.npz"
+    demos.save(path)
+    if data.draw(st.booleans()):
+        path.write_bytes(_bytes_mutations(data, path.read_bytes()))
+    else:
+        with np.load(path) as z:
+            arrays = {k: z[k] for k in z.files}
+        key = data.draw(st.sampled_from(sorted(arrays)))
+        arrays[key] = data.draw(st.sampled_from([np.full((n, 3), np.nan), np.zeros(0), np.array("x"), arrays[key][:1]]))
+        np.savez(path, **arrays)
+    got = _expect_ours(Demonstrations.load, path)
+    if got is not None:
+        assert len(got.obs) == len(got.act) == len(got.episode)
+        assert np.all(np.isfinite(got.obs)) and np.all(np.isfinite(got.act))
+
+
+@given(data=st.data())
+def test_detector_model_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.perception.detectors import make_detector, shipped_model_path
+
+    CASES["detector model"] += 1
+    raw = shipped_model_path().read_bytes()
+    path = tmp_path_factory.mktemp("onnx") / "m.onnx"
+    path.write_bytes(_bytes_mutations(data, raw[:4096]) if data.draw(st.booleans()) else data.draw(st.binary()))
+    assume(path.read_bytes() != raw)
+    _expect_ours(make_detector, f"onnx:{path}")
+
+
+@given(data=st.data())
+def test_train_config_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    import argparse
+
+    from hybridnav.cli import _train_config
+    from hybridnav.config import to_dict
+    from hybridnav.learning.train import TrainConfig
+
+    CASES["train config"] += 1
+    good = to_dict(TrainConfig())
+    tree = _mutate(good, data)
+    path = tmp_path_factory.mktemp("cfg") / "c.yaml"
+    path.write_text(yaml.safe_dump(tree) if data.draw(st.booleans()) else data.draw(st.text(max_size=200)))
+    _expect_ours(_train_config, argparse.Namespace(config=str(path)), {})
+
+
+# ------------------------------------------------------------------------------------------------ the env
+
+
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    actions=st.lists(
+        st.tuples(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True)),
+        min_size=1,
+        max_size=12,
+    ),
+    name=st.sampled_from(["map1", "map2", "map3"]),
+)
+def test_env_reset_and_step_fuzz(seed: int, actions: list[tuple[float, float]], name: str) -> None:
+    """Any seed, any action (NaN and inf included): a finite observation in the space, or the project's error."""
+    CASES["env reset/step"] += 1
+    env = _env(name)
+    obs, _ = env.reset(seed=seed)
+    assert env.observation_space.contains(obs)
+    for a in actions:
+        try:
+            obs, r, term, trunc, _ = env.step(np.array(a))
+        except HybridnavError:
+            assert not np.all(np.isfinite(a)), "a finite action was refused"
+            continue
+        assert np.all(np.isfinite(a)), "a non-finite action was accepted"
+        assert env.observation_space.contains(obs) and math.isfinite(r)
+        if term or trunc:
+            obs, _ = env.reset(seed=seed + 1)
+
+
+_ENVS: dict[str, Any] = {}
+
+
+def _env(name: str) -> Any:
+    from hybridnav.envs.nav import NavEnv
+
+    if name not in _ENVS:
+        _ENVS[name] = NavEnv(map=name)
+    return _ENVS[name]
+
+
+@given(data=st.data())
+def test_env_config_fuzz(data: st.DataObject) -> None:
+    """Random values for any EnvConfig field: the env refuses them (our error) or runs."""
+    from hybridnav.config import to_dict
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.sim.config import EnvConfig
+
+    CASES["env config"] += 1
+    tree = _mutate({**to_dict(EnvConfig()), "map": "map1"}, data)
+    env = _expect_ours(NavEnv, tree)
+    if env is not None:
+        _expect_ours(lambda: (env.reset(seed=0), env.step(np.zeros(2))))
+
+
+def test_a_zipped_policy_that_is_no_policy_is_refused(tmp_path: pathlib.Path) -> None:
+    from hybridnav.policy import NumpyPolicy, PolicyError
+
+    with zipfile.ZipFile(tmp_path / "p.npz", "w") as z:
+        z.writestr("W0.npy", b"not an array")
+    with pytest.raises(PolicyError, match="not a (readable|hybridnav) policy file"):
+        NumpyPolicy.load(tmp_path / "p.npz")
