@@ -351,3 +351,54 @@ def test_a_zipped_policy_that_is_no_policy_is_refused(tmp_path: pathlib.Path) ->
         z.writestr("W0.npy", b"not an array")
     with pytest.raises(PolicyError, match="not a (readable|hybridnav) policy file"):
         NumpyPolicy.load(tmp_path / "p.npz")
+
+
+@pytest.mark.skipif(
+    os.environ.get("HYBRIDNAV_REQUIRE_ROS") != "1" and not __import__("hybridnav.ros").ros.ros_available(),
+    reason="ROS 1 is not installed (HYBRIDNAV_REQUIRE_ROS=1 makes this a failure)",
+)
+@given(data=st.data())
+def test_ros_bag_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    """``hybridnav ros metrics`` on truncated, corrupted and random bags."""
+    from hybridnav.ros.record import metrics
+
+    CASES["ROS 1 bag"] += 1
+    path = tmp_path_factory.mktemp("bag") / "s.bag"
+    path.write_bytes(_bytes_mutations(data, _bag_bytes()))
+    got = _expect_ours(metrics, str(path))
+    if got is not None:
+        assert got["odom_messages"] >= 1 and math.isfinite(got["path_length_m"])
+
+
+_BAG: list[bytes] = []
+
+
+def _bag_bytes() -> bytes:
+    """A small valid session bag: a goal, odometry, scans and commands."""
+    if not _BAG:
+        import tempfile
+
+        from hybridnav.ros import import_rospy
+
+        rospy = import_rospy()
+        import geometry_msgs.msg as gm
+        import nav_msgs.msg as nm
+        import rosbag
+        import sensor_msgs.msg as sm
+
+        with tempfile.TemporaryDirectory() as d:
+            f = pathlib.Path(d) / "s.bag"
+            with rosbag.Bag(str(f), "w") as bag:
+                g = gm.PoseStamped()
+                g.pose.position.x = 1.0
+                bag.write("/move_base_simple/goal", g, rospy.Time(1))
+                for i in range(5):
+                    o = nm.Odometry()
+                    o.pose.pose.position.x, o.pose.pose.orientation.w = 0.1 * i, 1.0
+                    bag.write("/odom", o, rospy.Time(1 + i))
+                    s = sm.LaserScan(angle_min=0.0, angle_max=3.0, angle_increment=1.0, range_min=0.1, range_max=3.5)
+                    s.ranges = [1.0, 2.0, 3.0, 1.5]
+                    bag.write("/scan", s, rospy.Time(1 + i))
+                    bag.write("/cmd_vel", gm.Twist(), rospy.Time(1 + i))
+            _BAG.append(f.read_bytes())
+    return _BAG[0]

@@ -4,12 +4,15 @@ figures from one). Uses ROS 1's own ``rosbag`` Python package (Debian: python3-r
 from __future__ import annotations
 
 import math
+import os
+import pathlib
 import threading
 import time
 import types
 from collections.abc import Sequence
 from typing import Any
 
+from hybridnav.errors import HybridnavError
 from hybridnav.ros import convert, import_rospy
 
 DEFAULT_TOPICS = (
@@ -25,7 +28,9 @@ DEFAULT_TOPICS = (
 
 def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float = 0.0) -> int:
     """Write every message on ``topics`` to the bag ``out`` (each with its receive time) until ``duration_s``
-    wall seconds pass (0: until ROS shuts down). Returns the number of messages written."""
+    wall seconds pass (0: until ROS shuts down). Returns the number of messages written. As ``rosbag record``, it
+    writes ``out.active`` and renames it to ``out`` once the bag is closed (indexed): a killed recording leaves
+    ``out.active``, which ``rosbag reindex`` recovers, never a half-written ``out``."""
     rospy = import_rospy()
     import rosbag
 
@@ -33,7 +38,8 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
 
     require_master()
     rospy.init_node("hybridnav_record", anonymous=True)
-    bag = rosbag.Bag(out, "w")
+    active = out + ".active"
+    bag = rosbag.Bag(active, "w")
     lock = threading.Lock()  # rospy runs each topic's callbacks in its own thread; rosbag.Bag is not thread-safe
     count = [0]
     closed: list[bool] = []
@@ -65,6 +71,7 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
         with lock:
             closed.append(True)
             bag.close()
+        os.replace(active, out)
     return count[0]
 
 
@@ -74,32 +81,19 @@ def metrics(path: str, reach_m: float = 0.3) -> dict[str, Any]:
     import_rospy()
     import rosbag
 
-    goal = None
-    poses: list[tuple[float, float, float]] = []
-    min_range = math.inf
-    cmds = 0
-    status: dict[str, Any] | None = None
-    with rosbag.Bag(path) as bag:
-        wanted = ["/move_base_simple/goal", "/odom", "/scan", "/cmd_vel", "/hybridnav_sim/status"]
-        for topic, msg, t in bag.read_messages(topics=wanted):
-            if topic == "/move_base_simple/goal":
-                goal = (float(msg.pose.position.x), float(msg.pose.position.y))
-            elif topic == "/odom":
-                p = convert.pose_from_msg(msg.pose.pose)
-                poses.append((t.to_sec(), p.x, p.y))
-            elif topic == "/scan":
-                s = convert.scan_from_msg(msg)
-                v = s.ranges[s.valid()]
-                if v.size:
-                    min_range = min(min_range, float(v.min()))
-            elif topic == "/cmd_vel":
-                cmds += 1
-            elif topic.endswith("/status"):
-                import json
+    from hybridnav.config import ConfigError
 
-                status = json.loads(msg.data)
+    if not pathlib.Path(path).is_file():
+        raise ConfigError(f"bag {path} does not exist")
+    try:
+        goal, poses, min_range, cmds, status = _read_session(rosbag, path)
+    except HybridnavError:
+        raise
+    except Exception as e:  # rosbag and genpy raise a dozen types for a truncated or corrupt bag
+        detail = " ".join(str(e).split()) or type(e).__name__
+        raise ConfigError(f"{path}: not a readable ROS 1 bag ({detail})") from e
     if not poses:
-        raise ValueError(f"{path}: no /odom messages recorded")
+        raise ConfigError(f"{path}: no /odom messages recorded")
     length = sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(poses, poses[1:], strict=False))
     out: dict[str, Any] = {
         "bag": path,
@@ -115,3 +109,36 @@ def metrics(path: str, reach_m: float = 0.3) -> dict[str, Any]:
     if status is not None:
         out["sim"] = {k: status[k] for k in ("success", "collision", "done", "t") if k in status}
     return out
+
+
+def _read_session(rosbag: Any, path: str) -> tuple[Any, list[tuple[float, float, float]], float, int, Any]:
+    """The goal, odometry poses (t, x, y), closest valid return, command count and simulator status of a bag;
+    a malformed message is skipped, as the node drops it."""
+    import json
+
+    goal = None
+    poses: list[tuple[float, float, float]] = []
+    min_range = math.inf
+    cmds = 0
+    status: dict[str, Any] | None = None
+    with rosbag.Bag(path) as bag:
+        wanted = ["/move_base_simple/goal", "/odom", "/scan", "/cmd_vel", "/hybridnav_sim/status"]
+        for topic, msg, t in bag.read_messages(topics=wanted):
+            try:
+                if topic == "/move_base_simple/goal":
+                    goal = (float(msg.pose.position.x), float(msg.pose.position.y))
+                elif topic == "/odom":
+                    p = convert.pose_from_msg(msg.pose.pose)
+                    poses.append((t.to_sec(), p.x, p.y))
+                elif topic == "/scan":
+                    s = convert.scan_from_msg(msg)
+                    v = s.ranges[s.valid()]
+                    if v.size:
+                        min_range = min(min_range, float(v.min()))
+                elif topic == "/cmd_vel":
+                    cmds += 1
+                elif topic.endswith("/status"):
+                    status = json.loads(msg.data)
+            except (convert.MessageError, ValueError):
+                continue
+    return goal, poses, min_range, cmds, status
