@@ -27,6 +27,7 @@ LAYERS = [
     {"learning", "bench"},
     {"eval"},
     {"demo", "ros"},
+    {"ros2"},
     {"cli"},
 ]
 

@@ -483,6 +483,31 @@ def _cmd_ros(args: argparse.Namespace) -> int:
         return 2
 
 
+def _cmd_ros2(args: argparse.Namespace) -> int:
+    try:
+        import cyclonedds  # noqa: F401
+    except ImportError as e:
+        raise ValueError(f"ROS 2 needs cyclonedds: pip install 'hybridnav[ros2]' ({e})") from e
+    if args.ros2 == "navigate":
+        from hybridnav.ros2.navigate import parse_params, run_node2
+
+        params, sim_time = parse_params(args.params_file, args.param)
+        return run_node2(params, sim_time)
+    from hybridnav.ros2.sim import run_sim2
+
+    if not (args.speed > 0 and args.cmd_timeout > 0):
+        raise ValueError("--speed and --cmd-timeout must be positive")
+    return run_sim2(
+        args.map,
+        seed=args.seed,
+        speed=args.speed,
+        wall_clock=args.wall_clock,
+        beams=args.beams,
+        cmd_timeout_s=args.cmd_timeout,
+        exit_when_done=args.exit_when_done,
+    )
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     from hybridnav.world.registry import available_maps, load_map
 
@@ -827,6 +852,30 @@ def build_parser() -> argparse.ArgumentParser:
     rmet.add_argument("--reach", type=float, default=0.3, help="success radius around the goal (m)")
     rmet.add_argument("--json", default=None)
     rmet.set_defaults(func=_cmd_ros)
+
+    r2 = sub.add_parser("ros2", help="ROS 2 over DDS (no rclpy): the navigator as a node, the simulator as a robot")
+    r2s = r2.add_subparsers(dest="ros2", metavar="WHAT", required=True)
+    from hybridnav.ros.node import param_help
+
+    r2n = r2s.add_parser(
+        "navigate",
+        help="run the navigator as a ROS 2 node (the ROS 1 node's parameters, without the '_')",
+        epilog=param_help().replace("_name:=value", "-p name:=value").replace("  _", "  ")
+        + "\n  use_sim_time [False]: the node's clock is /clock",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    r2n.add_argument("--params-file", default=None, help="ROS 2 parameters YAML (NODE: {ros__parameters: {...}})")
+    r2n.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="a parameter")
+    r2n.set_defaults(func=_cmd_ros2)
+    r2sim = r2s.add_parser("sim", help="run the simulator as a ROS 2 robot (/cmd_vel in; /scan, /odom, /tf, ... out)")
+    r2sim.add_argument("--map", default="map2")
+    r2sim.add_argument("--seed", type=int, default=0, help="episode seed: the start pose and the target")
+    r2sim.add_argument("--speed", type=float, default=1.0, help="times real time")
+    r2sim.add_argument("--wall-clock", action="store_true", help="no /clock: stamps on the wall clock")
+    r2sim.add_argument("--beams", type=positive_int, default=360, help="LiDAR beams")
+    r2sim.add_argument("--cmd-timeout", type=float, default=0.5, help="zero velocity after this without /cmd_vel (s)")
+    r2sim.add_argument("--exit-when-done", action="store_true", help="exit when the episode ends")
+    r2sim.set_defaults(func=_cmd_ros2)
 
     rc = sub.add_parser("record", help="record demonstrations from a scripted expert (.npz)")
     rc.add_argument("--map", default="map1")

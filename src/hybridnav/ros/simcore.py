@@ -1,0 +1,120 @@
+"""The simulator as a robot, whatever the transport: what ``hybridnav ros sim`` (ROS 1) and ``hybridnav ros2 sim``
+(ROS 2 over DDS) publish and how they step, so that the two bridges differ only in their messages' classes."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.types import Twist
+
+
+@dataclass
+class RobotState:
+    """One step's outputs (map frame = odom frame: the simulator's exact pose; SI units)."""
+
+    t: float  # the simulation clock (s)
+    x: float
+    y: float
+    theta: float
+    v: float  # m/s
+    w: float  # rad/s
+    ranges: list[float]  # m, at ``SimSession.angles``
+    frame: np.ndarray | None  # RGB camera frame (H, W, 3) uint8
+    status: dict[str, Any]  # t, pose, goal, distance, success, collision, done
+
+
+class SimSession:
+    """One seeded episode of ``map_name`` driven by velocity commands: ``command`` when one arrives, ``step`` each
+    control period (a command older than ``cmd_timeout_s`` of simulated time counts as zero, as a base
+    controller's timeout does), ``state`` to publish."""
+
+    def __init__(self, map_name: str, seed: int = 0, beams: int = 360, cmd_timeout_s: float = 0.5, speed: float = 1.0):
+        from hybridnav.envs.nav import NavEnv
+        from hybridnav.planning.costmap import Costmap, CostmapConfig
+
+        self.env = NavEnv(map=map_name, frames=True, lidar={"beams": beams})
+        _, self.info = self.env.reset(seed=seed)
+        self.dt = self.env.config.dt_s
+        self.robot = self.env.config.robot
+        self.lidar = self.env.config.lidar
+        self.goal = (float(self.info["goal"][0]), float(self.info["goal"][1]))
+        self.cmd_timeout_s = cmd_timeout_s
+        self.speed = speed
+        self.t = 0.0
+        self.done = False
+        self._cmd: tuple[float, float] | None = None
+        self._cmd_wall = -1e9
+        self.costmap = Costmap.from_world(
+            self.env.sim.world, CostmapConfig(inflation_radius_m=0.0, inscribed_radius_m=0.0)
+        )
+
+    @property
+    def angles(self) -> np.ndarray:
+        """The LiDAR's beam angles (rad, robot frame)."""
+        return np.asarray(self.env.sim.angles)
+
+    def grid_fields(self) -> tuple[float, int, int, tuple[float, float], list[int]]:
+        """The static map as a map server serves it: resolution (m), height, width, origin (m), data (row 0 bottom)."""
+        from hybridnav.ros.convert import grid_to_msg_fields
+
+        cm = self.costmap
+        h, w = cm.shape
+        return (
+            cm.resolution,
+            int(h),
+            int(w),
+            (float(cm.origin[0]), float(cm.origin[1])),
+            grid_to_msg_fields(cm.static_lethal, cm.unknown),
+        )
+
+    def command(self, v: float, w: float) -> None:
+        """A velocity command (m/s, rad/s); a non-finite one is ignored."""
+        if math.isfinite(v) and math.isfinite(w):
+            self._cmd, self._cmd_wall = (v, w), time.monotonic()
+
+    def step(self) -> None:
+        """One control period with the newest fresh command (zero without one); the episode's end freezes it."""
+        if not self.done:
+            fresh = self._cmd is not None and (time.monotonic() - self._cmd_wall) * self.speed <= self.cmd_timeout_s
+            v, w = self._cmd if fresh and self._cmd is not None else (0.0, 0.0)
+            _, _, terminated, truncated, self.info = self.env.step(self.robot.to_action(Twist(v, w)))
+            self.done = bool(terminated or truncated)
+        self.t += self.dt
+
+    def state(self) -> RobotState:
+        x, y, th = (float(v) for v in self.info["pose"])
+        vel = self.info["velocity"]
+        status = {
+            "t": self.t,
+            "pose": [x, y, th],
+            "goal": list(self.goal),
+            "distance": math.hypot(self.goal[0] - x, self.goal[1] - y),
+            "success": bool(self.info.get("success", False)),
+            "collision": bool(self.info.get("collision", False)),
+            "done": self.done,
+        }
+        ranges = [float(r) for r in self.env.sim.scans[0]]
+        return RobotState(self.t, x, y, th, float(vel[0]), float(vel[1]), ranges, self.info.get("frame"), status)
+
+
+def run_paced(session: SimSession, publish: Any, running: Any, exit_when_done: bool = False) -> None:
+    """Step ``session`` every ``dt / speed`` wall seconds and ``publish(state)`` after each step, while
+    ``running()``; with ``exit_when_done`` until the episode ends."""
+    publish(session.state())
+    next_wall = time.monotonic()
+    while running():
+        next_wall += session.dt / session.speed
+        session.step()
+        publish(session.state())
+        if session.done and exit_when_done:
+            break
+        delay = next_wall - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        else:
+            next_wall = time.monotonic()

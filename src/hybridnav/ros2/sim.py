@@ -1,0 +1,139 @@
+"""``hybridnav ros2 sim --map MAP``: the simulator as a ROS 2 robot over DDS (the ROS 1 bridge's topics and frames).
+
+Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``cmd_timeout_s`` without one). Publishes every step
+``/scan`` (sensor data QoS, frame ``base_scan``), ``/odom`` (``odom`` -> ``base_footprint``), ``/tf`` (``map`` ->
+``odom`` identity, ``odom`` -> ``base_footprint``, ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
+(rgb8, sensor data QoS), ``/clock`` (unless ``wall_clock``) and ``/hybridnav_sim/status`` (std_msgs/String JSON);
+transient local: ``/map`` and the target as ``/goal_pose`` and ``/move_base_simple/goal``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+from typing import Any
+
+import numpy as np
+
+from hybridnav.ros import convert
+from hybridnav.ros.simcore import RobotState, SimSession, run_paced
+
+log = logging.getLogger(__name__)
+
+
+def run_sim2(
+    map_name: str,
+    seed: int = 0,
+    speed: float = 1.0,
+    wall_clock: bool = False,
+    beams: int = 360,
+    cmd_timeout_s: float = 0.5,
+    exit_when_done: bool = False,
+    stop: threading.Event | None = None,
+) -> int:
+    from hybridnav.ros2 import msgs as M
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
+
+    session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed)
+    node = Ros2Node("hybridnav_sim")
+    stop = stop or threading.Event()
+    pubs = {
+        "scan": node.publisher("/scan", M.LaserScan, SENSOR),
+        "odom": node.publisher("/odom", M.Odometry),
+        "tf": node.publisher("/tf", M.TFMessage),
+        "image": node.publisher("/camera/image_raw", M.Image, SENSOR),
+        "status": node.publisher("/hybridnav_sim/status", M.String, LATCHED),
+        "clock": node.publisher("/clock", M.Clock, SENSOR),
+    }
+    map_pub = node.publisher("/map", M.OccupancyGrid, LATCHED)
+    goal_pubs = [node.publisher(t, M.PoseStamped, LATCHED) for t in ("/move_base_simple/goal", "/goal_pose")]
+    node.subscribe("/cmd_vel", M.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
+    import time
+
+    def stamp() -> M.Time:
+        return M.stamp(session.t if not wall_clock else time.time())
+
+    res, h, w, origin, data = session.grid_fields()
+    info = M.MapMetaData(
+        map_load_time=stamp(),
+        resolution=res,
+        width=w,
+        height=h,
+        origin=M.Pose(position=M.Point(x=origin[0], y=origin[1])),
+    )
+    map_pub(M.OccupancyGrid(header=M.Header(stamp=stamp(), frame_id="map"), info=info, data=data))
+    gx, gy = session.goal
+    for pub in goal_pubs:
+        pub(M.PoseStamped(header=M.Header(stamp=stamp(), frame_id="map"), pose=M.Pose(position=M.Point(x=gx, y=gy))))
+    ang = session.angles
+    lc = session.lidar
+
+    def tf(parent: str, child: str, x: float, y: float, yaw: float, st: M.Time) -> M.TransformStamped:
+        qx, qy, qz, qw = convert.quaternion_from_yaw(yaw)
+        return M.TransformStamped(
+            header=M.Header(stamp=st, frame_id=parent),
+            child_frame_id=child,
+            transform=M.Transform(translation=M.Vector3(x=x, y=y), rotation=M.Quaternion(x=qx, y=qy, z=qz, w=qw)),
+        )
+
+    def publish(s: RobotState) -> None:
+        st = stamp()
+        if not wall_clock:
+            pubs["clock"](M.Clock(clock=st))
+        pubs["scan"](
+            M.LaserScan(
+                header=M.Header(stamp=st, frame_id="base_scan"),
+                angle_min=float(ang[0]),
+                angle_max=float(ang[-1]),
+                angle_increment=float(ang[1] - ang[0]) if len(ang) > 1 else 0.0,
+                range_min=float(lc.min_range_m),
+                range_max=float(lc.max_range_m),
+                ranges=s.ranges,
+            )
+        )
+        qx, qy, qz, qw = convert.quaternion_from_yaw(s.theta)
+        pose = M.Pose(position=M.Point(x=s.x, y=s.y), orientation=M.Quaternion(x=qx, y=qy, z=qz, w=qw))
+        twist = M.Twist(linear=M.Vector3(x=s.v), angular=M.Vector3(z=s.w))
+        pubs["odom"](
+            M.Odometry(
+                header=M.Header(stamp=st, frame_id="odom"),
+                child_frame_id="base_footprint",
+                pose=M.PoseWithCovariance(pose=pose),
+                twist=M.TwistWithCovariance(twist=twist),
+            )
+        )
+        pubs["tf"](
+            M.TFMessage(
+                transforms=[
+                    tf("map", "odom", 0.0, 0.0, 0.0, st),
+                    tf("odom", "base_footprint", s.x, s.y, s.theta, st),
+                    tf("base_footprint", "base_scan", 0.0, 0.0, 0.0, st),
+                ]
+            )
+        )
+        if s.frame is not None:
+            f = np.ascontiguousarray(s.frame)
+            pubs["image"](
+                M.Image(
+                    header=M.Header(stamp=st, frame_id="camera"),
+                    height=int(f.shape[0]),
+                    width=int(f.shape[1]),
+                    encoding="rgb8",
+                    step=int(f.shape[1]) * 3,
+                    data=f.tobytes(),
+                )
+            )
+        pubs["status"](M.String(data=json.dumps(s.status)))
+
+    def shutdown(signum: int, frame: Any) -> None:
+        stop.set()
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, shutdown)
+        signal.signal(signal.SIGTERM, shutdown)
+    log.info("hybridnav sim (ROS 2): %s seed %d, target at (%.2f, %.2f), dt %s s", map_name, seed, gx, gy, session.dt)
+    run_paced(session, publish, lambda: not stop.is_set(), exit_when_done)
+    node.close()
+    return 0

@@ -1,0 +1,151 @@
+"""ROS 2 topics over DDS without rclpy: a participant, publishers and subscriptions with ROS 2's names and QoS.
+
+- Domain: ``ROS_DOMAIN_ID`` (default 0), as rmw does.
+- Topic ``/name`` is DDS topic ``rt/name`` (a relative name gets a leading ``/``; ``~`` is the node's namespace).
+- QoS (rmw's profiles, ``rmw/qos_profiles.h``): sensor data (/scan, the camera) best effort, volatile, keep last 5;
+  default (/cmd_vel, /odom, /tf, the mode) reliable, volatile, keep last 10; /map and the goal, as a map server's
+  and a latched goal: reliable, transient local, keep last 1. A best-effort subscription matches both kinds of
+  publisher; a reliable one does not match a best-effort publisher, as in ROS 2.
+- Type hash: ROS 2 Iron and later put ``typehash=RIHS01_<sha256>;`` in each reader's and writer's USER_DATA
+  (rmw_dds_common) and the security enclave (``enclave=/;``) in the participant's; both are set here, the hashes
+  computed by ``rosbags`` from the message definitions of ROS 2 Jazzy.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+import threading
+from collections.abc import Callable
+from typing import Any
+
+from cyclonedds.core import Listener
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from hybridnav.ros2 import msgs
+
+log = logging.getLogger(__name__)
+
+SENSOR = "sensor_data"
+DEFAULT = "default"
+LATCHED = "latched"
+
+
+def qos(profile: str, type_hash: str | None = None) -> Qos:
+    """The DDS QoS of a ROS 2 profile (sensor_data, default, latched), with the type hash in USER_DATA."""
+    policies: list[Any] = []
+    if profile == SENSOR:
+        policies += [Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(5)]
+    elif profile == DEFAULT:
+        policies += [
+            Policy.Reliability.Reliable(duration(milliseconds=100)),
+            Policy.Durability.Volatile,
+            Policy.History.KeepLast(10),
+        ]
+    elif profile == LATCHED:
+        policies += [
+            Policy.Reliability.Reliable(duration(milliseconds=100)),
+            Policy.Durability.TransientLocal,
+            Policy.History.KeepLast(1),
+        ]
+    else:
+        raise ValueError(f"unknown QoS profile {profile!r}")
+    if type_hash:
+        policies.append(Policy.Userdata(f"typehash={type_hash};".encode()))
+    return Qos(*policies)
+
+
+@functools.lru_cache(maxsize=64)
+def type_hash(ros_type: str) -> str:
+    """The RIHS01 hash of a ROS 2 message type (as ROS 2 Jazzy computes it), or '' if it cannot be computed."""
+    try:
+        from rosbags.typesys import Stores, get_typestore
+
+        return str(get_typestore(Stores.ROS2_JAZZY).hash_rihs01(ros_type))
+    except Exception:  # an older rosbags without the hash: ROS 2 Humble peers do not need it
+        return ""
+
+
+def dds_topic(name: str, namespace: str = "/") -> str:
+    """ROS 2 topic name -> DDS topic name: ``/scan`` -> ``rt/scan``; ``~/mode`` -> ``rt/<node ns>/mode``."""
+    if name.startswith("~"):
+        name = namespace.rstrip("/") + "/" + name[1:].lstrip("/")
+    if not name.startswith("/"):
+        name = "/" + name
+    return "rt" + name
+
+
+def domain_id() -> int:
+    raw = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+    try:
+        d = int(raw)
+    except ValueError:
+        raise ValueError(f"ROS_DOMAIN_ID must be an integer 0..232, got {raw!r}") from None
+    if not 0 <= d <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, got {d}")
+    return d
+
+
+class Ros2Node:
+    """A ROS 2 "node" on plain DDS: one participant; publishers and subscriptions by ROS name, type and profile.
+
+    Subscription callbacks run on cyclonedds' listener threads, one message at a time per subscription; a
+    callback that raises is logged (throttled) and the message dropped."""
+
+    def __init__(self, name: str, namespace: str = "/") -> None:
+        self.name = name
+        self.namespace = namespace
+        self.participant = DomainParticipant(domain_id(), qos=Qos(Policy.Userdata(b"enclave=/;")))
+        self._topics: dict[str, Topic] = {}
+        self._keep: list[Any] = []
+        self._lock = threading.Lock()
+        self._warned: dict[str, float] = {}
+
+    def _topic(self, name: str, cls: type) -> Topic:
+        dds = dds_topic(name, self.namespace.rstrip("/") + "/" + self.name)
+        if dds not in self._topics:
+            self._topics[dds] = Topic(self.participant, dds, cls)
+        return self._topics[dds]
+
+    def publisher(self, name: str, cls: type, profile: str = DEFAULT) -> Callable[[Any], None]:
+        """A function that publishes a ``cls`` message on the ROS 2 topic ``name``."""
+        writer = DataWriter(
+            self.participant, self._topic(name, cls), qos=qos(profile, type_hash(msgs.ros_type_name(cls)))
+        )
+        self._keep.append(writer)
+        write: Callable[[Any], None] = writer.write
+        return write
+
+    def subscribe(self, name: str, cls: type, callback: Callable[[Any], None], profile: str = DEFAULT) -> None:
+        """Call ``callback(message)`` for each ``cls`` message on ``name``."""
+        import time
+
+        def on_data(reader: DataReader) -> None:
+            for sample in reader.take(N=100):
+                if not isinstance(sample, cls):  # an invalid sample (e.g. a writer that went away)
+                    continue
+                try:
+                    callback(sample)
+                except Exception as e:  # a malformed message must not kill the listener thread
+                    now = time.monotonic()
+                    if now - self._warned.get(name, -1e9) > 5.0:
+                        self._warned[name] = now
+                        log.warning("hybridnav: dropped a malformed %s message on %s: %s", cls.__name__, name, e)
+
+        reader = DataReader(
+            self.participant,
+            self._topic(name, cls),
+            qos=qos(profile, type_hash(msgs.ros_type_name(cls))),
+            listener=Listener(on_data_available=on_data),
+        )
+        self._keep.append(reader)
+
+    def close(self) -> None:
+        self._keep.clear()
+        self._topics.clear()

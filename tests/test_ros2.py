@@ -1,0 +1,248 @@
+"""ROS 2 over DDS: the messages' CDR bytes against an independent serializer (rosbags), and the nodes over a real
+DDS domain (cyclonedds), as separate processes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pathlib
+import random
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybridnav.ros2 import msgs as M
+
+_DTYPES = {"float32": np.float32, "float64": np.float64, "uint8": np.uint8, "int8": np.int8}
+_INTS = {"int8": (-128, 127), "uint8": (0, 255), "int32": (-(2**31), 2**31 - 1), "uint32": (0, 2**32 - 1)}
+
+
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+TS = _typestore()
+
+
+def _to_rosbags(obj: Any, rtype: str) -> Any:
+    """Our DDS struct as the same message of rosbags' own (independent) type system."""
+    kw: dict[str, Any] = {}
+    for name, (node, detail) in TS.get_msgdef(rtype).fields:
+        v = getattr(obj, name)
+        if node == 2:  # a nested message
+            kw[name] = _to_rosbags(v, detail)
+        elif node in (3, 4):  # fixed array or sequence
+            (sub_node, sub), _n = detail
+            if sub_node == 2:
+                kw[name] = [_to_rosbags(x, sub) for x in v]
+            else:
+                dt = _DTYPES[sub[0]]
+                kw[name] = np.frombuffer(v, dt) if isinstance(v, bytes | bytearray) else np.asarray(v, dtype=dt)
+        else:
+            kw[name] = v
+    return TS.types[rtype](**kw)
+
+
+def _random(cls: type, draw: Any) -> Any:
+    """A message of ``cls`` with random field values of the right kinds (non-finite floats included)."""
+    hints = {f.name: f for f in dataclasses.fields(cls)}
+    rtype = M.ros_type_name(cls)
+    kw: dict[str, Any] = {}
+    for name, (node, detail) in TS.get_msgdef(rtype).fields:
+        if node == 2:
+            kw[name] = _random(M.TYPES[detail], draw)
+        elif node in (3, 4):
+            (sub_node, sub), n = detail
+            size = n if node == 3 else draw(st.integers(0, 6))
+            if sub_node == 2:
+                kw[name] = [_random(M.TYPES[sub], draw) for _ in range(size)]
+            else:
+                kw[name] = _prims(sub[0], size, draw)
+                if sub[0] == "uint8":
+                    kw[name] = bytes(kw[name])
+        else:
+            kw[name] = _prim(detail[0], draw)
+    assert set(kw) == set(hints), (rtype, set(kw) ^ set(hints))
+    return cls(**kw)
+
+
+def _prim(kind: str, draw: Any) -> Any:
+    if kind == "string":
+        return draw(st.text(max_size=12))
+    if kind in _INTS:
+        lo, hi = _INTS[kind]
+        return draw(st.integers(lo, hi))
+    width = 32 if kind == "float32" else 64
+    return draw(st.floats(width=width, allow_nan=False))  # NaN != NaN would fail the round trip, not the bytes
+
+
+def _prims(kind: str, n: int, draw: Any) -> list[Any]:
+    return [_prim(kind, draw) for _ in range(n)]
+
+
+@settings(max_examples=int(os.environ.get("ROS2_CDR_EXAMPLES", "25")), deadline=None)
+@given(data=st.data())
+def test_every_message_serializes_to_the_same_cdr_bytes_as_rosbags(data: st.DataObject) -> None:
+    for rtype, cls in M.TYPES.items():
+        msg = _random(cls, data.draw)
+        ours = msg.serialize()
+        theirs = bytes(TS.serialize_cdr(_to_rosbags(msg, rtype), rtype))
+        assert ours[:4] == b"\x00\x01\x00\x00", rtype  # XCDR1, little-endian: what ROS 2 nodes read
+        assert ours == theirs, rtype
+        # and what rosbags writes, we read back
+        assert cls.deserialize(theirs) == cls.deserialize(ours)
+
+
+def test_type_names_follow_the_ros2_dds_mapping() -> None:
+    assert M.LaserScan.__idl_typename__ == "sensor_msgs::msg::dds_::LaserScan_"
+    assert M.ros_type_name(M.Odometry) == "nav_msgs/msg/Odometry"
+    assert all(M.ros_type_name(c) == name for name, c in M.TYPES.items())
+    assert M.stamp(12.5) == M.Time(sec=12, nanosec=500_000_000) and M.seconds(M.stamp(3.25)) == 3.25
+
+
+# ------------------------------------------------------------------------------------------------ over DDS
+
+
+@pytest.fixture
+def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
+    """A DDS domain of this test's own (so that parallel runs and other tests do not see each other)."""
+    d = str(random.Random(os.getpid() + time.monotonic_ns()).randint(100, 200))
+    monkeypatch.setenv("ROS_DOMAIN_ID", d)
+    yield {**os.environ, "ROS_DOMAIN_ID": d}
+
+
+def _spawn(env: dict[str, str], log: pathlib.Path, *args: str) -> subprocess.Popen[bytes]:
+    f = open(log, "wb")  # noqa: SIM115 - closed with the process
+    return subprocess.Popen([sys.executable, "-m", "hybridnav.cli", *args], env=env, stdout=f, stderr=subprocess.STDOUT)
+
+
+def _stop(*procs: subprocess.Popen[bytes]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(2)
+    for p in procs:
+        try:
+            p.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, str], tmp_path: pathlib.Path) -> None:
+    """Two processes, nothing but DDS between them: the robot reaches map2's target (seed 0)."""
+    from hybridnav.ros2.transport import LATCHED, Ros2Node
+
+    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2")
+    nav = _spawn(
+        domain,
+        tmp_path / "nav.log",
+        "ros2",
+        "navigate",
+        "-p",
+        "use_sim_time:=true",
+        "-p",
+        "publish_on_scan:=true",
+        "-p",
+        f"stats_file:={tmp_path / 'stats.json'}",
+    )
+    status: list[dict[str, Any]] = []
+    modes: list[str] = []
+    probe = Ros2Node("probe")
+    probe.subscribe("/hybridnav_sim/status", M.String, lambda m: status.append(json.loads(m.data)), LATCHED)
+    probe.subscribe("/hybridnav_navigator/mode", M.String, lambda m: modes.append(m.data), LATCHED)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (status and status[-1]["done"]):
+            assert sim.poll() is None and nav.poll() is None, (tmp_path / "nav.log").read_text()[-2000:]
+            time.sleep(0.5)
+        assert status and status[-1]["done"], (tmp_path / "nav.log").read_text()[-2000:]
+        assert status[-1]["success"] and not status[-1]["collision"], status[-1]
+        assert "policy" in modes and any(m.startswith("classical") for m in modes), modes
+    finally:
+        _stop(nav, sim)
+        probe.close()
+    assert nav.returncode == 0 and sim.returncode == 0, (tmp_path / "nav.log").read_text()[-2000:]
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["latency"]["samples"] > 10
+
+
+def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
+    domain: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    """A peer of our own on DDS publishes /scan and /odom and the goal and listens to /cmd_vel: commands while the
+    scans come, zero within the watchdog's timeout once they stop, zero on an untrustworthy scan."""
+    import math
+
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
+
+    nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
+    peer = Ros2Node("peer")
+    cmds: list[tuple[float, float, float]] = []
+    peer.subscribe("/cmd_vel", M.Twist, lambda m: cmds.append((time.monotonic(), m.linear.x, m.angular.z)))
+    scan_pub = peer.publisher("/scan", M.LaserScan, SENSOR)
+    odom_pub = peer.publisher("/odom", M.Odometry)
+    goal_pub = peer.publisher("/move_base_simple/goal", M.PoseStamped, LATCHED)
+    inc = math.radians(1.0)
+
+    def scan(ranges: list[float]) -> M.LaserScan:
+        return M.LaserScan(angle_min=0.0, angle_max=inc * (len(ranges) - 1), angle_increment=inc, range_min=0.12,
+                           range_max=3.5, ranges=ranges)  # fmt: skip
+
+    odom = M.Odometry(pose=M.PoseWithCovariance(pose=M.Pose(position=M.Point(x=-1.5, y=-1.5))))
+    goal_pub(M.PoseStamped(header=M.Header(frame_id="map"), pose=M.Pose(position=M.Point(x=1.5, y=1.5))))
+
+    def moving(window: list[tuple[float, float, float]]) -> bool:
+        return any(abs(v) > 1e-3 or abs(w) > 1e-3 for _, v, w in window)
+
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not moving(cmds[-3:]):
+            scan_pub(scan([3.0] * 360))
+            odom_pub(odom)
+            time.sleep(0.1)
+        assert moving(cmds[-3:]), (tmp_path / "nav.log").read_text()[-2000:]
+        t_bad = time.monotonic()  # all-NaN scans: zero at once
+        while time.monotonic() - t_bad < 1.0:
+            scan_pub(scan([math.nan] * 360))
+            odom_pub(odom)
+            time.sleep(0.05)
+        assert all(v == 0.0 and w == 0.0 for t, v, w in cmds if t > t_bad + 0.3)
+        while time.monotonic() - t_bad < 3.0 and not moving(cmds[-3:]):
+            scan_pub(scan([3.0] * 360))
+            odom_pub(odom)
+            time.sleep(0.1)
+        assert moving(cmds[-3:])
+        t_stop = time.monotonic()  # then nothing more comes
+        time.sleep(1.5)
+        late = [(v, w) for t, v, w in cmds if t > t_stop + 0.8]
+        assert late and all(v == 0.0 and w == 0.0 for v, w in late)
+        assert nav.poll() is None
+    finally:
+        _stop(nav)
+        peer.close()
+    assert nav.returncode == 0
+
+
+def test_ros2_parameters_come_from_a_params_file_and_flags(tmp_path: pathlib.Path) -> None:
+    from hybridnav.config import ConfigError
+    from hybridnav.ros2.navigate import parse_params
+
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "hybridnav_navigator:\n  ros__parameters:\n    method: navigation\n    rate_hz: 20.0\n    use_sim_time: true\n"
+    )
+    p, sim_time = parse_params(str(f), ["rate_hz:=5", "world:=map2"])
+    assert (p.method, p.rate_hz, p.world, sim_time) == ("navigation", 5.0, "map2", True)
+    with pytest.raises(ConfigError, match="did you mean 'rate_hz'"):
+        parse_params(None, ["rate_h:=5"])
+    with pytest.raises(ConfigError, match="parameter timeout_s"):
+        parse_params(None, ["timeout_s:=soon"])
