@@ -141,6 +141,9 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     """Two processes, nothing but DDS between them: the robot reaches map2's target (seed 0)."""
     from hybridnav.ros2.transport import LATCHED, Ros2Node
 
+    bag = tmp_path / "session"
+    rec = _spawn(domain, tmp_path / "rec.log", "ros2", "record", "--out", str(bag))
+    time.sleep(2.0)  # the recorder is up before the latched goal and map go out
     sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2")
     nav = _spawn(
         domain,
@@ -168,11 +171,36 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
         assert status[-1]["success"] and not status[-1]["collision"], status[-1]
         assert "policy" in modes and any(m.startswith("classical") for m in modes), modes
     finally:
-        _stop(nav, sim)
+        _stop(nav, sim, rec)
         probe.close()
     assert nav.returncode == 0 and sim.returncode == 0, (tmp_path / "nav.log").read_text()[-2000:]
+    assert rec.returncode == 0, (tmp_path / "rec.log").read_text()[-2000:]
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["latency"]["samples"] > 10
+    # the bag (rosbag2, MCAP) says what the simulator said
+    from hybridnav.ros.record import convert_bag, metrics
+
+    m = metrics(str(bag))
+    assert m["success"] == status[-1]["success"] and m["sim"]["success"]
+    assert m["odom_messages"] > 20 and m["cmd_vel_messages"] > 20
+    # and an independent MCAP reader (mcap + mcap-ros2-support) decodes it
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (mcap_file,) = bag.glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        decoded = list(reader.iter_decoded_messages(topics=["/scan", "/odom", "/cmd_vel"]))
+    assert {c.topic for _, c, _, _ in decoded} == {"/scan", "/odom", "/cmd_vel"}
+    scans = [d for _, c, _, d in decoded if c.topic == "/scan"]
+    assert len(scans[0].ranges) == 360 and scans[0].header.frame_id == "base_scan"
+    # converted to a ROS 1 bag, the same figures
+    convert_bag(str(bag), str(tmp_path / "session.bag"))
+    from hybridnav.ros import ros_available
+
+    if ros_available():
+        m1 = metrics(str(tmp_path / "session.bag"))
+        assert m1["odom_messages"] == m["odom_messages"] and m1["success"] == m["success"]
 
 
 def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(

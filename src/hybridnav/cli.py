@@ -473,6 +473,12 @@ def _cmd_ros(args: argparse.Namespace) -> int:
             n = record(args.out, args.topics or DEFAULT_TOPICS, args.duration)
             print(f"wrote {n} messages to {args.out}")
             return 0
+        if args.ros == "convert":
+            from hybridnav.ros.record import convert_bag
+
+            convert_bag(args.src, args.dst, args.storage)
+            print(f"wrote {args.dst}")
+            return 0
         m = metrics(args.bag, args.reach)
         print(json.dumps(m, indent=1))
         if args.json:
@@ -493,6 +499,12 @@ def _cmd_ros2(args: argparse.Namespace) -> int:
 
         params, sim_time = parse_params(args.params_file, args.param)
         return run_node2(params, sim_time)
+    if args.ros2 == "record":
+        from hybridnav.ros2.record import record2
+
+        n = record2(args.out, args.topics, args.duration, args.storage)
+        print(f"wrote {n} messages to {args.out} ({args.storage})")
+        return 0
     from hybridnav.ros2.sim import run_sim2
 
     if not (args.speed > 0 and args.cmd_timeout > 0):
@@ -847,7 +859,12 @@ def build_parser() -> argparse.ArgumentParser:
     rrec.add_argument("--topics", nargs="+", default=None, help="default: scan, odom, cmd_vel, goal, mode, path")
     rrec.add_argument("--duration", type=float, default=0.0, help="seconds (0: until Ctrl-C)")
     rrec.set_defaults(func=_cmd_ros)
-    rmet = rss.add_parser("metrics", help="evaluate-style figures of a recorded session")
+    rconv = rss.add_parser("convert", help="convert a bag: ROS 1 .bag <-> ROS 2 rosbag2 folder (rosbags)")
+    rconv.add_argument("src", help="a ROS 1 .bag or a rosbag2 folder")
+    rconv.add_argument("dst", help="the bag to write (a .bag for ROS 1, a folder for ROS 2)")
+    rconv.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="ROS 2 storage")
+    rconv.set_defaults(func=_cmd_ros)
+    rmet = rss.add_parser("metrics", help="evaluate-style figures of a recorded session (ROS 1 or ROS 2 bag)")
     rmet.add_argument("bag")
     rmet.add_argument("--reach", type=float, default=0.3, help="success radius around the goal (m)")
     rmet.add_argument("--json", default=None)
@@ -876,6 +893,12 @@ def build_parser() -> argparse.ArgumentParser:
     r2sim.add_argument("--cmd-timeout", type=float, default=0.5, help="zero velocity after this without /cmd_vel (s)")
     r2sim.add_argument("--exit-when-done", action="store_true", help="exit when the episode ends")
     r2sim.set_defaults(func=_cmd_ros2)
+    r2rec = r2s.add_parser("record", help="record ROS 2 topics to a rosbag2 bag (MCAP; sqlite3 for Humble)")
+    r2rec.add_argument("--out", required=True, help="the bag folder to create")
+    r2rec.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
+    r2rec.add_argument("--topics", nargs="+", default=None, help="default: scan, odom, cmd_vel, tf, goal, mode, ...")
+    r2rec.add_argument("--duration", type=float, default=0.0, help="seconds (0: until Ctrl-C)")
+    r2rec.set_defaults(func=_cmd_ros2)
 
     rc = sub.add_parser("record", help="record demonstrations from a scripted expert (.npz)")
     rc.add_argument("--map", default="map1")

@@ -76,22 +76,22 @@ def record(out: str, topics: Sequence[str] = DEFAULT_TOPICS, duration_s: float =
 
 
 def metrics(path: str, reach_m: float = 0.3) -> dict[str, Any]:
-    """From a recorded bag: duration, path length, final distance to the goal, success (within ``reach_m``),
-    closest LiDAR return, commands sent and the simulator's own verdict when its status was recorded."""
-    import_rospy()
-    import rosbag
-
+    """From a recorded bag, ROS 1 (``.bag``) or ROS 2 (a rosbag2 folder, MCAP or sqlite3): duration, path length,
+    final distance to the goal, success (within ``reach_m``), closest LiDAR return, commands sent and the
+    simulator's own verdict when its status was recorded."""
     from hybridnav.config import ConfigError
 
-    if not pathlib.Path(path).is_file():
+    p = pathlib.Path(path)
+    if not p.exists():
         raise ConfigError(f"bag {path} does not exist")
     try:
-        goal, poses, min_range, cmds, status = _read_session(rosbag, path)
+        messages = _ros2_messages(p) if p.is_dir() or p.suffix in (".mcap", ".db3") else _ros1_messages(path)
+        goal, poses, min_range, cmds, status = _read_session(messages)
     except HybridnavError:
         raise
-    except Exception as e:  # rosbag and genpy raise a dozen types for a truncated or corrupt bag
+    except Exception as e:  # rosbag, rosbags and genpy raise a dozen types for a truncated or corrupt bag
         detail = " ".join(str(e).split()) or type(e).__name__
-        raise ConfigError(f"{path}: not a readable ROS 1 bag ({detail})") from e
+        raise ConfigError(f"{path}: not a readable bag ({detail})") from e
     if not poses:
         raise ConfigError(f"{path}: no /odom messages recorded")
     length = sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(poses, poses[1:], strict=False))
@@ -111,9 +111,32 @@ def metrics(path: str, reach_m: float = 0.3) -> dict[str, Any]:
     return out
 
 
-def _read_session(rosbag: Any, path: str) -> tuple[Any, list[tuple[float, float, float]], float, int, Any]:
-    """The goal, odometry poses (t, x, y), closest valid return, command count and simulator status of a bag;
-    a malformed message is skipped, as the node drops it."""
+def _ros1_messages(path: str) -> Any:
+    """(topic, message, receive time s) of a ROS 1 bag."""
+    import_rospy()
+    import rosbag
+
+    with rosbag.Bag(path) as bag:
+        for topic, msg, t in bag.read_messages(topics=list(_WANTED)):
+            yield topic, msg, t.to_sec()
+
+
+def _ros2_messages(path: pathlib.Path) -> Any:
+    """(topic, message, receive time s) of a rosbag2 bag (rosbags' reader and CDR deserializer)."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        conns = [c for c in reader.connections if c.topic in _WANTED]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, reader.deserialize(raw, conn.msgtype), t_ns * 1e-9
+
+
+_WANTED = ("/move_base_simple/goal", "/odom", "/scan", "/cmd_vel", "/hybridnav_sim/status")
+
+
+def _read_session(messages: Any) -> tuple[Any, list[tuple[float, float, float]], float, int, Any]:
+    """The goal, odometry poses (t, x, y), closest valid return, command count and simulator status of a bag's
+    messages; a malformed message is skipped, as the node drops it."""
     import json
 
     goal = None
@@ -121,24 +144,44 @@ def _read_session(rosbag: Any, path: str) -> tuple[Any, list[tuple[float, float,
     min_range = math.inf
     cmds = 0
     status: dict[str, Any] | None = None
-    with rosbag.Bag(path) as bag:
-        wanted = ["/move_base_simple/goal", "/odom", "/scan", "/cmd_vel", "/hybridnav_sim/status"]
-        for topic, msg, t in bag.read_messages(topics=wanted):
-            try:
-                if topic == "/move_base_simple/goal":
-                    goal = (float(msg.pose.position.x), float(msg.pose.position.y))
-                elif topic == "/odom":
-                    p = convert.pose_from_msg(msg.pose.pose)
-                    poses.append((t.to_sec(), p.x, p.y))
-                elif topic == "/scan":
-                    s = convert.scan_from_msg(msg)
-                    v = s.ranges[s.valid()]
-                    if v.size:
-                        min_range = min(min_range, float(v.min()))
-                elif topic == "/cmd_vel":
-                    cmds += 1
-                elif topic.endswith("/status"):
-                    status = json.loads(msg.data)
-            except (convert.MessageError, ValueError):
-                continue
+    for topic, msg, t in messages:
+        try:
+            if topic == "/move_base_simple/goal":
+                goal = (float(msg.pose.position.x), float(msg.pose.position.y))
+            elif topic == "/odom":
+                p = convert.pose_from_msg(msg.pose.pose)
+                poses.append((t, p.x, p.y))
+            elif topic == "/scan":
+                s = convert.scan_from_msg(msg)
+                v = s.ranges[s.valid()]
+                if v.size:
+                    min_range = min(min_range, float(v.min()))
+            elif topic == "/cmd_vel":
+                cmds += 1
+            elif topic.endswith("/status"):
+                status = json.loads(msg.data)
+        except (convert.MessageError, ValueError):
+            continue
     return goal, poses, min_range, cmds, status
+
+
+def convert_bag(src: str, dst: str, storage: str = "mcap") -> None:
+    """ROS 1 ``.bag`` -> ROS 2 rosbag2 folder (``storage``: mcap or sqlite3), or back (``rosbags.convert``)."""
+    from rosbags.convert import convert
+    from rosbags.typesys import Stores, get_typestore
+
+    from hybridnav.config import ConfigError
+
+    s, d = pathlib.Path(src), pathlib.Path(dst)
+    if not s.exists():
+        raise ConfigError(f"bag {src} does not exist")
+    if d.exists():
+        raise ConfigError(f"{dst} exists; choose a new name")
+    try:
+        convert(
+            [s], d, dst_storage=storage, dst_version=8 if storage == "sqlite3" else 9, compress=None,
+            compress_mode="file", default_typestore=get_typestore(Stores.ROS1_NOETIC), typestore=None,
+            exclude_topics=[], include_topics=[], exclude_msgtypes=[], include_msgtypes=[],
+        )  # fmt: skip
+    except Exception as e:  # rosbags' ConverterError and the readers' own
+        raise ConfigError(f"cannot convert {src} to {dst}: {' '.join(str(e).split())}") from e

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
-import time
 from typing import Any
 
 import numpy as np
@@ -39,9 +37,7 @@ def run_sim(
     import std_msgs.msg as stdm
     import tf2_msgs.msg as tfm
 
-    from hybridnav.envs.nav import NavEnv
-    from hybridnav.planning.costmap import Costmap, CostmapConfig
-    from hybridnav.types import Twist
+    from hybridnav.ros.simcore import RobotState, SimSession, run_paced
 
     if sim_clock:
         rospy.set_param("/use_sim_time", True)
@@ -60,11 +56,8 @@ def run_sim(
     cmd_timeout = float(rospy.get_param("~cmd_timeout_s", 0.5))
     publish_goal = bool(rospy.get_param("~publish_goal", True))
     exit_when_done = bool(rospy.get_param("~exit_when_done", False))
-    env = NavEnv(map=map_name, frames=True, lidar={"beams": beams})
-    _, info = env.reset(seed=seed)
-    dt = env.config.dt_s
-    rc = env.config.robot
-    lc = env.config.lidar
+    session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout, speed=speed)
+    lc = session.lidar
 
     clock_pub = rospy.Publisher("/clock", rgm.Clock, queue_size=1) if sim_clock else None
     scan_pub = rospy.Publisher("/scan", sm.LaserScan, queue_size=1)
@@ -75,43 +68,35 @@ def run_sim(
     map_pub = rospy.Publisher("/map", nm.OccupancyGrid, queue_size=1, latch=True)
     goal_pub = rospy.Publisher("/move_base_simple/goal", gm.PoseStamped, queue_size=1, latch=True)
 
-    sim_t = [0.0]
-    last_cmd: list[Any] = [None, -1e9]  # (v, w), wall time of arrival
-
     def stamp() -> Any:
-        return rospy.Time.from_sec(sim_t[0]) if sim_clock else rospy.Time.now()
+        return rospy.Time.from_sec(session.t) if sim_clock else rospy.Time.now()
 
-    def on_cmd(msg: Any) -> None:
-        v, w = float(msg.linear.x), float(msg.angular.z)
-        if math.isfinite(v) and math.isfinite(w):
-            last_cmd[0], last_cmd[1] = (v, w), time.monotonic()
-
-    rospy.Subscriber("/cmd_vel", gm.Twist, on_cmd, queue_size=1)
+    rospy.Subscriber("/cmd_vel", gm.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
 
     def publish_clock() -> None:
         if clock_pub is not None:
             c = rgm.Clock()
-            c.clock = rospy.Time.from_sec(sim_t[0])
+            c.clock = rospy.Time.from_sec(session.t)
             clock_pub.publish(c)
 
     # the static map, as a map server would serve it
-    cm = Costmap.from_world(env.sim.world, CostmapConfig(inflation_radius_m=0.0, inscribed_radius_m=0.0))
+    res, h, w, origin, data = session.grid_fields()
     grid = nm.OccupancyGrid()
     grid.header.frame_id = "map"
-    grid.info.resolution = cm.resolution
-    grid.info.height, grid.info.width = cm.shape
-    grid.info.origin.position.x, grid.info.origin.position.y = cm.origin
+    grid.info.resolution = res
+    grid.info.height, grid.info.width = h, w
+    grid.info.origin.position.x, grid.info.origin.position.y = origin
     grid.info.origin.orientation.w = 1.0
-    grid.data = convert.grid_to_msg_fields(cm.static_lethal, cm.unknown)
+    grid.data = data
     publish_clock()
     grid.header.stamp = stamp()
     map_pub.publish(grid)
-    goal = info["goal"]
+    goal = session.goal
     if publish_goal:
         g = gm.PoseStamped()
         g.header.frame_id = "map"
         g.header.stamp = stamp()
-        g.pose.position.x, g.pose.position.y = float(goal[0]), float(goal[1])
+        g.pose.position.x, g.pose.position.y = goal
         g.pose.orientation.w = 1.0
         goal_pub.publish(g)
 
@@ -125,73 +110,44 @@ def run_sim(
         t.transform.rotation.z, t.transform.rotation.w = qz, qw
         return t
 
-    def publish_state(info: dict[str, Any], done: bool) -> None:
-        x, y, th = (float(v) for v in info["pose"])
-        vel = info["velocity"]
+    ang = session.angles
+
+    def publish_state(s: RobotState) -> None:
+        publish_clock()
         st = stamp()
         scan = sm.LaserScan()
         scan.header.frame_id, scan.header.stamp = "base_scan", st
-        ang = env.sim.angles
         scan.angle_min = float(ang[0])
         scan.angle_increment = float(ang[1] - ang[0]) if len(ang) > 1 else 0.0
         scan.angle_max = float(ang[-1])
         scan.range_min, scan.range_max = float(lc.min_range_m), float(lc.max_range_m)
         scan.scan_time = scan.time_increment = 0.0
-        scan.ranges = [float(r) for r in env.sim.scans[0]]
+        scan.ranges = s.ranges
         odom = nm.Odometry()
         odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", st, "base_footprint"
-        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
-        qx, qy, qz, qw = convert.quaternion_from_yaw(th)
+        odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
+        qx, qy, qz, qw = convert.quaternion_from_yaw(s.theta)
         o = odom.pose.pose.orientation
         o.x, o.y, o.z, o.w = qx, qy, qz, qw
-        odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(vel[0]), float(vel[1])
+        odom.twist.twist.linear.x, odom.twist.twist.angular.z = s.v, s.w
         msg = tfm.TFMessage()
         msg.transforms = [
             tf("map", "odom", 0.0, 0.0, 0.0),
-            tf("odom", "base_footprint", x, y, th),
+            tf("odom", "base_footprint", s.x, s.y, s.theta),
             tf("base_footprint", "base_scan", 0.0, 0.0, 0.0),
         ]
-        frame = info.get("frame")
         scan_pub.publish(scan)
         odom_pub.publish(odom)
         tf_pub.publish(msg)
-        if frame is not None:
+        if s.frame is not None:
             img = sm.Image()
             img.header.frame_id, img.header.stamp = "camera", st
-            img.height, img.width = int(frame.shape[0]), int(frame.shape[1])
-            img.encoding, img.is_bigendian, img.step = "rgb8", 0, int(frame.shape[1]) * 3
-            img.data = np.ascontiguousarray(frame).tobytes()
+            img.height, img.width = int(s.frame.shape[0]), int(s.frame.shape[1])
+            img.encoding, img.is_bigendian, img.step = "rgb8", 0, int(s.frame.shape[1]) * 3
+            img.data = np.ascontiguousarray(s.frame).tobytes()
             img_pub.publish(img)
-        status = {
-            "t": sim_t[0],
-            "pose": [x, y, th],
-            "goal": [float(goal[0]), float(goal[1])],
-            "distance": math.hypot(goal[0] - x, goal[1] - y),
-            "success": bool(info.get("success", False)),
-            "collision": bool(info.get("collision", False)),
-            "done": done,
-        }
-        status_pub.publish(stdm.String(data=json.dumps(status)))
+        status_pub.publish(stdm.String(data=json.dumps(s.status)))
 
-    rospy.loginfo(f"hybridnav sim: {map_name} seed {seed}, target at ({goal[0]:.2f}, {goal[1]:.2f}), dt {dt} s")
-    publish_state(info, False)
-    done = False
-    next_wall = time.monotonic()
-    while not rospy.is_shutdown():
-        next_wall += dt / speed
-        if not done:
-            fresh = last_cmd[0] is not None and (time.monotonic() - last_cmd[1]) * speed <= cmd_timeout
-            v, w = last_cmd[0] if fresh else (0.0, 0.0)
-            _, _, terminated, truncated, info = env.step(rc.to_action(Twist(v, w)))
-            done = bool(terminated or truncated)
-        sim_t[0] += dt
-        publish_clock()
-        publish_state(info, done)
-        if done and exit_when_done:
-            break
-        delay = next_wall - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        else:
-            next_wall = time.monotonic()
+    rospy.loginfo(f"hybridnav sim: {map_name} seed {seed}, target at ({goal[0]:.2f}, {goal[1]:.2f}), dt {session.dt} s")
+    run_paced(session, publish_state, lambda: not rospy.is_shutdown(), exit_when_done)
     return 0
