@@ -274,3 +274,48 @@ def test_ros2_parameters_come_from_a_params_file_and_flags(tmp_path: pathlib.Pat
         parse_params(None, ["rate_h:=5"])
     with pytest.raises(ConfigError, match="parameter timeout_s"):
         parse_params(None, ["timeout_s:=soon"])
+
+
+@pytest.fixture(scope="session")
+def fastdds_peer(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    """The C++ Fast DDS peer (tests/peers/fastdds), generated from its IDL by fastddsgen and compiled with g++."""
+    import shutil
+
+    src = pathlib.Path(__file__).resolve().parent / "peers" / "fastdds"
+    tools = [shutil.which("fastddsgen"), shutil.which("g++")]
+    have_lib = any(pathlib.Path(d).glob("libfastrtps.so*") for d in ("/usr/lib/x86_64-linux-gnu", "/usr/lib"))
+    if not all(tools) or not have_lib:
+        if os.environ.get("HYBRIDNAV_REQUIRE_FASTDDS") == "1":
+            raise AssertionError("Fast DDS is required here: make ros-deps installs libfastrtps-dev fastddsgen g++")
+        pytest.skip("Fast DDS (libfastrtps-dev, fastddsgen) is not installed: make ros-deps")
+    out = tmp_path_factory.mktemp("fastdds")
+    subprocess.run(
+        ["fastddsgen", "-replace", "-d", str(out), str(src / "ros2_nav.idl")], check=True, capture_output=True
+    )
+    sources = [str(src / "peer.cpp"), str(out / "ros2_nav.cxx"), str(out / "ros2_navPubSubTypes.cxx")]
+    cmd = ["g++", "-std=c++17", "-O1", "-o", str(out / "peer"), *sources, f"-I{out}", "-lfastrtps", "-lfastcdr"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out / "peer"
+
+
+def test_ros2_navigate_interoperates_with_fast_dds(
+    fastdds_peer: pathlib.Path, domain: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    """ROS 2's default middleware, built from IDL with the ROS 2 names, as the robot: the node answers its scans
+    with commands, and stops (zero /cmd_vel within the watchdog's timeout) when the scans stop."""
+    nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
+    try:
+        time.sleep(3.0)  # the node is up (imports, navigator) before the peer starts counting
+        r = subprocess.run([str(fastdds_peer), "8", "3"], env=domain, capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+    finally:
+        _stop(nav)
+    lines = [line.split() for line in r.stdout.splitlines()]
+    cmds = [(float(t), float(v), float(w)) for kind, t, v, w in (x for x in lines if x[0] == "cmd")]
+    (quiet,) = [float(x[1]) for x in lines if x[0] == "quiet"]
+    moving = [c for c in cmds if c[0] < quiet and (c[1] != 0.0 or c[2] != 0.0)]
+    assert len(moving) > 20, (cmds[:10], (tmp_path / "nav.log").read_text()[-2000:])
+    late = [c for c in cmds if c[0] > quiet + 0.8]
+    assert late and all(v == 0.0 and w == 0.0 for _, v, w in late)  # the watchdog (0.5 s), over Fast DDS
+    assert nav.returncode == 0

@@ -283,6 +283,8 @@ class NavigatorCore:
     def on_goal(self, x: float, y: float) -> None:
         if not (math.isfinite(x) and math.isfinite(y)):
             raise convert.MessageError(f"goal ({x}, {y}) is not finite")
+        if self.goal is not None and math.hypot(x - self.goal[0], y - self.goal[1]) < 1e-3:
+            return  # the same goal again (a latched goal re-delivered, a publisher that repeats it): carry on
         self.goal = (x, y)
         self._ready = False
 

@@ -144,8 +144,10 @@ def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event 
                 core.on_map_to_odom(Pose2D(float(tr.x), float(tr.y), convert.yaw_from_quaternion(q)))
 
     def on_goal(m: Any) -> None:
+        before = core.goal
         core.on_goal(float(m.pose.position.x), float(m.pose.position.y))
-        log.info("hybridnav: goal (%.2f, %.2f)", m.pose.position.x, m.pose.position.y)
+        if core.goal != before:
+            log.info("hybridnav: goal (%.2f, %.2f)", m.pose.position.x, m.pose.position.y)
 
     def on_clock(m: Any) -> None:
         clock[0] = msgs.seconds(m.clock)
