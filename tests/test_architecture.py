@@ -24,6 +24,7 @@ LAYERS = [
     {"perception"},
     {"navigation"},
     {"closed_loop"},
+    {"viz"},
     {"learning", "bench"},
     {"eval"},
     {"demo", "ros"},

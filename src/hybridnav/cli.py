@@ -18,8 +18,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     conditions = _conditions(args)
     detector = args.detector or conditions.detector or "threshold"
+    from hybridnav.world.registry import load_map
+
+    view = _foxglove_view(args, load_map(args.maps[0]))
     for res in run_demo(
-        maps=args.maps, seed=args.seed, out_dir=args.out, method=args.method, detector=detector, conditions=conditions
+        maps=args.maps,
+        seed=args.seed,
+        out_dir=args.out,
+        method=args.method,
+        detector=detector,
+        conditions=conditions,
+        view=view,
     ):
         status = "reached the target" if res.reached else ("collided" if res.collided else "timed out")
         modes = ", ".join(f"{m} {100 * v:.0f}%" for m, v in res.modes.items())
@@ -28,7 +37,35 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             f"simulated, path {res.path_length_m:.2f} m, {res.wall_s:.1f} s wall; steps by mode: {modes}\n"
             f"  wrote {res.gif} and {res.png}"
         )
+    if view is not None:
+        view.close()
     return 0
+
+
+def _foxglove_view(args: argparse.Namespace, world: Any) -> Any:
+    """A live Foxglove view (``--foxglove [PORT]``, ``--foxglove-host``) and/or MCAP file (``--mcap``), or None."""
+    port, mcap = getattr(args, "foxglove", None), getattr(args, "mcap", None)
+    if port is None and not mcap:
+        return None
+    try:
+        from hybridnav.viz.foxglove import FoxgloveView
+    except ImportError as e:
+        raise ValueError(f"--foxglove / --mcap need foxglove-sdk: pip install 'hybridnav[viz]' ({e})") from e
+    view = FoxgloveView(world, serve=port is not None, host=args.foxglove_host, port=port or 0, mcap=mcap)
+    if view.port is not None:
+        print(
+            f"Foxglove: open ws://{args.foxglove_host}:{view.port} (layout: docs/foxglove_layout.json)", file=sys.stderr
+        )
+    return view
+
+
+def _add_foxglove(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+        help="serve a live view to the Foxglove app on this port (default 8765)",
+    )  # fmt: skip
+    p.add_argument("--foxglove-host", default="127.0.0.1", help="the view's address (default: this machine only)")
+    p.add_argument("--mcap", default=None, help="also write the view's channels to this MCAP file")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -233,6 +270,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if "pose" in spec.reads:
         options["pose"] = args.pose or "noisy"
     sink = EpisodeSink(args.json) if args.json else None
+    view = _foxglove_view(args, load_map(args.map))
+    hook = None
+    if view is not None:
+        from hybridnav.viz.foxglove import episode_hook
+
+        hook = episode_hook(view)
     summary, records = evaluate(
         args.method,
         args.map,
@@ -243,7 +286,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         env_overrides=_env_overrides(args),
         conditions=_conditions(args),
         on_episode=sink.write if sink else None,
+        on_step=hook,
     )
+    if view is not None:
+        view.close()
     print(markdown_table([summary]), end="")
     if args.json and sink:
         for p in write_outputs(summary, records, args.json, load_map(args.map)):
@@ -465,8 +511,16 @@ def _cmd_ros(args: argparse.Namespace) -> int:
             return run_node(ros_argv)
         if args.ros == "sim":
             from hybridnav.ros.sim_bridge import run_sim
+            from hybridnav.world.registry import load_map
 
-            return run_sim(args.map, seed=args.seed, speed=args.speed, sim_clock=not args.wall_clock, argv=ros_argv)
+            view = _foxglove_view(args, load_map(args.map))
+            try:
+                return run_sim(
+                    args.map, seed=args.seed, speed=args.speed, sim_clock=not args.wall_clock, argv=ros_argv, view=view
+                )
+            finally:
+                if view is not None:
+                    view.close()
         from hybridnav.ros.record import DEFAULT_TOPICS, metrics, record
 
         if args.ros == "record":
@@ -509,15 +563,23 @@ def _cmd_ros2(args: argparse.Namespace) -> int:
 
     if not (args.speed > 0 and args.cmd_timeout > 0):
         raise ValueError("--speed and --cmd-timeout must be positive")
-    return run_sim2(
-        args.map,
-        seed=args.seed,
-        speed=args.speed,
-        wall_clock=args.wall_clock,
-        beams=args.beams,
-        cmd_timeout_s=args.cmd_timeout,
-        exit_when_done=args.exit_when_done,
-    )
+    from hybridnav.world.registry import load_map
+
+    view = _foxglove_view(args, load_map(args.map))
+    try:
+        return run_sim2(
+            args.map,
+            seed=args.seed,
+            speed=args.speed,
+            wall_clock=args.wall_clock,
+            beams=args.beams,
+            cmd_timeout_s=args.cmd_timeout,
+            exit_when_done=args.exit_when_done,
+            view=view,
+        )
+    finally:
+        if view is not None:
+            view.close()
 
 
 def _cmd_maps(args: argparse.Namespace) -> int:
@@ -617,6 +679,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--seed", type=int, default=1, help="episode seed (default: 1)")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    _add_foxglove(d)
     d.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     d.set_defaults(func=_cmd_demo)
 
@@ -693,6 +756,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--latency", type=nonnegative_int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP
     )
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
+    _add_foxglove(ev)
     ev.set_defaults(func=_cmd_evaluate)
 
     tr = sub.add_parser("train", help="train a policy (SAC, SAC from behavior cloning, or BC alone) with SBX")
@@ -853,6 +917,7 @@ def build_parser() -> argparse.ArgumentParser:
     rsim.add_argument("--seed", type=int, default=0, help="episode seed: the start pose and the target")
     rsim.add_argument("--speed", type=float, default=1.0, help="times real time (sim clock only)")
     rsim.add_argument("--wall-clock", action="store_true", help="no /clock: step on the wall clock")
+    _add_foxglove(rsim)
     rsim.set_defaults(func=_cmd_ros)
     rrec = rss.add_parser("record", help="record a session's topics to a rosbag")
     rrec.add_argument("--out", default="session.bag")
@@ -892,6 +957,7 @@ def build_parser() -> argparse.ArgumentParser:
     r2sim.add_argument("--beams", type=positive_int, default=360, help="LiDAR beams")
     r2sim.add_argument("--cmd-timeout", type=float, default=0.5, help="zero velocity after this without /cmd_vel (s)")
     r2sim.add_argument("--exit-when-done", action="store_true", help="exit when the episode ends")
+    _add_foxglove(r2sim)
     r2sim.set_defaults(func=_cmd_ros2)
     r2rec = r2s.add_parser("record", help="record ROS 2 topics to a rosbag2 bag (MCAP; sqlite3 for Humble)")
     r2rec.add_argument("--out", required=True, help="the bag folder to create")

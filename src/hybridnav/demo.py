@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.conditions import IDEAL, Conditions
-from hybridnav.io import atomic_write_text
+from hybridnav.io import atomic_path, atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -48,16 +48,18 @@ def run_demo(
     method: str = "hybrid",
     detector: str = "threshold",
     conditions: Conditions = IDEAL,
+    view: Any = None,
 ) -> list[DemoResult]:
     """One episode per map; the first map's files are ``demo.gif`` / ``demo.png``, the others ``demo_<map>.*``.
     ``detector``: a ``--detector`` name (:mod:`hybridnav.perception.detectors`); ``conditions``: what the
-    navigator is told and how late it sees and acts (:mod:`hybridnav.conditions`), recorded in demo.json."""
+    navigator is told and how late it sees and acts (:mod:`hybridnav.conditions`), recorded in demo.json;
+    ``view``: a live :class:`~hybridnav.viz.foxglove.FoxgloveView` that is shown every step."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for k, m in enumerate(maps):
         stem = "demo" if k == 0 else f"demo_{m}"
-        results.append(_episode(m, seed, out, stem, gif_every, method, detector, conditions))
+        results.append(_episode(m, seed, out, stem, gif_every, method, detector, conditions, view))
     from hybridnav.config import to_dict
 
     payload = [{**r.as_dict(), "conditions": to_dict(conditions)} for r in results]
@@ -74,6 +76,7 @@ def _episode(
     method: str,
     detector: str,
     conditions: Conditions,
+    view: Any = None,
 ) -> DemoResult:
     import imageio.v2 as imageio
 
@@ -93,6 +96,12 @@ def _episode(
     )
     lat = conditions.latency
     delay = DelayLine(lat, np.random.default_rng([seed, 2])) if lat.active else None
+    hook = None
+    if view is not None:
+        from hybridnav.viz.foxglove import episode_hook
+
+        view.set_world(env.sim.world)
+        hook = episode_hook(view)
     frames = [_annotate(env.render(), "start")]
     poses = [info["pose"].copy()]
     modes: list[str] = []
@@ -100,12 +109,15 @@ def _episode(
     while not (terminated or truncated):
         st = closed_loop_step(env, nav, info, delay)
         info, terminated, truncated = st.info, st.terminated, st.truncated
+        if hook is not None:
+            hook(env, nav, info, st)
         modes.append(st.mode)
         poses.append(info["pose"].copy())
         if len(poses) % gif_every == 0 or terminated or truncated:
             frames.append(_annotate(env.render(), nav.mode))
     gif = out / f"{stem}.gif"
-    imageio.mimsave(gif, [f for f in frames if f is not None], duration=0.1 * gif_every, loop=0)
+    with atomic_path(gif) as tmp:
+        imageio.mimsave(tmp, [f for f in frames if f is not None], duration=0.1 * gif_every, loop=0)
     traj = np.array(poses)
     png = out / f"{stem}.png"
     plot_modes(env.sim.world, traj, info["goal"], png, modes=modes, title=f"{map_name}: {method}")

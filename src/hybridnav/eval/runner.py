@@ -71,6 +71,7 @@ def run_episode(
     seed: int,
     keep_trajectory: bool = False,
     conditions: Conditions = IDEAL,
+    on_step: Callable[[NavEnv, Navigator, dict[str, Any], Any], None] | None = None,
 ) -> EpisodeRecord:
     """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``) under ``conditions``; the target
     error comes from its own stream ``default_rng([seed, index, 1])`` and the latency jitter from
@@ -101,6 +102,8 @@ def run_episode(
         st = closed_loop_step(env, nav, info, delay)
         ws.append(st.command.w)
         info, terminated, truncated = st.info, st.terminated, st.truncated
+        if on_step is not None:
+            on_step(env, nav, info, st)
         modes[st.mode] = modes.get(st.mode, 0) + 1
         total += st.reward
         steps += 1
@@ -190,7 +193,7 @@ def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
     if "error" in _WORKER:
         raise _WORKER["error"]
     index, seed, keep = job
-    return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep, _WORKER["conditions"])
+    return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep, _WORKER["conditions"], _WORKER.get("on_step"))
 
 
 def run_parallel(
@@ -241,6 +244,7 @@ def evaluate(
     options: NavigatorOptions | Mapping[str, Any] | None = None,
     conditions: Conditions = IDEAL,
     on_episode: Callable[[EpisodeRecord], None] | None = None,
+    on_step: Callable[[NavEnv, Navigator, dict[str, Any], Any], None] | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
     """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
 
@@ -248,7 +252,8 @@ def evaluate(
     ``pose``, when given, overrides their pose source; ``env_overrides``: :class:`~hybridnav.sim.config.EnvConfig`
     fields (e.g. ``{"task": {"max_steps": 1000}}``); ``conditions``: what the map-based methods are told of the
     target (:mod:`hybridnav.conditions`); ``on_episode`` is called with each record as it finishes (in the order
-    they finish), e.g. to write it at once."""
+    they finish), e.g. to write it at once; ``on_step(env, navigator, info, step)`` after every control step (a
+    live view: the episodes then run one at a time, in this process)."""
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     opts = parse_options(options)
@@ -284,8 +289,11 @@ def evaluate(
             flush=True,
         )
 
+    if on_step is not None:
+        workers = 1
     if workers <= 1:
         _init_worker(method, kw, opts, conditions)
+        _WORKER["on_step"] = on_step
         for job in jobs:
             report(_work(job))
     else:

@@ -24,7 +24,12 @@ from hybridnav.ros import convert
 
 
 def run_sim(
-    map_name: str, seed: int = 0, speed: float = 1.0, sim_clock: bool = True, argv: list[str] | None = None
+    map_name: str,
+    seed: int = 0,
+    speed: float = 1.0,
+    sim_clock: bool = True,
+    argv: list[str] | None = None,
+    view: Any = None,
 ) -> int:
     """Run the bridge until ROS shuts down or, with ``~exit_when_done``, the episode ends."""
     from hybridnav.ros import import_rospy
@@ -149,5 +154,5 @@ def run_sim(
         status_pub.publish(stdm.String(data=json.dumps(s.status)))
 
     rospy.loginfo(f"hybridnav sim: {map_name} seed {seed}, target at ({goal[0]:.2f}, {goal[1]:.2f}), dt {session.dt} s")
-    run_paced(session, publish_state, lambda: not rospy.is_shutdown(), exit_when_done)
+    run_paced(session, publish_state, lambda: not rospy.is_shutdown(), exit_when_done, view)
     return 0

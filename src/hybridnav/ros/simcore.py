@@ -49,6 +49,8 @@ class SimSession:
         self.done = False
         self._cmd: tuple[float, float] | None = None
         self._cmd_wall = -1e9
+        #: the command applied in the last step (m/s, rad/s)
+        self.applied = (0.0, 0.0)
         self.costmap = Costmap.from_world(
             self.env.sim.world, CostmapConfig(inflation_radius_m=0.0, inscribed_radius_m=0.0)
         )
@@ -82,6 +84,7 @@ class SimSession:
         if not self.done:
             fresh = self._cmd is not None and (time.monotonic() - self._cmd_wall) * self.speed <= self.cmd_timeout_s
             v, w = self._cmd if fresh and self._cmd is not None else (0.0, 0.0)
+            self.applied = (v, w)
             _, _, terminated, truncated, self.info = self.env.step(self.robot.to_action(Twist(v, w)))
             self.done = bool(terminated or truncated)
         self.t += self.dt
@@ -102,15 +105,32 @@ class SimSession:
         return RobotState(self.t, x, y, th, float(vel[0]), float(vel[1]), ranges, self.info.get("frame"), status)
 
 
-def run_paced(session: SimSession, publish: Any, running: Any, exit_when_done: bool = False) -> None:
+def show(view: Any, session: SimSession, s: RobotState) -> None:
+    """One state to a live :class:`~hybridnav.viz.foxglove.FoxgloveView` (if any)."""
+    if view is None:
+        return
+    from hybridnav.viz.foxglove import moving_obstacles
+
+    view.step(
+        s.t, (s.x, s.y, s.theta), ranges=s.ranges, angles=session.angles, frame=s.frame, target=session.goal,
+        moving=moving_obstacles(session.env), command=session.applied,
+    )  # fmt: skip
+
+
+def run_paced(session: SimSession, publish: Any, running: Any, exit_when_done: bool = False, view: Any = None) -> None:
     """Step ``session`` every ``dt / speed`` wall seconds and ``publish(state)`` after each step, while
-    ``running()``; with ``exit_when_done`` until the episode ends."""
-    publish(session.state())
+    ``running()``; with ``exit_when_done`` until the episode ends; each state also to ``view``."""
+
+    def out(s: RobotState) -> None:
+        publish(s)
+        show(view, session, s)
+
+    out(session.state())
     next_wall = time.monotonic()
     while running():
         next_wall += session.dt / session.speed
         session.step()
-        publish(session.state())
+        out(session.state())
         if session.done and exit_when_done:
             break
         delay = next_wall - time.monotonic()

@@ -32,6 +32,7 @@ def run_sim2(
     cmd_timeout_s: float = 0.5,
     exit_when_done: bool = False,
     stop: threading.Event | None = None,
+    view: Any = None,
 ) -> int:
     from hybridnav.ros2 import msgs as M
     from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
@@ -134,6 +135,6 @@ def run_sim2(
         signal.signal(signal.SIGINT, shutdown)
         signal.signal(signal.SIGTERM, shutdown)
     log.info("hybridnav sim (ROS 2): %s seed %d, target at (%.2f, %.2f), dt %s s", map_name, seed, gx, gy, session.dt)
-    run_paced(session, publish, lambda: not stop.is_set(), exit_when_done)
+    run_paced(session, publish, lambda: not stop.is_set(), exit_when_done, view)
     node.close()
     return 0
