@@ -8,6 +8,7 @@ import json
 import pathlib
 import struct
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -55,11 +56,17 @@ def test_a_foxglove_client_receives_the_scans_of_a_running_episode() -> None:
     assert ready.wait(20), "the client did not subscribe"
     try:
         _, recs = evaluate("navigation", "map1", 1, progress=False, pose="ground_truth", on_step=episode_hook(view))
+        steps = recs[0].steps
+        deadline, last, still = time.monotonic() + 20, -1, 0.0
+        while time.monotonic() < deadline and len(got.get("/scan", [])) < steps and still < 2.0:
+            n = len(got.get("/scan", []))  # the messages in flight arrive
+            still = still + 0.1 if n == last else 0.0
+            last = n
+            time.sleep(0.1)
     finally:
         stop.set()
         t.join(10)
         view.close()
-    steps = recs[0].steps
     assert len(got.get("/scan", [])) >= 0.9 * steps, (len(got.get("/scan", [])), steps)
     assert len(got.get("/scene", [])) >= 0.9 * steps and got.get("/tf")
     # the payload is the LaserScan schema's encoding (protobuf here): it carries the 24 beams' ranges as floats

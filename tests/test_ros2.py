@@ -319,3 +319,42 @@ def test_ros2_navigate_interoperates_with_fast_dds(
     late = [c for c in cmds if c[0] > quiet + 0.8]
     assert late and all(v == 0.0 and w == 0.0 for _, v, w in late)  # the watchdog (0.5 s), over Fast DDS
     assert nav.returncode == 0
+
+
+def test_ros2_record_writes_sqlite3_bags_and_endpoints_carry_the_type_hash(
+    domain: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    """Humble's storage: sqlite3, read back by rosbags; and each writer's QoS carries the RIHS01 type hash in its
+    USER_DATA, where ROS 2 Iron and later look for it. (Reading it from a remote participant's builtin topics
+    crashes this cyclonedds binding, so the writer's own QoS is checked.)"""
+    import threading
+
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.qos import Policy
+
+    from hybridnav.ros.record import metrics
+    from hybridnav.ros2.record import record2
+    from hybridnav.ros2.transport import Ros2Node, type_hash
+
+    bag = tmp_path / "humble"
+    stop = threading.Event()
+    t = threading.Thread(target=record2, args=(bag, ["/odom", "/cmd_vel"], 0.0, "sqlite3", stop), daemon=True)
+    t.start()
+    node = Ros2Node("talker")
+    odom_pub = node.publisher("/odom", M.Odometry)
+    time.sleep(1.5)
+    for i in range(20):
+        odom_pub(M.Odometry(pose=M.PoseWithCovariance(pose=M.Pose(position=M.Point(x=0.05 * i)))))
+        time.sleep(0.02)
+    time.sleep(0.5)
+    (writer,) = [w for w in node._keep if isinstance(w, DataWriter)]
+    userdata = writer.get_qos()[Policy.Userdata].data
+    stop.set()
+    t.join(20)
+    node.close()
+    assert not bag.with_name(".humble").exists() and list(bag.glob("*.db3")), list(tmp_path.iterdir())
+    m = metrics(str(bag))
+    assert m["odom_messages"] == 20 and abs(m["path_length_m"] - 0.95) < 1e-9
+    want = type_hash("nav_msgs/msg/Odometry")
+    assert want.startswith("RIHS01_") and len(want) == 7 + 64
+    assert userdata == f"typehash={want};".encode()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import queue
 import shutil
 import tempfile
 import threading
@@ -63,21 +64,27 @@ def record2(
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     writer = Writer(tmp, version=8 if storage == "sqlite3" else 9, storage_plugin=plugin)
     writer.open()
-    lock = threading.Lock()
-    count = [0]
-    closed: list[bool] = []
+    count = 0
     conns = {t: writer.add_connection(t, M.ros_type_name(TOPICS[t][0]), typestore=typestore) for t in names}
     node = Ros2Node("hybridnav_record")
+    # DDS delivers on its listener threads; the storage (sqlite3 above all) is written from this thread alone
+    inbox: queue.SimpleQueue[tuple[str, int, bytes]] = queue.SimpleQueue()
 
     def take(topic: str) -> Any:
         def cb(msg: Any) -> None:
-            raw = msg.serialize()
-            with lock:
-                if not closed:
-                    writer.write(conns[topic], time.time_ns(), raw)
-                    count[0] += 1
+            inbox.put((topic, time.time_ns(), msg.serialize()))
 
         return cb
+
+    def drain() -> None:
+        nonlocal count
+        while True:
+            try:
+                topic, t_ns, raw = inbox.get_nowait()
+            except queue.Empty:
+                return
+            writer.write(conns[topic], t_ns, raw)
+            count += 1
 
     for t in names:
         cls, profile = TOPICS[t]
@@ -87,13 +94,13 @@ def record2(
     try:
         while not stop.is_set() and (duration_s <= 0 or time.monotonic() - t0 < duration_s):
             stop.wait(0.05)
+            drain()
     except KeyboardInterrupt:
         pass
     finally:
         node.close()
-        with lock:
-            closed.append(True)
-            writer.close()
+        drain()
+        writer.close()
         os.replace(tmp, out)
         shutil.rmtree(staging, ignore_errors=True)
-    return count[0]
+    return count
