@@ -402,3 +402,47 @@ def _bag_bytes() -> bytes:
                     bag.write("/cmd_vel", gm.Twist(), rospy.Time(1 + i))
             _BAG.append(f.read_bytes())
     return _BAG[0]
+
+
+@given(data=st.data())
+def test_ros2_bag_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    """``hybridnav ros metrics`` on rosbag2 bags (MCAP) whose data file or metadata is truncated or corrupted."""
+    import shutil
+
+    from hybridnav.ros.record import metrics
+
+    CASES["ROS 2 bag"] += 1
+    src = _ros2_bag()
+    bag = tmp_path_factory.mktemp("bag2") / "s"
+    shutil.copytree(src, bag)
+    target = data.draw(st.sampled_from(sorted(p.name for p in bag.iterdir())))
+    (bag / target).write_bytes(_bytes_mutations(data, (bag / target).read_bytes()))
+    got = _expect_ours(metrics, str(bag))
+    if got is not None:
+        assert got["odom_messages"] >= 1 and math.isfinite(got["path_length_m"])
+
+
+_BAG2: list[pathlib.Path] = []
+
+
+def _ros2_bag() -> pathlib.Path:
+    """A small valid rosbag2 (MCAP): odometry and commands, written by rosbags from our CDR bytes."""
+    if not _BAG2:
+        import tempfile
+
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+
+        from hybridnav.ros2 import msgs as M
+
+        path = pathlib.Path(tempfile.mkdtemp()) / "s"
+        ts = get_typestore(Stores.ROS2_HUMBLE)
+        with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+            odom = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
+            cmd = w.add_connection("/cmd_vel", "geometry_msgs/msg/Twist", typestore=ts)
+            for i in range(5):
+                o = M.Odometry(pose=M.PoseWithCovariance(pose=M.Pose(position=M.Point(x=0.1 * i))))
+                w.write(odom, (1 + i) * 10**9, o.serialize())
+                w.write(cmd, (1 + i) * 10**9, M.Twist().serialize())
+        _BAG2.append(path)
+    return _BAG2[0]

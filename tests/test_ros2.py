@@ -207,7 +207,8 @@ def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
     domain: dict[str, str], tmp_path: pathlib.Path
 ) -> None:
     """A peer of our own on DDS publishes /scan and /odom and the goal and listens to /cmd_vel: commands while the
-    scans come, zero within the watchdog's timeout once they stop, zero on an untrustworthy scan."""
+    scans come; a 1 kHz burst of bad scans and NaN odometry keeps them within limits and the node alive; zero on
+    untrustworthy scans, and within the watchdog's timeout once the scans stop."""
     import math
 
     from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
@@ -238,6 +239,18 @@ def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
             odom_pub(odom)
             time.sleep(0.1)
         assert moving(cmds[-3:]), (tmp_path / "nav.log").read_text()[-2000:]
+        # a 1 kHz burst of inconsistent, oversized, all-NaN scans and NaN odometry: within limits, alive
+        nan_odom = M.Odometry(pose=M.PoseWithCovariance(pose=M.Pose(position=M.Point(x=math.nan))))
+        wrong = M.LaserScan(angle_min=0.0, angle_max=6.2, angle_increment=0.6, range_min=0.1, range_max=3.5,
+                            ranges=[3.0] * 5000)  # fmt: skip
+        t_burst = time.monotonic()
+        for i in range(1000):
+            scan_pub([wrong, scan([math.nan] * 360), scan([3.0] * 30_000), scan([3.0] * 360)][i % 4])
+            odom_pub(nan_odom if i % 7 == 0 else odom)
+            time.sleep(0.001)
+        burst = [(v, w) for t, v, w in cmds if t >= t_burst]
+        assert burst and all(abs(v) <= 0.22 + 1e-6 and abs(w) <= 2.84 + 1e-6 for v, w in burst)
+        assert nav.poll() is None
         t_bad = time.monotonic()  # all-NaN scans: zero at once
         while time.monotonic() - t_bad < 1.0:
             scan_pub(scan([math.nan] * 360))
