@@ -105,3 +105,36 @@ def test_the_arc_is_the_constant_command_rollout() -> None:
     assert np.allclose(pts[-1], [0.2, 0.0])
     circle = arc_points(0.0, 0.0, 0.0, 0.2, 0.4, arc_s=1.0, n=8)  # radius 0.5 m about (0, 0.5)
     assert np.allclose(np.hypot(circle[:, 0], circle[:, 1] - 0.5), 0.5)
+
+
+def test_demo_and_ros2_sim_write_the_view_too(tmp_path: pathlib.Path) -> None:
+    """The demo's episodes, and the ROS 2 simulator bridge stopped after a few steps, into MCAP files."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from mcap.reader import make_reader
+
+    def topics(path: pathlib.Path) -> dict[str, int]:
+        with open(path, "rb") as f:
+            out: dict[str, int] = {}
+            for _, ch, _ in make_reader(f).iter_messages():
+                out[ch.topic] = out.get(ch.topic, 0) + 1
+            return out
+
+    demo = tmp_path / "demo.mcap"
+    assert main(["demo", "--maps", "map1", "--out", str(tmp_path / "d"), "--mcap", str(demo)]) == 0
+    got = topics(demo)
+    assert got["/camera"] > 10 and got["/scan"] == got["/camera"] and got["/mode"] >= 2  # the hybrid switches
+    sim = tmp_path / "sim.mcap"
+    env = {**os.environ, "ROS_DOMAIN_ID": "211"}
+    p = subprocess.Popen(
+        [sys.executable, "-m", "hybridnav.cli", "ros2", "sim", "--map", "map3", "--speed", "4", "--mcap", str(sim)],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    time.sleep(8)
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=30) == 0
+    got = topics(sim)
+    assert got["/map"] == 1 and got["/scan"] > 5 and got["/scene"] == got["/scan"]
