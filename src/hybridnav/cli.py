@@ -59,6 +59,31 @@ def _foxglove_view(args: argparse.Namespace, world: Any) -> Any:
     return view
 
 
+def _add_backend(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--backend", choices=["local", "ray"], default="local",
+        help="where episodes run: local processes (default) or Ray (a local instance, or --ray-address)",
+    )  # fmt: skip
+    p.add_argument("--ray-address", default=None, help="a Ray cluster (e.g. auto, or ray://HEAD:10001)")
+
+
+def _with_backend(args: argparse.Namespace, run: Callable[[], int]) -> int:
+    """Run a command with its ``--backend``: Ray is started (or joined) once for the whole command."""
+    from hybridnav.eval.runner import Backend, import_ray, ray_init, set_default_backend
+
+    backend = Backend(getattr(args, "backend", "local") or "local", getattr(args, "ray_address", None))
+    if backend.name != "ray":
+        return run()
+    started = ray_init(backend.address, getattr(args, "workers", None))
+    set_default_backend(backend)
+    try:
+        return run()
+    finally:
+        set_default_backend(Backend())
+        if started:
+            import_ray().shutdown()
+
+
 def _add_foxglove(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
@@ -757,6 +782,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--json", help="write the summary JSON here (and .md, _episodes.json, .png beside it)")
     _add_foxglove(ev)
+    _add_backend(ev)
     ev.set_defaults(func=_cmd_evaluate)
 
     tr = sub.add_parser("train", help="train a policy (SAC, SAC from behavior cloning, or BC alone) with SBX")
@@ -840,6 +866,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--latency", type=nonnegative_int, nargs=2, default=None, metavar=("SENSE", "ACT"), help=LATENCY_HELP
     )
     bm.add_argument("--out", default="results/table1")
+    _add_backend(bm)
     bm.set_defaults(func=_cmd_benchmark)
 
     ex = sub.add_parser(
@@ -868,6 +895,7 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--detector", default=None, help="threshold (default), onnx, onnx:PATH, exact")
     et.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     et.add_argument("--out", default="results/target_error")
+    _add_backend(et)
     et.set_defaults(func=_cmd_experiment)
     es = exs.add_parser("slope", help="the paper's tanh slope factor against oscillation, with and without latency")
     es.add_argument("--map", default="map1")
@@ -888,6 +916,7 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--detector", default=None, help="threshold (default), onnx, onnx:PATH, exact")
     es.add_argument("--conditions", default="ideal", choices=["ideal", "paper"], help=CONDITIONS_HELP)
     es.add_argument("--out", default="results/slope")
+    _add_backend(es)
     es.set_defaults(func=_cmd_experiment)
 
     ros = sub.add_parser(
@@ -1000,7 +1029,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
-    from hybridnav.config import WorkerDiedError
+    from hybridnav.errors import HybridnavError
     from hybridnav.threads import single_blas_thread, single_thread_xla
 
     single_blas_thread()
@@ -1012,11 +1041,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         single_thread_xla()
     try:
         _check_outputs(args)
-        rc: int = args.func(args)
+        rc: int = _with_backend(args, lambda: int(args.func(args)))
     except KeyboardInterrupt:
         print(f"hybridnav {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, OSError, WorkerDiedError) as e:  # ConfigError, PolicyError, bad files, outputs: say what
+    except (HybridnavError, ValueError, OSError) as e:  # ConfigError, PolicyError, bad files, outputs: say what
         if args.verbose:
             raise
         print(f"hybridnav {args.command}: error: {_one_line(e)}", file=sys.stderr)

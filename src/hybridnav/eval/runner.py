@@ -24,6 +24,7 @@ from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step,
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import ConfigError, WorkerDiedError, to_dict
 from hybridnav.envs.nav import NavEnv
+from hybridnav.errors import HybridnavError
 from hybridnav.eval.stats import summarize
 from hybridnav.navigation.base import Navigator
 from hybridnav.navigation.factory import NavigatorOptions, build_navigator, method_spec, parse_options
@@ -231,6 +232,102 @@ def run_parallel(
                 log.warning("a worker process died; running the %d unfinished episodes again", len(todo))
 
 
+@dataclass(frozen=True)
+class Backend:
+    """Where episodes run: ``local`` (a process pool on this machine, the default) or ``ray`` (Ray actors: a local
+    Ray instance, or the cluster at ``address``, e.g. ``ray://head:10001`` or ``auto``)."""
+
+    name: str = "local"
+    address: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.name not in ("local", "ray"):
+            raise ConfigError(f"backend must be local or ray, got {self.name!r}")
+
+
+#: the backend ``evaluate`` uses when it is given none (the command line's ``--backend``)
+DEFAULT_BACKEND: list[Backend] = [Backend()]
+
+
+def set_default_backend(backend: Backend) -> None:
+    DEFAULT_BACKEND[0] = backend
+
+
+def import_ray() -> Any:
+    """``ray``, or a :class:`ConfigError` saying how to install it."""
+    try:
+        import ray
+    except ImportError as e:
+        raise ConfigError(f"--backend ray needs Ray: pip install 'hybridnav[ray]' ({e})") from e
+    return ray
+
+
+def ray_init(address: str | None, num_cpus: int | None = None) -> bool:
+    """Connect to Ray (``address``) or start a local instance (dashboard off: nothing listens beyond this
+    machine); returns whether this call started it (and so should shut it down)."""
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if address:
+        ray.init(address=address, **kw)
+    else:
+        ray.init(num_cpus=num_cpus, **kw)
+    return True
+
+
+def run_ray(
+    jobs: list[tuple[int, int, bool]],
+    initargs: tuple[Any, ...],
+    report: Callable[[EpisodeRecord], None],
+    address: str | None = None,
+    workers: int | None = None,
+) -> None:
+    """Run ``jobs`` on Ray actors (one CPU each, each with its own env and navigator, as a pool worker), calling
+    ``report`` as each episode finishes. An episode that raises reaches the caller as the same error (the
+    project's) or a :class:`WorkerDiedError` naming it; an actor that dies is a :class:`WorkerDiedError`."""
+    ray = import_ray()
+    from ray.exceptions import RayActorError, RayTaskError
+    from ray.util import ActorPool
+
+    started = ray_init(address, workers)
+    actors: list[Any] = []
+    try:
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        n = max(1, min(len(jobs), workers or cpus, cpus))
+        actor_cls = ray.remote(num_cpus=1)(_RayEpisodes)
+        actors = [actor_cls.remote(*initargs) for _ in range(n)]
+        pool = ActorPool(actors)
+        for rec in pool.map_unordered(lambda a, job: a.run.remote(job), jobs):
+            report(rec)
+    except RayTaskError as e:
+        cause = e.cause
+        if isinstance(cause, HybridnavError):
+            raise cause from None
+        raise WorkerDiedError(f"an episode failed on Ray: {type(cause).__name__}: {cause}") from None
+    except RayActorError as e:
+        raise WorkerDiedError(f"a Ray worker died while running episodes ({e.__class__.__name__}); it may have "
+                              "been killed for memory: rerun with fewer workers per node") from None  # fmt: skip
+    finally:
+        for a in actors:
+            ray.kill(a)
+        if started:
+            ray.shutdown()
+
+
+class _RayEpisodes:
+    """A Ray actor holding one env and navigator (as a pool worker does), running episodes on request."""
+
+    def __init__(self, *initargs: Any) -> None:
+        from hybridnav.threads import single_blas_thread
+
+        single_blas_thread()
+        _init_worker(*initargs)
+
+    def run(self, job: tuple[int, int, bool]) -> EpisodeRecord:
+        return _work(job)
+
+
 def evaluate(
     method: str,
     map_name: str,
@@ -245,6 +342,7 @@ def evaluate(
     conditions: Conditions = IDEAL,
     on_episode: Callable[[EpisodeRecord], None] | None = None,
     on_step: Callable[[NavEnv, Navigator, dict[str, Any], Any], None] | None = None,
+    backend: Backend | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
     """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
 
@@ -253,15 +351,19 @@ def evaluate(
     fields (e.g. ``{"task": {"max_steps": 1000}}``); ``conditions``: what the map-based methods are told of the
     target (:mod:`hybridnav.conditions`); ``on_episode`` is called with each record as it finishes (in the order
     they finish), e.g. to write it at once; ``on_step(env, navigator, info, step)`` after every control step (a
-    live view: the episodes then run one at a time, in this process)."""
+    live view: the episodes then run one at a time, in this process); ``backend``: where the episodes run
+    (default :data:`DEFAULT_BACKEND`); the same seeds give the same episodes on every backend."""
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     opts = parse_options(options)
     if pose is not None and pose != opts.pose:
         opts = replace(opts, pose=pose)
     opts, env_overrides = apply_conditions(method, opts, env_overrides, conditions)
+    asked_workers = workers
     workers = workers if workers is not None else min(mp.cpu_count(), 8)
-    if workers > 1 and opts.detector_threads is None and "detector_threads" in method_spec(method).reads:
+    backend = backend or DEFAULT_BACKEND[0]
+    parallel = workers > 1 or backend.name == "ray"
+    if parallel and opts.detector_threads is None and "detector_threads" in method_spec(method).reads:
         # one onnxruntime thread per worker process: no oversubscription
         opts = replace(opts, detector_threads=1)
     kw = env_kwargs_for(method, map_name, env_overrides, opts)
@@ -291,7 +393,10 @@ def evaluate(
 
     if on_step is not None:
         workers = 1
-    if workers <= 1:
+    if backend.name == "ray" and on_step is None:
+        # Ray: every CPU of the cluster unless --workers says otherwise
+        run_ray(jobs, (method, kw, opts, conditions), report, backend.address, asked_workers)
+    elif workers <= 1:
         _init_worker(method, kw, opts, conditions)
         _WORKER["on_step"] = on_step
         for job in jobs:

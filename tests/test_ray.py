@@ -1,0 +1,69 @@
+"""Ray as a backend: the same seeded episodes as the local pool, method by method; an episode that fails on a Ray
+worker reaches the caller as the project's own error, not a hang."""
+
+from __future__ import annotations
+
+import pathlib
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from hybridnav.cli import main
+from hybridnav.eval.runner import Backend, evaluate
+
+RAY = Backend("ray")
+
+
+@pytest.fixture(scope="module")
+def ray_instance() -> Iterator[None]:
+    """One local Ray instance (2 CPUs, no dashboard) for the module."""
+    from hybridnav.eval.runner import import_ray, ray_init
+
+    started = ray_init(None, 2)
+    yield
+    if started:
+        import_ray().shutdown()
+
+
+def _episodes(recs: list) -> list[tuple]:
+    return [(r.index, r.success, r.collision, r.steps, round(r.reward, 9)) for r in sorted(recs, key=lambda r: r.index)]
+
+
+@pytest.mark.parametrize(
+    ("method", "options"),
+    [("navigation", {"pose": "noisy"}), ("hybrid", {"detector": "threshold"}), ("sac", {}), ("dagger", {})],
+)
+def test_ray_and_the_local_pool_give_the_same_episodes(ray_instance: None, method: str, options: dict) -> None:
+    kw = {"progress": False, "options": options}
+    _, local = evaluate(method, "map2", 3, seed=7, workers=1, **kw)  # type: ignore[arg-type]
+    _, on_ray = evaluate(method, "map2", 3, seed=7, backend=RAY, **kw)  # type: ignore[arg-type]
+    assert _episodes(on_ray) == _episodes(local)
+
+
+def test_an_episode_that_fails_on_ray_is_a_clear_error_not_a_hang(
+    ray_instance: None, tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hybridnav.sim.engine import SpawnError
+
+    # a world whose free space is too small to place the robot: building it works, resetting an episode fails
+    world = tmp_path / "full.yaml"
+    world.write_text("bounds: [0, 0, 1, 1]\nboxes: [{center: [0.5, 0.5], size: [0.98, 0.98]}]\n")
+    t0 = time.monotonic()
+    with pytest.raises(SpawnError):
+        evaluate("navigation", str(world), 4, backend=RAY, progress=False, pose="ground_truth")
+    assert time.monotonic() - t0 < 120
+    rc = main(["evaluate", "--map", str(world), "--episodes", "2", "--backend", "ray"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err[-1].startswith("hybridnav evaluate: error: ") and "Traceback" not in "\n".join(err)
+
+
+def test_without_ray_the_backend_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from hybridnav.config import ConfigError
+    from hybridnav.eval.runner import import_ray
+
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(ConfigError, match=r"pip install 'hybridnav\[ray\]'"):
+        import_ray()
