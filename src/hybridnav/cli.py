@@ -607,6 +607,19 @@ def _cmd_ros2(args: argparse.Namespace) -> int:
             view.close()
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from hybridnav.learning.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.config)
+    summary = run_sweep(sweep, args.out, address=args.ray_address)
+    best = summary["best"]
+    print(
+        f"sweep: {len(summary['trials'])} trials; best {summary['metric']} {best[summary['metric']]:.3f} with "
+        f"{best['config']}; wrote {args.out}/best_config.yaml, best_policy.npz, results.md, results.json, results.png"
+    )
+    return 0
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     from hybridnav.world.registry import available_maps, load_map
 
@@ -994,6 +1007,12 @@ def build_parser() -> argparse.ArgumentParser:
     r2rec.add_argument("--topics", nargs="+", default=None, help="default: scan, odom, cmd_vel, tf, goal, mode, ...")
     r2rec.add_argument("--duration", type=float, default=0.0, help="seconds (0: until Ctrl-C)")
     r2rec.set_defaults(func=_cmd_ros2)
+
+    sw = sub.add_parser("sweep", help="a hyperparameter search over TrainConfig fields with Ray Tune (ASHA)")
+    sw.add_argument("--config", required=True, help="the sweep YAML (base, space, trials, minutes, metric, ...)")
+    sw.add_argument("--out", default="runs/sweep", help="results, best config and policy; running again resumes")
+    sw.add_argument("--ray-address", default=None, help="a Ray cluster (default: a local instance)")
+    sw.set_defaults(func=_cmd_sweep)
 
     rc = sub.add_parser("record", help="record demonstrations from a scripted expert (.npz)")
     rc.add_argument("--map", default="map1")

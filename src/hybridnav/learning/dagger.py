@@ -61,7 +61,9 @@ def _to_policy(params: list[tuple[Any, Any]], meta: dict[str, Any]) -> NumpyPoli
     return NumpyPolicy([(np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in params], meta)
 
 
-def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+def train_dagger(
+    cfg: Any, out: str | pathlib.Path, resume: bool = False, progress: bool = True, on_eval: Any = None
+) -> dict[str, Any]:
     """Run DAgger for ``cfg`` (a :class:`~hybridnav.learning.train.TrainConfig` with ``method="dagger"``) into
     ``out``: policy.npz (last), best_policy.npz, dagger.npz (resumable state), train.json; returns the summary."""
     import jax
@@ -168,6 +170,8 @@ def train_dagger(cfg: Any, out: str | pathlib.Path, resume: bool = False, progre
             "eval": ev,
         }
         history.append(rec)
+        if on_eval is not None:
+            on_eval(int(len(data_o)), ev)
         if not best or (ev["success_rate"], ev["mean_reward"]) > (best["success_rate"], best["mean_reward"]):
             best = ev | {"iteration": it, "labelled_steps": int(len(data_o))}
             policy.save(out / "best_policy.npz")

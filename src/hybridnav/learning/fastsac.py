@@ -327,7 +327,12 @@ def bc_fit(actor: dict[str, Any], obs: np.ndarray, act: np.ndarray, iterations: 
 
 
 def train_fast_sac(
-    cfg: Any, out: str | pathlib.Path, resume: bool = False, progress: bool = True, demos: Any = None
+    cfg: Any,
+    out: str | pathlib.Path,
+    resume: bool = False,
+    progress: bool = True,
+    demos: Any = None,
+    on_eval: Any = None,
 ) -> dict[str, Any]:
     """Train ``cfg`` (method sac or sac_bc) into ``out``: policy.npz, best_policy.npz, best.json, checkpoint.npz
     (state + replay buffer, one atomic file), train.json. ``demos``: the demonstrations for sac_bc."""
@@ -505,6 +510,8 @@ def train_fast_sac(
             pol = policy_now()
             ev = evaluate_policy(pol, env_kwargs, cfg.eval_episodes, seed=50_000)
             history.append({"steps": steps_done, "eval": ev})
+            if on_eval is not None:
+                on_eval(steps_done, ev)
             keep_if_best(pol, ev)
             if writer is not None:
                 writer.add_scalar("eval/success_rate", ev["success_rate"], steps_done)

@@ -14,6 +14,7 @@ import pathlib
 import sys
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -209,21 +210,28 @@ def sbx_sac_kwargs(cfg: TrainConfig) -> dict[str, Any]:
 
 
 def train(
-    cfg: TrainConfig, out: str | pathlib.Path, resume: bool = False, progress: bool = True, overwrite: bool = False
+    cfg: TrainConfig,
+    out: str | pathlib.Path,
+    resume: bool = False,
+    progress: bool = True,
+    overwrite: bool = False,
+    on_eval: Callable[[int, dict[str, float]], None] | None = None,
 ) -> dict[str, Any]:
     """Train and write ``out``/policy.npz, best_policy.npz, the checkpoint (``checkpoint.json`` and its parts:
     :mod:`hybridnav.learning.checkpoint`) and train.json; returns the summary.
 
     ``out`` is locked for the run (a second run into it refuses at once). ``resume`` continues from the verified
     checkpoint (its history and replay buffer included) and refuses clearly when there is none or it does not
-    match its manifest; without it, a folder that holds a checkpoint is refused unless ``overwrite``."""
+    match its manifest; without it, a folder that holds a checkpoint is refused unless ``overwrite``.
+    ``on_eval(env_steps, evaluation)`` is called after each periodic deterministic evaluation (a sweep's
+    scheduler reads it)."""
     from hybridnav.io import locked_folder
     from hybridnav.learning.checkpoint import prepare_output
 
     out = pathlib.Path(out)
     with locked_folder(out, "hybridnav train"):
         prepare_output(out, resume, overwrite)
-        return _train(cfg, out, resume, progress)
+        return _train(cfg, out, resume, progress, on_eval)
 
 
 def resumed_note(ck: Any, progress: bool, what: str) -> dict[str, Any]:
@@ -243,7 +251,13 @@ def write_running(
     atomic_write_text(out / "train.json", json.dumps(summary | {"env_steps": int(steps)}, indent=1))
 
 
-def _train(cfg: TrainConfig, out: pathlib.Path, resume: bool, progress: bool) -> dict[str, Any]:
+def _train(
+    cfg: TrainConfig,
+    out: pathlib.Path,
+    resume: bool,
+    progress: bool,
+    on_eval: Callable[[int, dict[str, float]], None] | None = None,
+) -> dict[str, Any]:
     from sbx import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -261,7 +275,7 @@ def _train(cfg: TrainConfig, out: pathlib.Path, resume: bool, progress: bool) ->
     if cfg.method == "dagger":
         from hybridnav.learning.dagger import train_dagger
 
-        return train_dagger(cfg, out, resume=resume, progress=progress)
+        return train_dagger(cfg, out, resume=resume, progress=progress, on_eval=on_eval)
     env_kwargs = _env_kwargs(cfg)
     venv = SB3VecEnv(cfg.n_envs, **env_kwargs)
     venv.seed(cfg.seed)
@@ -305,7 +319,7 @@ def _train(cfg: TrainConfig, out: pathlib.Path, resume: bool, progress: bool) ->
     if cfg.trainer == "fast" and cfg.method in ("sac", "sac_bc"):
         from hybridnav.learning.fastsac import train_fast_sac
 
-        return train_fast_sac(cfg, out, resume=resume, progress=progress, demos=demos)
+        return train_fast_sac(cfg, out, resume=resume, progress=progress, demos=demos, on_eval=on_eval)
     if cfg.method == "ppo":
         from sbx import PPO
 
@@ -444,6 +458,8 @@ def _train(cfg: TrainConfig, out: pathlib.Path, resume: bool, progress: bool) ->
                 pol = policy_now()
                 ev = evaluate_policy(pol, env_kwargs, cfg.eval_episodes, seed=50_000)
                 history.append({"steps": n, "eval": ev})
+                if on_eval is not None:
+                    on_eval(n, ev)
                 keep_if_best(pol, ev, n)
                 self.logger.record("eval/success_rate", ev["success_rate"])
                 self.logger.record("eval/mean_reward", ev["mean_reward"])
