@@ -430,7 +430,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from hybridnav.learning.experiment import beams_experiment
 
     base = _train_config(args, {"steps": args.steps, "n_envs": args.n_envs})
-    res = beams_experiment(args.out, args.maps, args.beams, args.methods, args.seeds, base)
+    from hybridnav.eval.runner import DEFAULT_BACKEND
+
+    res = beams_experiment(args.out, args.maps, args.beams, args.methods, args.seeds, base, backend=DEFAULT_BACKEND[0])
     print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
     print(f"wrote {args.out}/curves.csv, summary.md, summary.json and {len(res['maps'])} maps' PNGs")
     return 0
@@ -895,6 +897,7 @@ def build_parser() -> argparse.ArgumentParser:
     eb.add_argument("--n-envs", type=positive_int, default=None)
     eb.add_argument("--config", default=None, help="YAML of TrainConfig fields shared by every run")
     eb.add_argument("--out", default="runs/experiment_beams")
+    _add_backend(eb)
     eb.set_defaults(func=_cmd_experiment)
     et = exs.add_parser(
         "target-error", help="success and reward of navigation, hybrid and sac_bc against the target position's error"

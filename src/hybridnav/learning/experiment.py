@@ -30,6 +30,57 @@ def run_name(map_name: str, beams: int, method: str, seed: int) -> str:
     return f"{map_name}_{beams}_{method}_s{seed}"
 
 
+def _train_cell(cfg: TrainConfig, run_dir: pathlib.Path, progress: bool) -> None:
+    from hybridnav.threads import single_blas_thread, single_thread_xla
+
+    single_blas_thread()
+    single_thread_xla()
+    train(cfg, run_dir, resume=has_checkpoint(run_dir), progress=progress)
+
+
+def _train_all(todo: list[tuple[TrainConfig, pathlib.Path]], backend: Any, progress: bool, t0: float) -> None:
+    """The unfinished trainings: one after the other here, or as Ray tasks."""
+    if not todo:
+        return
+    if backend is None or backend.name != "ray":
+        for cfg, run_dir in todo:
+            train(cfg, run_dir, resume=has_checkpoint(run_dir), progress=progress)
+        return
+    from hybridnav.config import WorkerDiedError
+    from hybridnav.errors import HybridnavError
+    from hybridnav.eval.runner import import_ray, ray_init
+
+    ray = import_ray()
+    from ray.exceptions import RayError, RayTaskError
+
+    started = ray_init(backend.address)
+    try:
+        cpus = min(2.0, float(ray.cluster_resources().get("CPU", 1)))
+        task = ray.remote(num_cpus=cpus)(_train_cell)
+        pending = {task.remote(cfg, run_dir.resolve(), False): run_dir.name for cfg, run_dir in todo}
+        done = 0
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            name = pending.pop(ready[0])
+            try:
+                ray.get(ready[0])
+            except RayTaskError as e:
+                if isinstance(e.cause, HybridnavError):
+                    raise e.cause from None
+                raise WorkerDiedError(f"training {name} failed on Ray: {type(e.cause).__name__}: {e.cause}") from None
+            except RayError as e:
+                raise WorkerDiedError(f"training {name} died on Ray ({type(e).__name__})") from None
+            done += 1
+            if progress:
+                el = time.perf_counter() - t0
+                eta = el / done * len(pending)
+                print(f"[ray] {name} done: {done}/{done + len(pending)}, {el / 60:.1f} min, ETA {eta / 60:.1f} min",
+                      file=sys.stderr)  # fmt: skip
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def beams_experiment(
     out: str | pathlib.Path,
     maps: Sequence[str] = ("map1", "map2", "map3"),
@@ -38,8 +89,11 @@ def beams_experiment(
     seeds: Sequence[int] = (0, 1, 2),
     base: TrainConfig | None = None,
     progress: bool = True,
+    backend: Any = None,
 ) -> dict[str, Any]:
-    """Train every combination (skipping finished ones) and write the curves, plots and summary."""
+    """Train every combination (skipping finished ones) and write the curves, plots and summary. ``backend``: a
+    :class:`~hybridnav.eval.runner.Backend`; with Ray the trainings run as Ray tasks of 2 CPUs each (the
+    simulator's core and the update's), in parallel across the cluster (``out`` on a file system they share)."""
     out = pathlib.Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     base = base or TrainConfig()
@@ -47,6 +101,7 @@ def beams_experiment(
     finals: list[dict[str, Any]] = []
     combos = [(m, b, meth, s) for m in maps for b in beams for meth in methods for s in seeds]
     t0 = time.perf_counter()
+    todo: list[tuple[TrainConfig, pathlib.Path]] = []
     for k, (m, b, meth, s) in enumerate(combos):
         run_dir = out / "runs" / run_name(m, b, meth, s)
         summary_path = run_dir / "train.json"
@@ -67,8 +122,10 @@ def beams_experiment(
                 file=sys.stderr,
             )
         if not done:
-            train(cfg, run_dir, resume=has_checkpoint(run_dir), progress=progress)
-        summary = json.loads(summary_path.read_text())
+            todo.append((cfg, run_dir))
+    _train_all(todo, backend, progress, t0)
+    for m, b, meth, s in combos:
+        summary = json.loads((out / "runs" / run_name(m, b, meth, s) / "train.json").read_text())
         for h in summary["history"]:
             if h.get("mean_reward") is not None:
                 rows.append(
