@@ -153,3 +153,29 @@ def test_the_beams_experiment_trains_its_cells_as_ray_tasks(ray_instance: None, 
     res = beams_experiment(tmp_path, backend=RAY, **kw)  # type: ignore[arg-type]
     assert sorted(r["seed"] for r in res["runs"]) == [0, 1] and all(r["env_steps"] == 1_600 for r in res["runs"])
     assert (tmp_path / "map1_beams.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_an_interrupted_sweep_resumes_its_unfinished_trials(tmp_path: pathlib.Path) -> None:
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "sweep.yaml"
+    cfg.write_text(SWEEP.replace("trials: 3", "trials: 4"))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "hybridnav.cli", "sweep", "--config", str(cfg), "--out", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 180
+    while not (out / "results.json").exists():  # the first trial has finished
+        assert time.monotonic() < deadline and p.poll() is None
+        time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    text = p.communicate(timeout=120)[0]
+    first = json.loads((out / "results.json").read_text())
+    assert not first["complete"] and "run the same command again" in text, text[-2000:]
+    assert main(["sweep", "--config", str(cfg), "--out", str(out)]) == 0
+    done = json.loads((out / "results.json").read_text())
+    assert done["complete"] and done["resumed"] and len(done["trials"]) == 4
+    assert all(t["success_rate"] is not None for t in done["trials"])

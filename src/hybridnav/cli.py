@@ -615,6 +615,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.config)
     summary = run_sweep(sweep, args.out, address=args.ray_address)
     best = summary["best"]
+    if not summary["complete"]:
+        left = sum(1 for t in summary["trials"] if t[summary["metric"]] is None or t["error"])
+        print(f"sweep: interrupted with {left} trial(s) unfinished; run the same command again to resume them")
     print(
         f"sweep: {len(summary['trials'])} trials; best {summary['metric']} {best[summary['metric']]:.3f} with "
         f"{best['config']}; wrote {args.out}/best_config.yaml, best_policy.npz, results.md, results.json, results.png"

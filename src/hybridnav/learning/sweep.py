@@ -325,7 +325,9 @@ def _summarize(sweep: SweepConfig, grid: Any, out: pathlib.Path, resumed: bool) 
     if src.exists():
         with atomic_path(out / "best_policy.npz") as tmp:
             shutil.copyfile(src, tmp)
-    summary = {"complete": True, "resumed": resumed, "metric": sweep.metric, "best": best, "trials": rows,
+    # interrupted (Ctrl-C, the budget): trials that never reported; running the same command again resumes them
+    complete = all(x[sweep.metric] is not None and x["error"] is None for x in rows)
+    summary = {"complete": complete, "resumed": resumed, "metric": sweep.metric, "best": best, "trials": rows,
                "sweep": dataclasses.asdict(sweep)}  # fmt: skip
     atomic_write_text(out / "results.json", json.dumps(summary, indent=1, default=str))
     keys = sorted(sweep.space)
