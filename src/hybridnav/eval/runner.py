@@ -245,6 +245,10 @@ class Backend:
             raise ConfigError(f"backend must be local or ray, got {self.name!r}")
 
 
+#: what one episode worker declares to Ray (bytes): an env, a navigator and their compiled kernels (about 200 MB
+#: resident here) with room for a detector
+EPISODE_WORKER_MEMORY = 768 * 2**20
+
 #: the backend ``evaluate`` uses when it is given none (the command line's ``--backend``)
 DEFAULT_BACKEND: list[Backend] = [Backend()]
 
@@ -295,7 +299,7 @@ def run_ray(
     try:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         n = max(1, min(len(jobs), workers or cpus, cpus))
-        actor_cls = ray.remote(num_cpus=1)(_RayEpisodes)
+        actor_cls = ray.remote(num_cpus=1, memory=EPISODE_WORKER_MEMORY)(_RayEpisodes)
         actors = [actor_cls.remote(*initargs) for _ in range(n)]
         pool = ActorPool(actors)
         for rec in pool.map_unordered(lambda a, job: a.run.remote(job), jobs):

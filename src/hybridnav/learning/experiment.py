@@ -30,6 +30,10 @@ def run_name(map_name: str, beams: int, method: str, seed: int) -> str:
     return f"{map_name}_{beams}_{method}_s{seed}"
 
 
+#: what one training declares to Ray (bytes): the replay buffer (up to 250 MB at 100 beams), JAX and the envs
+TRAINING_MEMORY = 3 * 2**30
+
+
 def _train_cell(cfg: TrainConfig, run_dir: pathlib.Path, progress: bool) -> None:
     from hybridnav.threads import single_blas_thread, single_thread_xla
 
@@ -56,7 +60,7 @@ def _train_all(todo: list[tuple[TrainConfig, pathlib.Path]], backend: Any, progr
     started = ray_init(backend.address)
     try:
         cpus = min(2.0, float(ray.cluster_resources().get("CPU", 1)))
-        task = ray.remote(num_cpus=cpus)(_train_cell)
+        task = ray.remote(num_cpus=cpus, memory=TRAINING_MEMORY)(_train_cell)
         pending = {task.remote(cfg, run_dir.resolve(), False): run_dir.name for cfg, run_dir in todo}
         done = 0
         while pending:
