@@ -16,7 +16,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav"
 LAYERS = [
     {"errors"},
     {"types", "config", "io", "threads"},
-    {"conditions"},
+    {"conditions", "distributed"},
     {"robot", "world"},
     {"sim"},
     {"planning", "policy"},

@@ -18,7 +18,7 @@ RAY = Backend("ray")
 @pytest.fixture(scope="module")
 def ray_instance() -> Iterator[None]:
     """One local Ray instance (2 CPUs, no dashboard) for the module."""
-    from hybridnav.eval.runner import import_ray, ray_init
+    from hybridnav.distributed import import_ray, ray_init
 
     started = ray_init(None, 2)
     yield
@@ -62,7 +62,7 @@ def test_without_ray_the_backend_says_how_to_install_it(monkeypatch: pytest.Monk
     import sys
 
     from hybridnav.config import ConfigError
-    from hybridnav.eval.runner import import_ray
+    from hybridnav.distributed import import_ray
 
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(ConfigError, match=r"pip install 'hybridnav\[ray\]'"):

@@ -69,7 +69,8 @@ def _add_backend(p: argparse.ArgumentParser) -> None:
 
 def _with_backend(args: argparse.Namespace, run: Callable[[], int]) -> int:
     """Run a command with its ``--backend``: Ray is started (or joined) once for the whole command."""
-    from hybridnav.eval.runner import Backend, import_ray, ray_init, set_default_backend
+    from hybridnav.distributed import import_ray, ray_init
+    from hybridnav.eval.runner import Backend, set_default_backend
 
     backend = Backend(getattr(args, "backend", "local") or "local", getattr(args, "ray_address", None))
     if backend.name != "ray":

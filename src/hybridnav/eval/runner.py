@@ -23,6 +23,7 @@ import numpy as np
 from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step, start_episode
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import ConfigError, WorkerDiedError, to_dict
+from hybridnav.distributed import import_ray, ray_init
 from hybridnav.envs.nav import NavEnv
 from hybridnav.errors import HybridnavError
 from hybridnav.eval.stats import summarize
@@ -255,29 +256,6 @@ DEFAULT_BACKEND: list[Backend] = [Backend()]
 
 def set_default_backend(backend: Backend) -> None:
     DEFAULT_BACKEND[0] = backend
-
-
-def import_ray() -> Any:
-    """``ray``, or a :class:`ConfigError` saying how to install it."""
-    try:
-        import ray
-    except ImportError as e:
-        raise ConfigError(f"--backend ray needs Ray: pip install 'hybridnav[ray]' ({e})") from e
-    return ray
-
-
-def ray_init(address: str | None, num_cpus: int | None = None) -> bool:
-    """Connect to Ray (``address``) or start a local instance (dashboard off: nothing listens beyond this
-    machine); returns whether this call started it (and so should shut it down)."""
-    ray = import_ray()
-    if ray.is_initialized():
-        return False
-    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
-    if address:
-        ray.init(address=address, **kw)
-    else:
-        ray.init(num_cpus=num_cpus, **kw)
-    return True
 
 
 def run_ray(

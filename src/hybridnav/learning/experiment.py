@@ -51,8 +51,8 @@ def _train_all(todo: list[tuple[TrainConfig, pathlib.Path]], backend: Any, progr
             train(cfg, run_dir, resume=has_checkpoint(run_dir), progress=progress)
         return
     from hybridnav.config import WorkerDiedError
+    from hybridnav.distributed import import_ray, ray_init
     from hybridnav.errors import HybridnavError
-    from hybridnav.eval.runner import import_ray, ray_init
 
     ray = import_ray()
     from ray.exceptions import RayError, RayTaskError

@@ -168,7 +168,7 @@ def run_sweep(
     """Run (or resume) ``sweep`` into ``out``; returns the summary written to ``out/results.json``."""
     import functools
 
-    from hybridnav.eval.runner import import_ray, ray_init
+    from hybridnav.distributed import import_ray, ray_init
 
     ray = import_ray()
     from ray import tune

@@ -1,0 +1,31 @@
+"""Ray, when it is asked for: imported with a clear error when it is missing, started (or joined) without a
+dashboard, so that nothing listens beyond this machine."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hybridnav.config import ConfigError
+
+
+def import_ray() -> Any:
+    """``ray``, or a :class:`ConfigError` saying how to install it."""
+    try:
+        import ray
+    except ImportError as e:
+        raise ConfigError(f"--backend ray needs Ray: pip install 'hybridnav[ray]' ({e})") from e
+    return ray
+
+
+def ray_init(address: str | None, num_cpus: int | None = None) -> bool:
+    """Connect to Ray (``address``) or start a local instance (dashboard off: nothing listens beyond this
+    machine); returns whether this call started it (and so should shut it down)."""
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if address:
+        ray.init(address=address, **kw)
+    else:
+        ray.init(num_cpus=num_cpus, **kw)
+    return True
