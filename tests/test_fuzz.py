@@ -446,3 +446,22 @@ def _ros2_bag() -> pathlib.Path:
                 w.write(cmd, (1 + i) * 10**9, M.Twist().serialize())
         _BAG2.append(path)
     return _BAG2[0]
+
+
+@given(data=st.data())
+def test_sweep_config_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
+    from hybridnav.learning.sweep import load_sweep
+
+    CASES["sweep config"] += 1
+    good = {
+        "base": {"map": "map1", "method": "sac", "steps": 2000},
+        "space": {"learning_rate": {"loguniform": [1e-4, 1e-3]}, "batch_size": {"choice": [64, 128]}},
+        "trials": 3,
+        "minutes": 5.0,
+    }
+    tree = _mutate(good, data)
+    path = tmp_path_factory.mktemp("sweep") / "s.yaml"
+    path.write_text(yaml.safe_dump(tree) if data.draw(st.booleans()) else data.draw(st.text(max_size=200)))
+    got = _expect_ours(load_sweep, path)
+    if got is not None:
+        assert got.trials >= 1 and got.minutes > 0 and got.space
