@@ -529,46 +529,41 @@ def _cmd_detect(args: argparse.Namespace) -> int:
 
 
 def _cmd_ros(args: argparse.Namespace) -> int:
-    from hybridnav.ros import RosUnavailableError
-
+    """The ROS 1 commands (a missing ROS is a RosUnavailableError: main's one-line error)."""
     ros_argv = ["hybridnav", *args.ros_args]
-    try:
-        if args.ros == "navigate":
-            from hybridnav.ros.node import run_node
+    if args.ros == "navigate":
+        from hybridnav.ros.node import run_node
 
-            return run_node(ros_argv)
-        if args.ros == "sim":
-            from hybridnav.ros.sim_bridge import run_sim
-            from hybridnav.world.registry import load_map
+        return run_node(ros_argv)
+    if args.ros == "sim":
+        from hybridnav.ros.sim_bridge import run_sim
+        from hybridnav.world.registry import load_map
 
-            view = _foxglove_view(args, load_map(args.map))
-            try:
-                return run_sim(
-                    args.map, seed=args.seed, speed=args.speed, sim_clock=not args.wall_clock, argv=ros_argv, view=view
-                )
-            finally:
-                if view is not None:
-                    view.close()
-        from hybridnav.ros.record import DEFAULT_TOPICS, metrics, record
+        view = _foxglove_view(args, load_map(args.map))
+        try:
+            return run_sim(
+                args.map, seed=args.seed, speed=args.speed, sim_clock=not args.wall_clock, argv=ros_argv, view=view
+            )
+        finally:
+            if view is not None:
+                view.close()
+    from hybridnav.ros.record import DEFAULT_TOPICS, metrics, record
 
-        if args.ros == "record":
-            n = record(args.out, args.topics or DEFAULT_TOPICS, args.duration)
-            print(f"wrote {n} messages to {args.out}")
-            return 0
-        if args.ros == "convert":
-            from hybridnav.ros.record import convert_bag
-
-            convert_bag(args.src, args.dst, args.storage)
-            print(f"wrote {args.dst}")
-            return 0
-        m = metrics(args.bag, args.reach)
-        print(json.dumps(m, indent=1))
-        if args.json:
-            atomic_write_text(args.json, json.dumps(m, indent=1))
+    if args.ros == "record":
+        n = record(args.out, args.topics or DEFAULT_TOPICS, args.duration)
+        print(f"wrote {n} messages to {args.out}")
         return 0
-    except RosUnavailableError as e:
-        print(f"hybridnav ros: error: {e}", file=sys.stderr)
-        return 2
+    if args.ros == "convert":
+        from hybridnav.ros.record import convert_bag
+
+        convert_bag(args.src, args.dst, args.storage)
+        print(f"wrote {args.dst}")
+        return 0
+    m = metrics(args.bag, args.reach)
+    print(json.dumps(m, indent=1))
+    if args.json:
+        atomic_write_text(args.json, json.dumps(m, indent=1))
+    return 0
 
 
 def _cmd_ros2(args: argparse.Namespace) -> int:

@@ -80,7 +80,7 @@ def save_checkpoint(
     part to the path it is given); ``state`` (JSON: history, best evaluation, ...) goes into the manifest. Returns
     the checkpoint; the previous generation's files are removed once the manifest names the new ones."""
     folder = pathlib.Path(folder)
-    old = _read_manifest(folder) if (folder / MANIFEST).exists() else None
+    old = _read_manifest(folder)
     gen = int(old["generation"]) + 1 if old else 1
     entries: dict[str, dict[str, Any]] = {}
     paths: dict[str, pathlib.Path] = {}

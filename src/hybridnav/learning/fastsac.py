@@ -16,7 +16,6 @@ TD3+BC term ``lam * mean|Q| * MSE(tanh(mean(s_d)), a_d)`` in the actor loss.
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import sys
 import time
@@ -25,6 +24,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from hybridnav.io import atomic_write_text
 from hybridnav.policy import NumpyPolicy
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -427,9 +427,7 @@ def train_fast_sac(
             return
         best = ev | {"steps": steps_done}
         pol.save(out / "best_policy.npz")
-        tmp = out / "best.json.tmp"
-        tmp.write_text(json.dumps(best))
-        os.replace(tmp, out / "best.json")
+        atomic_write_text(out / "best.json", json.dumps(best))
 
     writer: Any = None
     if cfg.tensorboard:

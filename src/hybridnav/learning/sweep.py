@@ -218,7 +218,7 @@ def run_sweep(
                     storage_path=str(out),
                     name="tune",
                     verbose=0,
-                    callbacks=[_Progress(sweep, t0, out)] if progress else [_Progress(sweep, t0, out, quiet=True)],
+                    callbacks=[_progress(sweep, t0, out, quiet=not progress)],
                 ),
             )
         grid = tuner.fit()
@@ -229,48 +229,44 @@ def run_sweep(
     return summary
 
 
-class _Progress:
-    """Tune callback: a line per result (trials running / done, best so far, elapsed, ETA), and the results
-    written as trials finish."""
+def _progress(sweep: SweepConfig, t0: float, out: pathlib.Path, quiet: bool) -> Any:
+    """A Tune callback: a line per result (trials running / done, best so far, elapsed, ETA), and the results
+    written as trials finish. (Built here: ray.tune is imported only when a sweep runs.)"""
+    from ray.tune import Callback
 
-    def __new__(cls, *args: Any, **kwargs: Any) -> Any:
-        from ray.tune import Callback
+    class Progress(Callback):  # type: ignore[misc]
+        def __init__(self, sweep: SweepConfig, t0: float, out: pathlib.Path, quiet: bool = False) -> None:
+            self.sweep, self.t0, self.out, self.quiet = sweep, t0, out, quiet
+            self.best: tuple[float, str] | None = None
 
-        class Impl(Callback):  # type: ignore[misc]
-            def __init__(self, sweep: SweepConfig, t0: float, out: pathlib.Path, quiet: bool = False) -> None:
-                self.sweep, self.t0, self.out, self.quiet = sweep, t0, out, quiet
-                self.best: tuple[float, str] | None = None
-                self.done: set[str] = set()
+        def on_trial_result(self, iteration: int, trials: list, trial: Any, result: dict, **info: Any) -> None:
+            score = float(result.get(self.sweep.metric, math.nan))
+            if math.isfinite(score) and (self.best is None or score > self.best[0]):
+                self.best = (score, trial.trial_id)
+            self._line(trials)
 
-            def on_trial_result(self, iteration: int, trials: list, trial: Any, result: dict, **info: Any) -> None:
-                score = float(result.get(self.sweep.metric, math.nan))
-                if math.isfinite(score) and (self.best is None or score > self.best[0]):
-                    self.best = (score, trial.trial_id)
-                self._line(trials)
+        def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+            self._line(trials)
+            _write_partial(trials, self.out)
 
-            def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
-                self.done.add(trial.trial_id)
-                self._line(trials)
-                _write_partial(self.sweep, trials, self.out)
+        def _line(self, trials: list) -> None:
+            if self.quiet:
+                return
+            running = sum(1 for t in trials if t.status == "RUNNING")
+            finished = sum(1 for t in trials if t.status in ("TERMINATED", "ERROR"))
+            el = time.monotonic() - self.t0
+            rate = el / finished if finished else math.nan
+            left = max(0, self.sweep.trials - finished)
+            eta = min(60 * self.sweep.minutes - el, rate * left / max(running, 1)) if finished else math.nan
+            best = f"{self.best[0]:.3f} ({self.best[1]})" if self.best else "-"
+            print(
+                f"sweep: {running} running, {finished}/{self.sweep.trials} done, best {self.sweep.metric} "
+                f"{best}, {el / 60:.1f} min, ETA {eta / 60:.1f} min",
+                file=sys.stderr,
+                flush=True,
+            )
 
-            def _line(self, trials: list) -> None:
-                if self.quiet:
-                    return
-                running = sum(1 for t in trials if t.status == "RUNNING")
-                finished = sum(1 for t in trials if t.status in ("TERMINATED", "ERROR"))
-                el = time.monotonic() - self.t0
-                rate = el / finished if finished else math.nan
-                left = max(0, self.sweep.trials - finished)
-                eta = min(60 * self.sweep.minutes - el, rate * left / max(running, 1)) if finished else math.nan
-                best = f"{self.best[0]:.3f} ({self.best[1]})" if self.best else "-"
-                print(
-                    f"sweep: {running} running, {finished}/{self.sweep.trials} done, best {self.sweep.metric} "
-                    f"{best}, {el / 60:.1f} min, ETA {eta / 60:.1f} min",
-                    file=sys.stderr,
-                    flush=True,
-                )
-
-        return Impl(*args, **kwargs)
+    return Progress(sweep, t0, out, quiet)
 
 
 def _trial_rows(trials: list) -> list[dict[str, Any]]:
@@ -292,7 +288,7 @@ def _trial_rows(trials: list) -> list[dict[str, Any]]:
     return rows
 
 
-def _write_partial(sweep: SweepConfig, trials: list, out: pathlib.Path) -> None:
+def _write_partial(trials: list, out: pathlib.Path) -> None:
     atomic_write_text(out / "results.json", json.dumps({"complete": False, "trials": _trial_rows(trials)}, indent=1))
 
 

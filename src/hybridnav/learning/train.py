@@ -9,7 +9,6 @@ last 100 episodes, ETA); deterministic evaluation of the numpy policy every ``ev
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import sys
 import time
@@ -20,6 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from hybridnav.io import atomic_write_text
 from hybridnav.policy import NumpyPolicy, from_sbx_params, from_sbx_ppo_params
 
 
@@ -245,8 +245,6 @@ def write_running(
     out: pathlib.Path, cfg: TrainConfig, meta: dict[str, Any], history: list[Any], best: Any, steps: int
 ) -> None:
     """``train.json`` while the run goes on (status ``running``): a killed run keeps its history readable."""
-    from hybridnav.io import atomic_write_text
-
     summary = {"status": "running", "config": asdict(cfg), "meta": meta, "best_eval": dict(best), "history": history}
     atomic_write_text(out / "train.json", json.dumps(summary | {"env_steps": int(steps)}, indent=1))
 
@@ -396,9 +394,7 @@ def _train(
         best.clear()
         best.update(ev | {"steps": steps})
         pol.save(out / "best_policy.npz")
-        tmp = best_path.with_name("best.json.tmp")
-        tmp.write_text(json.dumps(best))
-        os.replace(tmp, best_path)
+        atomic_write_text(best_path, json.dumps(best))
 
     def policy_now() -> NumpyPolicy:
         convert = from_sbx_ppo_params if cfg.method == "ppo" else from_sbx_params
@@ -517,8 +513,6 @@ def finish(
 ) -> dict[str, Any]:
     """Write the last policy (``policy.npz``) and the run's summary (``train.json``, atomically); return it.
     ``learn_s``: the learning loop alone (periodic evaluations and checkpoints included, set-up and BC not)."""
-    from hybridnav.io import atomic_write_text
-
     policy.save(out / "policy.npz")
     summary = {
         "status": "finished",

@@ -13,6 +13,7 @@ import json
 import logging
 import signal
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -51,7 +52,6 @@ def run_sim2(
     map_pub = node.publisher("/map", M.OccupancyGrid, LATCHED)
     goal_pubs = [node.publisher(t, M.PoseStamped, LATCHED) for t in ("/move_base_simple/goal", "/goal_pose")]
     node.subscribe("/cmd_vel", M.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
-    import time
 
     def stamp() -> M.Time:
         return M.stamp(session.t if not wall_clock else time.time())

@@ -16,7 +16,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
-import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -104,7 +104,6 @@ class Ros2Node:
         self.participant = DomainParticipant(domain_id(), qos=Qos(Policy.Userdata(b"enclave=/;")))
         self._topics: dict[str, Topic] = {}
         self._keep: list[Any] = []
-        self._lock = threading.Lock()
         self._warned: dict[str, float] = {}
 
     def _topic(self, name: str, cls: type) -> Topic:
@@ -124,7 +123,6 @@ class Ros2Node:
 
     def subscribe(self, name: str, cls: type, callback: Callable[[Any], None], profile: str = DEFAULT) -> None:
         """Call ``callback(message)`` for each ``cls`` message on ``name``."""
-        import time
 
         def on_data(reader: DataReader) -> None:
             for sample in reader.take(N=100):
