@@ -15,7 +15,7 @@ import re
 import sys
 
 from hybridnav.config import from_mapping
-from hybridnav.learning.train import TrainConfig, train_command
+from hybridnav.learning.config import TrainConfig, train_command
 from hybridnav.policy import NumpyPolicy
 
 DEST = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav" / "policy" / "pretrained"

@@ -52,8 +52,29 @@ def import_graph() -> dict[str, dict[str, list[str]]]:
     return graph
 
 
-def test_the_package_import_graph_has_no_cycles() -> None:
-    graph = import_graph()
+def module_graph() -> dict[str, dict[str, list[str]]]:
+    """Module -> modules of the same subpackage it imports (anywhere, inside functions too) -> where."""
+    graph: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for f in SRC.rglob("*.py"):
+        rel = f.relative_to(SRC)
+        if len(rel.parts) < 2:
+            continue
+        mod = ".".join(("hybridnav", *rel.with_suffix("").parts)).removesuffix(".__init__")
+        package = "hybridnav." + rel.parts[0]
+        for node in ast.walk(ast.parse(f.read_text())):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            for name in names:
+                target = name if (SRC.parent / (name.replace(".", "/") + ".py")).exists() else None
+                if target and target.startswith(package + ".") and target != mod:
+                    graph[mod][target].append(f"{rel}:{node.lineno}")
+    return graph
+
+
+def _find_cycle(graph: dict[str, dict[str, list[str]]]) -> None:
     state: dict[str, int] = {}
     stack: list[str] = []
 
@@ -73,6 +94,16 @@ def test_the_package_import_graph_has_no_cycles() -> None:
     for n in sorted(graph):
         if n not in state:
             visit(n)
+
+
+def test_the_package_import_graph_has_no_cycles() -> None:
+    _find_cycle(import_graph())
+
+
+def test_no_import_circle_between_the_modules_of_a_package() -> None:
+    graph = module_graph()
+    assert graph["hybridnav.learning.train"], "the module graph sees imports inside functions"
+    _find_cycle(graph)
 
 
 def test_every_import_goes_down_the_layers() -> None:

@@ -74,7 +74,7 @@ def test_bc_from_the_observation_only_expert_drives_to_targets() -> None:
     from hybridnav.envs.sb3 import SB3VecEnv
     from hybridnav.learning.bc import behavior_clone
     from hybridnav.learning.demos import record_seeker
-    from hybridnav.learning.train import evaluate_policy
+    from hybridnav.learning.evaluation import evaluate_policy
 
     demos = record_seeker(NavEnv(map="map1"), 12, seed=1000)
     assert demos.meta["successful"] >= 10

@@ -72,7 +72,7 @@ def test_the_memory_env_passes_check_env_and_the_vector_env_reproduces_single_en
 
 
 def _episodes(policy: object, env_kwargs: dict[str, object], n: int, seed: int) -> dict[str, float]:
-    from hybridnav.learning.train import evaluate_vector
+    from hybridnav.learning.evaluation import evaluate_vector
 
     return evaluate_vector(policy, env_kwargs, n, seed)
 
@@ -89,7 +89,8 @@ def test_the_memory_expert_masters_the_obstacle_maps() -> None:
 
 def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path: pathlib.Path) -> None:
     from hybridnav.eval.runner import evaluate
-    from hybridnav.learning.train import TrainConfig, train
+    from hybridnav.learning.config import TrainConfig
+    from hybridnav.learning.train import train
     from hybridnav.policy import NumpyPolicy
 
     cfg = TrainConfig(
@@ -104,12 +105,15 @@ def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path
     )
     out = tmp_path / "run"
     s1 = train(cfg, out, progress=False)
-    assert len(s1["history"]) == 2
-    first = s1["history"][0]["eval"]["success_rate"]
+    # one progress record and one evaluation per iteration
+    assert [h["iteration"] for h in s1["history"] if "iteration" in h] == [0, 1]
+    assert [h["steps"] for h in s1["history"] if "eval" in h] == [4_000, 8_000]
+    first = next(h for h in s1["history"] if "eval" in h)["eval"]["success_rate"]
     cfg3 = TrainConfig(**{**cfg.__dict__, "dagger_iterations": 3})
     s2 = train(cfg3, out, resume=True, progress=False)
-    assert [h["iteration"] for h in s2["history"]] == [0, 1, 2]  # resumed at iteration 2
-    assert s2["history"][2]["labelled_steps"] == 3 * 4_000
+    logs = [h for h in s2["history"] if "iteration" in h]
+    assert [h["iteration"] for h in logs] == [0, 1, 2]  # resumed at iteration 2
+    assert logs[2]["labelled_steps"] == 3 * 4_000 and s2["env_steps"] == 3 * 4_000
     best = s2["best_eval"]["success_rate"]
     assert best >= 0.6 and best >= first, s2["history"]
     pol = NumpyPolicy.load(out / "best_policy.npz")

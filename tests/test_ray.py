@@ -142,8 +142,8 @@ def test_unknown_sweep_fields_name_the_close_matches(tmp_path: pathlib.Path) -> 
 
 
 def test_the_beams_experiment_trains_its_cells_as_ray_tasks(ray_instance: None, tmp_path: pathlib.Path) -> None:
+    from hybridnav.learning.config import TrainConfig
     from hybridnav.learning.experiment import beams_experiment
-    from hybridnav.learning.train import TrainConfig
 
     base = TrainConfig(
         steps=1_600, n_envs=4, learning_starts=400, log_every=400, eval_every=10**9, eval_episodes=2,

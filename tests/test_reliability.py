@@ -181,7 +181,7 @@ def test_ros_navigate_without_a_master_says_so_and_lists_its_parameters() -> Non
 def test_resume_messages_are_json_serializable_and_name_the_checkpoint(tmp_path: pathlib.Path) -> None:
     """``meta.resumed_from`` goes into train.json: plain JSON, naming the manifest."""
     from hybridnav.learning.checkpoint import load_checkpoint, save_checkpoint
-    from hybridnav.learning.train import resumed_note
+    from hybridnav.learning.loop import resumed_note
 
     save_checkpoint(tmp_path, "t", 5, {"x": (".bin", lambda p: p.write_bytes(b"abc"))}, {"history": [1]})
     ck = load_checkpoint(tmp_path, "t")

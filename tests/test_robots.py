@@ -143,11 +143,11 @@ def test_the_ros_core_builds_the_profile_and_places_its_scans() -> None:
 
 def _expert_success(robot: str | None, body_aware: bool, episodes: int = 60) -> float:
     from hybridnav.envs.nav import NavVectorEnv
+    from hybridnav.learning.config import TrainConfig, env_kwargs
     from hybridnav.learning.dagger import memory_env_kwargs
     from hybridnav.learning.demos import MemorySeeker
-    from hybridnav.learning.train import TrainConfig, _env_kwargs
 
-    env = NavVectorEnv(episodes, **memory_env_kwargs(_env_kwargs(TrainConfig(map="map2", robot=robot))))
+    env = NavVectorEnv(episodes, **memory_env_kwargs(env_kwargs(TrainConfig(map="map2", robot=robot))))
     obs, _ = env.reset(seed=0)
     expert = MemorySeeker(env.config, env.sim.angles)
     if not body_aware:

@@ -15,7 +15,9 @@ from hybridnav.policy import NumpyPolicy, PolicyError, shipped_policy_path
 
 @pytest.mark.parametrize("trainer", ["fast", "sbx"])
 def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path, trainer: str) -> None:
-    from hybridnav.learning.train import TrainConfig, evaluate_policy, train
+    from hybridnav.learning.config import TrainConfig
+    from hybridnav.learning.evaluation import evaluate_policy
+    from hybridnav.learning.train import train
 
     cfg = TrainConfig(
         map="map1",
@@ -131,7 +133,7 @@ def test_teleop_records_an_operator_who_drives_to_the_target(tmp_path: pathlib.P
 
 def test_policy_navigator_equals_the_policy_in_the_env_and_reads_real_scans() -> None:
     from hybridnav.eval.runner import evaluate
-    from hybridnav.learning.train import evaluate_policy
+    from hybridnav.learning.evaluation import evaluate_policy
     from hybridnav.navigation.policy import PolicyNavigator
     from hybridnav.types import LaserScan, NavObservation, Pose2D
 
@@ -163,8 +165,8 @@ def _shipped(name: str) -> pathlib.Path:
 def test_beams_experiment_writes_curves_plots_and_resumes(tmp_path: pathlib.Path) -> None:
     import csv
 
+    from hybridnav.learning.config import TrainConfig
     from hybridnav.learning.experiment import beams_experiment
-    from hybridnav.learning.train import TrainConfig
 
     base = TrainConfig(
         steps=1_600,
@@ -198,7 +200,7 @@ def test_beams_experiment_writes_curves_plots_and_resumes(tmp_path: pathlib.Path
 def test_the_vectorized_evaluation_equals_single_env_episodes() -> None:
     """``evaluate_policy`` steps all episodes in one vector env; the reference drives them one by one."""
     from hybridnav.envs.nav import NavEnv
-    from hybridnav.learning.train import evaluate_policy
+    from hybridnav.learning.evaluation import evaluate_policy
     from hybridnav.policy import load_policy
 
     pol = load_policy("map2", "sac_bc")
@@ -245,9 +247,9 @@ def test_the_fast_sac_bc_term_pulls_the_actor_towards_the_demonstrations() -> No
     import jax
     import jax.numpy as jnp
 
+    from hybridnav.learning.config import TrainConfig
     from hybridnav.learning.demos import record_seeker
     from hybridnav.learning.fastsac import ReplayBuffer, actor_forward, init_params, make_update
-    from hybridnav.learning.train import TrainConfig
 
     demos = record_seeker(NavEnv(map="map1"), 3, seed=1000)
     cfg = TrainConfig(method="sac_bc", bc_weight=1000.0, bc_decay_updates=10**9, batch_size=64)

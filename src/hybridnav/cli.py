@@ -407,7 +407,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _train_config(args: argparse.Namespace, cli: dict[str, Any]) -> Any:
     """A TrainConfig from ``--config`` YAML, then the flags given (unknown YAML keys name the close matches)."""
     from hybridnav.config import ConfigError, from_mapping, read_yaml
-    from hybridnav.learning.train import TrainConfig
+    from hybridnav.learning.config import TrainConfig
 
     extra: dict[str, Any] = {}
     if args.config:

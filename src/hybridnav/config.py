@@ -12,16 +12,20 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import pathlib
 import types
 import typing
 from collections.abc import Mapping
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 from hybridnav.errors import HybridnavError
 
 T = TypeVar("T")
+
+#: the magnitude no integer setting may exceed (what numpy's int64 holds)
+INT_LIMIT = 2**63 - 1
 
 
 class ConfigError(HybridnavError, ValueError):
@@ -56,8 +60,52 @@ def unknown_name_message(kind: str, name: str, valid: typing.Iterable[str]) -> s
     return msg + f" valid: {', '.join(valid)}"
 
 
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """The interval a numeric setting must lie in, declared with its type: ``Annotated[int, Range(1, 4096)]``.
+    A bound of None is open-ended; ``lo_open`` / ``hi_open`` exclude the bound itself."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def describe(self) -> str:
+        """The interval in words: "in [1, 4096]", "> 0", ">= 0"."""
+        lo, hi = self.lo, self.hi
+        if lo is not None and hi is not None:
+            return f"in {'(' if self.lo_open else '['}{lo:g}, {hi:g}{')' if self.hi_open else ']'}"
+        if lo is not None:
+            return f"{'>' if self.lo_open else '>='} {lo:g}"
+        return f"{'<' if self.hi_open else '<='} {hi:g}" if hi is not None else "any number"
+
+    def contains(self, v: float) -> bool:
+        if self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)):
+            return False
+        return not (self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)))
+
+    def check(self, v: Any, where: str) -> None:
+        """:class:`ConfigError` naming ``where`` unless ``v`` (a number, or numbers) lies in the interval."""
+        for x in v if isinstance(v, tuple) else (v,):
+            if isinstance(x, int | float) and not isinstance(x, bool) and not self.contains(x):
+                raise ConfigError(f"{where}: must be {self.describe()}, got {x!r}")
+
+
+#: common ranges (SI units, as the field names say)
+Positive = Annotated[float, Range(0.0, None, lo_open=True)]
+NonNegative = Annotated[float, Range(0.0)]
+Fraction = Annotated[float, Range(0.0, 1.0)]
+
+
 def _convert(tp: Any, value: Any, where: str, allow_inf: bool = False) -> Any:
     origin = typing.get_origin(tp)
+    if origin is Annotated:
+        base, *extras = typing.get_args(tp)
+        out = _convert(base, value, where, allow_inf)
+        for extra in extras:
+            if isinstance(extra, Range) and out is not None:
+                extra.check(out, where)
+        return out
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         if isinstance(value, tp):
             return value
@@ -68,6 +116,9 @@ def _convert(tp: Any, value: Any, where: str, allow_inf: bool = False) -> Any:
         args = typing.get_args(tp)
         if value is None and type(None) in args:
             return None
+        real = [a for a in args if a is not type(None)]
+        if len(real) == 1:  # Optional[X]: X's own error
+            return _convert(real[0], value, where, allow_inf)
         errors = []
         for a in args:
             if a is type(None):
@@ -104,6 +155,8 @@ def _convert(tp: Any, value: Any, where: str, allow_inf: bool = False) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        if abs(value) > INT_LIMIT:
+            raise ConfigError(f"{where}: {value} is out of range (at most 2**63 - 1 in magnitude)")
         return int(value)
     if tp is bool:
         if not isinstance(value, bool):
@@ -142,7 +195,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str | None = None
         raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
     assert dataclasses.is_dataclass(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key not in fields:
@@ -150,12 +203,36 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str | None = None
         default = fields[key].default
         unbounded = isinstance(default, float) and math.isinf(default)  # e.g. "no limit": inf stays allowed
         kwargs[key] = _convert(hints[key], value, f"{where}.{key}", allow_inf=unbounded)
+    missing = [
+        n
+        for n, f in fields.items()
+        if f.init and n not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    if missing:
+        raise ConfigError(f"{where}: missing required key {missing[0]!r}")
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as e:
         if isinstance(e, ConfigError):
             raise
         raise ConfigError(f"{where}: {e}") from e
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """The resolved field types of a dataclass, ``Annotated`` ranges kept."""
+    return typing.get_type_hints(cls, include_extras=True)
+
+
+def check_fields(obj: Any) -> None:
+    """Check every field of the dataclass instance ``obj`` against its declared type and range (for a
+    ``__post_init__``, so that objects built in Python are held to what the loaders check)."""
+    cls = type(obj)
+    hints = _hints(cls)  # type: ignore[arg-type]
+    for f in dataclasses.fields(obj):
+        default = f.default
+        unbounded = isinstance(default, float) and math.isinf(default)
+        _convert(hints[f.name], getattr(obj, f.name), f"{cls.__name__}.{f.name}", allow_inf=unbounded)
 
 
 def merge(base: T, overrides: Mapping[str, Any] | None) -> T:
@@ -165,7 +242,7 @@ def merge(base: T, overrides: Mapping[str, Any] | None) -> T:
     assert dataclasses.is_dataclass(base) and not isinstance(base, type)
     cls = type(base)
     fields = [f.name for f in dataclasses.fields(base)]
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     changes: dict[str, Any] = {}
     for key, value in overrides.items():
         if key not in fields:

@@ -15,12 +15,13 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 
 from hybridnav.config import (
     ConfigError,
+    Range,
     from_mapping,
     read_yaml,
     to_dict,
@@ -209,7 +210,7 @@ class LidarConfig:
     ``"inf"`` (ROS LaserScan convention) or ``"zero"`` (what many drivers, the LDS-01's included, send).
     """
 
-    beams: int = 24
+    beams: Annotated[int, Range(1, 10_000)] = 24
     fov_deg: float = 360.0
     min_range_m: float = 0.12
     max_range_m: float = 3.5
@@ -236,8 +237,9 @@ class LidarConfig:
 class CameraConfig:
     """Forward pinhole camera ``mount_x_m`` ahead of the robot centre, optical axis along the heading, level."""
 
-    width: int = 160
-    height: int = 120
+    #: image size (px)
+    width: Annotated[int, Range(8, 4096)] = 160
+    height: Annotated[int, Range(8, 4096)] = 120
     hfov_deg: float = 60.0
     height_m: float = 0.12
     #: height of walls and obstacles as drawn (m); all are taller than the camera

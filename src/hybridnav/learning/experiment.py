@@ -23,7 +23,8 @@ import numpy as np
 
 from hybridnav.io import atomic_open, atomic_path, atomic_write_text
 from hybridnav.learning.checkpoint import has_checkpoint
-from hybridnav.learning.train import TrainConfig, train
+from hybridnav.learning.config import TrainConfig
+from hybridnav.learning.train import train
 
 
 def run_name(map_name: str, beams: int, method: str, seed: int) -> str:

@@ -15,16 +15,15 @@ TD3+BC term ``lam * mean|Q| * MSE(tanh(mean(s_d)), a_d)`` in the actor loss.
 
 from __future__ import annotations
 
-import json
 import pathlib
-import sys
-import time
-from collections import deque
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from hybridnav.io import atomic_write_text
+from hybridnav.learning.checkpoint import Checkpoint, CheckpointError
+from hybridnav.learning.config import TrainConfig, ent_coef_of, env_kwargs
+from hybridnav.learning.demos import Demonstrations
+from hybridnav.learning.loop import Advance, Part
 from hybridnav.policy import NumpyPolicy
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -326,213 +325,157 @@ def bc_fit(actor: dict[str, Any], obs: np.ndarray, act: np.ndarray, iterations: 
     return actor
 
 
-def train_fast_sac(
-    cfg: Any,
-    out: str | pathlib.Path,
-    resume: bool = False,
-    progress: bool = True,
-    demos: Any = None,
-    on_eval: Any = None,
-) -> dict[str, Any]:
-    """Train ``cfg`` (method sac or sac_bc) into ``out``: policy.npz, best_policy.npz, best.json, checkpoint.npz
-    (state + replay buffer, one atomic file), train.json. ``demos``: the demonstrations for sac_bc."""
-    import jax
-    import jax.numpy as jnp
+class FastSAC:
+    """SAC (sac) or SAC from behavior cloning (sac_bc) with the jitted update of :func:`make_update`, as a
+    :class:`~hybridnav.learning.loop.Trainer`: one advance is one vector-env step and (once learning has started)
+    one update of ``gradient_steps`` gradient steps. ``demos``: sac_bc's demonstrations."""
 
-    from hybridnav.envs.nav import NavVectorEnv
-    from hybridnav.learning.checkpoint import CheckpointError, load_checkpoint
-    from hybridnav.learning.checkpoint import save_checkpoint as save_checkpoint_set
-    from hybridnav.learning.train import (
-        _env_kwargs,
-        evaluate_policy,
-        finish,
-        resumed_note,
-        robot_record,
-        train_command,
-        write_running,
-    )
+    per_advance = False
 
-    out = pathlib.Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    t_start = time.perf_counter()
-    env_kwargs = _env_kwargs(cfg)
-    venv = NavVectorEnv(cfg.n_envs, **env_kwargs)
-    # one core for the simulator, the other for the update running beside it (numba's two threads would fight it)
-    venv.sim.parallel = False
-    obs_dim = int(np.prod(venv.single_observation_space.shape or (0,)))
-    n = cfg.n_envs
-    meta: dict[str, Any] = {
-        "map": cfg.map,
-        "robot": robot_record(env_kwargs),
-        "beams": cfg.beams,
-        "method": cfg.method,
-        "seed": cfg.seed,
-        "trainer": "fast",
-        "command": train_command(cfg, out),
-    }
-    bc = cfg.method == "sac_bc"
-    fixed = None
-    ent = cfg.ent_coef or ("0.005" if bc else "auto")
-    init_alpha = 1.0
-    if ent.startswith("auto_"):
-        init_alpha = float(ent[5:])
-    elif ent != "auto":
-        fixed = float(ent)
-    d = (jnp.asarray(demos.obs), jnp.asarray(demos.act)) if bc and demos is not None and cfg.bc_weight > 0 else None
-    update = make_update(cfg, fixed, d)
-    key = jax.random.PRNGKey(cfg.seed)
-    key, k_init = jax.random.split(key)
-    params = init_params(k_init, obs_dim, tuple(cfg.net_arch))
-    rb = ReplayBuffer(cfg.buffer_size, obs_dim)
-    rng = np.random.default_rng(cfg.seed)
-    steps_done = 0
-    history: list[dict[str, Any]] = []
-    best: dict[str, Any] = {}
-    trainer = f"fast-{cfg.method}"
-    if bc and demos is not None and not resume:
-        params["actor"] = bc_fit(params["actor"], demos.obs, demos.act, cfg.bc_iterations, cfg.learning_rate, cfg.seed)
-        meta["bc"] = {"pairs": int(len(demos.obs)), "iterations": cfg.bc_iterations}
-        if cfg.demo_replay and demos.has_transitions:
-            rb.add(demos.obs, demos.act, demos.reward, demos.next_obs, demos.terminated.astype(np.float32))
-            meta["demo_transitions_in_buffer"] = int(len(demos.obs))
-    state = update.init_state(params, init_alpha)
-    if resume:
-        ck = load_checkpoint(out, trainer)
+    def __init__(self, cfg: TrainConfig, demos: Demonstrations | None = None) -> None:
+        import jax
+        import jax.numpy as jnp
+
+        from hybridnav.envs.nav import NavVectorEnv
+
+        self.cfg, self.demos = cfg, demos
+        self.kind = f"fast-{cfg.method}"
+        self.env_kwargs = env_kwargs(cfg)
+        self.venv = NavVectorEnv(cfg.n_envs, **self.env_kwargs)
+        # one core for the simulator, the other for the update running beside it (numba's two threads would fight it)
+        self.venv.sim.parallel = False
+        self.obs_dim = int(np.prod(self.venv.single_observation_space.shape or (0,)))
+        self.bc = cfg.method == "sac_bc"
+        fixed = None
+        ent = ent_coef_of(cfg)
+        self.init_alpha = 1.0
+        if ent.startswith("auto_"):
+            self.init_alpha = float(ent[5:])
+        elif ent != "auto":
+            fixed = float(ent)
+        use_demos = self.bc and demos is not None and cfg.bc_weight > 0
+        d = (jnp.asarray(demos.obs), jnp.asarray(demos.act)) if use_demos and demos is not None else None
+        self.update = make_update(cfg, fixed, d)
+        key = jax.random.PRNGKey(cfg.seed)
+        self.key, k_init = jax.random.split(key)
+        self.params = init_params(k_init, self.obs_dim, tuple(cfg.net_arch))
+        self.rb = ReplayBuffer(cfg.buffer_size, self.obs_dim)
+        self.rng = np.random.default_rng(cfg.seed)
+        self._steps = 0
+        self._updates = 0
+        self.state: Any = None
+        self.obs: np.ndarray | None = None
+        self.acc = np.zeros(cfg.n_envs)
+        self.metrics: Any = np.zeros(3)
+        self.acting: list[np.ndarray] = []
+        self.pending: Any = None
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @property
+    def planned(self) -> int:
+        return self.cfg.steps
+
+    @property
+    def updates(self) -> int:
+        return self._updates
+
+    def meta(self) -> dict[str, Any]:
+        return {"trainer": "fast"}
+
+    def start(self, meta: dict[str, Any], say: Any) -> None:
+        cfg, demos = self.cfg, self.demos
+        if self.bc and demos is not None:
+            self.params["actor"] = bc_fit(
+                self.params["actor"], demos.obs, demos.act, cfg.bc_iterations, cfg.learning_rate, cfg.seed
+            )
+            meta["bc"] = {"pairs": int(len(demos.obs)), "iterations": cfg.bc_iterations}
+            if (
+                cfg.demo_replay
+                and demos.reward is not None
+                and demos.next_obs is not None
+                and demos.terminated is not None
+            ):
+                self.rb.add(demos.obs, demos.act, demos.reward, demos.next_obs, demos.terminated.astype(np.float32))
+                meta["demo_transitions_in_buffer"] = int(len(demos.obs))
+        self.state = self.update.init_state(self.params, self.init_alpha)
+
+    def restore(self, ck: Checkpoint) -> str:
+        import jax
+
+        cfg = self.cfg
+        like = self.update.init_state(self.params, self.init_alpha)
         try:
-            state, z = _load_state(ck.parts["state"], state)
-            rb.restore(z)
+            self.state, z = _load_state(ck.parts["state"], like)
+            self.rb.restore(z)
         except (KeyError, ValueError) as e:
             raise CheckpointError(
                 f"{ck.parts['state']}: does not fit this run ({e}); resume with the config the run was started "
                 "with (net_arch, buffer_size, beams), or start again with --overwrite"
             ) from e
-        steps_done = int(z["steps"][0])
-        rng = np.random.default_rng([cfg.seed, steps_done])
-        key = jax.random.PRNGKey(cfg.seed + steps_done)
-        history, best = list(ck.state.get("history", [])), dict(ck.state.get("best", {}))
-        meta["resumed_from"] = resumed_note(
-            ck, progress, f"{steps_done} env steps, {len(rb)} transitions in the replay buffer"
-        )
+        self._steps = int(z["steps"][0])
+        self.rng = np.random.default_rng([cfg.seed, self._steps])
+        self.key = jax.random.PRNGKey(cfg.seed + self._steps)
+        return f"{self._steps} env steps, {len(self.rb)} transitions in the replay buffer"
 
-    def policy_now() -> NumpyPolicy:
-        return to_numpy_policy(state["params"]["actor"], {**meta, "steps": steps_done})
+    def finished(self) -> bool:
+        return self._steps >= self.cfg.steps
 
-    def save_checkpoint() -> None:
-        arrays = {**rb.arrays(), "steps": np.array([steps_done])}
-        parts = {"state": (".npz", lambda p: _save_state(p, state, arrays))}
-        save_checkpoint_set(out, trainer, steps_done, parts, {"history": history, "best": best})
-        write_running(out, cfg, meta, history, best, steps_done)
+    def advance(self, until: int, stop: Any) -> Advance:
+        import jax.numpy as jnp
 
-    def keep_if_best(pol: NumpyPolicy, ev: dict[str, float]) -> None:
-        nonlocal best
-        if best and (ev["success_rate"], ev["mean_reward"]) <= (best["success_rate"], best["mean_reward"]):
-            return
-        best = ev | {"steps": steps_done}
-        pol.save(out / "best_policy.npz")
-        atomic_write_text(out / "best.json", json.dumps(best))
-
-    writer: Any = None
-    if cfg.tensorboard:
-        from torch.utils.tensorboard import SummaryWriter
-
-        writer = SummaryWriter(str(out / "tb" / cfg.method))
-    obs, _ = venv.reset(seed=cfg.seed + steps_done)
-    returns: deque[float] = deque(maxlen=100)
-    success: deque[float] = deque(maxlen=100)
-    acc = np.zeros(n)
-    warm = cfg.critic_warmup_steps if bc else 0
-    next_log = steps_done + cfg.log_every
-    next_eval = steps_done + cfg.eval_every
-    next_ckpt = steps_done + cfg.checkpoint_every
-    t0, s0 = time.perf_counter(), steps_done
-    t_learn = time.perf_counter()
-    metrics: Any = np.zeros(3)
-    # JAX dispatches the update asynchronously and runs it on its own thread: the robots act with a numpy copy
-    # of the actor taken before the update in flight, so the simulator steps on one core while the update runs
-    # on the other (the actions lag the newest weights by one update, as in asynchronous actor-learner setups)
-    acting = host_actor(state["params"]["actor"])
-    pending: Any = None
-    while steps_done < cfg.steps:
-        if steps_done < cfg.learning_starts and not bc:
-            action = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
+        cfg, n = self.cfg, self.cfg.n_envs
+        if self.obs is None:
+            self.obs, _ = self.venv.reset(seed=cfg.seed + self._steps)
+            # JAX dispatches the update asynchronously and runs it on its own thread: the robots act with a numpy
+            # copy of the actor taken before the update in flight, so the simulator steps on one core while the
+            # update runs on the other (the actions lag the newest weights by one update)
+            self.acting = host_actor(self.state["params"]["actor"])
+        obs = self.obs
+        if self._steps < cfg.learning_starts and not self.bc:
+            action = self.rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
         else:
-            action = sample_numpy(acting, obs, rng)
-        nxt, r, te, tr, info = venv.step(action.astype(np.float64))
+            action = sample_numpy(self.acting, obs, self.rng)
+        nxt, r, te, tr, info = self.venv.step(action.astype(np.float64))
         done = te | tr
         real_next = nxt
+        adv = Advance()
         if done.any():
             real_next = nxt.copy()
             real_next[done] = info["final_obs"][done]
             fi = info["final_info"]
             for i in np.flatnonzero(done):
-                returns.append(float(acc[i] + r[i]))
-                success.append(float(fi["success"][i]))
-        acc = np.where(done, 0.0, acc + r)
-        rb.add(obs, action, r.astype(np.float32), real_next, te.astype(np.float32))
-        obs = nxt
-        steps_done += n
-        if steps_done >= cfg.learning_starts and len(rb) >= cfg.batch_size:
-            batch = rb.sample(rng, cfg.gradient_steps, cfg.batch_size)
-            if pending is not None:
-                acting = host_actor(pending)  # the previous update's actor (done by now, or nearly)
-            state, key, metrics = update(state, batch, key, jnp.asarray(steps_done > warm))
-            pending = state["params"]["actor"]
-        if steps_done >= next_log:
-            next_log += cfg.log_every
-            el = time.perf_counter() - t0
-            sps = (steps_done - s0) / max(el, 1e-9)
-            rec = {
-                "steps": steps_done,
-                "env_steps_per_s": sps,
-                "gradient_steps_per_s": sps * cfg.gradient_steps / n,
-                "mean_reward": float(np.mean(returns)) if returns else None,
-                "success_rate": float(np.mean(success)) if success else None,
-                "critic_loss": float(metrics[0]),  # (waits for the update in flight)
-                "actor_loss": float(metrics[1]),
-                "ent_coef": float(metrics[2]),
-                "wall_s": time.perf_counter() - t_start,
-            }
-            history.append(rec)
-            if writer is not None:
-                for k in ("env_steps_per_s", "mean_reward", "success_rate", "critic_loss", "actor_loss", "ent_coef"):
-                    if rec[k] is not None:
-                        writer.add_scalar(f"train/{k}", rec[k], steps_done)
-            if progress:
-                eta = (cfg.steps - steps_done) / max(sps, 1e-9)
-                print(
-                    f"{steps_done:>8d} steps  {sps:7.0f} env steps/s  {rec['gradient_steps_per_s']:6.0f} grad steps/s  "
-                    f"reward {rec['mean_reward'] if returns else float('nan'):8.1f}  success "
-                    f"{rec['success_rate'] if success else float('nan'):.2f}  ETA {eta / 60:5.1f} min",
-                    file=sys.stderr,
-                )
-        if steps_done >= next_eval:
-            next_eval += cfg.eval_every
-            pol = policy_now()
-            ev = evaluate_policy(pol, env_kwargs, cfg.eval_episodes, seed=50_000)
-            history.append({"steps": steps_done, "eval": ev})
-            if on_eval is not None:
-                on_eval(steps_done, ev)
-            keep_if_best(pol, ev)
-            if writer is not None:
-                writer.add_scalar("eval/success_rate", ev["success_rate"], steps_done)
-                writer.add_scalar("eval/mean_reward", ev["mean_reward"], steps_done)
-                writer.flush()
-            if progress:
-                print(
-                    f"{steps_done:>8d} steps  eval: success {ev['success_rate']:.2f}, reward {ev['mean_reward']:.1f}",
-                    file=sys.stderr,
-                )
-        if steps_done >= next_ckpt:
-            next_ckpt += cfg.checkpoint_every
-            save_checkpoint()
-        if cfg.max_minutes is not None and time.perf_counter() - t_start > 60.0 * cfg.max_minutes:
-            meta["stopped"] = f"the {cfg.max_minutes} min budget ran out at {steps_done} env steps"
-            break
-    learn_s = time.perf_counter() - t_learn
-    if writer is not None:
-        writer.close()
-    save_checkpoint()
-    policy = policy_now()
-    final = evaluate_policy(policy, env_kwargs, cfg.eval_episodes, seed=50_000)
-    keep_if_best(policy, final)
-    return finish(cfg, out, policy, meta, final, best, history, steps_done, s0, t_start, learn_s)
+                adv.returns.append(float(self.acc[i] + r[i]))
+                adv.successes.append(bool(fi["success"][i]))
+        self.acc = np.where(done, 0.0, self.acc + r)
+        self.rb.add(obs, action, r.astype(np.float32), real_next, te.astype(np.float32))
+        self.obs = nxt
+        self._steps += n
+        if self._steps >= cfg.learning_starts and len(self.rb) >= cfg.batch_size:
+            batch = self.rb.sample(self.rng, cfg.gradient_steps, cfg.batch_size)
+            if self.pending is not None:
+                self.acting = host_actor(self.pending)  # the previous update's actor (done by now, or nearly)
+            warm = cfg.critic_warmup_steps if self.bc else 0
+            self.state, self.key, self.metrics = self.update(
+                self.state, batch, self.key, jnp.asarray(self._steps > warm)
+            )
+            self.pending = self.state["params"]["actor"]
+            self._updates += cfg.gradient_steps
+        return adv
+
+    def figures(self) -> dict[str, Any]:
+        m = self.metrics  # (waits for the update in flight)
+        return {"critic_loss": float(m[0]), "actor_loss": float(m[1]), "ent_coef": float(m[2])}
+
+    def policy(self, meta: dict[str, Any]) -> NumpyPolicy:
+        return to_numpy_policy(self.state["params"]["actor"], meta)
+
+    def parts(self) -> dict[str, Part]:
+        arrays = {**self.rb.arrays(), "steps": np.array([self._steps])}
+        state = self.state
+        return {"state": (".npz", lambda p: _save_state(p, state, arrays))}
+
+    def close(self) -> None:
+        """Nothing to release."""

@@ -61,7 +61,7 @@ class SweepConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from hybridnav.learning.train import TrainConfig
+        from hybridnav.learning.config import TrainConfig
 
         names = [f.name for f in dataclasses.fields(TrainConfig)]
         for where, block in (("base", self.base), ("space", self.space)):
@@ -142,7 +142,8 @@ def _trainable(config: dict[str, Any], base: Mapping[str, Any], trials_dir: str)
     from ray import tune
 
     from hybridnav.learning.checkpoint import has_checkpoint
-    from hybridnav.learning.train import TrainConfig, train
+    from hybridnav.learning.config import TrainConfig
+    from hybridnav.learning.train import train
     from hybridnav.threads import single_blas_thread
 
     single_blas_thread()

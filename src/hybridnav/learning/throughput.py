@@ -21,10 +21,11 @@ def _plain_sbx(map_name: str, steps: int, n_envs: int, gradient_steps: int, seed
     from sbx import SAC
 
     from hybridnav.envs.sb3 import SB3VecEnv
-    from hybridnav.learning.train import TrainConfig, _env_kwargs, sbx_sac_kwargs
+    from hybridnav.learning.config import TrainConfig, env_kwargs
+    from hybridnav.learning.sbx_trainer import sbx_sac_kwargs
 
     cfg = TrainConfig(map=map_name, n_envs=n_envs, gradient_steps=gradient_steps, seed=seed)
-    venv = SB3VecEnv(n_envs, **_env_kwargs(cfg))
+    venv = SB3VecEnv(n_envs, **env_kwargs(cfg))
     venv.seed(seed)
     model = SAC("MlpPolicy", venv, learning_rate=cfg.learning_rate, **sbx_sac_kwargs(cfg))
     t0 = time.perf_counter()
@@ -40,7 +41,8 @@ def bench_train(
     progress: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """One record per setting: ours and plain SBX, env steps/s and gradient steps/s, and the ratio."""
-    from hybridnav.learning.train import TrainConfig, train
+    from hybridnav.learning.config import TrainConfig
+    from hybridnav.learning.train import train
     from hybridnav.threads import single_blas_thread
 
     single_blas_thread()

@@ -8,9 +8,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from hybridnav.config import ConfigError, merge
+from hybridnav.config import ConfigError, Range, merge
 from hybridnav.robot import BodyConfig, CameraConfig, LidarConfig, RobotConfig
 
 
@@ -66,7 +66,7 @@ class TaskConfig:
     reach_radius_m: float = 0.3
     #: episodes are truncated after this many control steps; None (the default, unless the map's ``env_defaults``
     #: set a number, as map1-3 do: 500): from each episode's shortest path, see :meth:`step_limit`
-    max_steps: int | None = None
+    max_steps: Annotated[int, Range(1, 10**8)] | None = None
     #: the time limit rule for ``max_steps: None``: ``path_time_factor`` x the time to drive the shortest path at
     #: top speed ...
     path_time_factor: float = 2.0
@@ -124,8 +124,8 @@ class DelayConfig:
     0..``max_act_steps`` (zero before the first one arrives). The same model as the evaluation's
     :class:`~hybridnav.conditions.Latency`, whose fixed values it spans. Off (all 0) by default."""
 
-    max_sense_steps: int = 0
-    max_act_steps: int = 0
+    max_sense_steps: Annotated[int, Range(0, 1000)] = 0
+    max_act_steps: Annotated[int, Range(0, 1000)] = 0
     jitter_prob: float = 0.0
 
     def __post_init__(self) -> None:

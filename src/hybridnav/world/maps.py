@@ -15,14 +15,17 @@ import math
 import pathlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 
-from hybridnav.config import ConfigError, check_value, close_matches, from_mapping, read_yaml, unknown_key_error
+from hybridnav.config import ConfigError, Range, from_mapping, read_yaml
 from hybridnav.errors import HybridnavError
 
 Vec2 = tuple[float, float]
+
+#: the largest side of a map's bounds (m): a building, not a country
+MAX_SPAN_M = 10_000.0
 
 
 class MapError(HybridnavError, ValueError):
@@ -202,9 +205,16 @@ class WorldMap:
     attribution: str = ""
 
     def __post_init__(self) -> None:
-        x0, y0, x1, y1 = self.bounds
-        if not (x1 > x0 and y1 > y0):
-            raise MapError(f"map {self.name!r}: bounds must be [xmin, ymin, xmax, ymax] with max > min")
+        for what, quad in (("bounds", self.bounds), ("spawn_region", self.spawn_region)):
+            if quad is None:
+                continue
+            x0, y0, x1, y1 = quad
+            if not (x1 > x0 and y1 > y0):
+                raise MapError(f"map {self.name!r}: {what} must be [xmin, ymin, xmax, ymax] with max > min")
+            if not (x1 - x0 <= MAX_SPAN_M and y1 - y0 <= MAX_SPAN_M):
+                raise MapError(
+                    f"map {self.name!r}: {what} span {x1 - x0:.3g} x {y1 - y0:.3g} m; at most {MAX_SPAN_M:g} m a side"
+                )
 
     def with_wandering_obstacles(self, speed_mps: float | None = None, seed_region: bool = True) -> WorldMap:
         """A copy whose moving obstacles random-walk inside the bounds instead of their own motion."""
@@ -281,7 +291,20 @@ def _read_image(path: pathlib.Path) -> np.ndarray:
         raise MapError(f"{path}: cannot read the map image: {e}") from e
 
 
-_ROS_MAP_KEYS = {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}
+@dataclass(frozen=True)
+class RosMapFile:
+    """A ROS map_server map YAML, field by field (what :func:`load_ros_map` checks it against)."""
+
+    #: the image file, relative to the YAML file
+    image: str
+    #: cell size (m)
+    resolution: Annotated[float, Range(0.0, 1000.0, lo_open=True)]
+    #: the pose [x (m), y (m), yaw (rad)] of the lower-left pixel in the map frame
+    origin: tuple[float, float, float]
+    negate: Literal[0, 1] = 0
+    occupied_thresh: Annotated[float, Range(0.0, 1.0)] = 0.65
+    free_thresh: Annotated[float, Range(0.0, 1.0)] = 0.196
+    mode: Literal["trinary", "scale", "raw"] = "trinary"
 
 
 def load_ros_map(yaml_path: str | pathlib.Path) -> OccupancyGrid:
@@ -295,38 +318,17 @@ def load_ros_map(yaml_path: str | pathlib.Path) -> OccupancyGrid:
     meta = read_yaml(yaml_path, "map YAML", MapError)
     if not isinstance(meta, dict):
         raise MapError(f"{yaml_path}: the map YAML must be a mapping with image, resolution and origin")
-    unknown = set(meta) - _ROS_MAP_KEYS
-    if unknown:
-        k = sorted(unknown)[0]
-        hint = close_matches(k, _ROS_MAP_KEYS)
-        raise MapError(
-            f"{yaml_path}: unknown key {k!r}"
-            + (f"; did you mean {hint[0]!r}?" if hint else "")
-            + f" valid keys: {', '.join(sorted(_ROS_MAP_KEYS))}"
-        )
-    for key in ("image", "resolution", "origin"):
-        if key not in meta:
-            raise MapError(f"{yaml_path}: missing required key {key!r}")
     try:
-        where = str(yaml_path)
-        resolution = check_value(float, meta["resolution"], f"{where}: resolution")
-        origin = check_value(tuple[float, float, float], meta["origin"], f"{where}: origin [x, y, yaw]")
-        negate = check_value(int, meta.get("negate", 0), f"{where}: negate")
-        occ_th = check_value(float, meta.get("occupied_thresh", 0.65), f"{where}: occupied_thresh")
-        free_th = check_value(float, meta.get("free_thresh", 0.196), f"{where}: free_thresh")
-        image = check_value(str, meta["image"], f"{where}: image")
+        spec = from_mapping(RosMapFile, meta, where=str(yaml_path))
     except ConfigError as e:
         raise MapError(str(e)) from None
-    if resolution <= 0:
-        raise MapError(f"{yaml_path}: resolution must be positive (m per cell), got {resolution}")
-    if negate not in (0, 1) or not 0.0 <= free_th <= occ_th <= 1.0:
+    if not spec.free_thresh <= spec.occupied_thresh:
         raise MapError(
-            f"{yaml_path}: need negate 0 or 1 and 0 <= free_thresh <= occupied_thresh <= 1, got negate {negate}, "
-            f"free_thresh {free_th}, occupied_thresh {occ_th}"
+            f"{yaml_path}: need free_thresh <= occupied_thresh, got free_thresh {spec.free_thresh}, "
+            f"occupied_thresh {spec.occupied_thresh}"
         )
-    mode = meta.get("mode", "trinary")
-    if mode not in ("trinary", "scale", "raw"):
-        raise MapError(f"{yaml_path}: mode must be trinary, scale or raw, got {mode!r}")
+    resolution, origin, negate, mode = spec.resolution, spec.origin, spec.negate, spec.mode
+    occ_th, free_th, image = spec.occupied_thresh, spec.free_thresh, spec.image
     img = _read_image(yaml_path.parent / image)
     img = img[::-1]  # image row 0 is the top; grid row 0 is the bottom
     v = img.astype(np.float64)
@@ -392,41 +394,43 @@ def grid_world(grid: OccupancyGrid, name: str, **kwargs: Any) -> WorldMap:
     return WorldMap(name=name, bounds=grid.extent(), grid=grid, **kwargs)
 
 
-_WORLD_KEYS = (
-    "name",
-    "description",
-    "attribution",
-    "bounds",
-    "boxes",
-    "circles",
-    "polygons",
-    "lines",
-    "moving",
-    "grid",
-    "unknown_is_occupied",
-    "spawn_region",
-    "env_defaults",
-    "reward_scheme",
-)
+@dataclass(frozen=True)
+class WorldFile:
+    """The YAML world format (see ``world/data/map2.yaml``), field by field: what :func:`world_from_dict` checks a
+    file against before it builds the :class:`WorldMap`. Coordinates in the map frame (m)."""
+
+    #: the map's name (default: the file's name)
+    name: str | None = None
+    description: str = ""
+    attribution: str = ""
+    #: [xmin, ymin, xmax, ymax] (m): the drawn area and the default spawn region (default: the grid's extent)
+    bounds: tuple[float, float, float, float] | None = None
+    boxes: tuple[Box, ...] = ()
+    circles: tuple[Circle, ...] = ()
+    polygons: tuple[Polygon, ...] = ()
+    lines: tuple[LineString, ...] = ()
+    moving: tuple[MovingObstacle, ...] = ()
+    #: an occupancy grid under the primitives (a ROS map_server YAML or a Moving AI map, relative to the file)
+    grid: GridRef | None = None
+    #: whether the grid's unknown cells are walls
+    unknown_is_occupied: bool = True
+    #: [xmin, ymin, xmax, ymax] (m) where starts and targets are drawn (default: the bounds)
+    spawn_region: tuple[float, float, float, float] | None = None
+    #: env settings this map implies (sections of :class:`hybridnav.envs.config.EnvConfig`)
+    env_defaults: dict[str, Any] = field(default_factory=dict)
+    #: the paper's reward of map 1 (no obstacle terms) or of maps 2 and 3
+    reward_scheme: Literal["map1", "obstacles"] = "obstacles"
 
 
 def world_from_dict(data: Mapping[str, Any], base_dir: pathlib.Path | None = None, where: str = "world") -> WorldMap:
-    """Build a :class:`WorldMap` from the YAML world format (see ``world/data/map2.yaml``)."""
+    """Build a :class:`WorldMap` from the YAML world format (:class:`WorldFile`); every field is checked against
+    its declared type first (a key given as null takes its default)."""
     if not isinstance(data, Mapping):
         raise MapError(f"{where}: a world must be a mapping")
-    for key in data:
-        if key not in _WORLD_KEYS:
-            raise unknown_key_error(key, where, _WORLD_KEYS)
-
-    def many(cls: type, key: str) -> tuple[Any, ...]:
-        items = data.get(key) or []
-        if not isinstance(items, list):
-            raise ConfigError(f"{where}.{key}: expected a list")
-        return tuple(from_mapping(cls, it, where=f"{where}.{key}[{i}]") for i, it in enumerate(items))
-
+    spec = from_mapping(WorldFile, {k: v for k, v in data.items() if v is not None}, where=where)
     grid = None
-    if data.get("grid") is not None:
-        ref = from_mapping(GridRef, data["grid"], where=f"{where}.grid")
+    if spec.grid is not None:
+        ref = spec.grid
         base = base_dir or pathlib.Path(".")
         if ref.ros_map:
             grid = load_ros_map(base / ref.ros_map)
@@ -435,31 +439,26 @@ def world_from_dict(data: Mapping[str, Any], base_dir: pathlib.Path | None = Non
             grid = dataclasses.replace(grid, origin=ref.origin)
         else:
             raise ConfigError(f"{where}.grid: give ros_map or movingai")
-    bounds = data.get("bounds")
+    bounds = spec.bounds
     if bounds is None:
         if grid is None:
             raise ConfigError(f"{where}: bounds [xmin, ymin, xmax, ymax] is required for a world without a grid")
         bounds = grid.extent()
-    quad = tuple[float, float, float, float]
-    bounds_t = check_value(quad, list(bounds), f"{where}.bounds")
-    spawn = data.get("spawn_region")
     return WorldMap(
-        name=check_value(str, data.get("name", where), f"{where}.name"),
-        bounds=bounds_t,
-        boxes=many(Box, "boxes"),
-        circles=many(Circle, "circles"),
-        polygons=many(Polygon, "polygons"),
-        lines=many(LineString, "lines"),
-        moving=many(MovingObstacle, "moving"),
+        name=spec.name if spec.name is not None else where,
+        bounds=bounds,
+        boxes=spec.boxes,
+        circles=spec.circles,
+        polygons=spec.polygons,
+        lines=spec.lines,
+        moving=spec.moving,
         grid=grid,
-        unknown_is_occupied=check_value(bool, data.get("unknown_is_occupied", True), f"{where}.unknown_is_occupied"),
-        spawn_region=None if spawn is None else check_value(quad, spawn, f"{where}.spawn_region"),
-        env_defaults=dict(check_value(Mapping[str, Any], data.get("env_defaults") or {}, f"{where}.env_defaults")),
-        reward_scheme=check_value(
-            Literal["map1", "obstacles"], data.get("reward_scheme", "obstacles"), f"{where}.reward_scheme"
-        ),
-        description=check_value(str, data.get("description", ""), f"{where}.description"),
-        attribution=check_value(str, data.get("attribution", ""), f"{where}.attribution"),
+        unknown_is_occupied=spec.unknown_is_occupied,
+        spawn_region=spec.spawn_region,
+        env_defaults=dict(spec.env_defaults),
+        reward_scheme=spec.reward_scheme,
+        description=spec.description,
+        attribution=spec.attribution,
     )
 
 
