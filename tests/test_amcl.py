@@ -247,10 +247,12 @@ def test_amcl_needs_a_map_and_checks_its_config() -> None:
 
 def test_the_navigator_reaches_targets_on_amcl_through_evaluate() -> None:
     from hybridnav.eval.runner import evaluate
+    from hybridnav.eval.spec import RunSpec
     from hybridnav.navigation.factory import options_for
 
     summary, _ = evaluate(
-        "navigation", "map3", 4, seed=0, workers=1, progress=False, options=options_for("navigation", {"pose": "amcl"})
+        RunSpec.create("navigation", "map3", 4, 0, workers=1, options=options_for("navigation", {"pose": "amcl"})),
+        progress=False,
     )
     assert summary["success_rate"] >= 0.75
     assert summary["localization"]["name"] == "amcl" and summary["localization"]["max_beams"] == 60

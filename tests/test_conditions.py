@@ -12,6 +12,7 @@ from hybridnav.conditions import Conditions, TargetError, paper_target_error
 from hybridnav.config import ConfigError
 from hybridnav.envs.nav import NavEnv
 from hybridnav.eval.runner import evaluate
+from hybridnav.eval.spec import RunSpec
 
 
 def test_the_marked_target_is_the_true_one_plus_an_error_off_the_obstacles() -> None:
@@ -41,8 +42,8 @@ def test_the_marked_target_is_the_true_one_plus_an_error_off_the_obstacles() -> 
 
 def test_a_wrong_map_position_costs_the_map_based_navigator_but_success_is_the_true_target() -> None:
     far = Conditions("far", TargetError("disc", 0.6))
-    ideal, recs0 = evaluate("navigation", "map2", 6, seed=40, workers=1, progress=False)
-    worse, recs = evaluate("navigation", "map2", 6, seed=40, workers=1, progress=False, conditions=far)
+    ideal, recs0 = evaluate(RunSpec.create("navigation", "map2", 6, 40, workers=1), progress=False)
+    worse, recs = evaluate(RunSpec.create("navigation", "map2", 6, 40, workers=1, conditions=far), progress=False)
     assert worse["conditions"]["target_error"]["size_m"] == 0.6 and ideal["conditions"]["name"] == "ideal"
     for r0, r in zip(recs0, recs, strict=True):
         assert r0.goal == r.goal and r0.marked_goal == r0.goal  # the same episodes; ideal marks the true target
@@ -97,8 +98,8 @@ def test_latency_delays_what_the_navigator_sees_and_when_its_commands_act() -> N
         Latency(jitter_prob=2.0)
     # in an evaluation: recorded, and it costs the classical navigator time on the same episodes
     slow = Conditions("late", latency=Latency(sense_steps=2, act_steps=1))
-    fast, recs0 = evaluate("navigation", "map2", 4, seed=3, workers=1, progress=False)
-    late, recs = evaluate("navigation", "map2", 4, seed=3, workers=1, progress=False, conditions=slow)
+    fast, recs0 = evaluate(RunSpec.create("navigation", "map2", 4, 3, workers=1), progress=False)
+    late, recs = evaluate(RunSpec.create("navigation", "map2", 4, 3, workers=1, conditions=slow), progress=False)
     assert late["conditions"]["latency"] == {"sense_steps": 2, "act_steps": 1, "jitter_prob": 0.0}
     assert [r.steps for r in recs] != [r.steps for r in recs0]
 
@@ -132,9 +133,8 @@ def test_the_slope_experiment_measures_oscillation(tmp_path, capsys) -> None:  #
 
 
 def test_named_conditions_and_the_knobs_that_change_them() -> None:
-    from hybridnav.closed_loop import apply_conditions
     from hybridnav.conditions import IDEAL, TB3_ACCELERATION, make_conditions, named_conditions
-    from hybridnav.navigation.factory import NavigatorOptions
+    from hybridnav.eval.spec import RunSpec
 
     paper = named_conditions("paper")
     assert paper.pose == "amcl" and paper.detector == "onnx" and paper.acceleration == TB3_ACCELERATION
@@ -147,11 +147,12 @@ def test_named_conditions_and_the_knobs_that_change_them() -> None:
     assert c.name == "paper+target_error_0.3m" and c.target_error.size_m == 0.3 and c.pose == "amcl"
     assert make_conditions(None, (2, 1)).name == "latency_2+1"
     # a method gets the parts it reads: the pose source and the detector, and every env the base's limits
-    opts, env = apply_conditions("navigation", NavigatorOptions(), None, paper)
-    assert opts.pose == "amcl" and opts.detector == "threshold"
-    assert env == {"robot": {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2}}
-    opts, env = apply_conditions("sac_bc", NavigatorOptions(), {"robot": {"radius_m": 0.2}}, paper)
-    assert opts.pose == "noisy" and opts.detector == "onnx" and env == {"robot": {"radius_m": 0.2}}
+    run = RunSpec.create("navigation", "map2", conditions=paper)
+    assert run.options.pose == "amcl" and run.options.detector == "threshold"
+    assert run.env["robot"] == {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2}
+    run = RunSpec.create("sac_bc", "map2", conditions=paper, env={"robot": {"radius_m": 0.2}})
+    assert run.options.pose == "noisy" and run.options.detector == "onnx"
+    assert run.env["robot"] == {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2, "radius_m": 0.2}
     with pytest.raises(ConfigError, match="acceleration"):
         Conditions(acceleration=(0.0, 1.0))
 
@@ -193,3 +194,32 @@ def test_the_benchmark_table_names_its_conditions(tmp_path) -> None:  # type: ig
     md = (tmp_path / "table1.md").read_text()
     assert "Conditions: `paper` (target position gaussian 0.15 m, pose amcl" in md
     assert json.loads((tmp_path / "results.json").read_text())[0]["conditions"]["acceleration"] == [2.5, 3.2]
+
+
+def test_a_run_spec_resolves_each_setting_once_and_names_the_ones_that_disagree() -> None:
+    from hybridnav.conditions import named_conditions
+    from hybridnav.eval.spec import RunSpec
+
+    paper = named_conditions("paper")
+    # the pose given beats the conditions', which beat the options'; the conditions record the one used
+    run = RunSpec.create("navigation", "map2", conditions=paper, pose="ground_truth")
+    assert run.options.pose == "ground_truth" and run.conditions.pose == "ground_truth"
+    assert RunSpec.create("navigation", "map2", options={"pose": "odometry"}).options.pose == "odometry"
+    assert RunSpec.create("navigation", "map2", options={"pose": "odometry"}, conditions=paper).options.pose == "amcl"
+    with pytest.raises(ConfigError, match="pose 'amcl' and the options' pose 'odometry' disagree"):
+        RunSpec.create("navigation", "map2", options={"pose": "odometry"}, pose="amcl")
+    with pytest.raises(ConfigError, match="--pose: method 'sac_bc' does not use a pose estimate"):
+        RunSpec.create("sac_bc", "map2", pose="amcl")
+    with pytest.raises(ConfigError, match="--detector: method 'navigation' does not look"):
+        RunSpec.create("navigation", "map2", detector="onnx")
+    with pytest.raises(ConfigError, match="--any-robot: method 'navigation' drives no policy"):
+        RunSpec.create("navigation", "map2", any_robot=True)
+    # a robot profile does not take the conditions' acceleration limits away (paper applies them to every robot)
+    limo = RunSpec.create("navigation", "map2", robot="limo", conditions=paper)
+    assert limo.env["robot"]["name"] == "limo" and limo.env["robot"]["acc_lim_v_mps2"] == 2.5
+    assert limo.env["robot"]["acc_lim_w_radps2"] == 3.2 and limo.env["lidar"]["beams"] == 360
+    assert RunSpec.create("navigation", "map2", robot="limo").env["robot"]["acc_lim_v_mps2"] == 0.0
+    # the method's needs come last: its beams, and camera frames for a detector
+    assert RunSpec.create("sac_bc", "map2", detector="onnx").env["frames"] is True
+    assert "frames" not in RunSpec.create("sac_bc", "map2", detector="exact").env
+    assert RunSpec.create("navigation", "map2", max_steps=7).env["task"] == {"max_steps": 7}

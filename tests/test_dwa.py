@@ -111,8 +111,7 @@ def test_dwa_rejects_trajectories_into_obstacles() -> None:
     cm = Costmap.from_world(load_map("map1"))
     # facing the wall 0.2 m away at full speed: every forward rollout would end in the inscribed zone
     res = DWAPlanner().command(Pose2D(2.1, 0.0, 0.0), Twist(0.22, 0.0), np.array([[2.1, 0.0], [2.3, 0.0]]), cm)
-    if res.twist is not None:
-        assert res.twist.v < 0.1
+    assert res.twist is None  # no admissible command: the planner stops rather than drive on
     valid = res.costs >= 0
     v_of = np.repeat(res.vs, len(res.ws))
     assert not np.any(valid & (v_of > 0.2))

@@ -96,8 +96,7 @@ def test_observation_layout_is_eq3_by_default_and_options_append() -> None:
     scans = env.sim.scans[0]
     expect = np.where(np.isfinite(scans), scans, 3.5) / 3.5
     np.testing.assert_allclose(obs[1:], expect, rtol=1e-6)
-    if not info["target_visible"]:
-        assert obs[0] == 2.0
+    assert not info["target_visible"] and obs[0] == 2.0  # seed 0 starts with the target out of view
     env2 = NavEnv(map="map2", observation={"target_flag": True, "goal": True, "last_action": True})
     obs2, info2 = env2.reset(seed=0)
     assert obs2.shape == (1 + 24 + 1 + 2 + 2,)

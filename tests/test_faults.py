@@ -109,8 +109,8 @@ def test_a_training_killed_during_its_checkpoint_write_resumes_from_the_last_com
     assert caught, "the kill should land inside a checkpoint write"
     steps, held, logs = _verify_checkpoint(out)
     assert steps > 0 and steps % 800 == 0
-    if held >= 0:
-        assert held == steps  # every transition so far (no demonstrations), none lost
+    # every transition so far (no demonstrations), none lost (SB3's pickle: checked by the resumed run's report)
+    assert held == steps if trainer == "fast" else held == -1
     assert logs == list(range(400, steps + 1, 400))  # the history up to the checkpoint
     # resuming says what it resumed from, and continues from there to the end
     proc = _start(cfg, out, "--resume")

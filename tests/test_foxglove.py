@@ -44,6 +44,7 @@ def _client(port: int, topics: list[str], got: dict[str, Any], ready: threading.
 
 def test_a_foxglove_client_receives_the_scans_of_a_running_episode() -> None:
     from hybridnav.eval.runner import evaluate
+    from hybridnav.eval.spec import RunSpec
     from hybridnav.viz.foxglove import FoxgloveView, episode_hook
     from hybridnav.world.registry import load_map
 
@@ -55,7 +56,9 @@ def test_a_foxglove_client_receives_the_scans_of_a_running_episode() -> None:
     t.start()
     assert ready.wait(20), "the client did not subscribe"
     try:
-        _, recs = evaluate("navigation", "map1", 1, progress=False, pose="ground_truth", on_step=episode_hook(view))
+        _, recs = evaluate(
+            RunSpec.create("navigation", "map1", 1, pose="ground_truth"), progress=False, on_step=episode_hook(view)
+        )
         steps = recs[0].steps
         deadline, last, still = time.monotonic() + 20, -1, 0.0
         while time.monotonic() < deadline and len(got.get("/scan", [])) < steps and still < 2.0:

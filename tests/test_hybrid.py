@@ -129,9 +129,10 @@ def test_learned_commands_stay_within_the_robot_limits(ranges: list[float], col:
 
 def test_hybrid_with_the_override_reaches_targets_on_map2() -> None:
     from hybridnav.eval.runner import evaluate
+    from hybridnav.eval.spec import RunSpec
 
     summary, records = evaluate(
-        "hybrid", "map2", 6, seed=0, workers=1, progress=False, options={"avoid": {"threshold_m": 0.25}}
+        RunSpec.create("hybrid", "map2", 6, 0, workers=1, options={"avoid": {"threshold_m": 0.25}}), progress=False
     )
     assert summary["success_rate"] >= 5 / 6
     # both halves drove: the map while the target was out of view, the policy once it was seen
@@ -249,7 +250,7 @@ def test_detector_names_and_the_navigators_that_use_them() -> None:
     from hybridnav.closed_loop import observation
     from hybridnav.config import ConfigError
     from hybridnav.envs.nav import NavEnv
-    from hybridnav.eval.runner import env_kwargs_for
+    from hybridnav.eval.spec import RunSpec
     from hybridnav.navigation.factory import build_navigator
     from hybridnav.perception.detectors import TargetFinder, make_detector
     from hybridnav.perception.onnx_detector import OnnxDetector
@@ -264,11 +265,11 @@ def test_detector_names_and_the_navigators_that_use_them() -> None:
     with pytest.raises(ConfigError, match="does not exist"):
         make_detector("onnx:missing.onnx")
     # a camera method renders frames unless the detector is exact; the classical one never needs them
-    assert env_kwargs_for("sac_bc", "map2", options={"detector": "onnx"})["frames"] is True
-    assert "frames" not in env_kwargs_for("sac_bc", "map2", options={"detector": "exact"})
-    assert "frames" not in env_kwargs_for("navigation", "map2")
+    assert RunSpec.create("sac_bc", "map2", detector="onnx").env["frames"] is True
+    assert "frames" not in RunSpec.create("sac_bc", "map2", detector="exact").env
+    assert "frames" not in RunSpec.create("navigation", "map2").env
     # the policy navigator's Target comes from the detector on the frame, not from the simulator's column
-    env = NavEnv(**env_kwargs_for("sac_bc", "map2", options={"detector": "onnx"}))
+    env = NavEnv(**RunSpec.create("sac_bc", "map2", detector="onnx").env)
     _, info = env.reset(seed=0)
     x, y, _ = info["pose"]
     gx, gy = info["goal"]

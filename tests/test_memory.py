@@ -1,4 +1,4 @@
-"""The memory observation (issue 14): TargetMemory, the memory expert, DAgger and the deployable memory policy."""
+"""The memory observation: TargetMemory, the memory expert, DAgger and the deployable memory policy."""
 
 from __future__ import annotations
 
@@ -89,6 +89,7 @@ def test_the_memory_expert_masters_the_obstacle_maps() -> None:
 
 def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path: pathlib.Path) -> None:
     from hybridnav.eval.runner import evaluate
+    from hybridnav.eval.spec import RunSpec
     from hybridnav.learning.config import TrainConfig
     from hybridnav.learning.train import train
     from hybridnav.policy import NumpyPolicy
@@ -124,13 +125,10 @@ def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path
     env_kwargs = {"map": "map2", "lidar": {"beams": 24}, "observation": {"memory": True}}
     want = _episodes(pol, env_kwargs, 12, 0)
     summary, records = evaluate(
-        "dagger",
-        "map2",
-        12,
-        seed=0,
-        workers=1,
+        RunSpec.create(
+            "dagger", "map2", 12, 0, workers=1, options={"policy": str(out / "best_policy.npz"), "detector": "exact"}
+        ),
         progress=False,
-        options={"policy": str(out / "best_policy.npz"), "detector": "exact"},
     )
     assert np.mean([r.success for r in records]) == pytest.approx(want["success_rate"])
 

@@ -11,6 +11,7 @@ import pytest
 
 from hybridnav.eval.report import write_outputs
 from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.spec import RunSpec
 from hybridnav.eval.stats import bootstrap_interval, mean_interval, summarize, wilson_interval
 from hybridnav.planning.costmap import Costmap
 from hybridnav.planning.localization import GroundTruthPose, NoisyPose, OdometryPose, make_pose_source
@@ -113,7 +114,7 @@ def test_bootstrap_intervals_stay_in_the_range_of_the_quantity() -> None:
 
 @pytest.mark.parametrize("map_name", ["map1", "map3"])
 def test_classical_navigator_reaches_targets_with_noisy_localization(map_name: str, tmp_path: pathlib.Path) -> None:
-    summary, records = evaluate("navigation", map_name, 12, seed=100, workers=2, progress=False)
+    summary, records = evaluate(RunSpec.create("navigation", map_name, 12, 100, workers=2), progress=False)
     assert summary["episodes"] == 12
     assert summary["success_rate"] >= 0.8, summary
     assert 0 < summary["spl"] <= 1
@@ -129,7 +130,7 @@ def test_classical_navigator_reaches_targets_with_noisy_localization(map_name: s
         lo, hi = summary[key + "_ci95"]
         assert lo <= summary[key] <= hi
     # the same seeds give the same episodes
-    again, _ = evaluate("navigation", map_name, 3, seed=100, workers=1, progress=False)
+    again, _ = evaluate(RunSpec.create("navigation", map_name, 3, 100, workers=1), progress=False)
     assert [r.reward for r in records[:3]] == [pytest.approx(x) for x in [r.reward for r in _]]
     from hybridnav.world.registry import load_map
 

@@ -10,7 +10,9 @@ from collections.abc import Iterator
 import pytest
 
 from hybridnav.cli import main
-from hybridnav.eval.runner import Backend, evaluate
+from hybridnav.distributed import Backend
+from hybridnav.eval.runner import evaluate
+from hybridnav.eval.spec import RunSpec
 
 RAY = Backend("ray")
 
@@ -35,9 +37,8 @@ def _episodes(recs: list) -> list[tuple]:
     [("navigation", {"pose": "noisy"}), ("hybrid", {"detector": "threshold"}), ("sac", {}), ("dagger", {})],
 )
 def test_ray_and_the_local_pool_give_the_same_episodes(ray_instance: None, method: str, options: dict) -> None:
-    kw = {"progress": False, "options": options}
-    _, local = evaluate(method, "map2", 3, seed=7, workers=1, **kw)  # type: ignore[arg-type]
-    _, on_ray = evaluate(method, "map2", 3, seed=7, backend=RAY, **kw)  # type: ignore[arg-type]
+    _, local = evaluate(RunSpec.create(method, "map2", 3, 7, options=options, workers=1), progress=False)
+    _, on_ray = evaluate(RunSpec.create(method, "map2", 3, 7, options=options, backend=RAY), progress=False)
     assert _episodes(on_ray) == _episodes(local)
 
 
@@ -51,7 +52,7 @@ def test_an_episode_that_fails_on_ray_is_a_clear_error_not_a_hang(
     world.write_text("bounds: [0, 0, 1, 1]\nboxes: [{center: [0.5, 0.5], size: [0.98, 0.98]}]\n")
     t0 = time.monotonic()
     with pytest.raises(SpawnError):
-        evaluate("navigation", str(world), 4, backend=RAY, progress=False, pose="ground_truth")
+        evaluate(RunSpec.create("navigation", str(world), 4, backend=RAY, pose="ground_truth"), progress=False)
     assert time.monotonic() - t0 < 120
     rc = main(["evaluate", "--map", str(world), "--episodes", "2", "--backend", "ray"])
     err = capsys.readouterr().err.strip().splitlines()

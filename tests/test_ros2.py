@@ -203,6 +203,71 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
         assert m1["odom_messages"] == m["odom_messages"] and m1["success"] == m["success"]
 
 
+def test_the_ros2_navigator_localizes_itself_broadcasts_map_to_odom_and_takes_initialpose(
+    domain: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    """With localization:=builtin (as on ROS 1): AMCL started at the robot's pose sends map -> odom on /tf near the
+    truth (the simulator's odom frame is its map frame); a pose on /initialpose 0.6 m off starts it again there."""
+    import math
+
+    from hybridnav.ros2.transport import Ros2Node
+
+    peer = Ros2Node("peer")
+    odom: list[tuple[float, float, float]] = []
+    tfs: list[tuple[float, float, float, float]] = []
+
+    def on_odom(m: Any) -> None:
+        q = m.pose.pose.orientation
+        odom.append((m.pose.pose.position.x, m.pose.pose.position.y, 2.0 * math.atan2(q.z, q.w)))
+
+    def on_tf(m: Any) -> None:
+        # the navigator's own: map -> odom alone (the simulator's /tf carries its identity map -> odom, its exact
+        # localization, together with odom -> base_footprint)
+        for t in m.transforms if len(m.transforms) == 1 else ():
+            if t.header.frame_id == "map" and t.child_frame_id == "odom":
+                tr, q = t.transform.translation, t.transform.rotation
+                tfs.append((time.monotonic(), tr.x, tr.y, 2.0 * math.atan2(q.z, q.w)))
+
+    peer.subscribe("/odom", M.Odometry, on_odom)
+    peer.subscribe("/tf", M.TFMessage, on_tf)
+    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0")
+    nav: subprocess.Popen[bytes] | None = None
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not odom:
+            time.sleep(0.1)
+        assert odom, (tmp_path / "sim.log").read_text()[-2000:]
+        x0, y0, th0 = odom[-1]
+        nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p",
+                     "localization:=builtin", "-p", f"initial_x:={x0}", "-p", f"initial_y:={y0}", "-p",
+                     f"initial_yaw:={th0}")  # fmt: skip
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and len(tfs) < 5:
+            assert nav.poll() is None, (tmp_path / "nav.log").read_text()[-2000:]
+            time.sleep(0.1)
+        assert len(tfs) >= 5, (tmp_path / "nav.log").read_text()[-2000:]
+        _, tx, ty, tyaw = tfs[-1]
+        assert math.hypot(tx, ty) < 0.15 and abs(tyaw) < 0.1, tfs[-1]
+        x, y, th = odom[-1]
+        pub = peer.publisher("/initialpose", M.PoseWithCovarianceStamped)
+        pose = M.Pose(
+            position=M.Point(x=x + 0.6, y=y), orientation=M.Quaternion(z=math.sin(th / 2), w=math.cos(th / 2))
+        )
+        t_init = time.monotonic()
+        pub(M.PoseWithCovarianceStamped(header=M.Header(frame_id="map"), pose=M.PoseWithCovariance(pose=pose)))
+        deadline = t_init + 10
+        moved = []
+        while time.monotonic() < deadline and not moved:
+            moved = [t for t in tfs if t[0] > t_init and math.hypot(t[1] - 0.6, t[2]) < 0.2]
+            time.sleep(0.05)
+        assert moved, [t for t in tfs if t[0] > t_init][:5]
+        assert "initial pose" in (tmp_path / "nav.log").read_text()
+    finally:
+        _stop(*([nav] if nav is not None else []), sim)
+        peer.close()
+    assert nav is not None and nav.returncode == 0, (tmp_path / "nav.log").read_text()[-2000:]
+
+
 def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
     domain: dict[str, str], tmp_path: pathlib.Path
 ) -> None:

@@ -15,6 +15,7 @@ from collections import defaultdict
 import pytest
 
 from hybridnav.eval.runner import evaluate
+from hybridnav.eval.spec import RunSpec
 from hybridnav.navigation.factory import options_for
 
 REFERENCE = pathlib.Path(__file__).resolve().parent / "data" / "seeded_episodes_reference.json"
@@ -36,14 +37,16 @@ def test_seeded_episodes_reproduce(case: tuple[str, str, str]) -> None:
     want = CASES[case]
     first = min(r["seed"] for r in want)
     _, records = evaluate(
-        method,
-        map_name,
-        len(want),
-        seed=first,
-        workers=1,
+        RunSpec.create(
+            method,
+            map_name,
+            len(want),
+            first,
+            workers=1,
+            options=options_for(method, {"detector": detector}),
+            keep_trajectories=len(want),
+        ),
         progress=False,
-        options=options_for(method, {"detector": detector}),
-        keep_trajectories=len(want),
     )
     for rec, ref in zip(records, want, strict=True):
         assert rec.seed == ref["seed"]

@@ -133,12 +133,15 @@ def test_teleop_records_an_operator_who_drives_to_the_target(tmp_path: pathlib.P
 
 def test_policy_navigator_equals_the_policy_in_the_env_and_reads_real_scans() -> None:
     from hybridnav.eval.runner import evaluate
+    from hybridnav.eval.spec import RunSpec
     from hybridnav.learning.evaluation import evaluate_policy
     from hybridnav.navigation.policy import PolicyNavigator
     from hybridnav.types import LaserScan, NavObservation, Pose2D
 
     pol = NumpyPolicy.load(_shipped("map1"))
-    summary, records = evaluate("sac_bc", "map1", 6, seed=50_000, workers=1, progress=False, options={"policy": "map1"})
+    summary, records = evaluate(
+        RunSpec.create("sac_bc", "map1", 6, 50_000, workers=1, options={"policy": "map1"}), progress=False
+    )
     direct = evaluate_policy(pol, {"map": "map1", "lidar": {"beams": pol.obs_dim - 1}}, 6, seed=50_000)
     assert summary["success_rate"] == pytest.approx(direct["success_rate"])
     # the same episodes up to float rounding (the navigator rebuilds the observation from the scan in float64)

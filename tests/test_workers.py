@@ -1,4 +1,4 @@
-"""A worker process that dies mid-run (killed for memory, say) never hangs an evaluation (issue 15, item 2)."""
+"""A worker process that dies mid-run (killed for memory, say) never hangs an evaluation."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import time
 import pytest
 
 from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.spec import RunSpec
 
 N = 40
 
@@ -20,7 +21,9 @@ def test_a_killed_worker_reruns_its_episodes_instead_of_hanging(caplog: pytest.L
 
     def run() -> None:
         try:
-            out["result"] = evaluate("navigation", "map2", N, seed=0, workers=2, progress=False, pose="ground_truth")
+            out["result"] = evaluate(
+                RunSpec.create("navigation", "map2", N, 0, workers=2, pose="ground_truth"), progress=False
+            )
         except Exception as e:  # surfaced to the assertion below
             out["error"] = e
 
@@ -47,7 +50,7 @@ def test_a_killed_worker_reruns_its_episodes_instead_of_hanging(caplog: pytest.L
     records: list[EpisodeRecord] = out["result"][1]  # type: ignore[index]
     assert sorted(r.index for r in records) == list(range(N))
     # the same episodes as a serial run: a rerun episode is seeded as before
-    _, serial = evaluate("navigation", "map2", N, seed=0, workers=1, progress=False, pose="ground_truth")
+    _, serial = evaluate(RunSpec.create("navigation", "map2", N, 0, workers=1, pose="ground_truth"), progress=False)
     assert [(r.success, r.steps) for r in sorted(records, key=lambda r: r.index)] == [
         (r.success, r.steps) for r in serial
     ]

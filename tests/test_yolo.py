@@ -357,7 +357,7 @@ def test_detector_training_resumes_where_it_stopped_and_evaluates_onnx(
         train_detector(root / "ds", root / "b", DetectTrainConfig(epochs=3, batch_size=16), resume=True)
     with pytest.raises(FileNotFoundError, match="nothing to resume"):
         train_detector(root / "ds", root / "c", one, resume=True)
-    assert full["best_map50"] >= 0.0
+    assert full["best_map50"] == max(h["map50"] for h in full["history"])  # the best epoch is the one kept
     assert main(["detect", "eval", "--model", str(root / "a" / "detector.onnx"), "--data", str(root / "ds")]) == 0
     assert main(["detect", "eval", "--data", str(root / "ds"), "--json", str(root / "e.json")]) == 0
     assert json.loads((root / "e.json").read_text())["frames"] == 8.0

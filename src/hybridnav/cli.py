@@ -80,20 +80,24 @@ def _add_backend(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ray-address", default=None, help="a Ray cluster (e.g. auto, or ray://HEAD:10001)")
 
 
+def _backend(args: argparse.Namespace) -> Any:
+    """The command's ``--backend`` and ``--ray-address``."""
+    from hybridnav.distributed import Backend
+
+    return Backend(getattr(args, "backend", "local") or "local", getattr(args, "ray_address", None))
+
+
 def _with_backend(args: argparse.Namespace, run: Callable[[], int]) -> int:
     """Run a command with its ``--backend``: Ray is started (or joined) once for the whole command."""
     from hybridnav.distributed import import_ray, ray_init
-    from hybridnav.eval.runner import Backend, set_default_backend
 
-    backend = Backend(getattr(args, "backend", "local") or "local", getattr(args, "ray_address", None))
+    backend = _backend(args)
     if backend.name != "ray":
         return run()
     started = ray_init(backend.address, getattr(args, "workers", None))
-    set_default_backend(backend)
     try:
         return run()
     finally:
-        set_default_backend(Backend())
         if started:
             import_ray().shutdown()
 
@@ -271,7 +275,7 @@ def _plot_plan(world: Any, cm: Any, pts: Any, path: str) -> None:
 
 def _nav_options(args: argparse.Namespace) -> dict[str, Any]:
     """The navigator options the evaluate flags set (only those given, so a method is not handed an option it does
-    not read)."""
+    not read; the pose source and the detector are the run spec's own arguments)."""
     options: dict[str, Any] = {}
     if args.policy:
         options["policy"] = args.policy
@@ -280,15 +284,6 @@ def _nav_options(args: argparse.Namespace) -> dict[str, Any]:
     if args.avoid is not None:
         options["avoid"] = {"threshold_m": args.avoid, "samples": args.avoid_samples}
     return options
-
-
-def _env_overrides(args: argparse.Namespace) -> dict[str, Any] | None:
-    """The env overrides of ``--max-steps`` (None without it)."""
-    if args.max_steps is None:
-        return None
-    if args.max_steps < 1:
-        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
-    return {"task": {"max_steps": args.max_steps}}
 
 
 def _conditions(args: argparse.Namespace, knobs: bool = True) -> Any:
@@ -316,23 +311,24 @@ def _conditions(args: argparse.Namespace, knobs: bool = True) -> Any:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from hybridnav.eval.report import markdown_table, write_outputs
     from hybridnav.eval.runner import evaluate
-    from hybridnav.navigation.factory import method_spec
+    from hybridnav.eval.spec import RunSpec
     from hybridnav.world.registry import load_map
 
-    options = _nav_options(args)
-    spec = method_spec(args.method)
-    if args.detector is not None and "detector" not in spec.reads:
-        raise ValueError(f"--detector: method {args.method!r} does not look for the target with a camera")
-    if args.pose is not None and "pose" not in spec.reads:
-        raise ValueError(f"--pose: method {args.method!r} does not use a pose estimate (it drives from the sensors)")
-    if "detector" in spec.reads:
-        options["detector"] = args.detector or "threshold"
-    if "pose" in spec.reads:
-        options["pose"] = args.pose or "noisy"
-    if args.any_robot:
-        if "any_robot" not in spec.reads:
-            raise ValueError(f"--any-robot: method {args.method!r} drives no policy")
-        options["any_robot"] = True
+    run = RunSpec.create(
+        args.method,
+        args.map,
+        args.episodes,
+        args.seed,
+        robot=args.robot,
+        options=_nav_options(args),
+        pose=args.pose,
+        detector=args.detector,
+        any_robot=args.any_robot,
+        conditions=_conditions(args),
+        max_steps=args.max_steps,
+        backend=_backend(args),
+        workers=args.workers,
+    )
     sink = EpisodeSink(args.json) if args.json else None
     view = _foxglove_view(args, load_map(args.map))
     hook = None
@@ -340,18 +336,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         from hybridnav.viz.foxglove import episode_hook
 
         hook = episode_hook(view)
-    summary, records = evaluate(
-        args.method,
-        args.map,
-        args.episodes,
-        seed=args.seed,
-        workers=args.workers,
-        options=options,
-        env_overrides=_robot_overrides(args, _env_overrides(args)),
-        conditions=_conditions(args),
-        on_episode=sink.write if sink else None,
-        on_step=hook,
-    )
+    summary, records = evaluate(run, on_episode=sink.write if sink else None, on_step=hook)
     if view is not None:
         view.close()
     print(markdown_table([summary]), end="")
@@ -444,6 +429,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             workers=args.workers,
             detector=detector,
             conditions=cond,
+            backend=_backend(args),
         )
         print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
         print(f"wrote {args.out}/results.csv, results.json, summary.md and one PNG per map")
@@ -463,6 +449,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             detector=detector,
             policy=args.policy,
             conditions=cond,
+            backend=_backend(args),
         )
         print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
         print(f"wrote {args.out}/results.csv, results.json, summary.md, trajectories*.png, oscillation.png")
@@ -470,9 +457,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from hybridnav.learning.experiment import beams_experiment
 
     base = _train_config(args, {"steps": args.steps, "n_envs": args.n_envs})
-    from hybridnav.eval.runner import DEFAULT_BACKEND
-
-    res = beams_experiment(args.out, args.maps, args.beams, args.methods, args.seeds, base, backend=DEFAULT_BACKEND[0])
+    res = beams_experiment(args.out, args.maps, args.beams, args.methods, args.seeds, base, backend=_backend(args))
     print((pathlib.Path(args.out) / "summary.md").read_text(), end="")
     print(f"wrote {args.out}/curves.csv, summary.md, summary.json and {len(res['maps'])} maps' PNGs")
     return 0
@@ -515,7 +500,6 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     from hybridnav.eval.benchmark import benchmark
 
-    _env_overrides(args)  # validates --max-steps
     benchmark(
         args.out,
         args.maps,
@@ -528,6 +512,7 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
         conditions=_conditions(args),
         robot=args.robot,
         any_robot=args.any_robot,
+        backend=_backend(args),
     )
     print((pathlib.Path(args.out) / "table1.md").read_text(), end="")
     print(f"wrote {args.out}/table1.md, results.json, results.csv, bars.png, trajectories_<map>.png")
@@ -574,7 +559,7 @@ def _cmd_ros(args: argparse.Namespace) -> int:
     """The ROS 1 commands (a missing ROS is a RosUnavailableError: main's one-line error)."""
     ros_argv = ["hybridnav", *args.ros_args]
     if args.ros == "navigate":
-        from hybridnav.ros.node import run_node
+        from hybridnav.ros.rospy_node import run_node
 
         return run_node(ros_argv)
     if args.ros == "sim":

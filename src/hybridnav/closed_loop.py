@@ -9,30 +9,15 @@ limits and turned into the env's normalized action (the inverse of the paper's E
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hybridnav.conditions import Conditions, Latency, TargetError
+from hybridnav.conditions import Latency, TargetError
 from hybridnav.envs.nav import NavEnv
 from hybridnav.navigation.base import Navigator
-from hybridnav.navigation.factory import NavigatorOptions, method_spec
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
-
-
-def apply_conditions(
-    method: str, options: NavigatorOptions, env_overrides: Mapping[str, Any] | None, conditions: Conditions
-) -> tuple[NavigatorOptions, dict[str, Any]]:
-    """``method``'s options and env overrides under ``conditions``: its pose source and detector where the method
-    reads them and the conditions name them, the base's acceleration limits (overrides given win)."""
-    reads = method_spec(method).reads
-    if conditions.pose is not None and "pose" in reads:
-        options = replace(options, pose=conditions.pose)
-    if conditions.detector is not None and "detector" in reads:
-        options = replace(options, detector=conditions.detector)
-    return options, {**conditions.env_overrides(), **dict(env_overrides or {})}
 
 
 def observation(env: NavEnv, info: dict[str, Any]) -> NavObservation:

@@ -89,21 +89,24 @@ def _episode(
 ) -> DemoResult:
     import imageio.v2 as imageio
 
-    from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step, start_episode
+    from hybridnav.closed_loop import DelayLine, closed_loop_step, start_episode
     from hybridnav.eval.plots import plot_modes
-    from hybridnav.eval.runner import env_kwargs_for, make_env_and_navigator
-    from hybridnav.navigation.factory import options_for, robot_option
-    from hybridnav.robot import profile_env_overrides
+    from hybridnav.eval.runner import make_env_and_navigator
+    from hybridnav.eval.spec import RunSpec
+    from hybridnav.navigation.factory import options_for
 
     t0 = time.perf_counter()
-    options, overrides = apply_conditions(
+    run = RunSpec.create(
         method,
-        options_for(method, {"detector": detector, "pose": "noisy", **robot_option(method, any_robot)}),
-        profile_env_overrides(robot),
-        conditions,
+        map_name,
+        1,
+        seed,
+        robot=robot,
+        options=options_for(method, {"detector": detector, "any_robot": any_robot}),
+        conditions=conditions,
     )
-    kw = {**env_kwargs_for(method, map_name, overrides, options), "frames": True}
-    env, nav = make_env_and_navigator(method, kw, options, render_mode="rgb_array")
+    kw = {**run.env, "frames": True}
+    env, nav = make_env_and_navigator(method, kw, run.options, render_mode="rgb_array")
     info = start_episode(
         env, nav, seed, np.random.default_rng(seed), conditions.target_error, np.random.default_rng([seed, 1])
     )

@@ -3,9 +3,23 @@ dashboard, so that nothing listens beyond this machine."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from hybridnav.config import ConfigError
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where episodes and trainings run: ``local`` (processes on this machine, the default) or ``ray`` (a local Ray
+    instance, or the cluster at ``address``, e.g. ``ray://head:10001`` or ``auto``)."""
+
+    name: str = "local"
+    address: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.name not in ("local", "ray"):
+            raise ConfigError(f"backend must be local or ray, got {self.name!r}")
 
 
 def import_ray() -> Any:

@@ -30,6 +30,9 @@ from hybridnav.config import (
 )
 from hybridnav.types import Twist
 
+#: a point of a robot's outline or a sensor mount in the robot frame (m): within 100 m of its centre
+Coordinate = Annotated[float, Range(-100.0, 100.0)]
+
 
 def _polygon_area(pts: np.ndarray) -> float:
     """Signed area (m^2) of the polygon ``pts`` (n, 2): positive counter-clockwise."""
@@ -84,7 +87,7 @@ class BodyConfig:
     name: str = "turtlebot3_burger"
     radius_m: float = 0.105
     #: polygon footprint [[x, y], ...] in the robot frame (m); None: the circle of ``radius_m``
-    footprint: tuple[tuple[float, float], ...] | None = None
+    footprint: tuple[tuple[Coordinate, Coordinate], ...] | None = None
     #: how it drives; "differential": v along the heading and a yaw rate w (skid-steer four-wheel drives too)
     drive: Literal["differential"] = "differential"
     #: front-rear axle distance and left-right wheel distance (m), for the record (0: not given)

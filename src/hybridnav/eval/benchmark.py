@@ -16,16 +16,16 @@ import pathlib
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from hybridnav.conditions import IDEAL, Conditions
+from hybridnav.distributed import Backend
 from hybridnav.eval.report import markdown_table
 from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.spec import RunSpec
 from hybridnav.io import atomic_open, atomic_path, atomic_write_text
-from hybridnav.navigation.factory import options_for
 
 #: Table 1's columns, in the paper's order, and their names there
 TABLE1_METHODS = ("sac", "navigation", "sac_bc", "bc", "hybrid")
@@ -62,6 +62,7 @@ def benchmark(
     conditions: Conditions = IDEAL,
     robot: str | None = None,
     any_robot: bool = False,
+    backend: Backend | None = None,
 ) -> list[dict[str, Any]]:
     """Run every method on every map; write the files listed in the module docstring; return the summaries.
 
@@ -69,12 +70,10 @@ def benchmark(
     a ``hybrid [NAME]`` column (the hybrid with that detector), e.g. ``("threshold", "onnx")``. ``max_steps``:
     the episode limit in control steps (None: each map's, see :class:`~hybridnav.sim.config.TaskConfig`);
     ``conditions``: what the map-based methods are told of the target (:mod:`hybridnav.conditions`); ``robot``: a
-    robot profile name or file (None: the default); ``any_robot``: let policies trained for another robot drive."""
-    from hybridnav.envs.config import with_overrides
-    from hybridnav.navigation.factory import robot_option
-    from hybridnav.robot import profile_env_overrides
+    robot profile name or file (None: the default); ``any_robot``: let policies trained for another robot drive;
+    ``backend``: where the episodes run (:class:`~hybridnav.distributed.Backend`, default local)."""
+    from hybridnav.navigation.factory import method_spec
 
-    overrides = with_overrides(profile_env_overrides(robot), {"task": {"max_steps": max_steps}} if max_steps else {})
     if detectors is None:
         detectors = (conditions.detector or "threshold",)
     if not detectors:
@@ -91,18 +90,21 @@ def benchmark(
         col = meth if det == detectors[0] else column_name(meth, det)
         if progress:
             print(f"[{k + 1}/{len(cells)}] {col} on {m} ({(time.perf_counter() - t0) / 60:.1f} min)", file=sys.stderr)
-        summary, records = evaluate(
+        reads = method_spec(meth).reads
+        run = RunSpec.create(
             meth,
             m,
             episodes,
-            seed=seed,
+            seed,
+            robot=robot,
+            detector=det if "detector" in reads else None,  # the column's, also where the conditions name one
+            any_robot=any_robot and "any_robot" in reads,
+            conditions=conditions,
+            max_steps=max_steps,
+            backend=backend,
             workers=workers,
-            progress=progress,
-            options=options_for(meth, {"detector": det, "pose": "noisy", **robot_option(meth, any_robot)}),
-            env_overrides=overrides or None,
-            # the column's detector, also where the conditions name one
-            conditions=replace(conditions, detector=det) if conditions.detector is not None else conditions,
         )
+        summary, records = evaluate(run, progress=progress)
         summary["column"] = col
         summary["detector"] = det
         summaries.append(summary)

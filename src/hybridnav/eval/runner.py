@@ -20,17 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.closed_loop import DelayLine, apply_conditions, closed_loop_step, start_episode
+from hybridnav.closed_loop import DelayLine, closed_loop_step, start_episode
 from hybridnav.conditions import IDEAL, Conditions
-from hybridnav.config import ConfigError, WorkerDiedError, to_dict
+from hybridnav.config import WorkerDiedError, to_dict
 from hybridnav.distributed import import_ray, ray_init
 from hybridnav.envs.nav import NavEnv
 from hybridnav.errors import HybridnavError
+from hybridnav.eval.spec import RunSpec
 from hybridnav.eval.stats import summarize
 from hybridnav.navigation.base import Navigator
-from hybridnav.navigation.factory import NavigatorOptions, build_navigator, method_spec, parse_options
+from hybridnav.navigation.factory import NavigatorOptions, build_navigator, method_spec
 from hybridnav.robot import robot_summary
-from hybridnav.sim.config import with_overrides
 
 log = logging.getLogger(__name__)
 
@@ -151,23 +151,6 @@ def oscillation(w: np.ndarray, length_m: float, dead_band_radps: float = 0.05) -
     }
 
 
-def env_kwargs_for(
-    method: str,
-    map_name: str,
-    overrides: Mapping[str, Any] | None = None,
-    options: NavigatorOptions | Mapping[str, Any] | None = None,
-) -> dict[str, Any]:
-    """The env a method is evaluated in: the map, the LiDAR the method reads (a policy: its beam count) and camera
-    frames when it looks for the target with a detector."""
-    spec = method_spec(method)
-    body = (overrides or {}).get("robot")
-    robot = body.get("name") if isinstance(body, Mapping) else None  # the profile, for its shipped policies
-    kw: dict[str, Any] = {"map": map_name, "lidar": {"beams": spec.beams(options, map_name, robot)}}
-    if spec.uses_camera(options):
-        kw["frames"] = True  # the detector reads the rendered camera frames
-    return with_overrides(kw, overrides)
-
-
 def make_env_and_navigator(
     method: str, env_kwargs: Mapping[str, Any], options: NavigatorOptions, **env_extra: Any
 ) -> tuple[NavEnv, Navigator]:
@@ -236,29 +219,9 @@ def run_parallel(
                 log.warning("a worker process died; running the %d unfinished episodes again", len(todo))
 
 
-@dataclass(frozen=True)
-class Backend:
-    """Where episodes run: ``local`` (a process pool on this machine, the default) or ``ray`` (Ray actors: a local
-    Ray instance, or the cluster at ``address``, e.g. ``ray://head:10001`` or ``auto``)."""
-
-    name: str = "local"
-    address: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.name not in ("local", "ray"):
-            raise ConfigError(f"backend must be local or ray, got {self.name!r}")
-
-
 #: what one episode worker declares to Ray (bytes): an env, a navigator and their compiled kernels (about 200 MB
 #: resident here) with room for a detector
 EPISODE_WORKER_MEMORY = 768 * 2**20
-
-#: the backend ``evaluate`` uses when it is given none (the command line's ``--backend``)
-DEFAULT_BACKEND: list[Backend] = [Backend()]
-
-
-def set_default_backend(backend: Backend) -> None:
-    DEFAULT_BACKEND[0] = backend
 
 
 def run_ray(
@@ -314,48 +277,27 @@ class _RayEpisodes:
 
 
 def evaluate(
-    method: str,
-    map_name: str,
-    episodes: int,
-    seed: int = 0,
-    workers: int | None = None,
-    pose: str | None = None,
-    env_overrides: Mapping[str, Any] | None = None,
-    keep_trajectories: int = 9,
+    run: RunSpec,
     progress: bool = True,
-    options: NavigatorOptions | Mapping[str, Any] | None = None,
-    conditions: Conditions = IDEAL,
     on_episode: Callable[[EpisodeRecord], None] | None = None,
     on_step: Callable[[NavEnv, Navigator, dict[str, Any], Any], None] | None = None,
-    backend: Backend | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
-    """Run ``episodes`` seeded episodes; returns the summary (the evaluate JSON) and the per-episode records.
+    """Run the seeded episodes of ``run``; returns the summary (the evaluate JSON) and the per-episode records.
 
-    ``options``: the method's :class:`~hybridnav.navigation.factory.NavigatorOptions` (or a mapping of them);
-    ``pose``, when given, overrides their pose source; ``env_overrides``: :class:`~hybridnav.sim.config.EnvConfig`
-    fields (e.g. ``{"task": {"max_steps": 1000}}``); ``conditions``: what the map-based methods are told of the
-    target (:mod:`hybridnav.conditions`); ``on_episode`` is called with each record as it finishes (in the order
-    they finish), e.g. to write it at once; ``on_step(env, navigator, info, step)`` after every control step (a
-    live view: the episodes then run one at a time, in this process); ``backend``: where the episodes run
-    (default :data:`DEFAULT_BACKEND`); the same seeds give the same episodes on every backend."""
-    if episodes < 1:
-        raise ConfigError(f"episodes must be >= 1, got {episodes}")
-    opts = parse_options(options)
-    if pose is not None and pose != opts.pose:
-        opts = replace(opts, pose=pose)
-    opts, env_overrides = apply_conditions(method, opts, env_overrides, conditions)
-    asked_workers = workers
-    workers = workers if workers is not None else min(mp.cpu_count(), 8)
-    backend = backend or DEFAULT_BACKEND[0]
+    ``on_episode`` is called with each record as it finishes (in the order they finish), e.g. to write it at once;
+    ``on_step(env, navigator, info, step)`` after every control step (a live view: the episodes then run one at a
+    time, in this process). The same seeds give the same episodes on every backend."""
+    method, map_name, episodes, seed, backend = run.method, run.map, run.episodes, run.seed, run.backend
+    opts, kw, conditions = run.options, dict(run.env), run.conditions
+    workers = run.workers if run.workers is not None else min(mp.cpu_count(), 8)
     parallel = workers > 1 or backend.name == "ray"
     if parallel and opts.detector_threads is None and "detector_threads" in method_spec(method).reads:
         # one onnxruntime thread per worker process: no oversubscription
         opts = replace(opts, detector_threads=1)
-    kw = env_kwargs_for(method, map_name, env_overrides, opts)
     # fail here, in the parent, on a bad configuration, method or policy (a failing pool initializer restarts forever)
     probe_env, _ = make_env_and_navigator(method, kw, opts)
     robot = robot_summary(probe_env.config.robot_config())
-    jobs = [(i, seed, i < keep_trajectories) for i in range(episodes)]
+    jobs = [(i, seed, i < run.keep_trajectories) for i in range(episodes)]
     t0 = time.perf_counter()
     records: list[EpisodeRecord] = []
 
@@ -380,8 +322,8 @@ def evaluate(
     if on_step is not None:
         workers = 1
     if backend.name == "ray" and on_step is None:
-        # Ray: every CPU of the cluster unless --workers says otherwise
-        run_ray(jobs, (method, kw, opts, conditions), report, backend.address, asked_workers)
+        # Ray: every CPU of the cluster unless the run names its workers
+        run_ray(jobs, (method, kw, opts, conditions), report, backend.address, run.workers)
     elif workers <= 1:
         _init_worker(method, kw, opts, conditions)
         _WORKER["on_step"] = on_step

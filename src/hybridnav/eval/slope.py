@@ -21,7 +21,9 @@ from typing import Any
 import numpy as np
 
 from hybridnav.conditions import IDEAL, TB3_ACCELERATION, Conditions, make_conditions
+from hybridnav.distributed import Backend
 from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.spec import RunSpec
 from hybridnav.eval.stats import bootstrap_interval
 from hybridnav.io import atomic_open, atomic_write_text
 
@@ -42,6 +44,7 @@ def slope_experiment(
     policy: str | None = None,
     progress: bool = True,
     conditions: Conditions = IDEAL,
+    backend: Backend | None = None,
 ) -> list[dict[str, Any]]:
     """Run every (latency, slope) cell and write the files listed in the module docstring; returns the rows."""
     if any(not 0.0 < s <= 1.0 for s in slopes):
@@ -58,20 +61,22 @@ def slope_experiment(
         for s in slopes:
             if progress:
                 print(f"{method} on {map_name}, slope {s:g}, latency {label}", file=sys.stderr)
-            opts: dict[str, Any] = {"slope": s, "detector": detector}
+            opts: dict[str, Any] = {"slope": s}
             if policy:
                 opts["policy"] = policy
-            summary, recs = evaluate(
+            run = RunSpec.create(
                 method,
                 map_name,
                 episodes,
-                seed=seed,
-                workers=workers,
-                progress=progress,
+                seed,
                 options=opts,
+                detector=detector,
                 conditions=cond,
+                backend=backend,
+                workers=workers,
                 keep_trajectories=1,
             )
+            summary, recs = evaluate(run, progress=progress)
             firsts[(label, s)] = recs[0]
             row = {"latency": label, "slope": s, **_row(summary, recs)}
             rows.append(row)

@@ -21,9 +21,11 @@ from typing import Any
 import numpy as np
 
 from hybridnav.conditions import IDEAL, Conditions, make_conditions
+from hybridnav.distributed import Backend
 from hybridnav.eval.runner import evaluate
+from hybridnav.eval.spec import RunSpec
 from hybridnav.io import atomic_open, atomic_write_text
-from hybridnav.navigation.factory import options_for
+from hybridnav.navigation.factory import method_spec
 
 DEFAULT_ERRORS = (0.0, 0.1, 0.2, 0.3, 0.5)
 DEFAULT_METHODS = ("navigation", "hybrid", "sac_bc")
@@ -40,6 +42,7 @@ def target_error_experiment(
     detector: str = "threshold",
     progress: bool = True,
     conditions: Conditions = IDEAL,
+    backend: Backend | None = None,
 ) -> list[dict[str, Any]]:
     """Run (or read back) every cell and write the files listed in the module docstring; returns the rows."""
     if any(not (e >= 0 and np.isfinite(e)) for e in errors):
@@ -55,16 +58,17 @@ def target_error_experiment(
         else:
             if progress:
                 print(f"[{k + 1}/{len(cells)}] {meth} on {m}, target error {e:g} m", file=sys.stderr)
-            summary, _ = evaluate(
+            run = RunSpec.create(
                 meth,
                 m,
                 episodes,
-                seed=seed,
-                workers=workers,
-                progress=progress,
-                options=options_for(meth, {"detector": detector, "pose": "noisy"}),
+                seed,
+                detector=detector if "detector" in method_spec(meth).reads else None,
                 conditions=make_conditions(e, base=conditions),
+                backend=backend,
+                workers=workers,
             )
+            summary, _ = evaluate(run, progress=progress)
             atomic_write_text(path, json.dumps(summary, indent=1))
         rows.append({"map": m, "method": meth, "target_error_m": e, **_row(summary)})
     atomic_write_text(out / "results.json", json.dumps(rows, indent=1))

@@ -110,10 +110,8 @@ class TargetSeeker:
     drive, slowing and turning away from close LiDAR returns (except those around the target's bearing, which
     are the target itself); without it, search by driving a left arc (heading ``search_heading_deg`` to the
     left of straight ahead) with the same obstacle avoidance, which also gets it out from behind an occluding
-    obstacle. Its actions are a function of the observation, so a policy can imitate them.
-
-    On 60 episodes each (seeds 1000-1059, 24 beams) it reaches the target in 100 % (map1), 80 % (map2) and
-    83 % (map3) of them; turning in place instead when the target is hidden gave 100 %, 70 % and 67 %.
+    obstacle. Its actions are a function of the observation, so a policy can imitate them (docs/learning.md gives
+    its success rates).
     """
 
     def __init__(self, env: NavEnv, search_heading_deg: float = 25.0, target_cone_deg: float = 35.0) -> None:
@@ -252,9 +250,7 @@ class MemorySeeker:
     - a return behind the robot, closer than ``threat_m`` and nearer than in the previous scan by more than
       ``threat_mps`` x dt (an obstacle coming at it): flee straight away from it, which overrides the rest.
 
-    Measured on 200 episodes (seeds 0-199, 24 beams): map1 1.00, map2 0.97, map3 0.96 success. Without the
-    threat rule map3 gave 0.82 (18 % collisions, moving cylinders catching the robot from behind); sidestepping a
-    threat (perpendicular to its bearing) instead of fleeing gave 0.42.
+    docs/learning.md gives its success rates and what the threat rule is for.
     """
 
     def __init__(

@@ -97,7 +97,7 @@ def beams_experiment(
     backend: Any = None,
 ) -> dict[str, Any]:
     """Train every combination (skipping finished ones) and write the curves, plots and summary. ``backend``: a
-    :class:`~hybridnav.eval.runner.Backend`; with Ray the trainings run as Ray tasks of 2 CPUs each (the
+    :class:`~hybridnav.distributed.Backend`; with Ray the trainings run as Ray tasks of 2 CPUs each (the
     simulator's core and the update's), in parallel across the cluster (``out`` on a file system they share)."""
     out = pathlib.Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)

@@ -3,10 +3,9 @@
 The same algorithm as SBX's SAC (Eqs. 7-9: a tanh-squashed Gaussian actor, twin critics with Polyak-averaged
 targets and the min of the two, a learned temperature towards target entropy -2, Adam on all three), written as
 one jitted function that runs all the gradient steps of a vector step in a ``lax.scan``, with the two critics
-evaluated as one batched ensemble. Profiled on this 2-core CPU (64x64 networks, batch 256): one SBX gradient step
-takes 1.55 ms, of which the matrix products are about 0.6 ms; the rest is the distribution library's and the
-train states' overhead, which this implementation does not have. The replay buffer is plain numpy on the host;
-each vector step sends one (gradient_steps, batch) sample to the update.
+evaluated as one batched ensemble, without the distribution library's and the train states' overhead
+(docs/learning.md: where SBX's time goes). The replay buffer is plain numpy on the host; each vector step sends one
+(gradient_steps, batch) sample to the update.
 
 ``sac_bc`` adds what :mod:`hybridnav.learning.sacbc` adds to SBX: behavior cloning of the actor's mean first, a
 critic warm-up (actor and temperature frozen), the demonstrations' transitions in the buffer, and the decaying

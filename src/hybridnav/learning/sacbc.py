@@ -1,8 +1,7 @@
 """SAC that keeps what behavior cloning taught it.
 
 Plain "BC, then SAC" (the paper's SAC+BC) loses the cloned skill as soon as the actor follows a critic that
-has not yet learned much: measured here on map1, a BC actor at 1.00 deterministic success fell to 0.05-0.20
-within 10 k steps of actor updates. Two remedies, both optional and both measured in README:
+has not yet learned much (docs/learning.md). Two remedies, both optional and both measured there:
 
 - a BC term in the actor loss (as TD3+BC, Fujimoto & Gu 2021): ``L = L_SAC + lam * mean|Q| * MSE(mode(pi(s_d)),
   a_d)`` on a demonstration minibatch, ``mean|Q|`` (no gradient) making ``lam`` independent of the reward scale;

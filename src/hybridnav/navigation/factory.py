@@ -12,7 +12,7 @@ navigation    A* + DWA on the map with a pose source (Table 1's "Navigation")
 sac           the SAC policy, end to end from [Target, scan] (Eq. 3)
 sac_bc        the SAC policy started from behavior cloning
 bc            the behavior-cloned policy alone
-dagger        DAgger imitation of the memory expert, from [Target, scan, memory] (issue 14)
+dagger        DAgger imitation of the memory expert, from [Target, scan, memory]
 dagger_robust the same, trained under a latency drawn per episode and the TurtleBot3's acceleration limits
 learned       the best learned policy shipped for the map, whatever its observation (now: dagger)
 hybrid        A* + DWA when the target is not seen (or far), the best learned policy (``learned``) when it is:

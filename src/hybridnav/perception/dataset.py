@@ -1,4 +1,4 @@
-"""A synthetic detection data set from the simulator's camera, in the YOLO txt format (issue 6).
+"""A synthetic detection data set from the simulator's camera, in the YOLO txt format.
 
 Each sample: a map (the paper's three and the shipped real ones), a target kind (red box or gold trophy), a start
 pose drawn by the env and then turned towards the target with a random offset (so most frames show it, some do

@@ -94,9 +94,7 @@ class DWAConfig:
     #: a rollout that meets a predicted moving obstacle costs this, scaled by how early it meets it
     dynamic_collision_cost: float = 500.0
     #: and one passing within ``dynamic_margin_m`` of one that moves (faster than ``MOVING_MPS``) costs up to
-    #: ``dynamic_scale``. 50 (was 10): under the
-    #: paper's latency, map3's cylinders (as fast as the robot) hit it in 9-13 % of the episodes at 10 and 2-4 % at
-    #: 50 (100 held-out episodes each, hybrid and navigation); with the exact target and no latency, 0.96 -> 0.99
+    #: ``dynamic_scale`` (docs/classical.md says how 50 was chosen)
     dynamic_scale: float = 50.0
     dynamic_margin_m: float = 0.3
     #: half the side of the square local window around the robot (m)

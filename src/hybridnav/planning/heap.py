@@ -3,8 +3,8 @@
 The caller owns the arrays and the size. The plain pair (:func:`sift_up`, :func:`replace_root`) serves the wavefront,
 which pushes a cell again when its key drops; the indexed pair (``*_indexed``) also keeps ``pos[node]`` at
 ``tag | (slot + 1)`` for every node it moves, so that A* can find and decrease an open node's key (``tag`` holds a
-query number in the high bits). Two pairs, not one: the wavefront through the indexed pair (or through one pair with
-a flag) measured 16-29 % slower.
+query number in the high bits). Two pairs, not one, because the wavefront is faster without the index
+(docs/classical.md).
 """
 
 from __future__ import annotations

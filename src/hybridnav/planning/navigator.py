@@ -48,8 +48,8 @@ class ClassicalConfig:
     progress_time_s: float = 5.0
     #: LiDAR hits within this distance of the goal are the target being driven to, not obstacles (m), for a round
     #: robot; a polygon's adds how much farther its corners reach than its inscribed circle (the Limo: 0.386 m),
-    #: or marks of the target would keep its longer body from bringing the centre within the reach radius (Limo,
-    #: map3, paper conditions, 80 episodes: success 0.575 at 0.3 m, 0.75 at 0.4 m)
+    #: or marks of the target would keep its longer body from bringing the centre within the reach radius
+    #: (docs/robots.md)
     goal_ignore_radius_m: float = 0.3
     #: track moving obstacles from the scans and predict them in the DWA (off: ROS's static-world DWA)
     track_moving: bool = True

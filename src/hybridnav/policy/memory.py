@@ -2,9 +2,9 @@
 carried along by odometry.
 
 A memoryless policy cannot tell which way to go around a cylinder that hides the target, whether it has already
-looked around, or whether an obstacle is coming at it (issue 14's findings on map2/map3). :class:`TargetMemory`
-adds ``k + 5`` numbers to the observation, computed from what the robot itself knows (the camera's target column,
-the LiDAR, its own motion):
+looked around, or whether an obstacle is coming at it (docs/learning.md: what the learned policies miss on map2
+and map3). :class:`TargetMemory` adds ``k + 5`` numbers to the observation, computed from what the robot itself
+knows (the camera's target column, the LiDAR, its own motion):
 
 ``[prev_1 .. prev_k, known, x / r_max, y / r_max, age / horizon, elapsed / episode]``
 

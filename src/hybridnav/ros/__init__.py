@@ -1,4 +1,4 @@
-"""ROS 1 integration (issue 7): the navigator as a rospy node, the simulator as a ROS robot, session recording.
+"""ROS 1 integration: the navigator as a rospy node, the simulator as a ROS robot, session recording.
 
 Only this subpackage imports rospy. ROS 1's Python modules come from the distribution's packages (Debian:
 ``apt-get install ros-core python3-rospy python3-sensor-msgs python3-nav-msgs python3-geometry-msgs

@@ -38,8 +38,9 @@ import json
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -392,191 +393,184 @@ class NavigatorCore:
         }
 
 
-def run_node(argv: list[str] | None = None) -> int:
-    """Start the node (blocks until ROS shuts down)."""
-    from hybridnav.ros import import_rospy
+class Transport(Protocol):
+    """What :class:`NavigatorNode` needs of a ROS version: its clock, its publishers and its logging. Times in s
+    on the node's clock; poses and paths in the map frame (m, rad)."""
 
-    rospy = import_rospy()
-    import geometry_msgs.msg as gm
-    import nav_msgs.msg as nm
-    import sensor_msgs.msg as sm
-    import std_msgs.msg as stdm
-    import tf2_msgs.msg as tfm
+    def now(self) -> float:
+        """The node's clock (the sim clock with use_sim_time)."""
 
-    from hybridnav.ros import require_master
+    def subscribe(self, topic: str, kind: str, callback: Callable[[Any], None]) -> None:
+        """Call ``callback(msg)`` for each message of ROS type ``kind`` (e.g. "LaserScan") on ``topic``."""
 
-    require_master()
-    rospy.init_node("hybridnav_navigator", argv=argv)
-    params = NodeParams.from_ros(rospy)
-    core = NavigatorCore(params)
-    cmd_pub = rospy.Publisher(params.cmd_topic, gm.Twist, queue_size=1)
-    mode_pub = rospy.Publisher(params.mode_topic, stdm.String, queue_size=1, latch=True)
-    path_pub = rospy.Publisher(params.path_topic, nm.Path, queue_size=1, latch=True)
-    ticker: list[Any] = []  # the tick function, once defined (scans may arrive before)
+    def cmd(self, cmd: Twist) -> None:
+        """Publish the velocity command."""
 
-    warned: dict[str, float] = {}
+    def mode(self, text: str) -> None:
+        """Publish the mode (latched)."""
 
-    def guarded(name: str, fn: Any) -> Any:
+    def path(self, points: np.ndarray, stamp: float) -> None:
+        """Publish the global path (latched), points (n, 2)."""
+
+    def map_to_odom(self, tf: Pose2D, stamp: float) -> None:
+        """Broadcast the ``map -> odom`` transform on /tf."""
+
+    def info(self, text: str) -> None: ...
+
+    def warn(self, text: str) -> None: ...
+
+
+class NavigatorNode:
+    """The navigator node, the same on ROS 1 and ROS 2: the inputs (scan, odometry, /tf, camera, map, goal and,
+    with builtin localization, /initialpose) feed :class:`NavigatorCore`; each tick publishes the command, the
+    mode, the global path and, with builtin localization, ``map -> odom``. The transport carries the messages
+    (ROS 1 and ROS 2 messages have the same fields, which :mod:`hybridnav.ros.convert` reads)."""
+
+    def __init__(self, params: NodeParams, transport: Transport) -> None:
+        self.params, self.transport = params, transport
+        self.core = NavigatorCore(params)
+        self.builtin = params.localization == "builtin"
+        #: the timer and (with publish_on_scan) the scan callback both tick
+        self.lock = threading.Lock()
+        self.last_pub = -1e9
+        self.last_mode = ""
+        self.last_path: np.ndarray | None = None
+        self._warned: dict[str, float] = {}
+
+    def inputs(self) -> list[tuple[str, str, Callable[[Any], None]]]:
+        """(topic, ROS message type, callback) of every subscription."""
+        p = self.params
+        subs: list[tuple[str, str, Callable[[Any], None]]] = [
+            (p.scan_topic, "LaserScan", self.on_scan),
+            (p.odom_topic, "Odometry", self.on_odom),
+            ("/tf", "TFMessage", self.on_tf),
+            (p.image_topic, "Image", self.on_image),
+            (p.map_topic, "OccupancyGrid", self.on_map),
+            (p.goal_topic, "PoseStamped", self.on_goal),
+        ]
+        if self.builtin:
+            subs.append(("/initialpose", "PoseWithCovarianceStamped", self.on_initialpose))
+        return subs
+
+    def subscribe_all(self) -> None:
+        for topic, kind, cb in self.inputs():
+            self.transport.subscribe(topic, kind, self.guarded(kind, cb))
+
+    def guarded(self, kind: str, fn: Callable[[Any], None]) -> Callable[[Any], None]:
+        """``fn`` with a malformed message logged (throttled per message type) and dropped."""
+
         def cb(msg: Any) -> None:
             try:
                 fn(msg)
             except (convert.MessageError, ValueError, TypeError, AttributeError) as e:
-                # throttled per message type (rospy's throttle is per source line: one type would hide the others)
-                if time.monotonic() - warned.get(name, -1e9) > 5.0:
-                    warned[name] = time.monotonic()
-                    rospy.logwarn(f"hybridnav: dropped a malformed {name} message: {e}")
+                self.warn_throttled(kind, f"hybridnav: dropped a malformed {kind} message: {e}")
 
         return cb
 
-    def now() -> float:
-        return float(rospy.get_time())
+    def warn_throttled(self, key: str, text: str, every_s: float = 5.0) -> None:
+        """A warning at most every ``every_s`` seconds per ``key`` (one message type must not hide another)."""
+        if time.monotonic() - self._warned.get(key, -1e9) > every_s:
+            self._warned[key] = time.monotonic()
+            self.transport.warn(text)
 
-    def on_scan(msg: Any) -> None:
+    # -- inputs
+    def on_scan(self, msg: Any) -> None:
         arrived = time.perf_counter()
         try:
-            core.on_scan(convert.scan_from_msg(msg), now(), arrived)
+            self.core.on_scan(convert.scan_from_msg(msg), self.transport.now(), arrived)
         except convert.MessageError as e:
-            core.reject_scan(str(e))  # stop now, not when the watchdog notices; the wrapper warns (throttled)
-            if params.publish_on_scan and ticker:
-                ticker[0](None)
+            self.core.reject_scan(str(e))  # stop now, not when the watchdog notices
+            if self.params.publish_on_scan:
+                self.tick(timer=False)
             raise
-        if params.publish_on_scan and ticker:
-            ticker[0](None)
+        if self.params.publish_on_scan:
+            self.tick(timer=False)
 
-    def on_odom(msg: Any) -> None:
+    def on_odom(self, msg: Any) -> None:
         pose, twist = convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg)
-        core.on_odom(pose, twist, now(), time.perf_counter())
+        self.core.on_odom(pose, twist, self.transport.now(), time.perf_counter())
 
-    def on_initialpose(msg: Any) -> None:
-        core.on_initial_pose(convert.pose_from_msg(msg.pose.pose))
-        rospy.loginfo(f"hybridnav: initial pose {core.initial_pose}")
+    def on_initialpose(self, msg: Any) -> None:
+        self.core.on_initial_pose(convert.pose_from_msg(msg.pose.pose))
+        self.transport.info(f"hybridnav: initial pose {self.core.initial_pose}")
 
-    def on_tf(msg: Any) -> None:
-        if params.localization == "builtin":
+    def on_tf(self, msg: Any) -> None:
+        if self.builtin:  # this node is the one that broadcasts map -> odom
             return
         for t in msg.transforms:
-            if t.header.frame_id.lstrip("/") == params.map_frame and t.child_frame_id.lstrip("/") == "odom":
-                q = t.transform.rotation
-                core.on_map_to_odom(
-                    Pose2D(
-                        float(t.transform.translation.x),
-                        float(t.transform.translation.y),
-                        convert.yaw_from_quaternion(q),
-                    )
-                )
+            if t.header.frame_id.lstrip("/") == self.params.map_frame and t.child_frame_id.lstrip("/") == "odom":
+                tr, q = t.transform.translation, t.transform.rotation
+                self.core.on_map_to_odom(Pose2D(float(tr.x), float(tr.y), convert.yaw_from_quaternion(q)))
 
-    def on_map(msg: Any) -> None:
+    def on_image(self, msg: Any) -> None:
+        self.core.on_image(convert.image_from_msg(msg), self.transport.now())
+
+    def on_map(self, msg: Any) -> None:
         from hybridnav.world.maps import grid_world
 
-        core.on_map(grid_world(convert.grid_from_msg(msg), "ros_map"))
+        self.core.on_map(grid_world(convert.grid_from_msg(msg), "ros_map"))
 
-    def on_goal(msg: Any) -> None:
-        core.on_goal(float(msg.pose.position.x), float(msg.pose.position.y))
-        rospy.loginfo(f"hybridnav: goal ({core.goal[0]:.2f}, {core.goal[1]:.2f})")  # type: ignore[index]
+    def on_goal(self, msg: Any) -> None:
+        before = self.core.goal
+        self.core.on_goal(float(msg.pose.position.x), float(msg.pose.position.y))
+        if self.core.goal != before and self.core.goal is not None:
+            self.transport.info(f"hybridnav: goal ({self.core.goal[0]:.2f}, {self.core.goal[1]:.2f})")
 
-    rospy.Subscriber(params.scan_topic, sm.LaserScan, guarded("LaserScan", on_scan), queue_size=1)
-    rospy.Subscriber(params.odom_topic, nm.Odometry, guarded("Odometry", on_odom), queue_size=1)
-    rospy.Subscriber("/tf", tfm.TFMessage, guarded("TFMessage", on_tf), queue_size=10)
-    tf_pub = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10) if params.localization == "builtin" else None
-    if tf_pub is not None:
-        rospy.Subscriber(
-            "/initialpose", gm.PoseWithCovarianceStamped, guarded("PoseWithCovarianceStamped", on_initialpose)
-        )
-    rospy.Subscriber(
-        params.image_topic,
-        sm.Image,
-        guarded("Image", lambda m: core.on_image(convert.image_from_msg(m), now())),
-        queue_size=1,
-        buff_size=2**22,
-    )
-    rospy.Subscriber(params.map_topic, nm.OccupancyGrid, guarded("OccupancyGrid", on_map), queue_size=1)
-    rospy.Subscriber(params.goal_topic, gm.PoseStamped, guarded("PoseStamped", on_goal), queue_size=1)
+    # -- outputs
+    def tick(self, timer: bool = True) -> None:
+        """One control step; a timer tick is skipped when a scan-driven one went out within this period."""
+        with self.lock:
+            if timer and self.params.publish_on_scan and time.monotonic() - self.last_pub < 0.9 / self.params.rate_hz:
+                return
+            self.last_pub = time.monotonic()
+            self._tick()
 
-    def publish(cmd: Twist) -> None:
-        t = gm.Twist()
-        t.linear.x, t.angular.z = float(cmd.v), float(cmd.w)
-        cmd_pub.publish(t)
-
-    last: dict[str, Any] = {"mode": "", "path": None}
-
-    lock = threading.Lock()  # the timer and (with ~publish_on_scan) the scan callback both tick
-    last_pub = [-1e9]
-
-    def tick(event: Any) -> None:
-        with lock:
-            if event is not None and params.publish_on_scan and time.monotonic() - last_pub[0] < 0.9 / params.rate_hz:
-                return  # a scan-driven command went out within this period
-            last_pub[0] = time.monotonic()
-            _tick()
-
-    def _tick() -> None:
+    def _tick(self) -> None:
+        core, tr = self.core, self.transport
+        now = tr.now()
         try:
-            cmd = core.step(now(), time.perf_counter())
+            cmd = core.step(now, time.perf_counter())
         except Exception as e:  # never leave the robot moving on an exception
-            rospy.logerr_throttle(5.0, f"hybridnav: navigator failed ({e}); stopping")
+            self.warn_throttled("navigator", f"hybridnav: navigator failed ({e}); stopping")
             cmd, core.mode = Twist(0.0, 0.0), "error"
-        publish(cmd)
+        tr.cmd(cmd)
         core.note_published(time.perf_counter())
-        if tf_pub is not None and core.localizer is not None:
-            m = core.map_to_odom
-            t = gm.TransformStamped()
-            t.header.frame_id, t.header.stamp, t.child_frame_id = params.map_frame, rospy.Time.now(), "odom"
-            t.transform.translation.x, t.transform.translation.y = m.x, m.y
-            t.transform.rotation.z, t.transform.rotation.w = math.sin(m.theta / 2), math.cos(m.theta / 2)
-            tf_pub.publish(tfm.TFMessage(transforms=[t]))
-        if core.mode != last["mode"]:
-            mode_pub.publish(stdm.String(data=core.mode))
-            last["mode"] = core.mode
+        if self.builtin and core.localizer is not None:
+            tr.map_to_odom(core.map_to_odom, now)
+        self._publish_mode()
         path = core.global_path()
-        if path is not None and path is not last["path"]:
-            msg = nm.Path()
-            msg.header.frame_id = params.map_frame
-            msg.header.stamp = rospy.Time.now()
-            for x, y in path:
-                ps = gm.PoseStamped()
-                ps.header.frame_id = params.map_frame
-                ps.pose.position.x, ps.pose.position.y = float(x), float(y)
-                ps.pose.orientation.w = 1.0
-                msg.poses.append(ps)
-            path_pub.publish(msg)
-            last["path"] = path
+        if path is not None and path is not self.last_path:
+            tr.path(path, now)
+            self.last_path = path
 
-    ticker.append(tick)
+    def _publish_mode(self) -> None:
+        if self.core.mode != self.last_mode:
+            self.transport.mode(self.core.mode)
+            self.last_mode = self.core.mode
 
-    def on_shutdown() -> None:
+    def watchdog(self) -> str | None:
+        """On the wall clock: when no tick went out for 1.5 periods and the inputs or the clock have stopped,
+        publish zero (mode ``watchdog: ...``); returns why, or None."""
+        with self.lock:
+            if time.monotonic() - self.last_pub < 1.5 / self.params.rate_hz:
+                return None
+            stale = self.core.wall_stale(self.transport.now(), time.perf_counter())
+            if stale is None:
+                return None
+            self.transport.cmd(Twist(0.0, 0.0))
+            self.core.mode = f"watchdog: {stale}"
+            self._publish_mode()
+            return stale
+
+    def shutdown(self, pause_s: float = 0.0) -> None:
+        """Zero commands on the way out; the latency summary logged and written to ``stats_file``."""
         for _ in range(3):
-            publish(Twist(0.0, 0.0))
-        summary = core.latency_summary()
-        rospy.loginfo(f"hybridnav: scan-to-cmd_vel latency {json.dumps(summary)}")
-        if params.stats_file:
+            self.transport.cmd(Twist(0.0, 0.0))
+            if pause_s:
+                time.sleep(pause_s)
+        summary = self.core.latency_summary()
+        self.transport.info(f"hybridnav: scan-to-cmd_vel latency {json.dumps(summary)}")
+        if self.params.stats_file:
             from hybridnav.io import atomic_write_text
 
-            atomic_write_text(params.stats_file, json.dumps({"latency": summary, "mode": core.mode}))
-
-    rospy.on_shutdown(on_shutdown)
-    rospy.Timer(rospy.Duration(1.0 / params.rate_hz), tick)
-
-    def wall_watchdog() -> None:
-        # rospy's Timer runs on the node's clock: with use_sim_time it stops when /clock stops (a simulator that
-        # died), and so would the commands, leaving the last one on the wire; this thread, on the wall clock,
-        # publishes zero whenever the timer has not ticked for 1.5 periods and the inputs or the clock have stopped
-        period = 1.0 / params.rate_hz
-        while not rospy.is_shutdown():
-            time.sleep(period)
-            with lock:
-                if time.monotonic() - last_pub[0] < 1.5 * period:
-                    continue
-                stale = core.wall_stale(now(), time.perf_counter())
-                if stale is None:
-                    continue
-                publish(Twist(0.0, 0.0))
-                if core.mode != f"watchdog: {stale}":
-                    core.mode = f"watchdog: {stale}"
-                    mode_pub.publish(stdm.String(data=core.mode))
-                    last["mode"] = core.mode
-                rospy.logwarn_throttle(5.0, f"hybridnav: {stale}; commanding zero")
-
-    threading.Thread(target=wall_watchdog, name="hybridnav-wall-watchdog", daemon=True).start()
-    rospy.loginfo(f"hybridnav: {params.method} navigator up; waiting for a goal on {params.goal_topic}")
-    rospy.spin()
-    return 0
+            atomic_write_text(self.params.stats_file, json.dumps({"latency": summary, "mode": self.core.mode}))

@@ -13,8 +13,8 @@ Parameters: the ROS 1 node's (:class:`~hybridnav.ros.node.NodeParams`, without t
 
 from __future__ import annotations
 
-import json
 import logging
+import math
 import signal
 import threading
 import time
@@ -22,8 +22,7 @@ from dataclasses import fields
 from typing import Any
 
 from hybridnav.config import ConfigError, check_value, close_matches, read_yaml
-from hybridnav.ros import convert
-from hybridnav.ros.node import NavigatorCore, NodeParams
+from hybridnav.ros.node import NavigatorNode, NodeParams
 from hybridnav.types import Pose2D, Twist
 
 log = logging.getLogger(__name__)
@@ -75,96 +74,88 @@ def _ros2_names(p: NodeParams) -> dict[str, str]:
     }
 
 
+class DdsTransport:
+    """:class:`~hybridnav.ros.node.Transport` over DDS (:class:`~hybridnav.ros2.transport.Ros2Node`), with ROS 2's
+    QoS: sensor data for the scan and the camera, transient local for the map and the goal."""
+
+    def __init__(self, params: NodeParams, sim_time: bool) -> None:
+        from hybridnav.ros2 import msgs
+        from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
+
+        self.msgs, self.params, self.sim_time = msgs, params, sim_time
+        self.node = Ros2Node(NODE_NAME)
+        names = _ros2_names(params)
+        self.types: dict[str, tuple[type, str]] = {
+            "LaserScan": (msgs.LaserScan, SENSOR),
+            "Odometry": (msgs.Odometry, "default"),
+            "TFMessage": (msgs.TFMessage, "default"),
+            "Image": (msgs.Image, SENSOR),
+            "OccupancyGrid": (msgs.OccupancyGrid, LATCHED),
+            "PoseStamped": (msgs.PoseStamped, LATCHED),
+            "PoseWithCovarianceStamped": (msgs.PoseWithCovarianceStamped, "default"),
+        }
+        self._cmd = self.node.publisher(params.cmd_topic, msgs.Twist)
+        self._mode = self.node.publisher(names["mode"], msgs.String, LATCHED)
+        self._path = self.node.publisher(names["path"], msgs.Path, LATCHED)
+        self._tf = self.node.publisher("/tf", msgs.TFMessage) if params.localization == "builtin" else None
+        self.clock = 0.0
+        if sim_time:
+            self.node.subscribe("/clock", msgs.Clock, self._on_clock, SENSOR)
+
+    def _on_clock(self, m: Any) -> None:
+        self.clock = self.msgs.seconds(m.clock)
+
+    def now(self) -> float:
+        return self.clock if self.sim_time else time.time()
+
+    def subscribe(self, topic: str, kind: str, callback: Any) -> None:
+        cls, profile = self.types[kind]
+        self.node.subscribe(topic, cls, callback, profile)
+
+    def cmd(self, cmd: Twist) -> None:
+        m = self.msgs
+        self._cmd(m.Twist(linear=m.Vector3(x=float(cmd.v)), angular=m.Vector3(z=float(cmd.w))))
+
+    def mode(self, text: str) -> None:
+        self._mode(self.msgs.String(data=text))
+
+    def path(self, points: Any, stamp: float) -> None:
+        m = self.msgs
+        header = m.Header(stamp=m.stamp(stamp), frame_id=self.params.map_frame)
+        poses = [m.PoseStamped(header=header, pose=m.Pose(position=m.Point(x=float(x), y=float(y)))) for x, y in points]
+        self._path(m.Path(header=header, poses=poses))
+
+    def map_to_odom(self, tf: Pose2D, stamp: float) -> None:
+        if self._tf is None:
+            return
+        m = self.msgs
+        t = m.TransformStamped(
+            header=m.Header(stamp=m.stamp(stamp), frame_id=self.params.map_frame),
+            child_frame_id="odom",
+            transform=m.Transform(
+                translation=m.Vector3(x=float(tf.x), y=float(tf.y)),
+                rotation=m.Quaternion(z=math.sin(tf.theta / 2), w=math.cos(tf.theta / 2)),
+            ),
+        )
+        self._tf(m.TFMessage(transforms=[t]))
+
+    def info(self, text: str) -> None:
+        log.info("%s", text)
+
+    def warn(self, text: str) -> None:
+        log.warning("%s", text)
+
+    def close(self) -> None:
+        self.node.close()
+
+
 def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event | None = None) -> int:
-    """Run the node until SIGINT / SIGTERM (or ``stop``); publishes a zero Twist on the way out."""
-    from hybridnav.ros2 import msgs
-    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
-    from hybridnav.world.maps import grid_world
-
-    core = NavigatorCore(params)
-    node = Ros2Node(NODE_NAME)
-    names = _ros2_names(params)
+    """Run :class:`~hybridnav.ros.node.NavigatorNode` on ROS 2 until SIGINT / SIGTERM (or ``stop``): a tick every
+    control period on the wall clock; a zero Twist on the way out."""
+    transport = DdsTransport(params, sim_time)
+    node = NavigatorNode(params, transport)
+    node.subscribe_all()
     stop = stop or threading.Event()
-    cmd_pub = node.publisher(params.cmd_topic, msgs.Twist)
-    mode_pub = node.publisher(names["mode"], msgs.String, LATCHED)
-    path_pub = node.publisher(names["path"], msgs.Path, LATCHED)
-    clock = [0.0]
-    lock = threading.Lock()
-    last: dict[str, Any] = {"mode": "", "path": None, "pub": -1e9}
-
-    def now() -> float:
-        return clock[0] if sim_time else time.time()
-
-    def publish(cmd: Twist) -> None:
-        cmd_pub(msgs.Twist(linear=msgs.Vector3(x=float(cmd.v)), angular=msgs.Vector3(z=float(cmd.w))))
-
-    def tick() -> None:
-        with lock:
-            last["pub"] = time.monotonic()
-            try:
-                cmd = core.step(now(), time.perf_counter())
-            except Exception as e:  # never leave the robot moving on an exception
-                log.error("hybridnav: navigator failed (%s); stopping", e)
-                cmd, core.mode = Twist(0.0, 0.0), "error"
-            publish(cmd)
-            core.note_published(time.perf_counter())
-            if core.mode != last["mode"]:
-                mode_pub(msgs.String(data=core.mode))
-                last["mode"] = core.mode
-            path = core.global_path()
-            if path is not None and path is not last["path"]:
-                header = msgs.Header(stamp=msgs.stamp(now()), frame_id=params.map_frame)
-                poses = [
-                    msgs.PoseStamped(header=header, pose=msgs.Pose(position=msgs.Point(x=float(x), y=float(y))))
-                    for x, y in path
-                ]
-                path_pub(msgs.Path(header=header, poses=poses))
-                last["path"] = path
-
-    def on_scan(m: Any) -> None:
-        arrived = time.perf_counter()
-        try:
-            core.on_scan(convert.scan_from_msg(m), now(), arrived)
-        except convert.MessageError as e:
-            core.reject_scan(str(e))
-            if params.publish_on_scan:
-                tick()
-            raise
-        if params.publish_on_scan:
-            tick()
-
-    def on_odom(m: Any) -> None:
-        core.on_odom(convert.pose_from_msg(m.pose.pose), convert.twist_from_odom(m), now(), time.perf_counter())
-
-    def on_tf(m: Any) -> None:
-        for t in m.transforms:
-            if t.header.frame_id.lstrip("/") == params.map_frame and t.child_frame_id.lstrip("/") == "odom":
-                q = t.transform.rotation
-                tr = t.transform.translation
-                core.on_map_to_odom(Pose2D(float(tr.x), float(tr.y), convert.yaw_from_quaternion(q)))
-
-    def on_goal(m: Any) -> None:
-        before = core.goal
-        core.on_goal(float(m.pose.position.x), float(m.pose.position.y))
-        if core.goal != before:
-            log.info("hybridnav: goal (%.2f, %.2f)", m.pose.position.x, m.pose.position.y)
-
-    def on_clock(m: Any) -> None:
-        clock[0] = msgs.seconds(m.clock)
-
-    node.subscribe(params.scan_topic, msgs.LaserScan, on_scan, SENSOR)
-    node.subscribe(params.odom_topic, msgs.Odometry, on_odom)
-    node.subscribe("/tf", msgs.TFMessage, on_tf)
-    node.subscribe(params.image_topic, msgs.Image, lambda m: core.on_image(convert.image_from_msg(m), now()), SENSOR)
-    node.subscribe(
-        params.map_topic,
-        msgs.OccupancyGrid,
-        lambda m: core.on_map(grid_world(convert.grid_from_msg(m), "ros_map")),
-        LATCHED,
-    )
-    node.subscribe(params.goal_topic, msgs.PoseStamped, on_goal, LATCHED)
-    if sim_time:
-        node.subscribe("/clock", msgs.Clock, on_clock, SENSOR)
 
     def shutdown(signum: int, frame: Any) -> None:
         stop.set()
@@ -177,21 +168,12 @@ def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event 
     next_t = time.monotonic()
     while not stop.is_set():
         next_t += period
-        if not (params.publish_on_scan and time.monotonic() - last["pub"] < 0.9 * period):
-            tick()
+        node.tick(timer=True)
         delay = next_t - time.monotonic()
         if delay > 0:
             stop.wait(delay)
         else:
             next_t = time.monotonic()
-    for _ in range(3):
-        publish(Twist(0.0, 0.0))
-        time.sleep(0.02)
-    summary = core.latency_summary()
-    log.info("hybridnav: scan-to-cmd_vel latency %s", json.dumps(summary))
-    if params.stats_file:
-        from hybridnav.io import atomic_write_text
-
-        atomic_write_text(params.stats_file, json.dumps({"latency": summary, "mode": core.mode}))
-    node.close()
+    node.shutdown(pause_s=0.02)
+    transport.close()
     return 0

@@ -109,7 +109,7 @@ class ObservationConfig:
     seen, carried along by odometry, how long ago, time in the episode), appended last.
     """
 
-    target_absent_value: float = 2.0
+    target_absent_value: Annotated[float, Range(-1e6, 1e6)] = 2.0
     target_flag: bool = False
     goal: bool = False
     last_action: bool = False
@@ -118,7 +118,7 @@ class ObservationConfig:
 
 @dataclass(frozen=True)
 class DelayConfig:
-    """A real robot's latency, drawn anew for each episode (training randomization, issue 14): the policy sees an
+    """A real robot's latency, drawn anew for each episode (a training randomization): the policy sees an
     observation ``sense`` periods old, ``sense`` uniform in 0..``max_sense_steps`` (one period older still with
     ``jitter_prob``, a late scan), and its action reaches the wheels ``act`` periods later, ``act`` uniform in
     0..``max_act_steps`` (zero before the first one arrives). The same model as the evaluation's

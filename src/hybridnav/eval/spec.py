@@ -1,0 +1,137 @@
+"""What an evaluation run is, resolved once: :class:`RunSpec`.
+
+Every setting of a run has one place where it is decided, :meth:`RunSpec.create`, with one order of precedence:
+
+- the pose source and the detector: the ones given (``pose=``, ``detector=``), else the conditions', else the
+  options', else the method's default; a method that does not read one refuses it (``--pose`` for a policy that
+  drives from its sensors is a mistake, not a no-op), and options that name another one than ``pose=`` are an
+  error;
+- the env: the robot profile, then the conditions' acceleration limits (``paper`` applies the TurtleBot3's to every
+  robot), then ``max_steps``, then the env settings given, then what the method needs (its LiDAR beams, camera
+  frames for a detector).
+
+The runner (:func:`hybridnav.eval.runner.evaluate`), the benchmark and the experiments take the spec as it is.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from hybridnav.conditions import IDEAL, Conditions
+from hybridnav.config import ConfigError, to_dict
+from hybridnav.distributed import Backend
+from hybridnav.navigation.factory import NavigatorOptions, method_spec, parse_options
+from hybridnav.sim.config import with_overrides
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One evaluation: ``episodes`` seeded episodes (episode i resets with ``seed + i``) of ``method`` on ``map``.
+    Build it with :meth:`create`; its fields are the resolved settings."""
+
+    method: str
+    map: str
+    episodes: int
+    seed: int
+    #: the method's options, pose source and detector resolved
+    options: NavigatorOptions
+    #: the conditions, recording the pose source and detector used
+    conditions: Conditions
+    #: the robot profile (name or file); None: the map's robot
+    robot: str | None
+    #: the :class:`~hybridnav.sim.config.EnvConfig` settings of the run (``NavEnv(**env)``)
+    env: Mapping[str, Any] = field(default_factory=dict)
+    backend: Backend = field(default_factory=Backend)
+    #: processes (None: all cores, at most 8)
+    workers: int | None = None
+    #: the first this many episodes keep their trajectories (for the plots)
+    keep_trajectories: int = 9
+
+    @classmethod
+    def create(
+        cls,
+        method: str,
+        map: str,
+        episodes: int = 50,
+        seed: int = 0,
+        *,
+        robot: str | None = None,
+        options: NavigatorOptions | Mapping[str, Any] | None = None,
+        pose: str | None = None,
+        detector: str | None = None,
+        any_robot: bool = False,
+        conditions: Conditions = IDEAL,
+        max_steps: int | None = None,
+        env: Mapping[str, Any] | None = None,
+        backend: Backend | None = None,
+        workers: int | None = None,
+        keep_trajectories: int = 9,
+    ) -> RunSpec:
+        """Resolve a run (see the module docstring for the precedence); a :class:`ConfigError` names the setting
+        that is wrong or the two that disagree."""
+        from hybridnav.robot import profile_env_overrides
+
+        if episodes < 1:
+            raise ConfigError(f"episodes must be >= 1, got {episodes}")
+        if workers is not None and workers < 1:
+            raise ConfigError(f"workers must be >= 1, got {workers}")
+        if max_steps is not None and max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {max_steps}")
+        spec = method_spec(method)
+        opts = parse_options(options)
+        given = to_dict(opts) if options is not None else {}
+        for name, value, what in (
+            ("pose", pose, "does not use a pose estimate (it drives from the sensors)"),
+            ("detector", detector, "does not look for the target with a camera"),
+        ):
+            if value is None:
+                continue
+            if name not in spec.reads:
+                raise ConfigError(f"--{name}: method {method!r} {what}")
+            if name in given and given[name] != getattr(NavigatorOptions(), name) and given[name] != value:
+                raise ConfigError(f"the {name} {value!r} and the options' {name} {given[name]!r} disagree; give one")
+        if any_robot and "any_robot" not in spec.reads:
+            raise ConfigError(f"--any-robot: method {method!r} drives no policy")
+        if any_robot:
+            opts = replace(opts, any_robot=True)
+        chosen_pose = pose or conditions.pose
+        if chosen_pose is not None and "pose" in spec.reads:
+            opts = replace(opts, pose=chosen_pose)
+        chosen_detector = detector or conditions.detector
+        if chosen_detector is not None and "detector" in spec.reads:
+            opts = replace(opts, detector=chosen_detector)
+        # the conditions record what was used, where they name a pose source or a detector
+        if conditions.pose is not None and "pose" in spec.reads:
+            conditions = replace(conditions, pose=opts.pose)
+        if conditions.detector is not None and "detector" in spec.reads:
+            conditions = replace(conditions, detector=opts.detector)
+        profile = profile_env_overrides(robot)
+        body = profile.get("robot")
+        robot_name = body.get("name") if isinstance(body, Mapping) else None  # its shipped policies' prefix
+        kw: dict[str, Any] = with_overrides(profile, conditions.env_overrides())
+        if max_steps is not None:
+            kw = with_overrides(kw, {"task": {"max_steps": max_steps}})
+        kw = with_overrides(kw, env)
+        method_env: dict[str, Any] = {"map": map, "lidar": {"beams": spec.beams(opts, map, robot_name)}}
+        if spec.uses_camera(opts):
+            method_env["frames"] = True  # the detector reads the rendered camera frames
+        kw = with_overrides(method_env, kw)
+        return cls(
+            method=method,
+            map=map,
+            episodes=episodes,
+            seed=seed,
+            options=opts,
+            conditions=conditions,
+            robot=robot,
+            env=kw,
+            backend=backend or Backend(),
+            workers=workers,
+            keep_trajectories=keep_trajectories,
+        )
+
+    def replace(self, **changes: Any) -> RunSpec:
+        """A copy with ``changes`` (fields of the spec, already resolved)."""
+        return replace(self, **changes)
