@@ -16,7 +16,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav"
 LAYERS = [
     {"errors"},
     {"types", "config", "io", "threads"},
-    {"conditions", "distributed"},
+    {"conditions", "distributed", "flags"},
     {"robot", "world"},
     {"sim"},
     {"planning", "policy"},
@@ -29,6 +29,7 @@ LAYERS = [
     {"eval"},
     {"demo", "ros"},
     {"ros2"},
+    {"commands"},
     {"cli"},
 ]
 

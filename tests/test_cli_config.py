@@ -6,6 +6,7 @@ import json
 import pathlib
 import subprocess
 import sys
+import typing
 
 import numpy as np
 import pytest
@@ -101,7 +102,7 @@ def test_evaluate_through_the_command_line(tmp_path: pathlib.Path, capsys: pytes
     with pytest.raises(SystemExit) as bad_steps:  # argparse's usage error names the flag
         main([*argv, "--max-steps", "0"])
     assert bad_steps.value.code == 2
-    assert "argument --max-steps: must be a whole number >= 1" in capsys.readouterr().err
+    assert "argument --max-steps: must be a whole number in [1, 1000000000], got 0" in capsys.readouterr().err
 
 
 def test_evaluate_help_lists_every_method(capsys: pytest.CaptureFixture[str]) -> None:
@@ -191,3 +192,81 @@ def test_counts_below_their_minimum_are_one_line_usage_errors(
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert f"argument {flag}: must be a whole number" in err
+
+
+def _leaves() -> list[tuple[str, type]]:
+    from hybridnav.cli import commands
+
+    out = []
+    for name, entry in commands().items():
+        for sub, (cls, _) in entry.items() if isinstance(entry, dict) else [("", entry)]:
+            out.append((f"{name} {sub}".strip(), cls))
+    return out
+
+
+def test_every_command_has_help_and_every_numeric_flag_its_range(capsys: pytest.CaptureFixture[str]) -> None:
+    """The command line comes from the specs: each command's --help renders; every int or float flag parses
+    through a range check, so an out-of-range or non-finite value is a one-line usage error, never a traceback."""
+    import dataclasses
+
+    from hybridnav.cli import build_parser
+    from hybridnav.config import _hints
+    from hybridnav.flags import _element, _unwrap
+
+    parser = build_parser()
+    numeric = 0
+    for path, cls in _leaves():
+        with pytest.raises(SystemExit) as e:
+            main([*path.split(), "--help"])
+        assert e.value.code == 0 and "usage: hybridnav " + path in capsys.readouterr().out
+        for f in dataclasses.fields(cls):
+            tp, _, rng = _unwrap(_hints(cls)[f.name])
+            elem = typing.get_args(tp)[0] if typing.get_origin(tp) is tuple else _hints(cls)[f.name]
+            etype, erng, _ = _element(elem)
+            if etype in (int, float) and f.metadata.get("cli", True):
+                numeric += 1
+                assert (erng or rng) is not None, f"{path} --{f.name} declares no range"
+    assert numeric >= 40
+    assert parser.prog == "hybridnav"
+    for argv, says in [
+        (["evaluate", "--foxglove", "70000"], "argument --foxglove: must be a whole number in [1, 65535], got 70000"),
+        (["evaluate", "--episodes", "1e400"], "argument --episodes: must be a whole number"),
+        (["evaluate", "--target-error", "inf"], "argument --target-error: must be a finite number >= 0"),
+        (["evaluate", "--slope", "1.5"], "argument --slope: must be a number in (0, 1], got 1.5"),
+        (["ros2", "sim", "--speed", "-1"], "argument --speed: must be a number in [0.01, 100], got -1"),
+        (["experiment", "slope", "--slopes", "0.5", "nan"], "argument --slopes: must be a finite number"),
+        (["plan", "--start", "0", "0", "--goal", "1", "1", "--radius", "0"], "argument --radius: must be a number"),
+    ]:
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and says in err and "Traceback" not in err, err
+
+
+def test_each_shared_flag_is_declared_once_with_one_help_text() -> None:
+    """A flag many commands take (--seed, --detector, --robot, ...) has one declaration with a doc comment; the
+    commands that give it another default redeclare only the default."""
+    import inspect
+
+    from hybridnav import commands as C
+    from hybridnav.flags import field_docs
+
+    documented: dict[str, list[str]] = {}
+    for _, cls in inspect.getmembers(C, inspect.isclass):
+        if cls.__module__ != C.__name__:
+            continue
+        source = inspect.getsource(cls).splitlines()
+        for name in inspect.get_annotations(cls):
+            line = next(i for i, s in enumerate(source) if s.strip().startswith(f"{name}:"))
+            if source[line - 1].strip().startswith("#:"):
+                documented.setdefault(name, []).append(cls.__name__)
+    shared = ["seed", "map", "maps", "robot", "any_robot", "episodes", "workers", "conditions", "target_error"]
+    shared += ["max_steps", "backend", "ray_address", "foxglove", "foxglove_host", "mcap", "policy"]
+    for name in shared:
+        assert len(documented[name]) == 1, (name, documented[name])
+    # --detector: one for the single detector, one for the benchmark's list of them (a different type)
+    assert sorted(documented["detector"]) == ["BenchmarkCmd", "DetectorFlag"]
+    # --latency: the conditions' knob, and the slope experiment's second case (a required pair, 2 1 by default)
+    assert sorted(documented["latency"]) == ["ConditionKnobs", "SlopeCmd"]
+    # and a command that redeclares a default keeps the shared help
+    assert field_docs(C.DemoCmd)["seed"] == field_docs(C.EvaluateCmd)["seed"]

@@ -73,8 +73,9 @@ def test_the_target_error_experiment_writes_its_table_and_resumes(tmp_path, caps
     assert main(argv) == 0  # a finished cell is read back, not run again
     assert cell.stat().st_mtime_ns == stamp
     bad = ["experiment", "target-error", "--maps", "map2", "--errors", "-1", "--episodes", "1", "--out", str(out)]
-    assert main(bad) == 2
-    assert "finite and >= 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # the flag's own range: argparse's one-line usage error
+        main(bad)
+    assert e.value.code == 2 and "argument --errors: must be a number >= 0, got -1" in capsys.readouterr().err
 
 
 def test_latency_delays_what_the_navigator_sees_and_when_its_commands_act() -> None:
@@ -129,7 +130,9 @@ def test_the_slope_experiment_measures_oscillation(tmp_path, capsys) -> None:  #
     assert rows[1]["mean_abs_dw_radps"] < rows[0]["mean_abs_dw_radps"]
     for name in ("trajectories.png", "trajectories_latency.png", "oscillation.png", "results.csv", "summary.md"):
         assert (out / name).stat().st_size > 0, name
-    assert main([*argv, "exact", "--slopes", "1.5", "--out", str(out)]) == 2
+    with pytest.raises(SystemExit) as e:
+        main([*argv, "exact", "--slopes", "1.5", "--out", str(out)])
+    assert e.value.code == 2 and "--slopes: must be a number in (0, 1], got 1.5" in capsys.readouterr().err
 
 
 def test_named_conditions_and_the_knobs_that_change_them() -> None:

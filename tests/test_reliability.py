@@ -77,10 +77,14 @@ def test_bad_input_is_one_line_error_naming_the_problem(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     filled = [a.format(tmp=tmp_path, **bad_files) for a in args]
-    rc = main([command, *filled])
+    try:
+        rc = main([command, *filled])
+    except SystemExit as e:  # a flag's own check: argparse's usage error, the same one line and exit code
+        rc = e.code
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2, err
-    assert len(err) >= 1 and err[-1].startswith(f"hybridnav {command}: error: "), err
+    # "hybridnav COMMAND[ SUBCOMMAND]: error: ..."
+    assert len(err) >= 1 and err[-1].startswith(f"hybridnav {command}") and ": error: " in err[-1], err
     assert says in err[-1], err[-1]
     assert not any("Traceback" in line for line in err)
 
@@ -175,7 +179,7 @@ def test_ros_navigate_without_a_master_says_so_and_lists_its_parameters() -> Non
         [sys.executable, "-m", "hybridnav.cli", "ros", "navigate"], capture_output=True, text=True, timeout=60, env=env
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert "hybridnav ros: error: no ROS master answers at http://127.0.0.1:9" in r.stderr
+    assert "hybridnav ros navigate: error: no ROS master answers at http://127.0.0.1:9" in r.stderr
 
 
 def test_resume_messages_are_json_serializable_and_name_the_checkpoint(tmp_path: pathlib.Path) -> None:

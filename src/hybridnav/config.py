@@ -60,6 +60,13 @@ def unknown_name_message(kind: str, name: str, valid: typing.Iterable[str]) -> s
     return msg + f" valid: {', '.join(valid)}"
 
 
+def _num(v: float | None) -> str:
+    """A bound as people write it: whole numbers in full, others as short as exact."""
+    if v is None:
+        return ""
+    return str(int(v)) if float(v).is_integer() and abs(v) < 1e15 else f"{v:g}"
+
+
 @dataclasses.dataclass(frozen=True)
 class Range:
     """The interval a numeric setting must lie in, declared with its type: ``Annotated[int, Range(1, 4096)]``.
@@ -72,12 +79,12 @@ class Range:
 
     def describe(self) -> str:
         """The interval in words: "in [1, 4096]", "> 0", ">= 0"."""
-        lo, hi = self.lo, self.hi
-        if lo is not None and hi is not None:
-            return f"in {'(' if self.lo_open else '['}{lo:g}, {hi:g}{')' if self.hi_open else ']'}"
-        if lo is not None:
-            return f"{'>' if self.lo_open else '>='} {lo:g}"
-        return f"{'<' if self.hi_open else '<='} {hi:g}" if hi is not None else "any number"
+        lo, hi = _num(self.lo), _num(self.hi)
+        if self.lo is not None and self.hi is not None:
+            return f"in {'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'}"
+        if self.lo is not None:
+            return f"{'>' if self.lo_open else '>='} {lo}"
+        return f"{'<' if self.hi_open else '<='} {hi}" if self.hi is not None else "any number"
 
     def contains(self, v: float) -> bool:
         if self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)):

@@ -25,6 +25,7 @@ class TrainConfig:
     robot: str | None = None
     #: LiDAR beams the policy sees
     beams: Annotated[int, Range(1, 10_000)] = 24
+    #: the method: SAC, SAC from behavior cloning, BC alone, DAgger (of the memory expert) or PPO
     method: Literal["sac", "sac_bc", "bc", "dagger", "ppo"] = "sac"
     #: env steps, all envs together
     steps: Annotated[int, Range(0, 10**11)] = 100_000

@@ -31,8 +31,13 @@ def run_sim(
     argv: list[str] | None = None,
     view: Any = None,
     robot: str | None = None,
+    beams: int = 360,
+    cmd_timeout_s: float = 0.5,
+    exit_when_done: bool = False,
 ) -> int:
-    """Run the bridge until ROS shuts down or, with ``~exit_when_done``, the episode ends."""
+    """Run the bridge until ROS shuts down or, with ``exit_when_done``, the episode ends. ``beams``,
+    ``cmd_timeout_s`` and ``exit_when_done`` (the command line's) are the defaults of the private parameters of the
+    same names (``_beams:=``, ...); ``~publish_goal`` (True) latches the target on /move_base_simple/goal."""
     from hybridnav.ros import import_rospy
 
     rospy = import_rospy()
@@ -58,10 +63,10 @@ def run_sim(
                 rospy.delete_param("/use_sim_time")
 
         rospy.on_shutdown(forget_sim_time)
-    beams = int(rospy.get_param("~beams", 360))
-    cmd_timeout = float(rospy.get_param("~cmd_timeout_s", 0.5))
+    beams = int(rospy.get_param("~beams", beams))
+    cmd_timeout = float(rospy.get_param("~cmd_timeout_s", cmd_timeout_s))
     publish_goal = bool(rospy.get_param("~publish_goal", True))
-    exit_when_done = bool(rospy.get_param("~exit_when_done", False))
+    exit_when_done = bool(rospy.get_param("~exit_when_done", exit_when_done))
     session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout, speed=speed, robot=robot)
     lc = session.lidar
 
