@@ -9,7 +9,7 @@ import pytest
 
 from hybridnav.planning.astar import AStarPlanner
 from hybridnav.planning.costmap import Costmap, CostmapConfig
-from hybridnav.planning.dwa import DWAConfig, DWAPlanner, dynamic_window, score_samples
+from hybridnav.planning.dwa import Body, DWAConfig, DWAPlanner, LocalMaps, dynamic_window, score_samples
 from hybridnav.planning.reference import score_samples_reference
 from hybridnav.robot import robot_profile
 from hybridnav.types import LaserScan, Pose2D, Twist
@@ -63,31 +63,9 @@ def test_compiled_scoring_equals_the_reference(seed: int) -> None:
         ]
     )
     fast = np.empty(len(vs) * len(ws))
-    score_samples(
-        pose.x,
-        pose.y,
-        pose.theta,
-        vs,
-        ws,
-        15,
-        0.1,
-        cm.cost,
-        cm.origin[0],
-        cm.origin[1],
-        cm.resolution,
-        path_map,
-        goal_map,
-        j0,
-        i0,
-        dwa.weights(),
-        forbid,
-        dyn,
-        start_inscribed,
-        polygon,
-        cm.circumscribed_cost if len(polygon) else 253,
-        seed == 6,
-        fast,
-    )
+    maps = LocalMaps(cm.cost, *cm.origin[:2], cm.resolution, path_map, goal_map, j0, i0)
+    body = Body(polygon, cm.circumscribed_cost if len(polygon) else 253, start_inscribed, seed == 6)
+    score_samples(pose.x, pose.y, pose.theta, vs, ws, 15, 0.1, maps, body, dwa.weights(), forbid, dyn, fast)
     ref = score_samples_reference(
         pose, vs, ws, 15, 0.1, cm, path_map, goal_map, j0, i0, dwa.weights(), forbid, dyn, start_inscribed,
         polygon, cm.circumscribed_cost if len(polygon) else 253, seed == 6,

@@ -19,17 +19,18 @@ from hybridnav.robot import (
     robot_profile,
     robot_summary,
 )
-from hybridnav.sim import core as C
+from hybridnav.sim import clearance as C
 from hybridnav.sim import footprint as F
+from hybridnav.sim.arrays import StaticScene
 from test_kernels import as_S, random_grid, random_scene
 
 LIMO = robot_profile("limo")
 
 
-def walls_only(segs: np.ndarray, polys: np.ndarray | None = None) -> tuple:
+def walls_only(segs: np.ndarray, polys: np.ndarray | None = None) -> StaticScene:
     """A static scene of segments alone (and the polygons ``polys`` indexes among them)."""
     p = np.zeros((0, 2), dtype=np.int64) if polys is None else polys
-    return (np.zeros((0, 7)), np.zeros((0, 4)), segs, p, np.zeros((0, 0), np.uint8), np.zeros(6))
+    return StaticScene(np.zeros((0, 7)), np.zeros((0, 4)), segs, p, np.zeros((0, 0), np.uint8), np.zeros(6))
 
 
 def random_footprint(rng: np.random.Generator) -> np.ndarray:
@@ -105,7 +106,7 @@ def test_footprint_clearance_matches_shapely_on_random_scenes(seed: int) -> None
 def test_footprint_clearance_matches_shapely_on_grids(seed: int) -> None:
     rng = np.random.default_rng(400 + seed)
     occ, gmeta, union = random_grid(rng)
-    S = (np.zeros((0, 7)), np.zeros((0, 4)), np.zeros((0, 5)), np.zeros((0, 2), dtype=np.int64), occ, gmeta)
+    S = StaticScene(np.zeros((0, 7)), np.zeros((0, 4)), np.zeros((0, 5)), np.zeros((0, 2), dtype=np.int64), occ, gmeta)
     none = (np.zeros((0, 7)), np.zeros((0, 4)))
     h, w = occ.shape
     res = gmeta[4]

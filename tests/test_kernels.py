@@ -10,8 +10,9 @@ import shapely
 from shapely.geometry import LineString, Point, box
 from shapely.geometry import Polygon as SPolygon
 
-from hybridnav.sim import core as C
+from hybridnav.sim import clearance, motion, rays
 from hybridnav.sim import kernels as K
+from hybridnav.sim.arrays import StaticScene, TargetShape
 
 MASK64 = (1 << 64) - 1
 
@@ -105,12 +106,12 @@ def random_scene(rng: np.random.Generator) -> tuple[dict[str, np.ndarray], list[
     return scene, polys_s, circles
 
 
-def as_S(sc: dict[str, np.ndarray]) -> tuple:
-    return (sc["boxes"], sc["circles"], sc["segs"], sc["polys"], sc["grid"], sc["gmeta"])
+def as_S(sc: dict[str, np.ndarray]) -> StaticScene:
+    return StaticScene(**{k: sc[k] for k in StaticScene._fields})
 
 
 NO_DYN = (np.zeros((0, 7)), np.zeros((0, 4)))
-NO_TARGET = (np.zeros((1, 5)), -1, 4)
+NO_TARGET = TargetShape(np.zeros((1, 5)), -1, 4)
 TG = np.array([0.0, 0.0, 1.0, 0.0])
 
 
@@ -132,12 +133,12 @@ def test_ray_casting_matches_shapely_on_random_scenes(seed: int) -> None:
         dxs, dys = np.cos(angles), np.sin(angles)
         dist = np.empty(16)
         mat = np.empty(16, dtype=np.int64)
-        C.cast_fan(ox, oy, dxs, dys, math.inf, S, *NO_DYN, TG, NO_TARGET, dist, mat)
+        rays.cast_fan(ox, oy, dxs, dys, math.inf, S, *NO_DYN, TG, NO_TARGET, dist, mat)
         for j in range(16):
             ref = ref_ray_shapely(ox, oy, dxs[j], dys[j], union)
             for c in circles:
                 ref = min(ref, ref_ray_circle(ox, oy, dxs[j], dys[j], *c))
-            single, _ = C.cast_ray(ox, oy, dxs[j], dys[j], math.inf, S, *NO_DYN, TG, NO_TARGET)
+            single, _ = rays.cast_ray(ox, oy, dxs[j], dys[j], math.inf, S, *NO_DYN, TG, NO_TARGET)
             if math.isinf(ref):
                 assert math.isinf(dist[j]) and math.isinf(single)
                 continue
@@ -203,7 +204,7 @@ def test_clearance_matches_shapely(seed: int) -> None:
         ref = 0.0 if any(g.covers(Point(px, py)) for g in solids) else float(union.distance(Point(px, py)))
         for c in circles:
             ref = min(ref, max(0.0, math.hypot(px - c[0], py - c[1]) - c[2]))
-        got = C.clearance(px, py, 10.0, S, *NO_DYN)
+        got = clearance.clearance(px, py, 10.0, S, *NO_DYN)
         assert abs(got - ref) < 1e-9, (px, py, got, ref)
 
 
@@ -220,9 +221,9 @@ def test_grid_clearance_matches_shapely() -> None:
 
 def test_unicycle_integration_is_exact_arc() -> None:
     # constant (v, w) traces a circle of radius v / w: the endpoint is on it and the heading is theta0 + w dt
-    x, y, th = C.integrate_unicycle(0.0, 0.0, 0.0, 0.2, 1.0, math.pi)
+    x, y, th = motion.integrate_unicycle(0.0, 0.0, 0.0, 0.2, 1.0, math.pi)
     assert abs(x) < 1e-12 and abs(y - 0.4) < 1e-12 and abs(abs(th) - math.pi) < 1e-12
-    x, y, th = C.integrate_unicycle(1.0, 2.0, math.pi / 2, 0.22, 0.0, 0.5)
+    x, y, th = motion.integrate_unicycle(1.0, 2.0, math.pi / 2, 0.22, 0.0, 0.5)
     assert abs(x - 1.0) < 1e-12 and abs(y - 2.11) < 1e-12
 
 

@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from hybridnav.config import ConfigError
-from hybridnav.sim import core as C
+from hybridnav.sim import clearance, obstacles, rays
+from hybridnav.sim.arrays import TargetShape
 from hybridnav.sim.config import TargetConfig
 from hybridnav.sim.scene import build_scene
 from hybridnav.world.maps import MapError, load_movingai_map, load_ros_map, world_from_dict
@@ -100,11 +101,11 @@ def test_builtin_maps_build_and_every_spawn_cell_fits_the_robot(name: str) -> No
     scene = build_scene(world, 0.105, TargetConfig(), 0.05, 0.17)
     cells, res = scene.spawn_cells, scene.spawn_res
     assert cells.shape[0] > 100
-    S = (scene.boxes, scene.circles, scene.segs, scene.polys, scene.grid, scene.gmeta)
+    S = scene.static()
     no_boxes, no_circles = np.zeros((0, 7)), np.zeros((0, 4))
     rng = np.random.default_rng(0)
     for x, y in cells[rng.choice(len(cells), size=min(300, len(cells)), replace=False)] + res / 2:
-        assert C.clearance(x, y, need, S, no_boxes, no_circles) >= need - 1e-9, (x, y)
+        assert clearance.clearance(x, y, need, S, no_boxes, no_circles) >= need - 1e-9, (x, y)
     x0, y0, x1, y1 = world.spawn_region or world.bounds
     assert np.all((cells >= np.array([x0, y0]) - 1e-9) & (cells + res <= np.array([x1, y1]) + 1e-9))
 
@@ -121,10 +122,10 @@ def test_spawn_space_of_the_paper_maps_is_their_free_area(name: str, free_m2: fl
 
 
 def fan(scene: object, x: float, y: float, angles: np.ndarray) -> np.ndarray:
-    S = (scene.boxes, scene.circles, scene.segs, scene.polys, scene.grid, scene.gmeta)  # type: ignore[attr-defined]
+    S = scene.static()  # type: ignore[attr-defined]
     d = np.empty(len(angles))
     m = np.empty(len(angles), dtype=np.int64)
-    C.cast_fan(
+    rays.cast_fan(
         x,
         y,
         np.cos(angles),
@@ -134,7 +135,7 @@ def fan(scene: object, x: float, y: float, angles: np.ndarray) -> np.ndarray:
         np.zeros((0, 7)),
         np.zeros((0, 4)),
         np.array([0.0, 0, 1, 0]),
-        (np.zeros((1, 5)), -1, 4),
+        TargetShape(np.zeros((1, 5)), -1, 4),
         d,
         m,
     )
@@ -153,15 +154,15 @@ def test_paper_map_geometry() -> None:
 
 def test_map3_cylinders_orbit_with_a_40_s_period() -> None:
     s3 = build_scene(load_map("map3"), 0.105, TargetConfig(), 0.05, 0.17)
-    M = (s3.m_kind, s3.m_size, s3.m_type, s3.m_params, s3.m_wp, s3.m_cum, s3.m_nwp, s3.m_slot)
+    M = s3.moving()
     st = np.zeros((4, 3))
-    C.init_obstacles(np.uint64(1), 0, M, st)
+    obstacles.init_obstacles(np.uint64(1), 0, M, st)
     assert sorted(map(tuple, np.round(st[:, :2], 9))) == sorted([(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)])
     start = st.copy()
-    C.advance_obstacles(np.uint64(1), 0, 1, 10.0, 0.1, M, st)  # a quarter turn, counter-clockwise
+    obstacles.advance_obstacles(np.uint64(1), 0, 1, 10.0, 0.1, M, st)  # a quarter turn, counter-clockwise
     rot = np.array([[0, -1], [1, 0]])
     assert st[:, :2] == pytest.approx(start[:, :2] @ rot.T)
-    C.advance_obstacles(np.uint64(1), 0, 2, 40.0, 0.1, M, st)
+    obstacles.advance_obstacles(np.uint64(1), 0, 2, 40.0, 0.1, M, st)
     assert st[:, :2] == pytest.approx(start[:, :2])
 
 

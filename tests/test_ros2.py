@@ -258,7 +258,9 @@ def test_the_ros2_navigator_localizes_itself_broadcasts_map_to_odom_and_takes_in
         deadline = t_init + 10
         moved = []
         while time.monotonic() < deadline and not moved:
-            moved = [t for t in tfs if t[0] > t_init and math.hypot(t[1] - 0.6, t[2]) < 0.2]
+            # the filter starts again 0.6 m off (along +x of the map): map -> odom jumps from near zero to about
+            # that, before the scans pull it back (the robot drives on meanwhile)
+            moved = [t for t in tfs if t[0] > t_init and t[1] > 0.3 and math.hypot(t[1], t[2]) > 0.3]
             time.sleep(0.05)
         assert moved, [t for t in tfs if t[0] > t_init][:5]
         assert "initial pose" in (tmp_path / "nav.log").read_text()

@@ -47,15 +47,12 @@ def marked_target(
         return target.copy()
     if rng is None:
         raise ValueError("a target error needs a random generator")
-    from hybridnav.sim import core as C
-
     sim = env.sim
     x0, y0, x1, y1 = sim.world.bounds
-    no_boxes, no_circles = np.zeros((0, 7)), np.zeros((0, 4))
     for _ in range(error.max_draws):
         p: np.ndarray = target + error.offset(rng)
         inside = x0 <= p[0] <= x1 and y0 <= p[1] <= y1
-        if inside and C.clearance(p[0], p[1], error.clearance_m, sim.S, no_boxes, no_circles) >= error.clearance_m:
+        if inside and sim.static_clearance(p[0], p[1], error.clearance_m) >= error.clearance_m:
             return p
     return target.copy()
 

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.planning.amcl import AmclConfig, AmclPose
+from hybridnav.types import wrap_angle
 
 LOCALIZATION_MAPS = ("map1", "map2", "map3", "turtlebot3_world", "aws_small_house")
 CONVERGED_M = 0.3
@@ -50,7 +51,7 @@ def _in_rotated_copy(est: np.ndarray, true: np.ndarray, map_name: str) -> bool:
 
 
 def _angle(a: float) -> float:
-    return abs(math.atan2(math.sin(a), math.cos(a)))
+    return abs(wrap_angle(a))
 
 
 def drive_episodes(

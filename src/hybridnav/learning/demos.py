@@ -21,6 +21,7 @@ import numpy as np
 
 from hybridnav.envs.nav import NavEnv
 from hybridnav.io import atomic_path
+from hybridnav.types import wrap_angles
 
 
 @dataclass
@@ -117,7 +118,7 @@ class TargetSeeker:
     def __init__(self, env: NavEnv, search_heading_deg: float = 25.0, target_cone_deg: float = 35.0) -> None:
         self.env = env
         self.half_fov = np.radians(env.config.camera.hfov_deg) / 2
-        self.angles = np.arctan2(np.sin(env.sim.angles), np.cos(env.sim.angles))
+        self.angles = wrap_angles(env.sim.angles)
         self.max_r = env.config.lidar.max_range_m
         self.search = np.radians(search_heading_deg)
         self.cone = np.radians(target_cone_deg)
@@ -133,7 +134,7 @@ class TargetSeeker:
             near_target = np.zeros(k, dtype=bool)
         else:
             bearing = -target * self.half_fov  # image right = robot's right = negative bearing
-            near_target = np.abs(np.arctan2(np.sin(a - bearing), np.cos(a - bearing))) < self.cone
+            near_target = np.abs(wrap_angles(a - bearing)) < self.cone
         fx, fy = np.cos(bearing), np.sin(bearing)
         close = (ranges < 0.6) & ~near_target
         if close.any():
@@ -314,7 +315,7 @@ class MemorySeeker:
         bearing = np.where(known | visible, bearing, self.search)
         dist = np.where(known, np.hypot(mx, my), np.inf)
         spin = ~known & ~visible & (mem[:, 4] * self.mem.episode_s < self.spin_s)
-        diff = np.arctan2(np.sin(a[None, :] - bearing[:, None]), np.cos(a[None, :] - bearing[:, None]))
+        diff = wrap_angles(a[None, :] - bearing[:, None])
         cone = self.cone
         if self._body is not None:
             # close up the target fills more than the cone: its returns (a 0.2 m object) are no obstacle either,
@@ -347,7 +348,7 @@ class MemorySeeker:
         fleeing = threat.any(axis=1)
         if fleeing.any():
             j = np.where(threat, ranges, np.inf).argmin(axis=1)
-            away = np.arctan2(np.sin(a[j] + np.pi), np.cos(a[j] + np.pi))
+            away = wrap_angles(a[j] + np.pi)
             w = np.where(fleeing, np.clip(2.0 * away / np.pi * 1.6, -1.0, 1.0), w)
             speed = np.where(fleeing, np.where(np.abs(away) < np.pi / 2, 1.0, 0.3), speed)
         vmin, vmax = self.cfg.robot.min_v_mps, self.cfg.robot.max_v_mps

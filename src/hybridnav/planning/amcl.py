@@ -49,7 +49,8 @@ from numba import njit
 
 from hybridnav.config import ConfigError
 from hybridnav.planning.costmap import Costmap, CostmapConfig, squared_edt
-from hybridnav.types import LaserScan, Pose2D, Twist
+from hybridnav.sim.kernels import wrap_angle
+from hybridnav.types import LaserScan, Pose2D, Twist, wrap_angles
 from hybridnav.world.maps import WorldMap
 
 TWO_PI = 2.0 * math.pi
@@ -124,11 +125,6 @@ class AmclConfig:
 # ---------------------------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, inline="always")
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
 @njit(cache=True)
 def motion_update(
     particles: np.ndarray,
@@ -143,8 +139,8 @@ def motion_update(
 ) -> None:
     """Move every particle (n, 3: x, y m; theta rad; map frame) by the odometry change (rot1, trans, rot2),
     perturbed with the standard normals ``noise`` (n, 3) scaled by the alpha-model's deviations. In place."""
-    r1n = min(abs(_wrap(rot1)), abs(_wrap(rot1 - math.pi)))
-    r2n = min(abs(_wrap(rot2)), abs(_wrap(rot2 - math.pi)))
+    r1n = min(abs(wrap_angle(rot1)), abs(wrap_angle(rot1 - math.pi)))
+    r2n = min(abs(wrap_angle(rot2)), abs(wrap_angle(rot2 - math.pi)))
     s_r1 = math.sqrt(a1 * r1n * r1n + a2 * trans * trans)
     s_t = math.sqrt(a3 * trans * trans + a4 * r1n * r1n + a4 * r2n * r2n)
     s_r2 = math.sqrt(a1 * r2n * r2n + a2 * trans * trans)
@@ -155,7 +151,7 @@ def motion_update(
         a = particles[k, 2] + r1h
         particles[k, 0] += th * math.cos(a)
         particles[k, 1] += th * math.sin(a)
-        particles[k, 2] = _wrap(a + r2h)
+        particles[k, 2] = wrap_angle(a + r2h)
 
 
 @njit(cache=True)
@@ -311,7 +307,10 @@ def cluster_mean(
     sc = 0.0
     ss = 0.0
     for k in range(n):
-        if math.hypot(particles[k, 0] - cx, particles[k, 1] - cy) <= r_xy and abs(_wrap(particles[k, 2] - ct)) <= r_th:
+        if (
+            math.hypot(particles[k, 0] - cx, particles[k, 1] - cy) <= r_xy
+            and abs(wrap_angle(particles[k, 2] - ct)) <= r_th
+        ):
             wk = weights[k]
             sw += wk
             sx += wk * particles[k, 0]
@@ -326,10 +325,13 @@ def cluster_mean(
     vxy = 0.0
     vt = 0.0
     for k in range(n):
-        if math.hypot(particles[k, 0] - cx, particles[k, 1] - cy) <= r_xy and abs(_wrap(particles[k, 2] - ct)) <= r_th:
+        if (
+            math.hypot(particles[k, 0] - cx, particles[k, 1] - cy) <= r_xy
+            and abs(wrap_angle(particles[k, 2] - ct)) <= r_th
+        ):
             wk = weights[k]
             vxy += wk * ((particles[k, 0] - mx) ** 2 + (particles[k, 1] - my) ** 2)
-            vt += wk * _wrap(particles[k, 2] - mt) ** 2
+            vt += wk * wrap_angle(particles[k, 2] - mt) ** 2
     out[0] = mx
     out[1] = my
     out[2] = mt
@@ -345,21 +347,21 @@ def cluster_mean(
 def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pose ``b`` (x, y, theta) given in frame ``a``, expressed in ``a``'s parent frame."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], _wrap(a[2] + b[2])])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2])])
 
 
 def inverse(a: np.ndarray) -> np.ndarray:
     """The inverse of the rigid transform ``a`` (x, y, theta)."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], _wrap(-a[2])])
+    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap_angle(-a[2])])
 
 
 def odometry_delta(old: np.ndarray, new: np.ndarray) -> tuple[float, float, float]:
     """(rot1, trans, rot2) of the odometry model between two odometry poses; rot1 is 0 under 1 cm (AMCL)."""
     dx, dy = new[0] - old[0], new[1] - old[1]
     trans = math.hypot(dx, dy)
-    rot1 = 0.0 if trans < 0.01 else _wrap(math.atan2(dy, dx) - old[2])
-    rot2 = _wrap(new[2] - old[2] - rot1)
+    rot1 = 0.0 if trans < 0.01 else wrap_angle(math.atan2(dy, dx) - old[2])
+    rot2 = wrap_angle(new[2] - old[2] - rot1)
     return rot1, trans, rot2
 
 
@@ -446,7 +448,7 @@ class AmclPose:
         n = cfg.max_particles
         s_xy, s_th = cfg.initial_mark_error_xy_m, cfg.initial_mark_error_theta_rad
         mark = start + (rng.normal(0.0, 1.0, 3) * [s_xy, s_xy, s_th] if s_xy > 0 or s_th > 0 else 0.0)
-        mark[2] = _wrap(mark[2])
+        mark[2] = wrap_angle(mark[2])
         if cfg.global_localization:
             self.particles = self.uniform_particles(n)
         else:
@@ -478,7 +480,7 @@ class AmclPose:
                 self._timed_update(scan, None)
             else:
                 rot1, trans, rot2 = odometry_delta(self._pf_odom, self._odom)
-                turn = abs(_wrap(self._odom[2] - self._pf_odom[2]))
+                turn = abs(wrap_angle(self._odom[2] - self._pf_odom[2]))
                 if trans >= self.config.update_min_d or turn >= self.config.update_min_a:
                     self._timed_update(scan, (rot1, trans, rot2))
         return Pose2D.from_array(compose(self._map_odom, self._odom))
@@ -502,7 +504,7 @@ class AmclPose:
             cfg.initial_sigma_xy_m,
             cfg.initial_sigma_theta_rad,
         ]
-        p[:, 2] = np.arctan2(np.sin(p[:, 2]), np.cos(p[:, 2]))
+        p[:, 2] = wrap_angles(p[:, 2])
         return p
 
     def uniform_particles(self, n: int) -> np.ndarray:
@@ -520,7 +522,7 @@ class AmclPose:
         st = cfg.initial_sigma_theta_rad if sigma_theta_rad is None else sigma_theta_rad
         n = cfg.max_particles
         self.particles = pose.as_array() + self._rng.normal(0.0, 1.0, (n, 3)) * [sx, sx, st]
-        self.particles[:, 2] = np.arctan2(np.sin(self.particles[:, 2]), np.cos(self.particles[:, 2]))
+        self.particles[:, 2] = wrap_angles(self.particles[:, 2])
         self.weights = np.full(n, 1.0 / n)
         self._pf_odom = None
         self._set_estimate()

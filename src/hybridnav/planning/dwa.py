@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -32,7 +33,7 @@ from hybridnav.planning.astar import densify
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from hybridnav.planning.heap import replace_root, sift_up
 from hybridnav.robot import TURTLEBOT3_BURGER
-from hybridnav.types import Pose2D, Twist
+from hybridnav.types import Pose2D, Twist, wrap_angle
 
 SQRT2 = math.sqrt(2.0)
 UNREACHABLE = 1e9
@@ -264,6 +265,56 @@ def outline_cost(
     return best
 
 
+class LocalMaps(NamedTuple):
+    """What the rollouts are scored on: the costmap and the wavefront distances around the robot."""
+
+    #: (h, w) uint8 the costmap's cells
+    cost: np.ndarray
+    #: the costmap's origin (m, map frame) and cell size (m)
+    ox: float
+    oy: float
+    res: float
+    #: distances (cells) to the global path and to the local goal in the local window (:func:`local_maps`)
+    path_map: np.ndarray
+    goal_map: np.ndarray
+    #: the window's lower-left cell (row, column) in the costmap
+    j0: int
+    i0: int
+
+
+class Body(NamedTuple):
+    """The robot's body as the rollouts check it."""
+
+    #: (n, 2) a polygon footprint in the robot frame (m); (0, 2) for a circle
+    fp: np.ndarray
+    #: where the centre's cell costs this much or more, the polygon's outline is checked (:func:`outline_cost`)
+    circ_cost: int
+    #: the robot starts inside the inscribed zone (a rollout may then cross it on its way out, never re-enter it)
+    start_inscribed: bool
+    #: its outline starts on a lethal cell (a rollout may leave, never re-enter one)
+    start_outline_hit: bool
+
+
+@njit(cache=True, inline="always")
+def obstacle_critic(worst: int, weights: np.ndarray) -> float:
+    """The obstacle critic (BaseObstacle): the costliest cell the rollout crossed, weighted."""
+    return float(weights[CRIT_OCC] * worst)
+
+
+@njit(cache=True, inline="always")
+def backward_critic(v: float, weights: np.ndarray) -> float:
+    """The reverse-driving critic: its speed backwards (m/s), weighted."""
+    return float(weights[CRIT_BACKWARD] * (-v)) if v < 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def moving_obstacle_critic(clear: float, weights: np.ndarray) -> float:
+    """The moving-obstacle margin critic: how far inside ``weights[CRIT_DYN_MARGIN_M]`` the rollout passed a
+    moving obstacle (m), scaled by ``weights[CRIT_DYN_SCALE]`` (its collision cost is added where it is found)."""
+    margin = weights[CRIT_DYN_MARGIN_M]
+    return float(weights[CRIT_DYN_SCALE] * (margin - clear) / margin) if clear < margin else 0.0
+
+
 @njit(cache=True)
 def score_samples(
     x: float,
@@ -273,31 +324,22 @@ def score_samples(
     ws: np.ndarray,
     n_steps: int,
     dt: float,
-    cost: np.ndarray,
-    ox: float,
-    oy: float,
-    res: float,
-    path_map: np.ndarray,
-    goal_map: np.ndarray,
-    j0: int,
-    i0: int,
+    maps: LocalMaps,
+    body: Body,
     weights: np.ndarray,
     forbid: np.ndarray,
     dyn: np.ndarray,
-    start_inscribed: bool,
-    fp: np.ndarray,
-    circ_cost: int,
-    start_outline_hit: bool,
     out: np.ndarray,
 ) -> None:
-    """Roll out every (v, w) pair and write its total cost into ``out`` (len(vs) * len(ws)), -1 if invalid.
+    """Roll out every (v, w) pair from the pose (x, y, th) (map frame, m, rad) for ``n_steps`` of ``dt`` s and
+    write its total cost into ``out`` (len(vs) * len(ws)), -1 if invalid.
 
     ``weights`` (N_CRITICS,): the critics' weights by their ``CRIT_*`` slots; ``forbid`` (N_FORBID,): the
     oscillation critic's ``FORBID_*`` flags; ``dyn`` (D, 5) = predicted moving obstacles [x, y, vx, vy, r] (map
-    frame, m, m/s); ``start_inscribed``: the robot starts inside the inscribed zone (a rollout may then cross
-    it on its way out, never re-enter it). ``fp`` (n, 2): a polygon footprint (robot frame; (0, 2) for a circle)
-    whose outline is checked (:func:`outline_cost`) wherever the centre's cell costs ``circ_cost`` or more;
-    ``start_outline_hit``: its outline starts on a lethal cell (a rollout may leave, never re-enter one)."""
+    frame, m, m/s)."""
+    cost, ox, oy, res = maps.cost, maps.ox, maps.oy, maps.res
+    path_map, goal_map, j0, i0 = maps.path_map, maps.goal_map, maps.j0, maps.i0
+    fp, circ_cost = body.fp, body.circ_cost
     h, w = cost.shape
     nw = ws.shape[0]
     cth = math.cos(th)
@@ -317,8 +359,8 @@ def score_samples(
             py = y
             worst = 0
             ok = True
-            escaping = start_inscribed
-            fp_escaping = start_outline_hit
+            escaping = body.start_inscribed
+            fp_escaping = body.start_outline_hit
             dyn_pen = 0.0
             clear = 1e9
             # sin/cos of th + om * s * dt by rotating one step at a time (the exact arc, no trig per step)
@@ -371,6 +413,9 @@ def score_samples(
             if not ok:
                 out[k] = -1.0
                 continue
+            # the path and goal critics (DWB's PathDist and GoalDist): the rollout's end and a point
+            # weights[CRIT_FORWARD_M] ahead of it, by their wavefront distances to the path and to the local goal
+            # (written out here: as a function of its own this costs 8 % of the scoring time)
             pd = _lookup(path_map, px, py, ox, oy, res, j0, i0)
             gd = _lookup(goal_map, px, py, ox, oy, res, j0, i0)
             if pd >= UNREACHABLE or gd >= UNREACHABLE:
@@ -386,13 +431,12 @@ def score_samples(
             if fgd >= UNREACHABLE:
                 fgd = gd + fwd / res
             total = 0.5 * weights[CRIT_PATH] * (pd + fpd) * res + 0.5 * weights[CRIT_GOAL] * (gd + fgd) * res
-            total += weights[CRIT_OCC] * worst
+            total += obstacle_critic(worst, weights)
             if v < 0.0:
-                total += weights[CRIT_BACKWARD] * (-v)
+                total += backward_critic(v, weights)
             total += dyn_pen
-            margin = weights[CRIT_DYN_MARGIN_M]
-            if clear < margin:
-                total += weights[CRIT_DYN_SCALE] * (margin - clear) / margin
+            if clear < weights[CRIT_DYN_MARGIN_M]:
+                total += moving_obstacle_critic(clear, weights)
             out[k] = total
 
 
@@ -489,31 +533,12 @@ class DWAPlanner:
         start_outline_hit = bool(
             len(fp) > 0 and outline_cost(pose.x, pose.y, ct, st, fp, cm.cost, *cm.origin, cm.resolution) >= LETHAL
         )
-        score_samples(
-            pose.x,
-            pose.y,
-            pose.theta,
-            vs,
-            ws,
-            n_steps,
-            cfg.sim_step_s,
-            cm.cost,
-            cm.origin[0],
-            cm.origin[1],
-            cm.resolution,
-            path_map,
-            goal_map,
-            j0,
-            i0,
-            weights,
-            self._forbid,
-            _NO_DYNAMIC if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64),
-            start_inscribed,
-            fp,
-            cm.circumscribed_cost if len(fp) > 0 else INSCRIBED,
-            start_outline_hit,
-            costs,
-        )
+        maps = LocalMaps(cm.cost, float(cm.origin[0]), float(cm.origin[1]), float(cm.resolution), path_map, goal_map,
+                         int(j0), int(i0))  # fmt: skip
+        body = Body(fp, int(cm.circumscribed_cost if len(fp) > 0 else INSCRIBED), start_inscribed, start_outline_hit)
+        dyn = _NO_DYNAMIC if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64)
+        score_samples(pose.x, pose.y, pose.theta, vs, ws, n_steps, cfg.sim_step_s, maps, body, weights, self._forbid,
+                      dyn, costs)  # fmt: skip
         k = _best(costs)
         if k < 0:
             return DWAResult(None, costs, vs, ws, local_goal)
@@ -525,7 +550,7 @@ class DWAPlanner:
         if self._osc_origin is None:
             return
         x, y, th = self._osc_origin
-        turned = abs(math.atan2(math.sin(pose.theta - th), math.cos(pose.theta - th)))
+        turned = abs(wrap_angle(pose.theta - th))
         if math.hypot(pose.x - x, pose.y - y) > self.config.oscillation_reset_dist_m or (
             turned > self.config.oscillation_reset_angle_rad
         ):

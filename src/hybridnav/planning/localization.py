@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-from hybridnav.types import LaserScan, Pose2D, Twist
+from hybridnav.types import LaserScan, Pose2D, Twist, wrap_angle
 from hybridnav.world.maps import WorldMap
 
 
@@ -67,7 +67,7 @@ class NoisyPose:
         nx, ny = r.normal(0.0, self.sigma_xy_m, 2)
         nt = r.normal(0.0, self.sigma_theta_rad)
         th = pose.theta + self._bias[2] + nt
-        return Pose2D(pose.x + self._bias[0] + nx, pose.y + self._bias[1] + ny, math.atan2(math.sin(th), math.cos(th)))
+        return Pose2D(pose.x + self._bias[0] + nx, pose.y + self._bias[1] + ny, wrap_angle(th))
 
     @property
     def bias(self) -> np.ndarray:
@@ -99,7 +99,7 @@ class OdometryPose:
             [
                 x + v * dt * math.cos(th_mid),
                 y + v * dt * math.sin(th_mid),
-                math.atan2(math.sin(th + w * dt), math.cos(th + w * dt)),
+                wrap_angle(th + w * dt),
             ]
         )
         return Pose2D.from_array(self._est)

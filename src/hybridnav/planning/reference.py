@@ -25,7 +25,7 @@ from hybridnav.planning.dwa import (
     MOVING_MPS,
     UNREACHABLE,
 )
-from hybridnav.types import Pose2D
+from hybridnav.types import Pose2D, wrap_angle
 
 
 def score_samples_reference(
@@ -182,18 +182,15 @@ def motion_update_reference(
     rot1, trans, rot2 = delta
     a1, a2, a3, a4 = alphas
 
-    def wrap(a: float) -> float:
-        return math.atan2(math.sin(a), math.cos(a))
-
-    r1n = min(abs(wrap(rot1)), abs(wrap(rot1 - math.pi)))
-    r2n = min(abs(wrap(rot2)), abs(wrap(rot2 - math.pi)))
+    r1n = min(abs(wrap_angle(rot1)), abs(wrap_angle(rot1 - math.pi)))
+    r2n = min(abs(wrap_angle(rot2)), abs(wrap_angle(rot2 - math.pi)))
     out = particles.copy()
     for k in range(len(out)):
         r1h = rot1 - math.sqrt(a1 * r1n**2 + a2 * trans**2) * noise[k, 0]
         th = trans - math.sqrt(a3 * trans**2 + a4 * r1n**2 + a4 * r2n**2) * noise[k, 1]
         r2h = rot2 - math.sqrt(a1 * r2n**2 + a2 * trans**2) * noise[k, 2]
         x, y, t = out[k]
-        out[k] = (x + th * math.cos(t + r1h), y + th * math.sin(t + r1h), wrap(t + r1h + r2h))
+        out[k] = (x + th * math.cos(t + r1h), y + th * math.sin(t + r1h), wrap_angle(t + r1h + r2h))
     return out
 
 

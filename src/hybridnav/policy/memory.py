@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hybridnav.types import wrap_angles
+
 #: entries :class:`TargetMemory` appends to the observation after the previous scan's ``k`` ranges
 MEMORY_FEATURES = 5
 
@@ -43,7 +45,7 @@ def motion_in_frame(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     a = np.asarray(after, dtype=np.float64).reshape(-1, 3)
     c, s = np.cos(b[:, 2]), np.sin(b[:, 2])
     dx, dy = a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]
-    dth = np.arctan2(np.sin(a[:, 2] - b[:, 2]), np.cos(a[:, 2] - b[:, 2]))
+    dth = wrap_angles(a[:, 2] - b[:, 2])
     return np.stack([c * dx + s * dy, -s * dx + c * dy, dth], axis=1)
 
 
@@ -65,7 +67,7 @@ class TargetMemory:
         if n < 1 or not max_range_m > 0 or not 0 < hfov_rad < np.pi or horizon_s <= 0 or episode_s <= 0:
             raise ValueError("TargetMemory needs n >= 1, max_range_m > 0, 0 < hfov_rad < pi and positive horizons")
         self.n = n
-        self.angles = np.arctan2(np.sin(beam_angles), np.cos(beam_angles)).astype(np.float64)
+        self.angles = wrap_angles(beam_angles).astype(np.float64)
         self.k = len(self.angles)
         self.max_r = float(max_range_m)
         self.tan_half = float(np.tan(hfov_rad / 2.0))
@@ -123,7 +125,7 @@ class TargetMemory:
             return
         idx = np.flatnonzero(seen)
         b = self.bearing(col[idx])
-        diff = np.abs(np.arctan2(np.sin(b[:, None] - self.angles[None, :]), np.cos(b[:, None] - self.angles[None, :])))
+        diff = np.abs(wrap_angles(b[:, None] - self.angles[None, :]))
         beam = np.argmin(diff, axis=1)
         r = np.clip(o[idx, 1 + beam], 0.0, 1.0) * self.max_r
         self.xy[idx, 0] = r * np.cos(b)

@@ -4,19 +4,11 @@ Inputs, as :class:`~hybridnav.sim.engine.BatchSim` packs them:
 
 - ``P``: float64 parameter vector, indexed by the ``P_*`` constants below; ``W``: the reward weights, ``W_*``.
 - ``angles``: (2, k) cos and sin of the k beam angles (robot frame).
-- ``X``, the state of every env (one row per env), in the order of ``STATE``: ``poses`` (N, 3) [x, y, theta] in
-  the map frame (m, rad); ``vels`` (N, 2) [v m/s, w rad/s]; ``times`` (N,) s; ``steps`` (N,) int64 control steps
-  this episode; ``episodes`` (N,) int64 episode counters; ``keys`` (N,) uint64 random-stream keys; ``obst``
-  (N, km, 3) moving-obstacle states; ``dboxes`` (N, nb, 7) and ``dcircles`` (N, nc, 4) moving obstacles as
-  drawn; ``tgt`` (N, 4) target [x, y, cos yaw, sin yaw]; ``limits`` (N,) int64 step limit of each episode.
-- ``Y``, what the sensors write, in the order of ``SENSED``: ``scans`` (N, k) m; ``obs`` (N, obs_dim) float32,
-  ``[target, scan_1/max_range .. scan_k/max_range, (flag), (goal_dist, goal_angle), (last_v, last_w)]``;
-  ``tbox`` (N, 4) int64 target box in the image (left, top, right, bottom; -1 when unseen); ``min_range`` (N,)
-  the true nearest obstacle distance (m).
-- ``R``, a step's outcome, in the order of ``OUTCOME``: ``reward`` (N,); ``terms`` (N, len(TERM_NAMES));
-  ``terminated``, ``truncated``, ``success``, ``collision`` (N,) bool.
-- ``S``, ``M``, ``T``: the static scene, the moving-obstacle specification and the target shape
-  (:class:`~hybridnav.sim.scene.Scene`).
+- ``X``: the state of every env (:class:`~hybridnav.sim.arrays.EnvState`); ``Y``: what the sensors write
+  (:class:`~hybridnav.sim.arrays.Sensed`); ``R``: a step's outcome (:class:`~hybridnav.sim.arrays.Outcome`).
+- ``S``, ``M``, ``T``: the static scene, the moving obstacles and the target's shape
+  (:class:`~hybridnav.sim.arrays.StaticScene`, :class:`~hybridnav.sim.arrays.MovingObstacles`,
+  :class:`~hybridnav.sim.arrays.TargetShape`).
 - ``FP``: the robot's polygon footprint (n, 2) in the robot frame (m); (0, 2) for a circle of ``P[P_RADIUS]``.
   With a polygon, ``P[P_RADIUS]`` is its circumscribed radius (spawning keeps that much clearance, so any
   heading is free) and ``P[P_RIN]`` its inscribed radius.
@@ -30,8 +22,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from hybridnav.sim import core as C
+from hybridnav.sim import camera, clearance, lidar, motion, obstacles, spawning
 from hybridnav.sim import kernels as K
+from hybridnav.sim.arrays import EnvState, MovingObstacles, Outcome, Sensed, StaticScene, TargetShape
 
 # parameter vector layout
 (
@@ -76,10 +69,10 @@ from hybridnav.sim import kernels as K
 TERM_NAMES = ("r_dis", "r_angle", "r_action", "r_scan", "r_progress", "r_terminal")
 (TERM_DIS, TERM_ANGLE, TERM_ACTION, TERM_SCAN, TERM_PROGRESS, TERM_TERMINAL) = range(6)
 
-#: the bundles' members, in order (see the module docstring)
-STATE = ("poses", "vels", "times", "steps", "episodes", "keys", "obst", "dboxes", "dcircles", "tgt", "limits")
-SENSED = ("scans", "obs", "tbox", "min_range")
-OUTCOME = ("reward", "terms", "terminated", "truncated", "success", "collision")
+
+# The entry kernels called from Python take the bundles as plain tuples (numba takes those from Python fastest: a
+# named tuple costs about 0.8 us more per argument and call) and name them before the work starts; the parallel loops
+# get the named tuples from them (numba's parallel lowering cannot unpack a tuple built inside its function).
 
 
 @njit(cache=True, inline="always")
@@ -97,13 +90,16 @@ def sensor_pose(pose: np.ndarray, mx: float, my: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def observe_one(i: int, P: np.ndarray, angles: np.ndarray, X: tuple, Y: tuple, S: tuple, T: tuple) -> None:
+def observe_one(
+    i: int, P: np.ndarray, angles: np.ndarray, X: EnvState, Y: Sensed, S: StaticScene, T: TargetShape
+) -> None:
     """Scan, locate the target in the image and write env i's observation and true minimum range (m)."""
-    poses, vels, _, steps, episodes, keys, _, dboxes, dcircles, tgt, _ = X
-    scans, obs, tbox, min_range = Y
+    poses, vels, steps, episodes, keys = X.poses, X.vels, X.steps, X.episodes, X.keys
+    dboxes, dcircles, tgt = X.dboxes, X.dcircles, X.tgt
+    scans, obs, tbox, min_range = Y.scans, Y.obs, Y.tbox, Y.min_range
     counter = (episodes[i] << 32) + steps[i]
     lidar_pose = sensor_pose(poses[i], P[P_LIDAR_X], P[P_LIDAR_Y])
-    min_range[i] = C.lidar_scan(
+    min_range[i] = lidar.lidar_scan(
         lidar_pose,
         angles[0],
         angles[1],
@@ -123,7 +119,7 @@ def observe_one(i: int, P: np.ndarray, angles: np.ndarray, X: tuple, Y: tuple, S
     )
     w = int(P[P_CAM_W])
     h = int(P[P_CAM_HPX])
-    left, top, right, bottom = C.target_box_in_image(
+    left, top, right, bottom = camera.target_box_in_image(
         sensor_pose(poses[i], P[P_CAM_X], 0.0), w, h, P[P_CAM_F], P[P_CAM_H], S, dboxes[i], dcircles[i], tgt[i], T
     )
     tbox[i, 0] = left
@@ -163,23 +159,24 @@ def reset_one(
     i: int,
     P: np.ndarray,
     angles: np.ndarray,
-    X: tuple,
-    Y: tuple,
+    X: EnvState,
+    Y: Sensed,
     cells: np.ndarray,
     cell_res: float,
-    S: tuple,
-    M: tuple,
-    T: tuple,
+    S: StaticScene,
+    M: MovingObstacles,
+    T: TargetShape,
 ) -> bool:
     """Start episode ``episodes[i]`` of env i: obstacles at t = 0, a sampled start and target, first obs."""
-    poses, vels, times, steps, episodes, keys, obst, dboxes, dcircles, tgt, _ = X
+    poses, vels, times, steps, episodes, keys = X.poses, X.vels, X.times, X.steps, X.episodes, X.keys
+    obst, dboxes, dcircles, tgt = X.obst, X.dboxes, X.dcircles, X.tgt
     times[i] = 0.0
     steps[i] = 0
     vels[i, 0] = 0.0
     vels[i, 1] = 0.0
-    C.init_obstacles(keys[i], episodes[i], M, obst[i])
-    C.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
-    ok = C.sample_episode(
+    obstacles.init_obstacles(keys[i], episodes[i], M, obst[i])
+    obstacles.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
+    ok = spawning.sample_episode(
         keys[i],
         episodes[i],
         cells,
@@ -201,23 +198,42 @@ def reset_one(
 
 
 @njit(cache=True, parallel=True)
+def _reset_parallel(
+    mask: np.ndarray,
+    P: np.ndarray,
+    angles: np.ndarray,
+    X: EnvState,
+    Y: Sensed,
+    cells: np.ndarray,
+    cell_res: float,
+    S: StaticScene,
+    M: MovingObstacles,
+    T: TargetShape,
+    ok: np.ndarray,
+) -> None:
+    for i in prange(mask.shape[0]):
+        if mask[i]:
+            ok[i] = reset_one(i, P, angles, X, Y, cells, cell_res, S, M, T)
+
+
+@njit(cache=True)
 def reset_batch(
     mask: np.ndarray,
     P: np.ndarray,
     angles: np.ndarray,
-    X: tuple,
-    Y: tuple,
+    x: tuple,
+    y: tuple,
     cells: np.ndarray,
     cell_res: float,
-    S: tuple,
-    M: tuple,
-    T: tuple,
+    s: tuple,
+    m: tuple,
+    t: tuple,
     ok: np.ndarray,
 ) -> None:
-    """Reset every env with ``mask[i]``; ``ok[i]`` is False where no collision-free spawn was found."""
-    for i in prange(mask.shape[0]):
-        if mask[i]:
-            ok[i] = reset_one(i, P, angles, X, Y, cells, cell_res, S, M, T)
+    """Reset every env with ``mask[i]``; ``ok[i]`` is False where no collision-free spawn was found. The bundles
+    as plain tuples."""
+    S, M, T = StaticScene(*s), MovingObstacles(*m), TargetShape(*t)
+    _reset_parallel(mask, P, angles, EnvState(*x), Sensed(*y), cells, cell_res, S, M, T, ok)
 
 
 @njit(cache=True)
@@ -227,19 +243,21 @@ def step_one(
     P: np.ndarray,
     W: np.ndarray,
     angles: np.ndarray,
-    X: tuple,
-    Y: tuple,
-    R: tuple,
-    S: tuple,
-    M: tuple,
-    T: tuple,
+    X: EnvState,
+    Y: Sensed,
+    R: Outcome,
+    S: StaticScene,
+    M: MovingObstacles,
+    T: TargetShape,
     FP: np.ndarray,
 ) -> None:
     """One control period of env i: command from the normalized action (Eq. 1), acceleration limits, exact
     arc integration with collision checks along it, obstacle motion, sensing, reward and termination."""
-    poses, vels, times, steps, episodes, keys, obst, dboxes, dcircles, tgt, limits = X
-    min_range = Y[3]
-    reward, terms, terminated, truncated, success, collision = R
+    poses, vels, times, steps, episodes, keys = X.poses, X.vels, X.times, X.steps, X.episodes, X.keys
+    obst, dboxes, dcircles, tgt, limits = X.obst, X.dboxes, X.dcircles, X.tgt, X.limits
+    min_range = Y.min_range
+    reward, terms, terminated, truncated, success = R.reward, R.terms, R.terminated, R.truncated, R.success
+    collision = R.collision
     dt = P[P_DT]
     radius = P[P_RADIUS]
     a0 = min(1.0, max(-1.0, act[i, 0]))
@@ -262,8 +280,8 @@ def step_one(
     times[i] += dt
     steps[i] += 1
     # obstacles move first, then the robot sweeps its arc against them
-    C.advance_obstacles(keys[i], episodes[i], steps[i], times[i], dt, M, obst[i])
-    C.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
+    obstacles.advance_obstacles(keys[i], episodes[i], steps[i], times[i], dt, M, obst[i])
+    obstacles.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
     # sub-steps of at most half the inscribed radius, for the centre and (a polygon's) corners alike
     sweep = max(abs(v), abs(w) * radius if FP.shape[0] > 0 else 0.0) * dt
     nsub = max(1, int(math.ceil(sweep / (0.5 * P[P_RIN]))))
@@ -273,8 +291,8 @@ def step_one(
     y = y0
     th = th0
     for s in range(1, nsub + 1):
-        x, y, th = C.integrate_unicycle(x0, y0, th0, v, w, dt * s / nsub)
-        if C.body_hits(C.body_gap(x, y, th, radius, FP, V, 0.0, S, dboxes[i], dcircles[i]), FP):
+        x, y, th = motion.integrate_unicycle(x0, y0, th0, v, w, dt * s / nsub)
+        if clearance.body_hits(clearance.body_gap(x, y, th, radius, FP, V, 0.0, S, dboxes[i], dcircles[i]), FP):
             hit = True
             break
     poses[i, 0] = x
@@ -310,22 +328,40 @@ def step_one(
 
 
 @njit(cache=True, parallel=True)
+def _step_parallel(
+    act: np.ndarray,
+    P: np.ndarray,
+    W: np.ndarray,
+    angles: np.ndarray,
+    X: EnvState,
+    Y: Sensed,
+    R: Outcome,
+    S: StaticScene,
+    M: MovingObstacles,
+    T: TargetShape,
+    FP: np.ndarray,
+) -> None:
+    for i in prange(act.shape[0]):
+        step_one(i, act, P, W, angles, X, Y, R, S, M, T, FP)
+
+
+@njit(cache=True)
 def step_batch(
     act: np.ndarray,
     P: np.ndarray,
     W: np.ndarray,
     angles: np.ndarray,
-    X: tuple,
-    Y: tuple,
-    R: tuple,
-    S: tuple,
-    M: tuple,
-    T: tuple,
+    x: tuple,
+    y: tuple,
+    r: tuple,
+    s: tuple,
+    m: tuple,
+    t: tuple,
     FP: np.ndarray,
 ) -> None:
-    """Step every env once (see :func:`step_one`), envs spread over the thread pool."""
-    for i in prange(act.shape[0]):
-        step_one(i, act, P, W, angles, X, Y, R, S, M, T, FP)
+    """Step every env once (see :func:`step_one`), envs spread over the thread pool; the bundles as plain tuples."""
+    X, Y, R = EnvState(*x), Sensed(*y), Outcome(*r)
+    _step_parallel(act, P, W, angles, X, Y, R, StaticScene(*s), MovingObstacles(*m), TargetShape(*t), FP)
 
 
 @njit(cache=True)
@@ -334,36 +370,37 @@ def step_batch_serial(
     P: np.ndarray,
     W: np.ndarray,
     angles: np.ndarray,
-    X: tuple,
-    Y: tuple,
-    R: tuple,
-    S: tuple,
-    M: tuple,
-    T: tuple,
+    x: tuple,
+    y: tuple,
+    r: tuple,
+    s: tuple,
+    m: tuple,
+    t: tuple,
     FP: np.ndarray,
 ) -> None:
     """:func:`step_batch` in this thread (faster for a few envs)."""
+    X, Y, R = EnvState(*x), Sensed(*y), Outcome(*r)
+    S, M, T = StaticScene(*s), MovingObstacles(*m), TargetShape(*t)
     for i in range(act.shape[0]):
         step_one(i, act, P, W, angles, X, Y, R, S, M, T, FP)
 
 
 @njit(cache=True, parallel=True)
-def render_batch(
+def _render_parallel(
     idx: np.ndarray,
     P: np.ndarray,
     poses: np.ndarray,
     dboxes: np.ndarray,
     dcircles: np.ndarray,
     tgt: np.ndarray,
-    S: tuple,
-    T: tuple,
+    S: StaticScene,
+    T: TargetShape,
     palette: np.ndarray,
     frames: np.ndarray,
 ) -> None:
-    """Render the camera frames of envs ``idx`` into ``frames`` (N, H, W, 3)."""
     for q in prange(idx.shape[0]):
         i = idx[q]
-        C.render_frame(
+        camera.render_frame(
             sensor_pose(poses[i], P[P_CAM_X], 0.0),
             P[P_CAM_F],
             P[P_CAM_H],
@@ -376,6 +413,24 @@ def render_batch(
             palette,
             frames[i],
         )
+
+
+@njit(cache=True)
+def render_batch(
+    idx: np.ndarray,
+    P: np.ndarray,
+    poses: np.ndarray,
+    dboxes: np.ndarray,
+    dcircles: np.ndarray,
+    tgt: np.ndarray,
+    s: tuple,
+    t: tuple,
+    palette: np.ndarray,
+    frames: np.ndarray,
+) -> None:
+    """Render the camera frames of envs ``idx`` into ``frames`` (N, H, W, 3); the static scene and the target's
+    shape as plain tuples."""
+    _render_parallel(idx, P, poses, dboxes, dcircles, tgt, StaticScene(*s), TargetShape(*t), palette, frames)
 
 
 @njit(cache=True, parallel=True)

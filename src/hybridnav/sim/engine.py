@@ -16,9 +16,11 @@ import numpy as np
 from hybridnav.config import ConfigError
 from hybridnav.errors import HybridnavError
 from hybridnav.sim import batch as B
-from hybridnav.sim import core as C
+from hybridnav.sim import clearance as C
+from hybridnav.sim.arrays import EnvState, Outcome, Sensed
 from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig
 from hybridnav.sim.scene import PALETTE, Scene, build_scene
+from hybridnav.types import wrap_angle
 from hybridnav.world.maps import WorldMap
 from hybridnav.world.registry import load_map
 
@@ -146,9 +148,9 @@ class BatchSim:
         W[B.W_PROGRESS] = rc.w_progress
         self.W = W
         sc = self.scene
-        self.S = (sc.boxes, sc.circles, sc.segs, sc.polys, sc.grid, sc.gmeta)
-        self.M = (sc.m_kind, sc.m_size, sc.m_type, sc.m_params, sc.m_wp, sc.m_cum, sc.m_nwp, sc.m_slot)
-        self.T = (sc.t_tiers, sc.t_lidar_tier, sc.t_material)
+        self.S, self.M, self.T = sc.static(), sc.moving(), sc.target()
+        # the per-step kernels take the bundles as plain tuples (numba receives those from Python fastest)
+        self._s, self._m, self._t = tuple(self.S), tuple(self.M), tuple(self.T)
         km = sc.m_kind.shape[0]
         # state
         self.poses = np.zeros((n, 3))
@@ -188,12 +190,12 @@ class BatchSim:
     # ------------------------------------------------------------------------------------------ kernel bundles
 
     def _bundle(self) -> None:
-        """The kernels' argument bundles: the state (:data:`hybridnav.sim.batch.STATE`), sensed
-        (:data:`~hybridnav.sim.batch.SENSED`) and outcome (:data:`~hybridnav.sim.batch.OUTCOME`) arrays, in the
-        kernels' order. They hold the very array objects, which are updated in place and never rebound."""
-        self.state = tuple(getattr(self, name) for name in B.STATE)
-        self.sensed = tuple(getattr(self, name) for name in B.SENSED)
-        self.outcome = tuple(getattr(self, name) for name in B.OUTCOME)
+        """The kernels' argument bundles (:mod:`hybridnav.sim.arrays`): the state, the sensed and the outcome
+        arrays. They hold the very array objects, which are updated in place and never rebound."""
+        self.state = EnvState(*(getattr(self, name) for name in EnvState._fields))
+        self.sensed = Sensed(*(getattr(self, name) for name in Sensed._fields))
+        self.outcome = Outcome(*(getattr(self, name) for name in Outcome._fields))
+        self._x, self._y, self._r = tuple(self.state), tuple(self.sensed), tuple(self.outcome)
 
     # ------------------------------------------------------------------------------------------ episodes
 
@@ -204,13 +206,13 @@ class BatchSim:
             mask,
             self.P,
             self.beam_cs,
-            self.state,
-            self.sensed,
+            self._x,
+            self._y,
             self.scene.spawn_cells,
             self.scene.spawn_res,
-            self.S,
-            self.M,
-            self.T,
+            self._s,
+            self._m,
+            self._t,
             self._ok,
         )
         if not self._ok[mask].all():
@@ -245,7 +247,7 @@ class BatchSim:
                     f"start ({x:.3f}, {y:.3f}, {th:.3f}) puts robot {self.config.robot.name!r} inside or touching "
                     f"an obstacle on map {self.world.name!r} (gap {gap:.3f} m)"
                 )
-            self.poses[i] = (x, y, math.atan2(math.sin(th), math.cos(th)))
+            self.poses[i] = (x, y, wrap_angle(th))
         if goal is not None:
             gx, gy = (float(v) for v in goal)
             need = self.scene.t_footprint_r
@@ -260,9 +262,15 @@ class BatchSim:
         if self.frames is not None:
             self.refresh_frames(np.array([i], dtype=np.int64))
 
+    def static_clearance(self, x: float, y: float, horizon_m: float) -> float:
+        """The distance (m) from the point (x, y) (map frame) to the static scene, searched to ``horizon_m`` (the
+        moving obstacles and the target are not counted)."""
+        none = np.zeros((0, self.dboxes.shape[2])), np.zeros((0, self.dcircles.shape[2]))
+        return float(C.clearance(x, y, horizon_m, self.S, *none))
+
     def body_gap(self, i: int, x: float, y: float, theta: float, horizon_m: float = 0.0) -> float:
         """The gap (m) between env ``i``'s robot body posed at [x, y, theta] (map frame) and the nearest solid
-        now, searched to ``horizon_m`` (see :func:`hybridnav.sim.core.body_gap`)."""
+        now, searched to ``horizon_m`` (see :func:`hybridnav.sim.clearance.body_gap`)."""
         V = np.empty((self.footprint.shape[0], 2))
         r = self.P[B.P_RADIUS]
         return float(C.body_gap(x, y, theta, r, self.footprint, V, horizon_m, self.S, self.dboxes[i], self.dcircles[i]))
@@ -285,12 +293,12 @@ class BatchSim:
             self.P,
             self.W,
             self.beam_cs,
-            self.state,
-            self.sensed,
-            self.outcome,
-            self.S,
-            self.M,
-            self.T,
+            self._x,
+            self._y,
+            self._r,
+            self._s,
+            self._m,
+            self._t,
             self.footprint,
         )
         if self.frames is not None:
@@ -309,8 +317,8 @@ class BatchSim:
             self.dboxes,
             self.dcircles,
             self.tgt,
-            self.S,
-            self.T,
+            self._s,
+            self._t,
             PALETTE,
             self.frames,
         )
@@ -336,8 +344,8 @@ class BatchSim:
             self.dboxes[i : i + 1],
             self.dcircles[i : i + 1],
             self.tgt[i : i + 1],
-            self.S,
-            self.T,
+            self._s,
+            self._t,
             PALETTE,
             out,
         )

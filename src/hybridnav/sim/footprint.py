@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
+from hybridnav.sim.arrays import StaticScene
 from hybridnav.sim.kernels import dist_point_box, dist_point_segment, point_in_polys
 from hybridnav.sim.layout import (
     BOX_COS,
@@ -24,6 +25,11 @@ from hybridnav.sim.layout import (
     CIRCLE_R,
     CIRCLE_X,
     CIRCLE_Y,
+    GRID_COS,
+    GRID_OX,
+    GRID_OY,
+    GRID_RES,
+    GRID_SIN,
 )
 
 INF = np.inf
@@ -160,11 +166,11 @@ def dist_polygon_grid(
     h, w = grid.shape
     if h == 0:
         return best
-    ox = gmeta[0]
-    oy = gmeta[1]
-    co = gmeta[2]
-    si = gmeta[3]
-    res = gmeta[4]
+    ox = gmeta[GRID_OX]
+    oy = gmeta[GRID_OY]
+    co = gmeta[GRID_COS]
+    si = gmeta[GRID_SIN]
+    res = gmeta[GRID_RES]
     reach = min(horizon, best)
     lo_x = INF
     hi_x = -INF
@@ -204,7 +210,9 @@ def dist_polygon_grid(
 
 
 @njit(cache=True)
-def footprint_clearance(V: np.ndarray, horizon: float, S: tuple, dboxes: np.ndarray, dcircles: np.ndarray) -> float:
+def footprint_clearance(
+    V: np.ndarray, horizon: float, S: StaticScene, dboxes: np.ndarray, dcircles: np.ndarray
+) -> float:
     """Distance (m) from the posed footprint ``V`` (n, 2) to the nearest static or moving solid (not the target),
     0 when it touches or overlaps one: exact below ``horizon`` (m), at least ``horizon`` above it (solids farther
     away are skipped, so a collision test, ``horizon`` 0, costs little)."""

@@ -34,7 +34,14 @@ from hybridnav.sim.layout import (
     CIRCLE_R,
     CIRCLE_X,
     CIRCLE_Y,
+    GRID_COS,
+    GRID_MAT,
+    GRID_OX,
+    GRID_OY,
+    GRID_RES,
+    GRID_SIN,
 )
+from hybridnav.types import wrap_angle as _wrap_angle
 
 INF = np.inf
 
@@ -174,11 +181,11 @@ def ray_grid(ox: float, oy: float, dx: float, dy: float, max_t: float, grid: np.
     h, w = grid.shape
     if h == 0 or w == 0:
         return INF
-    res = gmeta[4]
-    co = gmeta[2]
-    si = gmeta[3]
-    px = ox - gmeta[0]
-    py = oy - gmeta[1]
+    res = gmeta[GRID_RES]
+    co = gmeta[GRID_COS]
+    si = gmeta[GRID_SIN]
+    px = ox - gmeta[GRID_OX]
+    py = oy - gmeta[GRID_OY]
     # into grid-frame cell units
     gx = (co * px + si * py) / res
     gy = (-si * px + co * py) / res
@@ -312,7 +319,7 @@ def cast_static(
         t = ray_grid(ox, oy, dx, dy, min(best, max_t), grid, gmeta)
         if t < best:
             best = t
-            mat = int(gmeta[5])
+            mat = int(gmeta[GRID_MAT])
     return best, mat
 
 
@@ -405,11 +412,11 @@ def grid_clearance(px: float, py: float, radius: float, grid: np.ndarray, gmeta:
     h, w = grid.shape
     if h == 0:
         return INF
-    res = gmeta[4]
-    co = gmeta[2]
-    si = gmeta[3]
-    qx = px - gmeta[0]
-    qy = py - gmeta[1]
+    res = gmeta[GRID_RES]
+    co = gmeta[GRID_COS]
+    si = gmeta[GRID_SIN]
+    qx = px - gmeta[GRID_OX]
+    qy = py - gmeta[GRID_OY]
     gx = co * qx + si * qy
     gy = -si * qx + co * qy
     i0 = max(0, int(math.floor((gx - radius) / res)))
@@ -493,7 +500,5 @@ def dynamic_clearance(px: float, py: float, dboxes: np.ndarray, dcircles: np.nda
     return best
 
 
-@njit(cache=True, inline="always")
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+#: :func:`hybridnav.types.wrap_angle`, compiled for the kernels
+wrap_angle = njit(cache=True, inline="always")(_wrap_angle)

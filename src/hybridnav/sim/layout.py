@@ -1,5 +1,5 @@
 """Names for the codes and columns of the kernel arrays (:class:`~hybridnav.sim.scene.Scene` packs them,
-:mod:`hybridnav.sim.core` reads them). Plain ints, so numba compiles them in as constants."""
+the kernels read them). Plain ints, so numba compiles them in as constants."""
 
 from __future__ import annotations
 
@@ -40,3 +40,20 @@ SHAPE_DISC = 1.0
 # ---- camera rendering: the floor and the sky behind everything (RGB)
 FLOOR_RGB = (118, 104, 92)
 SKY_RGB = (222, 224, 230)
+
+#: the per-env random streams (:func:`hybridnav.sim.kernels.stream_key`): one per use, so that one does not shift
+#: another
+STREAM_LIDAR = 1
+STREAM_SPAWN = 2
+STREAM_WANDER = 3
+STREAM_WANDER_INIT = 4
+STREAM_DROPOUT = 5
+
+#: the grid's metadata array ``gmeta`` (6,): origin x, origin y (m), cos and sin of the origin's yaw, resolution (m),
+#: material
+GRID_OX = 0
+GRID_OY = 1
+GRID_COS = 2
+GRID_SIN = 3
+GRID_RES = 4
+GRID_MAT = 5

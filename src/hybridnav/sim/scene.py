@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from hybridnav.sim import kernels as K
+from hybridnav.sim.arrays import MovingObstacles, StaticScene, TargetShape
 from hybridnav.sim.config import TargetConfig
 from hybridnav.sim.layout import (
     KIND_BOX,
@@ -91,6 +92,20 @@ class Scene:
     @property
     def has_moving(self) -> bool:
         return bool(self.m_kind.shape[0] > 0)
+
+    def static(self) -> StaticScene:
+        """The static geometry as the kernels take it."""
+        return StaticScene(self.boxes, self.circles, self.segs, self.polys, self.grid, self.gmeta)
+
+    def moving(self) -> MovingObstacles:
+        """The moving obstacles as the kernels take them."""
+        return MovingObstacles(
+            self.m_kind, self.m_size, self.m_type, self.m_params, self.m_wp, self.m_cum, self.m_nwp, self.m_slot
+        )
+
+    def target(self) -> TargetShape:
+        """The target's shape as the kernels take it."""
+        return TargetShape(self.t_tiers, int(self.t_lidar_tier), int(self.t_material))
 
 
 def _box_row(cx: float, cy: float, yaw: float, hl: float, hw: float, mat: int) -> list[float]:
