@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint typecheck bench clean venv ros-deps
+.PHONY: demo test test-all lint typecheck docs bench clean venv ros-deps
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,16 +18,20 @@ demo: $(STAMP)
 	$(BIN)/hybridnav demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench
-	$(BIN)/ruff format --check src tests bench
+	$(BIN)/ruff check src tests bench docs/hooks.py
+	$(BIN)/ruff format --check src tests bench docs/hooks.py
 
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-test: lint typecheck
+# the docs site (site/index.html); a broken link or anchor is an error
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+
+test: lint typecheck docs
 	$(BIN)/python -m pytest
 
-test-all: lint typecheck
+test-all: lint typecheck docs
 	HYPOTHESIS_PROFILE=all $(BIN)/python -m pytest -m ''
 
 bench: $(STAMP)
@@ -53,4 +57,4 @@ ros-deps:
 	fi
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info
+	rm -rf $(VENV) build site *.egg-info src/*.egg-info

@@ -145,3 +145,13 @@ def test_the_planners_and_the_ros_node_load_no_simulator_env() -> None:
 def test_importing_the_envs_registers_the_gymnasium_ids() -> None:
     mods = _loaded_after("import hybridnav.envs, gymnasium as g; assert 'hybridnav/Map2-v0' in g.registry")
     assert "hybridnav.envs.nav" in mods
+
+
+def test_the_tests_mirror_the_package() -> None:
+    """Each folder of tests is named after the package it tests (tests of the top-level modules stay on top)."""
+    tests = pathlib.Path(__file__).resolve().parent
+    folders = {p.name for p in tests.iterdir() if p.is_dir() and p.name not in ("data", "peers", "__pycache__")}
+    packages = {p.name for p in SRC.iterdir() if (p / "__init__.py").exists()}
+    assert folders and folders <= packages, sorted(folders - packages)
+    for folder in folders:
+        assert list((tests / folder).glob("test_*.py")), folder

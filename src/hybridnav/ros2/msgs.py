@@ -15,7 +15,7 @@ Conventions (ROS 2 design, "Topic and Service name mapping to DDS"; rosidl_gener
   bytes).
 
 Each field layout is checked against an independent serializer (``rosbags``' CDR for ROS 2 Humble) in
-``tests/test_ros2.py``, byte for byte, over random field values.
+``tests/ros2/test_ros2.py``, byte for byte, over random field values.
 
 (No ``from __future__ import annotations`` here: cyclonedds reads the field types from the live annotations.)
 """

@@ -3,7 +3,7 @@ occupancy grids and one env's moving boxes and circles.
 
 A posed footprint ``V`` is an (n, 2) array of its vertices in the map frame (m), in order around the outline. The
 distance between two shapes is the smallest distance between their points: 0 when they touch, overlap, or one
-holds the other. :func:`footprint_clearance` is checked against shapely in ``tests/test_footprint.py``.
+holds the other. :func:`footprint_clearance` is checked against shapely in ``tests/sim/test_footprint.py``.
 """
 
 from __future__ import annotations

@@ -94,7 +94,7 @@ def test_evaluate_writes_the_view_to_mcap(tmp_path: pathlib.Path) -> None:
 
 
 def test_the_layout_shows_the_views_channels() -> None:
-    layout = json.loads((pathlib.Path(__file__).resolve().parents[1] / "docs" / "foxglove_layout.json").read_text())
+    layout = json.loads((pathlib.Path(__file__).resolve().parents[2] / "docs" / "foxglove_layout.json").read_text())
     panels = layout["configById"]
     assert set(panels["3D!hybridnav"]["topics"]) == {"/map", "/scan", "/scene"}
     assert panels["Image!hybridnav"]["imageMode"]["imageTopic"] == "/camera"

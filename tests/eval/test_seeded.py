@@ -18,7 +18,7 @@ from hybridnav.eval.runner import evaluate
 from hybridnav.eval.spec import RunSpec
 from hybridnav.navigation.factory import options_for
 
-REFERENCE = pathlib.Path(__file__).resolve().parent / "data" / "seeded_episodes_reference.json"
+REFERENCE = pathlib.Path(__file__).resolve().parents[1] / "data" / "seeded_episodes_reference.json"
 
 
 def _cases() -> dict[tuple[str, str, str], list[dict]]:

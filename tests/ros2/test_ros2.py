@@ -361,7 +361,7 @@ def fastdds_peer(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
     """The C++ Fast DDS peer (tests/peers/fastdds), generated from its IDL by fastddsgen and compiled with g++."""
     import shutil
 
-    src = pathlib.Path(__file__).resolve().parent / "peers" / "fastdds"
+    src = pathlib.Path(__file__).resolve().parents[1] / "peers" / "fastdds"
     tools = [shutil.which("fastddsgen"), shutil.which("g++")]
     have_lib = any(pathlib.Path(d).glob("libfastrtps.so*") for d in ("/usr/lib/x86_64-linux-gnu", "/usr/lib"))
     if not all(tools) or not have_lib:

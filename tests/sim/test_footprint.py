@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as SPolygon
+from test_kernels import as_S, random_grid, random_scene
 
 from hybridnav.config import ConfigError
 from hybridnav.robot import (
@@ -22,7 +23,6 @@ from hybridnav.robot import (
 from hybridnav.sim import clearance as C
 from hybridnav.sim import footprint as F
 from hybridnav.sim.arrays import StaticScene
-from test_kernels import as_S, random_grid, random_scene
 
 LIMO = robot_profile("limo")
 
