@@ -49,8 +49,11 @@ from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
 
 
-@dataclass
+@dataclass(frozen=True)
 class NodeParams:
+    """The navigator node's parameters (``_name:=`` on ROS 1, ``-p name:=`` on ROS 2), read and checked once when
+    the node starts."""
+
     method: str = "hybrid"
     policy_map: str = "map2"
     policy: str = ""
