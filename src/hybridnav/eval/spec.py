@@ -131,7 +131,3 @@ class RunSpec:
             workers=workers,
             keep_trajectories=keep_trajectories,
         )
-
-    def replace(self, **changes: Any) -> RunSpec:
-        """A copy with ``changes`` (fields of the spec, already resolved)."""
-        return replace(self, **changes)

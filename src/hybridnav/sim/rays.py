@@ -60,11 +60,25 @@ def cast_fan(
     (dxs[j], dys[j]) against the static scene, one env's moving obstacles and, if ``T.lidar_tier >= 0``, the target
     tier ``T.lidar_tier``. Primitive-major loops: what depends on the primitive and the origin alone is computed once
     per fan, and the loop over rays vectorizes."""
-    n = dxs.shape[0]
-    for j in range(n):
+    for j in range(dxs.shape[0]):
         dist[j] = INF
         mat[j] = -1
-    boxes = S.boxes
+    _fan_boxes(ox, oy, dxs, dys, S.boxes, dist, mat)
+    _fan_boxes(ox, oy, dxs, dys, dboxes, dist, mat)
+    _fan_circles(ox, oy, dxs, dys, S.circles, dist, mat)
+    _fan_circles(ox, oy, dxs, dys, dcircles, dist, mat)
+    _fan_segments(ox, oy, dxs, dys, S.segs, dist, mat)
+    if T.lidar_tier >= 0:
+        _fan_target(ox, oy, dxs, dys, tg, T, dist, mat)
+    if S.grid.shape[0] > 0:
+        _fan_grid(ox, oy, dxs, dys, max_t, S.grid, S.gmeta, dist, mat)
+
+
+@njit(cache=True, inline="always")
+def _fan_boxes(
+    ox: float, oy: float, dxs: np.ndarray, dys: np.ndarray, boxes: np.ndarray, dist: np.ndarray, mat: np.ndarray
+) -> None:
+    """The fan against boxes (B, 7) (``BOX_*`` columns)."""
     for b in range(boxes.shape[0]):
         _fan_box(
             ox,
@@ -81,23 +95,13 @@ def cast_fan(
             dist,
             mat,
         )
-    for b in range(dboxes.shape[0]):
-        _fan_box(
-            ox,
-            oy,
-            dxs,
-            dys,
-            dboxes[b, BOX_X],
-            dboxes[b, BOX_Y],
-            dboxes[b, BOX_COS],
-            dboxes[b, BOX_SIN],
-            dboxes[b, BOX_HALF_L],
-            dboxes[b, BOX_HALF_W],
-            int(dboxes[b, BOX_MAT]),
-            dist,
-            mat,
-        )
-    circles = S.circles
+
+
+@njit(cache=True, inline="always")
+def _fan_circles(
+    ox: float, oy: float, dxs: np.ndarray, dys: np.ndarray, circles: np.ndarray, dist: np.ndarray, mat: np.ndarray
+) -> None:
+    """The fan against circles (C, 4) (``CIRCLE_*`` columns)."""
     for c in range(circles.shape[0]):
         _fan_circle(
             ox,
@@ -111,20 +115,13 @@ def cast_fan(
             dist,
             mat,
         )
-    for c in range(dcircles.shape[0]):
-        _fan_circle(
-            ox,
-            oy,
-            dxs,
-            dys,
-            dcircles[c, CIRCLE_X],
-            dcircles[c, CIRCLE_Y],
-            dcircles[c, CIRCLE_R],
-            int(dcircles[c, CIRCLE_MAT]),
-            dist,
-            mat,
-        )
-    segs = S.segs
+
+
+@njit(cache=True, inline="always")
+def _fan_segments(
+    ox: float, oy: float, dxs: np.ndarray, dys: np.ndarray, segs: np.ndarray, dist: np.ndarray, mat: np.ndarray
+) -> None:
+    """The fan against thin wall segments (S, 5): x0, y0, x1, y1, material."""
     for q in range(segs.shape[0]):
         x0 = segs[q, 0]
         y0 = segs[q, 1]
@@ -133,7 +130,7 @@ def cast_fan(
         wx = x0 - ox
         wy = y0 - oy
         m = int(segs[q, 4])
-        for j in range(n):
+        for j in range(dxs.shape[0]):
             den = dxs[j] * ey - dys[j] * ex
             if abs(den) < 1e-15:
                 continue
@@ -142,36 +139,61 @@ def cast_fan(
             if t >= 0.0 and 0.0 <= u <= 1.0 and t < dist[j]:
                 dist[j] = t
                 mat[j] = m
-    if T.lidar_tier >= 0:
-        tiers = T.tiers
-        ti = T.lidar_tier
-        if tiers[ti, TIER_SHAPE] == SHAPE_BOX:
-            _fan_box(
-                ox,
-                oy,
-                dxs,
-                dys,
-                tg[0],
-                tg[1],
-                tg[2],
-                tg[3],
-                tiers[ti, TIER_HALF_L],
-                tiers[ti, TIER_HALF_W],
-                T.material,
-                dist,
-                mat,
-            )
-        else:
-            _fan_circle(ox, oy, dxs, dys, tg[0], tg[1], tiers[ti, TIER_HALF_L], T.material, dist, mat)
-    grid = S.grid
-    if grid.shape[0] > 0:
-        gmeta = S.gmeta
-        gm = int(gmeta[GRID_MAT])
-        for j in range(n):
-            t = K.ray_grid(ox, oy, dxs[j], dys[j], min(dist[j], max_t), grid, gmeta)
-            if t < dist[j]:
-                dist[j] = t
-                mat[j] = gm
+
+
+@njit(cache=True, inline="always")
+def _fan_target(
+    ox: float,
+    oy: float,
+    dxs: np.ndarray,
+    dys: np.ndarray,
+    tg: np.ndarray,
+    T: TargetShape,
+    dist: np.ndarray,
+    mat: np.ndarray,
+) -> None:
+    """The fan against the target's tier ``T.lidar_tier`` (a box or a disc) at ``tg`` = [x, y, cos, sin]."""
+    tiers = T.tiers
+    ti = T.lidar_tier
+    if tiers[ti, TIER_SHAPE] == SHAPE_BOX:
+        _fan_box(
+            ox,
+            oy,
+            dxs,
+            dys,
+            tg[0],
+            tg[1],
+            tg[2],
+            tg[3],
+            tiers[ti, TIER_HALF_L],
+            tiers[ti, TIER_HALF_W],
+            T.material,
+            dist,
+            mat,
+        )
+    else:
+        _fan_circle(ox, oy, dxs, dys, tg[0], tg[1], tiers[ti, TIER_HALF_L], T.material, dist, mat)
+
+
+@njit(cache=True, inline="always")
+def _fan_grid(
+    ox: float,
+    oy: float,
+    dxs: np.ndarray,
+    dys: np.ndarray,
+    max_t: float,
+    grid: np.ndarray,
+    gmeta: np.ndarray,
+    dist: np.ndarray,
+    mat: np.ndarray,
+) -> None:
+    """The fan against the occupancy grid, each ray marched only as far as its nearest hit so far (or ``max_t``)."""
+    gm = int(gmeta[GRID_MAT])
+    for j in range(dxs.shape[0]):
+        t = K.ray_grid(ox, oy, dxs[j], dys[j], min(dist[j], max_t), grid, gmeta)
+        if t < dist[j]:
+            dist[j] = t
+            mat[j] = gm
 
 
 @njit(cache=True, inline="always")
