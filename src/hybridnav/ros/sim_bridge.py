@@ -90,75 +90,97 @@ def run_sim(
             c.clock = rospy.Time.from_sec(session.t)
             clock_pub.publish(c)
 
-    # the static map, as a map server would serve it
-    res, h, w, origin, data = session.grid_fields()
-    grid = nm.OccupancyGrid()
-    grid.header.frame_id = "map"
-    grid.info.resolution = res
-    grid.info.height, grid.info.width = h, w
-    grid.info.origin.position.x, grid.info.origin.position.y = origin
-    grid.info.origin.orientation.w = 1.0
-    grid.data = data
+    # the static map, as a map server would serve it, and the latched goal
     publish_clock()
-    grid.header.stamp = stamp()
-    map_pub.publish(grid)
+    map_pub.publish(_grid_msg(nm, session, stamp()))
     goal = session.goal
     if publish_goal:
-        g = gm.PoseStamped()
-        g.header.frame_id = "map"
-        g.header.stamp = stamp()
-        g.pose.position.x, g.pose.position.y = goal
-        g.pose.orientation.w = 1.0
-        goal_pub.publish(g)
-
-    def tf(parent: str, child: str, x: float, y: float, yaw: float) -> Any:
-        t = gm.TransformStamped()
-        t.header.frame_id, t.child_frame_id = parent, child
-        t.header.stamp = stamp()
-        t.transform.translation.x, t.transform.translation.y = x, y
-        qx, qy, qz, qw = convert.quaternion_from_yaw(yaw)
-        t.transform.rotation.x, t.transform.rotation.y = qx, qy
-        t.transform.rotation.z, t.transform.rotation.w = qz, qw
-        return t
-
-    ang = session.angles
+        goal_pub.publish(_goal_msg(gm, goal, stamp()))
 
     def publish_state(s: RobotState) -> None:
         publish_clock()
         st = stamp()
-        scan = sm.LaserScan()
-        scan.header.frame_id, scan.header.stamp = "base_scan", st
-        scan.angle_min = float(ang[0])
-        scan.angle_increment = float(ang[1] - ang[0]) if len(ang) > 1 else 0.0
-        scan.angle_max = float(ang[-1])
-        scan.range_min, scan.range_max = float(lc.min_range_m), float(lc.max_range_m)
-        scan.scan_time = scan.time_increment = 0.0
-        scan.ranges = s.ranges
-        odom = nm.Odometry()
-        odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", st, "base_footprint"
-        odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
-        qx, qy, qz, qw = convert.quaternion_from_yaw(s.theta)
-        o = odom.pose.pose.orientation
-        o.x, o.y, o.z, o.w = qx, qy, qz, qw
-        odom.twist.twist.linear.x, odom.twist.twist.angular.z = s.v, s.w
-        msg = tfm.TFMessage()
-        msg.transforms = [
-            tf("map", "odom", 0.0, 0.0, 0.0),
-            tf("odom", "base_footprint", s.x, s.y, s.theta),
-            tf("base_footprint", "base_scan", lc.mount_x_m, lc.mount_y_m, 0.0),
-        ]
-        scan_pub.publish(scan)
-        odom_pub.publish(odom)
-        tf_pub.publish(msg)
+        frames = (("map", "odom", 0.0, 0.0, 0.0), ("odom", "base_footprint", s.x, s.y, s.theta),
+                  ("base_footprint", "base_scan", lc.mount_x_m, lc.mount_y_m, 0.0))  # fmt: skip
+        scan_pub.publish(_scan_msg(sm, session, s.ranges, st))
+        odom_pub.publish(_odom_msg(nm, s, st))
+        tf_pub.publish(tfm.TFMessage(transforms=[_tf_msg(gm, *f, st) for f in frames]))
         if s.frame is not None:
-            img = sm.Image()
-            img.header.frame_id, img.header.stamp = "camera", st
-            img.height, img.width = int(s.frame.shape[0]), int(s.frame.shape[1])
-            img.encoding, img.is_bigendian, img.step = "rgb8", 0, int(s.frame.shape[1]) * 3
-            img.data = np.ascontiguousarray(s.frame).tobytes()
-            img_pub.publish(img)
+            img_pub.publish(_image_msg(sm, s.frame, st))
         status_pub.publish(stdm.String(data=json.dumps(s.status)))
 
     rospy.loginfo(f"hybridnav sim: {map_name} seed {seed}, target at ({goal[0]:.2f}, {goal[1]:.2f}), dt {session.dt} s")
     run_paced(session, publish_state, lambda: not rospy.is_shutdown(), exit_when_done, view)
     return 0
+
+
+# ---------------------------------------------------------------------------------------------- ROS 1 messages
+
+
+def _grid_msg(nm: Any, session: Any, stamp: Any) -> Any:
+    """The static world as a nav_msgs/OccupancyGrid in the map frame."""
+    res, h, w, origin, data = session.grid_fields()
+    grid = nm.OccupancyGrid()
+    grid.header.frame_id, grid.header.stamp = "map", stamp
+    grid.info.resolution = res
+    grid.info.height, grid.info.width = h, w
+    grid.info.origin.position.x, grid.info.origin.position.y = origin
+    grid.info.origin.orientation.w = 1.0
+    grid.data = data
+    return grid
+
+
+def _goal_msg(gm: Any, goal: tuple[float, float], stamp: Any) -> Any:
+    """The episode's target as a geometry_msgs/PoseStamped in the map frame."""
+    g = gm.PoseStamped()
+    g.header.frame_id, g.header.stamp = "map", stamp
+    g.pose.position.x, g.pose.position.y = goal
+    g.pose.orientation.w = 1.0
+    return g
+
+
+def _tf_msg(gm: Any, parent: str, child: str, x: float, y: float, yaw: float, stamp: Any) -> Any:
+    """A geometry_msgs/TransformStamped ``parent`` -> ``child`` (m, rad)."""
+    t = gm.TransformStamped()
+    t.header.frame_id, t.child_frame_id = parent, child
+    t.header.stamp = stamp
+    t.transform.translation.x, t.transform.translation.y = x, y
+    qx, qy, qz, qw = convert.quaternion_from_yaw(yaw)
+    t.transform.rotation.x, t.transform.rotation.y = qx, qy
+    t.transform.rotation.z, t.transform.rotation.w = qz, qw
+    return t
+
+
+def _scan_msg(sm: Any, session: Any, ranges: Any, stamp: Any) -> Any:
+    """A sensor_msgs/LaserScan in the ``base_scan`` frame, with the session's beam angles and range limits."""
+    ang, lc = session.angles, session.lidar
+    scan = sm.LaserScan()
+    scan.header.frame_id, scan.header.stamp = "base_scan", stamp
+    scan.angle_min = float(ang[0])
+    scan.angle_increment = float(ang[1] - ang[0]) if len(ang) > 1 else 0.0
+    scan.angle_max = float(ang[-1])
+    scan.range_min, scan.range_max = float(lc.min_range_m), float(lc.max_range_m)
+    scan.scan_time = scan.time_increment = 0.0
+    scan.ranges = ranges
+    return scan
+
+
+def _odom_msg(nm: Any, s: Any, stamp: Any) -> Any:
+    """The robot's exact pose and velocity as nav_msgs/Odometry, ``odom`` -> ``base_footprint``."""
+    odom = nm.Odometry()
+    odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", stamp, "base_footprint"
+    odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
+    o = odom.pose.pose.orientation
+    o.x, o.y, o.z, o.w = convert.quaternion_from_yaw(s.theta)
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = s.v, s.w
+    return odom
+
+
+def _image_msg(sm: Any, frame: np.ndarray, stamp: Any) -> Any:
+    """A camera frame (H, W, 3) uint8 as an rgb8 sensor_msgs/Image."""
+    img = sm.Image()
+    img.header.frame_id, img.header.stamp = "camera", stamp
+    img.height, img.width = int(frame.shape[0]), int(frame.shape[1])
+    img.encoding, img.is_bigendian, img.step = "rgb8", 0, int(frame.shape[1]) * 3
+    img.data = np.ascontiguousarray(frame).tobytes()
+    return img
