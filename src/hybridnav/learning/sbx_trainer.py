@@ -187,7 +187,6 @@ class SBXTrainer:
             total_timesteps=max(1, until - self.steps),
             callback=self.collector,
             reset_num_timesteps=False,
-            tb_log_name=self.cfg.method,
             log_interval=20,
         )
         return self.pending

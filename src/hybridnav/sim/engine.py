@@ -18,7 +18,7 @@ from hybridnav.errors import HybridnavError
 from hybridnav.sim import batch as B
 from hybridnav.sim import clearance as C
 from hybridnav.sim.arrays import EnvState, Outcome, Sensed
-from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig
+from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig, RewardConfig
 from hybridnav.sim.scene import PALETTE, Scene, build_scene
 from hybridnav.types import wrap_angle
 from hybridnav.world.maps import WorldMap
@@ -135,18 +135,7 @@ class BatchSim:
         P[B.P_MAX_GOAL] = min(config.task.max_goal_distance_m, 1e12)
         P[B.P_TARGET_NEED] = self.scene.t_footprint_r + config.task.spawn_margin_m
         self.P = P
-        rc = self.reward_config
-        W = np.zeros(B.W_SIZE)
-        W[B.W_DIS] = rc.w_distance
-        W[B.W_LAMBDA] = rc.lambda_m
-        W[B.W_ANGLE] = rc.w_angle
-        W[B.W_ACTION] = rc.w_action
-        W[B.W_SCAN] = rc.w_scan
-        W[B.W_SCAN_THR] = rc.scan_threshold_m
-        W[B.W_REACH] = rc.reach_bonus
-        W[B.W_COLLISION] = rc.collision_penalty
-        W[B.W_PROGRESS] = rc.w_progress
-        self.W = W
+        self.W = reward_weights(self.reward_config)
         sc = self.scene
         self.S, self.M, self.T = sc.static(), sc.moving(), sc.target()
         # the per-step kernels take the bundles as plain tuples (numba receives those from Python fastest)
@@ -388,3 +377,18 @@ class BatchSim:
         from hybridnav.config import to_dict
 
         return {"config": to_dict(dataclasses.replace(self.config, reward=self.reward_config))}
+
+
+def reward_weights(rc: RewardConfig) -> np.ndarray:
+    """The reward's weights as the step kernel reads them (``W_*`` slots of :mod:`hybridnav.sim.batch`)."""
+    W = np.zeros(B.W_SIZE)
+    W[B.W_DIS] = rc.w_distance
+    W[B.W_LAMBDA] = rc.lambda_m
+    W[B.W_ANGLE] = rc.w_angle
+    W[B.W_ACTION] = rc.w_action
+    W[B.W_SCAN] = rc.w_scan
+    W[B.W_SCAN_THR] = rc.scan_threshold_m
+    W[B.W_REACH] = rc.reach_bonus
+    W[B.W_COLLISION] = rc.collision_penalty
+    W[B.W_PROGRESS] = rc.w_progress
+    return W
