@@ -446,13 +446,14 @@ class NavigatorNode:
         subs: list[tuple[str, str, Callable[[Any], None]]] = [
             (p.scan_topic, "LaserScan", self.on_scan),
             (p.odom_topic, "Odometry", self.on_odom),
-            ("/tf", "TFMessage", self.on_tf),
             (p.image_topic, "Image", self.on_image),
             (p.map_topic, "OccupancyGrid", self.on_map),
             (p.goal_topic, "PoseStamped", self.on_goal),
         ]
-        if self.builtin:
+        if self.builtin:  # this node broadcasts map -> odom itself, and does not listen to /tf
             subs.append(("/initialpose", "PoseWithCovarianceStamped", self.on_initialpose))
+        else:
+            subs.append(("/tf", "TFMessage", self.on_tf))
         return subs
 
     def subscribe_all(self) -> None:
@@ -498,8 +499,6 @@ class NavigatorNode:
         self.transport.info(f"hybridnav: initial pose {self.core.initial_pose}")
 
     def on_tf(self, msg: Any) -> None:
-        if self.builtin:  # this node is the one that broadcasts map -> odom
-            return
         for t in msg.transforms:
             if t.header.frame_id.lstrip("/") == self.params.map_frame and t.child_frame_id.lstrip("/") == "odom":
                 tr, q = t.transform.translation, t.transform.rotation

@@ -136,10 +136,14 @@ class Ros2Node:
                         self._warned[name] = now
                         log.warning("hybridnav: dropped a malformed %s message on %s: %s", cls.__name__, name, e)
 
+        # a node does not hear its own messages: a local reader of a topic this participant writes would have the
+        # writer (holding the GIL) deliver to it, waiting on a listener thread that waits for the GIL
+        reader_qos = qos(profile, type_hash(msgs.ros_type_name(cls)))
+        reader_qos += Qos(Policy.IgnoreLocal.Participant)
         reader = DataReader(
             self.participant,
             self._topic(name, cls),
-            qos=qos(profile, type_hash(msgs.ros_type_name(cls))),
+            qos=reader_qos,
             listener=Listener(on_data_available=on_data),
         )
         self._keep.append(reader)
