@@ -1,0 +1,109 @@
+"""The pose graph of the keyframes, solved by gtsam (``hybridnav[slam]``): iSAM2 as it grows, Levenberg-Marquardt
+once at the end. Poses are (x, y, yaw) in the map frame (m, rad); a constraint ``(i, j, z)`` says keyframe ``j``
+sits at ``z`` in keyframe ``i``'s frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.slam.logs import SlamInputError
+
+
+def import_gtsam() -> Any:
+    """gtsam, or a one-line error that names the extra to install."""
+    try:
+        import gtsam
+    except ImportError:
+        raise SlamInputError("SLAM needs gtsam: pip install 'hybridnav[slam]'") from None
+    return gtsam
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """A relative-pose measurement between two keyframes, with its standard deviations (m, m, rad)."""
+
+    kind: str  #: "prior", "match" (consecutive keyframes), "odometry" (a match that failed) or "loop"
+    i: int
+    j: int
+    z: tuple[float, float, float]
+    sigmas: tuple[float, float, float]
+    #: Huber's threshold on the whitened error (0: plain least squares)
+    huber: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {"kind": self.kind, "i": self.i, "j": self.j, "z": list(self.z), "sigmas": list(self.sigmas),
+                "huber": self.huber}  # fmt: skip
+
+    @staticmethod
+    def from_json(d: dict[str, Any]) -> Constraint:
+        return Constraint(str(d["kind"]), int(d["i"]), int(d["j"]), tuple(float(v) for v in d["z"]),  # type: ignore[arg-type]
+                          tuple(float(v) for v in d["sigmas"]), float(d.get("huber", 0.0)))  # type: ignore[arg-type]  # fmt: skip
+
+
+class PoseGraph:
+    """Keyframe poses and their constraints; :meth:`add` grows it, iSAM2 keeps the estimate."""
+
+    def __init__(self) -> None:
+        self.gtsam = import_gtsam()
+        params = self.gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(0.01)
+        self.isam = self.gtsam.ISAM2(params)
+        self.constraints: list[Constraint] = []
+        self.n = 0
+        self._pending = (self.gtsam.NonlinearFactorGraph(), self.gtsam.Values())
+
+    def _noise(self, c: Constraint) -> Any:
+        g = self.gtsam
+        base = g.noiseModel.Diagonal.Sigmas(np.asarray(c.sigmas, float))
+        if c.huber > 0:
+            return g.noiseModel.Robust.Create(g.noiseModel.mEstimator.Huber.Create(c.huber), base)
+        return base
+
+    def _factor(self, c: Constraint) -> Any:
+        g = self.gtsam
+        if c.kind == "prior":
+            return g.PriorFactorPose2(c.j, g.Pose2(*c.z), self._noise(c))
+        return g.BetweenFactorPose2(c.i, c.j, g.Pose2(*c.z), self._noise(c))
+
+    def add_node(self, guess: np.ndarray) -> int:
+        """A new keyframe at ``guess`` (map frame); its constraints follow with :meth:`add`."""
+        self._pending[1].insert(self.n, self.gtsam.Pose2(float(guess[0]), float(guess[1]), float(guess[2])))
+        self.n += 1
+        return self.n - 1
+
+    def add(self, c: Constraint) -> None:
+        self.constraints.append(c)
+        self._pending[0].add(self._factor(c))
+
+    def update(self, extra_iterations: int = 0) -> None:
+        """Hand the new nodes and constraints to iSAM2 (``extra_iterations`` more relinearizations after a loop)."""
+        graph, values = self._pending
+        self.isam.update(graph, values)
+        for _ in range(extra_iterations):
+            self.isam.update()
+        self._pending = (self.gtsam.NonlinearFactorGraph(), self.gtsam.Values())
+
+    def poses(self) -> np.ndarray:
+        """(n, 3) the current estimate of every keyframe."""
+        est = self.isam.calculateEstimate()
+        out = np.empty((self.n, 3))
+        for k in range(self.n):
+            p = est.atPose2(k)
+            out[k] = (p.x(), p.y(), p.theta())
+        return out
+
+    def optimize(self, initial: np.ndarray, max_iterations: int = 100) -> np.ndarray:
+        """Levenberg-Marquardt over the whole graph from ``initial`` (n, 3); returns the optimum (n, 3)."""
+        g = self.gtsam
+        graph, values = g.NonlinearFactorGraph(), g.Values()
+        for c in self.constraints:
+            graph.add(self._factor(c))
+        for k in range(self.n):
+            values.insert(k, g.Pose2(*(float(v) for v in initial[k])))
+        params = g.LevenbergMarquardtParams()
+        params.setMaxIterations(max_iterations)
+        est = g.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        return np.array([(est.atPose2(k).x(), est.atPose2(k).y(), est.atPose2(k).theta()) for k in range(self.n)])

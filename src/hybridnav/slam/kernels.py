@@ -1,0 +1,413 @@
+"""The scan matcher's compiled kernels: the smeared likelihood field of a set of points, the correlative search over
+(x, y, yaw) with slam_toolbox's penalty for straying from the guess, the Gauss-Newton refinement on the bilinearly
+interpolated field, branch-and-bound for the wide loop-closure search, and log-odds ray casting of the map.
+
+Frames and units: points are (x, y) in metres; a pose is (x, y, yaw) in metres and radians; a field's cell (i, j)
+(row i along +y, column j along +x) covers ``[ox + j*res, ox + (j+1)*res) x [oy + i*res, oy + (i+1)*res)`` and its
+value (0..1) stands for the cell's centre. :mod:`hybridnav.slam.reference` holds the plain-Python versions the tests
+hold these to."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def splat_field(points: np.ndarray, ox: float, oy: float, res: float, h: int, w: int, sigma: float) -> np.ndarray:
+    """The likelihood field of ``points`` (N, 2) (map frame, m): each cell holds max over the points of
+    exp(-d^2 / (2 sigma^2)), d the distance from the cell's centre to the point, cut to 0 beyond 3 sigma."""
+    out = np.zeros((h, w), np.float32)
+    rad = max(1, int(math.ceil(3.0 * sigma / res)))
+    cut2 = 9.0 * sigma * sigma
+    inv2s2 = 1.0 / (2.0 * sigma * sigma)
+    for k in range(points.shape[0]):
+        px, py = points[k, 0], points[k, 1]
+        cj = int(math.floor((px - ox) / res))
+        ci = int(math.floor((py - oy) / res))
+        for i in range(max(0, ci - rad), min(h, ci + rad + 1)):
+            dy = oy + (i + 0.5) * res - py
+            for j in range(max(0, cj - rad), min(w, cj + rad + 1)):
+                dx = ox + (j + 0.5) * res - px
+                d2 = dx * dx + dy * dy
+                if d2 <= cut2:
+                    v = np.float32(math.exp(-d2 * inv2s2))
+                    if v > out[i, j]:
+                        out[i, j] = v
+    return out
+
+
+@njit(cache=True)
+def _penalty(d2: float, a: float, dist_var: float, ang_var: float, min_d: float, min_a: float) -> float:
+    pd = max(min_d, 1.0 - 0.2 * d2 / dist_var)
+    pa = max(min_a, 1.0 - 0.2 * a * a / ang_var)
+    return pd * pa
+
+
+@njit(cache=True)
+def correlative_search(
+    points: np.ndarray,
+    field: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    x0: float,
+    y0: float,
+    th0: float,
+    half_cells: int,
+    step_cells: int,
+    half_angle: float,
+    angle_step: float,
+    penalties: np.ndarray,
+) -> np.ndarray:
+    """The best pose of ``points`` (N, 2, sensor frame, m) on ``field`` among a grid around (x0, y0, th0): x and y
+    by ``step_cells`` cells up to ``half_cells`` cells either way, yaw by ``angle_step`` up to ``half_angle`` (rad)
+    either way. The response of a pose is the mean field value at the points' cells, times slam_toolbox's
+    penalty for distance and angle from the guess (``penalties``: distance variance m^2, angle variance rad^2,
+    minimum distance penalty, minimum angle penalty; a variance <= 0 turns the penalty off). Returns
+    (x, y, yaw, penalized response, raw response)."""
+    n = points.shape[0]
+    h, w = field.shape
+    best = np.array([x0, y0, th0, -1.0, 0.0])
+    if n == 0:
+        return best
+    na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
+    ci = np.empty(n, np.int64)
+    cj = np.empty(n, np.int64)
+    use_pen = penalties[0] > 0 and penalties[1] > 0
+    for ia in range(-na, na + 1):
+        da = ia * angle_step
+        th = th0 + da
+        c, s = math.cos(th), math.sin(th)
+        for k in range(n):
+            px = x0 + c * points[k, 0] - s * points[k, 1]
+            py = y0 + s * points[k, 0] + c * points[k, 1]
+            cj[k] = int(math.floor((px - ox) / res))
+            ci[k] = int(math.floor((py - oy) / res))
+        for di in range(-half_cells, half_cells + 1, step_cells):
+            for dj in range(-half_cells, half_cells + 1, step_cells):
+                acc = 0.0
+                for k in range(n):
+                    i = ci[k] + di
+                    j = cj[k] + dj
+                    if 0 <= i < h and 0 <= j < w:
+                        acc += field[i, j]
+                raw = acc / n
+                resp = raw
+                if use_pen:
+                    d2 = (di * res) ** 2 + (dj * res) ** 2
+                    resp = raw * _penalty(d2, da, penalties[0], penalties[1], penalties[2], penalties[3])
+                if resp > best[3]:
+                    best[0] = x0 + dj * res
+                    best[1] = y0 + di * res
+                    best[2] = th
+                    best[3] = resp
+                    best[4] = raw
+    return best
+
+
+@njit(cache=True)
+def bilinear(field: np.ndarray, ox: float, oy: float, res: float, x: float, y: float) -> tuple[float, float, float]:
+    """The field's value at (x, y) (m) interpolated between cell centres, and its gradient (per m); 0 outside."""
+    h, w = field.shape
+    u = (x - ox) / res - 0.5
+    v = (y - oy) / res - 0.5
+    j0 = int(math.floor(u))
+    i0 = int(math.floor(v))
+    fu = u - j0
+    fv = v - i0
+    if i0 < 0 or j0 < 0 or i0 + 1 >= h or j0 + 1 >= w:
+        return 0.0, 0.0, 0.0
+    f00 = field[i0, j0]
+    f01 = field[i0, j0 + 1]
+    f10 = field[i0 + 1, j0]
+    f11 = field[i0 + 1, j0 + 1]
+    val = (1 - fv) * ((1 - fu) * f00 + fu * f01) + fv * ((1 - fu) * f10 + fu * f11)
+    gu = (1 - fv) * (f01 - f00) + fv * (f11 - f10)
+    gv = (1 - fu) * (f10 - f00) + fu * (f11 - f01)
+    return val, gu / res, gv / res
+
+
+@njit(cache=True)
+def mean_value(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose: np.ndarray) -> float:
+    """The mean interpolated field value at ``points`` (sensor frame) placed at ``pose``."""
+    n = points.shape[0]
+    if n == 0:
+        return 0.0
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    acc = 0.0
+    for k in range(n):
+        px = pose[0] + c * points[k, 0] - s * points[k, 1]
+        py = pose[1] + s * points[k, 0] + c * points[k, 1]
+        acc += bilinear(field, ox, oy, res, px, py)[0]
+    return acc / n
+
+
+@njit(cache=True)
+def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with a x = b for a 3x3 ``a`` by Cramer's rule (NaN when singular)."""
+    det = (
+        a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1])
+        - a[0, 1] * (a[1, 0] * a[2, 2] - a[1, 2] * a[2, 0])
+        + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0])
+    )
+    out = np.full(3, np.nan)
+    if abs(det) < 1e-300:
+        return out
+    for c in range(3):
+        m = a.copy()
+        for r in range(3):
+            m[r, c] = b[r]
+        out[c] = (
+            m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1])
+            - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
+            + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0])
+        ) / det
+    return out
+
+
+@njit(cache=True)
+def refine(
+    points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose0: np.ndarray, iterations: int
+) -> np.ndarray:
+    """Gauss-Newton (with Levenberg-Marquardt damping) on sum (1 - field(T p))^2 over the points, from ``pose0``.
+    Returns (x, y, yaw, mean interpolated field value)."""
+    n = points.shape[0]
+    pose = pose0.copy()
+    cost = 0.0
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    for k in range(n):
+        v = bilinear(field, ox, oy, res, pose[0] + c * points[k, 0] - s * points[k, 1],
+                     pose[1] + s * points[k, 0] + c * points[k, 1])[0]  # fmt: skip
+        cost += (1.0 - v) ** 2
+    lam = 1e-3
+    hm = np.zeros((3, 3))
+    g = np.zeros(3)
+    for _ in range(iterations):
+        hm[:] = 0.0
+        g[:] = 0.0
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for k in range(n):
+            lx, ly = points[k, 0], points[k, 1]
+            px = pose[0] + c * lx - s * ly
+            py = pose[1] + s * lx + c * ly
+            v, gx, gy = bilinear(field, ox, oy, res, px, py)
+            r = 1.0 - v
+            # d r / d (x, y, yaw) = -grad . d p / d pose
+            j0 = -gx
+            j1 = -gy
+            j2 = -(gx * (-s * lx - c * ly) + gy * (c * lx - s * ly))
+            jj = (j0, j1, j2)
+            for a in range(3):
+                g[a] += jj[a] * r
+                for b in range(3):
+                    hm[a, b] += jj[a] * jj[b]
+        improved = False
+        for _try in range(6):
+            a_m = hm.copy()
+            for d in range(3):
+                a_m[d, d] += lam * (hm[d, d] + 1e-9)
+            step = _solve3(a_m, -g)
+            if not np.isfinite(step).all():
+                break
+            cand = pose + step
+            cc, ss = math.cos(cand[2]), math.sin(cand[2])
+            new_cost = 0.0
+            for k in range(n):
+                v = bilinear(field, ox, oy, res, cand[0] + cc * points[k, 0] - ss * points[k, 1],
+                             cand[1] + ss * points[k, 0] + cc * points[k, 1])[0]  # fmt: skip
+                new_cost += (1.0 - v) ** 2
+            if new_cost < cost:
+                pose = cand
+                done = cost - new_cost < 1e-9 * max(cost, 1e-12)
+                cost = new_cost
+                lam = max(lam * 0.3, 1e-7)
+                improved = True
+                if done:
+                    improved = False
+                break
+            lam *= 10.0
+        if not improved:
+            break
+    out = np.empty(4)
+    out[:3] = pose
+    out[3] = mean_value(points, field, ox, oy, res, pose)
+    return out
+
+
+@njit(cache=True)
+def max_pool_stack(field: np.ndarray, levels: int) -> np.ndarray:
+    """(levels + 1, H, W): level h holds, at each cell, the maximum of the field over the 2^h x 2^h block of cells
+    starting there (rows and columns upward), so that a level-h score bounds every offset inside its block."""
+    h, w = field.shape
+    out = np.zeros((levels + 1, h, w), np.float32)
+    out[0] = field
+    for lev in range(1, levels + 1):
+        s = 1 << (lev - 1)
+        for i in range(h):
+            for j in range(w):
+                m = out[lev - 1, i, j]
+                if i + s < h:
+                    m = max(m, out[lev - 1, i + s, j])
+                    if j + s < w:
+                        m = max(m, out[lev - 1, i + s, j + s])
+                if j + s < w:
+                    m = max(m, out[lev - 1, i, j + s])
+                out[lev, i, j] = m
+    return out
+
+
+@njit(cache=True)
+def _level_score(pool: np.ndarray, lev: int, ci: np.ndarray, cj: np.ndarray, di: int, dj: int) -> float:
+    h, w = pool.shape[1], pool.shape[2]
+    reach = (1 << lev) - 1
+    acc = 0.0
+    for k in range(ci.shape[0]):
+        i = ci[k] + di
+        j = cj[k] + dj
+        # a block that starts below the grid but reaches into it: the block from the edge covers its inside part
+        if -reach <= i < h and -reach <= j < w:
+            acc += pool[lev, max(i, 0), max(j, 0)]
+    return acc / max(ci.shape[0], 1)
+
+
+@njit(cache=True)
+def branch_and_bound(
+    points: np.ndarray,
+    pool: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    x0: float,
+    y0: float,
+    th0: float,
+    half_cells: int,
+    half_angle: float,
+    angle_step: float,
+    min_score: float,
+) -> np.ndarray:
+    """The exact best pose (mean level-0 value at the points' cells) over the grid of x, y in whole cells up to
+    ``half_cells`` either way of (x0, y0) and yaw by ``angle_step`` up to ``half_angle`` either way of th0, by
+    branch and bound on the max-pooled levels of :func:`max_pool_stack` (Cartographer's fast correlative
+    matcher). Returns (x, y, yaw, score); the score stays -1 when no pose reaches ``min_score``."""
+    n = points.shape[0]
+    top = pool.shape[0] - 1
+    best = np.array([x0, y0, th0, -1.0])
+    best_score = min_score
+    if n == 0:
+        return best
+    na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
+    ci = np.empty(n, np.int64)
+    cj = np.empty(n, np.int64)
+    size = 1 << top
+    # an explicit stack of (level, di, dj, score)
+    stack = np.empty((64 * (na * 2 + 1) + 4096, 4))
+    for ia in range(-na, na + 1):
+        th = th0 + ia * angle_step
+        c, s = math.cos(th), math.sin(th)
+        for k in range(n):
+            px = x0 + c * points[k, 0] - s * points[k, 1]
+            py = y0 + s * points[k, 0] + c * points[k, 1]
+            cj[k] = int(math.floor((px - ox) / res))
+            ci[k] = int(math.floor((py - oy) / res))
+        # the top level's blocks covering [-half, half]^2, pushed worst first so the best pops first
+        cands = []
+        for di in range(-half_cells, half_cells + 1, size):
+            for dj in range(-half_cells, half_cells + 1, size):
+                cands.append((_level_score(pool, top, ci, cj, di, dj), di, dj))
+        cands.sort()
+        sp = 0
+        for q in range(len(cands)):
+            sc, di, dj = cands[q]
+            if sp >= stack.shape[0]:
+                stack = np.concatenate((stack, np.empty_like(stack)))
+            stack[sp, 0] = top
+            stack[sp, 1] = di
+            stack[sp, 2] = dj
+            stack[sp, 3] = sc
+            sp += 1
+        while sp > 0:
+            sp -= 1
+            lev = int(stack[sp, 0])
+            di = int(stack[sp, 1])
+            dj = int(stack[sp, 2])
+            sc = stack[sp, 3]
+            if sc <= best_score:
+                continue
+            if lev == 0:
+                best_score = sc
+                best[0] = x0 + dj * res
+                best[1] = y0 + di * res
+                best[2] = th
+                best[3] = sc
+                continue
+            half = 1 << (lev - 1)
+            kids = []
+            for a in range(2):
+                for b in range(2):
+                    ki = di + a * half
+                    kj = dj + b * half
+                    if ki > half_cells or kj > half_cells:
+                        continue
+                    kids.append((_level_score(pool, lev - 1, ci, cj, ki, kj), ki, kj))
+            kids.sort()
+            for q in range(len(kids)):
+                ks, ki, kj = kids[q]
+                if ks <= best_score:
+                    continue
+                if sp >= stack.shape[0]:
+                    stack = np.concatenate((stack, np.empty_like(stack)))
+                stack[sp, 0] = lev - 1
+                stack[sp, 1] = ki
+                stack[sp, 2] = kj
+                stack[sp, 3] = ks
+                sp += 1
+    return best
+
+
+@njit(cache=True)
+def cast_log_odds(
+    log_odds: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    origins: np.ndarray,
+    ends: np.ndarray,
+    hits: np.ndarray,
+    l_hit: float,
+    l_miss: float,
+    l_min: float,
+    l_max: float,
+) -> None:
+    """Add each ray's evidence to ``log_odds`` (H, W) in place: ``l_miss`` on the cells the ray from ``origins[k]``
+    to ``ends[k]`` (map frame, m) crosses, ``l_hit`` on its end cell when ``hits[k]`` (else the end cell is free
+    too); clamped to [l_min, l_max]. Cells are walked with Bresenham's line."""
+    h, w = log_odds.shape
+    for k in range(origins.shape[0]):
+        j0 = int(math.floor((origins[k, 0] - ox) / res))
+        i0 = int(math.floor((origins[k, 1] - oy) / res))
+        j1 = int(math.floor((ends[k, 0] - ox) / res))
+        i1 = int(math.floor((ends[k, 1] - oy) / res))
+        dj = abs(j1 - j0)
+        di = -abs(i1 - i0)
+        sj = 1 if j0 < j1 else -1
+        si = 1 if i0 < i1 else -1
+        err = dj + di
+        i, j = i0, j0
+        while not (i == i1 and j == j1):
+            if 0 <= i < h and 0 <= j < w:
+                log_odds[i, j] = max(l_min, log_odds[i, j] + l_miss)
+            e2 = 2 * err
+            if e2 >= di:
+                err += di
+                j += sj
+            if e2 <= dj:
+                err += dj
+                i += si
+        if 0 <= i1 < h and 0 <= j1 < w:
+            if hits[k]:
+                log_odds[i1, j1] = min(l_max, log_odds[i1, j1] + l_hit)
+            else:
+                log_odds[i1, j1] = max(l_min, log_odds[i1, j1] + l_miss)

@@ -1,0 +1,508 @@
+"""Graph SLAM from a recorded drive, as slam_toolbox (Karto) and Cartographer do it:
+
+1. a keyframe every ``min_travel_m`` / ``min_heading_rad`` of odometry;
+2. each keyframe matched to the recent keyframes (a correlative search around the odometry guess on their
+   smeared likelihood field, with slam_toolbox's penalty for straying from the guess, then Gauss-Newton on the
+   interpolated field);
+3. loop closure: the keyframes near the new one that the graph does not already link to it (Karto's "near linked"
+   scans), in chains of consecutive keyframes; a wide branch-and-bound search on a chain's field (Cartographer's
+   fast correlative matcher), refined, and accepted above a minimum response;
+4. the pose graph in gtsam (iSAM2 while it grows, Levenberg-Marquardt at the end, Huber on the loop closures);
+5. every scan, keyframe or not, matched once more to the final map of all keyframes, for its own pose.
+
+Poses are (x, y, yaw) of the robot's base in the map frame (m, rad); the map frame is the odometry frame of the
+drive's first scan."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Annotated, Any
+
+import numpy as np
+
+from hybridnav.config import Fraction, NonNegative, Positive, Range, check_fields
+from hybridnav.slam import kernels as K
+from hybridnav.slam.graph import Constraint, PoseGraph
+from hybridnav.slam.logs import Drive, SlamInputError
+
+
+@dataclass(frozen=True)
+class SlamConfig:
+    """The mapper's settings. The defaults are the anchors' published ones (slam_toolbox's
+    ``mapper_params_online_async.yaml`` and Cartographer's ``trajectory_builder_2d.lua`` / ``pose_graph.lua``)
+    where they carry over; docs/mapping.md says where each comes from."""
+
+    #: the map's cell size (m)
+    resolution_m: Annotated[float, Range(0.005, 1.0)] = 0.05
+    #: returns beyond it are not used (slam_toolbox's max_laser_range) (m)
+    max_range_m: Annotated[float, Range(0.5, 200.0)] = 20.0
+    #: a keyframe after this much odometry travel (m) ...
+    min_travel_m: NonNegative = 0.5
+    #: ... or turn (rad)
+    min_heading_rad: NonNegative = 0.5
+    #: the keyframes a new one is matched to: the last ones ...
+    buffer_size: Annotated[int, Range(1, 1000)] = 10
+    #: ... within this distance of it (m)
+    buffer_distance_m: Positive = 10.0
+    #: the local and final matching fields' cell size (m)
+    match_resolution_m: Annotated[float, Range(0.005, 0.5)] = 0.025
+    #: their smear: the Gaussian's standard deviation around each return (m)
+    match_smear_m: Annotated[float, Range(0.005, 1.0)] = 0.05
+    #: the correlative search: x and y up to this either way of the guess (m; slam_toolbox's 0.5 m space) ...
+    search_half_m: NonNegative = 0.25
+    #: ... in steps of (m)
+    search_step_m: Annotated[float, Range(0.005, 1.0)] = 0.025
+    #: ... and yaw up to this either way (rad) ...
+    search_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.349
+    #: ... in steps of (rad)
+    search_angle_step_rad: Annotated[float, Range(1e-4, 1.0)] = 0.0349
+    #: slam_toolbox's penalty for distance from the guess: variance (m^2), and the lowest factor it may reach
+    distance_variance_penalty: NonNegative = 0.5
+    minimum_distance_penalty: Fraction = 0.5
+    #: the same for the angle (rad^2)
+    angle_variance_penalty: NonNegative = 1.0
+    minimum_angle_penalty: Fraction = 0.9
+    #: a keyframe whose match responds below this keeps its odometry guess
+    min_match_response: Fraction = 0.2
+    #: a scan with fewer returns is not matched
+    min_points: Annotated[int, Range(3, 100000)] = 20
+    #: Gauss-Newton iterations of each refinement
+    refine_iterations: Annotated[int, Range(0, 200)] = 20
+    #: loop closure: candidates within this distance of the new keyframe (m; slam_toolbox's loop_search_maximum_distance)
+    loop_search_distance_m: NonNegative = 3.0
+    #: ... in chains of at least this many consecutive keyframes (loop_match_minimum_chain_size)
+    loop_min_chain: Annotated[int, Range(1, 1000)] = 10
+    #: the search window's side (m; loop_search_space_dimension)
+    loop_window_m: Positive = 8.0
+    #: and its yaw either way (rad; Cartographer's 30 degrees)
+    loop_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.5236
+    #: the loop search matches the new keyframe together with this many before it (their returns in its frame):
+    #: a few metres of scans tell places apart where one scan of a corridor cannot
+    loop_query_keyframes: Annotated[int, Range(1, 100)] = 5
+    #: its field's cell size (m; loop_search_space_resolution)
+    loop_resolution_m: Annotated[float, Range(0.01, 1.0)] = 0.05
+    #: the coarse search's minimum response (loop_match_minimum_response_coarse) ...
+    loop_min_response_coarse: Fraction = 0.35
+    #: ... and the refined match's (loop_match_minimum_response_fine)
+    loop_min_response_fine: Fraction = 0.45
+    #: the standard deviations of a matched consecutive pair (m, rad)
+    match_sigma_m: Positive = 0.03
+    match_sigma_rad: Positive = 0.01
+    #: of a pair whose match failed (odometry alone) (m, rad)
+    odometry_sigma_m: Positive = 0.2
+    odometry_sigma_rad: Positive = 0.1
+    #: of a loop closure (m, rad), under Huber's loss with this threshold (whitened)
+    loop_sigma_m: Positive = 0.05
+    loop_sigma_rad: Positive = 0.02
+    huber: NonNegative = 1.345
+    #: the final match of every scan: x and y up to this either way of its guess (m), yaw up to (rad)
+    rematch_half_m: NonNegative = 0.1
+    rematch_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.0873
+    rematch_angle_step_rad: Annotated[float, Range(1e-4, 1.0)] = 0.0087
+    #: the map's ray casting: the probabilities a hit and a miss stand for (Cartographer's 0.55 / 0.49)
+    hit_probability: Annotated[float, Range(0.5, 0.999)] = 0.55
+    miss_probability: Annotated[float, Range(0.001, 0.5)] = 0.49
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass
+class Keyframe:
+    """A scan kept in the graph: its index in the drive, stamp (s), odometry pose and returns (base frame, m)."""
+
+    scan: int
+    t: float
+    odom: np.ndarray
+    points: np.ndarray
+    #: which drive it came from (0: the first; a continued map adds 1 per drive)
+    drive: int = 0
+
+
+@dataclass
+class SlamResult:
+    """What :func:`build_map` made: keyframes and their optimized poses, the graph, every scan's pose."""
+
+    config: SlamConfig
+    keyframes: list[Keyframe]
+    poses: np.ndarray  #: (k, 3) keyframe poses, map frame
+    constraints: list[Constraint]
+    scan_times: np.ndarray  #: (n,) the drive's scans' stamps (s)
+    scan_poses: np.ndarray  #: (n, 3) every scan's pose, map frame
+    scan_points: list[np.ndarray]  #: every scan's returns (base frame), for the map
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def loops(self) -> list[Constraint]:
+        return [c for c in self.constraints if c.kind == "loop"]
+
+
+# ---------------------------------------------------------------- pose algebra
+
+
+def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pose ``b`` given in frame ``a``, expressed in ``a``'s parent frame."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    th = a[2] + b[2]
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(th), math.cos(th))])
+
+
+def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pose ``b`` in frame ``a``: inv(a) * b."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    th = b[2] - a[2]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, math.atan2(math.sin(th), math.cos(th))])
+
+
+def transform(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """``points`` (n, 2) from the frame at ``pose`` to its parent frame."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.column_stack((pose[0] + c * points[:, 0] - s * points[:, 1], pose[1] + s * points[:, 0] + c * points[:, 1]))
+
+
+def voxel_filter(points: np.ndarray, size: float) -> np.ndarray:
+    """One point per ``size`` x ``size`` cell (the first), so that near walls do not outweigh far ones."""
+    if points.shape[0] == 0:
+        return points
+    keys = np.floor(points / size).astype(np.int64)
+    _, idx = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
+    return points[np.sort(idx)]
+
+
+# ---------------------------------------------------------------- fields
+
+
+@dataclass(frozen=True)
+class Field:
+    """A likelihood field: values (H, W) and the map-frame corner of cell (0, 0) (m) at ``res`` (m)."""
+
+    values: np.ndarray
+    ox: float
+    oy: float
+    res: float
+
+    @staticmethod
+    def of(points: np.ndarray, res: float, sigma: float, around: np.ndarray | None = None, reach: float = 0.0) -> Field:
+        """The field of ``points`` (map frame), over their extent (cut to ``reach`` around ``around``)."""
+        pad = 3.0 * sigma + 2 * res
+        lo = points.min(axis=0) - pad if points.size else np.zeros(2)
+        hi = points.max(axis=0) + pad if points.size else np.ones(2)
+        if around is not None:
+            lo = np.maximum(lo, around[:2] - reach)
+            hi = np.minimum(hi, around[:2] + reach)
+            hi = np.maximum(hi, lo + res)
+        ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
+        w = int(math.ceil((hi[0] - ox) / res)) + 1
+        h = int(math.ceil((hi[1] - oy) / res)) + 1
+        return Field(K.splat_field(points, ox, oy, res, h, w, sigma), ox, oy, res)
+
+
+# ---------------------------------------------------------------- the mapper
+
+
+class Mapper:
+    """Incremental graph SLAM over one or more drives: :meth:`add_scan` for each scan in order, then
+    :meth:`finish`."""
+
+    def __init__(self, config: SlamConfig, graph: PoseGraph | None = None) -> None:
+        self.cfg = config
+        self.graph = graph or PoseGraph()
+        self.keyframes: list[Keyframe] = []
+        self.poses = np.zeros((0, 3))
+        self.adjacency: list[set[int]] = []
+        self.drive_index = 0
+        self._last_odom: np.ndarray | None = None
+        self.timing = {"match_s": 0.0, "loop_s": 0.0, "solver_s": 0.0, "rematch_s": 0.0, "map_s": 0.0}
+        self.counts = {"weak_matches": 0, "loop_attempts": 0, "loops": 0, "sparse_scans": 0, "rematch_weak": 0}
+        #: (keyframe, chain start, coarse response, fine response) of each loop search that passed the coarse one
+        self.loop_log: list[tuple[int, int, float, float]] = []
+        c = config
+        self._penalties = np.array([c.distance_variance_penalty, c.angle_variance_penalty,
+                                    c.minimum_distance_penalty, c.minimum_angle_penalty])  # fmt: skip
+
+    # -- the graph
+    def _add_keyframe(self, kf: Keyframe, pose: np.ndarray, constraints: list[Constraint]) -> int:
+        k = self.graph.add_node(pose)
+        for con in constraints:
+            self.graph.add(con)
+        self.graph.update()
+        self.keyframes.append(kf)
+        self.poses = np.vstack((self.poses, pose[None]))
+        self.adjacency.append(set())
+        for con in constraints:
+            if con.kind != "prior":
+                self.adjacency[con.i].add(con.j)
+                self.adjacency[con.j].add(con.i)
+        return k
+
+    def _refresh_poses(self) -> None:
+        t0 = time.perf_counter()
+        self.poses = self.graph.poses()
+        self.timing["solver_s"] += time.perf_counter() - t0
+
+    # -- matching
+    def match(self, pts: np.ndarray, fld: Field, guess: np.ndarray, half_m: float, step_m: float,
+              half_angle: float, angle_step: float, penalize: bool = True) -> tuple[np.ndarray, float]:  # fmt: skip
+        """The pose of ``pts`` (base frame) on ``fld`` near ``guess``: correlative search, then Gauss-Newton.
+        Returns the pose and the mean interpolated field value there."""
+        half_cells = int(round(half_m / fld.res))
+        step_cells = max(1, int(round(step_m / fld.res)))
+        pen = self._penalties if penalize else np.zeros(4)
+        best = K.correlative_search(pts, fld.values, fld.ox, fld.oy, fld.res, float(guess[0]), float(guess[1]),
+                                    float(guess[2]), half_cells, step_cells, half_angle, angle_step, pen)  # fmt: skip
+        out = K.refine(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy(), self.cfg.refine_iterations)
+        pose = out[:3].copy()
+        # Gauss-Newton stays near its start: a step beyond the search cell means it left the basin
+        if math.hypot(pose[0] - best[0], pose[1] - best[1]) > 2 * step_m + fld.res or abs(pose[2] - best[2]) > 2 * angle_step:
+            return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
+        return pose, float(out[3])
+
+    def _local_field(self, guess: np.ndarray) -> Field | None:
+        c = self.cfg
+        near = []
+        for k in range(len(self.keyframes) - 1, -1, -1):
+            if len(near) >= c.buffer_size:
+                break
+            if math.hypot(*(self.poses[k, :2] - guess[:2])) <= c.buffer_distance_m:
+                near.append(k)
+        pts = [transform(self.keyframes[k].points, self.poses[k]) for k in near]
+        if not pts:
+            return None
+        allp = np.concatenate(pts)
+        if allp.shape[0] < c.min_points:
+            return None
+        return Field.of(allp, c.match_resolution_m, c.match_smear_m, guess, c.max_range_m + c.search_half_m + 1.0)
+
+    def add_scan(self, t: float, scan_index: int, odom: np.ndarray, points: np.ndarray, start: np.ndarray | None = None) -> bool:
+        """Scan ``scan_index`` of the current drive (stamp ``t`` s, odometry pose, returns in the base frame).
+        Returns True when it became a keyframe. ``start``: the first keyframe's map pose for a drive that
+        continues a map (None: its odometry pose, for a new map)."""
+        c = self.cfg
+        if points.shape[0] < c.min_points:
+            self.counts["sparse_scans"] += 1
+            return False
+        first = self._last_odom is None
+        if not first:
+            assert self._last_odom is not None
+            d = between(self._last_odom, odom)
+            if math.hypot(d[0], d[1]) < c.min_travel_m and abs(d[2]) < c.min_heading_rad:
+                return False
+        kf = Keyframe(scan_index, t, odom.copy(), voxel_filter(points, c.match_resolution_m), self.drive_index)
+        if first:
+            pose = odom.copy() if start is None else start.copy()
+            cons = [Constraint("prior", -1, len(self.keyframes), tuple(pose), (1e-3, 1e-3, 1e-4))] if not self.keyframes else []  # type: ignore[arg-type]
+            if self.keyframes:  # a continued map: the new drive hangs on the loop closures it finds
+                cons = [Constraint("prior", -1, len(self.keyframes), tuple(pose), (0.5, 0.5, 0.2))]  # type: ignore[arg-type]
+            self._add_keyframe(kf, pose, cons)
+            self._last_odom = odom.copy()
+            self._last_kf = len(self.keyframes) - 1
+            return True
+        prev = self._last_kf
+        guess = compose(self.poses[prev], between(self.keyframes[prev].odom, odom))
+        t0 = time.perf_counter()
+        fld = self._local_field(guess)
+        kind = "odometry"
+        pose = guess
+        if fld is not None:
+            pose, resp = self.match(kf.points, fld, guess, c.search_half_m, c.search_step_m, c.search_half_angle_rad,
+                                    c.search_angle_step_rad)  # fmt: skip
+            if resp >= c.min_match_response:
+                kind = "match"
+            else:
+                pose = guess
+        if kind == "odometry":
+            self.counts["weak_matches"] += 1
+        self.timing["match_s"] += time.perf_counter() - t0
+        sig = (c.match_sigma_m, c.match_sigma_m, c.match_sigma_rad) if kind == "match" else (
+            c.odometry_sigma_m, c.odometry_sigma_m, c.odometry_sigma_rad)  # fmt: skip
+        k = len(self.keyframes)
+        self._add_keyframe(kf, pose, [Constraint(kind, prev, k, tuple(between(self.poses[prev], pose)), sig)])  # type: ignore[arg-type]
+        self._last_odom = odom.copy()
+        self._last_kf = k
+        t0 = time.perf_counter()
+        closed = self._close_loop(k)
+        self.timing["loop_s"] += time.perf_counter() - t0
+        if closed:
+            self._refresh_poses()
+        else:
+            self.poses[k] = pose
+        return True
+
+    # -- loop closure
+    def _candidate_chains(self, k: int) -> list[list[int]]:
+        c = self.cfg
+        d = np.hypot(*(self.poses[:k, :2] - self.poses[k, :2]).T)
+        near = d <= c.loop_search_distance_m
+        linked = {k}
+        todo = [k]
+        while todo:  # Karto's "near linked": reachable from k through the graph without leaving the circle
+            a = todo.pop()
+            for b in self.adjacency[a]:
+                if b not in linked and b < k and near[b]:
+                    linked.add(b)
+                    todo.append(b)
+        chains: list[list[int]] = []
+        run: list[int] = []
+        for j in range(k):
+            if near[j] and j not in linked:
+                run.append(j)
+                continue
+            if len(run) >= c.loop_min_chain:
+                chains.append(run)
+            run = []
+        if len(run) >= c.loop_min_chain:
+            chains.append(run)
+        return sorted(chains, key=len, reverse=True)
+
+    def _close_loop(self, k: int) -> bool:
+        c = self.cfg
+        chains = self._candidate_chains(k)
+        if not chains:
+            return False
+        pose = self.poses[k]
+        first = max(0, k - c.loop_query_keyframes + 1)
+        pts = voxel_filter(np.concatenate([transform(self.keyframes[q].points, between(pose, self.poses[q]))
+                                           for q in range(first, k + 1) if self.keyframes[q].drive == self.keyframes[k].drive]),
+                           c.match_resolution_m)  # fmt: skip
+        reach = float(np.hypot(pts[:, 0], pts[:, 1]).max()) if pts.size else c.max_range_m
+        angle_step = max(math.acos(max(-1.0, 1.0 - c.loop_resolution_m**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
+        half_cells = int(round(c.loop_window_m / 2 / c.loop_resolution_m))
+        levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
+        for chain in chains[:3]:
+            self.counts["loop_attempts"] += 1
+            chain_pts = np.concatenate([transform(self.keyframes[j].points, self.poses[j]) for j in chain])
+            coarse = Field.of(chain_pts, c.loop_resolution_m, c.loop_resolution_m, pose,
+                              c.max_range_m + c.loop_window_m)  # fmt: skip
+            pool = K.max_pool_stack(coarse.values, levels)
+            best = K.branch_and_bound(pts, pool, coarse.ox, coarse.oy, coarse.res, float(pose[0]), float(pose[1]),
+                                      float(pose[2]), half_cells, c.loop_half_angle_rad, angle_step,
+                                      c.loop_min_response_coarse)  # fmt: skip
+            if best[3] < c.loop_min_response_coarse:
+                continue
+            fine = Field.of(chain_pts, c.match_resolution_m, c.match_smear_m, best, c.max_range_m + 1.0)
+            found, resp = self.match(pts, fine, best[:3], 2 * c.loop_resolution_m, c.match_resolution_m, angle_step * 2,
+                                     angle_step, penalize=False)  # fmt: skip
+            self.loop_log.append((k, chain[0], float(best[3]), resp))
+            if resp < c.loop_min_response_fine:
+                continue
+            j = min(chain, key=lambda q: float(np.hypot(*(self.poses[q, :2] - found[:2]))))
+            z = between(self.poses[j], found)
+            con = Constraint("loop", j, k, tuple(z), (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad), c.huber)  # type: ignore[arg-type]
+            t0 = time.perf_counter()
+            self.graph.add(con)
+            self.graph.update(extra_iterations=2)
+            self.timing["solver_s"] += time.perf_counter() - t0
+            self.adjacency[j].add(k)
+            self.adjacency[k].add(j)
+            self.counts["loops"] += 1
+            return True
+        return False
+
+    # -- the end
+    def optimize(self) -> None:
+        """Levenberg-Marquardt over the whole graph, from iSAM2's estimate."""
+        t0 = time.perf_counter()
+        self.poses = self.graph.optimize(self.graph.poses())
+        self.timing["solver_s"] += time.perf_counter() - t0
+
+    def final_field(self) -> Field:
+        c = self.cfg
+        pts = np.concatenate([transform(kf.points, p) for kf, p in zip(self.keyframes, self.poses, strict=True)])
+        return Field.of(pts, c.match_resolution_m, c.match_smear_m)
+
+    def rematch(self, drive: Drive, fld: Field, scan_points: list[np.ndarray]) -> np.ndarray:
+        """Every scan of the current drive matched to ``fld``, from its keyframe's pose and the odometry since."""
+        c = self.cfg
+        t0 = time.perf_counter()
+        mine = [(kf.scan, k) for k, kf in enumerate(self.keyframes) if kf.drive == self.drive_index]
+        kf_scans = np.array([s for s, _ in mine])
+        kf_ids = [k for _, k in mine]
+        out = np.empty((len(scan_points), 3))
+        for i, pts in enumerate(scan_points):
+            q = max(0, int(np.searchsorted(kf_scans, i, side="right")) - 1)
+            k = kf_ids[q]
+            guess = compose(self.poses[k], between(self.keyframes[k].odom, drive.odom[i]))
+            if pts.shape[0] < c.min_points:
+                out[i] = guess
+                continue
+            p = voxel_filter(pts, c.match_resolution_m)
+            pose, resp = self.match(p, fld, guess, c.rematch_half_m, c.match_resolution_m, c.rematch_half_angle_rad,
+                                    c.rematch_angle_step_rad)  # fmt: skip
+            if resp < c.min_match_response:
+                self.counts["rematch_weak"] += 1
+                pose = guess
+            out[i] = pose
+        self.timing["rematch_s"] += time.perf_counter() - t0
+        return out
+
+
+Progress = Callable[[dict[str, Any]], None]
+
+
+def build_map(
+    drive: Drive,
+    config: SlamConfig | None = None,
+    progress: Progress | None = None,
+    mapper: Mapper | None = None,
+    start: np.ndarray | None = None,
+) -> SlamResult:
+    """SLAM over ``drive``; ``mapper``: one that holds an earlier map to continue (its next drive), ``start``: this
+    drive's first pose on it. Ctrl-C (KeyboardInterrupt) stops reading scans and finishes with those read:
+    ``stats["interrupted"]`` says so."""
+    cfg = config or (mapper.cfg if mapper else SlamConfig())
+    m = mapper or Mapper(cfg)
+    if mapper is not None:
+        m.drive_index = max((kf.drive for kf in m.keyframes), default=-1) + 1
+        m._last_odom = None
+    n = len(drive)
+    t_start = time.perf_counter()
+    last_report = t_start
+    interrupted = False
+    scan_points: list[np.ndarray] = []
+    try:
+        for i in range(n):
+            pts = drive.points(i, cfg.max_range_m)
+            scan_points.append(pts)
+            m.add_scan(float(drive.times[i]), i, drive.odom[i], pts, start)
+            now = time.perf_counter()
+            if progress is not None and (now - last_report > 1.0 or i == n - 1):
+                last_report = now
+                rate = (i + 1) / max(now - t_start, 1e-9)
+                progress({"scans": i + 1, "total": n, "keyframes": len(m.keyframes), "loops": m.counts["loops"],
+                          "scans_per_s": rate, "eta_s": (n - i - 1) / rate})  # fmt: skip
+    except KeyboardInterrupt:
+        interrupted = True
+    if not m.keyframes or len(scan_points) == 0 or not any(kf.drive == m.drive_index for kf in m.keyframes):
+        raise SlamInputError(f"{drive.source}: no scan had {cfg.min_points} returns within {cfg.max_range_m} m; "
+                             f"nothing to map")  # fmt: skip
+    sub = drive.slice(0, len(scan_points))
+    m.optimize()
+    fld = m.final_field()
+    scan_poses = m.rematch(sub, fld, scan_points)
+    wall = time.perf_counter() - t_start
+    span = float(sub.times.max() - sub.times.min()) if len(sub) > 1 else 0.0
+    stats = {
+        "scans": n,
+        "scans_used": len(scan_points),
+        "skipped": dict(drive.skipped),
+        "bad_readings": drive.bad_readings,
+        "out_of_order_stamps": drive.out_of_order,
+        "keyframes": len(m.keyframes),
+        "loop_closures": m.counts["loops"],
+        "loop_attempts": m.counts["loop_attempts"],
+        "weak_matches": m.counts["weak_matches"],
+        "sparse_scans": m.counts["sparse_scans"],
+        "rematch_weak": m.counts["rematch_weak"],
+        "interrupted": interrupted,
+        "wall_s": wall,
+        "ms_per_scan": 1e3 * wall / max(len(scan_points), 1),
+        "drive_s": span,
+        "real_time_factor": span / wall if wall > 0 else math.inf,
+        "timing_s": dict(m.timing),
+    }
+    return SlamResult(cfg, m.keyframes, m.poses.copy(), list(m.graph.constraints), sub.times.copy(), scan_poses,
+                      scan_points, stats)  # fmt: skip

@@ -1,0 +1,157 @@
+"""A SLAM result on disk: the occupancy grid by log-odds ray casting, ``map.yaml`` + ``map.pgm`` (ROS map_server),
+``poses.txt``, ``map.png`` (the map, the trajectory, the loop closures), ``slam.json`` and the graph files a later
+run continues from. Every file is written atomically."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import pathlib
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.io import atomic_write_bytes, atomic_write_text
+from hybridnav.slam import kernels as K
+from hybridnav.slam.mapper import SlamResult, transform
+
+#: map_server's defaults: a cell is occupied above 0.65, free below 0.196
+OCCUPIED_THRESH = 0.65
+FREE_THRESH = 0.196
+#: the PGM values map_server (trinary, negate 0) reads as occupied, free and unknown
+PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
+
+
+@dataclass(frozen=True)
+class GridMap:
+    """Occupancy probabilities (H, W) (row 0 at the bottom: +y up), NaN where never observed; the map-frame corner
+    of cell (0, 0) (m) and the cell size (m)."""
+
+    probability: np.ndarray
+    origin: tuple[float, float]
+    resolution: float
+
+    def occupied(self) -> np.ndarray:
+        return np.nan_to_num(self.probability, nan=0.0) > OCCUPIED_THRESH
+
+    def free(self) -> np.ndarray:
+        return np.nan_to_num(self.probability, nan=1.0) < FREE_THRESH
+
+
+def render(poses: list[np.ndarray], points: list[np.ndarray], result: SlamResult) -> GridMap:
+    """Cast every scan's returns (base frame) from its pose (map frame) into a log-odds grid."""
+    cfg = result.config
+    res = cfg.resolution_m
+    ends_all = [transform(p, q) for p, q in zip(points, poses, strict=True) if p.shape[0]]
+    allp = np.concatenate(ends_all + [np.asarray(poses)[:, :2]])
+    lo = allp.min(axis=0) - 1.0
+    hi = allp.max(axis=0) + 1.0
+    ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
+    w, h = int(math.ceil((hi[0] - ox) / res)), int(math.ceil((hi[1] - oy) / res))
+    lo_odds = np.zeros((h, w), np.float64)
+    seen = np.zeros((h, w), np.float64)
+    l_hit = math.log(cfg.hit_probability / (1 - cfg.hit_probability))
+    l_miss = math.log(cfg.miss_probability / (1 - cfg.miss_probability))
+    for pose, pts in zip(poses, points, strict=True):
+        if pts.shape[0] == 0:
+            continue
+        ends = transform(pts, pose)
+        origins = np.repeat(np.asarray(pose)[None, :2], ends.shape[0], axis=0)
+        K.cast_log_odds(lo_odds, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), l_hit, l_miss, -10.0, 10.0)
+        K.cast_log_odds(seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
+    prob = 1.0 / (1.0 + np.exp(-lo_odds))
+    prob[seen == 0] = np.nan
+    return GridMap(prob, (ox, oy), res)
+
+
+def pgm_bytes(grid: GridMap) -> bytes:
+    """The trinary PGM (P5) map_server reads: row 0 of the file is the map's top."""
+    img = np.full(grid.probability.shape, PGM_UNKNOWN, np.uint8)
+    img[grid.free()] = PGM_FREE
+    img[grid.occupied()] = PGM_OCCUPIED
+    img = img[::-1]
+    h, w = img.shape
+    return f"P5\n{w} {h}\n255\n".encode() + img.tobytes()
+
+
+def map_yaml(grid: GridMap, image: str = "map.pgm") -> str:
+    return (
+        f"image: {image}\nmode: trinary\nresolution: {grid.resolution}\n"
+        f"origin: [{grid.origin[0]:.6f}, {grid.origin[1]:.6f}, 0.0]\nnegate: 0\n"
+        f"occupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\n"
+    )
+
+
+def png_bytes(grid: GridMap, result: SlamResult, title: str = "") -> bytes:
+    """The map with the trajectory (every scan's pose) and the loop closures (keyframe pairs) drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    img = np.full(grid.probability.shape, 0.8)
+    img[grid.free()] = 1.0
+    img[grid.occupied()] = 0.0
+    h, w = img.shape
+    ox, oy = grid.origin
+    extent = (ox, ox + w * grid.resolution, oy, oy + h * grid.resolution)
+    scale = max(w, h) / 1000.0
+    fig, ax = plt.subplots(figsize=(max(4.0, 8 * w / max(w, h) * max(1.0, scale)), max(4.0, 8 * h / max(w, h) * max(1.0, scale))))
+    ax.imshow(img, cmap="gray", vmin=0, vmax=1, origin="lower", extent=extent, interpolation="nearest")
+    p = result.scan_poses
+    ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=0.6, label="trajectory")
+    for c in result.loops:
+        a, b = result.poses[c.i], result.poses[c.j]
+        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="tab:red", lw=0.8, alpha=0.7)
+    if result.loops:
+        ax.plot([], [], "-", color="tab:red", label=f"loop closures ({len(result.loops)})")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"{result.stats.get('scans_used', 0)} scans, {len(result.keyframes)} keyframes")
+    ax.legend(loc="upper right", fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def poses_text(result: SlamResult) -> str:
+    return "".join(
+        f"{t:.6f} {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}\n" for t, p in zip(result.scan_times, result.scan_poses, strict=True)
+    )
+
+
+def write_result(result: SlamResult, out: str | pathlib.Path, grid: GridMap | None = None, extra: dict[str, Any] | None = None) -> GridMap:
+    """Everything in ``out`` (made if missing): map.yaml, map.pgm, poses.txt, map.png, slam.json, graph.json and
+    graph.npz. Returns the grid."""
+    from hybridnav.slam.store import graph_arrays, graph_json
+
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if grid is None:
+        grid = render_result(result)
+    atomic_write_bytes(out / "map.pgm", pgm_bytes(grid))
+    atomic_write_text(out / "map.yaml", map_yaml(grid))
+    atomic_write_text(out / "poses.txt", poses_text(result))
+    arrays = graph_arrays(result)
+    from hybridnav.io import atomic_savez
+
+    atomic_savez(out / "graph.npz", **arrays)
+    atomic_write_text(out / "graph.json", json.dumps(graph_json(result), indent=1))
+    atomic_write_bytes(out / "map.png", png_bytes(grid, result))
+    h, w = grid.probability.shape
+    stats = dict(result.stats) | {"map": {"width": w, "height": h, "resolution_m": grid.resolution,
+                                          "origin": list(grid.origin)}, "config": asdict(result.config)}  # fmt: skip
+    atomic_write_text(out / "slam.json", json.dumps(stats | (extra or {}), indent=1))
+    return grid
+
+
+def render_result(result: SlamResult) -> GridMap:
+    """The map of a result: the scans of its last drive from their poses, and the keyframes of earlier drives."""
+    last = max((kf.drive for kf in result.keyframes), default=0)
+    poses = [result.poses[k] for k, kf in enumerate(result.keyframes) if kf.drive != last]
+    points = [kf.points for kf in result.keyframes if kf.drive != last]
+    return render(poses + list(result.scan_poses), points + result.scan_points, result)
