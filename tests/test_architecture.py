@@ -19,7 +19,7 @@ LAYERS = [
     {"conditions", "distributed", "flags"},
     {"robot", "world"},
     {"sim"},
-    {"planning", "policy"},
+    {"planning", "policy", "slam"},
     {"envs"},
     {"perception"},
     {"navigation"},

@@ -104,7 +104,64 @@ def _robot_overrides(args: Any, more: dict[str, Any] | None = None) -> dict[str,
     return out or None
 
 
+def _slam_config(path: str | None, flags: dict[str, Any]) -> Any:
+    """SlamConfig from ``--config`` YAML, then the flags given (unknown YAML keys name the close matches)."""
+    from hybridnav.config import ConfigError, read_yaml
+    from hybridnav.slam.build import slam_config
+
+    extra: dict[str, Any] = {}
+    if path:
+        loaded = read_yaml(path, "SLAM config")
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{path}: a SLAM config must be a mapping of SlamConfig fields")
+        extra = dict(loaded or {})
+    return slam_config({**extra, **{k: v for k, v in flags.items() if v is not None}})
+
+
+def _cmd_slam_build(args: Any) -> int:
+    from hybridnav.slam.build import print_progress, run_build
+    from hybridnav.slam.graph import import_gtsam
+
+    source = args.log or args.bag
+    if not source:
+        raise ValueError("give the drive: --log FILE (CARMEN) or --bag PATH (ROS 1 .bag or rosbag2 folder)")
+    import_gtsam()
+    cfg = _slam_config(args.config, {"resolution_m": args.resolution, "max_range_m": args.max_range})
+    r = run_build(source, args.out, cfg, args.continue_, args.initial_pose, args.scan_topic, args.odom_topic,
+                  print_progress)  # fmt: skip
+    st = r.stats
+    print(file=sys.stderr)
+    print(
+        f"hybridnav slam build: {st['scans_used']} scans, {st['keyframes']} keyframes, {st['loop_closures']} loop "
+        f"closures, {st['wall_s']:.1f} s ({st['ms_per_scan']:.2f} ms/scan, {st['real_time_factor']:.0f}x real time)"
+        + (" - interrupted: the map holds the scans read so far" if st["interrupted"] else "")
+        + f"; wrote {args.out}/map.yaml",
+        file=sys.stderr,
+    )
+    return 130 if st["interrupted"] else 0
+
+
+def _cmd_slam_eval(args: Any) -> int:
+    from hybridnav.slam.metrics import read_poses, read_relations, score_relations
+
+    times, poses = read_poses(args.poses)
+    s = score_relations(times, poses, read_relations(args.relations))
+    print(
+        f"  {s.relations} relations scored ({s.missing} missing): translation {s.trans_mean_m:.4f} +/- "
+        f"{s.trans_std_m:.4f} m, rotation {s.rot_mean_deg:.3f} +/- {s.rot_std_deg:.3f} deg"
+    )
+    if args.json:
+        atomic_write_text(args.json, json.dumps(s.as_dict(), indent=1))
+    return 0
+
+
 def _cmd_bench(args: Any) -> int:
+    if args.what == "slam":
+        from hybridnav.bench.slam import bench_slam
+
+        if not (args.log and args.relations):
+            raise ValueError("bench slam needs --log FILE (the drive) and --relations FILE")
+        return _emit([bench_slam(args.log, args.relations, args.map_out)], args)
     if args.what in ("astar", "dwa"):
         return _bench_planning(args)
     if args.what == "localization":
@@ -712,6 +769,7 @@ GROUPS: dict[str, str] = {
     "experiment": "the paper's experiments: LiDAR beams and SAC vs SAC+BC; the target position's error; the slope",
     "ros": "ROS 1: the navigator as a node, the simulator as a robot, session bags",
     "ros2": "ROS 2 over DDS (no rclpy): the navigator as a node, the simulator as a robot, bags",
+    "slam": "map construction: an occupancy-grid map from a recorded drive (LiDAR + odometry), and its accuracy",
 }
 
 
@@ -750,6 +808,10 @@ def commands() -> dict[str, Command | dict[str, Command]]:
         "sweep": (C.SweepCmd, _cmd_sweep),
         "record": (C.RecordCmd, _cmd_record),
         "teleop": (C.TeleopCmd, _cmd_teleop),
+        "slam": {
+            "build": (C.SlamBuildCmd, _cmd_slam_build),
+            "eval": (C.SlamEvalCmd, _cmd_slam_eval),
+        },
         "maps": (C.MapsCmd, _cmd_maps),
         "robots": (C.RobotsCmd, _cmd_robots),
     }

@@ -151,7 +151,7 @@ class DemoCmd(Seeded, PolicyRobot, DetectorFlag, ConditionsFlag, LiveView, Outpu
     out: str = "demo_out"
 
 
-BenchWhat = Literal["sim", "astar", "dwa", "detect", "localization", "train"]
+BenchWhat = Literal["sim", "astar", "dwa", "detect", "localization", "train", "slam"]
 
 
 @frozen
@@ -175,6 +175,12 @@ class BenchCmd(Episodes, ManyMaps):
     out: str | None = None
     #: shorter timing windows (noisier); detect: the shipped model only
     quick: bool = False
+    #: slam: the drive (a CARMEN log, a ROS bag or rosbag2 folder)
+    log: str | None = None
+    #: slam: the benchmark's relations file (t1 t2 x y z roll pitch yaw per line)
+    relations: str | None = None
+    #: slam: where the built map goes (default: a temporary folder)
+    map_out: str | None = None
 
 
 @frozen
@@ -477,6 +483,50 @@ class TeleopCmd(Episodes, OneMap, Output):
     episodes: Count = 20
     seed: Seed = 10_000
     out: str = "teleop_demos.npz"
+
+
+@frozen
+class SlamTopics:
+    #: a bag's LaserScan topic
+    scan_topic: str = "/scan"
+    #: a bag's nav_msgs/Odometry topic (without it, /tf odom -> base)
+    odom_topic: str = "/odom"
+
+
+@frozen
+class SlamBuildCmd(SlamTopics):
+    """Build an occupancy-grid map from a recorded drive (graph SLAM: scan matching, loop closure, gtsam): map.yaml +
+    map.pgm (ROS map_server), poses.txt (every scan: t x y yaw), map.png, slam.json and the graph files that
+    --continue reads. docs/mapping.md explains the method and its settings."""
+
+    #: a CARMEN log (.log, .clf; may be .gz, .xz, .bz2 or one log in a .tar.*)
+    log: str | None = arg(None, exclusive="input")
+    #: a ROS 1 .bag or a rosbag2 folder (/scan and /odom, or /tf odom -> base)
+    bag: str | None = arg(None, exclusive="input")
+    #: the output folder
+    out: str = "runs/map"
+    #: continue the map in this folder (written by slam build) with this drive
+    continue_: str | None = arg(None, flag="--continue", metavar="DIR")
+    #: the drive's first pose on the map (m, m, rad; default: a new map's origin, or where the first scan fits a
+    #: continued map)
+    initial_pose: tuple[Coord, Coord, Coord] | None = arg(None, metavar=("X", "Y", "YAW"))
+    #: the map's cell size (m; default: the config's, 0.05)
+    resolution: Annotated[float, Range(0.005, 1.0)] | None = None
+    #: returns beyond this are not used (m; default: the config's, 20)
+    max_range: Annotated[float, Range(0.5, 200.0)] | None = None
+    #: YAML of SlamConfig fields (the flags above override it)
+    config: str | None = None
+
+
+@frozen
+class SlamEvalCmd(JsonOut):
+    """Score a trajectory with the relation metric of Kuemmerle et al. 2009: mean and standard deviation of the
+    translational (m) and rotational (deg) error of each relation's relative pose."""
+
+    #: poses.txt (t x y yaw per line), as slam build writes it
+    poses: str = arg()
+    #: the relations (t1 t2 x y z roll pitch yaw per line)
+    relations: str = arg()
 
 
 @frozen

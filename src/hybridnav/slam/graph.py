@@ -34,13 +34,25 @@ class Constraint:
     huber: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
-        return {"kind": self.kind, "i": self.i, "j": self.j, "z": list(self.z), "sigmas": list(self.sigmas),
-                "huber": self.huber}  # fmt: skip
+        return {
+            "kind": self.kind,
+            "i": self.i,
+            "j": self.j,
+            "z": list(self.z),
+            "sigmas": list(self.sigmas),
+            "huber": self.huber,
+        }
 
     @staticmethod
     def from_json(d: dict[str, Any]) -> Constraint:
-        return Constraint(str(d["kind"]), int(d["i"]), int(d["j"]), tuple(float(v) for v in d["z"]),  # type: ignore[arg-type]
-                          tuple(float(v) for v in d["sigmas"]), float(d.get("huber", 0.0)))  # type: ignore[arg-type]  # fmt: skip
+        return Constraint(
+            str(d["kind"]),
+            int(d["i"]),
+            int(d["j"]),
+            tuple(float(v) for v in d["z"]),  # type: ignore[arg-type]
+            tuple(float(v) for v in d["sigmas"]),
+            float(d.get("huber", 0.0)),
+        )  # type: ignore[arg-type]
 
 
 class PoseGraph:

@@ -142,7 +142,7 @@ def mean_value(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res:
         px = pose[0] + c * points[k, 0] - s * points[k, 1]
         py = pose[1] + s * points[k, 0] + c * points[k, 1]
         acc += bilinear(field, ox, oy, res, px, py)[0]
-    return acc / n
+    return float(acc / n)
 
 
 @njit(cache=True)
@@ -179,8 +179,14 @@ def refine(
     cost = 0.0
     c, s = math.cos(pose[2]), math.sin(pose[2])
     for k in range(n):
-        v = bilinear(field, ox, oy, res, pose[0] + c * points[k, 0] - s * points[k, 1],
-                     pose[1] + s * points[k, 0] + c * points[k, 1])[0]  # fmt: skip
+        v = bilinear(
+            field,
+            ox,
+            oy,
+            res,
+            pose[0] + c * points[k, 0] - s * points[k, 1],
+            pose[1] + s * points[k, 0] + c * points[k, 1],
+        )[0]
         cost += (1.0 - v) ** 2
     lam = 1e-3
     hm = np.zeros((3, 3))
@@ -216,8 +222,14 @@ def refine(
             cc, ss = math.cos(cand[2]), math.sin(cand[2])
             new_cost = 0.0
             for k in range(n):
-                v = bilinear(field, ox, oy, res, cand[0] + cc * points[k, 0] - ss * points[k, 1],
-                             cand[1] + ss * points[k, 0] + cc * points[k, 1])[0]  # fmt: skip
+                v = bilinear(
+                    field,
+                    ox,
+                    oy,
+                    res,
+                    cand[0] + cc * points[k, 0] - ss * points[k, 1],
+                    cand[1] + ss * points[k, 0] + cc * points[k, 1],
+                )[0]
                 new_cost += (1.0 - v) ** 2
             if new_cost < cost:
                 pose = cand
@@ -270,7 +282,7 @@ def _level_score(pool: np.ndarray, lev: int, ci: np.ndarray, cj: np.ndarray, di:
         # a block that starts below the grid but reaches into it: the block from the edge covers its inside part
         if -reach <= i < h and -reach <= j < w:
             acc += pool[lev, max(i, 0), max(j, 0)]
-    return acc / max(ci.shape[0], 1)
+    return float(acc / max(ci.shape[0], 1))
 
 
 @njit(cache=True)
@@ -411,3 +423,102 @@ def cast_log_odds(
                 log_odds[i1, j1] = min(l_max, log_odds[i1, j1] + l_hit)
             else:
                 log_odds[i1, j1] = max(l_min, log_odds[i1, j1] + l_miss)
+
+
+@njit(cache=True)
+def nearest_grid(points: np.ndarray, ox: float, oy: float, res: float, h: int, w: int, radius: float) -> np.ndarray:
+    """(H, W) int64: the index of the point (N, 2, map frame) nearest each cell's centre within ``radius`` (m), -1
+    where none is; ties go to the lower index."""
+    out = np.full((h, w), -1, np.int64)
+    best = np.full((h, w), np.inf)
+    rad = max(1, int(math.ceil(radius / res)))
+    r2 = radius * radius
+    for k in range(points.shape[0]):
+        px, py = points[k, 0], points[k, 1]
+        cj = int(math.floor((px - ox) / res))
+        ci = int(math.floor((py - oy) / res))
+        for i in range(max(0, ci - rad), min(h, ci + rad + 1)):
+            dy = oy + (i + 0.5) * res - py
+            for j in range(max(0, cj - rad), min(w, cj + rad + 1)):
+                dx = ox + (j + 0.5) * res - px
+                d2 = dx * dx + dy * dy
+                if d2 <= r2 and d2 < best[i, j]:
+                    best[i, j] = d2
+                    out[i, j] = k
+    return out
+
+
+@njit(cache=True)
+def icp_refine(
+    points: np.ndarray,
+    ref: np.ndarray,
+    normals: np.ndarray,
+    nearest: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    pose0: np.ndarray,
+    iterations: int,
+    max_dist: float,
+    huber: float,
+) -> np.ndarray:
+    """Point-to-line ICP of ``points`` (sensor frame) against ``ref`` (map frame) with unit ``normals`` (a zero
+    normal: no line there), nearest neighbours looked up in ``nearest`` (:func:`nearest_grid`): Gauss-Newton on
+    the Huber-weighted distances n . (T p - q) of the pairs closer than ``max_dist`` (m), from ``pose0``. Returns
+    (x, y, yaw, pairs used, RMS distance of the pairs in m); the pose stays ``pose0`` without 3 pairs."""
+    h, w = nearest.shape
+    pose = pose0.copy()
+    used = 0
+    rms = 0.0
+    hm = np.zeros((3, 3))
+    g = np.zeros(3)
+    for _ in range(iterations):
+        hm[:] = 0.0
+        g[:] = 0.0
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        used = 0
+        ss = 0.0
+        for k in range(points.shape[0]):
+            lx, ly = points[k, 0], points[k, 1]
+            px = pose[0] + c * lx - s * ly
+            py = pose[1] + s * lx + c * ly
+            j = int(math.floor((px - ox) / res))
+            i = int(math.floor((py - oy) / res))
+            if i < 0 or j < 0 or i >= h or j >= w:
+                continue
+            q = nearest[i, j]
+            if q < 0:
+                continue
+            nx, ny = normals[q, 0], normals[q, 1]
+            if nx == 0.0 and ny == 0.0:
+                continue
+            ex, ey = px - ref[q, 0], py - ref[q, 1]
+            if ex * ex + ey * ey > max_dist * max_dist:
+                continue
+            r = nx * ex + ny * ey
+            wgt = 1.0 if abs(r) <= huber else huber / abs(r)
+            j0, j1 = nx, ny
+            j2 = nx * (-s * lx - c * ly) + ny * (c * lx - s * ly)
+            jj = (j0, j1, j2)
+            for a in range(3):
+                g[a] += wgt * jj[a] * r
+                for b in range(3):
+                    hm[a, b] += wgt * jj[a] * jj[b]
+            used += 1
+            ss += r * r
+        if used < 3:
+            break
+        rms = math.sqrt(ss / used)
+        for d in range(3):
+            hm[d, d] += 1e-9 + 1e-6 * hm[d, d]
+        step = _solve3(hm, -g)
+        if not np.isfinite(step).all():
+            break
+        pose = pose + step
+        if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5 and abs(step[2]) < 1e-6:
+            break
+    out = np.empty(5)
+    out[:3] = pose
+    out[3] = used
+    out[4] = rms
+    return out

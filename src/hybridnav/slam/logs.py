@@ -67,9 +67,19 @@ class Drive:
 
     def slice(self, start: int, stop: int) -> Drive:
         """Scans ``start:stop`` (the counts stay those of the whole drive)."""
-        return Drive(self.source, self.times[start:stop], self.ranges[start:stop], self.angles,
-                     self.odom[start:stop], self.range_max, self.range_min, self.mount, dict(self.skipped),
-                     self.bad_readings, self.out_of_order)  # fmt: skip
+        return Drive(
+            self.source,
+            self.times[start:stop],
+            self.ranges[start:stop],
+            self.angles,
+            self.odom[start:stop],
+            self.range_max,
+            self.range_min,
+            self.mount,
+            dict(self.skipped),
+            self.bad_readings,
+            self.out_of_order,
+        )
 
 
 class _Builder:
@@ -115,11 +125,21 @@ class _Builder:
     def drive(self, min_scans: int = 2) -> Drive:
         if len(self.times) < min_scans or self.angles is None:
             why = ", ".join(f"{k}: {v}" for k, v in self.skipped.items()) or "none found"
-            raise SlamInputError(f"{self.source}: {len(self.times)} usable scans (skipped: {why}); a map needs "
-                                 f"at least {min_scans}")  # fmt: skip
-        return Drive(self.source, np.asarray(self.times), np.stack(self.ranges), self.angles,
-                     np.asarray(self.odom, np.float64), float(self.range_max), float(self.range_min),
-                     skipped=dict(self.skipped), bad_readings=self.bad, out_of_order=self.out_of_order)  # fmt: skip
+            raise SlamInputError(
+                f"{self.source}: {len(self.times)} usable scans (skipped: {why}); a map needs at least {min_scans}"
+            )
+        return Drive(
+            self.source,
+            np.asarray(self.times),
+            np.stack(self.ranges),
+            self.angles,
+            np.asarray(self.odom, np.float64),
+            float(self.range_max),
+            float(self.range_min),
+            skipped=dict(self.skipped),
+            bad_readings=self.bad,
+            out_of_order=self.out_of_order,
+        )
 
 
 # ---------------------------------------------------------------- CARMEN
@@ -128,7 +148,7 @@ class _Builder:
 def _open_text(path: pathlib.Path) -> IO[str]:
     name = path.name.lower()
     if ".tar" in name or name.endswith(".tgz"):
-        tar = tarfile.open(path)
+        tar = tarfile.open(path)  # noqa: SIM115  (the text stream returned keeps it open)
         members = [m for m in tar.getmembers() if m.isfile()]
         logs = [m for m in members if m.name.lower().endswith((".log", ".clf"))] or members
         if len(logs) != 1:
@@ -142,7 +162,7 @@ def _open_text(path: pathlib.Path) -> IO[str]:
         return lzma.open(path, "rt", errors="replace")
     if name.endswith(".bz2"):
         return bz2.open(path, "rt", errors="replace")
-    return open(path, errors="replace")  # noqa: SIM115
+    return open(path, errors="replace")
 
 
 def _interp_pose(ts: np.ndarray, poses: np.ndarray, t: float) -> tuple[float, float, float] | None:
@@ -209,8 +229,8 @@ def read_carmen(path: str | pathlib.Path) -> Drive:
                         angles = start + np.arange(n) * (fov / max(n - 1, 1))
                         b.range_max = rmax if rmax > 0 else math.inf
                         if kind.startswith("ROBOTLASER"):
-                            odo = tuple(float(v) for v in rest[3:6])
-                            b.add(float(rest[11]), ranges, angles, odo)  # type: ignore[arg-type]
+                            odo3 = (float(rest[3]), float(rest[4]), float(rest[5]))
+                            b.add(float(rest[11]), ranges, angles, odo3)
                         else:
                             raw.append((float(rest[0]), ranges, angles, b.range_max))
                 except (ValueError, IndexError):
@@ -255,7 +275,7 @@ def _bag_messages(path: pathlib.Path, topics: set[str]) -> Iterator[tuple[str, A
         for conn, t_ns, raw in reader.messages(connections=conns):
             try:
                 yield conn.topic, reader.deserialize(raw, conn.msgtype), t_ns
-            except Exception:  # noqa: BLE001  (a corrupt message: counted by the caller as malformed)
+            except Exception:
                 yield conn.topic, None, t_ns
 
 
@@ -296,8 +316,16 @@ def read_bag(
                         b.skipped["range count unlike its angles"] += 1
                         continue
                     angles = float(msg.angle_min) + np.arange(n) * inc
-                    scans.append((_stamp(msg.header, t_ns), np.asarray(msg.ranges, float), angles,
-                                  float(msg.range_min), float(msg.range_max), str(msg.header.frame_id)))  # fmt: skip
+                    scans.append(
+                        (
+                            _stamp(msg.header, t_ns),
+                            np.asarray(msg.ranges, float),
+                            angles,
+                            float(msg.range_min),
+                            float(msg.range_max),
+                            str(msg.header.frame_id),
+                        )
+                    )
                 elif topic == odom_topic:
                     p = msg.pose.pose
                     odo_t.append(_stamp(msg.header, t_ns))
@@ -323,8 +351,10 @@ def read_bag(
         raise SlamInputError(f"{path}: no sensor_msgs/LaserScan on {scan_topic} (give the topic with --scan-topic)")
     ts_list, ps_list = (odo_t, odo_p) if odo_t else (tf_t, tf_p)
     if not ts_list:
-        raise SlamInputError(f"{path}: no odometry: nothing on {odom_topic} and no /tf {odom_frame} -> base "
-                             f"transforms (give the topic with --odom-topic)")  # fmt: skip
+        raise SlamInputError(
+            f"{path}: no odometry: nothing on {odom_topic} and no /tf {odom_frame} -> base "
+            f"transforms (give the topic with --odom-topic)"
+        )
     ts = np.asarray(ts_list)
     order = np.argsort(ts, kind="stable")
     ts, ps = ts[order], np.asarray(ps_list, float)[order]

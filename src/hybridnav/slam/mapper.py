@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Annotated, Any
 
 import numpy as np
@@ -51,6 +51,8 @@ class SlamConfig:
     match_resolution_m: Annotated[float, Range(0.005, 0.5)] = 0.025
     #: their smear: the Gaussian's standard deviation around each return (m)
     match_smear_m: Annotated[float, Range(0.005, 1.0)] = 0.05
+    #: neighbouring returns closer than this are joined by the surface between them in the fields (m)
+    surface_gap_m: NonNegative = 0.25
     #: the correlative search: x and y up to this either way of the guess (m; slam_toolbox's 0.5 m space) ...
     search_half_m: NonNegative = 0.25
     #: ... in steps of (m)
@@ -71,7 +73,7 @@ class SlamConfig:
     min_points: Annotated[int, Range(3, 100000)] = 20
     #: Gauss-Newton iterations of each refinement
     refine_iterations: Annotated[int, Range(0, 200)] = 20
-    #: loop closure: candidates within this distance of the new keyframe (m; slam_toolbox's loop_search_maximum_distance)
+    #: loop closure: candidates within this distance of the new keyframe (m; loop_search_maximum_distance)
     loop_search_distance_m: NonNegative = 3.0
     #: ... in chains of at least this many consecutive keyframes (loop_match_minimum_chain_size)
     loop_min_chain: Annotated[int, Range(1, 1000)] = 10
@@ -120,6 +122,20 @@ class Keyframe:
     points: np.ndarray
     #: which drive it came from (0: the first; a continued map adds 1 per drive)
     drive: int = 0
+    _surface: np.ndarray | None = field(default=None, repr=False)
+    _normals: np.ndarray | None = field(default=None, repr=False)
+
+    def normals(self, config: SlamConfig) -> np.ndarray:
+        """Each return's surface normal (base frame; zero where it has no close neighbour)."""
+        if self._normals is None:
+            self._normals = scan_normals(self.points, config.surface_gap_m)
+        return self._normals
+
+    def surface(self, config: SlamConfig) -> np.ndarray:
+        """The returns with the wall between neighbouring returns filled in (base frame), for the fields."""
+        if self._surface is None:
+            self._surface = densify_scan(self.points, config.surface_gap_m, config.match_smear_m / 2)
+        return self._surface
 
 
 @dataclass
@@ -161,7 +177,15 @@ def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def transform(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """``points`` (n, 2) from the frame at ``pose`` to its parent frame."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    return np.column_stack((pose[0] + c * points[:, 0] - s * points[:, 1], pose[1] + s * points[:, 0] + c * points[:, 1]))
+    return np.column_stack(
+        (pose[0] + c * points[:, 0] - s * points[:, 1], pose[1] + s * points[:, 0] + c * points[:, 1])
+    )
+
+
+def rotate(vectors: np.ndarray, yaw: float) -> np.ndarray:
+    """``vectors`` (n, 2) rotated by ``yaw`` (rad)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.column_stack((c * vectors[:, 0] - s * vectors[:, 1], s * vectors[:, 0] + c * vectors[:, 1]))
 
 
 def voxel_filter(points: np.ndarray, size: float) -> np.ndarray:
@@ -170,7 +194,46 @@ def voxel_filter(points: np.ndarray, size: float) -> np.ndarray:
         return points
     keys = np.floor(points / size).astype(np.int64)
     _, idx = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
-    return points[np.sort(idx)]
+    kept: np.ndarray = points[np.sort(idx)]
+    return kept
+
+
+def scan_normals(points: np.ndarray, max_gap_m: float) -> np.ndarray:
+    """Unit normals (n, 2) of ``points`` in scan order, from the line through each point's neighbours closer than
+    ``max_gap_m`` (one side when the other is far); zero where both are far."""
+    n = points.shape[0]
+    out = np.zeros((n, 2))
+    if n < 2:
+        return out
+    d = np.hypot(*(points[1:] - points[:-1]).T)
+    near_next = np.concatenate((d < max_gap_m, [False]))
+    near_prev = np.concatenate(([False], d < max_gap_m))
+    nxt = np.where(near_next[:, None], np.concatenate((points[1:], points[-1:])), points)
+    prv = np.where(near_prev[:, None], np.concatenate((points[:1], points[:-1])), points)
+    t = nxt - prv
+    norm = np.hypot(t[:, 0], t[:, 1])
+    ok = norm > 1e-9
+    out[ok, 0] = -t[ok, 1] / norm[ok]
+    out[ok, 1] = t[ok, 0] / norm[ok]
+    return out
+
+
+def densify_scan(points: np.ndarray, max_gap_m: float, step_m: float) -> np.ndarray:
+    """``points`` (in scan order) with points added every ``step_m`` between neighbours closer than
+    ``max_gap_m``: the surface between two returns of one wall, so that a field smeared around them has no ripples
+    between beams."""
+    if points.shape[0] < 2:
+        return points
+    a, b = points[:-1], points[1:]
+    gap = np.hypot(*(b - a).T)
+    n = np.where(gap < max_gap_m, np.floor(gap / step_m).astype(np.int64), 0)
+    if not n.any():
+        return points
+    seg = np.repeat(np.arange(a.shape[0]), n)
+    k = np.arange(seg.shape[0]) - np.repeat(np.cumsum(n) - n, n)
+    t = (k + 1) / (n[seg] + 1)
+    extra = a[seg] + (b[seg] - a[seg]) * t[:, None]
+    return np.concatenate((points, extra))
 
 
 # ---------------------------------------------------------------- fields
@@ -184,10 +247,22 @@ class Field:
     ox: float
     oy: float
     res: float
+    #: the points (map frame) and their unit normals that ICP refines against, and each cell's nearest point
+    ref: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    nearest: np.ndarray | None = None
 
     @staticmethod
-    def of(points: np.ndarray, res: float, sigma: float, around: np.ndarray | None = None, reach: float = 0.0) -> Field:
-        """The field of ``points`` (map frame), over their extent (cut to ``reach`` around ``around``)."""
+    def of(
+        points: np.ndarray,
+        res: float,
+        sigma: float,
+        around: np.ndarray | None = None,
+        reach: float = 0.0,
+        normals: np.ndarray | None = None,
+    ) -> Field:
+        """The field of ``points`` (map frame), over their extent (cut to ``reach`` around ``around``); with
+        ``normals``, also what ICP needs."""
         pad = 3.0 * sigma + 2 * res
         lo = points.min(axis=0) - pad if points.size else np.zeros(2)
         hi = points.max(axis=0) + pad if points.size else np.ones(2)
@@ -198,7 +273,29 @@ class Field:
         ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
         w = int(math.ceil((hi[0] - ox) / res)) + 1
         h = int(math.ceil((hi[1] - oy) / res)) + 1
-        return Field(K.splat_field(points, ox, oy, res, h, w, sigma), ox, oy, res)
+        values = K.splat_field(points, ox, oy, res, h, w, sigma)
+        if normals is None:
+            return Field(values, ox, oy, res)
+        return Field(values, ox, oy, res, points, normals, K.nearest_grid(points, ox, oy, res, h, w, 3.0 * sigma))
+
+    @staticmethod
+    def of_keyframes(
+        kfs: list[Keyframe],
+        poses: list[np.ndarray],
+        config: SlamConfig,
+        res: float,
+        sigma: float,
+        around: np.ndarray | None = None,
+        reach: float = 0.0,
+    ) -> Field:
+        """The field of keyframes at ``poses``: smeared around their surfaces, with their returns and normals
+        for ICP."""
+        surf = np.concatenate([transform(kf.surface(config), p) for kf, p in zip(kfs, poses, strict=True)])
+        pts = np.concatenate([transform(kf.points, p) for kf, p in zip(kfs, poses, strict=True)])
+        nrm = np.concatenate([rotate(kf.normals(config), p[2]) for kf, p in zip(kfs, poses, strict=True)])
+        f = Field.of(surf, res, sigma, around, reach)
+        h, w = f.values.shape
+        return replace(f, ref=pts, normals=nrm, nearest=K.nearest_grid(pts, f.ox, f.oy, res, h, w, 3.0 * sigma))
 
 
 # ---------------------------------------------------------------- the mapper
@@ -221,8 +318,9 @@ class Mapper:
         #: (keyframe, chain start, coarse response, fine response) of each loop search that passed the coarse one
         self.loop_log: list[tuple[int, int, float, float]] = []
         c = config
-        self._penalties = np.array([c.distance_variance_penalty, c.angle_variance_penalty,
-                                    c.minimum_distance_penalty, c.minimum_angle_penalty])  # fmt: skip
+        self._penalties = np.array(
+            [c.distance_variance_penalty, c.angle_variance_penalty, c.minimum_distance_penalty, c.minimum_angle_penalty]
+        )
 
     # -- the graph
     def _add_keyframe(self, kf: Keyframe, pose: np.ndarray, constraints: list[Constraint]) -> int:
@@ -245,39 +343,86 @@ class Mapper:
         self.timing["solver_s"] += time.perf_counter() - t0
 
     # -- matching
-    def match(self, pts: np.ndarray, fld: Field, guess: np.ndarray, half_m: float, step_m: float,
-              half_angle: float, angle_step: float, penalize: bool = True) -> tuple[np.ndarray, float]:  # fmt: skip
+    def match(
+        self,
+        pts: np.ndarray,
+        fld: Field,
+        guess: np.ndarray,
+        half_m: float,
+        step_m: float,
+        half_angle: float,
+        angle_step: float,
+        penalize: bool = True,
+    ) -> tuple[np.ndarray, float]:
         """The pose of ``pts`` (base frame) on ``fld`` near ``guess``: correlative search, then Gauss-Newton.
         Returns the pose and the mean interpolated field value there."""
         half_cells = int(round(half_m / fld.res))
         step_cells = max(1, int(round(step_m / fld.res)))
         pen = self._penalties if penalize else np.zeros(4)
-        best = K.correlative_search(pts, fld.values, fld.ox, fld.oy, fld.res, float(guess[0]), float(guess[1]),
-                                    float(guess[2]), half_cells, step_cells, half_angle, angle_step, pen)  # fmt: skip
-        out = K.refine(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy(), self.cfg.refine_iterations)
+        best = K.correlative_search(
+            pts,
+            fld.values,
+            fld.ox,
+            fld.oy,
+            fld.res,
+            float(guess[0]),
+            float(guess[1]),
+            float(guess[2]),
+            half_cells,
+            step_cells,
+            half_angle,
+            angle_step,
+            pen,
+        )
+        if fld.nearest is not None and fld.ref is not None and fld.normals is not None:
+            out = K.icp_refine(
+                pts,
+                fld.ref,
+                fld.normals,
+                fld.nearest,
+                fld.ox,
+                fld.oy,
+                fld.res,
+                best[:3].copy(),
+                self.cfg.refine_iterations,
+                2.0 * fld.res + step_m,
+                self.cfg.match_smear_m / 2,
+            )
+            out[3] = K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, out[:3].copy())
+        else:
+            out = K.refine(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy(), self.cfg.refine_iterations)
         pose = out[:3].copy()
         # Gauss-Newton stays near its start: a step beyond the search cell means it left the basin
-        if math.hypot(pose[0] - best[0], pose[1] - best[1]) > 2 * step_m + fld.res or abs(pose[2] - best[2]) > 2 * angle_step:
+        if (
+            math.hypot(pose[0] - best[0], pose[1] - best[1]) > 2 * step_m + fld.res
+            or abs(pose[2] - best[2]) > 2 * angle_step
+        ):
             return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
         return pose, float(out[3])
 
     def _local_field(self, guess: np.ndarray) -> Field | None:
         c = self.cfg
-        near = []
+        near: list[int] = []
         for k in range(len(self.keyframes) - 1, -1, -1):
             if len(near) >= c.buffer_size:
                 break
             if math.hypot(*(self.poses[k, :2] - guess[:2])) <= c.buffer_distance_m:
                 near.append(k)
-        pts = [transform(self.keyframes[k].points, self.poses[k]) for k in near]
-        if not pts:
+        if not near or sum(self.keyframes[k].points.shape[0] for k in near) < c.min_points:
             return None
-        allp = np.concatenate(pts)
-        if allp.shape[0] < c.min_points:
-            return None
-        return Field.of(allp, c.match_resolution_m, c.match_smear_m, guess, c.max_range_m + c.search_half_m + 1.0)
+        return Field.of_keyframes(
+            [self.keyframes[k] for k in near],
+            [self.poses[k] for k in near],
+            c,
+            c.match_resolution_m,
+            c.match_smear_m,
+            guess,
+            c.max_range_m + c.search_half_m + 1.0,
+        )
 
-    def add_scan(self, t: float, scan_index: int, odom: np.ndarray, points: np.ndarray, start: np.ndarray | None = None) -> bool:
+    def add_scan(
+        self, t: float, scan_index: int, odom: np.ndarray, points: np.ndarray, start: np.ndarray | None = None
+    ) -> bool:
         """Scan ``scan_index`` of the current drive (stamp ``t`` s, odometry pose, returns in the base frame).
         Returns True when it became a keyframe. ``start``: the first keyframe's map pose for a drive that
         continues a map (None: its odometry pose, for a new map)."""
@@ -294,7 +439,11 @@ class Mapper:
         kf = Keyframe(scan_index, t, odom.copy(), voxel_filter(points, c.match_resolution_m), self.drive_index)
         if first:
             pose = odom.copy() if start is None else start.copy()
-            cons = [Constraint("prior", -1, len(self.keyframes), tuple(pose), (1e-3, 1e-3, 1e-4))] if not self.keyframes else []  # type: ignore[arg-type]
+            cons = (
+                [Constraint("prior", -1, len(self.keyframes), tuple(pose), (1e-3, 1e-3, 1e-4))]
+                if not self.keyframes
+                else []
+            )  # type: ignore[arg-type]
             if self.keyframes:  # a continued map: the new drive hangs on the loop closures it finds
                 cons = [Constraint("prior", -1, len(self.keyframes), tuple(pose), (0.5, 0.5, 0.2))]  # type: ignore[arg-type]
             self._add_keyframe(kf, pose, cons)
@@ -308,8 +457,15 @@ class Mapper:
         kind = "odometry"
         pose = guess
         if fld is not None:
-            pose, resp = self.match(kf.points, fld, guess, c.search_half_m, c.search_step_m, c.search_half_angle_rad,
-                                    c.search_angle_step_rad)  # fmt: skip
+            pose, resp = self.match(
+                kf.points,
+                fld,
+                guess,
+                c.search_half_m,
+                c.search_step_m,
+                c.search_half_angle_rad,
+                c.search_angle_step_rad,
+            )
             if resp >= c.min_match_response:
                 kind = "match"
             else:
@@ -317,8 +473,11 @@ class Mapper:
         if kind == "odometry":
             self.counts["weak_matches"] += 1
         self.timing["match_s"] += time.perf_counter() - t0
-        sig = (c.match_sigma_m, c.match_sigma_m, c.match_sigma_rad) if kind == "match" else (
-            c.odometry_sigma_m, c.odometry_sigma_m, c.odometry_sigma_rad)  # fmt: skip
+        sig = (
+            (c.match_sigma_m, c.match_sigma_m, c.match_sigma_rad)
+            if kind == "match"
+            else (c.odometry_sigma_m, c.odometry_sigma_m, c.odometry_sigma_rad)
+        )
         k = len(self.keyframes)
         self._add_keyframe(kf, pose, [Constraint(kind, prev, k, tuple(between(self.poses[prev], pose)), sig)])  # type: ignore[arg-type]
         self._last_odom = odom.copy()
@@ -365,27 +524,59 @@ class Mapper:
             return False
         pose = self.poses[k]
         first = max(0, k - c.loop_query_keyframes + 1)
-        pts = voxel_filter(np.concatenate([transform(self.keyframes[q].points, between(pose, self.poses[q]))
-                                           for q in range(first, k + 1) if self.keyframes[q].drive == self.keyframes[k].drive]),
-                           c.match_resolution_m)  # fmt: skip
+        drive = self.keyframes[k].drive
+        query = [
+            transform(self.keyframes[q].points, between(pose, self.poses[q]))
+            for q in range(first, k + 1)
+            if self.keyframes[q].drive == drive
+        ]
+        pts = voxel_filter(np.concatenate(query), c.match_resolution_m)
         reach = float(np.hypot(pts[:, 0], pts[:, 1]).max()) if pts.size else c.max_range_m
         angle_step = max(math.acos(max(-1.0, 1.0 - c.loop_resolution_m**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
         half_cells = int(round(c.loop_window_m / 2 / c.loop_resolution_m))
         levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
         for chain in chains[:3]:
             self.counts["loop_attempts"] += 1
-            chain_pts = np.concatenate([transform(self.keyframes[j].points, self.poses[j]) for j in chain])
-            coarse = Field.of(chain_pts, c.loop_resolution_m, c.loop_resolution_m, pose,
-                              c.max_range_m + c.loop_window_m)  # fmt: skip
+            chain_pts = np.concatenate([transform(self.keyframes[j].surface(c), self.poses[j]) for j in chain])
+            coarse = Field.of(
+                chain_pts, c.loop_resolution_m, c.loop_resolution_m, pose, c.max_range_m + c.loop_window_m
+            )
             pool = K.max_pool_stack(coarse.values, levels)
-            best = K.branch_and_bound(pts, pool, coarse.ox, coarse.oy, coarse.res, float(pose[0]), float(pose[1]),
-                                      float(pose[2]), half_cells, c.loop_half_angle_rad, angle_step,
-                                      c.loop_min_response_coarse)  # fmt: skip
+            best = K.branch_and_bound(
+                pts,
+                pool,
+                coarse.ox,
+                coarse.oy,
+                coarse.res,
+                float(pose[0]),
+                float(pose[1]),
+                float(pose[2]),
+                half_cells,
+                c.loop_half_angle_rad,
+                angle_step,
+                c.loop_min_response_coarse,
+            )
             if best[3] < c.loop_min_response_coarse:
                 continue
-            fine = Field.of(chain_pts, c.match_resolution_m, c.match_smear_m, best, c.max_range_m + 1.0)
-            found, resp = self.match(pts, fine, best[:3], 2 * c.loop_resolution_m, c.match_resolution_m, angle_step * 2,
-                                     angle_step, penalize=False)  # fmt: skip
+            fine = Field.of_keyframes(
+                [self.keyframes[j] for j in chain],
+                [self.poses[j] for j in chain],
+                c,
+                c.match_resolution_m,
+                c.match_smear_m,
+                best,
+                c.max_range_m + 1.0,
+            )
+            found, resp = self.match(
+                pts,
+                fine,
+                best[:3],
+                2 * c.loop_resolution_m,
+                c.match_resolution_m,
+                angle_step * 2,
+                angle_step,
+                penalize=False,
+            )
             self.loop_log.append((k, chain[0], float(best[3]), resp))
             if resp < c.loop_min_response_fine:
                 continue
@@ -411,8 +602,7 @@ class Mapper:
 
     def final_field(self) -> Field:
         c = self.cfg
-        pts = np.concatenate([transform(kf.points, p) for kf, p in zip(self.keyframes, self.poses, strict=True)])
-        return Field.of(pts, c.match_resolution_m, c.match_smear_m)
+        return Field.of_keyframes(self.keyframes, list(self.poses), c, c.match_resolution_m, c.match_smear_m)
 
     def rematch(self, drive: Drive, fld: Field, scan_points: list[np.ndarray]) -> np.ndarray:
         """Every scan of the current drive matched to ``fld``, from its keyframe's pose and the odometry since."""
@@ -430,8 +620,15 @@ class Mapper:
                 out[i] = guess
                 continue
             p = voxel_filter(pts, c.match_resolution_m)
-            pose, resp = self.match(p, fld, guess, c.rematch_half_m, c.match_resolution_m, c.rematch_half_angle_rad,
-                                    c.rematch_angle_step_rad)  # fmt: skip
+            pose, resp = self.match(
+                p,
+                fld,
+                guess,
+                c.rematch_half_m,
+                c.match_resolution_m,
+                c.rematch_half_angle_rad,
+                c.rematch_angle_step_rad,
+            )
             if resp < c.min_match_response:
                 self.counts["rematch_weak"] += 1
                 pose = guess
@@ -472,13 +669,22 @@ def build_map(
             if progress is not None and (now - last_report > 1.0 or i == n - 1):
                 last_report = now
                 rate = (i + 1) / max(now - t_start, 1e-9)
-                progress({"scans": i + 1, "total": n, "keyframes": len(m.keyframes), "loops": m.counts["loops"],
-                          "scans_per_s": rate, "eta_s": (n - i - 1) / rate})  # fmt: skip
+                progress(
+                    {
+                        "scans": i + 1,
+                        "total": n,
+                        "keyframes": len(m.keyframes),
+                        "loops": m.counts["loops"],
+                        "scans_per_s": rate,
+                        "eta_s": (n - i - 1) / rate,
+                    }
+                )
     except KeyboardInterrupt:
         interrupted = True
     if not m.keyframes or len(scan_points) == 0 or not any(kf.drive == m.drive_index for kf in m.keyframes):
-        raise SlamInputError(f"{drive.source}: no scan had {cfg.min_points} returns within {cfg.max_range_m} m; "
-                             f"nothing to map")  # fmt: skip
+        raise SlamInputError(
+            f"{drive.source}: no scan had {cfg.min_points} returns within {cfg.max_range_m} m; nothing to map"
+        )
     sub = drive.slice(0, len(scan_points))
     m.optimize()
     fld = m.final_field()
@@ -504,5 +710,6 @@ def build_map(
         "real_time_factor": span / wall if wall > 0 else math.inf,
         "timing_s": dict(m.timing),
     }
-    return SlamResult(cfg, m.keyframes, m.poses.copy(), list(m.graph.constraints), sub.times.copy(), scan_poses,
-                      scan_points, stats)  # fmt: skip
+    return SlamResult(
+        cfg, m.keyframes, m.poses.copy(), list(m.graph.constraints), sub.times.copy(), scan_poses, scan_points, stats
+    )

@@ -34,10 +34,12 @@ class GridMap:
     resolution: float
 
     def occupied(self) -> np.ndarray:
-        return np.nan_to_num(self.probability, nan=0.0) > OCCUPIED_THRESH
+        out: np.ndarray = np.nan_to_num(self.probability, nan=0.0) > OCCUPIED_THRESH
+        return out
 
     def free(self) -> np.ndarray:
-        return np.nan_to_num(self.probability, nan=1.0) < FREE_THRESH
+        out: np.ndarray = np.nan_to_num(self.probability, nan=1.0) < FREE_THRESH
+        return out
 
 
 def render(poses: list[np.ndarray], points: list[np.ndarray], result: SlamResult) -> GridMap:
@@ -59,7 +61,9 @@ def render(poses: list[np.ndarray], points: list[np.ndarray], result: SlamResult
             continue
         ends = transform(pts, pose)
         origins = np.repeat(np.asarray(pose)[None, :2], ends.shape[0], axis=0)
-        K.cast_log_odds(lo_odds, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), l_hit, l_miss, -10.0, 10.0)
+        K.cast_log_odds(
+            lo_odds, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), l_hit, l_miss, -10.0, 10.0
+        )
         K.cast_log_odds(seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
     prob = 1.0 / (1.0 + np.exp(-lo_odds))
     prob[seen == 0] = np.nan
@@ -71,8 +75,8 @@ def pgm_bytes(grid: GridMap) -> bytes:
     img = np.full(grid.probability.shape, PGM_UNKNOWN, np.uint8)
     img[grid.free()] = PGM_FREE
     img[grid.occupied()] = PGM_OCCUPIED
-    img = img[::-1]
-    h, w = img.shape
+    img = np.ascontiguousarray(img[::-1])
+    h, w = grid.probability.shape[0], grid.probability.shape[1]
     return f"P5\n{w} {h}\n255\n".encode() + img.tobytes()
 
 
@@ -94,11 +98,13 @@ def png_bytes(grid: GridMap, result: SlamResult, title: str = "") -> bytes:
     img = np.full(grid.probability.shape, 0.8)
     img[grid.free()] = 1.0
     img[grid.occupied()] = 0.0
-    h, w = img.shape
+    h, w = (int(v) for v in np.shape(img))
     ox, oy = grid.origin
     extent = (ox, ox + w * grid.resolution, oy, oy + h * grid.resolution)
     scale = max(w, h) / 1000.0
-    fig, ax = plt.subplots(figsize=(max(4.0, 8 * w / max(w, h) * max(1.0, scale)), max(4.0, 8 * h / max(w, h) * max(1.0, scale))))
+    fig, ax = plt.subplots(
+        figsize=(max(4.0, 8 * w / max(w, h) * max(1.0, scale)), max(4.0, 8 * h / max(w, h) * max(1.0, scale)))
+    )
     ax.imshow(img, cmap="gray", vmin=0, vmax=1, origin="lower", extent=extent, interpolation="nearest")
     p = result.scan_poses
     ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=0.6, label="trajectory")
@@ -124,7 +130,9 @@ def poses_text(result: SlamResult) -> str:
     )
 
 
-def write_result(result: SlamResult, out: str | pathlib.Path, grid: GridMap | None = None, extra: dict[str, Any] | None = None) -> GridMap:
+def write_result(
+    result: SlamResult, out: str | pathlib.Path, grid: GridMap | None = None, extra: dict[str, Any] | None = None
+) -> GridMap:
     """Everything in ``out`` (made if missing): map.yaml, map.pgm, poses.txt, map.png, slam.json, graph.json and
     graph.npz. Returns the grid."""
     from hybridnav.slam.store import graph_arrays, graph_json
@@ -132,7 +140,11 @@ def write_result(result: SlamResult, out: str | pathlib.Path, grid: GridMap | No
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if grid is None:
+        import time
+
+        t0 = time.perf_counter()
         grid = render_result(result)
+        result.stats.setdefault("timing_s", {})["map_s"] = time.perf_counter() - t0
     atomic_write_bytes(out / "map.pgm", pgm_bytes(grid))
     atomic_write_text(out / "map.yaml", map_yaml(grid))
     atomic_write_text(out / "poses.txt", poses_text(result))
@@ -143,8 +155,10 @@ def write_result(result: SlamResult, out: str | pathlib.Path, grid: GridMap | No
     atomic_write_text(out / "graph.json", json.dumps(graph_json(result), indent=1))
     atomic_write_bytes(out / "map.png", png_bytes(grid, result))
     h, w = grid.probability.shape
-    stats = dict(result.stats) | {"map": {"width": w, "height": h, "resolution_m": grid.resolution,
-                                          "origin": list(grid.origin)}, "config": asdict(result.config)}  # fmt: skip
+    stats = dict(result.stats) | {
+        "map": {"width": w, "height": h, "resolution_m": grid.resolution, "origin": list(grid.origin)},
+        "config": asdict(result.config),
+    }
     atomic_write_text(out / "slam.json", json.dumps(stats | (extra or {}), indent=1))
     return grid
 

@@ -22,8 +22,13 @@ def graph_json(result: SlamResult) -> dict[str, Any]:
         "format": FORMAT,
         "config": asdict(result.config),
         "keyframes": [
-            {"scan": kf.scan, "t": kf.t, "odom": [float(v) for v in kf.odom], "pose": [float(v) for v in p],
-             "drive": kf.drive}  # fmt: skip
+            {
+                "scan": kf.scan,
+                "t": kf.t,
+                "odom": [float(v) for v in kf.odom],
+                "pose": [float(v) for v in p],
+                "drive": kf.drive,
+            }
             for kf, p in zip(result.keyframes, result.poses, strict=True)
         ],
         "constraints": [c.to_json() for c in result.constraints],
@@ -65,8 +70,15 @@ def load_mapper(folder: str | pathlib.Path, config: SlamConfig | None = None) ->
         raise SlamInputError(f"{gj}: a pose is not finite or a constraint names a missing keyframe")
     for k, kj in enumerate(kfs_j):
         m.graph.add_node(poses[k])
-        m.keyframes.append(Keyframe(int(kj["scan"]), float(kj["t"]), np.asarray(kj["odom"], float),
-                                    pts[offsets[k] : offsets[k + 1]], int(kj.get("drive", 0))))  # fmt: skip
+        m.keyframes.append(
+            Keyframe(
+                int(kj["scan"]),
+                float(kj["t"]),
+                np.asarray(kj["odom"], float),
+                pts[offsets[k] : offsets[k + 1]],
+                int(kj.get("drive", 0)),
+            )
+        )
         m.adjacency.append(set())
     for c in cons:
         m.graph.add(c)
