@@ -128,7 +128,7 @@ def _cmd_slam_build(args: Any) -> int:
     import_gtsam()
     cfg = _slam_config(args.config, {"resolution_m": args.resolution, "max_range_m": args.max_range})
     r = run_build(source, args.out, cfg, args.continue_, args.initial_pose, args.scan_topic, args.odom_topic,
-                  print_progress)  # fmt: skip
+                  print_progress, "log" if args.log else "bag")  # fmt: skip
     st = r.stats
     print(file=sys.stderr)
     print(

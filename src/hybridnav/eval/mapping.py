@@ -183,7 +183,7 @@ def simulated_drive(
 def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Path:
     """The drive as a rosbag2 (mcap) folder: /scan (LaserScan), /odom (Odometry), /tf (odom -> base_footprint)
     and /hybridnav_sim/status (std_msgs/String JSON with the true pose), as ``hybridnav ros2 record`` writes a
-    ``ros2 sim`` session. Written to ``path + '.partial'`` and renamed when complete."""
+    ``ros2 sim`` session. Written under ``path + '.partial'`` and moved to ``path`` when complete."""
     import shutil
 
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -192,8 +192,10 @@ def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Pat
     ts = get_typestore(Stores.ROS2_HUMBLE)
     M = ts.types
     out = pathlib.Path(path)
-    tmp = out.with_name(out.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
+    staging = out.with_name(out.name + ".partial")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    tmp = staging / out.name
     d = sd.drive
     with Writer(tmp, version=8, storage_plugin=StoragePlugin.MCAP) as w:
         c_scan = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
@@ -254,6 +256,7 @@ def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Pat
             w.write(c_st, ns, ts.serialize_cdr(status, "std_msgs/msg/String"))
     shutil.rmtree(out, ignore_errors=True)
     tmp.rename(out)
+    staging.rmdir()
     return out
 
 
@@ -311,9 +314,8 @@ def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
     built[bi[ok], bj[ok]] = True
     seen = seen_cells(sd, surf.shape, origin, grid.resolution) & _dilate(surf)
     seen_surf = surf & _dilate(seen)
-    complete, precise = map_agreement(built, seen_surf)
-    complete_all, _ = map_agreement(built, surf)
-    _, precise_all = map_agreement(built, surf)
+    complete, _ = map_agreement(built, seen_surf)
+    complete_all, precise_all = map_agreement(built, surf)
     return {
         "ate_m": ate,
         "ate_odometry_m": ate_odom,

@@ -85,14 +85,16 @@ def run_build(
     scan_topic: str = "/scan",
     odom_topic: str = "/odom",
     progress: Progress | None = None,
+    kind: str | None = None,
 ) -> SlamResult:
-    """Read the drive at ``source``, map it (continuing the map in ``continue_from``, the drive starting at
-    ``initial_pose`` on it or wherever its first scan fits), and write the folder ``out``."""
+    """Read the drive at ``source`` (``kind``: "log", "bag" or None for either), map it (continuing the map in
+    ``continue_from``, the drive starting at ``initial_pose`` on it or wherever its first scan fits), and write the
+    folder ``out``."""
     from hybridnav.slam.output import write_result
     from hybridnav.slam.store import load_mapper
 
     t0 = time.perf_counter()
-    drive = read_drive(source, scan_topic, odom_topic)
+    drive = read_drive(source, scan_topic, odom_topic, kind)
     read_s = time.perf_counter() - t0
     mapper = None
     start = None

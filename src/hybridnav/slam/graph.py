@@ -45,14 +45,26 @@ class Constraint:
 
     @staticmethod
     def from_json(d: dict[str, Any]) -> Constraint:
-        return Constraint(
-            str(d["kind"]),
-            int(d["i"]),
-            int(d["j"]),
-            tuple(float(v) for v in d["z"]),  # type: ignore[arg-type]
-            tuple(float(v) for v in d["sigmas"]),
-            float(d.get("huber", 0.0)),
-        )  # type: ignore[arg-type]
+        kind = str(d["kind"])
+        if kind not in KINDS:
+            raise ValueError(f"constraint kind {kind!r} is not one of {', '.join(KINDS)}")
+        sig = triple(d["sigmas"], "sigmas")
+        if min(sig) <= 0:
+            raise ValueError(f"constraint sigmas {sig} must be > 0")
+        return Constraint(kind, int(d["i"]), int(d["j"]), triple(d["z"], "z"), sig, float(d.get("huber", 0.0)))
+
+
+def triple(v: Any, what: str) -> tuple[float, float, float]:
+    """Three finite numbers, or a ValueError naming ``what``."""
+    if not isinstance(v, list | tuple) or len(v) != 3:
+        raise ValueError(f"{what} must be 3 numbers, got {v!r}")
+    a, b, c = (float(x) for x in v)
+    if not all(np.isfinite((a, b, c))):
+        raise ValueError(f"{what} {v!r} is not finite")
+    return a, b, c
+
+
+KINDS = ("prior", "match", "odometry", "loop")
 
 
 class PoseGraph:

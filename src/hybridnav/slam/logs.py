@@ -345,8 +345,13 @@ def read_bag(
                 malformed[topic] += 1
     except (AnyReaderError, OSError, EOFError, KeyError, ValueError) as e:
         raise SlamInputError(f"{path}: cannot read the bag ({e or type(e).__name__}); is it complete?") from None
+    except Exception as e:
+        raise SlamInputError(f"{path}: the bag is corrupt ({type(e).__name__}: {e})") from None
     for topic, k in malformed.items():
         b.skipped[f"malformed {topic} message"] += k
+    if not scans and b.skipped:
+        why = ", ".join(f"{k}: {v}" for k, v in b.skipped.items())
+        raise SlamInputError(f"{path}: no usable LaserScan on {scan_topic} (skipped: {why})")
     if not scans:
         raise SlamInputError(f"{path}: no sensor_msgs/LaserScan on {scan_topic} (give the topic with --scan-topic)")
     ts_list, ps_list = (odo_t, odo_p) if odo_t else (tf_t, tf_p)
@@ -375,9 +380,12 @@ def read_bag(
     return d
 
 
-def read_drive(path: str | pathlib.Path, scan_topic: str = "/scan", odom_topic: str = "/odom") -> Drive:
-    """A CARMEN log or a ROS bag, told apart by the path (a folder or ``.bag`` / ``.mcap`` / ``.db3``: a bag)."""
+def read_drive(
+    path: str | pathlib.Path, scan_topic: str = "/scan", odom_topic: str = "/odom", kind: str | None = None
+) -> Drive:
+    """A CARMEN log (``kind`` "log") or a ROS bag ("bag"); None tells them apart by the path (a folder or
+    ``.bag`` / ``.mcap`` / ``.db3``: a bag)."""
     p = pathlib.Path(path)
-    if p.is_dir() or p.suffix.lower() in (".bag", ".mcap", ".db3"):
+    if kind == "bag" or (kind is None and (p.is_dir() or p.suffix.lower() in (".bag", ".mcap", ".db3"))):
         return read_bag(p, scan_topic, odom_topic)
     return read_carmen(p)

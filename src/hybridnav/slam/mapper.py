@@ -646,10 +646,11 @@ def build_map(
     progress: Progress | None = None,
     mapper: Mapper | None = None,
     start: np.ndarray | None = None,
+    report_s: float = 1.0,
 ) -> SlamResult:
     """SLAM over ``drive``; ``mapper``: one that holds an earlier map to continue (its next drive), ``start``: this
-    drive's first pose on it. Ctrl-C (KeyboardInterrupt) stops reading scans and finishes with those read:
-    ``stats["interrupted"]`` says so."""
+    drive's first pose on it; ``progress`` is called every ``report_s`` seconds. Ctrl-C (KeyboardInterrupt) stops
+    reading scans and finishes with those read: ``stats["interrupted"]`` says so."""
     cfg = config or (mapper.cfg if mapper else SlamConfig())
     m = mapper or Mapper(cfg)
     if mapper is not None:
@@ -666,7 +667,7 @@ def build_map(
             scan_points.append(pts)
             m.add_scan(float(drive.times[i]), i, drive.odom[i], pts, start)
             now = time.perf_counter()
-            if progress is not None and (now - last_report > 1.0 or i == n - 1):
+            if progress is not None and (now - last_report >= report_s or i == n - 1):
                 last_report = now
                 rate = (i + 1) / max(now - t_start, 1e-9)
                 progress(

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.slam.graph import Constraint, PoseGraph
+from hybridnav.slam.graph import Constraint, PoseGraph, triple
 from hybridnav.slam.logs import SlamInputError
 from hybridnav.slam.mapper import Keyframe, Mapper, SlamConfig, SlamResult
 
@@ -52,39 +52,54 @@ def load_mapper(folder: str | pathlib.Path, config: SlamConfig | None = None) ->
         raise SlamInputError(f"{folder}: no graph.json (a folder written by `hybridnav slam build` holds one)")
     try:
         data = json.loads(gj.read_text())
-        if data.get("format") != FORMAT:
-            raise SlamInputError(f"{gj}: format {data.get('format')!r}, expected {FORMAT!r}")
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            got = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise SlamInputError(f"{gj}: format {got!r}, expected {FORMAT!r}")
         names = {f.name for f in fields(SlamConfig)}
-        cfg = config or SlamConfig(**{k: v for k, v in data["config"].items() if k in names})
-        kfs_j = data["keyframes"]
+        cfg = config or SlamConfig(**{k: v for k, v in dict(data["config"]).items() if k in names})
+        kfs = [_keyframe(k) for k in data["keyframes"]]
         cons = [Constraint.from_json(c) for c in data["constraints"]]
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
-        raise SlamInputError(f"{gj}: malformed graph file ({e})") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise SlamInputError(f"{gj}: malformed graph file ({type(e).__name__}: {e})") from None
     arrays = read_npz(folder / "graph.npz", "SLAM graph points", SlamInputError)
-    pts, offsets = np.asarray(arrays["points"], np.float64), np.asarray(arrays["offsets"], np.int64)
-    if offsets.shape != (len(kfs_j) + 1,) or offsets[-1] != pts.shape[0] or np.any(np.diff(offsets) < 0):
-        raise SlamInputError(f"{folder / 'graph.npz'}: its points do not match graph.json's {len(kfs_j)} keyframes")
+    try:
+        pts = np.asarray(arrays["points"], np.float64).reshape(-1, 2)
+        offsets = np.asarray(arrays["offsets"], np.int64).reshape(-1)
+    except (KeyError, ValueError, TypeError) as e:
+        raise SlamInputError(f"{folder / 'graph.npz'}: malformed ({e})") from None
+    n = len(kfs)
+    if offsets.shape != (n + 1,) or offsets[0] != 0 or offsets[-1] != pts.shape[0] or np.any(np.diff(offsets) < 0):
+        raise SlamInputError(f"{folder / 'graph.npz'}: its points do not match graph.json's {n} keyframes")
+    if not np.isfinite(pts).all():
+        raise SlamInputError(f"{folder / 'graph.npz'}: a point is not finite")
+    bad = [c for c in cons if not (0 <= c.j < n and (c.kind == "prior" or (0 <= c.i < n and c.i != c.j)))]
+    if bad or not any(c.kind == "prior" for c in cons):
+        raise SlamInputError(f"{gj}: a constraint names a missing keyframe, or no prior holds the graph")
     m = Mapper(cfg, PoseGraph())
-    poses = np.array([k["pose"] for k in kfs_j], float).reshape(-1, 3)
-    if not np.isfinite(poses).all() or any(c.i >= len(kfs_j) or c.j >= len(kfs_j) for c in cons):
-        raise SlamInputError(f"{gj}: a pose is not finite or a constraint names a missing keyframe")
-    for k, kj in enumerate(kfs_j):
-        m.graph.add_node(poses[k])
-        m.keyframes.append(
-            Keyframe(
-                int(kj["scan"]),
-                float(kj["t"]),
-                np.asarray(kj["odom"], float),
-                pts[offsets[k] : offsets[k + 1]],
-                int(kj.get("drive", 0)),
-            )
-        )
+    for k, (scan, t, odom, pose, drive) in enumerate(kfs):
+        m.graph.add_node(pose)
+        m.keyframes.append(Keyframe(scan, t, odom, pts[offsets[k] : offsets[k + 1]], drive))
         m.adjacency.append(set())
     for c in cons:
         m.graph.add(c)
         if c.kind != "prior":
             m.adjacency[c.i].add(c.j)
             m.adjacency[c.j].add(c.i)
-    m.graph.update()
-    m.poses = m.graph.poses()
+    try:
+        m.graph.update()
+        m.poses = m.graph.poses()
+    except RuntimeError as e:  # gtsam: an indeterminate system (keyframes no constraint reaches)
+        raise SlamInputError(f"{gj}: the graph cannot be solved ({e})") from None
+    if not np.isfinite(m.poses).all():
+        raise SlamInputError(f"{gj}: the graph's solution is not finite")
     return m
+
+
+def _keyframe(k: Any) -> tuple[int, float, np.ndarray, np.ndarray, int]:
+    """(scan, t, odometry, pose, drive) of a keyframe's JSON, checked."""
+    odom = np.array(triple(k["odom"], "keyframe odom"))
+    pose = np.array(triple(k["pose"], "keyframe pose"))
+    t = float(k["t"])
+    if not np.isfinite(t):
+        raise ValueError(f"keyframe stamp {t} is not finite")
+    return int(k["scan"]), t, odom, pose, int(k.get("drive", 0))
