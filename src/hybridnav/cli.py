@@ -159,9 +159,21 @@ def _cmd_bench(args: Any) -> int:
     if args.what == "slam":
         from hybridnav.bench.slam import bench_slam
 
-        if not (args.log and args.relations):
-            raise ValueError("bench slam needs --log FILE (the drive) and --relations FILE")
-        return _emit([bench_slam(args.log, args.relations, args.map_out)], args)
+        if args.log:
+            if not args.relations:
+                raise ValueError("bench slam --log needs --relations FILE (the benchmark's reference relations)")
+            return _emit([bench_slam(args.log, args.relations, args.map_out)], args)
+        from hybridnav.eval.mapping import bench_sim_slam
+
+        def show_slam(r: dict[str, Any]) -> None:
+            print(
+                f"  {r['map']:17s} {r['robot']:18s} {r['scans']:5d} scans {r['path_m']:6.1f} m  ATE {r['ate_m']:.4f} m "
+                f"(odometry {r['ate_odometry_m']:.3f})  surfaces matched {100 * r['surface_matched']:.1f} %  "
+                f"built matched {100 * r['built_matched']:.1f} %  {r['wall_s']:.1f} s",
+                file=sys.stderr,
+            )
+
+        return _emit(bench_sim_slam(seed=args.seed, progress=show_slam), args)
     if args.what in ("astar", "dwa"):
         return _bench_planning(args)
     if args.what == "localization":
@@ -618,6 +630,8 @@ def _cmd_ros_sim(args: Any) -> int:
             beams=args.beams,
             cmd_timeout_s=args.cmd_timeout_s,
             exit_when_done=args.exit_when_done,
+            odometry_slip=args.odometry_slip,
+            lidar_noise_m=args.lidar_noise,
         )
     finally:
         if view is not None:
@@ -689,6 +703,8 @@ def _cmd_ros2_sim(args: Any) -> int:
             beams=args.beams,
             cmd_timeout_s=args.cmd_timeout_s,
             exit_when_done=args.exit_when_done,
+            odometry_slip=args.odometry_slip,
+            lidar_noise_m=args.lidar_noise,
             view=view,
             robot=args.robot,
         )

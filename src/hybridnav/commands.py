@@ -175,7 +175,8 @@ class BenchCmd(Episodes, ManyMaps):
     out: str | None = None
     #: shorter timing windows (noisier); detect: the shipped model only
     quick: bool = False
-    #: slam: the drive (a CARMEN log, a ROS bag or rosbag2 folder)
+    #: slam: the drive (a CARMEN log, a ROS bag or rosbag2 folder; default: simulated drives on map2,
+    #: turtlebot3_world and aws_small_house with the Burger and the Limo, scored against the truth)
     log: str | None = None
     #: slam: the benchmark's relations file (t1 t2 x y z roll pitch yaw per line)
     relations: str | None = None
@@ -384,6 +385,11 @@ class SimFlags(Seeded, OneMap, RobotFlag, LiveView):
     cmd_timeout_s: Annotated[float, Range(0.0, 60.0, lo_open=True)] = 0.5
     #: exit when the episode ends
     exit_when_done: bool = False
+    #: /odom drifts: the velocity integrated with this fractional std on v and w per step (0: the exact pose);
+    #: map -> odom on /tf keeps the exact localization
+    odometry_slip: Annotated[float, Range(0.0, 1.0)] = 0.0
+    #: Gaussian noise on every LiDAR range (m)
+    lidar_noise: Annotated[float, Range(0.0, 1.0)] = 0.0
 
 
 @frozen

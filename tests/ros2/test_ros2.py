@@ -138,13 +138,15 @@ def _stop(*procs: subprocess.Popen[bytes]) -> None:
 
 
 def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, str], tmp_path: pathlib.Path) -> None:
-    """Two processes, nothing but DDS between them: the robot reaches map2's target (seed 0)."""
+    """Two processes, nothing but DDS between them: the robot reaches map2's target (seed 0) with drifting odometry
+    and noisy ranges; the recorded session maps map2 (`slam build --bag`) closer to the truth than the odometry."""
     from hybridnav.ros2.transport import LATCHED, Ros2Node
 
     bag = tmp_path / "session"
     rec = _spawn(domain, tmp_path / "rec.log", "ros2", "record", "--out", str(bag))
     time.sleep(2.0)  # the recorder is up before the latched goal and map go out
-    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2")
+    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2",
+                 "--odometry-slip", "0.05", "--lidar-noise", "0.01")  # fmt: skip
     nav = _spawn(
         domain,
         tmp_path / "nav.log",
@@ -194,6 +196,22 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     assert {c.topic for _, c, _, _ in decoded} == {"/scan", "/odom", "/cmd_vel"}
     scans = [d for _, c, _, d in decoded if c.topic == "/scan"]
     assert len(scans[0].ranges) == 360 and scans[0].header.frame_id == "base_scan"
+    # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages)
+    pytest.importorskip("gtsam")
+    from hybridnav.eval.mapping import truth_at, truth_from_bag
+    from hybridnav.slam.build import run_build
+    from hybridnav.slam.metrics import absolute_trajectory_error
+
+    r = run_build(bag, tmp_path / "map", kind="bag")
+    truth = truth_at(r.scan_times, *truth_from_bag(bag))
+    ok = np.isfinite(truth[:, 0])
+    assert ok.mean() > 0.9, ok.mean()
+    from hybridnav.slam.logs import read_bag
+
+    slam_err = absolute_trajectory_error(r.scan_poses[ok], truth[ok])
+    odom_err = absolute_trajectory_error(read_bag(bag).odom[ok], truth[ok])
+    assert slam_err < 0.05 and slam_err < odom_err, (slam_err, odom_err)
+    assert (tmp_path / "map" / "map.yaml").is_file()
     # converted to a ROS 1 bag, the same figures
     convert_bag(str(bag), str(tmp_path / "session.bag"))
     from hybridnav.ros import ros_available

@@ -17,7 +17,7 @@ pytest.importorskip("gtsam")
 
 from hybridnav.eval.mapping import score_sim, simulated_drive, truth_from_bag, write_drive_bag
 from hybridnav.slam.build import run_build
-from hybridnav.slam.logs import read_bag, read_carmen
+from hybridnav.slam.logs import SlamInputError, read_bag, read_carmen
 from hybridnav.slam.mapper import SlamConfig, build_map
 from hybridnav.slam.metrics import absolute_trajectory_error, read_relations, score_relations
 
@@ -120,8 +120,17 @@ def test_a_second_drive_continues_the_map(map2_drive: object, tmp_path: pathlib.
     assert len(mapper.keyframes) == len(first.keyframes)
     np.testing.assert_allclose(mapper.poses, first.poses, atol=1e-6)
     second_drive = d.slice(half, len(d))
-    start = place_drive(mapper, second_drive)
     truth = sd.truth  # type: ignore[attr-defined]
+    # without a hint: the right place, or an error saying another place fits as well (map2 is nearly symmetric)
+    try:
+        start = place_drive(mapper, second_drive)
+        assert np.hypot(*(start[:2] - truth[half, :2])) < 0.05
+    except SlamInputError as e:
+        assert "about as well" in str(e) and "--initial-pose" in str(e)
+    # a hint 0.3 m and 0.1 rad off: found to within centimetres
+    hint = truth[half] + np.array([0.3, -0.2, 0.1])
+    start = place_drive(mapper, second_drive, hint)
+    assert np.hypot(*(start[:2] - truth[half, :2])) < 0.03 and abs(start[2] - truth[half, 2]) < 0.02
     second = build_map(second_drive, mapper=mapper, start=start)
     assert {kf.drive for kf in second.keyframes} == {0, 1}
     both = np.concatenate((first.scan_poses, second.scan_poses))
@@ -130,7 +139,7 @@ def test_a_second_drive_continues_the_map(map2_drive: object, tmp_path: pathlib.
     half2 = copy.copy(sd)
     half2.drive, half2.truth = second_drive, truth[half:]  # type: ignore[attr-defined]
     bag = write_drive_bag(half2, tmp_path / "half2")  # type: ignore[arg-type]
-    r2 = run_build(bag, tmp_path / "m2", continue_from=tmp_path / "m1", kind="bag")
+    r2 = run_build(bag, tmp_path / "m2", continue_from=tmp_path / "m1", initial_pose=tuple(hint), kind="bag")
     assert absolute_trajectory_error(np.concatenate((first.scan_poses, r2.scan_poses)), truth) < 0.05
     g = json.loads((tmp_path / "m2" / "graph.json").read_text())
     assert len(g["keyframes"]) == len(second.keyframes) and {k["drive"] for k in g["keyframes"]} == {0, 1}

@@ -44,10 +44,12 @@ class SimulatedDrive:
     collided: bool
 
 
-def _costmap(world: Any, radius: float) -> Any:
+def _costmap(world: Any, inscribed: float, circumscribed: float) -> Any:
     from hybridnav.planning.costmap import Costmap, CostmapConfig
 
-    return Costmap.from_world(world, CostmapConfig(inscribed_radius_m=radius + 0.05, inflation_radius_m=radius + 0.35))
+    cfg = CostmapConfig(inscribed_radius_m=inscribed + 0.02, circumscribed_radius_m=circumscribed + 0.02,
+                        inflation_radius_m=circumscribed + 0.35)  # fmt: skip
+    return Costmap.from_world(world, cfg)
 
 
 def tour(
@@ -59,9 +61,9 @@ def tour(
 
     res = cm.resolution
     h, w = cm.shape
-    sj = int((start[0] - cm.origin[0]) / res)
-    si = int((start[1] - cm.origin[1]) / res)
-    reach = reachable_from(cm.cost, sj, si, False)
+    col = int((start[0] - cm.origin[0]) / res)
+    row = int((start[1] - cm.origin[1]) / res)
+    reach = reachable_from(cm.cost, row, col, False)
     step = max(1, int(round(spacing_m / res)))
     pts = []
     for i in range(step // 2, h, step):
@@ -112,8 +114,7 @@ def simulated_drive(
     sim = env.sim
     body = env.config.robot
     lidar = env.config.lidar
-    radius = float(getattr(body, "circumscribed_radius_m", body.radius_m) or body.radius_m)
-    cm = _costmap(sim.world, radius)
+    cm = _costmap(sim.world, float(body.inscribed_radius_m), float(body.circumscribed_radius_m))
     gx, gy = (float(v) for v in info["goal"][:2])
     start = (float(sim.poses[0, 0]), float(sim.poses[0, 1]), float(sim.poses[0, 2]))
     spacing = spacing_m or min(1.5, 0.5 * lidar.max_range_m)
@@ -176,7 +177,10 @@ def simulated_drive(
                 break
         if collided or steps >= max_steps:
             break
+    if len(b.times) < 2:
+        raise ValueError(f"the simulated drive on {map_name} could not move from its start {start}")
     drive = b.drive()
+    drive.mount = (float(lidar.mount_x_m), float(lidar.mount_y_m), 0.0)
     return SimulatedDrive(drive, np.asarray(truth), map_name, robot, travelled, collided)
 
 
@@ -202,8 +206,15 @@ def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Pat
         c_odom = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
         c_tf = w.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=ts)
         c_st = w.add_connection("/hybridnav_sim/status", "std_msgs/msg/String", typestore=ts)
+        c_static = w.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=ts)
         Time = M["builtin_interfaces/msg/Time"]
         Header = M["std_msgs/msg/Header"]
+        mount = M["tf2_msgs/msg/TFMessage"](transforms=[M["geometry_msgs/msg/TransformStamped"](
+            header=Header(stamp=Time(sec=1, nanosec=0), frame_id="base_footprint"), child_frame_id="base_scan",
+            transform=M["geometry_msgs/msg/Transform"](
+                translation=M["geometry_msgs/msg/Vector3"](x=float(d.mount[0]), y=float(d.mount[1]), z=0.0),
+                rotation=M["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))])  # fmt: skip
+        w.write(c_static, 10**9, ts.serialize_cdr(mount, "tf2_msgs/msg/TFMessage"))
         for i in range(len(d)):
             t = float(d.times[i]) + 1.0
             ns = int(round(t * 1e9))
@@ -261,7 +272,8 @@ def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Pat
 
 
 def truth_from_bag(path: str | pathlib.Path, topic: str = "/hybridnav_sim/status") -> tuple[np.ndarray, np.ndarray]:
-    """The simulator's true poses in a session bag: (stamps (n,) s, poses (n, 3)), from its status messages."""
+    """The simulator's true poses in a session bag: (simulation times (n,) s, the stamps of its scans; poses
+    (n, 3)), from its status messages."""
     from rosbags.highlevel import AnyReader
 
     ts, ps = [], []
@@ -270,9 +282,21 @@ def truth_from_bag(path: str | pathlib.Path, topic: str = "/hybridnav_sim/status
         for conn, t_ns, raw in reader.messages(connections=conns):
             msg: Any = reader.deserialize(raw, conn.msgtype)
             st = json.loads(msg.data)
-            ts.append(t_ns * 1e-9)
+            ts.append(float(st.get("t", t_ns * 1e-9)))
             ps.append(st["pose"])
     return np.asarray(ts), np.asarray(ps, float).reshape(-1, 3)
+
+
+def truth_at(times: np.ndarray, truth_t: np.ndarray, truth: np.ndarray, tolerance_s: float = 1e-3) -> np.ndarray:
+    """The true pose at each of ``times`` (the status with that simulation time); NaN where none is."""
+    order = np.argsort(truth_t)
+    tt, tp = truth_t[order], truth[order]
+    k = np.clip(np.searchsorted(tt, times), 1, max(len(tt) - 1, 1))
+    k = np.where(np.abs(tt[k - 1] - times) <= np.abs(tt[np.minimum(k, len(tt) - 1)] - times), k - 1, k)
+    k = np.minimum(k, len(tt) - 1)
+    out = tp[k].copy()
+    out[np.abs(tt[k] - times) > tolerance_s] = np.nan
+    return out
 
 
 def surface_cells(world: Any, res: float) -> tuple[np.ndarray, tuple[float, float]]:
@@ -358,3 +382,45 @@ def _world(name: str) -> Any:
     from hybridnav.world.registry import load_map
 
     return load_map(name)
+
+
+def bench_sim_slam(
+    cases: tuple[tuple[str, str | None], ...] = SIM_CASES, seed: int = 0, progress: Any = None
+) -> list[dict[str, Any]]:
+    """``hybridnav bench slam`` without a log: each case's drive through a rosbag2 file, mapped with the default
+    settings (the sensor's own range), scored against the truth."""
+    import tempfile
+    import time
+
+    from hybridnav.slam.logs import read_bag
+    from hybridnav.slam.mapper import SlamConfig, build_map
+    from hybridnav.slam.metrics import absolute_trajectory_error
+
+    recs = []
+    for map_name, robot in cases:
+        sd = simulated_drive(map_name, robot, seed=seed)
+        with tempfile.TemporaryDirectory() as tmp:
+            bag = write_drive_bag(sd, pathlib.Path(tmp) / "drive")
+            drive = read_bag(bag)
+            _, truth = truth_from_bag(bag)
+        t0 = time.perf_counter()
+        r = build_map(drive, SlamConfig(max_range_m=min(drive.range_max, SlamConfig().max_range_m)))
+        wall = time.perf_counter() - t0
+        score = score_sim(r, sd)
+        rec = {
+            "map": map_name,
+            "robot": robot or "turtlebot3_burger",
+            "scans": len(drive),
+            "path_m": sd.path_m,
+            "collided": sd.collided,
+            "keyframes": r.stats["keyframes"],
+            "loop_closures": r.stats["loop_closures"],
+            "ate_bag_truth_m": absolute_trajectory_error(r.scan_poses, truth),
+            **score,
+            "wall_s": wall,
+            "real_time_factor": r.stats["real_time_factor"],
+        }
+        recs.append(rec)
+        if progress is not None:
+            progress(rec)
+    return recs

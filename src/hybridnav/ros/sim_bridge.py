@@ -2,11 +2,12 @@
 
 Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``~cmd_timeout_s`` without one, as a base controller
 does). Publishes every step: ``/scan`` (sensor_msgs/LaserScan, frame ``base_scan``), ``/odom`` (nav_msgs/Odometry,
-``odom`` -> ``base_footprint``; the simulator's exact pose, ``odom`` = ``map``), ``/tf`` (``map`` -> ``odom``
-identity, ``odom`` -> ``base_footprint``, ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
-(sensor_msgs/Image rgb8) and ``~status`` (std_msgs/String, JSON: time, pose, goal, distance, success, collision,
-done); once, latched: ``/map`` (nav_msgs/OccupancyGrid of the static world) and, with ``~publish_goal``, the
-episode's target as ``/move_base_simple/goal``.
+``odom`` -> ``base_footprint``: the simulator's exact pose, or its drifting odometry with ``--odometry-slip``),
+``/tf`` (``map`` -> ``odom``, the exact localization: identity unless the odometry drifts; ``odom`` ->
+``base_footprint``; ``base_footprint`` -> ``base_scan``), ``/camera/image_raw`` (sensor_msgs/Image rgb8) and
+``~status`` (std_msgs/String, JSON: time, pose, goal, distance, success, collision, done); once, latched: ``/map``
+(nav_msgs/OccupancyGrid of the static world) and, with ``~publish_goal``, the episode's target as
+``/move_base_simple/goal``.
 
 Time: with ``~sim_clock`` (default) the bridge publishes ``/clock`` and sets ``/use_sim_time``, stepping
 ``~speed`` times faster than real time (1.0: real time); without it, it steps on the wall clock.
@@ -34,6 +35,8 @@ def run_sim(
     beams: int = 360,
     cmd_timeout_s: float = 0.5,
     exit_when_done: bool = False,
+    odometry_slip: float = 0.0,
+    lidar_noise_m: float = 0.0,
 ) -> int:
     """Run the bridge until ROS shuts down or, with ``exit_when_done``, the episode ends. ``beams``,
     ``cmd_timeout_s`` and ``exit_when_done`` (the command line's) are the defaults of the private parameters of the
@@ -67,7 +70,8 @@ def run_sim(
     cmd_timeout = float(rospy.get_param("~cmd_timeout_s", cmd_timeout_s))
     publish_goal = bool(rospy.get_param("~publish_goal", True))
     exit_when_done = bool(rospy.get_param("~exit_when_done", exit_when_done))
-    session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout, speed=speed, robot=robot)
+    session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout, speed=speed, robot=robot,
+                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m)  # fmt: skip
     lc = session.lidar
 
     clock_pub = rospy.Publisher("/clock", rgm.Clock, queue_size=1) if sim_clock else None
@@ -100,7 +104,7 @@ def run_sim(
     def publish_state(s: RobotState) -> None:
         publish_clock()
         st = stamp()
-        frames = (("map", "odom", 0.0, 0.0, 0.0), ("odom", "base_footprint", s.x, s.y, s.theta),
+        frames = (("map", "odom", *s.map_to_odom()), ("odom", "base_footprint", *s.odom),
                   ("base_footprint", "base_scan", lc.mount_x_m, lc.mount_y_m, 0.0))  # fmt: skip
         scan_pub.publish(_scan_msg(sm, session, s.ranges, st))
         odom_pub.publish(_odom_msg(nm, s, st))
@@ -166,12 +170,12 @@ def _scan_msg(sm: Any, session: Any, ranges: Any, stamp: Any) -> Any:
 
 
 def _odom_msg(nm: Any, s: Any, stamp: Any) -> Any:
-    """The robot's exact pose and velocity as nav_msgs/Odometry, ``odom`` -> ``base_footprint``."""
+    """The odometry pose and the velocity as nav_msgs/Odometry, ``odom`` -> ``base_footprint``."""
     odom = nm.Odometry()
     odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", stamp, "base_footprint"
-    odom.pose.pose.position.x, odom.pose.pose.position.y = s.x, s.y
+    odom.pose.pose.position.x, odom.pose.pose.position.y = s.odom[0], s.odom[1]
     o = odom.pose.pose.orientation
-    o.x, o.y, o.z, o.w = convert.quaternion_from_yaw(s.theta)
+    o.x, o.y, o.z, o.w = convert.quaternion_from_yaw(s.odom[2])
     odom.twist.twist.linear.x, odom.twist.twist.angular.z = s.v, s.w
     return odom
 

@@ -26,6 +26,16 @@ class RobotState:
     ranges: list[float]  # m, at ``SimSession.angles``
     frame: np.ndarray | None  # RGB camera frame (H, W, 3) uint8
     status: dict[str, Any]  # t, pose, goal, distance, success, collision, done
+    #: the wheel odometry's pose (odom frame; the exact pose unless the session has odometry slip)
+    odom: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def map_to_odom(self) -> tuple[float, float, float]:
+        """The ``map -> odom`` transform that puts the odometry pose on the exact one (the simulator's exact
+        localization): pose * inv(odom)."""
+        ox, oy, oth = self.odom
+        yaw = self.theta - oth
+        c, s = math.cos(yaw), math.sin(yaw)
+        return (self.x - (c * ox - s * oy), self.y - (s * ox + c * oy), math.atan2(math.sin(yaw), math.cos(yaw)))
 
 
 class SimSession:
@@ -41,17 +51,32 @@ class SimSession:
         cmd_timeout_s: float = 0.5,
         speed: float = 1.0,
         robot: str | None = None,
+        odometry_slip: float = 0.0,
+        lidar_noise_m: float = 0.0,
     ):
-        """``robot``: a robot profile name or file (None: the default TurtleBot3 Burger); ``beams`` its LiDAR's."""
+        """``robot``: a robot profile name or file (None: the default TurtleBot3 Burger); ``beams`` its LiDAR's;
+        ``odometry_slip``: the odometry integrates the measured velocity with this fractional std on v and w per
+        step (:class:`~hybridnav.planning.localization.OdometryPose`), so that it drifts from the exact pose;
+        ``lidar_noise_m``: Gaussian range noise (m)."""
         from hybridnav.envs.config import with_overrides
         from hybridnav.envs.nav import NavEnv
         from hybridnav.planning.costmap import Costmap, CostmapConfig
         from hybridnav.robot import profile_env_overrides
 
         self.env = NavEnv(
-            **with_overrides(profile_env_overrides(robot), {"map": map_name, "frames": True, "lidar": {"beams": beams}})
+            **with_overrides(
+                profile_env_overrides(robot),
+                {"map": map_name, "frames": True, "lidar": {"beams": beams, "noise_std_m": lidar_noise_m}},
+            )
         )
         _, self.info = self.env.reset(seed=seed)
+        from hybridnav.planning.localization import OdometryPose
+        from hybridnav.types import Pose2D
+
+        self.odometry = OdometryPose(slip_v=odometry_slip, slip_w=odometry_slip) if odometry_slip > 0 else None
+        if self.odometry is not None:
+            self.odometry.reset(Pose2D(*(float(v) for v in self.info["pose"])), np.random.default_rng(seed + 7919))
+        self._odom = tuple(float(v) for v in self.info["pose"])
         self.dt = self.env.config.dt_s
         self.robot = self.env.config.robot
         self.lidar = self.env.config.lidar
@@ -100,6 +125,16 @@ class SimSession:
             self.applied = (v, w)
             _, _, terminated, truncated, self.info = self.env.step(self.robot.to_action(Twist(v, w)))
             self.done = bool(terminated or truncated)
+            if self.odometry is not None:
+                from hybridnav.types import Pose2D
+
+                vel = self.info["velocity"]
+                est = self.odometry.estimate(
+                    Pose2D(*(float(q) for q in self.info["pose"])), Twist(float(vel[0]), float(vel[1])), self.dt
+                )
+                self._odom = (est.x, est.y, est.theta)
+            else:
+                self._odom = tuple(float(q) for q in self.info["pose"])
         self.t += self.dt
 
     def state(self) -> RobotState:
@@ -115,7 +150,8 @@ class SimSession:
             "done": self.done,
         }
         ranges = [float(r) for r in self.env.sim.scans[0]]
-        return RobotState(self.t, x, y, th, float(vel[0]), float(vel[1]), ranges, self.info.get("frame"), status)
+        odom = (float(self._odom[0]), float(self._odom[1]), float(self._odom[2]))
+        return RobotState(self.t, x, y, th, float(vel[0]), float(vel[1]), ranges, self.info.get("frame"), status, odom)
 
 
 def show(view: Any, session: SimSession, s: RobotState) -> None:

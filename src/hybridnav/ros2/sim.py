@@ -1,8 +1,9 @@
 """``hybridnav ros2 sim --map MAP``: the simulator as a ROS 2 robot over DDS (the ROS 1 bridge's topics and frames).
 
 Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``cmd_timeout_s`` without one). Publishes every step
-``/scan`` (sensor data QoS, frame ``base_scan``), ``/odom`` (``odom`` -> ``base_footprint``), ``/tf`` (``map`` ->
-``odom`` identity, ``odom`` -> ``base_footprint``, ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
+``/scan`` (sensor data QoS, frame ``base_scan``), ``/odom`` (``odom`` -> ``base_footprint``: the exact pose, or
+drifting odometry with ``odometry_slip``), ``/tf`` (``map`` -> ``odom``, the exact localization, ``odom`` ->
+``base_footprint``, ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
 (rgb8, sensor data QoS), ``/clock`` (unless ``wall_clock``) and ``/hybridnav_sim/status`` (std_msgs/String JSON);
 transient local: ``/map`` and the target as ``/goal_pose`` and ``/move_base_simple/goal``.
 """
@@ -35,11 +36,14 @@ def run_sim2(
     stop: threading.Event | None = None,
     view: Any = None,
     robot: str | None = None,
+    odometry_slip: float = 0.0,
+    lidar_noise_m: float = 0.0,
 ) -> int:
     from hybridnav.ros2 import msgs as M
     from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
 
-    session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed, robot=robot)
+    session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed, robot=robot,
+                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m)  # fmt: skip
     node = Ros2Node("hybridnav_sim")
     stop = stop or threading.Event()
     pubs = {
@@ -95,8 +99,9 @@ def run_sim2(
                 ranges=s.ranges,
             )
         )
-        qx, qy, qz, qw = convert.quaternion_from_yaw(s.theta)
-        pose = M.Pose(position=M.Point(x=s.x, y=s.y), orientation=M.Quaternion(x=qx, y=qy, z=qz, w=qw))
+        ox, oy, oth = s.odom
+        qx, qy, qz, qw = convert.quaternion_from_yaw(oth)
+        pose = M.Pose(position=M.Point(x=ox, y=oy), orientation=M.Quaternion(x=qx, y=qy, z=qz, w=qw))
         twist = M.Twist(linear=M.Vector3(x=s.v), angular=M.Vector3(z=s.w))
         pubs["odom"](
             M.Odometry(
@@ -109,8 +114,8 @@ def run_sim2(
         pubs["tf"](
             M.TFMessage(
                 transforms=[
-                    tf("map", "odom", 0.0, 0.0, 0.0, st),
-                    tf("odom", "base_footprint", s.x, s.y, s.theta, st),
+                    tf("map", "odom", *s.map_to_odom(), st),
+                    tf("odom", "base_footprint", ox, oy, oth, st),
                     tf("base_footprint", "base_scan", session.lidar.mount_x_m, session.lidar.mount_y_m, 0.0, st),
                 ]
             )

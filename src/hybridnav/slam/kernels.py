@@ -299,11 +299,15 @@ def branch_and_bound(
     half_angle: float,
     angle_step: float,
     min_score: float,
+    exclude: np.ndarray,
+    exclude_m: float,
+    exclude_rad: float,
 ) -> np.ndarray:
     """The exact best pose (mean level-0 value at the points' cells) over the grid of x, y in whole cells up to
     ``half_cells`` either way of (x0, y0) and yaw by ``angle_step`` up to ``half_angle`` either way of th0, by
     branch and bound on the max-pooled levels of :func:`max_pool_stack` (Cartographer's fast correlative
-    matcher). Returns (x, y, yaw, score); the score stays -1 when no pose reaches ``min_score``."""
+    matcher), leaving out the poses within ``exclude_m`` (x and y) and ``exclude_rad`` of a row of ``exclude``
+    (k, 3). Returns (x, y, yaw, score); the score stays -1 when no pose reaches ``min_score``."""
     n = points.shape[0]
     top = pool.shape[0] - 1
     best = np.array([x0, y0, th0, -1.0])
@@ -349,6 +353,21 @@ def branch_and_bound(
             if sc <= best_score:
                 continue
             if lev == 0:
+                cx = x0 + dj * res
+                cy = y0 + di * res
+                banned = False
+                for e in range(exclude.shape[0]):
+                    da = th - exclude[e, 2]
+                    da = math.atan2(math.sin(da), math.cos(da))
+                    if (
+                        abs(cx - exclude[e, 0]) <= exclude_m
+                        and abs(cy - exclude[e, 1]) <= exclude_m
+                        and abs(da) <= exclude_rad
+                    ):
+                        banned = True
+                        break
+                if banned:
+                    continue
                 best_score = sc
                 best[0] = x0 + dj * res
                 best[1] = y0 + di * res

@@ -156,6 +156,10 @@ class SlamResult:
         return [c for c in self.constraints if c.kind == "loop"]
 
 
+#: no pose left out of a branch-and-bound search
+NO_EXCLUSION = np.zeros((0, 3))
+
+
 # ---------------------------------------------------------------- pose algebra
 
 
@@ -555,6 +559,9 @@ class Mapper:
                 c.loop_half_angle_rad,
                 angle_step,
                 c.loop_min_response_coarse,
+                NO_EXCLUSION,
+                0.0,
+                0.0,
             )
             if best[3] < c.loop_min_response_coarse:
                 continue

@@ -82,11 +82,29 @@ def exhaustive_search_reference(
     half_cells: int,
     half_angle: float,
     angle_step: float,
+    exclude: tuple[tuple[float, float, float], ...] = (),
+    exclude_m: float = 0.0,
+    exclude_rad: float = 0.0,
 ) -> float:
-    """The best score over every whole-cell offset and angle of the window (what branch and bound must find)."""
-    return correlative_search_reference(
-        points, field, ox, oy, res, guess, half_cells, 1, half_angle, angle_step, (0.0, 0.0, 0.0, 0.0)
-    )[3]
+    """The best score over every whole-cell offset and angle of the window, bar the poses near ``exclude``'s (what
+    branch and bound must find)."""
+    x0, y0, th0 = guess
+    na = round(half_angle / angle_step) if angle_step > 0 else 0
+    best = -1.0
+    for ia in range(-na, na + 1):
+        th = th0 + ia * angle_step
+        for di in range(-half_cells, half_cells + 1):
+            for dj in range(-half_cells, half_cells + 1):
+                x, y = x0 + dj * res, y0 + di * res
+                near = [
+                    abs(x - ex) <= exclude_m
+                    and abs(y - ey) <= exclude_m
+                    and abs(math.atan2(math.sin(th - eth), math.cos(th - eth))) <= exclude_rad
+                    for ex, ey, eth in exclude
+                ]
+                if not any(near):
+                    best = max(best, cell_score_reference(points, field, ox, oy, res, (x, y, th)))
+    return best
 
 
 def interpolate_reference(field: np.ndarray, ox: float, oy: float, res: float, x: float, y: float) -> float:
