@@ -13,14 +13,23 @@ from hybridnav.slam import reference as R
 from hybridnav.slam.mapper import Field, scan_normals, transform
 
 
-def test_splat_field_equals_its_reference() -> None:
+def test_distance_field_equals_its_reference() -> None:
     rng = np.random.default_rng(0)
     for sigma in (0.02, 0.05, 0.12):
         pts = rng.uniform(-0.3, 0.6, (7, 2))
-        got = K.splat_field(pts, -0.5, -0.4, 0.05, 18, 22, sigma)
+        got, nearest = K.distance_field(pts, -0.5, -0.4, 0.05, 18, 22, sigma)
         want = R.splat_field_reference(pts, -0.5, -0.4, 0.05, 18, 22, sigma)
         np.testing.assert_allclose(got, want, atol=1e-6)
         assert got.max() > 0.5
+        # each cell's nearest point, by brute force (within 3 sigma; -1 beyond)
+        for i in range(18):
+            for j in range(22):
+                c = np.array([-0.5 + (j + 0.5) * 0.05, -0.4 + (i + 0.5) * 0.05])
+                d = np.hypot(*(pts - c).T)
+                if d.min() > 3 * sigma + 1e-6:
+                    assert nearest[i, j] == -1
+                elif d.min() < 3 * sigma - 1e-6:
+                    assert d[nearest[i, j]] == pytest.approx(d.min(), abs=1e-6)
 
 
 def test_correlative_search_equals_its_reference() -> None:

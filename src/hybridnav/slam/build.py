@@ -63,7 +63,7 @@ def place_drive(mapper: Mapper, drive: Drive, hint: np.ndarray | None = None) ->
     c = mapper.cfg
     q, i = _placement_query(mapper, drive)
     kfs, poses = mapper.keyframes, list(mapper.poses)
-    world = np.concatenate([transform(kf.surface(c), p) for kf, p in zip(kfs, poses, strict=True)])
+    world = np.concatenate([transform(kf.surface(c)[0], p) for kf, p in zip(kfs, poses, strict=True)])
     coarse = Field.of(world, c.loop_resolution_m, c.loop_resolution_m)
     h, w = coarse.values.shape
     reach = float(np.hypot(q[:, 0], q[:, 1]).max())

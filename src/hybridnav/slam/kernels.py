@@ -1,4 +1,5 @@
-"""The scan matcher's compiled kernels: the smeared likelihood field of a set of points, the correlative search over
+"""The scan matcher's compiled kernels: the smeared likelihood field of a set of points (with each cell's nearest
+point), the correlative search over
 (x, y, yaw) with slam_toolbox's penalty for straying from the guess, the Gauss-Newton refinement on the bilinearly
 interpolated field, branch-and-bound for the wide loop-closure search, and log-odds ray casting of the map.
 
@@ -16,13 +17,17 @@ from numba import njit
 
 
 @njit(cache=True)
-def splat_field(points: np.ndarray, ox: float, oy: float, res: float, h: int, w: int, sigma: float) -> np.ndarray:
-    """The likelihood field of ``points`` (N, 2) (map frame, m): each cell holds max over the points of
-    exp(-d^2 / (2 sigma^2)), d the distance from the cell's centre to the point, cut to 0 beyond 3 sigma."""
-    out = np.zeros((h, w), np.float32)
+def distance_field(
+    points: np.ndarray, ox: float, oy: float, res: float, h: int, w: int, sigma: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The likelihood field of ``points`` (N, 2) (map frame, m) and each cell's nearest point: a cell holds
+    exp(-d^2 / (2 sigma^2)) for d the distance from its centre to the nearest point (the max of the points'
+    Gaussians), cut to 0 beyond 3 sigma; and that point's index, -1 beyond 3 sigma (ties: the lower index)."""
+    values = np.zeros((h, w), np.float32)
+    nearest = np.full((h, w), -1, np.int32)
+    best = np.full((h, w), np.inf, np.float32)
     rad = max(1, int(math.ceil(3.0 * sigma / res)))
     cut2 = 9.0 * sigma * sigma
-    inv2s2 = 1.0 / (2.0 * sigma * sigma)
     for k in range(points.shape[0]):
         px, py = points[k, 0], points[k, 1]
         cj = int(math.floor((px - ox) / res))
@@ -32,11 +37,15 @@ def splat_field(points: np.ndarray, ox: float, oy: float, res: float, h: int, w:
             for j in range(max(0, cj - rad), min(w, cj + rad + 1)):
                 dx = ox + (j + 0.5) * res - px
                 d2 = dx * dx + dy * dy
-                if d2 <= cut2:
-                    v = np.float32(math.exp(-d2 * inv2s2))
-                    if v > out[i, j]:
-                        out[i, j] = v
-    return out
+                if d2 <= cut2 and d2 < best[i, j]:
+                    best[i, j] = d2
+                    nearest[i, j] = k
+    inv2s2 = 1.0 / (2.0 * sigma * sigma)
+    for i in range(h):
+        for j in range(w):
+            if nearest[i, j] >= 0:
+                values[i, j] = math.exp(-best[i, j] * inv2s2)
+    return values, nearest
 
 
 @njit(cache=True)
@@ -445,29 +454,6 @@ def cast_log_odds(
 
 
 @njit(cache=True)
-def nearest_grid(points: np.ndarray, ox: float, oy: float, res: float, h: int, w: int, radius: float) -> np.ndarray:
-    """(H, W) int64: the index of the point (N, 2, map frame) nearest each cell's centre within ``radius`` (m), -1
-    where none is; ties go to the lower index."""
-    out = np.full((h, w), -1, np.int64)
-    best = np.full((h, w), np.inf)
-    rad = max(1, int(math.ceil(radius / res)))
-    r2 = radius * radius
-    for k in range(points.shape[0]):
-        px, py = points[k, 0], points[k, 1]
-        cj = int(math.floor((px - ox) / res))
-        ci = int(math.floor((py - oy) / res))
-        for i in range(max(0, ci - rad), min(h, ci + rad + 1)):
-            dy = oy + (i + 0.5) * res - py
-            for j in range(max(0, cj - rad), min(w, cj + rad + 1)):
-                dx = ox + (j + 0.5) * res - px
-                d2 = dx * dx + dy * dy
-                if d2 <= r2 and d2 < best[i, j]:
-                    best[i, j] = d2
-                    out[i, j] = k
-    return out
-
-
-@njit(cache=True)
 def icp_refine(
     points: np.ndarray,
     ref: np.ndarray,
@@ -482,7 +468,7 @@ def icp_refine(
     huber: float,
 ) -> np.ndarray:
     """Point-to-line ICP of ``points`` (sensor frame) against ``ref`` (map frame) with unit ``normals`` (a zero
-    normal: no line there), nearest neighbours looked up in ``nearest`` (:func:`nearest_grid`): Gauss-Newton on
+    normal: no line there), nearest neighbours looked up in ``nearest`` (:func:`distance_field`): Gauss-Newton on
     the Huber-weighted distances n . (T p - q) of the pairs closer than ``max_dist`` (m), from ``pose0``. Returns
     (x, y, yaw, pairs used, RMS distance of the pairs in m); the pose stays ``pose0`` without 3 pairs."""
     h, w = nearest.shape

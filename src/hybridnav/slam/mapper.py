@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Annotated, Any
 
 import numpy as np
@@ -122,19 +122,14 @@ class Keyframe:
     points: np.ndarray
     #: which drive it came from (0: the first; a continued map adds 1 per drive)
     drive: int = 0
-    _surface: np.ndarray | None = field(default=None, repr=False)
-    _normals: np.ndarray | None = field(default=None, repr=False)
+    _surface: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
-    def normals(self, config: SlamConfig) -> np.ndarray:
-        """Each return's surface normal (base frame; zero where it has no close neighbour)."""
-        if self._normals is None:
-            self._normals = scan_normals(self.points, config.surface_gap_m)
-        return self._normals
-
-    def surface(self, config: SlamConfig) -> np.ndarray:
-        """The returns with the wall between neighbouring returns filled in (base frame), for the fields."""
+    def surface(self, config: SlamConfig) -> tuple[np.ndarray, np.ndarray]:
+        """The returns with the wall between neighbouring returns filled in, and their unit normals (zero where
+        a return has no close neighbour), base frame: what the fields are made of."""
         if self._surface is None:
-            self._surface = densify_scan(self.points, config.surface_gap_m, config.match_smear_m / 2)
+            normals = scan_normals(self.points, config.surface_gap_m)
+            self._surface = densify_scan(self.points, normals, config.surface_gap_m, config.match_smear_m / 2)
         return self._surface
 
 
@@ -154,6 +149,11 @@ class SlamResult:
     @property
     def loops(self) -> list[Constraint]:
         return [c for c in self.constraints if c.kind == "loop"]
+
+
+def _reach(points: np.ndarray) -> float:
+    """How far the farthest of ``points`` (sensor frame) is (m; 1 for none)."""
+    return float(np.hypot(points[:, 0], points[:, 1]).max()) if points.shape[0] else 1.0
 
 
 #: no pose left out of a branch-and-bound search
@@ -222,22 +222,27 @@ def scan_normals(points: np.ndarray, max_gap_m: float) -> np.ndarray:
     return out
 
 
-def densify_scan(points: np.ndarray, max_gap_m: float, step_m: float) -> np.ndarray:
+def densify_scan(
+    points: np.ndarray, normals: np.ndarray, max_gap_m: float, step_m: float
+) -> tuple[np.ndarray, np.ndarray]:
     """``points`` (in scan order) with points added every ``step_m`` between neighbours closer than
-    ``max_gap_m``: the surface between two returns of one wall, so that a field smeared around them has no ripples
-    between beams."""
+    ``max_gap_m`` (the surface between two returns of one wall, so that a field smeared around them has no
+    ripples between beams), and the normals: the given ones, and each added point's segment's."""
     if points.shape[0] < 2:
-        return points
+        return points, normals
     a, b = points[:-1], points[1:]
     gap = np.hypot(*(b - a).T)
     n = np.where(gap < max_gap_m, np.floor(gap / step_m).astype(np.int64), 0)
     if not n.any():
-        return points
+        return points, normals
     seg = np.repeat(np.arange(a.shape[0]), n)
     k = np.arange(seg.shape[0]) - np.repeat(np.cumsum(n) - n, n)
     t = (k + 1) / (n[seg] + 1)
-    extra = a[seg] + (b[seg] - a[seg]) * t[:, None]
-    return np.concatenate((points, extra))
+    d = b[seg] - a[seg]
+    extra = a[seg] + d * t[:, None]
+    length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
+    extra_n = np.column_stack((-d[:, 1] / length, d[:, 0] / length))
+    return np.concatenate((points, extra)), np.concatenate((normals, extra_n))
 
 
 # ---------------------------------------------------------------- fields
@@ -277,10 +282,10 @@ class Field:
         ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
         w = int(math.ceil((hi[0] - ox) / res)) + 1
         h = int(math.ceil((hi[1] - oy) / res)) + 1
-        values = K.splat_field(points, ox, oy, res, h, w, sigma)
+        values, nearest = K.distance_field(points, ox, oy, res, h, w, sigma)
         if normals is None:
             return Field(values, ox, oy, res)
-        return Field(values, ox, oy, res, points, normals, K.nearest_grid(points, ox, oy, res, h, w, 3.0 * sigma))
+        return Field(values, ox, oy, res, points, normals, nearest)
 
     @staticmethod
     def of_keyframes(
@@ -292,14 +297,12 @@ class Field:
         around: np.ndarray | None = None,
         reach: float = 0.0,
     ) -> Field:
-        """The field of keyframes at ``poses``: smeared around their surfaces, with their returns and normals
-        for ICP."""
-        surf = np.concatenate([transform(kf.surface(config), p) for kf, p in zip(kfs, poses, strict=True)])
-        pts = np.concatenate([transform(kf.points, p) for kf, p in zip(kfs, poses, strict=True)])
-        nrm = np.concatenate([rotate(kf.normals(config), p[2]) for kf, p in zip(kfs, poses, strict=True)])
-        f = Field.of(surf, res, sigma, around, reach)
-        h, w = f.values.shape
-        return replace(f, ref=pts, normals=nrm, nearest=K.nearest_grid(pts, f.ox, f.oy, res, h, w, 3.0 * sigma))
+        """The field of keyframes at ``poses``: smeared around their surfaces, with the surfaces' points and
+        normals for ICP."""
+        surfaces = [kf.surface(config) for kf in kfs]
+        pts = np.concatenate([transform(sf[0], p) for sf, p in zip(surfaces, poses, strict=True)])
+        nrm = np.concatenate([rotate(sf[1], p[2]) for sf, p in zip(surfaces, poses, strict=True)])
+        return Field.of(pts, res, sigma, around, reach, nrm)
 
 
 # ---------------------------------------------------------------- the mapper
@@ -404,7 +407,9 @@ class Mapper:
             return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
         return pose, float(out[3])
 
-    def _local_field(self, guess: np.ndarray) -> Field | None:
+    def _local_field(self, guess: np.ndarray, reach: float) -> Field | None:
+        """The field of the recent keyframes near ``guess``, over the square a scan reaching ``reach`` (m) from
+        anywhere in the search window can touch."""
         c = self.cfg
         near: list[int] = []
         for k in range(len(self.keyframes) - 1, -1, -1):
@@ -421,7 +426,7 @@ class Mapper:
             c.match_resolution_m,
             c.match_smear_m,
             guess,
-            c.max_range_m + c.search_half_m + 1.0,
+            reach + c.search_half_m + 3 * c.match_smear_m + 2 * c.match_resolution_m,
         )
 
     def add_scan(
@@ -457,7 +462,7 @@ class Mapper:
         prev = self._last_kf
         guess = compose(self.poses[prev], between(self.keyframes[prev].odom, odom))
         t0 = time.perf_counter()
-        fld = self._local_field(guess)
+        fld = self._local_field(guess, _reach(kf.points))
         kind = "odometry"
         pose = guess
         if fld is not None:
@@ -535,15 +540,15 @@ class Mapper:
             if self.keyframes[q].drive == drive
         ]
         pts = voxel_filter(np.concatenate(query), c.match_resolution_m)
-        reach = float(np.hypot(pts[:, 0], pts[:, 1]).max()) if pts.size else c.max_range_m
+        reach = _reach(pts)
         angle_step = max(math.acos(max(-1.0, 1.0 - c.loop_resolution_m**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
         half_cells = int(round(c.loop_window_m / 2 / c.loop_resolution_m))
         levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
         for chain in chains[:3]:
             self.counts["loop_attempts"] += 1
-            chain_pts = np.concatenate([transform(self.keyframes[j].surface(c), self.poses[j]) for j in chain])
+            chain_pts = np.concatenate([transform(self.keyframes[j].surface(c)[0], self.poses[j]) for j in chain])
             coarse = Field.of(
-                chain_pts, c.loop_resolution_m, c.loop_resolution_m, pose, c.max_range_m + c.loop_window_m
+                chain_pts, c.loop_resolution_m, c.loop_resolution_m, pose, reach + c.loop_window_m / 2 + 0.5
             )
             pool = K.max_pool_stack(coarse.values, levels)
             best = K.branch_and_bound(
@@ -572,7 +577,7 @@ class Mapper:
                 c.match_resolution_m,
                 c.match_smear_m,
                 best,
-                c.max_range_m + 1.0,
+                reach + 0.5,
             )
             found, resp = self.match(
                 pts,
