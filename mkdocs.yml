@@ -37,6 +37,7 @@ nav:
   - Classical navigation: classical.md
   - Learning: learning.md
   - Perception: perception.md
+  - Mapping (SLAM): mapping.md
   - Robots: robots.md
   - ROS: ros.md
   - Ray: cluster.md
@@ -47,6 +48,7 @@ nav:
       - Training: api/learning.md
       - Navigators: api/navigation.md
       - Planning: api/planning.md
+      - Mapping (SLAM): api/slam.md
       - Simulator and envs: api/sim.md
       - Robots, maps, conditions: api/world.md
       - ROS: api/ros.md

@@ -1,7 +1,7 @@
 image: map.pgm
 mode: trinary
 resolution: 0.05
-origin: [-21.100000, -24.000000, 0.0]
+origin: [-21.050000, -24.150000, 0.0]
 negate: 0
 occupied_thresh: 0.65
 free_thresh: 0.196

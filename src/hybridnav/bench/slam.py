@@ -19,8 +19,9 @@ PUBLISHED_INTEL = {
 }
 
 
-def bench_slam(log: str, relations: str, out: str | None = None) -> dict[str, Any]:
-    """Build (``hybridnav slam build``'s defaults), score, time; the record for ``results/``."""
+def bench_slam(log: str, relations: str, out: str | None = None, baselines: bool = True) -> dict[str, Any]:
+    """Build (``hybridnav slam build``'s defaults), score, time; the record for ``results/``. ``baselines``: also
+    score the raw odometry and the same mapper without loop closure."""
     from hybridnav.slam.build import print_progress, run_build
     from hybridnav.slam.metrics import read_relations, score_relations
 
@@ -53,6 +54,16 @@ def bench_slam(log: str, relations: str, out: str | None = None) -> dict[str, An
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
         "published_intel": PUBLISHED_INTEL,
     }
+    if baselines:
+        from hybridnav.slam.logs import read_drive
+        from hybridnav.slam.mapper import SlamConfig, build_map
+
+        drive = read_drive(log)
+        no_loops = build_map(drive, SlamConfig(loop_search_distance_m=0.0))
+        rec["baselines"] = {
+            "odometry": score_relations(drive.times, drive.odom, rel).as_dict(),
+            "without_loop_closure": score_relations(no_loops.scan_times, no_loops.scan_poses, rel).as_dict(),
+        }
     print(
         f"  {s.relations} relations: translation {s.trans_mean_m:.4f} +/- {s.trans_std_m:.4f} m, rotation "
         f"{s.rot_mean_deg:.3f} +/- {s.rot_std_deg:.3f} deg; {st['wall_s']:.1f} s for {st['drive_s']:.0f} s of drive "

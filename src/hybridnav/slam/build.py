@@ -110,7 +110,11 @@ def place_drive(mapper: Mapper, drive: Drive, hint: np.ndarray | None = None) ->
 
 
 def print_progress(p: dict[str, Any]) -> None:
-    """The progress line on stderr: scans done, keyframes, loop closures, rate and ETA."""
+    """The progress line on stderr: scans done, keyframes, loop closures, rate and ETA (or the final stage)."""
+    if "stage" in p:
+        print(f"\r  slam: {p['keyframes']} keyframes, {p['loops']} loop closures; {p['stage']}   ", end="",
+              file=sys.stderr, flush=True)  # fmt: skip
+        return
     text = (
         f"\r  slam: {p['scans']}/{p['total']} scans, {p['keyframes']} keyframes, {p['loops']} loop closures, "
         f"{p['scans_per_s']:.0f} scans/s, ETA {p['eta_s']:.0f} s   "

@@ -699,6 +699,9 @@ def build_map(
             f"{drive.source}: no scan had {cfg.min_points} returns within {cfg.max_range_m} m; nothing to map"
         )
     sub = drive.slice(0, len(scan_points))
+    if progress is not None:
+        progress({"scans": len(scan_points), "total": n, "keyframes": len(m.keyframes), "loops": m.counts["loops"],
+                  "stage": "optimizing the graph and matching every scan to the final map"})  # fmt: skip
     m.optimize()
     fld = m.final_field()
     scan_poses = m.rematch(sub, fld, scan_points)
