@@ -306,18 +306,16 @@ def surface_cells(world: Any, res: float) -> tuple[np.ndarray, tuple[float, floa
     cm = Costmap.from_world(world, CostmapConfig(resolution_m=res, inflation_radius_m=0.0, inscribed_radius_m=0.0))
     occ = cm.static_lethal
     free = ~occ & ~cm.unknown
-    near_free = np.zeros_like(occ)
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            near_free |= np.roll(np.roll(free, di, axis=0), dj, axis=1)
-    return occ & near_free, cm.origin
+    from hybridnav.slam.metrics import dilate8
+
+    return occ & dilate8(free), cm.origin
 
 
 def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
     """ATE (m) of every scan's pose against the truth, and the built map against the world's surfaces (completeness:
     the share of surface cells within one cell of a built occupied cell; precision: the reverse), after aligning
     the built map with the transform that best fits the trajectory to the truth."""
-    from hybridnav.slam.metrics import align_2d, map_agreement
+    from hybridnav.slam.metrics import align_2d, dilate8, map_agreement
     from hybridnav.slam.output import render_result
 
     est = result.scan_poses[:, :2]
@@ -336,8 +334,8 @@ def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
     bi = np.floor((wy - origin[1]) / grid.resolution).astype(int)
     ok = (bi >= 0) & (bi < surf.shape[0]) & (bj >= 0) & (bj < surf.shape[1])
     built[bi[ok], bj[ok]] = True
-    seen = seen_cells(sd, surf.shape, origin, grid.resolution) & _dilate(surf)
-    seen_surf = surf & _dilate(seen)
+    seen = seen_cells(sd, surf.shape, origin, grid.resolution) & dilate8(surf)
+    seen_surf = surf & dilate8(seen)
     complete, _ = map_agreement(built, seen_surf)
     complete_all, precise_all = map_agreement(built, surf)
     return {
@@ -349,14 +347,6 @@ def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
         "all_surfaces_matched": complete_all,
         "built_outside_world": int((~ok).sum()),
     }
-
-
-def _dilate(g: np.ndarray) -> np.ndarray:
-    out = g.copy()
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            out |= np.roll(np.roll(g, di, axis=0), dj, axis=1)
-    return out
 
 
 def seen_cells(sd: SimulatedDrive, shape: tuple[int, int], origin: tuple[float, float], res: float) -> np.ndarray:

@@ -140,6 +140,18 @@ def bilinear(field: np.ndarray, ox: float, oy: float, res: float, x: float, y: f
 
 
 @njit(cache=True)
+def _field_cost(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose: np.ndarray) -> float:
+    """sum (1 - field(T p))^2 over ``points`` (sensor frame) placed at ``pose``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    cost = 0.0
+    for k in range(points.shape[0]):
+        px = pose[0] + c * points[k, 0] - s * points[k, 1]
+        py = pose[1] + s * points[k, 0] + c * points[k, 1]
+        cost += (1.0 - bilinear(field, ox, oy, res, px, py)[0]) ** 2
+    return cost
+
+
+@njit(cache=True)
 def mean_value(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose: np.ndarray) -> float:
     """The mean interpolated field value at ``points`` (sensor frame) placed at ``pose``."""
     n = points.shape[0]
@@ -185,18 +197,7 @@ def refine(
     Returns (x, y, yaw, mean interpolated field value)."""
     n = points.shape[0]
     pose = pose0.copy()
-    cost = 0.0
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    for k in range(n):
-        v = bilinear(
-            field,
-            ox,
-            oy,
-            res,
-            pose[0] + c * points[k, 0] - s * points[k, 1],
-            pose[1] + s * points[k, 0] + c * points[k, 1],
-        )[0]
-        cost += (1.0 - v) ** 2
+    cost = _field_cost(points, field, ox, oy, res, pose)
     lam = 1e-3
     hm = np.zeros((3, 3))
     g = np.zeros(3)
@@ -228,18 +229,7 @@ def refine(
             if not np.isfinite(step).all():
                 break
             cand = pose + step
-            cc, ss = math.cos(cand[2]), math.sin(cand[2])
-            new_cost = 0.0
-            for k in range(n):
-                v = bilinear(
-                    field,
-                    ox,
-                    oy,
-                    res,
-                    cand[0] + cc * points[k, 0] - ss * points[k, 1],
-                    cand[1] + ss * points[k, 0] + cc * points[k, 1],
-                )[0]
-                new_cost += (1.0 - v) ** 2
+            new_cost = _field_cost(points, field, ox, oy, res, cand)
             if new_cost < cost:
                 pose = cand
                 done = cost - new_cost < 1e-9 * max(cost, 1e-12)

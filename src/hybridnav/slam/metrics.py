@@ -119,18 +119,22 @@ def absolute_trajectory_error(est: np.ndarray, truth: np.ndarray) -> float:
     return align_2d(np.asarray(est)[:, :2], np.asarray(truth)[:, :2])[1]
 
 
+def dilate8(grid: np.ndarray) -> np.ndarray:
+    """A boolean grid with every cell's 8 neighbours set too (nothing wraps around the edges)."""
+    pad = np.pad(grid, 1)
+    out = np.zeros_like(grid)
+    h, w = grid.shape
+    for di in range(3):
+        for dj in range(3):
+            out |= pad[di : di + h, dj : dj + w]
+    return out
+
+
 def map_agreement(built: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
     """Two boolean occupancy grids on the same cells: the share of ``truth``'s occupied cells within one cell
     (8-neighbourhood) of an occupied cell of ``built`` (completeness), and the reverse (precision)."""
 
-    def dilate(g: np.ndarray) -> np.ndarray:
-        out = g.copy()
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                out |= np.roll(np.roll(g, di, axis=0), dj, axis=1)
-        return out
-
     nt, nb = int(truth.sum()), int(built.sum())
-    complete = float((truth & dilate(built)).sum() / nt) if nt else 1.0
-    precise = float((built & dilate(truth)).sum() / nb) if nb else 1.0
+    complete = float((truth & dilate8(built)).sum() / nt) if nt else 1.0
+    precise = float((built & dilate8(truth)).sum() / nb) if nb else 1.0
     return complete, precise

@@ -170,3 +170,19 @@ def test_alignment_recovers_a_rigid_motion() -> None:
     tr, rms = align_2d(a, b)
     np.testing.assert_allclose(tr, [0.4, 2.0, -1.1], atol=1e-9)
     assert rms < 1e-9
+
+
+def test_map_agreement_counts_cells_within_one_cell() -> None:
+    from hybridnav.slam.metrics import dilate8, map_agreement
+
+    g = np.zeros((5, 6), bool)
+    g[0, 0] = True
+    d = dilate8(g)
+    assert d.sum() == 4 and d[1, 1] and not d[4, 5]  # the corner's three neighbours; nothing wraps around
+    truth = np.zeros((6, 6), bool)
+    truth[2, 1:5] = True  # a wall of 4 cells
+    built = np.zeros((6, 6), bool)
+    built[3, 1:3] = True  # half of it, one cell off, and one stray cell
+    built[5, 5] = True
+    complete, precise = map_agreement(built, truth)
+    assert complete == pytest.approx(3 / 4) and precise == pytest.approx(2 / 3)
