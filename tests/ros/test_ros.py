@@ -288,7 +288,10 @@ def _probe() -> Any:
 def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
     roscore: dict[str, str], tmp_path: pathlib.Path
 ) -> None:
-    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", log=tmp_path / "sim.log")
+    """The node drives the simulator (drifting odometry, noisy ranges) to the target; `ros record`'s bag of the
+    session maps map2 (`slam build --bag`) closer to the truth than the odometry."""
+    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", "--odometry-slip", "0.05",
+                 "--lidar-noise", "0.01", log=tmp_path / "sim.log")  # fmt: skip
     nav = _spawn(
         roscore,
         "ros",
@@ -325,6 +328,20 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
 
     m = metrics(str(bag))
     assert m["success"] and m["sim"]["success"] and m["path_length_m"] > 0.5 and m["cmd_vel_messages"] > 20
+    # SLAM from the ROS 1 bag: every scan's pose against the simulator's truth (its status messages)
+    pytest.importorskip("gtsam")
+    from hybridnav.eval.mapping import truth_at, truth_from_bag
+    from hybridnav.slam.build import run_build
+    from hybridnav.slam.logs import read_bag
+    from hybridnav.slam.metrics import absolute_trajectory_error
+
+    r = run_build(bag, tmp_path / "map", kind="bag")
+    truth = truth_at(r.scan_times, *truth_from_bag(bag))
+    ok = np.isfinite(truth[:, 0])
+    assert ok.mean() > 0.9, ok.mean()
+    slam_err = absolute_trajectory_error(r.scan_poses[ok], truth[ok])
+    odom_err = absolute_trajectory_error(read_bag(bag).odom[ok], truth[ok])
+    assert slam_err < 0.05 and slam_err < odom_err, (slam_err, odom_err)
 
 
 @needs_ros
