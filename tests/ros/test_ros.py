@@ -328,20 +328,15 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
 
     m = metrics(str(bag))
     assert m["success"] and m["sim"]["success"] and m["path_length_m"] > 0.5 and m["cmd_vel_messages"] > 20
-    # SLAM from the ROS 1 bag: every scan's pose against the simulator's truth (its status messages)
+    # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages, of
+    # which some may be dropped under load)
     pytest.importorskip("gtsam")
-    from hybridnav.eval.mapping import truth_at, truth_from_bag
-    from hybridnav.slam.build import run_build
-    from hybridnav.slam.logs import read_bag
-    from hybridnav.slam.metrics import absolute_trajectory_error
+    from hybridnav.eval.mapping import score_session
 
-    r = run_build(bag, tmp_path / "map", kind="bag")
-    truth = truth_at(r.scan_times, *truth_from_bag(bag))
-    ok = np.isfinite(truth[:, 0])
-    assert ok.sum() >= max(50, 0.5 * ok.size), (ok.sum(), ok.size)  # status messages may be dropped under load
-    slam_err = absolute_trajectory_error(r.scan_poses[ok], truth[ok])
-    odom_err = absolute_trajectory_error(read_bag(bag).odom[ok], truth[ok])
-    assert slam_err < 0.05 and slam_err < odom_err, (slam_err, odom_err)
+    s = score_session(bag, tmp_path / "map")
+    assert s["with_truth"] >= max(50, s["scans"] // 2), s
+    assert s["ate_m"] < 0.05 and s["ate_m"] < s["ate_odometry_m"], s
+    assert (tmp_path / "map" / "map.yaml").is_file()
 
 
 @needs_ros

@@ -196,21 +196,14 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     assert {c.topic for _, c, _, _ in decoded} == {"/scan", "/odom", "/cmd_vel"}
     scans = [d for _, c, _, d in decoded if c.topic == "/scan"]
     assert len(scans[0].ranges) == 360 and scans[0].header.frame_id == "base_scan"
-    # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages)
+    # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages, of
+    # which some may be dropped under load)
     pytest.importorskip("gtsam")
-    from hybridnav.eval.mapping import truth_at, truth_from_bag
-    from hybridnav.slam.build import run_build
-    from hybridnav.slam.metrics import absolute_trajectory_error
+    from hybridnav.eval.mapping import score_session
 
-    r = run_build(bag, tmp_path / "map", kind="bag")
-    truth = truth_at(r.scan_times, *truth_from_bag(bag))
-    ok = np.isfinite(truth[:, 0])
-    assert ok.sum() >= max(50, 0.5 * ok.size), (ok.sum(), ok.size)  # status messages may be dropped under load
-    from hybridnav.slam.logs import read_bag
-
-    slam_err = absolute_trajectory_error(r.scan_poses[ok], truth[ok])
-    odom_err = absolute_trajectory_error(read_bag(bag).odom[ok], truth[ok])
-    assert slam_err < 0.05 and slam_err < odom_err, (slam_err, odom_err)
+    s = score_session(bag, tmp_path / "map")
+    assert s["with_truth"] >= max(50, s["scans"] // 2), s
+    assert s["ate_m"] < 0.05 and s["ate_m"] < s["ate_odometry_m"], s
     assert (tmp_path / "map" / "map.yaml").is_file()
     # converted to a ROS 1 bag, the same figures
     convert_bag(str(bag), str(tmp_path / "session.bag"))

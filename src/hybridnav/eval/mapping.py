@@ -299,6 +299,25 @@ def truth_at(times: np.ndarray, truth_t: np.ndarray, truth: np.ndarray, toleranc
     return out
 
 
+def score_session(bag: str | pathlib.Path, out: str | pathlib.Path) -> dict[str, Any]:
+    """``slam build`` on a recorded simulator session (``ros record`` / ``ros2 record`` of ``ros sim`` /
+    ``ros2 sim``) into ``out``, scored against the simulator's status messages: how many scans have a true pose
+    (status messages can be dropped), and the ATE (m) of the SLAM poses and of the odometry on those scans."""
+    from hybridnav.slam.build import run_build
+    from hybridnav.slam.logs import read_bag
+    from hybridnav.slam.metrics import absolute_trajectory_error
+
+    r = run_build(bag, out, kind="bag")
+    truth = truth_at(r.scan_times, *truth_from_bag(bag))
+    ok = np.isfinite(truth[:, 0])
+    return {
+        "scans": int(ok.size),
+        "with_truth": int(ok.sum()),
+        "ate_m": absolute_trajectory_error(r.scan_poses[ok], truth[ok]) if ok.sum() >= 2 else math.nan,
+        "ate_odometry_m": absolute_trajectory_error(read_bag(bag).odom[ok], truth[ok]) if ok.sum() >= 2 else math.nan,
+    }
+
+
 def surface_cells(world: Any, res: float) -> tuple[np.ndarray, tuple[float, float]]:
     """The world's static occupied cells that border free space (the surfaces a LiDAR can see), at ``res``."""
     from hybridnav.planning.costmap import Costmap, CostmapConfig
