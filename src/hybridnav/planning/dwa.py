@@ -315,6 +315,14 @@ def moving_obstacle_critic(clear: float, weights: np.ndarray) -> float:
     return float(weights[CRIT_DYN_SCALE] * (margin - clear) / margin) if clear < margin else 0.0
 
 
+@njit(cache=True, inline="always")
+def forbidden(forbid: np.ndarray, v: float, om: float) -> bool:
+    """The oscillation critic: whether the sample (v, om) turns or drives the way ``forbid``'s flags rule out."""
+    if (forbid[FORBID_TURN_LEFT] > 0 and om > 1e-9) or (forbid[FORBID_TURN_RIGHT] > 0 and om < -1e-9):
+        return True
+    return (forbid[FORBID_FORWARD] > 0 and v > 1e-9) or (forbid[FORBID_BACKWARD] > 0 and v < -1e-9)
+
+
 @njit(cache=True)
 def score_samples(
     x: float,
@@ -349,10 +357,7 @@ def score_samples(
         for b in range(nw):
             om = ws[b]
             k = a * nw + b
-            if (forbid[FORBID_TURN_LEFT] > 0 and om > 1e-9) or (forbid[FORBID_TURN_RIGHT] > 0 and om < -1e-9):
-                out[k] = -1.0
-                continue
-            if (forbid[FORBID_FORWARD] > 0 and v > 1e-9) or (forbid[FORBID_BACKWARD] > 0 and v < -1e-9):
+            if forbidden(forbid, v, om):
                 out[k] = -1.0
                 continue
             px = x

@@ -28,6 +28,55 @@ from hybridnav.planning.dwa import (
 from hybridnav.types import Pose2D, wrap_angle
 
 
+def _outline_cost_reference(cm: Costmap, fp: np.ndarray, px: float, py: float, th: float) -> int:
+    """The highest cost under the polygon ``fp`` (robot frame) posed at (px, py, th), sampled every half cell
+    along its edges; LETHAL off the map."""
+    c, s = math.cos(th), math.sin(th)
+    corners = [(px + c * u - s * v, py + s * u + c * v) for u, v in fp]
+    best = 0
+    for k, (ax, ay) in enumerate(corners):
+        bx, by = corners[(k + 1) % len(corners)]
+        m = max(1, math.ceil(math.hypot(bx - ax, by - ay) / (0.5 * cm.resolution)))
+        for q in range(m):
+            ci = math.floor((ax + q / m * (bx - ax) - cm.origin[0]) / cm.resolution)
+            cj = math.floor((ay + q / m * (by - ay) - cm.origin[1]) / cm.resolution)
+            if not (0 <= ci < cm.shape[1] and 0 <= cj < cm.shape[0]):
+                return LETHAL
+            cc = int(cm.cost[cj, ci])
+            cc = LETHAL - 2 if cc == NO_INFORMATION else cc
+            if cc >= LETHAL:
+                return LETHAL
+            best = max(best, cc)
+    return best
+
+
+def _forbidden_reference(forbid: np.ndarray, v: float, om: float) -> bool:
+    """Whether the sample (v, om) goes a way ``forbid`` rules out."""
+    return bool(
+        (forbid[FORBID_TURN_LEFT] and om > 1e-9)
+        or (forbid[FORBID_TURN_RIGHT] and om < -1e-9)
+        or (forbid[FORBID_FORWARD] and v > 1e-9)
+        or (forbid[FORBID_BACKWARD] and v < -1e-9)
+    )
+
+
+def _rollout_reference(pose: Pose2D, v: float, om: float, n_steps: int, dt: float) -> list[tuple[float, float, float]]:
+    """The poses after each of ``n_steps`` steps of ``dt`` at constant (v, om), in closed form per step."""
+    traj = []
+    for s in range(1, n_steps + 1):
+        t = s * dt
+        if abs(om) > 1e-9:
+            pt = pose.theta + om * t
+            px = pose.x + v / om * (math.sin(pt) - math.sin(pose.theta))
+            py = pose.y - v / om * (math.cos(pt) - math.cos(pose.theta))
+        else:
+            pt = pose.theta
+            px = pose.x + v * t * math.cos(pose.theta)
+            py = pose.y + v * t * math.sin(pose.theta)
+        traj.append((px, py, pt))
+    return traj
+
+
 def score_samples_reference(
     pose: Pose2D,
     vs: np.ndarray,
@@ -50,26 +99,6 @@ def score_samples_reference(
     """The critics of :func:`~hybridnav.planning.dwa.score_samples`, one sample at a time in plain Python, with
     trigonometry per rollout step instead of the kernel's incremental rotation (the slow, obvious twin)."""
     fp = np.zeros((0, 2)) if footprint is None else np.asarray(footprint, dtype=float)
-
-    def outline(px: float, py: float, th: float) -> int:
-        c, s = math.cos(th), math.sin(th)
-        corners = [(px + c * u - s * v, py + s * u + c * v) for u, v in fp]
-        best = 0
-        for k, (ax, ay) in enumerate(corners):
-            bx, by = corners[(k + 1) % len(corners)]
-            m = max(1, math.ceil(math.hypot(bx - ax, by - ay) / (0.5 * cm.resolution)))
-            for q in range(m):
-                ci = math.floor((ax + q / m * (bx - ax) - cm.origin[0]) / cm.resolution)
-                cj = math.floor((ay + q / m * (by - ay) - cm.origin[1]) / cm.resolution)
-                if not (0 <= ci < cm.shape[1] and 0 <= cj < cm.shape[0]):
-                    return LETHAL
-                cc = int(cm.cost[cj, ci])
-                cc = LETHAL - 2 if cc == NO_INFORMATION else cc
-                if cc >= LETHAL:
-                    return LETHAL
-                best = max(best, cc)
-        return best
-
     res = cm.resolution
     ox, oy = cm.origin
     h, w = cm.shape
@@ -85,26 +114,10 @@ def score_samples_reference(
     for a, v in enumerate(vs):
         for b, om in enumerate(ws):
             k = a * len(ws) + b
-            if (
-                (forbid[FORBID_TURN_LEFT] and om > 1e-9)
-                or (forbid[FORBID_TURN_RIGHT] and om < -1e-9)
-                or (forbid[FORBID_FORWARD] and v > 1e-9)
-                or (forbid[FORBID_BACKWARD] and v < -1e-9)
-            ):
+            if _forbidden_reference(forbid, v, om):
                 out[k] = -1.0
                 continue
-            traj = []
-            for s in range(1, n_steps + 1):
-                t = s * dt
-                if abs(om) > 1e-9:
-                    pt = pose.theta + om * t
-                    px = pose.x + v / om * (math.sin(pt) - math.sin(pose.theta))
-                    py = pose.y - v / om * (math.cos(pt) - math.cos(pose.theta))
-                else:
-                    pt = pose.theta
-                    px = pose.x + v * t * math.cos(pose.theta)
-                    py = pose.y + v * t * math.sin(pose.theta)
-                traj.append((px, py, pt))
+            traj = _rollout_reference(pose, v, om, n_steps, dt)
             worst = 0
             valid = True
             escaping = start_inscribed
@@ -126,7 +139,7 @@ def score_samples_reference(
                 else:
                     escaping = False
                 if len(fp) and c >= circ_cost:
-                    fc = outline(px, py, pt)
+                    fc = _outline_cost_reference(cm, fp, px, py, pt)
                     if fc >= LETHAL:
                         if not fp_escaping:
                             valid = False

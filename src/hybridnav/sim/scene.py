@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -192,10 +193,8 @@ def _largest_component(ok: np.ndarray) -> np.ndarray:
     return keep
 
 
-def build_scene(
-    world: WorldMap, robot_radius_m: float, target: TargetConfig, spawn_margin_m: float, lidar_height_m: float
-) -> Scene:
-    """Flatten ``world`` into kernel arrays and precompute where a robot of ``robot_radius_m`` can spawn."""
+def _static_arrays(world: WorldMap) -> tuple[np.ndarray, ...]:
+    """The static primitives as kernel arrays: boxes, circles, segments, polygons (segment ranges), grid, grid meta."""
     boxes = [_box_row(b.center[0], b.center[1], b.yaw, b.size[0] / 2, b.size[1] / 2, MAT_WALL) for b in world.boxes]
     circles = [[c.center[0], c.center[1], c.radius, float(MAT_OBSTACLE)] for c in world.circles]
     segs: list[list[float]] = []
@@ -221,13 +220,18 @@ def build_scene(
     else:
         grid = np.zeros((0, 0), dtype=np.uint8)
         gmeta = np.array([0.0, 0.0, 1.0, 0.0, 1.0, MAT_GRID])
+    return (
+        np.array(boxes, dtype=np.float64).reshape(-1, 7),
+        np.array(circles, dtype=np.float64).reshape(-1, 4),
+        np.array(segs, dtype=np.float64).reshape(-1, 5),
+        np.array(polys, dtype=np.int64).reshape(-1, 2),
+        grid,
+        gmeta,
+    )
 
-    boxes_a = np.array(boxes, dtype=np.float64).reshape(-1, 7)
-    circles_a = np.array(circles, dtype=np.float64).reshape(-1, 4)
-    segs_a = np.array(segs, dtype=np.float64).reshape(-1, 5)
-    polys_a = np.array(polys, dtype=np.int64).reshape(-1, 2)
 
-    # moving obstacles
+def _moving_arrays(world: WorldMap) -> dict[str, Any]:
+    """The moving obstacles as kernel arrays: the ``m_*`` fields of :class:`Scene`, ``n_dbox`` and ``n_dcircle``."""
     k = len(world.moving)
     wmax = max([len(m.motion.waypoints) for m in world.moving] + [1])
     m_kind = np.zeros(k, dtype=np.int64)
@@ -278,16 +282,13 @@ def build_scene(
             if m.start is not None:
                 m_wp[i, 0] = m.start
             m_params[i, WALK_YAW] = m.yaw
+    return {"m_kind": m_kind, "m_size": m_size, "m_type": m_type, "m_params": m_params, "m_wp": m_wp,
+            "m_cum": m_cum, "m_nwp": m_nwp, "m_slot": m_slot, "n_dbox": n_dbox, "n_dcircle": n_dcircle}  # fmt: skip
 
-    tiers, tmat = target_tiers(target)
-    lidar_tier = -1
-    footprint = 0.0
-    for ti in range(tiers.shape[0]):
-        footprint = max(footprint, math.hypot(tiers[ti, 1], tiers[ti, 2]))
-        if tiers[ti, 3] <= lidar_height_m <= tiers[ti, 4]:
-            lidar_tier = ti  # the tier the LiDAR plane cuts; the LiDAR does not see the target without one
 
-    # spawn cells
+def _spawn_cells(world: WorldMap, need: float, statics: tuple[np.ndarray, ...]) -> tuple[np.ndarray, float]:
+    """The centres of the cells (largest connected region) where a body needing ``need`` m of clearance can
+    spawn, and the cell size (m)."""
     sx0, sy0, sx1, sy1 = world.spawn_region or world.bounds
     res = 0.05
     if world.grid is not None:
@@ -298,12 +299,27 @@ def build_scene(
         res *= 1.5
         nx = max(1, int(math.ceil((sx1 - sx0) / res)))
         ny = max(1, int(math.ceil((sy1 - sy0) / res)))
-    need = robot_radius_m + spawn_margin_m
-    ok = _clearance_raster(sx0, sy0, res, nx, ny, need, boxes_a, circles_a, segs_a, polys_a, grid, gmeta)
+    ok = _clearance_raster(sx0, sy0, res, nx, ny, need, *statics)
     if ok.any():
         ok = _largest_component(ok)
     js, is_ = np.nonzero(ok)
-    cells = np.stack([sx0 + is_ * res, sy0 + js * res], axis=1).astype(np.float64)
+    return np.stack([sx0 + is_ * res, sy0 + js * res], axis=1).astype(np.float64).reshape(-1, 2), res
+
+
+def build_scene(
+    world: WorldMap, robot_radius_m: float, target: TargetConfig, spawn_margin_m: float, lidar_height_m: float
+) -> Scene:
+    """Flatten ``world`` into kernel arrays and precompute where a robot of ``robot_radius_m`` can spawn."""
+    statics = _static_arrays(world)
+    boxes_a, circles_a, segs_a, polys_a, grid, gmeta = statics
+    tiers, tmat = target_tiers(target)
+    lidar_tier = -1
+    footprint = 0.0
+    for ti in range(tiers.shape[0]):
+        footprint = max(footprint, math.hypot(tiers[ti, 1], tiers[ti, 2]))
+        if tiers[ti, 3] <= lidar_height_m <= tiers[ti, 4]:
+            lidar_tier = ti  # the tier the LiDAR plane cuts; the LiDAR does not see the target without one
+    cells, res = _spawn_cells(world, robot_radius_m + spawn_margin_m, statics)
     return Scene(
         name=world.name,
         bounds=np.array(world.bounds, dtype=np.float64),
@@ -313,17 +329,8 @@ def build_scene(
         polys=polys_a,
         grid=grid,
         gmeta=gmeta,
-        m_kind=m_kind,
-        m_size=m_size,
-        m_type=m_type,
-        m_params=m_params,
-        m_wp=m_wp,
-        m_cum=m_cum,
-        m_nwp=m_nwp,
-        m_slot=m_slot,
-        n_dbox=n_dbox,
-        n_dcircle=n_dcircle,
-        spawn_cells=cells.reshape(-1, 2),
+        **_moving_arrays(world),
+        spawn_cells=cells,
         spawn_res=res,
         t_tiers=tiers,
         t_lidar_tier=lidar_tier,
