@@ -22,13 +22,19 @@ PUBLISHED_INTEL = {
 def bench_slam(log: str, relations: str, out: str | None = None, baselines: bool = True) -> dict[str, Any]:
     """Build (``hybridnav slam build``'s defaults), score, time; the record for ``results/``. ``baselines``: also
     score the raw odometry and the same mapper without loop closure."""
+    import time
+
     from hybridnav.slam.build import print_progress, run_build
+    from hybridnav.slam.logs import read_drive
     from hybridnav.slam.metrics import read_relations, score_relations
 
     rel = read_relations(relations)
+    t0 = time.perf_counter()
+    drive = read_drive(log)
+    read_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         folder = pathlib.Path(out or tmp)
-        r = run_build(log, folder, progress=print_progress)
+        r = run_build(drive, folder, progress=print_progress)
         print(file=sys.stderr)
     s = score_relations(r.scan_times, r.scan_poses, rel)
     st = r.stats
@@ -40,7 +46,7 @@ def bench_slam(log: str, relations: str, out: str | None = None, baselines: bool
         "keyframes": st["keyframes"],
         "loop_closures": st["loop_closures"],
         "wall_s": st["wall_s"],
-        "read_s": st["read_s"],
+        "read_s": read_s,
         "ms_per_scan": st["ms_per_scan"],
         "drive_s": st["drive_s"],
         "real_time_factor": st["real_time_factor"],
@@ -55,10 +61,8 @@ def bench_slam(log: str, relations: str, out: str | None = None, baselines: bool
         "published_intel": PUBLISHED_INTEL,
     }
     if baselines:
-        from hybridnav.slam.logs import read_drive
         from hybridnav.slam.mapper import SlamConfig, build_map
 
-        drive = read_drive(log)
         no_loops = build_map(drive, SlamConfig(loop_search_distance_m=0.0))
         rec["baselines"] = {
             "odometry": score_relations(drive.times, drive.odom, rel).as_dict(),

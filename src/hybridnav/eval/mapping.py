@@ -100,8 +100,8 @@ def simulated_drive(
     from hybridnav.planning.astar import AStarPlanner, densify
     from hybridnav.planning.localization import OdometryPose
     from hybridnav.robot import profile_env_overrides
-    from hybridnav.slam.logs import _Builder
-    from hybridnav.types import Pose2D, Twist
+    from hybridnav.slam.logs import DriveBuilder
+    from hybridnav.types import Pose2D, Twist, wrap_angle
 
     beams = SENSOR_BEAMS.get(robot, 360)
     env = NavEnv(
@@ -123,7 +123,7 @@ def simulated_drive(
     odo = OdometryPose(slip_v=odometry_slip, slip_w=odometry_slip)
     odo.reset(Pose2D(*start), rng)
     angles = np.asarray(sim.angles, float)
-    b = _Builder(f"simulated drive on {map_name}")
+    b = DriveBuilder(f"simulated drive on {map_name}")
     b.range_max = lidar.max_range_m
     b.range_min = lidar.min_range_m
     truth: list[np.ndarray] = []
@@ -161,7 +161,7 @@ def simulated_drive(
             while look < len(path) - 1 and d[look] < 0.3:
                 look += 1
             ang = math.atan2(path[look, 1] - y, path[look, 0] - x) - th
-            ang = math.atan2(math.sin(ang), math.cos(ang))
+            ang = wrap_angle(ang)
             if abs(ang) > 0.7:
                 v, w = 0.0, math.copysign(wmax * 0.6, ang)
             else:

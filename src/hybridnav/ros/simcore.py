@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.types import Twist
+from hybridnav.types import Twist, wrap_angle
 
 
 @dataclass
@@ -35,7 +35,7 @@ class RobotState:
         ox, oy, oth = self.odom
         yaw = self.theta - oth
         c, s = math.cos(yaw), math.sin(yaw)
-        return (self.x - (c * ox - s * oy), self.y - (s * ox + c * oy), math.atan2(math.sin(yaw), math.cos(yaw)))
+        return (self.x - (c * ox - s * oy), self.y - (s * ox + c * oy), wrap_angle(yaw))
 
 
 class SimSession:

@@ -123,7 +123,7 @@ def print_progress(p: dict[str, Any]) -> None:
 
 
 def run_build(
-    source: str | pathlib.Path,
+    source: str | pathlib.Path | Drive,
     out: str | pathlib.Path,
     config: SlamConfig | None = None,
     continue_from: str | pathlib.Path | None = None,
@@ -133,14 +133,14 @@ def run_build(
     progress: Progress | None = None,
     kind: str | None = None,
 ) -> SlamResult:
-    """Read the drive at ``source`` (``kind``: "log", "bag" or None for either), map it (continuing the map in
-    ``continue_from``, the drive starting at ``initial_pose`` on it or wherever its first scan fits), and write the
-    folder ``out``."""
+    """Read the drive at ``source`` (``kind``: "log", "bag" or None for either; or a drive already read), map
+    it (continuing the map in ``continue_from``, the drive starting at ``initial_pose`` on it or wherever its
+    first scan fits), and write the folder ``out``."""
     from hybridnav.slam.output import write_result
     from hybridnav.slam.store import load_mapper
 
     t0 = time.perf_counter()
-    drive = read_drive(source, scan_topic, odom_topic, kind)
+    drive = source if isinstance(source, Drive) else read_drive(source, scan_topic, odom_topic, kind)
     read_s = time.perf_counter() - t0
     mapper = None
     start = None
@@ -153,7 +153,7 @@ def run_build(
     cfg = config or (mapper.cfg if mapper is not None else SlamConfig())
     result = build_map(drive, cfg, progress, mapper=mapper or Mapper(cfg), start=start)
     result.stats["read_s"] = read_s
-    result.stats["source"] = str(source)
+    result.stats["source"] = drive.source
     if continue_from is not None:
         result.stats["continued_from"] = str(continue_from)
     t1 = time.perf_counter()

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from hybridnav.sim.kernels import wrap_angle
+
 
 @njit(cache=True)
 def distance_field(
@@ -357,7 +359,7 @@ def branch_and_bound(
                 banned = False
                 for e in range(exclude.shape[0]):
                     da = th - exclude[e, 2]
-                    da = math.atan2(math.sin(da), math.cos(da))
+                    da = wrap_angle(da)
                     if (
                         abs(cx - exclude[e, 0]) <= exclude_m
                         and abs(cy - exclude[e, 1]) <= exclude_m

@@ -25,6 +25,7 @@ from typing import IO, Any
 import numpy as np
 
 from hybridnav.errors import HybridnavError
+from hybridnav.types import wrap_angle
 
 
 class SlamInputError(HybridnavError, ValueError):
@@ -82,7 +83,7 @@ class Drive:
         )
 
 
-class _Builder:
+class DriveBuilder:
     """Collects scans in recording order, checks them, and makes the :class:`Drive`."""
 
     def __init__(self, source: str) -> None:
@@ -177,7 +178,7 @@ def _interp_pose(ts: np.ndarray, poses: np.ndarray, t: float) -> tuple[float, fl
     t0, t1 = ts[k - 1], ts[k]
     a = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
     p0, p1 = poses[k - 1], poses[k]
-    dth = math.atan2(math.sin(p1[2] - p0[2]), math.cos(p1[2] - p0[2]))
+    dth = wrap_angle(p1[2] - p0[2])
     return (p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]), p0[2] + a * dth)
 
 
@@ -188,7 +189,7 @@ def read_carmen(path: str | pathlib.Path) -> Drive:
     path = pathlib.Path(path)
     if not path.is_file():
         raise SlamInputError(f"{path}: no such file")
-    b = _Builder(str(path))
+    b = DriveBuilder(str(path))
     raw: list[tuple[float, np.ndarray, np.ndarray, float]] = []  # RAWLASER: t, ranges, angles, max
     odom_t: list[float] = []
     odom_p: list[tuple[float, float, float]] = []
@@ -294,7 +295,7 @@ def read_bag(
     path = pathlib.Path(path)
     if not path.exists():
         raise SlamInputError(f"{path}: no such bag")
-    b = _Builder(str(path))
+    b = DriveBuilder(str(path))
     scans: list[tuple[float, np.ndarray, np.ndarray, float, float, str]] = []
     odo_t: list[float] = []
     odo_p: list[tuple[float, float, float]] = []

@@ -27,6 +27,7 @@ from hybridnav.config import Fraction, NonNegative, Positive, Range, check_field
 from hybridnav.slam import kernels as K
 from hybridnav.slam.graph import Constraint, PoseGraph
 from hybridnav.slam.logs import Drive, SlamInputError
+from hybridnav.types import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -167,7 +168,7 @@ def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pose ``b`` given in frame ``a``, expressed in ``a``'s parent frame."""
     c, s = math.cos(a[2]), math.sin(a[2])
     th = a[2] + b[2]
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(th), math.cos(th))])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(th)])
 
 
 def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -175,7 +176,7 @@ def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     c, s = math.cos(a[2]), math.sin(a[2])
     dx, dy = b[0] - a[0], b[1] - a[1]
     th = b[2] - a[2]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, math.atan2(math.sin(th), math.cos(th))])
+    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(th)])
 
 
 def transform(points: np.ndarray, pose: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.slam.logs import SlamInputError
+from hybridnav.types import wrap_angles
 
 
 @dataclass(frozen=True)
@@ -86,7 +87,7 @@ def relation_errors(
     rx, ry, rth = ref[:, 2], ref[:, 3], ref[:, 7]
     cr, sr = np.cos(rth), np.sin(rth)
     tx, ty = cr * (ex - rx) + sr * (ey - ry), -sr * (ex - rx) + cr * (ey - ry)
-    rot = np.abs(np.arctan2(np.sin(eth - rth), np.cos(eth - rth)))
+    rot = np.abs(wrap_angles(eth - rth))
     return np.hypot(tx, ty), rot, int((~ok).sum())
 
 

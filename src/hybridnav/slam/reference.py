@@ -4,8 +4,11 @@ cell, one pose and one ray at a time: the tests hold the compiled kernels equal 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
+
+from hybridnav.types import wrap_angle
 
 
 def splat_field_reference(
@@ -39,6 +42,23 @@ def cell_score_reference(points: np.ndarray, field: np.ndarray, ox: float, oy: f
     return acc / max(len(points), 1)
 
 
+def _window(
+    guess: tuple[float, float, float],
+    res: float,
+    half_cells: int,
+    step_cells: int,
+    half_angle: float,
+    angle_step: float,
+) -> Iterator[tuple[tuple[float, float, float], int, int, int]]:
+    """Every pose of a search window, with its cell offsets (di, dj) and angle index."""
+    x0, y0, th0 = guess
+    na = round(half_angle / angle_step) if angle_step > 0 else 0
+    for ia in range(-na, na + 1):
+        for di in range(-half_cells, half_cells + 1, step_cells):
+            for dj in range(-half_cells, half_cells + 1, step_cells):
+                yield (x0 + dj * res, y0 + di * res, th0 + ia * angle_step), di, dj, ia
+
+
 def correlative_search_reference(
     points: np.ndarray,
     field: np.ndarray,
@@ -53,22 +73,16 @@ def correlative_search_reference(
     penalties: tuple[float, float, float, float],
 ) -> tuple[float, float, float, float]:
     """Every pose of the search grid scored on its own (same penalty): (x, y, yaw, penalized response)."""
-    x0, y0, th0 = guess
-    na = round(half_angle / angle_step) if angle_step > 0 else 0
-    best = (x0, y0, th0, -1.0)
-    for ia in range(-na, na + 1):
-        th = th0 + ia * angle_step
-        for di in range(-half_cells, half_cells + 1, step_cells):
-            for dj in range(-half_cells, half_cells + 1, step_cells):
-                pose = (x0 + dj * res, y0 + di * res, th)
-                raw = cell_score_reference(points, field, ox, oy, res, pose)
-                if penalties[0] > 0 and penalties[1] > 0:
-                    d2 = (di * res) ** 2 + (dj * res) ** 2
-                    pd = max(penalties[2], 1.0 - 0.2 * d2 / penalties[0])
-                    pa = max(penalties[3], 1.0 - 0.2 * (ia * angle_step) ** 2 / penalties[1])
-                    raw *= pd * pa
-                if raw > best[3]:
-                    best = (*pose, raw)
+    best = (*guess, -1.0)
+    for pose, di, dj, ia in _window(guess, res, half_cells, step_cells, half_angle, angle_step):
+        raw = cell_score_reference(points, field, ox, oy, res, pose)
+        if penalties[0] > 0 and penalties[1] > 0:
+            d2 = (di * res) ** 2 + (dj * res) ** 2
+            pd = max(penalties[2], 1.0 - 0.2 * d2 / penalties[0])
+            pa = max(penalties[3], 1.0 - 0.2 * (ia * angle_step) ** 2 / penalties[1])
+            raw *= pd * pa
+        if raw > best[3]:
+            best = (*pose, raw)
     return best
 
 
@@ -88,22 +102,14 @@ def exhaustive_search_reference(
 ) -> float:
     """The best score over every whole-cell offset and angle of the window, bar the poses near ``exclude``'s (what
     branch and bound must find)."""
-    x0, y0, th0 = guess
-    na = round(half_angle / angle_step) if angle_step > 0 else 0
     best = -1.0
-    for ia in range(-na, na + 1):
-        th = th0 + ia * angle_step
-        for di in range(-half_cells, half_cells + 1):
-            for dj in range(-half_cells, half_cells + 1):
-                x, y = x0 + dj * res, y0 + di * res
-                near = [
-                    abs(x - ex) <= exclude_m
-                    and abs(y - ey) <= exclude_m
-                    and abs(math.atan2(math.sin(th - eth), math.cos(th - eth))) <= exclude_rad
-                    for ex, ey, eth in exclude
-                ]
-                if not any(near):
-                    best = max(best, cell_score_reference(points, field, ox, oy, res, (x, y, th)))
+    for (x, y, th), _, _, _ in _window(guess, res, half_cells, 1, half_angle, angle_step):
+        near = [
+            abs(x - ex) <= exclude_m and abs(y - ey) <= exclude_m and abs(wrap_angle(th - eth)) <= exclude_rad
+            for ex, ey, eth in exclude
+        ]
+        if not any(near):
+            best = max(best, cell_score_reference(points, field, ox, oy, res, (x, y, th)))
     return best
 
 
