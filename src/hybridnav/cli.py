@@ -141,6 +141,27 @@ def _cmd_slam_build(args: Any) -> int:
     return 130 if st["interrupted"] else 0
 
 
+def _cmd_explore(args: Any) -> int:
+    from hybridnav.eval.explore import ExploreConfig, explore, print_explore_progress, write_explore
+    from hybridnav.slam.graph import import_gtsam
+
+    import_gtsam()
+    start = tuple(args.start) if args.start is not None else None
+    res = explore(args.map, args.robot, args.seed, ExploreConfig(minutes=args.minutes), print_explore_progress,
+                  start_pose=start)  # fmt: skip
+    write_explore(res, args.out, session=not args.no_session)
+    r = res.record
+    print(file=sys.stderr)
+    print(
+        f"hybridnav explore: {r['ended']}; {100 * r['mapped_share']:.1f} % of the free area mapped in "
+        f"{r['time_s']:.0f} s ({r['distance_m']:.1f} m driven), ATE {r['ate_m']:.3f} m, map match "
+        f"{100 * r['map_match']['complete']:.1f} % / {100 * r['map_match']['precise']:.1f} %; "
+        f"wrote {args.out}/map.yaml",
+        file=sys.stderr,
+    )
+    return 0 if r["complete"] or r["ended"].startswith("time limit") else 1
+
+
 def _cmd_slam_eval(args: Any) -> int:
     from hybridnav.slam.metrics import read_poses, read_relations, score_relations
 
@@ -333,8 +354,9 @@ def _conditions(args: Any, knobs: bool = True) -> Any:
     from hybridnav.conditions import make_conditions, named_conditions
 
     base = named_conditions(args.conditions)
+    source = getattr(args, "map_source", "truth")
     if not knobs:
-        return base
+        return make_conditions(base=base, map_source=source) if source != "truth" else base
     te = getattr(args, "target_error", None)
     if te is not None and te < 0:
         raise ValueError(f"--target-error must be >= 0 m, got {te}")
@@ -346,6 +368,7 @@ def _conditions(args: Any, knobs: bool = True) -> Any:
         base,
         pose=getattr(args, "pose", None),
         detector=det if isinstance(det, str) else None,
+        map_source=source if source != "truth" else None,
     )
 
 
@@ -828,6 +851,7 @@ def commands() -> dict[str, Command | dict[str, Command]]:
             "build": (C.SlamBuildCmd, _cmd_slam_build),
             "eval": (C.SlamEvalCmd, _cmd_slam_eval),
         },
+        "explore": (C.ExploreCmd, _cmd_explore),
         "maps": (C.MapsCmd, _cmd_maps),
         "robots": (C.RobotsCmd, _cmd_robots),
     }

@@ -88,6 +88,10 @@ class ConditionsFlag:
     #: (the real robot's: the target marked by hand with 0.15 m error, AMCL, 1+1 periods of latency with jitter, the
     #: TurtleBot3's acceleration limits, the shipped YOLO detector); the flags below change single parts
     conditions: ConditionsName = "ideal"
+    #: the map the map-based halves (costmap, A*, AMCL) use: truth (the simulator's) or built (the map `hybridnav
+    #: explore` builds of the world with the robot from the seed's start, made once and cached), or built:DIR (a
+    #: folder explore wrote); the simulator runs the true world either way
+    map_source: str = "truth"
 
 
 @frozen
@@ -522,6 +526,23 @@ class SlamBuildCmd(SlamTopics):
     max_range: Annotated[float, Range(0.5, 200.0)] | None = None
     #: YAML of SlamConfig fields (the flags above override it)
     config: str | None = None
+
+
+@frozen
+class ExploreCmd(Seeded, RobotFlag, OneMap):
+    """Explore a world in the simulator, frontier by frontier, mapping it live with the SLAM of slam build (A* + DWA
+    on the map being built, from the pose SLAM estimates): the map (map.yaml, as slam build writes it), the recorded
+    session (rosbag2), explore.gif, explore.png (the built map beside the world) and explore.json (mapped share and
+    its curve, distance, ATE, the map's match to the world). docs/mapping.md explains it."""
+
+    #: the output folder
+    out: str = "runs/explore"
+    #: the time limit (simulated minutes)
+    minutes: Positive = 30.0
+    #: where the robot is put down (x, y in m, yaw in rad; the world's frame); default: the seeded episode's start
+    start: tuple[Coord, Coord, Coord] | None = arg(None, metavar=("X", "Y", "YAW"))
+    #: do not write the session bag
+    no_session: bool = False
 
 
 @frozen

@@ -96,7 +96,10 @@ class Conditions:
     Recorded in every result JSON.
 
     ``pose`` and ``detector`` (None: the method's options decide) apply to the methods that read them;
-    ``acceleration`` = (m/s^2, rad/s^2) limits of the simulated base (None: the map's, unlimited on map1-3)."""
+    ``acceleration`` = (m/s^2, rad/s^2) limits of the simulated base (None: the map's, unlimited on map1-3);
+    ``map_source``: the map the map-based halves plan and localize on, ``truth`` (the simulator's) or ``built``
+    (the one ``hybridnav explore`` built, :mod:`hybridnav.eval.map_source`), whose folder ``map_dir`` names once
+    resolved."""
 
     name: str = "ideal"
     target_error: TargetError = field(default_factory=TargetError)
@@ -104,8 +107,12 @@ class Conditions:
     pose: str | None = None
     detector: str | None = None
     acceleration: tuple[float, float] | None = None
+    map_source: Literal["truth", "built"] = "truth"
+    map_dir: str | None = None
 
     def __post_init__(self) -> None:
+        if self.map_source not in ("truth", "built"):
+            raise ConfigError(f"conditions {self.name!r}: map_source must be truth or built, got {self.map_source!r}")
         if self.acceleration is not None and not all(math.isfinite(a) and a > 0 for a in self.acceleration):
             raise ConfigError(f"conditions {self.name!r}: acceleration limits must be > 0, got {self.acceleration}")
 
@@ -152,17 +159,27 @@ def named_conditions(name: str) -> Conditions:
     return NAMED_CONDITIONS[name]()
 
 
+def parse_map_source(text: str) -> tuple[Literal["truth", "built"], str | None]:
+    """``truth``, ``built`` or ``built:DIR`` as (kind, DIR or None); anything else is a ``ConfigError``."""
+    if text in ("truth", "built"):
+        return text, None  # type: ignore[return-value]
+    if text.startswith("built:") and len(text) > len("built:"):
+        return "built", text[len("built:") :]
+    raise ConfigError(f"--map-source: expected truth, built or built:DIR (a folder explore wrote), got {text!r}")
+
+
 def make_conditions(
     target_error_m: float | None = None,
     latency: tuple[int, int] | None = None,
     base: Conditions = IDEAL,
     pose: str | None = None,
     detector: str | None = None,
+    map_source: str | None = None,
 ) -> Conditions:
     """``base`` with the command-line knobs that were given (None: keep the base's): a Gaussian target error of
     ``target_error_m`` per axis (0: exact), ``latency`` = (sense, act) control periods (no jitter), the pose source
-    and the detector. The name is the base's with what was changed, e.g. ``paper+target_error_0.3m``;
-    :data:`IDEAL` stays ``ideal`` when nothing is set."""
+    and the detector, the map source (``truth``, ``built`` or ``built:DIR``). The name is the base's with what
+    was changed, e.g. ``paper+target_error_0.3m``; :data:`IDEAL` stays ``ideal`` when nothing is set."""
     parts = []
     c = base
     if target_error_m is not None:
@@ -184,6 +201,11 @@ def make_conditions(
     if detector is not None and detector != c.detector:
         c = replace(c, detector=detector)
         parts.append(f"detector_{detector}")
+    if map_source is not None:
+        kind, folder = parse_map_source(map_source)
+        if kind != c.map_source or folder is not None:
+            c = replace(c, map_source=kind, map_dir=folder)
+            parts.append(f"map_{kind}")
     if not parts:
         return base
     name = "_".join(parts) if base.name == "ideal" else base.name + "+" + "_".join(parts)

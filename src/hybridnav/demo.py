@@ -106,7 +106,8 @@ def _episode(
         conditions=conditions,
     )
     kw = {**run.env, "frames": True}
-    env, nav = make_env_and_navigator(method, kw, run.options, render_mode="rgb_array")
+    conditions = run.conditions
+    env, nav = make_env_and_navigator(method, kw, run.options, conditions.map_dir, render_mode="rgb_array")
     info = start_episode(
         env, nav, seed, np.random.default_rng(seed), conditions.target_error, np.random.default_rng([seed, 1])
     )

@@ -152,12 +152,24 @@ def oscillation(w: np.ndarray, length_m: float, dead_band_radps: float = 0.05) -
 
 
 def make_env_and_navigator(
-    method: str, env_kwargs: Mapping[str, Any], options: NavigatorOptions, **env_extra: Any
+    method: str,
+    env_kwargs: Mapping[str, Any],
+    options: NavigatorOptions,
+    map_dir: str | None = None,
+    **env_extra: Any,
 ) -> tuple[NavEnv, Navigator]:
-    """The evaluation env and the ``method`` navigator built for its robot and map."""
+    """The evaluation env and the ``method`` navigator built for its robot and map; with ``map_dir`` (a folder
+    ``hybridnav explore`` wrote) the navigator's map-based halves use that built map
+    (:class:`~hybridnav.eval.map_source.MapFrameNavigator`) while the env runs the true world."""
     env = NavEnv(**env_kwargs, **env_extra)
-    nav = build_navigator(method, env.sim.world, env.config.robot_config(), options, map_name=env.config.map)
-    return env, nav
+    if map_dir is None:
+        nav = build_navigator(method, env.sim.world, env.config.robot_config(), options, map_name=env.config.map)
+        return env, nav
+    from hybridnav.eval.map_source import MapFrameNavigator, load_built_map
+
+    built = load_built_map(map_dir)
+    inner = build_navigator(method, built.world, env.config.robot_config(), options, map_name=env.config.map)
+    return env, MapFrameNavigator(inner, built)  # type: ignore[return-value]
 
 
 # ---------------------------------------------------------------------------------------------- parallel runs
@@ -171,7 +183,7 @@ def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOpti
 
     single_blas_thread()
     try:
-        _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options)
+        _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options, conditions.map_dir)
         _WORKER["conditions"] = conditions
     except Exception as e:
         _WORKER["error"] = e
@@ -295,7 +307,7 @@ def evaluate(
         # one onnxruntime thread per worker process: no oversubscription
         opts = replace(opts, detector_threads=1)
     # fail here, in the parent, on a bad configuration, method or policy (a failing pool initializer restarts forever)
-    probe_env, _ = make_env_and_navigator(method, kw, opts)
+    probe_env, _ = make_env_and_navigator(method, kw, opts, conditions.map_dir)
     robot = robot_summary(probe_env.config.robot_config())
     jobs = [(i, seed, i < run.keep_trajectories) for i in range(episodes)]
     t0 = time.perf_counter()

@@ -107,6 +107,10 @@ class RunSpec:
             conditions = replace(conditions, pose=opts.pose)
         if conditions.detector is not None and "detector" in spec.reads:
             conditions = replace(conditions, detector=opts.detector)
+        if conditions.map_source == "built" and conditions.map_dir is None:
+            from hybridnav.eval.map_source import built_map_dir
+
+            conditions = replace(conditions, map_dir=str(built_map_dir(map, robot, seed)))
         profile = profile_env_overrides(robot)
         body = profile.get("robot")
         robot_name = body.get("name") if isinstance(body, Mapping) else None  # its shipped policies' prefix

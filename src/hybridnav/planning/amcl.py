@@ -499,7 +499,7 @@ class AmclPose:
 
     def gaussian_particles(self, mean: np.ndarray, n: int) -> np.ndarray:
         cfg = self.config
-        p = mean + self._rng.normal(0.0, 1.0, (n, 3)) * [
+        p: np.ndarray = mean + self._rng.normal(0.0, 1.0, (n, 3)) * [
             cfg.initial_sigma_xy_m,
             cfg.initial_sigma_xy_m,
             cfg.initial_sigma_theta_rad,

@@ -179,6 +179,17 @@ class ClassicalNavigator:
         self.goal = g
         self.path = None  # plan to it on the next step
 
+    def set_map(self, world: WorldMap) -> None:
+        """Plan on ``world`` from now on (a map that grows while the robot drives, as in exploration), keeping the
+        goal, the mode, the progress checker and any recovery under way; the obstacle layer starts empty on the
+        new grid and the path is planned again on the next step."""
+        self.world = world
+        self._static = Costmap.from_world(world, self.config.costmap)
+        self.costmap = self._static.copy()
+        if self.tracker is not None:
+            self.tracker = ObstacleTracker(self._static, self.config.tracker)
+        self.path = None
+
     def could_stand_at(self, xy: tuple[float, float], radius_m: float, moving_mps: float = 0.1) -> bool:
         """Whether an object of ``radius_m`` could stand at ``xy`` (map frame, m): on the map, outside the static
         map's inscribed zone, and clear of the obstacles tracked now that move faster than ``moving_mps``. (A

@@ -321,6 +321,7 @@ class Mapper:
         self.adjacency: list[set[int]] = []
         self.drive_index = 0
         self._last_odom: np.ndarray | None = None
+        self._last_kf = -1
         self.timing = {"match_s": 0.0, "loop_s": 0.0, "solver_s": 0.0, "rematch_s": 0.0, "map_s": 0.0}
         self.counts = {"weak_matches": 0, "loop_attempts": 0, "loops": 0, "sparse_scans": 0, "rematch_weak": 0}
         #: (keyframe, chain start, coarse response, fine response) of each loop search that passed the coarse one
@@ -500,6 +501,14 @@ class Mapper:
         else:
             self.poses[k] = pose
         return True
+
+    def pose_now(self, odom: np.ndarray) -> np.ndarray:
+        """The map pose of the robot at odometry pose ``odom`` of the current drive: the last keyframe's pose
+        and the odometry since (the odometry itself before the first keyframe)."""
+        if self._last_odom is None or not self.keyframes:
+            return np.asarray(odom, float).copy()
+        k = self._last_kf
+        return compose(self.poses[k], between(self.keyframes[k].odom, np.asarray(odom, float)))
 
     # -- loop closure
     def _candidate_chains(self, k: int) -> list[list[int]]:
@@ -695,6 +704,22 @@ def build_map(
                 )
     except KeyboardInterrupt:
         interrupted = True
+    return finish_map(m, drive, scan_points, t_start, interrupted, progress)
+
+
+def finish_map(
+    m: Mapper,
+    drive: Drive,
+    scan_points: list[np.ndarray],
+    t_start: float,
+    interrupted: bool = False,
+    progress: Progress | None = None,
+) -> SlamResult:
+    """The end of a drive: the whole graph optimized, every scan read so far (``scan_points``, the first ones of
+    ``drive``) matched to the final field, and the result with its statistics (``t_start``: the
+    ``time.perf_counter()`` the drive started at, for the rates)."""
+    cfg = m.cfg
+    n = len(drive)
     if not m.keyframes or len(scan_points) == 0 or not any(kf.drive == m.drive_index for kf in m.keyframes):
         raise SlamInputError(
             f"{drive.source}: no scan had {cfg.min_points} returns within {cfg.max_range_m} m; nothing to map"

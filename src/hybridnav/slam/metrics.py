@@ -131,6 +131,16 @@ def dilate8(grid: np.ndarray) -> np.ndarray:
     return out
 
 
+def label8(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """The 8-connected components of a boolean grid: labels (int32, 0 outside ``mask``, 1..n inside, numbered in
+    row-major order of each component's first cell) and n."""
+    from hybridnav.slam.kernels import label8_kernel
+
+    labels = np.zeros(mask.shape, np.int32)
+    n = label8_kernel(np.ascontiguousarray(mask, dtype=np.bool_), labels)
+    return labels, int(n)
+
+
 def map_agreement(built: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
     """Two boolean occupancy grids on the same cells: the share of ``truth``'s occupied cells within one cell
     (8-neighbourhood) of an occupied cell of ``built`` (completeness), and the reverse (precision)."""

@@ -15,7 +15,7 @@ import numpy as np
 
 from hybridnav.io import atomic_write_bytes, atomic_write_text
 from hybridnav.slam import kernels as K
-from hybridnav.slam.mapper import SlamResult, transform
+from hybridnav.slam.mapper import Mapper, SlamConfig, SlamResult, transform
 
 #: map_server's defaults: a cell is occupied above 0.65, free below 0.196
 OCCUPIED_THRESH = 0.65
@@ -42,9 +42,9 @@ class GridMap:
         return out
 
 
-def render(poses: list[np.ndarray], points: list[np.ndarray], result: SlamResult) -> GridMap:
-    """Cast every scan's returns (base frame) from its pose (map frame) into a log-odds grid."""
-    cfg = result.config
+def render(poses: list[np.ndarray], points: list[np.ndarray], cfg: SlamConfig) -> GridMap:
+    """Cast every scan's returns (base frame) from its pose (map frame) into a log-odds grid (``cfg``: its cell
+    size and the probabilities of a hit and a miss)."""
     res = cfg.resolution_m
     ends_all = [transform(p, q) for p, q in zip(points, poses, strict=True) if p.shape[0]]
     allp = np.concatenate(ends_all + [np.asarray(poses)[:, :2]])
@@ -163,9 +163,14 @@ def write_result(
     return grid
 
 
+def live_grid(mapper: Mapper) -> GridMap:
+    """The map so far of a mapper still adding scans: its keyframes' returns from their current poses."""
+    return render(list(mapper.poses), [kf.points for kf in mapper.keyframes], mapper.cfg)
+
+
 def render_result(result: SlamResult) -> GridMap:
     """The map of a result: the scans of its last drive from their poses, and the keyframes of earlier drives."""
     last = max((kf.drive for kf in result.keyframes), default=0)
     poses = [result.poses[k] for k, kf in enumerate(result.keyframes) if kf.drive != last]
     points = [kf.points for kf in result.keyframes if kf.drive != last]
-    return render(poses + list(result.scan_poses), points + result.scan_points, result)
+    return render(poses + list(result.scan_poses), points + result.scan_points, result.config)

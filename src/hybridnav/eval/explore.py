@@ -1,0 +1,763 @@
+"""Frontier exploration: the simulated robot maps a world it has never seen, on its own.
+
+Each control period the LiDAR scan and the wheel odometry (with slip) go to the SLAM mapper
+(:class:`~hybridnav.slam.mapper.Mapper`, the one ``hybridnav slam build`` runs); the robot's pose is the one SLAM
+estimates (the last keyframe's optimized pose and the odometry since), never the simulator's. Every ``refresh_s``
+the map so far is rendered, the frontiers (known free cells beside never-observed ones) are found, and the nearest
+reachable one by the wavefront over the built map's costmap becomes the goal of the classical navigator (A* +
+DWA, :class:`~hybridnav.planning.navigator.ClassicalNavigator`) planning on that built map. It ends when no
+reachable frontier remains, at the time limit, or on a fault (collision, a LiDAR that sees nothing, SLAM losing
+track); in every case the map of what was mapped is finished (the graph optimized, every scan matched to the final
+map) and written.
+
+Frames: the built map's frame is where SLAM started (the robot's start pose is its origin); the simulator's world
+frame differs from it by the exploration's start pose, which the scores use as the one transform between the two
+(no fitting): SLAM's drift counts against it.
+
+What is measured against the world (the simulator's truth, never shown to the robot):
+
+- ``mapped_share``: the share of the world's free area, the free cells whose 8 neighbours are free too in the
+  static map (0.05 m) and that are connected to the start, that the written map holds as free;
+- ``ate_m``: the RMS position error of every scan's pose in the written map against the true poses;
+- ``map_match``: the world's surface cells (occupied cells beside free ones) within one cell of an occupied cell
+  of the written map (``complete``), and the reverse (``precise``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import pathlib
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hybridnav.config import ConfigError
+
+log = logging.getLogger(__name__)
+
+#: returns the progress callback is handed
+Progress = Callable[[dict[str, Any]], None]
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """The explorer's settings; times are simulated seconds."""
+
+    #: the time limit (simulated minutes)
+    minutes: float = 30.0
+    #: the map is rendered and the frontier chosen again at this period (s)
+    refresh_s: float = 2.0
+    #: frontier clusters smaller than this many cells are noise (a gap between two rays)
+    min_frontier_cells: int = 5
+    #: a frontier the robot reached, or gave up on, is not chosen again within this radius (m)
+    blacklist_radius_m: float = 0.5
+    #: give up on a frontier the robot has not come 0.1 m closer to for this long (s)
+    goal_timeout_s: float = 30.0
+    #: the LiDAR's Gaussian range noise (m) and the odometry's slip (fractional std of v and w per step)
+    lidar_noise_m: float = 0.01
+    odometry_slip: float = 0.05
+    #: SLAM has lost track after this many consecutive keyframes matched to nothing (their scan's match response
+    #: below ``SlamConfig.min_match_response`` around where the odometry put them; in exploring the built-in
+    #: worlds no keyframe was, so one is a kidnapped robot or a broken odometry)
+    lost_keyframes: int = 1
+    #: end when no keyframe could be made (the LiDAR sees nothing within range) for this long (s)
+    blind_s: float = 20.0
+    #: a frame of the GIF and a point of the mapped-share curve every (s)
+    frame_every_s: float = 5.0
+    #: teleport the robot to a random free place at this time (s; the kidnapped-robot fault; None: never)
+    kidnap_at_s: float | None = None
+    #: leave the episode's target object standing while exploring (off: the building is mapped before the object
+    #: is put in it, so a map used across episodes holds no object where one episode's target happened to stand)
+    with_target: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("minutes", "refresh_s", "goal_timeout_s", "blind_s", "frame_every_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"explore: {name} must be a finite number > 0, got {v}")
+        if self.min_frontier_cells < 1 or self.lost_keyframes < 1:
+            raise ConfigError("explore: min_frontier_cells and lost_keyframes must be >= 1")
+
+
+@dataclass
+class Frontier:
+    """A connected run of frontier cells: its cells (n, 2) [row, col], the reachable one nearest the robot by the
+    wavefront and that distance (m)."""
+
+    cells: np.ndarray
+    goal: tuple[int, int]
+    distance_m: float
+
+
+def live_classes(probability: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A live map's cells as (free, occupied, unknown): never observed is unknown; observed is free where the
+    misses outweigh the hits (probability below 0.5) and occupied otherwise (cautious: a wall seen by one or two
+    keyframes is already an obstacle)."""
+    unknown = np.isnan(probability)
+    p = np.nan_to_num(probability, nan=0.5)
+    free = ~unknown & (p < 0.5)
+    return free, ~unknown & ~free, unknown
+
+
+def find_frontiers(
+    cost: np.ndarray,
+    free: np.ndarray,
+    unknown: np.ndarray,
+    robot: tuple[int, int],
+    res: float,
+    min_cells: int,
+    goal_cost: int = 128,
+    excluded: np.ndarray | None = None,
+) -> list[Frontier]:
+    """The frontier clusters of a map (free cells with a never-observed 4-neighbour, 8-connected into clusters of
+    at least ``min_cells``) that the robot at cell ``robot`` [row, col] can reach on ``cost`` (the built map's
+    costmap: passable below INSCRIBED), nearest first by the wavefront distance (m). A cluster's goal is its
+    nearest cell of cost below ``goal_cost`` where it has one (not against a wall), else its nearest cell; never a
+    cell of ``excluded`` (frontiers reached or given up on before)."""
+    from hybridnav.planning.dwa import UNREACHABLE, wavefront
+    from hybridnav.slam.metrics import label8
+
+    h, w = free.shape
+    unk = np.pad(unknown, 1, constant_values=True)
+    beside = unk[:-2, 1:-1] | unk[2:, 1:-1] | unk[1:-1, :-2] | unk[1:-1, 2:]
+    front = free & beside
+    if not front.any():
+        return []
+    dist = wavefront(cost, np.array([robot], np.int64), 0, h, 0, w)
+    labels, n = label8(front)
+    out = []
+    for lab in range(1, n + 1):
+        cells = np.argwhere(labels == lab)
+        if cells.shape[0] < min_cells:
+            continue
+        d = dist[cells[:, 0], cells[:, 1]]
+        if excluded is not None:
+            d = np.where(excluded[cells[:, 0], cells[:, 1]], UNREACHABLE, d)
+        # a goal clear of the walls where the cluster has one (cost below half the inscribed cost)
+        clear = cost[cells[:, 0], cells[:, 1]] < goal_cost
+        if clear.any():
+            d = np.where(clear, d, UNREACHABLE)
+        k = int(np.argmin(d))
+        if d[k] >= UNREACHABLE:
+            continue
+        out.append(Frontier(cells, (int(cells[k, 0]), int(cells[k, 1])), float(d[k]) * res))
+    out.sort(key=lambda f: f.distance_m)
+    return out
+
+
+def passable_seed(cost: np.ndarray, cell: tuple[int, int], radius_cells: int) -> tuple[int, int]:
+    """``cell`` if passable, else the nearest passable cell within ``radius_cells`` (the robot's own cell can be in
+    the inscribed zone of a wall the map has only just seen); ``cell`` itself when there is none."""
+    from hybridnav.planning.costmap import INSCRIBED
+
+    h, w = cost.shape
+    r, c = cell
+    if 0 <= r < h and 0 <= c < w and cost[r, c] < INSCRIBED:
+        return cell
+    best, best_d = cell, math.inf
+    for dr in range(-radius_cells, radius_cells + 1):
+        for dc in range(-radius_cells, radius_cells + 1):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < h and 0 <= cc < w and cost[rr, cc] < INSCRIBED and dr * dr + dc * dc < best_d:
+                best, best_d = (rr, cc), dr * dr + dc * dc
+    return best
+
+
+@dataclass
+class Frame:
+    """One picture of the exploration: the live map's classes (0 free, 1 occupied, 2 unknown), its origin (m), the
+    estimated trajectory so far, the frontier cells (map frame, m) and the goal."""
+
+    classes: np.ndarray
+    origin: tuple[float, float]
+    trajectory: np.ndarray
+    frontier_xy: np.ndarray
+    goal: tuple[float, float] | None
+    t: float
+
+
+@dataclass
+class ExploreResult:
+    """What :func:`explore` did; ``record`` is ``explore.json``."""
+
+    record: dict[str, Any]
+    slam: Any
+    drive: Any
+    truth: np.ndarray
+    start: np.ndarray
+    frames: list[Frame] = field(default_factory=list)
+
+
+def _world_free_area(world: Any, res: float, start_xy: tuple[float, float]) -> tuple[np.ndarray, tuple[float, float]]:
+    """The world's free cells with all 8 neighbours free that are 8-connected to the start (the area a LiDAR can
+    see from where the robot can go), at ``res``."""
+    from hybridnav.planning.costmap import Costmap, CostmapConfig
+    from hybridnav.slam.metrics import dilate8, label8
+
+    cm = Costmap.from_world(world, CostmapConfig(resolution_m=res, inflation_radius_m=0.0, inscribed_radius_m=0.0))
+    free = ~cm.static_lethal & ~cm.unknown
+    interior = free & ~dilate8(~free)
+    labels, _ = label8(free)
+    j = int((start_xy[0] - cm.origin[0]) / res)
+    i = int((start_xy[1] - cm.origin[1]) / res)
+    if not (0 <= i < free.shape[0] and 0 <= j < free.shape[1]) or labels[i, j] == 0:
+        return interior, cm.origin
+    return interior & (labels == labels[i, j]), cm.origin
+
+
+def _to_map(start: np.ndarray, wx: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World points into the built map's frame (the start pose is its origin)."""
+    c, s = math.cos(start[2]), math.sin(start[2])
+    dx, dy = wx - start[0], wy - start[1]
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def mapped_share(
+    area: np.ndarray, area_origin: tuple[float, float], res: float, free: np.ndarray, origin: tuple[float, float],
+    map_res: float, start: np.ndarray,
+) -> float:  # fmt: skip
+    """The share of ``area`` (world cells at ``res``) whose centres fall on ``free`` cells of a built map (origin
+    and cell size ``map_res``, its frame the start pose ``start`` in the world)."""
+    ii, jj = np.nonzero(area)
+    if ii.size == 0:
+        return 0.0
+    wx = area_origin[0] + (jj + 0.5) * res
+    wy = area_origin[1] + (ii + 0.5) * res
+    mx, my = _to_map(start, wx, wy)
+    bj = np.floor((mx - origin[0]) / map_res).astype(int)
+    bi = np.floor((my - origin[1]) / map_res).astype(int)
+    ok = (bi >= 0) & (bi < free.shape[0]) & (bj >= 0) & (bj < free.shape[1])
+    hit = np.zeros(ii.size, bool)
+    hit[ok] = free[bi[ok], bj[ok]]
+    return float(hit.mean())
+
+
+def map_match(grid: Any, world: Any, start: np.ndarray) -> dict[str, float]:
+    """The written map's occupied cells against the world's surfaces, placed by the start pose alone:
+    ``complete`` (surface cells within one cell of a built occupied cell) and ``precise`` (the reverse)."""
+    from hybridnav.eval.mapping import surface_cells
+    from hybridnav.slam.metrics import map_agreement
+
+    surf, origin = surface_cells(world, grid.resolution)
+    ii, jj = np.nonzero(grid.occupied())
+    mx = grid.origin[0] + (jj + 0.5) * grid.resolution
+    my = grid.origin[1] + (ii + 0.5) * grid.resolution
+    c, s = math.cos(start[2]), math.sin(start[2])
+    wx, wy = start[0] + c * mx - s * my, start[1] + s * mx + c * my
+    built = np.zeros_like(surf)
+    bj = np.floor((wx - origin[0]) / grid.resolution).astype(int)
+    bi = np.floor((wy - origin[1]) / grid.resolution).astype(int)
+    ok = (bi >= 0) & (bi < surf.shape[0]) & (bj >= 0) & (bj < surf.shape[1])
+    built[bi[ok], bj[ok]] = True
+    complete, precise = map_agreement(built, surf)
+    if (~ok).any():  # built cells off the world count against precision
+        precise *= float(built.sum()) / float(built.sum() + (~ok).sum())
+    return {"complete": complete, "precise": precise}
+
+
+def compose_world(start: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """Map-frame poses (n, 3) in the world frame, by the start pose."""
+    c, s = math.cos(start[2]), math.sin(start[2])
+    out = np.empty_like(poses)
+    out[:, 0] = start[0] + c * poses[:, 0] - s * poses[:, 1]
+    out[:, 1] = start[1] + s * poses[:, 0] + c * poses[:, 1]
+    out[:, 2] = np.arctan2(np.sin(poses[:, 2] + start[2]), np.cos(poses[:, 2] + start[2]))
+    return out
+
+
+def grid_world_of(grid: Any, name: str) -> Any:
+    """A live map as the world the navigator plans on: occupied 100, free 0, never observed -1 (unknown)."""
+    from hybridnav.world.maps import OccupancyGrid, grid_world
+
+    free, occ, _ = live_classes(grid.probability)
+    data = np.full(grid.probability.shape, -1, np.int8)
+    data[free] = 0
+    data[occ] = 100
+    og = OccupancyGrid(data, grid.resolution, (grid.origin[0], grid.origin[1], 0.0), source=name)
+    return grid_world(og, name)
+
+
+class _SlamPose:
+    """The navigator's pose source during exploration: the pose SLAM estimates, handed in as the observation."""
+
+    def reset(self, pose: Any, rng: np.random.Generator) -> None:
+        return None
+
+    def estimate(self, pose: Any, velocity: Any, dt: float, scan: Any = None) -> Any:
+        return pose
+
+
+def _scan_points(
+    ranges: np.ndarray, angles: np.ndarray, lo: float, hi: float, mount: tuple[float, float]
+) -> np.ndarray:
+    ok = np.isfinite(ranges) & (ranges > lo) & (ranges < hi)
+    r, a = ranges[ok], angles[ok]
+    return np.column_stack((mount[0] + r * np.cos(a), mount[1] + r * np.sin(a)))
+
+
+def explore(
+    map_name: str,
+    robot: str | None = None,
+    seed: int = 0,
+    config: ExploreConfig | None = None,
+    progress: Progress | None = None,
+    report_s: float = 2.0,
+    start_pose: tuple[float, float, float] | None = None,
+) -> ExploreResult:
+    """Explore ``map_name`` (a built-in world or a map file) with ``robot`` (a profile; None: the TurtleBot3
+    Burger) from the seeded episode's start, until no reachable frontier remains or ``config.minutes``; see the
+    module docstring. ``progress`` is called every ``report_s`` wall seconds. ``start_pose`` (x, y, yaw; world
+    frame, m and rad): where the robot is put down (None: the seeded episode's start); a pose inside an obstacle is
+    a ``ConfigError``."""
+    from hybridnav.envs.config import with_overrides
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.eval.mapping import SENSOR_BEAMS
+    from hybridnav.planning.localization import OdometryPose
+    from hybridnav.planning.navigator import ClassicalConfig, ClassicalNavigator
+    from hybridnav.robot import profile_env_overrides
+    from hybridnav.slam.logs import DriveBuilder
+    from hybridnav.slam.mapper import Mapper, SlamConfig, finish_map
+    from hybridnav.slam.metrics import absolute_trajectory_error
+    from hybridnav.slam.output import live_grid, render_result
+    from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+
+    cfg = config or ExploreConfig()
+    beams = SENSOR_BEAMS.get(robot, 360)
+    env = NavEnv(**with_overrides(
+        profile_env_overrides(robot), {"map": map_name, "lidar": {"beams": beams, "noise_std_m": cfg.lidar_noise_m}}
+    ))  # fmt: skip
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    sim = env.sim
+    if not cfg.with_target:
+        _remove_target(sim)
+    if start_pose is not None:
+        try:
+            sim.place(0, start_pose, None)
+        except ValueError as e:
+            raise ConfigError(f"explore --start: {e}; put the robot down on free floor") from None
+    world = sim.world
+    lc = env.config.lidar
+    rc = env.config.robot_config()
+    body = env.config.robot
+    dt = env.config.dt_s
+    start = sim.poses[0].astype(float).copy()
+    slam_cfg = SlamConfig(max_range_m=min(lc.max_range_m, SlamConfig().max_range_m))
+    mapper = Mapper(slam_cfg)
+    odo = OdometryPose(slip_v=cfg.odometry_slip, slip_w=cfg.odometry_slip)
+    odo.reset(Pose2D(0.0, 0.0, 0.0), rng)
+    # no target object to drive up to: every return near the goal is an obstacle
+    # and a wider padding than in evaluation: the pose comes from SLAM, the map is being made
+    nav_cfg = ClassicalConfig(track_moving=False, replan_period_s=1.0, goal_ignore_radius_m=0.0,
+                              footprint_padding_m=0.05)  # fmt: skip
+    nav: ClassicalNavigator | None = None
+    angles = np.asarray(sim.angles, float)
+    mount = (float(lc.mount_x_m), float(lc.mount_y_m))
+    b = DriveBuilder(f"exploration of {map_name}")
+    b.range_max, b.range_min = lc.max_range_m, lc.min_range_m
+    truth: list[np.ndarray] = []
+    live: list[np.ndarray] = []
+    scan_points: list[np.ndarray] = []
+    area, area_origin = _world_free_area(world, 0.05, (float(start[0]), float(start[1])))
+    blacklist: list[tuple[float, float]] = []
+    frames: list[Frame] = []
+    curve: list[tuple[float, float]] = []
+    goal: tuple[float, float] | None = None
+    goal_best = math.inf
+    goal_since = 0.0
+    last_refresh = -math.inf
+    last_frame = -math.inf
+    last_seen_t = 0.0
+    lost = 0
+    cut: int | None = None
+    odoms: list[np.ndarray] = []
+    travelled = 0.0
+    t = 0.0
+    limit_s = 60.0 * cfg.minutes
+    reason = "time limit"
+    n_goals = n_given_up = 0
+    t_wall = time.perf_counter()
+    last_report = t_wall
+    vel = Twist(0.0, 0.0)
+    frontiers: list[Frontier] = []
+    kidnapped = False
+    share_live = 0.0
+
+    def blacklisted(xy: tuple[float, float]) -> bool:
+        return any(math.hypot(xy[0] - bx, xy[1] - by) < cfg.blacklist_radius_m for bx, by in blacklist)
+
+    while True:
+        odom = odo.estimate(Pose2D(*sim.poses[0]), vel, dt).as_array() if t > 0 else np.zeros(3)
+        ranges = np.asarray(sim.scans[0], float)
+        pts = _scan_points(ranges, angles, lc.min_range_m, slam_cfg.max_range_m, mount)
+        i = len(b.times)
+        b.add(t, ranges, angles, (float(odom[0]), float(odom[1]), float(odom[2])))
+        odoms.append(odom)
+        scan_points.append(pts)
+        truth.append(sim.poses[0].astype(float).copy())
+        weak = mapper.counts["weak_matches"]
+        if mapper.add_scan(t, i, odom, pts):
+            lost = lost + 1 if mapper.counts["weak_matches"] > weak else 0
+        est = mapper.pose_now(odom)
+        live.append(est)
+        if lost >= cfg.lost_keyframes:
+            cut = _lost_from(mapper, lost)
+            reason = (f"SLAM lost track: {lost} keyframe(s) in a row matched nothing on the map around where the "
+                      f"odometry put them (at t = {t:.1f} s); the map holds the {cut} scans before")  # fmt: skip
+            break
+        if len(pts) >= slam_cfg.min_points:
+            last_seen_t = t
+        elif t - last_seen_t >= cfg.blind_s:
+            reason = (
+                f"the LiDAR saw fewer than {slam_cfg.min_points} returns within {slam_cfg.max_range_m} m "
+                f"for {cfg.blind_s:g} s (to t = {t:.1f} s): nothing to map (open space beyond its range?)"
+            )
+            break
+        reached = nav is not None and nav.mode == "goal_reached"
+        if mapper.keyframes and (t - last_refresh >= cfg.refresh_s or goal is None or reached):
+            last_refresh = t
+            grid = live_grid(mapper)
+            wmap = grid_world_of(grid, f"{map_name} (being explored)")
+            if nav is None:
+                nav = ClassicalNavigator(wmap, nav_cfg, _SlamPose(), robot=rc)  # type: ignore[arg-type]
+            else:
+                nav.set_map(wmap)
+            cost = nav._static.cost
+            res = grid.resolution
+            free, _, unknown = live_classes(grid.probability)
+            rcell = (int((est[1] - grid.origin[1]) / res), int((est[0] - grid.origin[0]) / res))
+            seed_cell = passable_seed(cost, rcell, int(0.3 / res))
+            frontiers = find_frontiers(cost, free, unknown, seed_cell, res, cfg.min_frontier_cells,
+                                       excluded=_excluded(grid, blacklist, cfg.blacklist_radius_m))  # fmt: skip
+            still = goal is not None and _on_frontier(grid, frontiers, goal, 2 * res)
+            if goal is not None and nav.mode == "goal_reached":
+                blacklist.append(goal)
+                still = False
+            if not still:
+                prev, goal = goal, None
+                for f in frontiers:
+                    g = _cell_xy(grid, f.goal)
+                    if blacklisted(g):
+                        continue
+                    goal = g
+                    moved = math.hypot(g[0] - prev[0], g[1] - prev[1]) if prev is not None else math.inf
+                    if moved < 0.25:  # the same frontier, moved a little as the map grew: its give-up clock runs on
+                        if moved > 0.5 * res:
+                            nav.retarget(g)
+                        break
+                    goal_best, goal_since = math.inf, t
+                    n_goals += 1
+                    log.debug("t %.1f s: frontier goal (%.2f, %.2f), %.2f m away by the wavefront, from (%.2f, %.2f)",
+                              t, g[0], g[1], f.distance_m, est[0], est[1])  # fmt: skip
+                    nav.reset(goal, None, rng, Pose2D(*est))
+                    break
+            if goal is None:
+                reason = (
+                    "explored: no reachable frontier is left"
+                    if n_goals
+                    else ("no reachable frontier from the start: the robot is boxed in (or sees no free space)")
+                )
+                break
+            if t - last_frame >= cfg.frame_every_s:
+                last_frame = t
+                share_live = mapped_share(area, area_origin, 0.05, free, grid.origin, res, start)
+                curve.append((t, share_live))
+                fxy = np.concatenate([f.cells for f in frontiers]) if frontiers else np.zeros((0, 2), int)
+                frames.append(Frame(
+                    np.where(free, 0, np.where(unknown, 2, 1)).astype(np.uint8), grid.origin,
+                    np.asarray(live)[:, :2].copy(),
+                    np.column_stack((grid.origin[0] + (fxy[:, 1] + 0.5) * res,
+                                     grid.origin[1] + (fxy[:, 0] + 0.5) * res)),
+                    goal, t))  # fmt: skip
+        if goal is not None and nav is not None:
+            d = math.hypot(goal[0] - est[0], goal[1] - est[1])
+            if d < goal_best - 0.1:
+                goal_best, goal_since = d, t
+            elif t - goal_since > cfg.goal_timeout_s:
+                log.debug("t %.1f s: gave up on (%.2f, %.2f), %.2f m away, mode %s", t, goal[0], goal[1], d, nav.mode)
+                blacklist.append(goal)
+                n_given_up += 1
+                goal = None
+                last_refresh = -math.inf
+        if t >= limit_s:
+            reason = f"time limit ({cfg.minutes:g} min) with frontiers left"
+            break
+        if nav is None or goal is None:
+            tw = Twist(0.0, 0.8)  # no map yet: turn in place to see around
+        else:
+            scan = LaserScan(ranges.copy(), angles, lc.min_range_m, lc.max_range_m, mount[0], mount[1])
+            tw = nav.act(NavObservation(scan=scan, pose=Pose2D(*est), velocity=vel, time_s=t))
+        if cfg.kidnap_at_s is not None and not kidnapped and t >= cfg.kidnap_at_s:
+            kidnapped = True
+            _kidnap(sim, rng)
+        sim.step(np.asarray([body.to_action(tw)]))
+        t += dt
+        vel = Twist(float(sim.vels[0, 0]), float(sim.vels[0, 1]))
+        travelled += abs(vel.v) * dt
+        if sim.collision[0]:
+            reason = f"collision at t = {t:.1f} s (true pose {np.round(sim.poses[0], 2).tolist()})"
+            break
+        now = time.perf_counter()
+        if progress is not None and now - last_report >= report_s:
+            last_report = now
+            progress({"t": t, "limit_s": limit_s, "mapped_share": share_live, "keyframes": len(mapper.keyframes),
+                      "frontiers": len(frontiers), "wall_s": now - t_wall})  # fmt: skip
+    drive = b.drive(min_scans=1)
+    drive.mount = (mount[0], mount[1], 0.0)
+    if not mapper.keyframes:
+        from hybridnav.slam.logs import SlamInputError
+
+        raise SlamInputError(f"exploring {map_name}: {reason}; no map was made")
+    sim_wall = time.perf_counter() - t_wall
+    if cut is not None:  # the map of what was mapped before the track was lost: the scans before, mapped again
+        scan_points, truth, live = scan_points[:cut], truth[:cut], live[:cut]
+        drive = drive.slice(0, cut)
+        mapper = Mapper(slam_cfg)
+        for j in range(cut):
+            mapper.add_scan(float(b.times[j]), j, odoms[j], scan_points[j])
+    if progress is not None:
+        progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
+    result = finish_map(mapper, drive, scan_points, t_wall)
+    grid = render_result(result)
+    true = np.asarray(truth)
+    est_world = compose_world(start, result.scan_poses)
+    live_world = compose_world(start, np.asarray(live))
+    ate = float(np.sqrt(np.mean(np.sum((est_world[:, :2] - true[:, :2]) ** 2, axis=1))))
+    ate_live = float(np.sqrt(np.mean(np.sum((live_world[:, :2] - true[:, :2]) ** 2, axis=1))))
+    share = mapped_share(area, area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
+    curve.append((t, share))
+    record = {
+        "map": map_name,
+        "robot": robot or "turtlebot3_burger",
+        "seed": seed,
+        "ended": reason,
+        "complete": reason.startswith("explored"),
+        "time_s": t,
+        "mapped_share": share,
+        "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in curve],
+        "distance_m": travelled,
+        "ate_m": ate,
+        "ate_live_m": ate_live,
+        "ate_aligned_m": absolute_trajectory_error(result.scan_poses, true),
+        "map_match": map_match(grid, world, start),
+        "start_pose": [float(v) for v in start],
+        "goals": n_goals,
+        "goals_given_up": n_given_up,
+        "scans": len(drive),
+        "keyframes": len(mapper.keyframes),
+        "loop_closures": mapper.counts["loops"],
+        "weak_matches": mapper.counts["weak_matches"],
+        "wall_s": time.perf_counter() - t_wall,
+        "wall_s_exploring": sim_wall,
+        "config": asdict(cfg),
+        "free_area_m2": float(area.sum()) * 0.05**2,
+    }
+    return ExploreResult(record, result, drive, true, start, frames)
+
+
+def _lost_from(mapper: Any, lost: int) -> int:
+    """The number of scans up to the last keyframe SLAM placed (the ones since may already be wrong: the robot
+    can have been carried off at any time after it)."""
+    k = len(mapper.keyframes) - lost - 1
+    return int(mapper.keyframes[k].scan) + 1 if k >= 0 else 0
+
+
+def _excluded(grid: Any, points: list[tuple[float, float]], radius_m: float) -> np.ndarray:
+    """The cells of ``grid`` within ``radius_m`` of any of ``points`` (map frame, m)."""
+    h, w = grid.probability.shape
+    out = np.zeros((h, w), bool)
+    res = grid.resolution
+    rc = int(math.ceil(radius_m / res))
+    for x, y in points:
+        j, i = int((x - grid.origin[0]) / res), int((y - grid.origin[1]) / res)
+        i0, i1, j0, j1 = max(0, i - rc), min(h, i + rc + 1), max(0, j - rc), min(w, j + rc + 1)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        ii, jj = np.mgrid[i0:i1, j0:j1]
+        out[i0:i1, j0:j1] |= np.hypot(ii - i, jj - j) * res <= radius_m
+    return out
+
+
+def _on_frontier(grid: Any, frontiers: list[Frontier], xy: tuple[float, float], tol_m: float) -> bool:
+    """Whether ``xy`` (map frame, m) is within ``tol_m`` of a cell of one of ``frontiers``."""
+    if not frontiers:
+        return False
+    cells = np.concatenate([f.cells for f in frontiers])
+    fx = grid.origin[0] + (cells[:, 1] + 0.5) * grid.resolution
+    fy = grid.origin[1] + (cells[:, 0] + 0.5) * grid.resolution
+    return bool(np.any(np.hypot(fx - xy[0], fy - xy[1]) < tol_m))
+
+
+def _cell_xy(grid: Any, cell: tuple[int, int]) -> tuple[float, float]:
+    r, c = cell
+    return (grid.origin[0] + (c + 0.5) * grid.resolution, grid.origin[1] + (r + 0.5) * grid.resolution)
+
+
+def _remove_target(sim: Any) -> None:
+    """Take the target object out of the simulated world (far beyond its bounds, where no ray reaches)."""
+    _, _, x1, y1 = sim.world.bounds
+    sim.tgt[0, :2] = (x1 + 1e4, y1 + 1e4)
+    sim.place(0, None, None)  # the observation again, without it
+
+
+def _kidnap(sim: Any, rng: np.random.Generator) -> None:
+    """Move the robot to a random free place far from where it is (the kidnapped-robot fault)."""
+    x0, y0, x1, y1 = sim.world.bounds
+    here = sim.poses[0, :2].copy()
+    for _ in range(1000):
+        x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+        if math.hypot(x - here[0], y - here[1]) > 2.0 and sim.static_clearance(x, y, 0.4) >= 0.4:
+            sim.poses[0] = (x, y, float(rng.uniform(-math.pi, math.pi)))
+            sim.step(np.zeros((1, 2), np.float32))
+            return
+
+
+def write_explore(res: ExploreResult, out: str | pathlib.Path, session: bool = True) -> pathlib.Path:
+    """``out``: the map as ``slam build`` writes it (map.yaml, map.pgm, map.png, poses.txt, slam.json, graph),
+    ``explore.json``, ``explore.gif`` (the map growing, the robot, the frontiers), ``explore.png`` (the built map
+    beside the world) and, with ``session``, the recorded session as a rosbag2 folder ``session`` (/scan, /odom,
+    /tf, and the true pose on /hybridnav_sim/status). Every file is written atomically."""
+    import json
+
+    from hybridnav.eval.mapping import SimulatedDrive, write_drive_bag
+    from hybridnav.io import atomic_write_text
+    from hybridnav.slam.output import write_result
+
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_result(res.slam, out, extra={"explore": "explore.json"})
+    if session:
+        write_drive_bag(SimulatedDrive(res.drive, res.truth, res.record["map"], res.record["robot"], 0.0, False),
+                        out / "session")  # fmt: skip
+    write_gif(res, out / "explore.gif")
+    write_comparison(res, out / "explore.png")
+    atomic_write_text(out / "explore.json", json.dumps(res.record, indent=1))
+    return out
+
+
+def write_gif(res: ExploreResult, path: pathlib.Path, max_side: int = 480) -> None:
+    """The frames on one canvas (the union of their maps' extents), the map growing with the trajectory (red),
+    the frontiers (blue) and the goal (green)."""
+    import imageio.v2 as imageio
+    from PIL import Image, ImageDraw
+
+    from hybridnav.io import atomic_path
+
+    if not res.frames:
+        return
+    r = 0.05
+    x0 = min(f.origin[0] for f in res.frames)
+    y0 = min(f.origin[1] for f in res.frames)
+    x1 = max(f.origin[0] + f.classes.shape[1] * r for f in res.frames)
+    y1 = max(f.origin[1] + f.classes.shape[0] * r for f in res.frames)
+    w, h = int(math.ceil((x1 - x0) / r)), int(math.ceil((y1 - y0) / r))
+    scale = max(1, int(max_side // max(w, h)))
+    colours = np.array([[255, 255, 255], [0, 0, 0], [205, 205, 205]], np.uint8)
+    images: list[Any] = []
+    for f in res.frames:
+        canvas = np.full((h, w, 3), 205, np.uint8)
+        j0 = int(round((f.origin[0] - x0) / r))
+        i0 = int(round((f.origin[1] - y0) / r))
+        fh, fw = f.classes.shape
+        canvas[i0 : i0 + fh, j0 : j0 + fw] = colours[f.classes]
+        img = Image.fromarray(np.ascontiguousarray(canvas[::-1]))
+        img = img.resize((w * scale, h * scale), Image.Resampling.NEAREST)
+        d = ImageDraw.Draw(img)
+
+        def px(x: float, y: float) -> tuple[float, float]:
+            return ((x - x0) / r * scale, (h - (y - y0) / r) * scale)
+
+        for fx, fy in f.frontier_xy:
+            cx, cy = px(fx, fy)
+            d.rectangle((cx - scale / 2, cy - scale / 2, cx + scale / 2, cy + scale / 2), fill=(30, 100, 255))
+        if len(f.trajectory) > 1:
+            step = max(1, len(f.trajectory) // 2000)
+            d.line([px(x, y) for x, y in f.trajectory[::step]], fill=(220, 30, 30), width=2)
+        rx, ry = px(*f.trajectory[-1])
+        d.ellipse((rx - 4, ry - 4, rx + 4, ry + 4), fill=(220, 30, 30))
+        if f.goal is not None:
+            gx, gy = px(*f.goal)
+            d.ellipse((gx - 4, gy - 4, gx + 4, gy + 4), outline=(0, 170, 0), width=2)
+        d.text((4, 4), f"t = {f.t:5.0f} s", fill=(0, 0, 0))
+        images.append(np.asarray(img))
+    with atomic_path(path) as tmp:
+        imageio.mimsave(tmp, images, duration=0.25, loop=0)
+
+
+def write_comparison(res: ExploreResult, path: pathlib.Path) -> None:
+    """The written map (in the world frame, by the start pose) beside the world's own map."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hybridnav.eval.mapping import surface_cells
+    from hybridnav.io import atomic_write_bytes
+    from hybridnav.slam.output import render_result
+
+    grid = render_result(res.slam)
+    surf, origin = surface_cells(_world_of(res.record["map"]), grid.resolution)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.5))
+    img = np.full(grid.probability.shape, 0.8)
+    img[grid.free()] = 1.0
+    img[grid.occupied()] = 0.0
+    s = res.start
+    h, w = grid.probability.shape
+    # the built map drawn in the world frame: its image rotated by the start yaw about the map origin
+    from matplotlib.transforms import Affine2D
+
+    ax = axes[0]
+    tr = Affine2D().rotate(float(s[2])).translate(float(s[0]), float(s[1])) + ax.transData
+    ox, oy = grid.origin
+    im = ax.imshow(img, cmap="gray", vmin=0, vmax=1, origin="lower", interpolation="nearest",
+                   extent=(ox, ox + w * grid.resolution, oy, oy + h * grid.resolution))  # fmt: skip
+    im.set_transform(tr)
+    p = compose_world(s, res.slam.scan_poses)
+    ax.plot(p[:, 0], p[:, 1], "-", color="tab:red", lw=0.6)
+    rec = res.record
+    ax.set_title(f"built: {100 * rec['mapped_share']:.1f} % of the free area, ATE {rec['ate_m']:.3f} m")
+    sh, sw = surf.shape
+    ext = (origin[0], origin[0] + sw * grid.resolution, origin[1], origin[1] + sh * grid.resolution)
+    axes[1].imshow(np.where(surf, 0.0, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower", extent=ext)
+    axes[1].set_title(f"the world: {rec['map']}")
+    for a in axes:
+        a.set_xlim(ext[0] - 0.5, ext[1] + 0.5)
+        a.set_ylim(ext[2] - 0.5, ext[3] + 0.5)
+        a.set_aspect("equal")
+        a.set_xlabel("x (m, world)")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _world_of(name: str) -> Any:
+    from hybridnav.world.registry import load_map
+
+    return load_map(name)
+
+
+def print_explore_progress(p: dict[str, Any]) -> None:
+    """The progress line on stderr: simulated time, the share mapped (against the world's free area), keyframes,
+    frontiers, the simulation's speed and the most the rest can take (to the time limit; it ends earlier when the
+    frontiers run out)."""
+    import sys
+
+    if "stage" in p:
+        print(f"\r  explore: {p['stage']}   ", end="", file=sys.stderr, flush=True)
+        return
+    rate = p["t"] / max(p["wall_s"], 1e-9)
+    eta = (p["limit_s"] - p["t"]) / max(rate, 1e-9)
+    print(
+        f"\r  explore: t {p['t']:.0f} s, {100 * p['mapped_share']:.1f} % mapped, {p['keyframes']} keyframes, "
+        f"{p['frontiers']} frontiers, {rate:.0f}x real time, ETA <= {eta:.0f} s   ",
+        end="",
+        file=sys.stderr,
+        flush=True,
+    )
