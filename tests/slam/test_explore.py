@@ -134,7 +134,8 @@ def test_exploring_map2_maps_it_and_writes_the_session(tmp_path: pathlib.Path) -
     assert rec["mapped_share"] >= 0.95 and rec["ate_m"] <= 0.05
     assert rec["map_match"]["complete"] >= 0.9 and rec["map_match"]["precise"] >= 0.9
     curve = np.asarray(rec["mapped_share_curve"])
-    assert curve[-1, 1] == rec["mapped_share"] and np.all(np.diff(curve[:, 0]) >= 0) and curve[0, 1] < 0.9
+    assert curve[-1, 1] == pytest.approx(rec["mapped_share"], abs=1e-4) and curve[0, 1] < 0.9
+    assert np.all(np.diff(curve[:, 0]) >= 0)
     assert rec["distance_m"] > 1.0 and rec["goals"] >= 2
     assert any("mapped_share" in p for p in seen)
     out = write_explore(res, tmp_path / "x")

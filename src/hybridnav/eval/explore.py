@@ -25,6 +25,7 @@ What is measured against the world (the simulator's truth, never shown to the ro
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import pathlib
@@ -70,15 +71,23 @@ class ExploreConfig:
     frame_every_s: float = 5.0
     #: teleport the robot to a random free place at this time (s; the kidnapped-robot fault; None: never)
     kidnap_at_s: float | None = None
+    #: a ray that returns nothing marks free space to this fraction of the LiDAR's range (Cartographer's
+    #: missing-data rays; 0: off, only returns map anything)
+    missing_ray_fraction: float = 0.9
     #: leave the episode's target object standing while exploring (off: the building is mapped before the object
     #: is put in it, so a map used across episodes holds no object where one episode's target happened to stand)
     with_target: bool = False
+    #: keep the world's moving obstacles moving while exploring (off: the building is mapped empty, as one maps
+    #: a building before the people come in; on, they leave occupied traces and shadows in a map that is kept)
+    with_moving_obstacles: bool = False
 
     def __post_init__(self) -> None:
         for name in ("minutes", "refresh_s", "goal_timeout_s", "blind_s", "frame_every_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"explore: {name} must be a finite number > 0, got {v}")
+        if not 0.0 <= self.missing_ray_fraction <= 1.0:
+            raise ConfigError(f"explore: missing_ray_fraction must be in [0, 1], got {self.missing_ray_fraction}")
         if self.min_frontier_cells < 1 or self.lost_keyframes < 1:
             raise ConfigError("explore: min_frontier_cells and lost_keyframes must be >= 1")
 
@@ -291,6 +300,16 @@ class _SlamPose:
         return pose
 
 
+def _free_ends(
+    ranges: np.ndarray, angles: np.ndarray, max_range: float, length: float, mount: tuple[float, float]
+) -> np.ndarray:
+    """The ends (base frame) of the rays that returned nothing (no reading, or one at the LiDAR's range), at
+    ``length`` from the LiDAR."""
+    none = ~np.isfinite(ranges) | (ranges >= max_range)
+    a = angles[none]
+    return np.column_stack((mount[0] + length * np.cos(a), mount[1] + length * np.sin(a)))
+
+
 def _scan_points(
     ranges: np.ndarray, angles: np.ndarray, lo: float, hi: float, mount: tuple[float, float]
 ) -> np.ndarray:
@@ -324,10 +343,14 @@ def explore(
     from hybridnav.slam.metrics import absolute_trajectory_error
     from hybridnav.slam.output import live_grid, render_result
     from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+    from hybridnav.world.registry import load_map
 
     cfg = config or ExploreConfig()
     beams = SENSOR_BEAMS.get(robot, 360)
-    env = NavEnv(**with_overrides(
+    world = load_map(map_name)
+    if not cfg.with_moving_obstacles:
+        world = dataclasses.replace(world, moving=())
+    env = NavEnv(world=world, **with_overrides(
         profile_env_overrides(robot), {"map": map_name, "lidar": {"beams": beams, "noise_std_m": cfg.lidar_noise_m}}
     ))  # fmt: skip
     rng = np.random.default_rng(seed)
@@ -362,6 +385,9 @@ def explore(
     truth: list[np.ndarray] = []
     live: list[np.ndarray] = []
     scan_points: list[np.ndarray] = []
+    free_pts: list[np.ndarray] = []
+    # a ray that returned nothing saw free space to the LiDAR's range: mapped as free to nine tenths of it
+    free_len = cfg.missing_ray_fraction * min(lc.max_range_m, slam_cfg.max_range_m)
     area, area_origin = _world_free_area(world, 0.05, (float(start[0]), float(start[1])))
     blacklist: list[tuple[float, float]] = []
     frames: list[Frame] = []
@@ -398,6 +424,7 @@ def explore(
         b.add(t, ranges, angles, (float(odom[0]), float(odom[1]), float(odom[2])))
         odoms.append(odom)
         scan_points.append(pts)
+        free_pts.append(_free_ends(ranges, angles, lc.max_range_m, free_len, mount))
         truth.append(sim.poses[0].astype(float).copy())
         weak = mapper.counts["weak_matches"]
         if mapper.add_scan(t, i, odom, pts):
@@ -420,7 +447,7 @@ def explore(
         reached = nav is not None and nav.mode == "goal_reached"
         if mapper.keyframes and (t - last_refresh >= cfg.refresh_s or goal is None or reached):
             last_refresh = t
-            grid = live_grid(mapper)
+            grid = live_grid(mapper, free_pts if free_len > 0 else None)
             wmap = grid_world_of(grid, f"{map_name} (being explored)")
             if nav is None:
                 nav = ClassicalNavigator(wmap, nav_cfg, _SlamPose(), robot=rc)  # type: ignore[arg-type]
@@ -514,7 +541,7 @@ def explore(
         raise SlamInputError(f"exploring {map_name}: {reason}; no map was made")
     sim_wall = time.perf_counter() - t_wall
     if cut is not None:  # the map of what was mapped before the track was lost: the scans before, mapped again
-        scan_points, truth, live = scan_points[:cut], truth[:cut], live[:cut]
+        scan_points, truth, live, free_pts = scan_points[:cut], truth[:cut], live[:cut], free_pts[:cut]
         drive = drive.slice(0, cut)
         mapper = Mapper(slam_cfg)
         for j in range(cut):
@@ -522,6 +549,8 @@ def explore(
     if progress is not None:
         progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
     result = finish_map(mapper, drive, scan_points, t_wall)
+    if free_len > 0:
+        result.scan_free = free_pts
     grid = render_result(result)
     true = np.asarray(truth)
     est_world = compose_world(start, result.scan_poses)

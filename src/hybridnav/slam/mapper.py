@@ -146,6 +146,8 @@ class SlamResult:
     scan_poses: np.ndarray  #: (n, 3) every scan's pose, map frame
     scan_points: list[np.ndarray]  #: every scan's returns (base frame), for the map
     stats: dict[str, Any] = field(default_factory=dict)
+    #: every scan's rays that returned nothing, as free-space ends (base frame; None: not kept), for the map
+    scan_free: list[np.ndarray] | None = None
 
     @property
     def loops(self) -> list[Constraint]:

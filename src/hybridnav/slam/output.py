@@ -42,10 +42,18 @@ class GridMap:
         return out
 
 
-def render(poses: list[np.ndarray], points: list[np.ndarray], cfg: SlamConfig) -> GridMap:
+def render(
+    poses: list[np.ndarray], points: list[np.ndarray], cfg: SlamConfig, free: list[np.ndarray] | None = None
+) -> GridMap:
     """Cast every scan's returns (base frame) from its pose (map frame) into a log-odds grid (``cfg``: its cell
-    size and the probabilities of a hit and a miss)."""
+    size and the probabilities of a hit and a miss). ``free``: per scan, the ends (base frame) of the rays that
+    returned nothing, cast as misses alone (Cartographer's missing-data rays: nothing stood within range)."""
     res = cfg.resolution_m
+    if free is not None:
+        points = [np.concatenate((p, f)) if f.shape[0] else p for p, f in zip(points, free, strict=True)]
+        hits = [np.arange(p.shape[0]) < p.shape[0] - f.shape[0] for p, f in zip(points, free, strict=True)]
+    else:
+        hits = [np.ones(p.shape[0], np.bool_) for p in points]
     ends_all = [transform(p, q) for p, q in zip(points, poses, strict=True) if p.shape[0]]
     allp = np.concatenate(ends_all + [np.asarray(poses)[:, :2]])
     lo = allp.min(axis=0) - 1.0
@@ -56,14 +64,12 @@ def render(poses: list[np.ndarray], points: list[np.ndarray], cfg: SlamConfig) -
     seen = np.zeros((h, w), np.float64)
     l_hit = math.log(cfg.hit_probability / (1 - cfg.hit_probability))
     l_miss = math.log(cfg.miss_probability / (1 - cfg.miss_probability))
-    for pose, pts in zip(poses, points, strict=True):
+    for pose, pts, hit in zip(poses, points, hits, strict=True):
         if pts.shape[0] == 0:
             continue
         ends = transform(pts, pose)
         origins = np.repeat(np.asarray(pose)[None, :2], ends.shape[0], axis=0)
-        K.cast_log_odds(
-            lo_odds, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), l_hit, l_miss, -10.0, 10.0
-        )
+        K.cast_log_odds(lo_odds, ox, oy, res, origins, ends, hit, l_hit, l_miss, -10.0, 10.0)
         K.cast_log_odds(seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
     prob = 1.0 / (1.0 + np.exp(-lo_odds))
     prob[seen == 0] = np.nan
@@ -163,9 +169,11 @@ def write_result(
     return grid
 
 
-def live_grid(mapper: Mapper) -> GridMap:
-    """The map so far of a mapper still adding scans: its keyframes' returns from their current poses."""
-    return render(list(mapper.poses), [kf.points for kf in mapper.keyframes], mapper.cfg)
+def live_grid(mapper: Mapper, scan_free: list[np.ndarray] | None = None) -> GridMap:
+    """The map so far of a mapper still adding scans: its keyframes' returns from their current poses (and, with
+    ``scan_free``, every scan's no-return rays by scan index, those of the keyframes' scans as free space)."""
+    free = [scan_free[kf.scan] for kf in mapper.keyframes] if scan_free is not None else None
+    return render(list(mapper.poses), [kf.points for kf in mapper.keyframes], mapper.cfg, free)
 
 
 def render_result(result: SlamResult) -> GridMap:
@@ -173,4 +181,7 @@ def render_result(result: SlamResult) -> GridMap:
     last = max((kf.drive for kf in result.keyframes), default=0)
     poses = [result.poses[k] for k, kf in enumerate(result.keyframes) if kf.drive != last]
     points = [kf.points for kf in result.keyframes if kf.drive != last]
-    return render(poses + list(result.scan_poses), points + result.scan_points, result.config)
+    free = None
+    if result.scan_free is not None:
+        free = [np.zeros((0, 2)) for _ in points] + result.scan_free
+    return render(poses + list(result.scan_poses), points + result.scan_points, result.config, free)
