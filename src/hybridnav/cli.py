@@ -702,6 +702,26 @@ def _cmd_ros2_navigate(args: Any) -> int:
     return run_node2(params, sim_time)
 
 
+def _cmd_ros2_slam(args: Any) -> int:
+    _need_cyclonedds()
+    from hybridnav.ros.slam_node import SlamNodeParams
+    from hybridnav.ros2.navigate import parse_params
+    from hybridnav.ros2.slam import NODE_NAME, run_slam2
+    from hybridnav.slam.graph import import_gtsam
+
+    import_gtsam()
+    params, _ = parse_params(args.params_file, list(args.param), NODE_NAME, SlamNodeParams)
+    return run_slam2(params)
+
+
+def _cmd_ros_slam(args: Any) -> int:
+    from hybridnav.ros.rospy_node import run_slam_node
+    from hybridnav.slam.graph import import_gtsam
+
+    import_gtsam()
+    return run_slam_node(["hybridnav", *args.ros_args])
+
+
 def _cmd_ros2_record(args: Any) -> int:
     _need_cyclonedds()
     from hybridnav.ros2.record import record2
@@ -834,6 +854,7 @@ def commands() -> dict[str, Command | dict[str, Command]]:
         },
         "ros": {
             "navigate": (C.RosNavigateCmd, _cmd_ros_navigate),
+            "slam": (C.RosSlamCmd, _cmd_ros_slam),
             "sim": (C.RosSimCmd, _cmd_ros_sim),
             "record": (C.RosRecordCmd, _cmd_ros_record),
             "convert": (C.RosConvertCmd, _cmd_ros_convert),
@@ -841,6 +862,7 @@ def commands() -> dict[str, Command | dict[str, Command]]:
         },
         "ros2": {
             "navigate": (C.Ros2NavigateCmd, _cmd_ros2_navigate),
+            "slam": (C.Ros2SlamCmd, _cmd_ros2_slam),
             "sim": (C.Ros2SimCmd, _cmd_ros2_sim),
             "record": (C.Ros2RecordCmd, _cmd_ros2_record),
         },
@@ -871,6 +893,11 @@ def _epilog(path: str) -> str | None:
             text = text.replace("_name:=value", "-p name:=value").replace("  _", "  ")
             text += "\n  use_sim_time [False]: the node's clock is /clock"
         return text
+    if path in ("ros slam", "ros2 slam"):
+        from hybridnav.ros.slam_node import slam_param_help
+
+        text = slam_param_help()
+        return text.replace("  ", "  _") if path == "ros slam" else text
     if path == "ros sim":
         return "ROS parameters of the same names (_beams:=360, ...) override the flags; _publish_goal [True]"
     return None

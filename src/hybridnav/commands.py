@@ -446,6 +446,18 @@ class Ros2NavigateCmd:
 
 
 @frozen
+class RosSlamCmd(RosArgs):
+    """Live mapping as a ROS 1 node: /scan and /odom (or /tf) in; /map and map -> odom on /tf out; the map and
+    graph written to _out:=DIR every _save_every_s and on shutdown."""
+
+
+@frozen
+class Ros2SlamCmd(Ros2NavigateCmd):
+    """Live mapping as a ROS 2 node: /scan and /odom (or /tf) in; /map (transient local) and map -> odom on /tf
+    out; the map and graph written to -p out:=DIR every save_every_s and on shutdown."""
+
+
+@frozen
 class Ros2SimCmd(SimFlags):
     """The simulator as a ROS 2 robot (/cmd_vel in; /scan, /odom, /tf, ... out)."""
 

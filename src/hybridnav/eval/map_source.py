@@ -112,7 +112,9 @@ class MapFrameNavigator:
             self.inner.reset((gx, gy), self.built.world, rng)
         except ConfigError:
             # a mark on a wall of the built map: the person marks the free floor next to it instead
-            near = _nearest_free(self.built.world, (gx, gy), 0.5)
+            from hybridnav.planning.costmap import free_goal_near
+
+            near = free_goal_near(self.built.world, (gx, gy))
             if near is None:
                 raise
             self.inner.reset(near, self.built.world, rng)
@@ -124,25 +126,3 @@ class MapFrameNavigator:
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
-
-
-def _nearest_free(world: Any, xy: tuple[float, float], radius_m: float) -> tuple[float, float] | None:
-    """The centre of the nearest cell of ``world``'s grid marked free (below 20 %) within ``radius_m`` of ``xy``."""
-    g = world.grid
-    if g is None:
-        return None
-    res = g.resolution
-    ox, oy = g.origin[0], g.origin[1]
-    j, i = int((xy[0] - ox) / res), int((xy[1] - oy) / res)
-    r = int(math.ceil(radius_m / res))
-    h, w = g.data.shape
-    i0, i1, j0, j1 = max(0, i - r), min(h, i + r + 1), max(0, j - r), min(w, j + r + 1)
-    if i0 >= i1 or j0 >= j1:
-        return None
-    win = g.data[i0:i1, j0:j1]
-    ii, jj = np.nonzero((win >= 0) & (win < 20))
-    if ii.size == 0:
-        return None
-    d = (ii + i0 - i) ** 2 + (jj + j0 - j) ** 2
-    k = int(np.argmin(d))
-    return (ox + (jj[k] + j0 + 0.5) * res, oy + (ii[k] + i0 + 0.5) * res)

@@ -324,6 +324,24 @@ class Costmap:
         h, w = self.shape
         return 0 <= j < h and 0 <= i < w
 
+    def nearest_free(self, x: float, y: float, radius_m: float) -> tuple[float, float] | None:
+        """The centre (m) of the cell nearest (x, y) that is on the map, not a static obstacle and not unknown,
+        within ``radius_m``; None if there is none."""
+        j, i = self.world_to_cell(x, y)
+        r = int(math.ceil(radius_m / self.resolution))
+        h, w = self.shape
+        j0, j1, i0, i1 = max(0, j - r), min(h, j + r + 1), max(0, i - r), min(w, i + r + 1)
+        if j0 >= j1 or i0 >= i1:
+            return None
+        jj, ii = np.nonzero(~self.static_lethal[j0:j1, i0:i1] & ~self.unknown[j0:j1, i0:i1])
+        if jj.size == 0:
+            return None
+        d = (jj + j0 - j) ** 2 + (ii + i0 - i) ** 2
+        k = int(np.argmin(d))
+        if d[k] * self.resolution**2 > radius_m**2:
+            return None
+        return self.cell_to_world(int(jj[k] + j0), int(ii[k] + i0))
+
     def cost_at(self, xy: np.ndarray) -> np.ndarray:
         """Cost (uint8) at points (..., 2) in metres; points off the map read LETHAL."""
         xy = np.asarray(xy, dtype=np.float64)
@@ -449,3 +467,9 @@ def _with_res(cfg: CostmapConfig, res: float) -> CostmapConfig:
     from dataclasses import replace
 
     return replace(cfg, resolution_m=res)
+
+
+def free_goal_near(world: WorldMap, goal: tuple[float, float], radius_m: float = 0.5) -> tuple[float, float] | None:
+    """The free point of ``world``'s static map nearest ``goal`` (x, y; map frame, m) within ``radius_m``: where a
+    person who marked an object that the map holds as an obstacle means the robot to go; None if none is."""
+    return Costmap.from_world(world, CostmapConfig()).nearest_free(float(goal[0]), float(goal[1]), radius_m)

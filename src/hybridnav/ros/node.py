@@ -357,7 +357,8 @@ class NavigatorCore:
             self.mode = "reached"
             return Twist(0.0, 0.0)
         if not self._ready:
-            self.nav.reset(self.goal, self.world, self._rng)
+            if not self._aim(self.goal, self.world):
+                return Twist(0.0, 0.0)
             self._ready = True
         frame = self.image.value if self.image is not None and now - self.image.t <= p.timeout_s else None
         obs = NavObservation(
@@ -366,6 +367,25 @@ class NavigatorCore:
         cmd = self.nav.act(obs)
         self.mode = self.nav.mode
         return cmd
+
+    def _aim(self, goal: tuple[float, float], world: WorldMap) -> bool:
+        """Reset the navigator towards ``goal`` on ``world``; a goal on an obstacle of the map (the target object
+        as a SLAM map holds it) moves to the nearest free point within 0.5 m; a goal off the map, or with no free
+        point near it, stops the robot (mode says why)."""
+        from hybridnav.config import ConfigError
+        from hybridnav.planning.costmap import free_goal_near
+
+        try:
+            self.nav.reset(goal, world, self._rng)
+            return True
+        except ConfigError as e:
+            near = free_goal_near(world, goal)
+            if near is None:
+                self.mode = f"stopped: {e}"
+                return False
+        self.nav.reset(near, world, self._rng)
+        self.mode = f"goal moved to the free point ({near[0]:.2f}, {near[1]:.2f}) next to it"
+        return True
 
     def global_path(self) -> np.ndarray | None:
         """The map-based half's current path (P, 2) in the map frame, if it has one."""

@@ -113,3 +113,85 @@ def run_node(argv: list[str] | None = None) -> int:
     rospy.loginfo(f"hybridnav: {params.method} navigator up; waiting for a goal on {params.goal_topic}")
     rospy.spin()
     return 0
+
+
+def run_slam_node(argv: list[str] | None = None) -> int:
+    """The live SLAM node on ROS 1 (blocks until ROS shuts down, then writes the final map to ``~out``)."""
+    from dataclasses import fields
+
+    from hybridnav.config import check_value
+    from hybridnav.ros import convert, import_rospy, require_master
+    from hybridnav.ros.slam_node import SlamCore, SlamNodeParams
+
+    rospy = import_rospy()
+    require_master()
+    import nav_msgs.msg as nm
+    import sensor_msgs.msg as sm
+    import tf2_msgs.msg as tfm
+    from geometry_msgs.msg import TransformStamped
+
+    rospy.init_node("hybridnav_slam", argv=argv)
+    kw = {}
+    for f in fields(SlamNodeParams):
+        default: Any = f.default
+        kw[f.name] = check_value(type(default), rospy.get_param("~" + f.name, default), f"parameter ~{f.name}")
+    params = SlamNodeParams(**kw)
+    map_pub = rospy.Publisher(params.map_topic, nm.OccupancyGrid, queue_size=1, latch=True)
+    tf_pub = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10)
+
+    def publish_map(grid: Any, stamp: float) -> None:
+        msg = nm.OccupancyGrid()
+        msg.header.frame_id, msg.header.stamp = params.map_frame, rospy.Time.from_sec(stamp)
+        h, w = grid.probability.shape
+        msg.info.resolution, msg.info.width, msg.info.height = float(grid.resolution), w, h
+        msg.info.origin.position.x, msg.info.origin.position.y = float(grid.origin[0]), float(grid.origin[1])
+        msg.info.origin.orientation.w = 1.0
+        msg.data = convert.grid_to_msg_fields(grid.occupied(), ~grid.free())
+        map_pub.publish(msg)
+
+    def publish_tf(tf: Pose2D, stamp: float) -> None:
+        t = TransformStamped()
+        t.header.frame_id, t.child_frame_id = params.map_frame, params.odom_frame
+        t.header.stamp = rospy.Time.from_sec(stamp)
+        t.transform.translation.x, t.transform.translation.y = tf.x, tf.y
+        t.transform.rotation.z, t.transform.rotation.w = math.sin(tf.theta / 2), math.cos(tf.theta / 2)
+        tf_pub.publish(tfm.TFMessage(transforms=[t]))
+
+    core = SlamCore(params, publish_map, publish_tf)
+
+    def guarded(fn: Any) -> Any:
+        def cb(msg: Any) -> None:
+            try:
+                fn(msg)
+            except convert.MessageError as e:
+                rospy.logwarn_throttle(5.0, f"hybridnav slam: dropped a message: {e}")
+
+        return cb
+
+    def on_tf(m: Any) -> None:
+        for t in m.transforms:
+            if t.header.frame_id.lstrip("/") == params.odom_frame and t.child_frame_id.lstrip("/") == params.base_frame:
+                tr = t.transform.translation
+                yaw = convert.yaw_from_quaternion(t.transform.rotation)
+                core.on_odom(Pose2D(float(tr.x), float(tr.y), yaw), t.header.stamp.to_sec())
+
+    def on_scan(m: Any) -> None:
+        core.on_scan(convert.scan_from_msg(m), m.header.stamp.to_sec())
+
+    def on_odom(m: Any) -> None:
+        core.on_odom(convert.pose_from_msg(m.pose.pose), m.header.stamp.to_sec())
+
+    rospy.Subscriber(params.scan_topic, sm.LaserScan, guarded(on_scan), queue_size=5)
+    if params.odom_source == "odom":
+        rospy.Subscriber(params.odom_topic, nm.Odometry, guarded(on_odom), queue_size=50)
+    else:
+        rospy.Subscriber("/tf", tfm.TFMessage, guarded(on_tf), queue_size=50)
+    core.start()
+    rospy.loginfo(f"hybridnav slam up: {params.scan_topic} in, {params.map_topic} and {params.map_frame} -> "
+                  f"{params.odom_frame} out")  # fmt: skip
+    rospy.spin()
+    summary = core.shutdown()
+    rospy.loginfo(f"hybridnav slam: {summary}")
+    if params.out:
+        print(f"hybridnav slam: wrote {params.out}/map.yaml", flush=True)
+    return 0

@@ -30,8 +30,11 @@ log = logging.getLogger(__name__)
 NODE_NAME = "hybridnav_navigator"
 
 
-def parse_params(params_file: str | None, overrides: list[str], node: str = NODE_NAME) -> tuple[NodeParams, bool]:
-    """The node's parameters from a ROS 2 parameters file and ``name:=value`` overrides; and use_sim_time."""
+def parse_params(
+    params_file: str | None, overrides: list[str], node: str = NODE_NAME, cls: type[Any] = NodeParams
+) -> tuple[Any, bool]:
+    """The node's parameters (a ``cls``: :class:`~hybridnav.ros.node.NodeParams` by default) from a ROS 2
+    parameters file and ``name:=value`` overrides; and use_sim_time."""
     import yaml
 
     values: dict[str, Any] = {}
@@ -52,7 +55,7 @@ def parse_params(params_file: str | None, overrides: list[str], node: str = NODE
             raise ConfigError(f"-p {item!r}: expected name:=value")
         values[name] = yaml.safe_load(raw) if raw else ""
     sim_time = bool(values.pop("use_sim_time", False))
-    known = {f.name: f for f in fields(NodeParams)}
+    known = {f.name: f for f in fields(cls)}
     kw: dict[str, Any] = {}
     for name, value in values.items():
         if name not in known:
@@ -63,7 +66,7 @@ def parse_params(params_file: str | None, overrides: list[str], node: str = NODE
             )
         default: Any = known[name].default
         kw[name] = check_value(type(default), value, f"parameter {name}")
-    return NodeParams(**kw), sim_time
+    return cls(**kw), sim_time
 
 
 def _ros2_names(p: NodeParams) -> dict[str, str]:

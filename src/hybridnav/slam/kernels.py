@@ -399,7 +399,7 @@ def branch_and_bound(
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cast_log_odds(
     log_odds: np.ndarray,
     ox: float,

@@ -324,6 +324,8 @@ class Mapper:
         self.drive_index = 0
         self._last_odom: np.ndarray | None = None
         self._last_kf = -1
+        #: the last add_scan's would-be keyframe was rejected for a weak match (reject_weak)
+        self.last_rejected = False
         self.timing = {"match_s": 0.0, "loop_s": 0.0, "solver_s": 0.0, "rematch_s": 0.0, "map_s": 0.0}
         self.counts = {"weak_matches": 0, "loop_attempts": 0, "loops": 0, "sparse_scans": 0, "rematch_weak": 0}
         #: (keyframe, chain start, coarse response, fine response) of each loop search that passed the coarse one
@@ -434,11 +436,21 @@ class Mapper:
         )
 
     def add_scan(
-        self, t: float, scan_index: int, odom: np.ndarray, points: np.ndarray, start: np.ndarray | None = None
+        self,
+        t: float,
+        scan_index: int,
+        odom: np.ndarray,
+        points: np.ndarray,
+        start: np.ndarray | None = None,
+        reject_weak: bool = False,
     ) -> bool:
         """Scan ``scan_index`` of the current drive (stamp ``t`` s, odometry pose, returns in the base frame).
         Returns True when it became a keyframe. ``start``: the first keyframe's map pose for a drive that
-        continues a map (None: its odometry pose, for a new map)."""
+        continues a map (None: its odometry pose, for a new map). With ``reject_weak`` a would-be keyframe whose
+        match is weak (the map around the odometry's guess does not explain the scan) is not added:
+        ``last_rejected`` says so, and the next scans are matched from the last keyframe again (a live node's
+        way of not building a wrong map while the robot is lost)."""
+        self.last_rejected = False
         c = self.cfg
         if points.shape[0] < c.min_points:
             self.counts["sparse_scans"] += 1
@@ -483,6 +495,11 @@ class Mapper:
                 kind = "match"
             else:
                 pose = guess
+        if kind == "odometry" and reject_weak and fld is not None:
+            self.counts["rejected"] = self.counts.get("rejected", 0) + 1
+            self.last_rejected = True
+            self.timing["match_s"] += time.perf_counter() - t0
+            return False
         if kind == "odometry":
             self.counts["weak_matches"] += 1
         self.timing["match_s"] += time.perf_counter() - t0

@@ -1,0 +1,339 @@
+"""``hybridnav ros slam`` / ``hybridnav ros2 slam``: live mapping on a robot with the SLAM of ``slam build``.
+
+In: ``scan_topic`` (``/scan``, sensor_msgs/LaserScan) and the odometry, from ``odom_topic`` (``/odom``,
+nav_msgs/Odometry) or, with ``odom_source:=tf``, the ``odom_frame -> base_frame`` transform on ``/tf``. Out:
+``map_topic`` (``/map``, nav_msgs/OccupancyGrid, latched / transient local) every ``map_update_interval`` s and
+``map_frame -> odom_frame`` on ``/tf`` with every scan matched; the map and the graph written to ``out`` every
+``save_every_s`` s and on shutdown (the final one optimized, every scan matched to it), each file atomically.
+Stamps are the messages' own, so the node runs on a simulator's clock as on the wall clock (use_sim_time is
+accepted and changes nothing).
+
+Threads: the subscriptions only queue (a scan arriving while the matcher is busy replaces the oldest waiting one,
+so the map follows the robot in real time instead of falling behind); one thread matches scans and publishes
+``map -> odom``; another renders and publishes the map and saves it, from a snapshot of the graph taken under the
+lock, so a large map never stalls the matching (the rendering kernels release the GIL).
+
+Faults: a would-be keyframe whose scan matches nothing on the map around where the odometry puts it (the robot was
+carried, the odometry jumped, the LiDAR is blocked) is not added to the map, and starts the *lost* clock; every
+scan after it is matched again from the last good keyframe; once the clock has run ``lost_timeout_s`` (the node's
+clock) without a good match, ``map -> odom`` is no longer published (a navigator then sees its pose go stale and
+stops) until a scan matches again. A scan stream that stops publishes nothing more (the last transform
+goes stale as well) and is logged; a malformed scan or odometry message is logged and dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from hybridnav.config import ConfigError
+from hybridnav.types import LaserScan, Pose2D
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SlamNodeParams:
+    """The SLAM node's parameters (``_name:=`` on ROS 1, ``-p name:=`` on ROS 2)."""
+
+    scan_topic: str = "/scan"
+    odom_topic: str = "/odom"
+    #: "odom": the odometry from odom_topic; "tf": the odom_frame -> base_frame transform on /tf
+    odom_source: str = "odom"
+    odom_frame: str = "odom"
+    base_frame: str = "base_footprint"
+    map_topic: str = "/map"
+    map_frame: str = "map"
+    #: the map is rendered and published every (s, wall clock)
+    map_update_interval: float = 5.0
+    #: the folder the map and graph are written to (map.yaml, map.pgm, graph.npz, slam.json); "": none
+    out: str = ""
+    #: the map and graph are saved there every (s; 0: only on shutdown)
+    save_every_s: float = 30.0
+    #: map -> odom is no longer published once matching has failed this long (s, node clock)
+    lost_timeout_s: float = 2.0
+    #: the robot profile whose LiDAR mount places the scans ("": the TurtleBot3 Burger's)
+    robot: str = ""
+    #: returns beyond this are not mapped (m; 0: the scans' range_max, at most 20 m)
+    max_range_m: float = 0.0
+    #: a ray that returns nothing marks free space to this fraction of range_max (0: off)
+    missing_ray_fraction: float = 0.9
+
+    def __post_init__(self) -> None:
+        if self.odom_source not in ("odom", "tf"):
+            raise ConfigError(f"parameter odom_source must be odom or tf, got {self.odom_source!r}")
+        for name in ("map_update_interval", "lost_timeout_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"parameter {name} must be a finite number > 0 (s), got {v}")
+        if not (math.isfinite(self.save_every_s) and self.save_every_s >= 0):
+            raise ConfigError(f"parameter save_every_s must be >= 0 (s; 0: on shutdown only), got {self.save_every_s}")
+        if not (0.0 <= self.missing_ray_fraction <= 1.0) or not (0.0 <= self.max_range_m <= 200.0):
+            raise ConfigError("parameters: missing_ray_fraction must be in [0, 1] and max_range_m in [0, 200] m")
+
+
+def slam_param_help() -> str:
+    """The node's parameters with their defaults, for ``--help`` (their meanings: the class's comments)."""
+    lines = ["parameters (ROS private parameters: _name:=value on ROS 1, -p name:=value on ROS 2; defaults):"]
+    lines += [f"  {f.name} [{f.default!r}]" for f in fields(SlamNodeParams)]
+    return "\n".join(lines)
+
+
+def _between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pose b in the frame of pose a."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2]))])
+
+
+def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    th = a[2] + b[2]
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(th), math.cos(th))])
+
+
+class SlamCore:
+    """The node's logic without a ROS library: feed it scans and odometry, it publishes through the callables.
+
+    ``publish_map(grid, stamp)`` gets a :class:`~hybridnav.slam.output.GridMap`; ``publish_tf(map_to_odom,
+    stamp)`` a :class:`~hybridnav.types.Pose2D` (map frame -> odom frame); stamps are the node's clock (s)."""
+
+    def __init__(
+        self,
+        params: SlamNodeParams,
+        publish_map: Callable[[Any, float], None],
+        publish_tf: Callable[[Pose2D, float], None],
+    ) -> None:
+        from hybridnav.robot import RobotConfig, robot_profile
+        from hybridnav.slam.logs import DriveBuilder
+
+        self.params = params
+        self.publish_map, self.publish_tf = publish_map, publish_tf
+        robot = robot_profile(params.robot) if params.robot else RobotConfig()
+        self.mount = (float(robot.lidar.mount_x_m), float(robot.lidar.mount_y_m))
+        self.mapper: Any = None
+        self.builder = DriveBuilder("a live ROS session")
+        self.scan_points: list[np.ndarray] = []
+        self.free: list[np.ndarray] = []
+        self._odom: deque[tuple[float, np.ndarray]] = deque(maxlen=400)
+        self._scans: deque[tuple[LaserScan, float]] = deque(maxlen=2)
+        self._lock = threading.Lock()  # the mapper, the drive and the lists above
+        self._wake = threading.Condition()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.map_to_odom: Pose2D | None = None
+        self.lost_since: float | None = None
+        self.tracking = True
+        self.last_scan_wall = 0.0
+        self.counts = {"scans": 0, "dropped_late": 0, "no_odometry": 0, "keyframes": 0, "weak": 0, "maps": 0,
+                       "saves": 0, "tf": 0}  # fmt: skip
+        self.match_s: list[float] = []
+        self.render_s: list[float] = []
+        self.error: str | None = None
+
+    # ---- inputs (any thread)
+    def on_scan(self, scan: LaserScan, stamp: float) -> None:
+        """A scan taken at ``stamp`` (node clock, s); queued for the matcher."""
+        with self._wake:
+            if len(self._scans) == self._scans.maxlen:
+                self.counts["dropped_late"] += 1
+            self._scans.append((scan, stamp))
+            self.last_scan_wall = time.monotonic()
+            self._wake.notify()
+
+    def on_odom(self, pose: Pose2D, stamp: float) -> None:
+        """The odometry pose (odom frame) at ``stamp`` (node clock, s)."""
+        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta, stamp)):
+            raise ValueError(f"odometry pose {pose} at {stamp} is not finite")
+        self._odom.append((stamp, np.array([pose.x, pose.y, pose.theta])))
+
+    def odom_at(self, t: float) -> np.ndarray | None:
+        """The odometry pose at ``t``, interpolated between the samples around it (the newest one within 0.2 s
+        after it); None when there is none close enough."""
+        hist = list(self._odom)
+        if not hist:
+            return None
+        if t >= hist[-1][0]:
+            return hist[-1][1].copy() if t - hist[-1][0] <= 0.2 else None
+        for (t0, p0), (t1, p1) in zip(hist[:-1], hist[1:], strict=True):
+            if t0 <= t <= t1:
+                a = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
+                d = _between(p0, p1)
+                return _compose(p0, a * d)
+        return hist[0][1].copy() if hist[0][0] - t <= 0.2 else None
+
+    # ---- threads
+    def start(self) -> None:
+        for name, fn in (("hybridnav-slam-match", self._match_loop), ("hybridnav-slam-map", self._map_loop)):
+            th = threading.Thread(target=fn, name=name, daemon=True)
+            th.start()
+            self._threads.append(th)
+
+    def _match_loop(self) -> None:
+        while not self._stop.is_set():
+            with self._wake:
+                while not self._scans and not self._stop.is_set():
+                    self._wake.wait(0.2)
+                if self._stop.is_set():
+                    return
+                scan, stamp = self._scans.popleft()
+            try:
+                self.process(scan, stamp)
+            except Exception as e:  # the node keeps mapping; the error is said once
+                if self.error is None:
+                    log.exception("hybridnav slam: a scan could not be processed")
+                self.error = f"{type(e).__name__}: {e}"
+
+    def process(self, scan: LaserScan, stamp: float) -> None:
+        """Match one scan (the matcher thread; tests call it directly) and publish map -> odom."""
+        from hybridnav.slam.mapper import Mapper, SlamConfig
+
+        odom = self.odom_at(stamp)
+        if odom is None:
+            self.counts["no_odometry"] += 1
+            return
+        ranges = np.asarray(scan.ranges, float)
+        angles = np.asarray(scan.angles, float)
+        hi = self.params.max_range_m or min(float(scan.range_max), 20.0)
+        t0 = time.perf_counter()
+        with self._lock:
+            if self.mapper is None:
+                self.mapper = Mapper(SlamConfig(max_range_m=max(hi, 0.5)))
+                self.builder.range_max, self.builder.range_min = float(scan.range_max), float(scan.range_min)
+            ok = np.isfinite(ranges) & (ranges > scan.range_min) & (ranges < hi)
+            pts = np.column_stack((self.mount[0] + ranges[ok] * np.cos(angles[ok]),
+                                   self.mount[1] + ranges[ok] * np.sin(angles[ok])))  # fmt: skip
+            none = ~np.isfinite(ranges) & (ranges > 0) | (ranges >= scan.range_max)
+            length = self.params.missing_ray_fraction * min(float(scan.range_max), hi)
+            free = np.column_stack((self.mount[0] + length * np.cos(angles[none]),
+                                    self.mount[1] + length * np.sin(angles[none])))  # fmt: skip
+            if self.builder.times and stamp <= self.builder.times[-1]:
+                return  # a repeated or older stamp: nothing new
+            i = len(self.builder.times)
+            self.builder.add(stamp, ranges, angles, (float(odom[0]), float(odom[1]), float(odom[2])))
+            self.scan_points.append(pts)
+            self.free.append(free if length > 0 else np.zeros((0, 2)))
+            # a keyframe that matches nothing is not added (the map stays right); the next scans try again
+            if self.mapper.add_scan(stamp, i, odom, pts, reject_weak=True):
+                self.counts["keyframes"] += 1
+                self.lost_since = None
+            elif self.mapper.last_rejected:
+                self.counts["weak"] += 1
+                self.lost_since = stamp if self.lost_since is None else self.lost_since
+            est = self.mapper.pose_now(odom)
+        self.counts["scans"] += 1
+        self.match_s.append(time.perf_counter() - t0)
+        m = _compose(est, _between(odom, np.zeros(3)))  # map -> odom = est o odom^-1
+        self.map_to_odom = Pose2D(float(m[0]), float(m[1]), float(m[2]))
+        since = self.lost_since
+        lost = since is not None and stamp - since > self.params.lost_timeout_s
+        if lost and self.tracking and since is not None:
+            log.warning("hybridnav slam: no scan has matched the map for %.1f s (since t = %.1f s): not publishing "
+                        "%s -> %s until one does", stamp - since, since,
+                        self.params.map_frame, self.params.odom_frame)  # fmt: skip
+        elif not lost and not self.tracking:
+            log.warning("hybridnav slam: matching again; publishing %s -> %s", self.params.map_frame,
+                        self.params.odom_frame)  # fmt: skip
+        self.tracking = not lost
+        if self.tracking:
+            self.publish_tf(self.map_to_odom, stamp)
+            self.counts["tf"] += 1
+
+    def snapshot(self) -> Any:
+        """The graph so far as a result (keyframes and their poses; the scans of the keyframes), for a map."""
+        from hybridnav.slam.mapper import SlamResult
+
+        with self._lock:
+            m = self.mapper
+            if m is None or not m.keyframes:
+                return None
+            kfs = list(m.keyframes)
+            poses = m.poses.copy()
+            cons = list(m.graph.constraints)
+            free = [self.free[kf.scan] for kf in kfs]
+        times = np.array([kf.t for kf in kfs])
+        stats = {"keyframes": len(kfs), "live": True, "counts": dict(self.counts)}
+        return SlamResult(m.cfg, kfs, poses, cons, times, poses, [kf.points for kf in kfs], stats, free)
+
+    def _map_loop(self) -> None:
+        p = self.params
+        last_save = time.monotonic()
+        warned_scan = False
+        while not self._stop.wait(p.map_update_interval):
+            if self.last_scan_wall and time.monotonic() - self.last_scan_wall > max(2.0, p.lost_timeout_s):
+                if not warned_scan:
+                    log.warning("hybridnav slam: no scan for %.1f s; the map and map -> odom wait for scans",
+                                time.monotonic() - self.last_scan_wall)  # fmt: skip
+                    warned_scan = True
+            else:
+                warned_scan = False
+            self.publish_now()
+            if p.out and p.save_every_s > 0 and time.monotonic() - last_save >= p.save_every_s:
+                last_save = time.monotonic()
+                self.save_snapshot()
+
+    def publish_now(self) -> Any:
+        """Render the map from a snapshot and publish it; returns the grid (None before the first keyframe)."""
+        from hybridnav.slam.output import render_result
+
+        res = self.snapshot()
+        if res is None:
+            return None
+        t0 = time.perf_counter()
+        grid = render_result(res)
+        self.render_s.append(time.perf_counter() - t0)
+        stamp = float(self.builder.times[-1]) if self.builder.times else 0.0
+        self.publish_map(grid, stamp)
+        self.counts["maps"] += 1
+        return grid
+
+    def save_snapshot(self) -> None:
+        """Write the graph so far and its map to ``out`` (atomically, file by file)."""
+        from hybridnav.slam.output import write_result
+
+        res = self.snapshot()
+        if res is not None:
+            write_result(res, self.params.out, extra={"live": "a periodic save while mapping"})
+            self.counts["saves"] += 1
+
+    def shutdown(self) -> dict[str, Any]:
+        """Stop the threads; write the final map (the graph optimized, every scan matched to it) to ``out``;
+        returns its statistics (empty without a scan)."""
+        self._stop.set()
+        with self._wake:
+            self._wake.notify_all()
+        for th in self._threads:
+            th.join(timeout=30.0)
+        summary = self.summary()
+        if not self.params.out or self.mapper is None or not self.mapper.keyframes:
+            if self.params.out:
+                log.warning("hybridnav slam: no keyframe was made (no scan with odometry); nothing written")
+            return summary
+        from hybridnav.slam.mapper import finish_map
+        from hybridnav.slam.output import write_result
+
+        with self._lock:
+            drive = self.builder.drive(min_scans=1)
+            drive.mount = (self.mount[0], self.mount[1], 0.0)
+            result = finish_map(self.mapper, drive, list(self.scan_points), time.perf_counter())
+            result.scan_free = list(self.free)
+        write_result(result, self.params.out, extra={"live": summary})
+        return summary
+
+    def summary(self) -> dict[str, Any]:
+        from hybridnav.bench import timing_ms
+
+        out: dict[str, Any] = {"counts": dict(self.counts), "error": self.error}
+        if self.match_s:
+            out["match_ms"] = timing_ms(self.match_s)
+        if self.render_s:
+            out["render_ms"] = timing_ms(self.render_s)
+        return out

@@ -1,0 +1,95 @@
+"""``hybridnav ros2 slam``: :class:`~hybridnav.ros.slam_node.SlamCore` on ROS 2 topics over DDS (no rclpy).
+
+``/scan`` with the sensor-data QoS, ``/odom`` (or ``/tf``) reliable, ``/map`` transient local (a late RViz2 or
+navigator gets the newest map), ``/tf`` reliable; stamps are the messages' own (the simulator's clock under
+use_sim_time). Parameters: :class:`~hybridnav.ros.slam_node.SlamNodeParams` from ``--params-file`` (ROS 2's
+``NODE: {ros__parameters: {...}}``) and ``-p name:=value``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import signal
+import threading
+from typing import Any
+
+from hybridnav.ros import convert
+from hybridnav.ros.slam_node import SlamCore, SlamNodeParams
+from hybridnav.types import Pose2D
+
+log = logging.getLogger(__name__)
+
+NODE_NAME = "hybridnav_slam"
+
+
+def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> int:
+    """Map until SIGINT / SIGTERM (or ``stop``), then write the final map to ``params.out``."""
+    from hybridnav.ros2 import msgs as M
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
+
+    node = Ros2Node(NODE_NAME)
+    map_pub = node.publisher(params.map_topic, M.OccupancyGrid, LATCHED)
+    tf_pub = node.publisher("/tf", M.TFMessage)
+
+    def publish_map(grid: Any, stamp: float) -> None:
+        h, w = grid.probability.shape
+        origin = M.Pose(position=M.Point(x=float(grid.origin[0]), y=float(grid.origin[1])))
+        info = M.MapMetaData(
+            map_load_time=M.stamp(stamp), resolution=float(grid.resolution), width=w, height=h, origin=origin
+        )
+        data = convert.grid_to_msg_fields(grid.occupied(), ~grid.free())
+        map_pub(M.OccupancyGrid(header=M.Header(stamp=M.stamp(stamp), frame_id=params.map_frame), info=info, data=data))
+
+    def publish_tf(tf: Pose2D, stamp: float) -> None:
+        t = M.TransformStamped(
+            header=M.Header(stamp=M.stamp(stamp), frame_id=params.map_frame),
+            child_frame_id=params.odom_frame,
+            transform=M.Transform(
+                translation=M.Vector3(x=float(tf.x), y=float(tf.y)),
+                rotation=M.Quaternion(z=math.sin(tf.theta / 2), w=math.cos(tf.theta / 2)),
+            ),
+        )
+        tf_pub(M.TFMessage(transforms=[t]))
+
+    core = SlamCore(params, publish_map, publish_tf)
+
+    def on_scan(m: Any) -> None:
+        core.on_scan(convert.scan_from_msg(m), M.seconds(m.header.stamp))
+
+    def on_odom(m: Any) -> None:
+        core.on_odom(convert.pose_from_msg(m.pose.pose), M.seconds(m.header.stamp))
+
+    def on_tf(m: Any) -> None:
+        for t in m.transforms:
+            if t.header.frame_id.lstrip("/") == params.odom_frame and t.child_frame_id.lstrip("/") == params.base_frame:
+                tr = t.transform.translation
+                yaw = convert.yaw_from_quaternion(t.transform.rotation)
+                core.on_odom(Pose2D(float(tr.x), float(tr.y), yaw), M.seconds(t.header.stamp))
+
+    node.subscribe(params.scan_topic, M.LaserScan, on_scan, SENSOR)
+    if params.odom_source == "odom":
+        node.subscribe(params.odom_topic, M.Odometry, on_odom)
+    else:
+        node.subscribe("/tf", M.TFMessage, on_tf)
+    stop = stop or threading.Event()
+
+    def shutdown(signum: int, frame: Any) -> None:
+        stop.set()
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, shutdown)
+        signal.signal(signal.SIGTERM, shutdown)
+    core.start()
+    log.info("hybridnav slam up on ROS 2 (DDS): %s + %s in, %s and %s -> %s out", params.scan_topic,
+             params.odom_topic if params.odom_source == "odom" else "/tf", params.map_topic, params.map_frame,
+             params.odom_frame)  # fmt: skip
+    stop.wait()
+    summary = core.shutdown()
+    node.close()
+    log.info("hybridnav slam: %s", json.dumps(summary))
+    if params.out:
+        print(f"hybridnav slam: wrote {params.out}/map.yaml ({summary['counts']['scans']} scans, "
+              f"{summary['counts']['keyframes']} keyframes)", flush=True)  # fmt: skip
+    return 0
