@@ -340,6 +340,53 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
 
 
 @needs_ros
+def test_ros_slam_maps_live_while_the_navigator_drives(roscore: dict[str, str], tmp_path: pathlib.Path) -> None:
+    """`ros slam` beside the navigator driving the simulated robot (drifting odometry, noisy ranges) to the target:
+    it broadcasts its map -> odom (in a frame of its own here, beside the simulator's exact one) and publishes a
+    latched map; on shutdown it writes a map that matches the world."""
+    pytest.importorskip("gtsam")
+    import nav_msgs.msg as nm
+    import std_msgs.msg as stdm
+    import tf2_msgs.msg as tfm
+
+    from hybridnav.eval.explore import map_match
+    from hybridnav.slam.output import GridMap
+    from hybridnav.world.maps import load_ros_map
+    from hybridnav.world.registry import load_map
+
+    out = tmp_path / "live"
+    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", "--odometry-slip", "0.05",
+                 "--lidar-noise", "0.01", log=tmp_path / "sim.log")  # fmt: skip
+    slam = _spawn(roscore, "ros", "slam", f"_out:={out}", "_map_topic:=/slam_map", "_map_frame:=slam_map",
+                  "_map_update_interval:=1.0", log=tmp_path / "slam.log")  # fmt: skip
+    nav = _spawn(roscore, "ros", "navigate", log=tmp_path / "nav.log")
+    rospy = _probe()
+    statuses: list[dict[str, Any]] = []
+    maps: list[Any] = []
+    tfs: list[Any] = []
+    rospy.Subscriber("/hybridnav_sim/status", stdm.String, lambda m: statuses.append(json.loads(m.data)))
+    rospy.Subscriber("/slam_map", nm.OccupancyGrid, maps.append)
+    rospy.Subscriber(
+        "/tf", tfm.TFMessage, lambda m: tfs.extend(t for t in m.transforms if t.header.frame_id == "slam_map")
+    )
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and not (statuses and statuses[-1]["done"]):
+            assert sim.poll() is None and slam.poll() is None, (tmp_path / "slam.log").read_text()[-2000:]
+            time.sleep(0.5)
+        assert statuses and statuses[-1]["success"], statuses[-1:]
+        time.sleep(1.5)
+        assert maps and maps[-1].info.width > 20 and len(tfs) > 20, (tmp_path / "slam.log").read_text()[-2000:]
+    finally:
+        _stop(nav, slam, sim)
+    assert slam.returncode == 0 and (out / "map.yaml").is_file(), (tmp_path / "slam.log").read_text()[-2000:]
+    g = load_ros_map(out / "map.yaml")
+    prob = np.where(g.data == 100, 1.0, np.where(g.data == 0, 0.0, np.nan))
+    match = map_match(GridMap(prob, (g.origin[0], g.origin[1]), g.resolution), load_map("map2"), np.zeros(3))
+    assert match["precise"] >= 0.9 and match["complete"] >= 0.6, match
+
+
+@needs_ros
 def test_the_node_localizes_itself_over_ros_and_broadcasts_map_to_odom(
     roscore: dict[str, str], tmp_path: pathlib.Path
 ) -> None:

@@ -449,3 +449,96 @@ def test_ros2_record_writes_sqlite3_bags_and_endpoints_carry_the_type_hash(
     want = type_hash("nav_msgs/msg/Odometry")
     assert want.startswith("RIHS01_") and len(want) == 7 + 64
     assert userdata == f"typehash={want};".encode()
+
+
+def _built_grid(folder: pathlib.Path) -> Any:
+    """A written map as the SLAM grid type (probability 1 occupied, 0 free, NaN unknown)."""
+    from hybridnav.slam.output import GridMap
+    from hybridnav.world.maps import load_ros_map
+
+    g = load_ros_map(folder / "map.yaml")
+    prob = np.where(g.data == 100, 1.0, np.where(g.data == 0, 0.0, np.nan))
+    return GridMap(prob, (g.origin[0], g.origin[1]), g.resolution)
+
+
+def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_map(
+    domain: dict[str, str], tmp_path: pathlib.Path
+) -> None:
+    """The paper's chain on ROS 2: ros2 sim (drifting odometry, noisy LiDAR) + ros2 slam + a scripted /cmd_vel
+    driver make a map that matches the world; then ros2 navigate, localizing itself on that map (builtin AMCL,
+    started where the robot was put down), reaches the target in a new session."""
+    import math
+
+    from hybridnav.eval.explore import map_match
+    from hybridnav.ros2.transport import LATCHED, Ros2Node
+    from hybridnav.world.registry import load_map
+
+    out = tmp_path / "map"
+    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2",
+                 "--odometry-slip", "0.05", "--lidar-noise", "0.01")  # fmt: skip
+    slam = _spawn(domain, tmp_path / "slam.log", "ros2", "slam", "-p", "map_topic:=/slam_map", "-p", f"out:={out}",
+                  "-p", "map_update_interval:=1.0", "-p", "save_every_s:=2.0")  # fmt: skip
+    peer = Ros2Node("driver")
+    maps: list[Any] = []
+    tfs: list[Any] = []
+    peer.subscribe("/slam_map", M.OccupancyGrid, maps.append, LATCHED)
+
+    def on_tf(m: Any) -> None:
+        tfs.extend(t for t in m.transforms if t.header.frame_id == "map" and len(m.transforms) == 1)
+
+    peer.subscribe("/tf", M.TFMessage, on_tf)
+    cmd = peer.publisher("/cmd_vel", M.Twist)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not tfs:
+            assert sim.poll() is None and slam.poll() is None, (tmp_path / "slam.log").read_text()[-2000:]
+            time.sleep(0.2)
+        assert tfs, (tmp_path / "slam.log").read_text()[-2000:]
+        # a turn, a metre ahead, a quarter turn right, 1.5 m ahead between the cylinders, a turn (sim time; the
+        # sim runs at twice real time)
+        for v, w, secs in ((0.0, 0.8, 8.0), (0.15, 0.0, 6.0), (0.0, -0.8, 2.0), (0.15, 0.0, 10.0), (0.0, 0.8, 8.0)):
+            end = time.monotonic() + secs / 2
+            while time.monotonic() < end:
+                cmd(M.Twist(linear=M.Vector3(x=v), angular=M.Vector3(z=w)))
+                time.sleep(0.05)
+        cmd(M.Twist())
+        time.sleep(1.5)
+        assert maps and (out / "map.yaml").is_file(), (tmp_path / "slam.log").read_text()[-2000:]
+    finally:
+        _stop(slam, sim)
+        peer.close()
+    assert slam.returncode == 0 and "wrote" in (tmp_path / "slam.log").read_text(), (tmp_path / "slam.log").read_text()
+    # the map (its frame: the first odometry pose's, which is the world's in this simulator) against the world
+    match = map_match(_built_grid(out), load_map("map2"), np.zeros(3))
+    assert match["complete"] >= 0.8 and match["precise"] >= 0.9, match  # measured: 0.86, 0.97
+    # navigate on it, in a new session: the robot put down at the same start, the target marked where it is
+    odom: list[tuple[float, float, float]] = []
+    status: list[dict[str, Any]] = []
+    probe = Ros2Node("probe")
+
+    def on_odom(m: Any) -> None:
+        q = m.pose.pose.orientation
+        odom.append((m.pose.pose.position.x, m.pose.pose.position.y, 2.0 * math.atan2(q.z, q.w)))
+
+    probe.subscribe("/odom", M.Odometry, on_odom)
+    probe.subscribe("/hybridnav_sim/status", M.String, lambda m: status.append(json.loads(m.data)), LATCHED)
+    sim = _spawn(domain, tmp_path / "sim2.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2")
+    nav: subprocess.Popen[bytes] | None = None
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not odom:
+            time.sleep(0.1)
+        assert odom, (tmp_path / "sim2.log").read_text()[-2000:]
+        x0, y0, th0 = odom[0]
+        nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "use_sim_time:=true", "-p",
+                     f"world:={out / 'map.yaml'}", "-p", "map_topic:=/no_map", "-p", "localization:=builtin",
+                     "-p", f"initial_x:={x0}", "-p", f"initial_y:={y0}", "-p", f"initial_yaw:={th0}")  # fmt: skip
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (status and status[-1]["done"]):
+            assert sim.poll() is None and nav.poll() is None, (tmp_path / "nav.log").read_text()[-2000:]
+            time.sleep(0.5)
+        assert status and status[-1]["done"], (tmp_path / "nav.log").read_text()[-2000:]
+        assert status[-1]["success"] and not status[-1]["collision"], status[-1]
+    finally:
+        _stop(*([nav] if nav is not None else []), sim)
+        probe.close()
