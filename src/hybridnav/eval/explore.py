@@ -332,260 +332,321 @@ def explore(
     module docstring. ``progress`` is called every ``report_s`` wall seconds. ``start_pose`` (x, y, yaw; world
     frame, m and rad): where the robot is put down (None: the seeded episode's start); a pose inside an obstacle is
     a ``ConfigError``."""
-    from hybridnav.envs.config import with_overrides
-    from hybridnav.envs.nav import NavEnv
-    from hybridnav.eval.mapping import SENSOR_BEAMS
-    from hybridnav.planning.localization import OdometryPose
-    from hybridnav.planning.navigator import ClassicalConfig, ClassicalNavigator
-    from hybridnav.robot import profile_env_overrides
-    from hybridnav.slam.logs import DriveBuilder
-    from hybridnav.slam.mapper import Mapper, SlamConfig, finish_map
-    from hybridnav.slam.metrics import absolute_trajectory_error
-    from hybridnav.slam.output import live_grid, render_result
-    from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
-    from hybridnav.world.registry import load_map
+    ex = _Explorer(map_name, robot, seed, config or ExploreConfig(), start_pose)
+    reason = ex.run(progress, report_s)
+    return ex.finish(reason, progress)
 
-    cfg = config or ExploreConfig()
-    beams = SENSOR_BEAMS.get(robot, 360)
-    world = load_map(map_name)
-    if not cfg.with_moving_obstacles:
-        world = dataclasses.replace(world, moving=())
-    env = NavEnv(world=world, **with_overrides(
-        profile_env_overrides(robot), {"map": map_name, "lidar": {"beams": beams, "noise_std_m": cfg.lidar_noise_m}}
-    ))  # fmt: skip
-    rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    sim = env.sim
-    if not cfg.with_target:
-        _remove_target(sim)
-    if start_pose is not None:
-        try:
-            sim.place(0, start_pose, None)
-        except ValueError as e:
-            raise ConfigError(f"explore --start: {e}; put the robot down on free floor") from None
-    world = sim.world
-    lc = env.config.lidar
-    rc = env.config.robot_config()
-    body = env.config.robot
-    dt = env.config.dt_s
-    start = sim.poses[0].astype(float).copy()
-    slam_cfg = SlamConfig(max_range_m=min(lc.max_range_m, SlamConfig().max_range_m))
-    mapper = Mapper(slam_cfg)
-    odo = OdometryPose(slip_v=cfg.odometry_slip, slip_w=cfg.odometry_slip)
-    odo.reset(Pose2D(0.0, 0.0, 0.0), rng)
-    # no target object to drive up to: every return near the goal is an obstacle
-    # and a wider padding than in evaluation: the pose comes from SLAM, the map is being made
-    nav_cfg = ClassicalConfig(track_moving=False, replan_period_s=1.0, goal_ignore_radius_m=0.0,
-                              footprint_padding_m=0.05)  # fmt: skip
-    nav: ClassicalNavigator | None = None
-    angles = np.asarray(sim.angles, float)
-    mount = (float(lc.mount_x_m), float(lc.mount_y_m))
-    b = DriveBuilder(f"exploration of {map_name}")
-    b.range_max, b.range_min = lc.max_range_m, lc.min_range_m
-    truth: list[np.ndarray] = []
-    live: list[np.ndarray] = []
-    scan_points: list[np.ndarray] = []
-    free_pts: list[np.ndarray] = []
-    # a ray that returned nothing saw free space to the LiDAR's range: mapped as free to nine tenths of it
-    free_len = cfg.missing_ray_fraction * min(lc.max_range_m, slam_cfg.max_range_m)
-    area, area_origin = _world_free_area(world, 0.05, (float(start[0]), float(start[1])))
-    blacklist: list[tuple[float, float]] = []
-    frames: list[Frame] = []
-    curve: list[tuple[float, float]] = []
-    goal: tuple[float, float] | None = None
-    goal_best = math.inf
-    goal_since = 0.0
-    last_refresh = -math.inf
-    last_frame = -math.inf
-    last_seen_t = 0.0
-    lost = 0
-    cut: int | None = None
-    odoms: list[np.ndarray] = []
-    travelled = 0.0
-    t = 0.0
-    limit_s = 60.0 * cfg.minutes
-    reason = "time limit"
-    n_goals = n_given_up = 0
-    t_wall = time.perf_counter()
-    last_report = t_wall
-    vel = Twist(0.0, 0.0)
-    frontiers: list[Frontier] = []
-    kidnapped = False
-    share_live = 0.0
 
-    def blacklisted(xy: tuple[float, float]) -> bool:
-        return any(math.hypot(xy[0] - bx, xy[1] - by) < cfg.blacklist_radius_m for bx, by in blacklist)
+class _Explorer:
+    """One exploration's state: the simulator, the mapper, the navigator on the map being built, the goal."""
 
-    while True:
-        odom = odo.estimate(Pose2D(*sim.poses[0]), vel, dt).as_array() if t > 0 else np.zeros(3)
+    def __init__(
+        self, map_name: str, robot: str | None, seed: int, cfg: ExploreConfig,
+        start_pose: tuple[float, float, float] | None,
+    ) -> None:  # fmt: skip
+        from hybridnav.envs.config import with_overrides
+        from hybridnav.envs.nav import NavEnv
+        from hybridnav.eval.mapping import SENSOR_BEAMS
+        from hybridnav.planning.localization import OdometryPose
+        from hybridnav.planning.navigator import ClassicalConfig, ClassicalNavigator
+        from hybridnav.robot import profile_env_overrides
+        from hybridnav.slam.logs import DriveBuilder
+        from hybridnav.slam.mapper import Mapper, SlamConfig
+        from hybridnav.types import Pose2D, Twist
+        from hybridnav.world.registry import load_map
+
+        self.map_name, self.robot, self.seed, self.cfg = map_name, robot, seed, cfg
+        world = load_map(map_name)
+        if not cfg.with_moving_obstacles:
+            world = dataclasses.replace(world, moving=())
+        lidar = {"beams": SENSOR_BEAMS.get(robot, 360), "noise_std_m": cfg.lidar_noise_m}
+        self.env = env = NavEnv(
+            world=world, **with_overrides(profile_env_overrides(robot), {"map": map_name, "lidar": lidar})
+        )
+        self.rng = np.random.default_rng(seed)
+        env.reset(seed=seed)
+        self.sim = sim = env.sim
+        if not cfg.with_target:
+            _remove_target(sim)
+        if start_pose is not None:
+            try:
+                sim.place(0, start_pose, None)
+            except ValueError as e:
+                raise ConfigError(f"explore --start: {e}; put the robot down on free floor") from None
+        self.world = sim.world
+        self.lc = lc = env.config.lidar
+        self.start = sim.poses[0].astype(float).copy()
+        self.slam_cfg = SlamConfig(max_range_m=min(lc.max_range_m, SlamConfig().max_range_m))
+        self.mapper = Mapper(self.slam_cfg)
+        self.odo = OdometryPose(slip_v=cfg.odometry_slip, slip_w=cfg.odometry_slip)
+        self.odo.reset(Pose2D(0.0, 0.0, 0.0), self.rng)
+        # no target object to drive up to: every return near the goal is an obstacle; and a wider padding than in
+        # evaluation: the pose comes from SLAM, the map is being made
+        self.nav_cfg = ClassicalConfig(track_moving=False, replan_period_s=1.0, goal_ignore_radius_m=0.0,
+                                       footprint_padding_m=0.05)  # fmt: skip
+        self.nav: ClassicalNavigator | None = None
+        self.angles = np.asarray(sim.angles, float)
+        self.mount = (float(lc.mount_x_m), float(lc.mount_y_m))
+        self.builder = DriveBuilder(f"exploration of {map_name}")
+        self.builder.range_max, self.builder.range_min = lc.max_range_m, lc.min_range_m
+        self.truth: list[np.ndarray] = []
+        self.live: list[np.ndarray] = []
+        self.scan_points: list[np.ndarray] = []
+        self.free_pts: list[np.ndarray] = []
+        self.odoms: list[np.ndarray] = []
+        # a ray that returned nothing saw free space to the LiDAR's range: mapped as free to nine tenths of it
+        self.free_len = cfg.missing_ray_fraction * min(lc.max_range_m, self.slam_cfg.max_range_m)
+        self.area, self.area_origin = _world_free_area(self.world, 0.05, (float(self.start[0]), float(self.start[1])))
+        self.blacklist: list[tuple[float, float]] = []
+        self.frames: list[Frame] = []
+        self.curve: list[tuple[float, float]] = []
+        self.frontiers: list[Frontier] = []
+        self.goal: tuple[float, float] | None = None
+        self.goal_best, self.goal_since = math.inf, 0.0
+        self.last_refresh = self.last_frame = -math.inf
+        self.last_seen_t = 0.0
+        self.lost = 0
+        self.cut: int | None = None
+        self.travelled = self.t = self.share_live = 0.0
+        self.n_goals = self.n_given_up = 0
+        self.vel = Twist(0.0, 0.0)
+        self.kidnapped = False
+        self.t_wall = time.perf_counter()
+
+    def run(self, progress: Progress | None, report_s: float) -> str:
+        """Sense, map, choose frontiers and drive until a reason to stop; returns it."""
+        last_report = self.t_wall
+        limit_s = 60.0 * self.cfg.minutes
+        while True:
+            ranges, est, why = self._sense()
+            if why is None:
+                why = self._refresh(est)
+            if why is not None:
+                return why
+            self._watch_goal(est)
+            if self.t >= limit_s:
+                return f"time limit ({self.cfg.minutes:g} min) with frontiers left"
+            why = self._drive(ranges, est)
+            if why is not None:
+                return why
+            now = time.perf_counter()
+            if progress is not None and now - last_report >= report_s:
+                last_report = now
+                progress({"t": self.t, "limit_s": limit_s, "mapped_share": self.share_live,
+                          "keyframes": len(self.mapper.keyframes), "frontiers": len(self.frontiers),
+                          "wall_s": now - self.t_wall})  # fmt: skip
+
+    def _sense(self) -> tuple[np.ndarray, np.ndarray, str | None]:
+        """This period's scan and odometry into the mapper; the scan, SLAM's pose now and a reason to stop."""
+        from hybridnav.types import Pose2D
+
+        sim, lc, cfg, m = self.sim, self.lc, self.cfg, self.mapper
+        t = self.t
+        odom = (
+            self.odo.estimate(Pose2D(*sim.poses[0]), self.vel, self.env.config.dt_s).as_array()
+            if t > 0
+            else np.zeros(3)
+        )
         ranges = np.asarray(sim.scans[0], float)
-        pts = _scan_points(ranges, angles, lc.min_range_m, slam_cfg.max_range_m, mount)
-        i = len(b.times)
-        b.add(t, ranges, angles, (float(odom[0]), float(odom[1]), float(odom[2])))
-        odoms.append(odom)
-        scan_points.append(pts)
-        free_pts.append(_free_ends(ranges, angles, lc.max_range_m, free_len, mount))
-        truth.append(sim.poses[0].astype(float).copy())
-        weak = mapper.counts["weak_matches"]
-        if mapper.add_scan(t, i, odom, pts):
-            lost = lost + 1 if mapper.counts["weak_matches"] > weak else 0
-        est = mapper.pose_now(odom)
-        live.append(est)
-        if lost >= cfg.lost_keyframes:
-            cut = _lost_from(mapper, lost)
-            reason = (f"SLAM lost track: {lost} keyframe(s) in a row matched nothing on the map around where the "
-                      f"odometry put them (at t = {t:.1f} s); the map holds the {cut} scans before")  # fmt: skip
-            break
-        if len(pts) >= slam_cfg.min_points:
-            last_seen_t = t
-        elif t - last_seen_t >= cfg.blind_s:
-            reason = (
-                f"the LiDAR saw fewer than {slam_cfg.min_points} returns within {slam_cfg.max_range_m} m "
-                f"for {cfg.blind_s:g} s (to t = {t:.1f} s): nothing to map (open space beyond its range?)"
+        pts = _scan_points(ranges, self.angles, lc.min_range_m, self.slam_cfg.max_range_m, self.mount)
+        i = len(self.builder.times)
+        self.builder.add(t, ranges, self.angles, (float(odom[0]), float(odom[1]), float(odom[2])))
+        self.odoms.append(odom)
+        self.scan_points.append(pts)
+        self.free_pts.append(_free_ends(ranges, self.angles, lc.max_range_m, self.free_len, self.mount))
+        self.truth.append(sim.poses[0].astype(float).copy())
+        weak = m.counts["weak_matches"]
+        if m.add_scan(t, i, odom, pts):
+            self.lost = self.lost + 1 if m.counts["weak_matches"] > weak else 0
+        est = m.pose_now(odom)
+        self.live.append(est)
+        if self.lost >= cfg.lost_keyframes:
+            self.cut = _lost_from(m, self.lost)
+            return ranges, est, (f"SLAM lost track: {self.lost} keyframe(s) in a row matched nothing on the map "
+                                 f"around where the odometry put them (at t = {t:.1f} s); the map holds the "
+                                 f"{self.cut} scans before")  # fmt: skip
+        if len(pts) >= self.slam_cfg.min_points:
+            self.last_seen_t = t
+        elif t - self.last_seen_t >= cfg.blind_s:
+            return ranges, est, (f"the LiDAR saw fewer than {self.slam_cfg.min_points} returns within "
+                                 f"{self.slam_cfg.max_range_m} m for {cfg.blind_s:g} s (to t = {t:.1f} s): nothing "
+                                 "to map (open space beyond its range?)")  # fmt: skip
+        return ranges, est, None
+
+    def _refresh(self, est: np.ndarray) -> str | None:
+        """Every refresh period (or without a goal, or at one): the map so far, its frontiers and the goal; a
+        reason to stop when no reachable frontier is left."""
+        from hybridnav.planning.navigator import ClassicalNavigator
+        from hybridnav.slam.output import live_grid
+
+        cfg, t = self.cfg, self.t
+        reached = self.nav is not None and self.nav.mode == "goal_reached"
+        if not self.mapper.keyframes or not (t - self.last_refresh >= cfg.refresh_s or self.goal is None or reached):
+            return None
+        self.last_refresh = t
+        grid = live_grid(self.mapper, self.free_pts if self.free_len > 0 else None)
+        wmap = grid_world_of(grid, f"{self.map_name} (being explored)")
+        if self.nav is None:
+            rc = self.env.config.robot_config()
+            self.nav = ClassicalNavigator(wmap, self.nav_cfg, _SlamPose(), robot=rc)  # type: ignore[arg-type]
+        else:
+            self.nav.set_map(wmap)
+        cost = self.nav._static.cost
+        res = grid.resolution
+        free, _, unknown = live_classes(grid.probability)
+        rcell = (int((est[1] - grid.origin[1]) / res), int((est[0] - grid.origin[0]) / res))
+        seed_cell = passable_seed(cost, rcell, int(0.3 / res))
+        self.frontiers = find_frontiers(cost, free, unknown, seed_cell, res, cfg.min_frontier_cells,
+                                        excluded=_excluded(grid, self.blacklist, cfg.blacklist_radius_m))  # fmt: skip
+        still = self.goal is not None and _on_frontier(grid, self.frontiers, self.goal, 2 * res)
+        if self.goal is not None and reached:
+            self.blacklist.append(self.goal)
+            still = False
+        if not still:
+            self._choose(grid, est)
+        if self.goal is None:
+            if self.n_goals:
+                return "explored: no reachable frontier is left"
+            return "no reachable frontier from the start: the robot is boxed in (or sees no free space)"
+        if t - self.last_frame >= cfg.frame_every_s:
+            self.last_frame = t
+            self.share_live = mapped_share(self.area, self.area_origin, 0.05, free, grid.origin, res, self.start)
+            self.curve.append((t, self.share_live))
+            fxy = np.concatenate([f.cells for f in self.frontiers]) if self.frontiers else np.zeros((0, 2), int)
+            fxy_m = np.column_stack(
+                (grid.origin[0] + (fxy[:, 1] + 0.5) * res, grid.origin[1] + (fxy[:, 0] + 0.5) * res)
             )
-            break
-        reached = nav is not None and nav.mode == "goal_reached"
-        if mapper.keyframes and (t - last_refresh >= cfg.refresh_s or goal is None or reached):
-            last_refresh = t
-            grid = live_grid(mapper, free_pts if free_len > 0 else None)
-            wmap = grid_world_of(grid, f"{map_name} (being explored)")
-            if nav is None:
-                nav = ClassicalNavigator(wmap, nav_cfg, _SlamPose(), robot=rc)  # type: ignore[arg-type]
-            else:
-                nav.set_map(wmap)
-            cost = nav._static.cost
-            res = grid.resolution
-            free, _, unknown = live_classes(grid.probability)
-            rcell = (int((est[1] - grid.origin[1]) / res), int((est[0] - grid.origin[0]) / res))
-            seed_cell = passable_seed(cost, rcell, int(0.3 / res))
-            frontiers = find_frontiers(cost, free, unknown, seed_cell, res, cfg.min_frontier_cells,
-                                       excluded=_excluded(grid, blacklist, cfg.blacklist_radius_m))  # fmt: skip
-            still = goal is not None and _on_frontier(grid, frontiers, goal, 2 * res)
-            if goal is not None and nav.mode == "goal_reached":
-                blacklist.append(goal)
-                still = False
-            if not still:
-                prev, goal = goal, None
-                for f in frontiers:
-                    g = _cell_xy(grid, f.goal)
-                    if blacklisted(g):
-                        continue
-                    goal = g
-                    moved = math.hypot(g[0] - prev[0], g[1] - prev[1]) if prev is not None else math.inf
-                    if moved < 0.25:  # the same frontier, moved a little as the map grew: its give-up clock runs on
-                        if moved > 0.5 * res:
-                            nav.retarget(g)
-                        break
-                    goal_best, goal_since = math.inf, t
-                    n_goals += 1
-                    log.debug("t %.1f s: frontier goal (%.2f, %.2f), %.2f m away by the wavefront, from (%.2f, %.2f)",
-                              t, g[0], g[1], f.distance_m, est[0], est[1])  # fmt: skip
-                    nav.reset(goal, None, rng, Pose2D(*est))
-                    break
-            if goal is None:
-                reason = (
-                    "explored: no reachable frontier is left"
-                    if n_goals
-                    else ("no reachable frontier from the start: the robot is boxed in (or sees no free space)")
-                )
-                break
-            if t - last_frame >= cfg.frame_every_s:
-                last_frame = t
-                share_live = mapped_share(area, area_origin, 0.05, free, grid.origin, res, start)
-                curve.append((t, share_live))
-                fxy = np.concatenate([f.cells for f in frontiers]) if frontiers else np.zeros((0, 2), int)
-                frames.append(Frame(
-                    np.where(free, 0, np.where(unknown, 2, 1)).astype(np.uint8), grid.origin,
-                    np.asarray(live)[:, :2].copy(),
-                    np.column_stack((grid.origin[0] + (fxy[:, 1] + 0.5) * res,
-                                     grid.origin[1] + (fxy[:, 0] + 0.5) * res)),
-                    goal, t))  # fmt: skip
-        if goal is not None and nav is not None:
-            d = math.hypot(goal[0] - est[0], goal[1] - est[1])
-            if d < goal_best - 0.1:
-                goal_best, goal_since = d, t
-            elif t - goal_since > cfg.goal_timeout_s:
-                log.debug("t %.1f s: gave up on (%.2f, %.2f), %.2f m away, mode %s", t, goal[0], goal[1], d, nav.mode)
-                blacklist.append(goal)
-                n_given_up += 1
-                goal = None
-                last_refresh = -math.inf
-        if t >= limit_s:
-            reason = f"time limit ({cfg.minutes:g} min) with frontiers left"
-            break
-        if nav is None or goal is None:
+            classes = np.where(free, 0, np.where(unknown, 2, 1)).astype(np.uint8)
+            self.frames.append(Frame(classes, grid.origin, np.asarray(self.live)[:, :2].copy(), fxy_m, self.goal, t))
+        return None
+
+    def _choose(self, grid: Any, est: np.ndarray) -> None:
+        """The nearest frontier not given up on becomes the goal (the same one, moved a little as the map grew,
+        keeps its give-up clock); None when there is none."""
+        from hybridnav.types import Pose2D
+
+        assert self.nav is not None
+        prev, self.goal = self.goal, None
+        r = self.cfg.blacklist_radius_m
+        for f in self.frontiers:
+            g = _cell_xy(grid, f.goal)
+            if any(math.hypot(g[0] - bx, g[1] - by) < r for bx, by in self.blacklist):
+                continue
+            self.goal = g
+            moved = math.hypot(g[0] - prev[0], g[1] - prev[1]) if prev is not None else math.inf
+            if moved < 0.25:
+                if moved > 0.5 * grid.resolution:
+                    self.nav.retarget(g)
+                return
+            self.goal_best, self.goal_since = math.inf, self.t
+            self.n_goals += 1
+            log.debug("t %.1f s: frontier goal (%.2f, %.2f), %.2f m away by the wavefront, from (%.2f, %.2f)",
+                      self.t, g[0], g[1], f.distance_m, est[0], est[1])  # fmt: skip
+            self.nav.reset(g, None, self.rng, Pose2D(*est))
+            return
+
+    def _watch_goal(self, est: np.ndarray) -> None:
+        """Give up on a goal the robot has not come 0.1 m closer to for ``goal_timeout_s``."""
+        if self.goal is None or self.nav is None:
+            return
+        d = math.hypot(self.goal[0] - est[0], self.goal[1] - est[1])
+        if d < self.goal_best - 0.1:
+            self.goal_best, self.goal_since = d, self.t
+        elif self.t - self.goal_since > self.cfg.goal_timeout_s:
+            log.debug("t %.1f s: gave up on (%.2f, %.2f), %.2f m away, mode %s", self.t, *self.goal, d, self.nav.mode)
+            self.blacklist.append(self.goal)
+            self.n_given_up += 1
+            self.goal = None
+            self.last_refresh = -math.inf
+
+    def _drive(self, ranges: np.ndarray, est: np.ndarray) -> str | None:
+        """The navigator's command (a turn on the spot before there is a goal) for one period; a collision
+        ends the run."""
+        from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+
+        sim, lc = self.sim, self.lc
+        if self.nav is None or self.goal is None:
             tw = Twist(0.0, 0.8)  # no map yet: turn in place to see around
         else:
-            scan = LaserScan(ranges.copy(), angles, lc.min_range_m, lc.max_range_m, mount[0], mount[1])
-            tw = nav.act(NavObservation(scan=scan, pose=Pose2D(*est), velocity=vel, time_s=t))
-        if cfg.kidnap_at_s is not None and not kidnapped and t >= cfg.kidnap_at_s:
-            kidnapped = True
-            _kidnap(sim, rng)
-        sim.step(np.asarray([body.to_action(tw)]))
-        t += dt
-        vel = Twist(float(sim.vels[0, 0]), float(sim.vels[0, 1]))
-        travelled += abs(vel.v) * dt
+            scan = LaserScan(ranges.copy(), self.angles, lc.min_range_m, lc.max_range_m, *self.mount)
+            tw = self.nav.act(NavObservation(scan=scan, pose=Pose2D(*est), velocity=self.vel, time_s=self.t))
+        if self.cfg.kidnap_at_s is not None and not self.kidnapped and self.t >= self.cfg.kidnap_at_s:
+            self.kidnapped = True
+            _kidnap(sim, self.rng)
+        dt = self.env.config.dt_s
+        sim.step(np.asarray([self.env.config.robot.to_action(tw)]))
+        self.t += dt
+        self.vel = Twist(float(sim.vels[0, 0]), float(sim.vels[0, 1]))
+        self.travelled += abs(self.vel.v) * dt
         if sim.collision[0]:
-            reason = f"collision at t = {t:.1f} s (true pose {np.round(sim.poses[0], 2).tolist()})"
-            break
-        now = time.perf_counter()
-        if progress is not None and now - last_report >= report_s:
-            last_report = now
-            progress({"t": t, "limit_s": limit_s, "mapped_share": share_live, "keyframes": len(mapper.keyframes),
-                      "frontiers": len(frontiers), "wall_s": now - t_wall})  # fmt: skip
-    drive = b.drive(min_scans=1)
-    drive.mount = (mount[0], mount[1], 0.0)
-    if not mapper.keyframes:
-        from hybridnav.slam.logs import SlamInputError
+            return f"collision at t = {self.t:.1f} s (true pose {np.round(sim.poses[0], 2).tolist()})"
+        return None
 
-        raise SlamInputError(f"exploring {map_name}: {reason}; no map was made")
-    sim_wall = time.perf_counter() - t_wall
-    if cut is not None:  # the map of what was mapped before the track was lost: the scans before, mapped again
-        scan_points, truth, live, free_pts = scan_points[:cut], truth[:cut], live[:cut], free_pts[:cut]
-        drive = drive.slice(0, cut)
-        mapper = Mapper(slam_cfg)
-        for j in range(cut):
-            mapper.add_scan(float(b.times[j]), j, odoms[j], scan_points[j])
-    if progress is not None:
-        progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
-    result = finish_map(mapper, drive, scan_points, t_wall)
-    if free_len > 0:
-        result.scan_free = free_pts
-    grid = render_result(result)
-    true = np.asarray(truth)
-    est_world = compose_world(start, result.scan_poses)
-    live_world = compose_world(start, np.asarray(live))
-    ate = float(np.sqrt(np.mean(np.sum((est_world[:, :2] - true[:, :2]) ** 2, axis=1))))
-    ate_live = float(np.sqrt(np.mean(np.sum((live_world[:, :2] - true[:, :2]) ** 2, axis=1))))
-    share = mapped_share(area, area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
-    curve.append((t, share))
-    record = {
-        "map": map_name,
-        "robot": robot or "turtlebot3_burger",
-        "seed": seed,
-        "ended": reason,
-        "complete": reason.startswith("explored"),
-        "time_s": t,
-        "mapped_share": share,
-        "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in curve],
-        "distance_m": travelled,
-        "ate_m": ate,
-        "ate_live_m": ate_live,
-        "ate_aligned_m": absolute_trajectory_error(result.scan_poses, true),
-        "map_match": map_match(grid, world, start),
-        "start_pose": [float(v) for v in start],
-        "goals": n_goals,
-        "goals_given_up": n_given_up,
-        "scans": len(drive),
-        "keyframes": len(mapper.keyframes),
-        "loop_closures": mapper.counts["loops"],
-        "weak_matches": mapper.counts["weak_matches"],
-        "wall_s": time.perf_counter() - t_wall,
-        "wall_s_exploring": sim_wall,
-        "config": asdict(cfg),
-        "free_area_m2": float(area.sum()) * 0.05**2,
-    }
-    return ExploreResult(record, result, drive, true, start, frames)
+    def finish(self, reason: str, progress: Progress | None) -> ExploreResult:
+        """The map of what was mapped (optimized, every scan matched to it) and the record scored against the
+        world."""
+        from hybridnav.slam.logs import SlamInputError
+        from hybridnav.slam.mapper import Mapper, finish_map
+        from hybridnav.slam.metrics import absolute_trajectory_error
+        from hybridnav.slam.output import render_result
+
+        drive = self.builder.drive(min_scans=1)
+        drive.mount = (self.mount[0], self.mount[1], 0.0)
+        if not self.mapper.keyframes:
+            raise SlamInputError(f"exploring {self.map_name}: {reason}; no map was made")
+        sim_wall = time.perf_counter() - self.t_wall
+        mapper, scan_points, truth, live, free_pts = self.mapper, self.scan_points, self.truth, self.live, self.free_pts
+        if self.cut is not None:  # the map of what was mapped before the track was lost: the scans before, again
+            cut = self.cut
+            scan_points, truth, live, free_pts = scan_points[:cut], truth[:cut], live[:cut], free_pts[:cut]
+            drive = drive.slice(0, cut)
+            mapper = Mapper(self.slam_cfg)
+            for j in range(cut):
+                mapper.add_scan(float(self.builder.times[j]), j, self.odoms[j], scan_points[j])
+        if progress is not None:
+            progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
+        result = finish_map(mapper, drive, scan_points, self.t_wall)
+        if self.free_len > 0:
+            result.scan_free = free_pts
+        grid = render_result(result)
+        true = np.asarray(truth)
+        start = self.start
+        est_world = compose_world(start, result.scan_poses)
+        live_world = compose_world(start, np.asarray(live))
+        share = mapped_share(self.area, self.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
+        self.curve.append((self.t, share))
+        record = {
+            "map": self.map_name,
+            "robot": self.robot or "turtlebot3_burger",
+            "seed": self.seed,
+            "ended": reason,
+            "complete": reason.startswith("explored"),
+            "time_s": self.t,
+            "mapped_share": share,
+            "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in self.curve],
+            "distance_m": self.travelled,
+            "ate_m": _rms(est_world[:, :2] - true[:, :2]),
+            "ate_live_m": _rms(live_world[:, :2] - true[:, :2]),
+            "ate_aligned_m": absolute_trajectory_error(result.scan_poses, true),
+            "map_match": map_match(grid, self.world, start),
+            "start_pose": [float(v) for v in start],
+            "goals": self.n_goals,
+            "goals_given_up": self.n_given_up,
+            "scans": len(drive),
+            "keyframes": len(mapper.keyframes),
+            "loop_closures": mapper.counts["loops"],
+            "weak_matches": mapper.counts["weak_matches"],
+            "wall_s": time.perf_counter() - self.t_wall,
+            "wall_s_exploring": sim_wall,
+            "config": asdict(self.cfg),
+            "free_area_m2": float(self.area.sum()) * 0.05**2,
+        }
+        return ExploreResult(record, result, drive, true, start, self.frames)
+
+
+def _rms(d: np.ndarray) -> float:
+    """The RMS length of the rows of ``d`` (n, 2)."""
+    return float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
 
 
 def _lost_from(mapper: Any, lost: int) -> int:
