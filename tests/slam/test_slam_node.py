@@ -103,3 +103,27 @@ def test_odometry_between_samples_is_interpolated_and_bad_input_refused() -> Non
                 {"missing_ray_fraction": 2.0}):  # fmt: skip
         with pytest.raises(ConfigError):
             SlamNodeParams(**bad)  # type: ignore[arg-type]
+
+
+def test_the_threads_publish_the_map_and_say_when_the_scans_stop(
+    tmp_path: pathlib.Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    import logging
+    import time
+
+    maps: list[float] = []
+    core = SlamCore(SlamNodeParams(map_update_interval=0.2, out=str(tmp_path / "m"), save_every_s=0.2),
+                    lambda g, t: maps.append(t), lambda p, t: None)  # fmt: skip
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    ranges = np.full(360, 2.0)  # inside a round room
+    core.start()
+    with caplog.at_level(logging.WARNING, logger="hybridnav.ros.slam_node"):
+        for k in range(10):
+            core.on_odom(Pose2D(0.0, 0.0, 0.2 * k), 0.1 * k)
+            core.on_scan(LaserScan(ranges, angles, 0.1, 3.5), 0.1 * k)
+            time.sleep(0.05)
+        time.sleep(2.6)  # the scans stop
+    summary = core.shutdown()
+    assert summary["counts"]["scans"] >= 1 and maps and summary["counts"]["saves"] >= 1
+    assert any("no scan for" in r.message for r in caplog.records)
+    assert (tmp_path / "m" / "map.yaml").is_file()
