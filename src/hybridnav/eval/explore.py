@@ -248,23 +248,14 @@ def mapped_share(
 def map_match(grid: Any, world: Any, start: np.ndarray) -> dict[str, float]:
     """The written map's occupied cells against the world's surfaces, placed by the start pose alone:
     ``complete`` (surface cells within one cell of a built occupied cell) and ``precise`` (the reverse)."""
-    from hybridnav.eval.mapping import surface_cells
+    from hybridnav.eval.mapping import built_on_world, surface_cells
     from hybridnav.slam.metrics import map_agreement
 
     surf, origin = surface_cells(world, grid.resolution)
-    ii, jj = np.nonzero(grid.occupied())
-    mx = grid.origin[0] + (jj + 0.5) * grid.resolution
-    my = grid.origin[1] + (ii + 0.5) * grid.resolution
-    c, s = math.cos(start[2]), math.sin(start[2])
-    wx, wy = start[0] + c * mx - s * my, start[1] + s * mx + c * my
-    built = np.zeros_like(surf)
-    bj = np.floor((wx - origin[0]) / grid.resolution).astype(int)
-    bi = np.floor((wy - origin[1]) / grid.resolution).astype(int)
-    ok = (bi >= 0) & (bi < surf.shape[0]) & (bj >= 0) & (bj < surf.shape[1])
-    built[bi[ok], bj[ok]] = True
+    built, outside = built_on_world(grid, start, surf.shape, origin)
     complete, precise = map_agreement(built, surf)
-    if (~ok).any():  # built cells off the world count against precision
-        precise *= float(built.sum()) / float(built.sum() + (~ok).sum())
+    if outside:  # built cells off the world count against precision
+        precise *= float(built.sum()) / float(built.sum() + outside)
     return {"complete": complete, "precise": precise}
 
 

@@ -342,17 +342,7 @@ def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
     _, ate_odom = align_2d(sd.drive.odom[:, :2], sd.truth[:, :2])
     grid = render_result(result)
     surf, origin = surface_cells(_world(sd.map_name), grid.resolution)
-    occ = grid.occupied()
-    ii, jj = np.nonzero(occ)
-    cx = grid.origin[0] + (jj + 0.5) * grid.resolution
-    cy = grid.origin[1] + (ii + 0.5) * grid.resolution
-    c, s = math.cos(tr[2]), math.sin(tr[2])
-    wx, wy = tr[0] + c * cx - s * cy, tr[1] + s * cx + c * cy
-    built = np.zeros_like(surf)
-    bj = np.floor((wx - origin[0]) / grid.resolution).astype(int)
-    bi = np.floor((wy - origin[1]) / grid.resolution).astype(int)
-    ok = (bi >= 0) & (bi < surf.shape[0]) & (bj >= 0) & (bj < surf.shape[1])
-    built[bi[ok], bj[ok]] = True
+    built, outside = built_on_world(grid, tr, surf.shape, origin)
     seen = seen_cells(sd, surf.shape, origin, grid.resolution) & dilate8(surf)
     seen_surf = surf & dilate8(seen)
     complete, _ = map_agreement(built, seen_surf)
@@ -364,8 +354,26 @@ def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
         "surface_cells": int(seen_surf.sum()),
         "built_matched": precise_all,
         "all_surfaces_matched": complete_all,
-        "built_outside_world": int((~ok).sum()),
+        "built_outside_world": outside,
     }
+
+
+def built_on_world(
+    grid: Any, pose: np.ndarray, shape: tuple[int, int], origin: tuple[float, float]
+) -> tuple[np.ndarray, int]:
+    """A built map's occupied cells on a world grid of ``shape`` and ``origin`` (the grid's cell size), the map's
+    frame placed at ``pose`` (x, y, yaw) in the world: the boolean grid, and how many fell outside it."""
+    ii, jj = np.nonzero(grid.occupied())
+    mx = grid.origin[0] + (jj + 0.5) * grid.resolution
+    my = grid.origin[1] + (ii + 0.5) * grid.resolution
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    wx, wy = pose[0] + c * mx - s * my, pose[1] + s * mx + c * my
+    built = np.zeros(shape, np.bool_)
+    bj = np.floor((wx - origin[0]) / grid.resolution).astype(int)
+    bi = np.floor((wy - origin[1]) / grid.resolution).astype(int)
+    ok = (bi >= 0) & (bi < shape[0]) & (bj >= 0) & (bj < shape[1])
+    built[bi[ok], bj[ok]] = True
+    return built, int((~ok).sum())
 
 
 def seen_cells(sd: SimulatedDrive, shape: tuple[int, int], origin: tuple[float, float], res: float) -> np.ndarray:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
 import threading
 import time
 from dataclasses import fields
@@ -158,14 +157,9 @@ def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event 
     transport = DdsTransport(params, sim_time)
     node = NavigatorNode(params, transport)
     node.subscribe_all()
-    stop = stop or threading.Event()
+    from hybridnav.ros2.transport import stop_on_signals
 
-    def shutdown(signum: int, frame: Any) -> None:
-        stop.set()
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, shutdown)
-        signal.signal(signal.SIGTERM, shutdown)
+    stop = stop_on_signals(stop)
     log.info("hybridnav: %s navigator up on ROS 2 (DDS); waiting for a goal on %s", params.method, params.goal_topic)
     period = 1.0 / params.rate_hz
     next_t = time.monotonic()

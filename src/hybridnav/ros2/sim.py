@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import logging
-import signal
 import threading
 import time
 from typing import Any
@@ -40,7 +39,7 @@ def run_sim2(
     lidar_noise_m: float = 0.0,
 ) -> int:
     from hybridnav.ros2 import msgs as M
-    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node, stop_on_signals
 
     session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed, robot=robot,
                          odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m)  # fmt: skip
@@ -134,12 +133,7 @@ def run_sim2(
             )
         pubs["status"](M.String(data=json.dumps(s.status)))
 
-    def shutdown(signum: int, frame: Any) -> None:
-        stop.set()
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, shutdown)
-        signal.signal(signal.SIGTERM, shutdown)
+    stop_on_signals(stop)
     log.info("hybridnav sim (ROS 2): %s seed %d, target at (%.2f, %.2f), dt %s s", map_name, seed, gx, gy, session.dt)
     run_paced(session, publish, lambda: not stop.is_set(), exit_when_done, view)
     node.close()

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import signal
 import threading
 from typing import Any
 
@@ -27,7 +26,7 @@ NODE_NAME = "hybridnav_slam"
 def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> int:
     """Map until SIGINT / SIGTERM (or ``stop``), then write the final map to ``params.out``."""
     from hybridnav.ros2 import msgs as M
-    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node, stop_on_signals
 
     node = Ros2Node(NODE_NAME)
     map_pub = node.publisher(params.map_topic, M.OccupancyGrid, LATCHED)
@@ -73,14 +72,7 @@ def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> in
         node.subscribe(params.odom_topic, M.Odometry, on_odom)
     else:
         node.subscribe("/tf", M.TFMessage, on_tf)
-    stop = stop or threading.Event()
-
-    def shutdown(signum: int, frame: Any) -> None:
-        stop.set()
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, shutdown)
-        signal.signal(signal.SIGTERM, shutdown)
+    stop = stop_on_signals(stop)
     core.start()
     log.info("hybridnav slam up on ROS 2 (DDS): %s + %s in, %s and %s -> %s out", params.scan_topic,
              params.odom_topic if params.odom_source == "odom" else "/tf", params.map_topic, params.map_frame,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -151,3 +152,19 @@ class Ros2Node:
     def close(self) -> None:
         self._keep.clear()
         self._topics.clear()
+
+
+def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
+    """``stop`` (a new event if None), set by SIGINT and SIGTERM when called from the main thread (a node run in a
+    test's thread is stopped through the event alone)."""
+    import signal
+
+    stop = stop or threading.Event()
+
+    def shutdown(signum: int, frame: Any) -> None:
+        stop.set()
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, shutdown)
+        signal.signal(signal.SIGTERM, shutdown)
+    return stop
