@@ -201,21 +201,33 @@ class ExploreResult:
     frames: list[Frame] = field(default_factory=list)
 
 
+def _reachable_free(
+    world: Any, res: float, xy: tuple[float, float], radius_m: float = 0.0
+) -> tuple[np.ndarray, tuple[float, float]]:
+    """The world's free cells (with ``radius_m`` of clearance: where a robot's centre can be) 8-connected to the
+    point ``xy`` (m) at ``res`` (all of them when ``xy`` is not on one), and the grid's origin."""
+    from hybridnav.planning.costmap import INSCRIBED, Costmap, CostmapConfig
+    from hybridnav.slam.metrics import label8
+
+    cm = Costmap.from_world(
+        world, CostmapConfig(resolution_m=res, inflation_radius_m=radius_m, inscribed_radius_m=radius_m)
+    )
+    free = ~cm.static_lethal & ~cm.unknown & (cm.cost < INSCRIBED)
+    labels, _ = label8(free)
+    j = int((xy[0] - cm.origin[0]) / res)
+    i = int((xy[1] - cm.origin[1]) / res)
+    if not (0 <= i < free.shape[0] and 0 <= j < free.shape[1]) or labels[i, j] == 0:
+        return free, cm.origin
+    return labels == labels[i, j], cm.origin
+
+
 def _world_free_area(world: Any, res: float, start_xy: tuple[float, float]) -> tuple[np.ndarray, tuple[float, float]]:
     """The world's free cells with all 8 neighbours free that are 8-connected to the start (the area a LiDAR can
     see from where the robot can go), at ``res``."""
-    from hybridnav.planning.costmap import Costmap, CostmapConfig
-    from hybridnav.slam.metrics import dilate8, label8
+    from hybridnav.slam.metrics import dilate8
 
-    cm = Costmap.from_world(world, CostmapConfig(resolution_m=res, inflation_radius_m=0.0, inscribed_radius_m=0.0))
-    free = ~cm.static_lethal & ~cm.unknown
-    interior = free & ~dilate8(~free)
-    labels, _ = label8(free)
-    j = int((start_xy[0] - cm.origin[0]) / res)
-    i = int((start_xy[1] - cm.origin[1]) / res)
-    if not (0 <= i < free.shape[0] and 0 <= j < free.shape[1]) or labels[i, j] == 0:
-        return interior, cm.origin
-    return interior & (labels == labels[i, j]), cm.origin
+    reach, origin = _reachable_free(world, res, start_xy)
+    return reach & ~dilate8(~reach), origin
 
 
 def _to_map(start: np.ndarray, wx: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -245,15 +257,29 @@ def mapped_share(
     return float(hit.mean())
 
 
-def map_match(grid: Any, world: Any, start: np.ndarray) -> dict[str, float]:
-    """The written map's occupied cells against the world's surfaces, placed by the start pose alone:
-    ``complete`` (surface cells within one cell of a built occupied cell) and ``precise`` (the reverse)."""
+def map_match(
+    grid: Any, world: Any, start: np.ndarray, reach_from: tuple[float, float] | None = None,
+    robot_radius_m: float = 0.0,
+) -> dict[str, float]:  # fmt: skip
+    """The written map's occupied cells against the world's surfaces that face the space the robot can reach
+    from ``reach_from`` (world frame, m; None: the start pose's position): the cells its body (a circle of
+    ``robot_radius_m``) can cover. The map is placed by the start pose alone. ``complete``: those surface cells
+    within one cell of a built occupied cell; ``precise``: the built occupied cells within one cell of any surface
+    cell. Surfaces no robot inside can face (the outer faces of a building's walls, a gap between double walls
+    narrower than the robot) do not count."""
     from hybridnav.eval.mapping import built_on_world, surface_cells
-    from hybridnav.slam.metrics import map_agreement
+    from hybridnav.slam.metrics import dilate8, map_agreement
 
     surf, origin = surface_cells(world, grid.resolution)
+    xy = reach_from if reach_from is not None else (float(start[0]), float(start[1]))
+    reach, reach_origin = _reachable_free(world, grid.resolution, xy, robot_radius_m)
+    body = reach
+    for _ in range(int(math.ceil(robot_radius_m / grid.resolution)) + 1):
+        body = dilate8(body)
+    facing = surf & body if reach.shape == surf.shape and reach_origin == origin else surf
     built, outside = built_on_world(grid, start, surf.shape, origin)
-    complete, precise = map_agreement(built, surf)
+    complete, _ = map_agreement(built, facing)
+    _, precise = map_agreement(built, surf)
     if outside:  # built cells off the world count against precision
         precise *= float(built.sum()) / float(built.sum() + outside)
     return {"complete": complete, "precise": precise}
@@ -619,7 +645,7 @@ class _Explorer:
             "ate_m": _rms(est_world[:, :2] - true[:, :2]),
             "ate_live_m": _rms(live_world[:, :2] - true[:, :2]),
             "ate_aligned_m": absolute_trajectory_error(result.scan_poses, true),
-            "map_match": map_match(grid, self.world, start),
+            "map_match": map_match(grid, self.world, start, robot_radius_m=self.env.config.robot.radius_m),
             "start_pose": [float(v) for v in start],
             "goals": self.n_goals,
             "goals_given_up": self.n_given_up,
