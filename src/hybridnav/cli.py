@@ -710,7 +710,8 @@ def _cmd_ros2_slam(args: Any) -> int:
     from hybridnav.slam.graph import import_gtsam
 
     import_gtsam()
-    params, _ = parse_params(args.params_file, list(args.param), NODE_NAME, SlamNodeParams)
+    given = list(args.param) + ([f"out:={args.out}"] if args.out else [])
+    params, _ = parse_params(args.params_file, given, NODE_NAME, SlamNodeParams)
     return run_slam2(params)
 
 
@@ -719,7 +720,7 @@ def _cmd_ros_slam(args: Any) -> int:
     from hybridnav.slam.graph import import_gtsam
 
     import_gtsam()
-    return run_slam_node(["hybridnav", *args.ros_args])
+    return run_slam_node(["hybridnav", *args.ros_args, *([f"_out:={args.out}"] if args.out else [])])
 
 
 def _cmd_ros2_record(args: Any) -> int:

@@ -448,13 +448,19 @@ class Ros2NavigateCmd:
 @frozen
 class RosSlamCmd(RosArgs):
     """Live mapping as a ROS 1 node: /scan and /odom (or /tf) in; /map and map -> odom on /tf out; the map and
-    graph written to _out:=DIR every _save_every_s and on shutdown."""
+    graph written to --out DIR (or _out:=DIR) every _save_every_s and on shutdown."""
+
+    #: the folder the map and graph are written to (the parameter out)
+    out: str | None = None
 
 
 @frozen
 class Ros2SlamCmd(Ros2NavigateCmd):
     """Live mapping as a ROS 2 node: /scan and /odom (or /tf) in; /map (transient local) and map -> odom on /tf
-    out; the map and graph written to -p out:=DIR every save_every_s and on shutdown."""
+    out; the map and graph written to --out DIR (or -p out:=DIR) every save_every_s and on shutdown."""
+
+    #: the folder the map and graph are written to (the parameter out)
+    out: str | None = None
 
 
 @frozen

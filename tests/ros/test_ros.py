@@ -357,7 +357,7 @@ def test_ros_slam_maps_live_while_the_navigator_drives(roscore: dict[str, str], 
     out = tmp_path / "live"
     sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", "--odometry-slip", "0.05",
                  "--lidar-noise", "0.01", log=tmp_path / "sim.log")  # fmt: skip
-    slam = _spawn(roscore, "ros", "slam", f"_out:={out}", "_map_topic:=/slam_map", "_map_frame:=slam_map",
+    slam = _spawn(roscore, "ros", "slam", "--out", str(out), "_map_topic:=/slam_map", "_map_frame:=slam_map",
                   "_map_update_interval:=1.0", log=tmp_path / "slam.log")  # fmt: skip
     nav = _spawn(roscore, "ros", "navigate", log=tmp_path / "nav.log")
     rospy = _probe()
