@@ -122,7 +122,11 @@ def test_the_threads_publish_the_map_and_say_when_the_scans_stop(
             core.on_odom(Pose2D(0.0, 0.0, 0.2 * k), 0.1 * k)
             core.on_scan(LaserScan(ranges, angles, 0.1, 3.5), 0.1 * k)
             time.sleep(0.05)
-        time.sleep(2.6)  # the scans stop
+        # the scans stop: the map thread says so once they have been gone 2 s (under load it can take longer to get
+        # round to it: each of its loops renders and saves)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and not any("no scan for" in r.message for r in caplog.records):
+            time.sleep(0.1)
     summary = core.shutdown()
     assert summary["counts"]["scans"] >= 1 and maps and summary["counts"]["saves"] >= 1
     assert any("no scan for" in r.message for r in caplog.records)

@@ -44,13 +44,19 @@ log = logging.getLogger(__name__)
 class SlamNodeParams:
     """The SLAM node's parameters (``_name:=`` on ROS 1, ``-p name:=`` on ROS 2)."""
 
+    #: sensor_msgs/LaserScan in
     scan_topic: str = "/scan"
+    #: nav_msgs/Odometry in (odom_source odom)
     odom_topic: str = "/odom"
     #: "odom": the odometry from odom_topic; "tf": the odom_frame -> base_frame transform on /tf
     odom_source: str = "odom"
+    #: the odometry's frame: the child of map -> odom_frame, the parent on /tf with odom_source tf
     odom_frame: str = "odom"
+    #: the robot's frame on /tf (odom_source tf)
     base_frame: str = "base_footprint"
+    #: nav_msgs/OccupancyGrid out (latched / transient local)
     map_topic: str = "/map"
+    #: the map's frame (the parent of map -> odom on /tf)
     map_frame: str = "map"
     #: the map is rendered and published every (s, wall clock)
     map_update_interval: float = 5.0
@@ -81,9 +87,12 @@ class SlamNodeParams:
 
 
 def slam_param_help() -> str:
-    """The node's parameters with their defaults, for ``--help`` (their meanings: the class's comments)."""
+    """The node's parameters with their defaults and meanings (the class's comments), for ``--help``."""
+    from hybridnav.flags import field_docs
+
+    docs = field_docs(SlamNodeParams)
     lines = ["parameters (ROS private parameters: _name:=value on ROS 1, -p name:=value on ROS 2; defaults):"]
-    lines += [f"  {f.name} [{f.default!r}]" for f in fields(SlamNodeParams)]
+    lines += [f"  {f.name} [{f.default!r}]: {docs.get(f.name, '')}".rstrip(": ") for f in fields(SlamNodeParams)]
     return "\n".join(lines)
 
 
