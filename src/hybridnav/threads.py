@@ -41,3 +41,14 @@ def single_thread_xla() -> bool:
         return False
     os.environ["XLA_FLAGS"] = XLA_ONE_THREAD
     return True
+
+
+def single_numba_thread() -> None:
+    """Run numba's parallel kernels on one thread in this process: an evaluation steps one env, and a ``prange``
+    over its single camera frame costs more in waking threads (which onnxruntime's and the other workers' threads
+    also want) than it saves. Measured on this 2-core machine (hybrid under ``--conditions paper``, map2, 6
+    episodes, one process): 10.4 ms per control step with numba's default threads, 4.4 ms with one; the frame's
+    rendering went from 2.7 ms to 0.08 ms and the threshold columns from 2.0 ms to microseconds."""
+    import numba
+
+    numba.set_num_threads(1)

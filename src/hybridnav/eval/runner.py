@@ -179,9 +179,10 @@ _WORKER: dict[str, Any] = {}
 
 def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOptions, conditions: Conditions) -> None:
     # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
-    from hybridnav.threads import single_blas_thread
+    from hybridnav.threads import single_blas_thread, single_numba_thread
 
     single_blas_thread()
+    single_numba_thread()  # one env per worker: its single frame gains nothing from numba's thread pool
     try:
         _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options, conditions.map_dir)
         _WORKER["conditions"] = conditions
@@ -337,10 +338,16 @@ def evaluate(
         # Ray: every CPU of the cluster unless the run names its workers
         run_ray(jobs, (method, kw, opts, conditions), report, backend.address, run.workers)
     elif workers <= 1:
-        _init_worker(method, kw, opts, conditions)
-        _WORKER["on_step"] = on_step
-        for job in jobs:
-            report(_work(job))
+        import numba
+
+        threads = numba.get_num_threads()  # this process's setting again afterwards
+        try:
+            _init_worker(method, kw, opts, conditions)
+            _WORKER["on_step"] = on_step
+            for job in jobs:
+                report(_work(job))
+        finally:
+            numba.set_num_threads(threads)
     else:
         run_parallel(jobs, workers, (method, kw, opts, conditions), report)
     if progress:
