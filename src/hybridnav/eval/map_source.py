@@ -42,14 +42,20 @@ def built_map_dir(map_name: str, robot: str | None, seed: int, quiet: bool = Fal
     key = f"{pathlib.Path(map_name).stem if map_name.endswith(('.yaml', '.yml')) else map_name}-{robot or 'default'}"
     out = cache_home() / "built_maps" / f"{key}-seed{seed}"
     if (out / "explore.json").is_file() and (out / "map.yaml").is_file():
-        return out
+        return _home_relative(out)
     if not quiet:
         print(f"hybridnav: exploring {map_name} to build its map (once; cached in {out})", file=sys.stderr)
     res = explore(map_name, robot, seed, progress=None if quiet else print_explore_progress)
     write_explore(res, out, session=False)
     if not quiet:
         print(f"\nhybridnav: {res.record['ended']}; {100 * res.record['mapped_share']:.1f} % mapped", file=sys.stderr)
-    return out
+    return _home_relative(out)
+
+
+def _home_relative(path: pathlib.Path) -> pathlib.Path:
+    """``path`` with the user's home folder written ``~`` (results then name no machine's paths)."""
+    home = pathlib.Path.home()
+    return pathlib.Path("~") / path.relative_to(home) if path.is_relative_to(home) else path
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,7 @@ def load_built_map(folder: str | pathlib.Path) -> BuiltMap:
     world); a folder without them is a ``ConfigError`` that says what to run."""
     from hybridnav.world.maps import grid_world, load_ros_map
 
-    folder = pathlib.Path(folder)
+    folder = pathlib.Path(folder).expanduser()
     meta = folder / "explore.json"
     if not (folder / "map.yaml").is_file() or not meta.is_file():
         raise ConfigError(
