@@ -355,10 +355,15 @@ def test_ros_slam_maps_live_while_the_navigator_drives(roscore: dict[str, str], 
     from hybridnav.world.registry import load_map
 
     out = tmp_path / "live"
-    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", "--odometry-slip", "0.05",
-                 "--lidar-noise", "0.01", log=tmp_path / "sim.log")  # fmt: skip
     slam = _spawn(roscore, "ros", "slam", "--out", str(out), "_map_topic:=/slam_map", "_map_frame:=slam_map",
                   "_map_update_interval:=1.0", log=tmp_path / "slam.log")  # fmt: skip
+    # SLAM first, as on a robot: its kernels are ready (compiled on a fresh install) before the robot moves
+    deadline = time.monotonic() + 120
+    while "slam up" not in (tmp_path / "slam.log").read_text() and time.monotonic() < deadline:
+        assert slam.poll() is None, (tmp_path / "slam.log").read_text()[-2000:]
+        time.sleep(0.5)
+    sim = _spawn(roscore, "ros", "sim", "--map", "map2", "--seed", "0", "--speed", "2", "--odometry-slip", "0.05",
+                 "--lidar-noise", "0.01", log=tmp_path / "sim.log")  # fmt: skip
     nav = _spawn(roscore, "ros", "navigate", log=tmp_path / "nav.log")
     rospy = _probe()
     statuses: list[dict[str, Any]] = []

@@ -489,7 +489,7 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
     peer.subscribe("/tf", M.TFMessage, on_tf)
     cmd = peer.publisher("/cmd_vel", M.Twist)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120  # a fresh install compiles the SLAM kernels first (about 20 s)
         while time.monotonic() < deadline and not tfs:
             assert sim.poll() is None and slam.poll() is None, (tmp_path / "slam.log").read_text()[-2000:]
             time.sleep(0.2)

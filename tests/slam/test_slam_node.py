@@ -131,3 +131,33 @@ def test_the_threads_publish_the_map_and_say_when_the_scans_stop(
     assert summary["counts"]["scans"] >= 1 and maps and summary["counts"]["saves"] >= 1
     assert any("no scan for" in r.message for r in caplog.records)
     assert (tmp_path / "m" / "map.yaml").is_file()
+
+
+def test_a_scan_that_arrives_before_its_odometry_waits_for_it() -> None:
+    """The simulator (and many drivers) publish a scan before the odometry of the same instant: the scan is matched
+    with the odometry at its stamp, not with the sample of the step before."""
+    import threading
+
+    core = SlamCore(SlamNodeParams(odom_wait_s=2.0), lambda g, t: None, lambda p, t: None)
+    core.on_odom(Pose2D(0.0, 0.0, 0.0), 0.9)
+    late = threading.Timer(0.2, lambda: core.on_odom(Pose2D(0.1, 0.0, 0.3), 1.0))
+    late.start()
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    core.process(LaserScan(np.full(360, 2.0), angles, 0.1, 3.5), 1.0)
+    late.join()
+    assert core.builder.odom[-1] == pytest.approx((0.1, 0.0, 0.3)) and core.counts["odom_late"] == 0
+    # none at all within the wait: the newest sample within 0.2 s is used, and the scan counted as late
+    core = SlamCore(SlamNodeParams(odom_wait_s=0.05), lambda g, t: None, lambda p, t: None)
+    core.on_odom(Pose2D(0.0, 0.0, 0.0), 0.9)
+    core.process(LaserScan(np.full(360, 2.0), angles, 0.1, 3.5), 1.0)
+    assert core.builder.odom[-1] == pytest.approx((0.0, 0.0, 0.0)) and core.counts["odom_late"] == 1
+    with pytest.raises(ConfigError, match="odom_wait_s"):
+        SlamNodeParams(odom_wait_s=-1.0)
+
+
+def test_the_warm_up_drive_runs_matching_loop_closure_and_the_final_map() -> None:
+    """The nodes compile every live kernel before the first scan: the warm-up's lap closes a loop."""
+    from hybridnav.ros.slam_node import warm_up
+
+    out = warm_up(SlamNodeParams())
+    assert out["loop_attempts"] >= 1 and out["loops"] >= 1 and out["weak_matches"] == 0, out

@@ -121,7 +121,7 @@ def run_slam_node(argv: list[str] | None = None) -> int:
 
     from hybridnav.config import check_value
     from hybridnav.ros import convert, import_rospy, require_master
-    from hybridnav.ros.slam_node import SlamCore, SlamNodeParams
+    from hybridnav.ros.slam_node import SlamCore, SlamNodeParams, warm_up
 
     rospy = import_rospy()
     require_master()
@@ -157,6 +157,8 @@ def run_slam_node(argv: list[str] | None = None) -> int:
         t.transform.rotation.z, t.transform.rotation.w = math.sin(tf.theta / 2), math.cos(tf.theta / 2)
         tf_pub.publish(tfm.TFMessage(transforms=[t]))
 
+    warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive
+    rospy.loginfo(f"hybridnav slam: kernels ready in {warm['s']:.1f} s")
     core = SlamCore(params, publish_map, publish_tf)
 
     def guarded(fn: Any) -> Any:

@@ -8,6 +8,10 @@ nav_msgs/Odometry) or, with ``odom_source:=tf``, the ``odom_frame -> base_frame`
 Stamps are the messages' own, so the node runs on a simulator's clock as on the wall clock (use_sim_time is
 accepted and changes nothing).
 
+Start-up: the node runs a synthetic drive through the matcher (:func:`warm_up`) before it subscribes, so that a
+fresh install compiles its kernels then (about 20 s once; 1-2 s after), not on the first scan while the robot
+drives. A scan newer than the newest odometry waits up to ``odom_wait_s`` for the odometry of its instant.
+
 Threads: the subscriptions only queue (a scan arriving while the matcher is busy replaces the oldest waiting one,
 so the map follows the robot in real time instead of falling behind); one thread matches scans and publishes
 ``map -> odom``; another renders and publishes the map and saves it, from a snapshot of the graph taken under the
@@ -29,7 +33,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -66,6 +70,9 @@ class SlamNodeParams:
     save_every_s: float = 30.0
     #: map -> odom is no longer published once matching has failed this long (s, node clock)
     lost_timeout_s: float = 2.0
+    #: a scan newer than the newest odometry waits this long (s, wall clock) for odometry at or after its stamp
+    #: (a simulator or driver may publish the scan first); then the newest odometry within 0.2 s is used
+    odom_wait_s: float = 0.5
     #: the robot profile whose LiDAR mount places the scans ("": the TurtleBot3 Burger's)
     robot: str = ""
     #: returns beyond this are not mapped (m; 0: the scans' range_max, at most 20 m)
@@ -80,6 +87,8 @@ class SlamNodeParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"parameter {name} must be a finite number > 0 (s), got {v}")
+        if not (math.isfinite(self.odom_wait_s) and self.odom_wait_s >= 0):
+            raise ConfigError(f"parameter odom_wait_s must be a finite number >= 0 (s), got {self.odom_wait_s}")
         if not (math.isfinite(self.save_every_s) and self.save_every_s >= 0):
             raise ConfigError(f"parameter save_every_s must be >= 0 (s; 0: on shutdown only), got {self.save_every_s}")
         if not (0.0 <= self.missing_ray_fraction <= 1.0) or not (0.0 <= self.max_range_m <= 200.0):
@@ -109,6 +118,41 @@ def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(th), math.cos(th))])
 
 
+def _room_ranges(x: float, y: float, heading: float, angles: np.ndarray, hx: float, hy: float) -> np.ndarray:
+    """Ranges (m) from (x, y) inside the room |x| <= ``hx``, |y| <= ``hy`` along ``heading + angles``."""
+    a = heading + angles
+    c, s = np.cos(a), np.sin(a)
+    with np.errstate(divide="ignore"):
+        tx = np.where(c > 1e-9, (hx - x) / c, np.where(c < -1e-9, (-hx - x) / c, np.inf))
+        ty = np.where(s > 1e-9, (hy - y) / s, np.where(s < -1e-9, (-hy - y) / s, np.inf))
+    out: np.ndarray = np.minimum(tx, ty)
+    return out
+
+
+def warm_up(params: SlamNodeParams) -> dict[str, Any]:
+    """Compile the SLAM kernels before the first real scan: a lap and a bit round an ellipse (5 m x 1 m) in a
+    synthetic 14 m x 4 m room, through a throwaway core (matching, a loop-closure search when the lap closes, the
+    map's rendering, the final optimization). Returns the seconds it took and the mapper's counts. Without it the
+    first scan of a fresh install stalls the matcher for 10 s or more while the robot drives on, and the map has
+    a hole where it drove (numba caches the kernels after one run)."""
+    from hybridnav.slam.mapper import finish_map
+    from hybridnav.slam.output import render_result
+
+    t0 = time.perf_counter()
+    core = SlamCore(replace(params, out="", odom_wait_s=0.0), lambda g, t: None, lambda p, t: None)
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    for k in range(150):
+        th = 2 * math.pi * k / 120
+        x, y = 5.0 * math.cos(th), math.sin(th)
+        heading = math.atan2(math.cos(th), -5.0 * math.sin(th))
+        core.on_odom(Pose2D(x, y, heading), 0.2 * k)
+        core.process(LaserScan(_room_ranges(x, y, heading, angles, 7.0, 2.0), angles, 0.12, 3.5), 0.2 * k)
+    core.publish_now()
+    assert core.mapper is not None
+    render_result(finish_map(core.mapper, core.builder.drive(min_scans=1), core.scan_points, t0))
+    return {"s": time.perf_counter() - t0, **core.mapper.counts}
+
+
 class SlamCore:
     """The node's logic without a ROS library: feed it scans and odometry, it publishes through the callables.
 
@@ -133,6 +177,7 @@ class SlamCore:
         self.scan_points: list[np.ndarray] = []
         self.free: list[np.ndarray] = []
         self._odom: deque[tuple[float, np.ndarray]] = deque(maxlen=400)
+        self._odom_new = threading.Condition()  # notified on each odometry sample
         self._scans: deque[tuple[LaserScan, float]] = deque(maxlen=2)
         self._lock = threading.Lock()  # the mapper, the drive and the lists above
         self._wake = threading.Condition()
@@ -143,7 +188,7 @@ class SlamCore:
         self.tracking = True
         self.last_scan_wall = 0.0
         self.counts = {"scans": 0, "dropped_late": 0, "no_odometry": 0, "keyframes": 0, "weak": 0, "maps": 0,
-                       "saves": 0, "tf": 0}  # fmt: skip
+                       "saves": 0, "tf": 0, "odom_late": 0}  # fmt: skip
         self.match_s: list[float] = []
         self.render_s: list[float] = []
         self.error: str | None = None
@@ -162,7 +207,22 @@ class SlamCore:
         """The odometry pose (odom frame) at ``stamp`` (node clock, s)."""
         if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta, stamp)):
             raise ValueError(f"odometry pose {pose} at {stamp} is not finite")
-        self._odom.append((stamp, np.array([pose.x, pose.y, pose.theta])))
+        with self._odom_new:
+            self._odom.append((stamp, np.array([pose.x, pose.y, pose.theta])))
+            self._odom_new.notify_all()
+
+    def wait_odom(self, t: float, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` (wall clock) for an odometry sample at or after ``t``; whether one came. A scan
+        and the odometry of its instant arrive on two topics in either order: matching a scan with the odometry
+        of the step before puts it one step (up to the turn rate x the period) off."""
+        deadline = time.monotonic() + timeout_s
+        with self._odom_new:
+            while not (self._odom and self._odom[-1][0] >= t):
+                left = deadline - time.monotonic()
+                if left <= 0 or self._stop.is_set():
+                    return False
+                self._odom_new.wait(min(left, 0.05))
+        return True
 
     def odom_at(self, t: float) -> np.ndarray | None:
         """The odometry pose at ``t``, interpolated between the samples around it (the newest one within 0.2 s
@@ -205,6 +265,8 @@ class SlamCore:
         """Match one scan (the matcher thread; tests call it directly) and publish map -> odom."""
         from hybridnav.slam.mapper import Mapper, SlamConfig
 
+        if not self.wait_odom(stamp, self.params.odom_wait_s):
+            self.counts["odom_late"] += 1
         odom = self.odom_at(stamp)
         if odom is None:
             self.counts["no_odometry"] += 1

@@ -15,7 +15,7 @@ import threading
 from typing import Any
 
 from hybridnav.ros import convert
-from hybridnav.ros.slam_node import SlamCore, SlamNodeParams
+from hybridnav.ros.slam_node import SlamCore, SlamNodeParams, warm_up
 from hybridnav.types import Pose2D
 
 log = logging.getLogger(__name__)
@@ -52,6 +52,8 @@ def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> in
         )
         tf_pub(M.TFMessage(transforms=[t]))
 
+    warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive
+    log.info("hybridnav slam: kernels ready in %.1f s", warm["s"])
     core = SlamCore(params, publish_map, publish_tf)
 
     def on_scan(m: Any) -> None:
