@@ -77,7 +77,11 @@ def _backend(args: Any) -> Any:
     """The command's ``--backend`` and ``--ray-address``."""
     from hybridnav.distributed import Backend
 
-    return Backend(getattr(args, "backend", "local") or "local", getattr(args, "ray_address", None))
+    return Backend(
+        getattr(args, "backend", "local") or "local",
+        getattr(args, "ray_address", None),
+        lockstep=getattr(args, "lockstep", 1) or 1,
+    )
 
 
 def _with_backend(args: Any, run: Callable[[], int]) -> int:
@@ -225,6 +229,8 @@ def _cmd_bench(args: Any) -> int:
         return _emit(
             bench_train(args.maps[0] if args.maps else "map2", steps, seed=args.seed, progress=show_train), args
         )
+    if args.what == "evaluate":
+        return _bench_evaluate(args)
     if args.what == "detect":
         from hybridnav.bench.detect import bench_detect
 
@@ -252,6 +258,30 @@ def _cmd_bench(args: Any) -> int:
             print(f"  memory n={r['n_envs']} peak RSS {r['peak_rss_mb']:.0f} MB", file=sys.stderr)
 
     recs = run_sim_bench(quick=args.quick, seed=args.seed, progress=progress)
+    return _emit(recs, args)
+
+
+def _bench_evaluate(args: Any) -> int:
+    from hybridnav.bench.evaluate import bench_evaluate
+
+    def show(r: dict[str, Any]) -> None:
+        if r["what"] == "inference":
+            print(f"  shipped YOLO, batch 1: median {r['median_ms']:.3f} ms per frame", file=sys.stderr)
+        elif r["what"] == "evaluate":
+            print(
+                f"  {r['method']:10s} {r['map']:6s} {r['episodes']} episodes, {r['steps']} steps, {r['wall_s']:.1f} s "
+                f"on {r['workers']} workers (lockstep {r['lockstep']}): {r['cpu_ms_per_step']:.2f} ms CPU per step "
+                f"(measured {r['measured_cpu_ms_per_step']:.2f}) = {r['ratio_to_inference']:.2f} x one inference",
+                file=sys.stderr,
+            )
+        else:
+            parts = ", ".join(f"{k} {v:.3f}" for k, v in r["ms_per_step"].items())
+            print(f"  profile {r['method']} ({r['steps']} steps, ms per step): {parts}", file=sys.stderr)
+
+    recs = bench_evaluate(
+        args.methods, tuple(args.maps or ("map2",)), args.episodes, args.seed, args.workers, args.lockstep,
+        args.profile, progress=show,
+    )  # fmt: skip
     return _emit(recs, args)
 
 

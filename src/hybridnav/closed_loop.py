@@ -100,16 +100,26 @@ class DelayLine:
         return self._commands.popleft()
 
 
+def sensed_observation(env: NavEnv, info: dict[str, Any], delay: DelayLine | None = None) -> NavObservation:
+    """What the navigator sees this step: the observation behind ``info``, or through ``delay`` a late one."""
+    obs = observation(env, info)
+    return delay.sensed(obs) if delay is not None else obs
+
+
+def command_action(env: NavEnv, cmd: Twist, delay: DelayLine | None = None) -> np.ndarray:
+    """The env action (float32 (2,), normalized) for the clamped command ``cmd`` made now (through ``delay``, the
+    one that reaches the wheels now)."""
+    applied = delay.actuated(cmd) if delay is not None else cmd
+    return env.config.robot.to_action(applied)
+
+
 def navigator_action(
     env: NavEnv, nav: Navigator, info: dict[str, Any], delay: DelayLine | None = None
 ) -> tuple[np.ndarray, Twist]:
     """The env action (float32 (2,), normalized) for ``nav``'s command this step, and the clamped command the
     navigator made; with ``delay``, the navigator sees a late observation and its command arrives late."""
-    body = env.config.robot
-    obs = observation(env, info)
-    cmd = body.clamp(nav.act(delay.sensed(obs) if delay is not None else obs))
-    applied = delay.actuated(cmd) if delay is not None else cmd
-    return body.to_action(applied), cmd
+    cmd = env.config.robot.clamp(nav.act(sensed_observation(env, info, delay)))
+    return command_action(env, cmd, delay), cmd
 
 
 @dataclass(frozen=True)
@@ -126,7 +136,12 @@ class LoopStep:
 
 def closed_loop_step(env: NavEnv, nav: Navigator, info: dict[str, Any], delay: DelayLine | None = None) -> LoopStep:
     """Ask ``nav`` for a command on the observation behind ``info`` (through ``delay``, if any), step ``env``."""
-    action, cmd = navigator_action(env, nav, info, delay)
+    return step_on(env, nav, sensed_observation(env, info, delay), delay)
+
+
+def step_on(env: NavEnv, nav: Navigator, sensed: NavObservation, delay: DelayLine | None = None) -> LoopStep:
+    """Ask ``nav`` for a command on ``sensed`` (from :func:`sensed_observation`), step ``env`` with it."""
+    cmd = env.config.robot.clamp(nav.act(sensed))
     mode = nav.mode
-    _, reward, terminated, truncated, new_info = env.step(action)
+    _, reward, terminated, truncated, new_info = env.step(command_action(env, cmd, delay))
     return LoopStep(cmd, mode, float(reward), bool(terminated), bool(truncated), new_info)

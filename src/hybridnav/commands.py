@@ -16,6 +16,8 @@ from hybridnav.learning.config import TrainConfig
 
 #: counts (episodes, workers, steps, beams, ...)
 Count = Annotated[int, Range(1, 10**9)]
+#: episodes stepped side by side in one worker
+Slots = Annotated[int, Range(1, 1024)]
 #: control periods (0.1 s each) of latency
 Periods = Annotated[int, Range(0, 1000)]
 #: a random seed
@@ -120,6 +122,13 @@ class BackendFlag(RayAddress):
 
 
 @frozen
+class LockstepFlag:
+    #: episodes each worker steps side by side, their camera frames detected in one batch (1: one at a time;
+    #: the records are the same either way)
+    lockstep: Slots = 1
+
+
+@frozen
 class LiveView:
     #: serve a live view to the Foxglove app on this port (the bare flag: 8765)
     foxglove: Port | None = arg(None, nargs="?", const=8765, metavar="PORT")
@@ -155,16 +164,18 @@ class DemoCmd(Seeded, PolicyRobot, DetectorFlag, ConditionsFlag, LiveView, Outpu
     out: str = "demo_out"
 
 
-BenchWhat = Literal["sim", "astar", "dwa", "detect", "localization", "train", "slam"]
+BenchWhat = Literal["sim", "astar", "dwa", "detect", "localization", "train", "slam", "evaluate"]
 
 
 @frozen
-class BenchCmd(Episodes, ManyMaps):
+class BenchCmd(Episodes, ManyMaps, Workers, LockstepFlag):
     """Speed benchmarks: sim (robot-steps/s, memory), astar (against peers), dwa (against its reference), detect
-    (latency), localization (AMCL accuracy and update time), train (SAC env steps/s, ours against SBX).
+    (latency), localization (AMCL accuracy and update time), train (SAC env steps/s, ours against SBX), evaluate
+    (CPU time per control step under --conditions paper with YOLO, against one batch-1 inference measured in the
+    same run).
 
     --maps: localization's maps (default: map1 map2 map3 turtlebot3_world aws_small_house); train's the first
-    (default: map2); --episodes: localization's, per map."""
+    (default: map2); evaluate's (default: map2); --episodes: localization's, per map; evaluate's, per method."""
 
     #: what to time
     what: BenchWhat = arg(positional=True)
@@ -186,6 +197,10 @@ class BenchCmd(Episodes, ManyMaps):
     relations: str | None = None
     #: slam: where the built map goes (default: a temporary folder)
     map_out: str | None = None
+    #: evaluate: the methods
+    methods: tuple[str, ...] = ("sac_bc", "hybrid")
+    #: evaluate: also profile this many episodes per method in one process (ms per step of each part)
+    profile: Annotated[int, Range(0, 10**6)] = 0
 
 
 @frozen
@@ -215,7 +230,16 @@ class PolicyFlags:
 
 @frozen
 class EvaluateCmd(
-    Episodes, Workers, OneMap, PolicyFlags, DetectorFlag, ConditionKnobs, LiveView, BackendFlag, PolicyRobot
+    Episodes,
+    Workers,
+    OneMap,
+    PolicyFlags,
+    DetectorFlag,
+    ConditionKnobs,
+    LiveView,
+    BackendFlag,
+    LockstepFlag,
+    PolicyRobot,
 ):
     """Run seeded closed-loop episodes of a method; metrics with 95 % intervals."""
 
@@ -307,7 +331,7 @@ class DetectEvalCmd(JsonOut):
 
 
 @frozen
-class BenchmarkCmd(Episodes, Workers, ManyMaps, ConditionKnobs, BackendFlag, PolicyRobot, Output):
+class BenchmarkCmd(Episodes, Workers, ManyMaps, ConditionKnobs, BackendFlag, LockstepFlag, PolicyRobot, Output):
     """The paper's Table 1: every method on every map, the same seeded episodes."""
 
     #: the methods (default: Table 1's five and dagger)
@@ -339,7 +363,7 @@ class BeamsCmd(ManyMaps, BackendFlag, Output):
 
 
 @frozen
-class TargetErrorCmd(Episodes, Workers, ManyMaps, DetectorFlag, ConditionsFlag, BackendFlag, Output):
+class TargetErrorCmd(Episodes, Workers, ManyMaps, DetectorFlag, ConditionsFlag, BackendFlag, LockstepFlag, Output):
     """Success and reward of navigation, hybrid and sac_bc against the target position's error."""
 
     maps: tuple[str, ...] = ("map2", "map3")
@@ -352,7 +376,7 @@ class TargetErrorCmd(Episodes, Workers, ManyMaps, DetectorFlag, ConditionsFlag, 
 
 
 @frozen
-class SlopeCmd(Episodes, Workers, OneMap, PolicyFlags, DetectorFlag, ConditionsFlag, BackendFlag, Output):
+class SlopeCmd(Episodes, Workers, OneMap, PolicyFlags, DetectorFlag, ConditionsFlag, BackendFlag, LockstepFlag, Output):
     """The paper's tanh slope factor against oscillation, with and without latency."""
 
     map: str = "map1"

@@ -16,10 +16,15 @@ class Backend:
 
     name: str = "local"
     address: str | None = None
+    #: episodes each worker steps side by side, their camera frames detected as one batch
+    #: (:mod:`hybridnav.eval.lockstep`); 1: one at a time
+    lockstep: int = 1
 
     def __post_init__(self) -> None:
         if self.name not in ("local", "ray"):
             raise ConfigError(f"backend must be local or ray, got {self.name!r}")
+        if not (isinstance(self.lockstep, int) and 1 <= self.lockstep <= 1024):
+            raise ConfigError(f"lockstep must be an integer in [1, 1024] (episodes per worker), got {self.lockstep!r}")
 
 
 def import_ray() -> Any:

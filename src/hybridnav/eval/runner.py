@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.closed_loop import DelayLine, closed_loop_step, start_episode
+from hybridnav.closed_loop import DelayLine, LoopStep, sensed_observation, start_episode, step_on
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import WorkerDiedError, to_dict
 from hybridnav.distributed import import_ray, ray_init
@@ -31,6 +31,7 @@ from hybridnav.eval.stats import summarize
 from hybridnav.navigation.base import Navigator
 from hybridnav.navigation.factory import NavigatorOptions, build_navigator, method_spec
 from hybridnav.robot import robot_summary
+from hybridnav.types import NavObservation
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +68,97 @@ def shortest_length(env: NavEnv, start: np.ndarray, goal: np.ndarray) -> float:
     return float(env.shortest_paths().to_reach(start, goal, env.config.task.reach_radius_m))
 
 
+class EpisodeRun:
+    """One closed-loop episode in progress: :func:`run_episode` steps one, the lockstep runner
+    (:mod:`hybridnav.eval.lockstep`) many side by side, through the same two calls per control step:
+    :meth:`sense` (the observation the navigator gets) and :meth:`advance` (its command on that observation, the
+    env's step). The episode's streams are its own (see :func:`run_episode`), so its record does not depend on
+    what runs beside it."""
+
+    def __init__(
+        self,
+        env: NavEnv,
+        nav: Navigator,
+        index: int,
+        seed: int,
+        keep_trajectory: bool = False,
+        conditions: Conditions = IDEAL,
+    ) -> None:
+        self.env, self.nav, self.index, self.seed, self.keep = env, nav, index, seed, keep_trajectory
+        self.info = start_episode(
+            env,
+            nav,
+            seed + index,
+            np.random.default_rng([seed, index]),
+            conditions.target_error,
+            np.random.default_rng([seed, index, 1]),
+        )
+        self.start = self.info["pose"].copy()
+        self.goal = self.info["goal"].copy()
+        self.marked = self.info["marked_goal"]
+        self.first_path_m = float(self.info.get("shortest_path_m", math.nan))
+        self.traj = [self.start.tolist()]
+        self.total = 0.0
+        self.modes: dict[str, int] = {}
+        self.terminated = self.truncated = False
+        self.steps = 0
+        self.length = 0.0
+        lat = conditions.latency
+        self.delay = DelayLine(lat, np.random.default_rng([seed, index, 2])) if lat.active else None
+        self.ws: list[float] = []
+
+    @property
+    def done(self) -> bool:
+        return self.terminated or self.truncated
+
+    def sense(self) -> NavObservation:
+        """The observation the navigator gets this step (late, under the conditions' latency)."""
+        return sensed_observation(self.env, self.info, self.delay)
+
+    def advance(self, sensed: NavObservation) -> LoopStep:
+        """The navigator's command on ``sensed`` (this step's :meth:`sense`), the env stepped with it."""
+        prev = self.info["pose"]
+        st = step_on(self.env, self.nav, sensed, self.delay)
+        self.ws.append(st.command.w)
+        self.info, self.terminated, self.truncated = st.info, st.terminated, st.truncated
+        self.modes[st.mode] = self.modes.get(st.mode, 0) + 1
+        self.total += st.reward
+        self.steps += 1
+        pose = self.info["pose"]
+        self.length += float(math.hypot(pose[0] - prev[0], pose[1] - prev[1]))
+        if self.keep:
+            self.traj.append(pose.tolist())
+        return st
+
+    def record(self) -> EpisodeRecord:
+        """The finished episode's record."""
+        info, length, steps = self.info, self.length, self.steps
+        # the env has it already when the episode's step limit came from it
+        fp = self.first_path_m
+        shortest = fp if np.isfinite(fp) else shortest_length(self.env, self.start, self.goal)
+        success = bool(info["success"])
+        spl = (shortest / max(length, shortest)) if success and shortest > 0 else (1.0 if success else 0.0)
+        return EpisodeRecord(
+            index=self.index,
+            seed=self.seed + self.index,
+            success=success,
+            collision=bool(info["collision"]),
+            timeout=bool(self.truncated and not self.terminated),
+            reward=float(self.total),
+            steps=steps,
+            time_s=float(info["time_s"]),
+            path_length_m=length,
+            shortest_m=shortest,
+            spl=float(spl),
+            start=self.start.tolist(),
+            goal=self.goal.tolist(),
+            modes={k: v / steps for k, v in self.modes.items()},
+            trajectory=self.traj if self.keep else [],
+            marked_goal=[float(v) for v in self.marked],
+            **oscillation(np.asarray(self.ws), length),
+        )
+
+
 def run_episode(
     env: NavEnv,
     nav: Navigator,
@@ -76,66 +168,16 @@ def run_episode(
     conditions: Conditions = IDEAL,
     on_step: Callable[[NavEnv, Navigator, dict[str, Any], Any], None] | None = None,
 ) -> EpisodeRecord:
-    """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``) under ``conditions``; the target
-    error comes from its own stream ``default_rng([seed, index, 1])`` and the latency jitter from
-    ``default_rng([seed, index, 2])``, so they leave the pose noise unchanged."""
-    info = start_episode(
-        env,
-        nav,
-        seed + index,
-        np.random.default_rng([seed, index]),
-        conditions.target_error,
-        np.random.default_rng([seed, index, 1]),
-    )
-    start = info["pose"].copy()
-    goal = info["goal"].copy()
-    info_marked = info["marked_goal"]
-    first_path_m = float(info.get("shortest_path_m", math.nan))
-    traj = [start.tolist()]
-    total = 0.0
-    modes: dict[str, int] = {}
-    terminated = truncated = False
-    steps = 0
-    length = 0.0
-    lat = conditions.latency
-    delay = DelayLine(lat, np.random.default_rng([seed, index, 2])) if lat.active else None
-    ws: list[float] = []
-    while not (terminated or truncated):
-        prev = info["pose"]
-        st = closed_loop_step(env, nav, info, delay)
-        ws.append(st.command.w)
-        info, terminated, truncated = st.info, st.terminated, st.truncated
+    """One closed-loop episode of ``nav`` in ``env`` (reset with ``seed + index``) under ``conditions``; the pose
+    noise comes from ``default_rng([seed, index])``, the target error from its own stream
+    ``default_rng([seed, index, 1])`` and the latency jitter from ``default_rng([seed, index, 2])``, so each leaves
+    the others unchanged."""
+    run = EpisodeRun(env, nav, index, seed, keep_trajectory, conditions)
+    while not run.done:
+        st = run.advance(run.sense())
         if on_step is not None:
-            on_step(env, nav, info, st)
-        modes[st.mode] = modes.get(st.mode, 0) + 1
-        total += st.reward
-        steps += 1
-        length += float(math.hypot(info["pose"][0] - prev[0], info["pose"][1] - prev[1]))
-        if keep_trajectory:
-            traj.append(info["pose"].tolist())
-    # the env has it already when the episode's step limit came from it
-    shortest = first_path_m if np.isfinite(first_path_m) else shortest_length(env, start, goal)
-    success = bool(info["success"])
-    spl = (shortest / max(length, shortest)) if success and shortest > 0 else (1.0 if success else 0.0)
-    return EpisodeRecord(
-        index=index,
-        seed=seed + index,
-        success=success,
-        collision=bool(info["collision"]),
-        timeout=bool(truncated and not terminated),
-        reward=float(total),
-        steps=steps,
-        time_s=float(info["time_s"]),
-        path_length_m=length,
-        shortest_m=shortest,
-        spl=float(spl),
-        start=start.tolist(),
-        goal=goal.tolist(),
-        modes={k: v / steps for k, v in modes.items()},
-        trajectory=traj if keep_trajectory else [],
-        marked_goal=[float(v) for v in info_marked],
-        **oscillation(np.asarray(ws), length),
-    )
+            on_step(env, nav, run.info, st)
+    return run.record()
 
 
 def oscillation(w: np.ndarray, length_m: float, dead_band_radps: float = 0.05) -> dict[str, float]:
@@ -177,15 +219,27 @@ def make_env_and_navigator(
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(method: str, env_kwargs: dict[str, Any], options: NavigatorOptions, conditions: Conditions) -> None:
+def _init_worker(
+    method: str, env_kwargs: dict[str, Any], options: NavigatorOptions, conditions: Conditions, lockstep: int = 1
+) -> None:
     # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
     from hybridnav.threads import single_blas_thread, single_numba_thread
 
     single_blas_thread()
     single_numba_thread()  # one env per worker: its single frame gains nothing from numba's thread pool
+    _WORKER.clear()
     try:
         _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options, conditions.map_dir)
         _WORKER["conditions"] = conditions
+        if lockstep > 1:
+            from hybridnav.eval.lockstep import Lockstep
+
+            first = [(_WORKER["env"], _WORKER["nav"])]
+
+            def make() -> tuple[NavEnv, Navigator]:
+                return first.pop() if first else make_env_and_navigator(method, env_kwargs, options, conditions.map_dir)
+
+            _WORKER["lockstep"] = Lockstep(make, conditions, lockstep)
     except Exception as e:
         _WORKER["error"] = e
 
@@ -197,44 +251,67 @@ def _work(job: tuple[int, int, bool]) -> EpisodeRecord:
     return run_episode(_WORKER["env"], _WORKER["nav"], index, seed, keep, _WORKER["conditions"], _WORKER.get("on_step"))
 
 
+def _work_chunk(jobs: list[tuple[int, int, bool]]) -> list[EpisodeRecord]:
+    """The episodes ``jobs``: in lockstep where the worker has it, else one at a time."""
+    if "error" in _WORKER:
+        raise _WORKER["error"]
+    if "lockstep" not in _WORKER or len(jobs) < 2:
+        return [_work(job) for job in jobs]
+    out: list[EpisodeRecord] = []
+    _WORKER["lockstep"].run(jobs, out.append)
+    return out
+
+
+def _chunks(jobs: list[tuple[int, int, bool]], size: int) -> list[list[tuple[int, int, bool]]]:
+    return [jobs[i : i + size] for i in range(0, len(jobs), size)]
+
+
 def run_parallel(
     jobs: list[tuple[int, int, bool]],
     workers: int,
     initargs: tuple[Any, ...],
     report: Callable[[EpisodeRecord], None],
+    lockstep: int = 1,
 ) -> None:
-    """Run ``jobs`` on ``workers`` processes, calling ``report`` as each episode finishes. A worker that dies (a
-    pool cannot tell a hang from it otherwise) breaks the pool: the unfinished episodes run once more in a new pool,
-    and a second death raises :class:`WorkerDiedError` instead of waiting forever."""
+    """Run ``jobs`` on ``workers`` processes (``lockstep`` episodes at a time in each), calling ``report`` as each
+    episode (or lockstep group) finishes. A worker that dies (a pool cannot tell a hang from it otherwise) breaks
+    the pool: the unfinished episodes run once more in a new pool, and a second death raises
+    :class:`WorkerDiedError` instead of waiting forever."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
     ctx = mp.get_context("spawn")
-    todo = list(jobs)
+    todo = _chunks(list(jobs), lockstep)
+    init: Callable[..., None] = _init_worker
+    args: tuple[Any, ...] = (*initargs, lockstep)
     for attempt in range(2):
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=initargs) as pool:
-            pending = {pool.submit(_work, job): job for job in todo}
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=init, initargs=args) as pool:
+            pending = {pool.submit(_work_chunk, chunk): chunk for chunk in todo}
             try:
                 while pending:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in done:
-                        job = pending.pop(fut)
-                        report(fut.result())
-                        todo.remove(job)
+                        chunk = pending.pop(fut)
+                        for rec in fut.result():
+                            report(rec)
+                        todo.remove(chunk)
                 return
             except BrokenProcessPool:
                 if attempt == 1:
+                    left = sum(len(c) for c in todo)
                     raise WorkerDiedError(
-                        f"a worker process died twice while running episodes ({len(todo)} left, e.g. seed offset "
-                        f"{todo[0][0]}); it may have been killed for memory: rerun with fewer --workers"
+                        f"a worker process died twice while running episodes ({left} left, e.g. seed offset "
+                        f"{todo[0][0][0]}); it may have been killed for memory: rerun with fewer --workers"
                     ) from None
-                log.warning("a worker process died; running the %d unfinished episodes again", len(todo))
+                log.warning("a worker process died; running the %d unfinished episodes again", sum(map(len, todo)))
 
 
 #: what one episode worker declares to Ray (bytes): an env, a navigator and their compiled kernels (about 200 MB
 #: resident here) with room for a detector
 EPISODE_WORKER_MEMORY = 768 * 2**20
+#: and each further lockstep slot (an env and a navigator; the detector's network is shared)
+LOCKSTEP_SLOT_MEMORY = 24 * 2**20
 
 
 def run_ray(
@@ -243,6 +320,7 @@ def run_ray(
     report: Callable[[EpisodeRecord], None],
     address: str | None = None,
     workers: int | None = None,
+    lockstep: int = 1,
 ) -> None:
     """Run ``jobs`` on Ray actors (one CPU each, each with its own env and navigator, as a pool worker), calling
     ``report`` as each episode finishes. An episode that raises reaches the caller as the same error (the
@@ -255,12 +333,15 @@ def run_ray(
     actors: list[Any] = []
     try:
         cpus = int(ray.cluster_resources().get("CPU", 1))
-        n = max(1, min(len(jobs), workers or cpus, cpus))
-        actor_cls = ray.remote(num_cpus=1, memory=EPISODE_WORKER_MEMORY)(_RayEpisodes)
-        actors = [actor_cls.remote(*initargs) for _ in range(n)]
+        chunks = _chunks(list(jobs), lockstep)
+        n = max(1, min(len(chunks), workers or cpus, cpus))
+        memory = EPISODE_WORKER_MEMORY + (lockstep - 1) * LOCKSTEP_SLOT_MEMORY
+        actor_cls = ray.remote(num_cpus=1, memory=memory)(_RayEpisodes)
+        actors = [actor_cls.remote(*initargs, lockstep) for _ in range(n)]
         pool = ActorPool(actors)
-        for rec in pool.map_unordered(lambda a, job: a.run.remote(job), jobs):
-            report(rec)
+        for recs in pool.map_unordered(lambda a, chunk: a.run.remote(chunk), chunks):
+            for rec in recs:
+                report(rec)
     except RayTaskError as e:
         cause = e.cause
         if isinstance(cause, HybridnavError):
@@ -285,8 +366,8 @@ class _RayEpisodes:
         single_blas_thread()
         _init_worker(*initargs)
 
-    def run(self, job: tuple[int, int, bool]) -> EpisodeRecord:
-        return _work(job)
+    def run(self, jobs: list[tuple[int, int, bool]]) -> list[EpisodeRecord]:
+        return _work_chunk(jobs)
 
 
 def evaluate(
@@ -334,22 +415,27 @@ def evaluate(
 
     if on_step is not None:
         workers = 1
+    lockstep = 1 if on_step is not None else backend.lockstep  # a live view: one episode at a time
     if backend.name == "ray" and on_step is None:
         # Ray: every CPU of the cluster unless the run names its workers
-        run_ray(jobs, (method, kw, opts, conditions), report, backend.address, run.workers)
+        run_ray(jobs, (method, kw, opts, conditions), report, backend.address, run.workers, lockstep)
     elif workers <= 1:
         import numba
 
         threads = numba.get_num_threads()  # this process's setting again afterwards
         try:
-            _init_worker(method, kw, opts, conditions)
+            _init_worker(method, kw, opts, conditions, lockstep)
             _WORKER["on_step"] = on_step
-            for job in jobs:
-                report(_work(job))
+            if "lockstep" in _WORKER and "error" not in _WORKER:
+                _WORKER["lockstep"].run(jobs, report)
+            else:
+                for job in jobs:
+                    report(_work(job))
         finally:
             numba.set_num_threads(threads)
+            _WORKER.clear()
     else:
-        run_parallel(jobs, workers, (method, kw, opts, conditions), report)
+        run_parallel(jobs, workers, (method, kw, opts, conditions), report, lockstep)
     if progress:
         print(file=sys.stderr)
     records.sort(key=lambda r: r.index)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import pathlib
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -63,6 +64,8 @@ class OnnxDetector:
                 opts.intra_op_num_threads = threads
                 opts.inter_op_num_threads = 1
             self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+            self.session_options = opts
+            self.model_path: pathlib.Path | None = path
         except Exception as e:  # onnxruntime raises its own exception types for corrupt files
             hint = ""
             if "TRT" in str(e) or "EfficientNMS" in str(e):
@@ -136,32 +139,76 @@ class OnnxDetector:
         x = (canvas.transpose(2, 0, 1)[None] / np.float32(255.0)).astype(self.input_dtype)
         return x, scale, float(left), float(top)
 
-    def raw_detections(self, frame: np.ndarray) -> np.ndarray:
-        """(K, 6) float32 rows of x0, y0, x1, y1 (frame pixels, not clipped), score, class; best first."""
-        a = np.asarray(frame)
+    @staticmethod
+    def _check_frame(a: np.ndarray) -> None:
         if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
             raise ValueError(f"expected an RGB frame of shape (H, W, 3), got {a.shape}")
         if a.dtype != np.uint8:
             raise ValueError(f"expected a uint8 RGB frame, got dtype {a.dtype}; convert with .astype(np.uint8)")
-        x, scale, left, top = self._letterbox(a)
-        outs = [np.asarray(o, dtype=np.float32) for o in self.session.run(None, {self.input_name: x})]
+
+    def _decode(self, outs: list[np.ndarray], placements: list[tuple[float, float, float]]) -> list[np.ndarray]:
+        """Per image of a run's outputs, (K, 6) rows in frame pixels (``placements``: scale, left, top each)."""
         if self.layout == "yolov7-end2end":
-            e = outs[0][outs[0][:, 0] == 0]
-            d = e[e[:, 6] > self.conf][:, [1, 2, 3, 4, 6, 5]]
-            d = d[np.argsort(-d[:, 4], kind="stable")]
+            per = []
+            for b in range(len(placements)):
+                e = outs[0][outs[0][:, 0] == b]
+                d = e[e[:, 6] > self.conf][:, [1, 2, 3, 4, 6, 5]]
+                per.append(d[np.argsort(-d[:, 4], kind="stable")])
         else:
             decoded = decode_raw(outs, self.anchors) if self.layout == "yolov7-raw" else outs[0]
-            (d,) = postprocess(decoded[:1], self.conf, self.iou)
-        d = np.array(d, dtype=np.float32)
-        d[:, [0, 2]] = (d[:, [0, 2]] - left) / scale
-        d[:, [1, 3]] = (d[:, [1, 3]] - top) / scale
-        return d
+            per = postprocess(decoded[: len(placements)], self.conf, self.iou)
+        result = []
+        for d, (scale, left, top) in zip(per, placements, strict=True):
+            d = np.array(d, dtype=np.float32)
+            d[:, [0, 2]] = (d[:, [0, 2]] - left) / scale
+            d[:, [1, 3]] = (d[:, [1, 3]] - top) / scale
+            result.append(d)
+        return result
+
+    def raw_detections(self, frame: np.ndarray) -> np.ndarray:
+        """(K, 6) float32 rows of x0, y0, x1, y1 (frame pixels, not clipped), score, class; best first."""
+        a = np.asarray(frame)
+        self._check_frame(a)
+        x, scale, left, top = self._letterbox(a)
+        outs = [np.asarray(o, dtype=np.float32) for o in self.session.run(None, {self.input_name: x})]
+        return self._decode(outs, [(scale, left, top)])[0]
+
+    def batch_session(self) -> Any:
+        """A session of this model that takes a batch of images (the model itself when its batch dimension is
+        dynamic; else, for our own layout, the graph with its batch size freed); None when there is none (then
+        :meth:`detect_batch` runs the frames one by one)."""
+        if not hasattr(self, "_batch"):
+            self._batch = _batched_session(self)
+        return self._batch
+
+    def raw_detections_batch(self, frames: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """:meth:`raw_detections` of each frame, the frames run through the model as one batch where it can."""
+        session = self.batch_session()
+        if session is None or len(frames) < 2:
+            return [self.raw_detections(f) for f in frames]
+        xs, placements = [], []
+        for f in frames:
+            a = np.asarray(f)
+            self._check_frame(a)
+            x, scale, left, top = self._letterbox(a)
+            xs.append(x)
+            placements.append((scale, left, top))
+        outs = [np.asarray(o, dtype=np.float32) for o in session.run(None, {self.input_name: np.concatenate(xs)})]
+        return self._decode(outs, placements)
+
+    def detect_batch(self, frames: Sequence[np.ndarray]) -> list[list[Detection]]:
+        """:meth:`detect` of each frame, run as one batch (the same detections as one by one, to the last float
+        bits of the network's arithmetic)."""
+        return [self._detections(f, d) for f, d in zip(frames, self.raw_detections_batch(frames), strict=True)]
 
     def detect(self, frame: np.ndarray) -> list[Detection]:
         """Detections in frame pixels (boxes clipped to the frame), best first."""
+        return self._detections(frame, self.raw_detections(frame))
+
+    def _detections(self, frame: np.ndarray, raw: np.ndarray) -> list[Detection]:
         h, w = np.asarray(frame).shape[:2]
         out = []
-        for x0, y0, x1, y1, score, c in self.raw_detections(frame).tolist():
+        for x0, y0, x1, y1, score, c in raw.tolist():
             k = int(c)
             label = self.labels[k] if self.labels is not None and k < len(self.labels) else str(k)
             out.append(
@@ -175,3 +222,44 @@ class OnnxDetector:
                 )
             )
         return out
+
+
+def _batched_session(det: OnnxDetector) -> Any:
+    """See :meth:`OnnxDetector.batch_session`. Our export fixes the batch size to 1 only in the shape constants of
+    the Reshapes that carry the image's data (the detection heads and their flattening); those take 0 (the input's
+    own size) there instead, and the graph's input and outputs a named batch dimension."""
+    import onnx
+    import onnxruntime as ort
+    from onnx import numpy_helper
+
+    batch = det.session.get_inputs()[0].shape[0]
+    if not isinstance(batch, int):
+        return det.session
+    if det.layout != "hybridnav" or det.model_path is None:
+        return None
+    model = onnx.load(str(det.model_path))
+    g = model.graph
+    consts = {n.output[0]: n for n in g.node if n.op_type == "Constant"}
+    live = {i.name for i in g.input}
+    for n in g.node:
+        if any(i in live for i in n.input):
+            live.update(n.output)
+    for n in g.node:
+        if n.op_type != "Reshape" or n.input[0] not in live:
+            continue
+        c = consts.get(n.input[1])
+        if c is None:
+            return None
+        (t,) = [a for a in c.attribute if a.name == "value"]
+        shape = numpy_helper.to_array(t.t).copy()
+        if shape.size == 0 or shape[0] != 1:
+            return None
+        shape[0] = 0
+        t.t.CopyFrom(numpy_helper.from_array(shape, t.t.name))
+    for vi in [*g.input, *g.output]:
+        vi.type.tensor_type.shape.dim[0].dim_param = "batch"
+    try:
+        onnx.checker.check_model(model)
+        return ort.InferenceSession(model.SerializeToString(), det.session_options, providers=["CPUExecutionProvider"])
+    except Exception:  # onnx's and onnxruntime's own exception types: fall back to one frame at a time
+        return None
