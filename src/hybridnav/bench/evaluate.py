@@ -97,6 +97,9 @@ def bench_evaluate(
             det = "onnx" if "detector" in method_spec(meth).reads else None
             run = RunSpec.create(meth, m, episodes, seed, detector=det, conditions=paper_conditions(),
                                  backend=Backend(lockstep=lockstep), workers=nproc)  # fmt: skip
+            # one episode first, in this process: a fresh install compiles (and caches) the kernels here, untimed
+            evaluate(RunSpec.create(meth, m, 1, seed + 10_000, detector=det, conditions=paper_conditions(),
+                                    workers=1, max_steps=50), progress=False)  # fmt: skip
             c0, t0 = _cpu_s(), time.perf_counter()
             _, recs = evaluate(run, progress=False)
             wall, cpu = time.perf_counter() - t0, _cpu_s() - c0

@@ -134,9 +134,11 @@ class OnnxDetector:
 
             a = np.asarray(Image.fromarray(a).resize((nw, nh), Image.Resampling.BILINEAR))
         top, left = ((self.in_h - nh) // 2, (self.in_w - nw) // 2) if self.centre_pad else (0, 0)
-        canvas = np.full((self.in_h, self.in_w, 3), 114, dtype=np.uint8)
-        canvas[top : top + nh, left : left + nw] = a
-        x = (canvas.transpose(2, 0, 1)[None] / np.float32(255.0)).astype(self.input_dtype)
+        x = np.empty((1, 3, self.in_h, self.in_w), dtype=self.input_dtype)
+        x[...] = np.float32(114) / np.float32(255.0)  # the grey padding
+        # channels first, then / 255 straight into the input: the same floats as dividing the padded canvas
+        chw = np.ascontiguousarray(a.transpose(2, 0, 1))
+        np.divide(chw, np.float32(255.0), out=x[0, :, top : top + nh, left : left + nw], dtype=np.float32)
         return x, scale, float(left), float(top)
 
     @staticmethod
