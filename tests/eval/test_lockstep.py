@@ -81,3 +81,16 @@ def test_lockstep_must_be_a_positive_count() -> None:
     for bad in (0, -1, 2000):
         with pytest.raises(ConfigError, match="lockstep"):
             Backend(lockstep=bad)
+
+
+def test_bench_evaluate_reports_the_cost_per_step_and_its_parts() -> None:
+    from hybridnav.bench.evaluate import bench_evaluate
+
+    recs = bench_evaluate(methods=("navigation",), episodes=2, workers=1, profile=1)
+    ref, ev, prof = recs
+    assert ref["what"] == "inference" and ref["median_ms"] > 0
+    assert ev["what"] == "evaluate" and ev["steps"] > 0 and ev["detector"] == "none"
+    assert ev["ratio_to_inference"] == pytest.approx(ev["cpu_ms_per_step"] / ref["median_ms"])
+    parts = prof["ms_per_step"]
+    assert prof["steps"] > 0 and parts["DWA"] > 0 and parts["costmap"] > 0 and "inference (onnxruntime)" not in parts
+    assert prof["total_ms_per_step"] == pytest.approx(sum(parts.values()))
