@@ -94,3 +94,20 @@ def test_bench_evaluate_reports_the_cost_per_step_and_its_parts() -> None:
     parts = prof["ms_per_step"]
     assert prof["steps"] > 0 and parts["DWA"] > 0 and parts["costmap"] > 0 and "inference (onnxruntime)" not in parts
     assert prof["total_ms_per_step"] == pytest.approx(sum(parts.values()))
+
+
+def test_a_pool_kept_across_evaluations_gives_each_its_own_records() -> None:
+    from hybridnav.eval.runner import EpisodePool
+
+    def run(method: str) -> RunSpec:
+        return RunSpec.create(method, "map2", 3, 1, detector="threshold" if method != "navigation" else None,
+                              max_steps=80, workers=2, keep_trajectories=3)  # fmt: skip
+
+    with EpisodePool(2) as pool:
+        executor = pool._executor()
+        shared = [evaluate(run(m), progress=False, pool=pool)[1] for m in ("hybrid", "navigation", "hybrid")]
+        assert pool._pool is executor  # the same worker processes for all three
+    alone = [evaluate(run(m), progress=False)[1] for m in ("hybrid", "navigation")]
+    as_dicts = [[dataclasses.asdict(r) for r in recs] for recs in shared]
+    assert as_dicts[0] == as_dicts[2] == [dataclasses.asdict(r) for r in alone[0]]
+    assert as_dicts[1] == [dataclasses.asdict(r) for r in alone[1]]

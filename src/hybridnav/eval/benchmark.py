@@ -23,7 +23,7 @@ import numpy as np
 from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.distributed import Backend
 from hybridnav.eval.report import markdown_table
-from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.runner import EpisodeRecord, evaluate, shared_pool
 from hybridnav.eval.spec import RunSpec
 from hybridnav.io import atomic_open, atomic_path, atomic_write_text
 
@@ -86,34 +86,36 @@ def benchmark(
     extra = [("hybrid", d) for d in detectors[1:]] if "hybrid" in methods else []
     cells = [(m, meth, det) for m in maps for meth, det in [(x, detectors[0]) for x in methods] + extra]
     columns = list(methods) + [column_name(meth, det) for meth, det in extra]
-    for k, (m, meth, det) in enumerate(cells):
-        col = meth if det == detectors[0] else column_name(meth, det)
-        if progress:
-            print(f"[{k + 1}/{len(cells)}] {col} on {m} ({(time.perf_counter() - t0) / 60:.1f} min)", file=sys.stderr)
-        reads = method_spec(meth).reads
-        run = RunSpec.create(
-            meth,
-            m,
-            episodes,
-            seed,
-            robot=robot,
-            detector=det if "detector" in reads else None,  # the column's, also where the conditions name one
-            any_robot=any_robot and "any_robot" in reads,
-            conditions=conditions,
-            max_steps=max_steps,
-            backend=backend,
-            workers=workers,
-        )
-        summary, records = evaluate(run, progress=progress)
-        summary["column"] = col
-        summary["detector"] = det
-        summaries.append(summary)
-        # as each cell finishes: an interrupted benchmark keeps the cells it has (results.json is complete again,
-        # with the tables and plots, at the end)
-        atomic_write_text(out / "results.json", json.dumps(summaries, indent=1))
-        kept = [r for r in records if r.trajectory]
-        if kept:
-            firsts.setdefault(m, {})[col] = kept[0]
+    with shared_pool(workers, backend) as pool:  # one set of worker processes for every cell
+        for k, (m, meth, det) in enumerate(cells):
+            col = meth if det == detectors[0] else column_name(meth, det)
+            if progress:
+                took = (time.perf_counter() - t0) / 60
+                print(f"[{k + 1}/{len(cells)}] {col} on {m} ({took:.1f} min)", file=sys.stderr)
+            reads = method_spec(meth).reads
+            run = RunSpec.create(
+                meth,
+                m,
+                episodes,
+                seed,
+                robot=robot,
+                detector=det if "detector" in reads else None,  # the column's, also where the conditions name one
+                any_robot=any_robot and "any_robot" in reads,
+                conditions=conditions,
+                max_steps=max_steps,
+                backend=backend,
+                workers=workers,
+            )
+            summary, records = evaluate(run, progress=progress, pool=pool)
+            summary["column"] = col
+            summary["detector"] = det
+            summaries.append(summary)
+            # as each cell finishes: an interrupted benchmark keeps the cells it has (results.json is complete again,
+            # with the tables and plots, at the end)
+            atomic_write_text(out / "results.json", json.dumps(summaries, indent=1))
+            kept = [r for r in records if r.trajectory]
+            if kept:
+                firsts.setdefault(m, {})[col] = kept[0]
     atomic_write_text(out / "results.json", json.dumps(summaries, indent=1))
     _write_csv(summaries, out / "results.csv")
     atomic_write_text(out / "table1.md", table1_markdown(summaries, episodes, seed, conditions))  # names the robot

@@ -9,6 +9,7 @@ reach circle around the target, by A* on the static map).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import multiprocessing as mp
@@ -266,28 +267,65 @@ def _chunks(jobs: list[tuple[int, int, bool]], size: int) -> list[list[tuple[int
     return [jobs[i : i + size] for i in range(0, len(jobs), size)]
 
 
-def run_parallel(
-    jobs: list[tuple[int, int, bool]],
-    workers: int,
-    initargs: tuple[Any, ...],
-    report: Callable[[EpisodeRecord], None],
-    lockstep: int = 1,
-) -> None:
-    """Run ``jobs`` on ``workers`` processes (``lockstep`` episodes at a time in each), calling ``report`` as each
-    episode (or lockstep group) finishes. A worker that dies (a pool cannot tell a hang from it otherwise) breaks
-    the pool: the unfinished episodes run once more in a new pool, and a second death raises
-    :class:`WorkerDiedError` instead of waiting forever."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
+def _work_keyed(key: int, initargs: tuple[Any, ...], chunk: list[tuple[int, int, bool]]) -> list[EpisodeRecord]:
+    """A pool task: the episodes ``chunk`` of the evaluation ``key``, whose env and navigator this worker builds
+    from ``initargs`` when its last task was another evaluation's."""
+    if _WORKER.get("key") != key:
+        _init_worker(*initargs)
+        _WORKER["key"] = key
+    return _work_chunk(chunk)
 
-    # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
-    ctx = mp.get_context("spawn")
-    todo = _chunks(list(jobs), lockstep)
-    init: Callable[..., None] = _init_worker
-    args: tuple[Any, ...] = (*initargs, lockstep)
-    for attempt in range(2):
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=init, initargs=args) as pool:
-            pending = {pool.submit(_work_chunk, chunk): chunk for chunk in todo}
+
+class EpisodePool:
+    """Worker processes kept from one evaluation to the next (a benchmark's cells, an experiment's sweep), so
+    that each evaluation does not start its own (about 2.5 s here: the interpreter, the imports, the kernels
+    loaded). A worker builds the env and navigator of the evaluation its task belongs to, once per evaluation.
+
+    A worker that dies (a pool cannot tell a hang from it otherwise) breaks the pool: the unfinished episodes run
+    once more in a new pool, and a second death raises :class:`WorkerDiedError` instead of waiting forever."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self._pool: Any = None
+        self._key = 0
+
+    def __enter__(self) -> EpisodePool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _executor(self) -> Any:
+        from concurrent.futures import ProcessPoolExecutor
+
+        if self._pool is None:
+            # spawn, not fork: a fork after numba's OpenMP thread pool has started can deadlock the children
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"))
+        return self._pool
+
+    def run(
+        self,
+        jobs: list[tuple[int, int, bool]],
+        initargs: tuple[Any, ...],
+        report: Callable[[EpisodeRecord], None],
+        lockstep: int = 1,
+    ) -> None:
+        """Run ``jobs`` (``lockstep`` episodes at a time in each worker), calling ``report`` as each episode (or
+        lockstep group) finishes; ``initargs`` build a worker's env and navigator (see :func:`_init_worker`)."""
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        self._key += 1
+        args: tuple[Any, ...] = (*initargs, lockstep)
+        todo = _chunks(list(jobs), lockstep)
+        for attempt in range(2):
+            pool = self._executor()
+            pending = {pool.submit(_work_keyed, self._key, args, chunk): chunk for chunk in todo}
             try:
                 while pending:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -298,6 +336,8 @@ def run_parallel(
                         todo.remove(chunk)
                 return
             except BrokenProcessPool:
+                pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None  # broken: a new one next
                 if attempt == 1:
                     left = sum(len(c) for c in todo)
                     raise WorkerDiedError(
@@ -305,6 +345,31 @@ def run_parallel(
                         f"{todo[0][0][0]}); it may have been killed for memory: rerun with fewer --workers"
                     ) from None
                 log.warning("a worker process died; running the %d unfinished episodes again", sum(map(len, todo)))
+            except BaseException:
+                for fut in pending:
+                    fut.cancel()
+                raise
+
+
+def shared_pool(workers: int | None, backend: Any) -> EpisodePool | contextlib.nullcontext[None]:
+    """A context with the :class:`EpisodePool` that a run of several evaluations on this machine shares (None
+    where the evaluations run in this process or on Ray)."""
+    n = workers if workers is not None else min(mp.cpu_count(), 8)
+    if (backend is not None and backend.name != "local") or n <= 1:
+        return contextlib.nullcontext()
+    return EpisodePool(n)
+
+
+def run_parallel(
+    jobs: list[tuple[int, int, bool]],
+    workers: int,
+    initargs: tuple[Any, ...],
+    report: Callable[[EpisodeRecord], None],
+    lockstep: int = 1,
+) -> None:
+    """Run ``jobs`` on a pool of ``workers`` processes of its own (see :class:`EpisodePool`)."""
+    with EpisodePool(workers) as pool:
+        pool.run(jobs, initargs, report, lockstep)
 
 
 #: what one episode worker declares to Ray (bytes): an env, a navigator and their compiled kernels (about 200 MB
@@ -375,15 +440,19 @@ def evaluate(
     progress: bool = True,
     on_episode: Callable[[EpisodeRecord], None] | None = None,
     on_step: Callable[[NavEnv, Navigator, dict[str, Any], Any], None] | None = None,
+    pool: EpisodePool | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeRecord]]:
     """Run the seeded episodes of ``run``; returns the summary (the evaluate JSON) and the per-episode records.
 
     ``on_episode`` is called with each record as it finishes (in the order they finish), e.g. to write it at once;
     ``on_step(env, navigator, info, step)`` after every control step (a live view: the episodes then run one at a
-    time, in this process). The same seeds give the same episodes on every backend."""
+    time, in this process). ``pool``: worker processes to run on (kept across evaluations; its size is then the
+    run's workers), else the run starts its own. The same seeds give the same episodes on every backend."""
     method, map_name, episodes, seed, backend = run.method, run.map, run.episodes, run.seed, run.backend
     opts, kw, conditions = run.options, dict(run.env), run.conditions
     workers = run.workers if run.workers is not None else min(mp.cpu_count(), 8)
+    if pool is not None and backend.name == "local":
+        workers = pool.workers
     parallel = workers > 1 or backend.name == "ray"
     if parallel and opts.detector_threads is None and "detector_threads" in method_spec(method).reads:
         # one onnxruntime thread per worker process: no oversubscription
@@ -434,6 +503,8 @@ def evaluate(
         finally:
             numba.set_num_threads(threads)
             _WORKER.clear()
+    elif pool is not None and backend.name == "local":
+        pool.run(jobs, (method, kw, opts, conditions), report, lockstep)
     else:
         run_parallel(jobs, workers, (method, kw, opts, conditions), report, lockstep)
     if progress:

@@ -22,7 +22,7 @@ import numpy as np
 
 from hybridnav.conditions import IDEAL, TB3_ACCELERATION, Conditions, make_conditions
 from hybridnav.distributed import Backend
-from hybridnav.eval.runner import EpisodeRecord, evaluate
+from hybridnav.eval.runner import EpisodeRecord, evaluate, shared_pool
 from hybridnav.eval.spec import RunSpec
 from hybridnav.eval.stats import bootstrap_interval
 from hybridnav.io import atomic_open, atomic_write_text
@@ -57,29 +57,30 @@ def slope_experiment(
         cases.append((f"{latency[0]}+{latency[1]} periods, acceleration limits", lat))
     rows: list[dict[str, Any]] = []
     firsts: dict[tuple[str, float], EpisodeRecord] = {}
-    for label, cond in cases:
-        for s in slopes:
-            if progress:
-                print(f"{method} on {map_name}, slope {s:g}, latency {label}", file=sys.stderr)
-            opts: dict[str, Any] = {"slope": s}
-            if policy:
-                opts["policy"] = policy
-            run = RunSpec.create(
-                method,
-                map_name,
-                episodes,
-                seed,
-                options=opts,
-                detector=detector,
-                conditions=cond,
-                backend=backend,
-                workers=workers,
-                keep_trajectories=1,
-            )
-            summary, recs = evaluate(run, progress=progress)
-            firsts[(label, s)] = recs[0]
-            row = {"latency": label, "slope": s, **_row(summary, recs)}
-            rows.append(row)
+    with shared_pool(workers, backend) as pool:  # one set of worker processes for every cell
+        for label, cond in cases:
+            for s in slopes:
+                if progress:
+                    print(f"{method} on {map_name}, slope {s:g}, latency {label}", file=sys.stderr)
+                opts: dict[str, Any] = {"slope": s}
+                if policy:
+                    opts["policy"] = policy
+                run = RunSpec.create(
+                    method,
+                    map_name,
+                    episodes,
+                    seed,
+                    options=opts,
+                    detector=detector,
+                    conditions=cond,
+                    backend=backend,
+                    workers=workers,
+                    keep_trajectories=1,
+                )
+                summary, recs = evaluate(run, progress=progress, pool=pool)
+                firsts[(label, s)] = recs[0]
+                row = {"latency": label, "slope": s, **_row(summary, recs)}
+                rows.append(row)
     atomic_write_text(out / "results.json", json.dumps(rows, indent=1))
     with atomic_open(out / "results.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=[k for k in rows[0] if not k.endswith("_ci95")])

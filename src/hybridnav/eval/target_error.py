@@ -22,7 +22,7 @@ import numpy as np
 
 from hybridnav.conditions import IDEAL, Conditions, make_conditions
 from hybridnav.distributed import Backend
-from hybridnav.eval.runner import evaluate
+from hybridnav.eval.runner import evaluate, shared_pool
 from hybridnav.eval.spec import RunSpec
 from hybridnav.io import atomic_open, atomic_write_text
 from hybridnav.navigation.factory import method_spec
@@ -51,26 +51,27 @@ def target_error_experiment(
     (out / "cells").mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     cells = [(m, meth, e) for m in maps for e in errors for meth in methods]
-    for k, (m, meth, e) in enumerate(cells):
-        path = out / "cells" / f"{m}_{meth}_{e:g}.json"
-        if path.exists():
-            summary = json.loads(path.read_text())
-        else:
-            if progress:
-                print(f"[{k + 1}/{len(cells)}] {meth} on {m}, target error {e:g} m", file=sys.stderr)
-            run = RunSpec.create(
-                meth,
-                m,
-                episodes,
-                seed,
-                detector=detector if "detector" in method_spec(meth).reads else None,
-                conditions=make_conditions(e, base=conditions),
-                backend=backend,
-                workers=workers,
-            )
-            summary, _ = evaluate(run, progress=progress)
-            atomic_write_text(path, json.dumps(summary, indent=1))
-        rows.append({"map": m, "method": meth, "target_error_m": e, **_row(summary)})
+    with shared_pool(workers, backend) as pool:  # one set of worker processes for every cell
+        for k, (m, meth, e) in enumerate(cells):
+            path = out / "cells" / f"{m}_{meth}_{e:g}.json"
+            if path.exists():
+                summary = json.loads(path.read_text())
+            else:
+                if progress:
+                    print(f"[{k + 1}/{len(cells)}] {meth} on {m}, target error {e:g} m", file=sys.stderr)
+                run = RunSpec.create(
+                    meth,
+                    m,
+                    episodes,
+                    seed,
+                    detector=detector if "detector" in method_spec(meth).reads else None,
+                    conditions=make_conditions(e, base=conditions),
+                    backend=backend,
+                    workers=workers,
+                )
+                summary, _ = evaluate(run, progress=progress, pool=pool)
+                atomic_write_text(path, json.dumps(summary, indent=1))
+            rows.append({"map": m, "method": meth, "target_error_m": e, **_row(summary)})
     atomic_write_text(out / "results.json", json.dumps(rows, indent=1))
     _write_csv(rows, out / "results.csv")
     atomic_write_text(out / "summary.md", summary_markdown(rows, episodes, seed, detector))
