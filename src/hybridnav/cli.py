@@ -262,7 +262,7 @@ def _cmd_bench(args: Any) -> int:
 
 
 def _bench_evaluate(args: Any) -> int:
-    from hybridnav.bench.evaluate import bench_evaluate
+    from hybridnav.eval.speed import bench_evaluate
 
     def show(r: dict[str, Any]) -> None:
         if r["what"] == "inference":

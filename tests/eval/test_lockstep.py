@@ -84,7 +84,7 @@ def test_lockstep_must_be_a_positive_count() -> None:
 
 
 def test_bench_evaluate_reports_the_cost_per_step_and_its_parts() -> None:
-    from hybridnav.bench.evaluate import bench_evaluate
+    from hybridnav.eval.speed import bench_evaluate
 
     recs = bench_evaluate(methods=("navigation",), episodes=2, workers=1, profile=1)
     ref, ev, prof = recs

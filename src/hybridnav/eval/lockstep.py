@@ -21,7 +21,7 @@ import numpy as np
 
 from hybridnav.conditions import Conditions
 from hybridnav.envs.nav import NavEnv
-from hybridnav.eval.runner import EpisodeRecord, EpisodeRun
+from hybridnav.eval.episode import EpisodeRecord, EpisodeRun
 from hybridnav.navigation.base import Navigator
 from hybridnav.perception.detectors import TargetFinder
 from hybridnav.perception.threshold import Detection

@@ -36,22 +36,42 @@ PARTS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
-def _part(filename: str, func: str) -> str:
+OTHER = "other (the loop, the observation, Python)"
+
+
+def _part(filename: str, func: str) -> str | None:
+    """The part a function of ours belongs to; None for library code (NumPy, builtins, the standard library),
+    whose time goes to the part that called it."""
     where = filename.replace("\\", "/")
     for name, keys in PARTS:
         if any(k in where or k == func for k in keys):
             return name
-    return "other (Python, NumPy, the loop)"
+    return OTHER if "hybridnav" in where else None
 
 
 def profile_parts(stats: pstats.Stats, steps: int) -> dict[str, float]:
-    """Exclusive time per part (ms per control step) of a profile of ``steps`` control steps."""
+    """Exclusive time per part (ms per control step) of a profile of ``steps`` control steps. A library
+    function's time is split among its callers by the time each call site spent in it, up the stack to the first
+    function of ours (a NumPy reduction inside DWA counts as DWA)."""
+    raw: dict[Any, tuple[Any, ...]] = stats.stats  # type: ignore[attr-defined]
     out: dict[str, float] = {}
-    raw: dict[tuple[str, int, str], tuple[Any, ...]] = stats.stats  # type: ignore[attr-defined]
-    for (filename, _, func), (_, _, tottime, _, _) in raw.items():
-        part = _part(filename if filename != "~" else func, func)
-        out[part] = out.get(part, 0.0) + 1000.0 * tottime / max(steps, 1)
-    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+    def add(func: Any, seconds: float, depth: int) -> None:
+        filename, _, name = func
+        part = _part(filename if filename != "~" else name, name)
+        entry = raw.get(func)
+        callers = entry[4] if entry is not None else {}
+        total = sum(c[2] for c in callers.values()) if callers else 0.0
+        if part is None and depth < 20 and total > 0:
+            for caller, c in callers.items():
+                add(caller, seconds * c[2] / total, depth + 1)
+            return
+        key = part or OTHER
+        out[key] = out.get(key, 0.0) + seconds
+
+    for func, (_, _, tottime, _, _) in raw.items():
+        add(func, tottime, 0)
+    return {k: 1000.0 * v / max(steps, 1) for k, v in sorted(out.items(), key=lambda kv: -kv[1])}
 
 
 def inference_ms(frames: int = 50, repeats: int = 4) -> dict[str, Any]:
