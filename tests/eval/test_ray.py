@@ -42,6 +42,14 @@ def test_ray_and_the_local_pool_give_the_same_episodes(ray_instance: None, metho
     assert _episodes(on_ray) == _episodes(local)
 
 
+def test_lockstep_on_ray_gives_the_same_episodes(ray_instance: None) -> None:
+    run = RunSpec.create("hybrid", "map2", 4, 7, options={"detector": "threshold"}, workers=1)
+    _, local = evaluate(run, progress=False)
+    _, on_ray = evaluate(RunSpec.create("hybrid", "map2", 4, 7, options={"detector": "threshold"},
+                                        backend=Backend("ray", lockstep=2)), progress=False)  # fmt: skip
+    assert _episodes(on_ray) == _episodes(local)
+
+
 def test_an_episode_that_fails_on_ray_is_a_clear_error_not_a_hang(
     ray_instance: None, tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
