@@ -87,6 +87,22 @@ def _cpu_s() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _detector(method: str) -> str | None:
+    """The shipped YOLO for a method with a camera; None for one without."""
+    from hybridnav.navigation.factory import method_spec
+
+    return "onnx" if "detector" in method_spec(method).reads else None
+
+
+def _paper_run(method: str, map_name: str, episodes: int, seed: int, **kw: Any) -> Any:
+    """A run of ``method`` under ``--conditions paper``, with the shipped YOLO where the method has a camera."""
+    from hybridnav.conditions import paper_conditions
+    from hybridnav.eval.spec import RunSpec
+
+    return RunSpec.create(method, map_name, episodes, seed, detector=_detector(method), conditions=paper_conditions(),
+                          **kw)  # fmt: skip
+
+
 def bench_evaluate(
     methods: Sequence[str] = ("sac_bc", "hybrid"),
     maps: Sequence[str] = ("map2",),
@@ -99,11 +115,8 @@ def bench_evaluate(
 ) -> list[dict[str, Any]]:
     """Records (see the module docstring): first the inference reference, then one per method and map, then with
     ``profile`` episodes one profile record per method (on the first map)."""
-    from hybridnav.conditions import paper_conditions
     from hybridnav.distributed import Backend
     from hybridnav.eval.runner import evaluate
-    from hybridnav.eval.spec import RunSpec
-    from hybridnav.navigation.factory import method_spec
 
     cores = os.cpu_count() or 1
     ref = inference_ms()
@@ -114,19 +127,18 @@ def bench_evaluate(
     nproc = workers or min(cores, 8)
     for m in maps:
         for meth in methods:
-            det = "onnx" if "detector" in method_spec(meth).reads else None
-            run = RunSpec.create(meth, m, episodes, seed, detector=det, conditions=paper_conditions(),
-                                 backend=Backend(lockstep=lockstep), workers=nproc)  # fmt: skip
-            # one episode first, in this process: a fresh install compiles (and caches) the kernels here, untimed
-            evaluate(RunSpec.create(meth, m, 1, seed + 10_000, detector=det, conditions=paper_conditions(),
-                                    workers=1, max_steps=50), progress=False)  # fmt: skip
+            run = _paper_run(meth, m, episodes, seed, backend=Backend(lockstep=lockstep), workers=nproc)
+            # one episode first, in this process: a fresh install compiles (and caches) the kernels here, untimed;
+            # the profiles below run after it too
+            evaluate(_paper_run(meth, m, 1, seed + 10_000, workers=1, max_steps=50), progress=False)
             c0, t0 = _cpu_s(), time.perf_counter()
             _, recs = evaluate(run, progress=False)
             wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
             steps = sum(r.steps for r in recs)
             rec = {
-                "what": "evaluate", "method": meth, "map": m, "episodes": episodes, "detector": det or "none",
-                "workers": nproc, "lockstep": lockstep, "steps": steps, "wall_s": wall,
+                "what": "evaluate", "method": meth, "map": m, "episodes": episodes,
+                "detector": _detector(meth) or "none", "workers": nproc, "lockstep": lockstep, "steps": steps,
+                "wall_s": wall,
                 "success": sum(r.success for r in recs) / len(recs),
                 "cpu_ms_per_step": 1000.0 * wall * cores / steps, "measured_cpu_ms_per_step": 1000.0 * cpu / steps,
                 "inference_ms": det_ms, "ratio_to_inference": 1000.0 * wall * cores / steps / det_ms, "cores": cores,
@@ -135,12 +147,7 @@ def bench_evaluate(
             if progress:
                 progress(rec)
     for meth in methods if profile else ():
-        det = "onnx" if "detector" in method_spec(meth).reads else None
-        run = RunSpec.create(meth, maps[0], profile, seed, detector=det, conditions=paper_conditions(), workers=1)
-        evaluate(
-            RunSpec.create(meth, maps[0], 1, seed + 10_000, detector=det, conditions=paper_conditions(), workers=1),
-            progress=False,
-        )  # fmt: skip  (compiles the kernels first)
+        run = _paper_run(meth, maps[0], profile, seed, workers=1)
         prof = cProfile.Profile()
         prof.enable()
         _, recs = evaluate(run, progress=False)
