@@ -724,6 +724,12 @@ def _need_cyclonedds() -> None:
         raise ValueError(f"ROS 2 needs cyclonedds: pip install 'hybridnav[ros2]' ({e})") from e
 
 
+def _cmd_ros2_goto(args: Any) -> int:
+    from hybridnav.ros2.goto import run_goto
+
+    return run_goto(args.x, args.y, args.yaw, frame=args.frame, action=args.action, timeout_s=args.timeout_s)
+
+
 def _cmd_ros2_navigate(args: Any) -> int:
     _need_cyclonedds()
     from hybridnav.ros2.navigate import parse_params, run_node2
@@ -893,6 +899,7 @@ def commands() -> dict[str, Command | dict[str, Command]]:
         },
         "ros2": {
             "navigate": (C.Ros2NavigateCmd, _cmd_ros2_navigate),
+            "goto": (C.Ros2GotoCmd, _cmd_ros2_goto),
             "slam": (C.Ros2SlamCmd, _cmd_ros2_slam),
             "sim": (C.Ros2SimCmd, _cmd_ros2_sim),
             "record": (C.Ros2RecordCmd, _cmd_ros2_record),
@@ -919,10 +926,14 @@ def _epilog(path: str) -> str | None:
     if path in ("ros navigate", "ros2 navigate"):
         from hybridnav.ros.node import param_help
 
-        text = param_help()
         if path == "ros2 navigate":
+            from hybridnav.ros2.nav2 import Nav2Params
+
+            text = param_help(Nav2Params)
             text = text.replace("_name:=value", "-p name:=value").replace("  _", "  ")
             text += "\n  use_sim_time [False]: the node's clock is /clock"
+        else:
+            text = param_help()
         return text
     if path in ("ros slam", "ros2 slam"):
         from hybridnav.ros.slam_node import slam_param_help

@@ -470,6 +470,25 @@ class Ros2NavigateCmd:
 
 
 @frozen
+class Ros2GotoCmd:
+    """Send a nav2_msgs/action/NavigateToPose goal, print its feedback, exit with its result (0: succeeded; 1:
+    aborted, canceled or rejected; 2: no server; Ctrl-C cancels the goal)."""
+
+    #: goal x in the map frame (m)
+    x: Annotated[float, Range(-1e6, 1e6)] = arg(positional=True, metavar="X")
+    #: goal y in the map frame (m)
+    y: Annotated[float, Range(-1e6, 1e6)] = arg(positional=True, metavar="Y")
+    #: goal heading in the map frame (rad; hybridnav drives to the position)
+    yaw: Annotated[float, Range(-10.0, 10.0)] = arg(0.0, positional=True, metavar="YAW")
+    #: the goal's frame
+    frame: str = "map"
+    #: the action server
+    action: str = "/navigate_to_pose"
+    #: give up (and cancel the goal) after this long (s; 0: never)
+    timeout_s: Annotated[float, Range(0.0, 1e6)] = 0.0
+
+
+@frozen
 class RosSlamCmd(RosArgs):
     """Live mapping as a ROS 1 node: /scan and /odom (or /tf) in; /map and map -> odom on /tf out; the map and
     graph written to --out DIR (or _out:=DIR) every _save_every_s and on shutdown."""

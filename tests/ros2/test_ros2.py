@@ -7,15 +7,13 @@ import dataclasses
 import json
 import os
 import pathlib
-import random
 import subprocess
-import sys
 import time
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
+from dds_helpers import build_fastdds_peer, spawn, stop
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,12 +21,16 @@ from hybridnav.ros2 import msgs as M
 
 _DTYPES = {"float32": np.float32, "float64": np.float64, "uint8": np.uint8, "int8": np.int8}
 _INTS = {"int8": (-128, 127), "uint8": (0, 255), "int32": (-(2**31), 2**31 - 1), "uint32": (0, 2**32 - 1)}
+_INTS |= {"int16": (-(2**15), 2**15 - 1), "uint16": (0, 2**16 - 1)}
 
 
 def _typestore() -> Any:
+    """rosbags' ROS 2 Humble store, with the Nav2 action's and action_msgs' service types from their definitions."""
     from rosbags.typesys import Stores, get_typestore
 
-    return get_typestore(Stores.ROS2_HUMBLE)
+    from hybridnav.ros2.transport import extend_store
+
+    return extend_store(get_typestore(Stores.ROS2_HUMBLE))
 
 
 TS = _typestore()
@@ -72,6 +74,8 @@ def _random(cls: type, draw: Any) -> Any:
                     kw[name] = bytes(kw[name])
         else:
             kw[name] = _prim(detail[0], draw)
+    if issubclass(cls, M.ServiceMessage):  # rmw_cyclonedds' request header, not part of the ROS type
+        kw["guid"], kw["seq"] = draw(st.integers(0, 2**64 - 1)), draw(st.integers(-(2**63), 2**63 - 1))
     assert set(kw) == set(hints), (rtype, set(kw) ^ set(hints))
     return cls(**kw)
 
@@ -79,6 +83,8 @@ def _random(cls: type, draw: Any) -> Any:
 def _prim(kind: str, draw: Any) -> Any:
     if kind == "string":
         return draw(st.text(max_size=12))
+    if kind == "bool":
+        return draw(st.booleans())
     if kind in _INTS:
         lo, hi = _INTS[kind]
         return draw(st.integers(lo, hi))
@@ -103,6 +109,43 @@ def test_every_message_serializes_to_the_same_cdr_bytes_as_rosbags(data: st.Data
         assert cls.deserialize(theirs) == cls.deserialize(ours)
 
 
+@settings(max_examples=int(os.environ.get("ROS2_CDR_EXAMPLES", "25")), deadline=None)
+@given(data=st.data())
+def test_service_requests_and_replies_are_the_header_then_the_ros_types_cdr(data: st.DataObject) -> None:
+    """rmw_cyclonedds_cpp's service samples: 16 bytes of request header (client id, sequence number, little
+    endian), then the request's or reply's CDR exactly as rosbags serializes the ROS type."""
+    import struct
+
+    for cls in M.SERVICE_TYPES:
+        rtype = M.ros_type_name(cls)
+        msg = _random(cls, data.draw)
+        ours = msg.serialize()
+        theirs = bytes(TS.serialize_cdr(_to_rosbags(msg, rtype), rtype))
+        assert ours[:4] == theirs[:4] == b"\x00\x01\x00\x00", rtype
+        assert struct.unpack("<Qq", ours[4:20]) == (msg.guid, msg.seq)
+        assert ours[20:] == theirs[4:], rtype
+        back = cls.deserialize(ours)
+        assert back == msg and not getattr(back, "malformed", ""), rtype
+        # a truncated or padded-out sample is flagged, with its header still read
+        short = cls.deserialize(ours[: max(20, len(ours) - 9)])
+        assert short.malformed and (short.guid, short.seq) == (msg.guid, msg.seq), rtype
+        assert cls.deserialize(ours + bytes(8)).malformed, rtype
+
+
+def test_type_hashes_are_rosidls() -> None:
+    """The RIHS01 hashes a reader or writer advertises (rmw puts them in USER_DATA): a service's endpoints carry
+    the service's hash (request, response and event), which for action_msgs/srv/CancelGoal is the one rosidl
+    generates (action_msgs' cancel_goal__struct.h, ROS 2 Jazzy); messages carry their own."""
+    from hybridnav.ros2.transport import endpoint_hash, type_hash
+
+    cancel = "RIHS01_573d8b0a534451d7bc2ac8c5ffde8ac14b8593b7001175d0cd6516dcbeb8689a"
+    assert endpoint_hash(M.CancelGoal_Request) == endpoint_hash(M.CancelGoal_Response) == cancel
+    assert endpoint_hash(M.GoalStatusArray) == type_hash("action_msgs/msg/GoalStatusArray") != ""
+    send, get = (endpoint_hash(M.NavigateToPose_SendGoal_Request), endpoint_hash(M.NavigateToPose_GetResult_Request))
+    assert send.startswith("RIHS01_") and get.startswith("RIHS01_") and len({send, get, cancel}) == 3
+    assert endpoint_hash(M.NavigateToPose_SendGoal_Response) == send
+
+
 def test_type_names_follow_the_ros2_dds_mapping() -> None:
     assert M.LaserScan.__idl_typename__ == "sensor_msgs::msg::dds_::LaserScan_"
     assert M.ros_type_name(M.Odometry) == "nav_msgs/msg/Odometry"
@@ -113,41 +156,17 @@ def test_type_names_follow_the_ros2_dds_mapping() -> None:
 # ------------------------------------------------------------------------------------------------ over DDS
 
 
-@pytest.fixture
-def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
-    """A DDS domain of this test's own (so that parallel runs and other tests do not see each other)."""
-    d = str(random.Random(os.getpid() + time.monotonic_ns()).randint(100, 200))
-    monkeypatch.setenv("ROS_DOMAIN_ID", d)
-    yield {**os.environ, "ROS_DOMAIN_ID": d}
-
-
-def _spawn(env: dict[str, str], log: pathlib.Path, *args: str) -> subprocess.Popen[bytes]:
-    f = open(log, "wb")  # noqa: SIM115 - closed with the process
-    return subprocess.Popen([sys.executable, "-m", "hybridnav.cli", *args], env=env, stdout=f, stderr=subprocess.STDOUT)
-
-
-def _stop(*procs: subprocess.Popen[bytes]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(2)
-    for p in procs:
-        try:
-            p.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            p.kill()
-
-
 def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, str], tmp_path: pathlib.Path) -> None:
     """Two processes, nothing but DDS between them: the robot reaches map2's target (seed 0) with drifting odometry
     and noisy ranges; the recorded session maps map2 (`slam build --bag`) closer to the truth than the odometry."""
     from hybridnav.ros2.transport import LATCHED, Ros2Node
 
     bag = tmp_path / "session"
-    rec = _spawn(domain, tmp_path / "rec.log", "ros2", "record", "--out", str(bag))
+    rec = spawn(domain, tmp_path / "rec.log", "ros2", "record", "--out", str(bag))
     time.sleep(2.0)  # the recorder is up before the latched goal and map go out
-    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2",
+    sim = spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2",
                  "--odometry-slip", "0.05", "--lidar-noise", "0.01")  # fmt: skip
-    nav = _spawn(
+    nav = spawn(
         domain,
         tmp_path / "nav.log",
         "ros2",
@@ -173,7 +192,7 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
         assert status[-1]["success"] and not status[-1]["collision"], status[-1]
         assert "policy" in modes and any(m.startswith("classical") for m in modes), modes
     finally:
-        _stop(nav, sim, rec)
+        stop(nav, sim, rec)
         probe.close()
     assert nav.returncode == 0 and sim.returncode == 0, (tmp_path / "nav.log").read_text()[-2000:]
     assert rec.returncode == 0, (tmp_path / "rec.log").read_text()[-2000:]
@@ -241,7 +260,7 @@ def test_the_ros2_navigator_localizes_itself_broadcasts_map_to_odom_and_takes_in
 
     peer.subscribe("/odom", M.Odometry, on_odom)
     peer.subscribe("/tf", M.TFMessage, on_tf)
-    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0")
+    sim = spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0")
     nav: subprocess.Popen[bytes] | None = None
     try:
         deadline = time.monotonic() + 60
@@ -249,7 +268,7 @@ def test_the_ros2_navigator_localizes_itself_broadcasts_map_to_odom_and_takes_in
             time.sleep(0.1)
         assert odom, (tmp_path / "sim.log").read_text()[-2000:]
         x0, y0, th0 = odom[-1]
-        nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p",
+        nav = spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p",
                      "localization:=builtin", "-p", f"initial_x:={x0}", "-p", f"initial_y:={y0}", "-p",
                      f"initial_yaw:={th0}")  # fmt: skip
         deadline = time.monotonic() + 90
@@ -276,12 +295,12 @@ def test_the_ros2_navigator_localizes_itself_broadcasts_map_to_odom_and_takes_in
         assert moved, [t for t in tfs if t[0] > t_init][:5]
         assert "initial pose" in (tmp_path / "nav.log").read_text()
     finally:
-        _stop(*([nav] if nav is not None else []), sim)
+        stop(*([nav] if nav is not None else []), sim)
         peer.close()
     assert nav is not None and nav.returncode == 0, (tmp_path / "nav.log").read_text()[-2000:]
 
 
-def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
+def test_the_ros2_navigator_answers_scans_and_stops_when_theystop(
     domain: dict[str, str], tmp_path: pathlib.Path
 ) -> None:
     """A peer of our own on DDS publishes /scan and /odom and the goal and listens to /cmd_vel: commands while the
@@ -291,7 +310,7 @@ def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
 
     from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
 
-    nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
+    nav = spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
     peer = Ros2Node("peer")
     cmds: list[tuple[float, float, float]] = []
     peer.subscribe("/cmd_vel", M.Twist, lambda m: cmds.append((time.monotonic(), m.linear.x, m.angular.z)))
@@ -346,7 +365,7 @@ def test_the_ros2_navigator_answers_scans_and_stops_when_they_stop(
         assert late and all(v == 0.0 and w == 0.0 for v, w in late)
         assert nav.poll() is None
     finally:
-        _stop(nav)
+        stop(nav)
         peer.close()
     assert nav.returncode == 0
 
@@ -369,25 +388,8 @@ def test_ros2_parameters_come_from_a_params_file_and_flags(tmp_path: pathlib.Pat
 
 @pytest.fixture(scope="session")
 def fastdds_peer(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
-    """The C++ Fast DDS peer (tests/peers/fastdds), generated from its IDL by fastddsgen and compiled with g++."""
-    import shutil
-
-    src = pathlib.Path(__file__).resolve().parents[1] / "peers" / "fastdds"
-    tools = [shutil.which("fastddsgen"), shutil.which("g++")]
-    have_lib = any(pathlib.Path(d).glob("libfastrtps.so*") for d in ("/usr/lib/x86_64-linux-gnu", "/usr/lib"))
-    if not all(tools) or not have_lib:
-        if os.environ.get("HYBRIDNAV_REQUIRE_FASTDDS") == "1":
-            raise AssertionError("Fast DDS is required here: make ros-deps installs libfastrtps-dev fastddsgen g++")
-        pytest.skip("Fast DDS (libfastrtps-dev, fastddsgen) is not installed: make ros-deps")
-    out = tmp_path_factory.mktemp("fastdds")
-    subprocess.run(
-        ["fastddsgen", "-replace", "-d", str(out), str(src / "ros2_nav.idl")], check=True, capture_output=True
-    )
-    sources = [str(src / "peer.cpp"), str(out / "ros2_nav.cxx"), str(out / "ros2_navPubSubTypes.cxx")]
-    cmd = ["g++", "-std=c++17", "-O1", "-o", str(out / "peer"), *sources, f"-I{out}", "-lfastrtps", "-lfastcdr"]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-3000:]
-    return out / "peer"
+    """The C++ Fast DDS robot stand-in (tests/peers/fastdds/peer.cpp)."""
+    return build_fastdds_peer(tmp_path_factory, "ros2_nav.idl", "peer.cpp")
 
 
 def test_ros2_navigate_interoperates_with_fast_dds(
@@ -395,13 +397,13 @@ def test_ros2_navigate_interoperates_with_fast_dds(
 ) -> None:
     """ROS 2's default middleware, built from IDL with the ROS 2 names, as the robot: the node answers its scans
     with commands, and stops (zero /cmd_vel within the watchdog's timeout) when the scans stop."""
-    nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
+    nav = spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
     try:
         time.sleep(3.0)  # the node is up (imports, navigator) before the peer starts counting
         r = subprocess.run([str(fastdds_peer), "8", "3"], env=domain, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
     finally:
-        _stop(nav)
+        stop(nav)
     lines = [line.split() for line in r.stdout.splitlines()]
     cmds = [(float(t), float(v), float(w)) for kind, t, v, w in (x for x in lines if x[0] == "cmd")]
     (quiet,) = [float(x[1]) for x in lines if x[0] == "quiet"]
@@ -474,9 +476,9 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
     from hybridnav.world.registry import load_map
 
     out = tmp_path / "map"
-    sim = _spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2",
+    sim = spawn(domain, tmp_path / "sim.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2",
                  "--odometry-slip", "0.05", "--lidar-noise", "0.01")  # fmt: skip
-    slam = _spawn(domain, tmp_path / "slam.log", "ros2", "slam", "-p", "map_topic:=/slam_map", "-p", f"out:={out}",
+    slam = spawn(domain, tmp_path / "slam.log", "ros2", "slam", "-p", "map_topic:=/slam_map", "-p", f"out:={out}",
                   "-p", "map_update_interval:=1.0", "-p", "save_every_s:=2.0")  # fmt: skip
     peer = Ros2Node("driver")
     maps: list[Any] = []
@@ -505,7 +507,7 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
         time.sleep(1.5)
         assert maps and (out / "map.yaml").is_file(), (tmp_path / "slam.log").read_text()[-2000:]
     finally:
-        _stop(slam, sim)
+        stop(slam, sim)
         peer.close()
     assert slam.returncode == 0 and "wrote" in (tmp_path / "slam.log").read_text(), (tmp_path / "slam.log").read_text()
     # the map (its frame: the first odometry pose's, which is the world's in this simulator) against the world
@@ -522,7 +524,7 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
 
     probe.subscribe("/odom", M.Odometry, on_odom)
     probe.subscribe("/hybridnav_sim/status", M.String, lambda m: status.append(json.loads(m.data)), LATCHED)
-    sim = _spawn(domain, tmp_path / "sim2.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2")
+    sim = spawn(domain, tmp_path / "sim2.log", "ros2", "sim", "--map", "map2", "--seed", "0", "--speed", "2")
     nav: subprocess.Popen[bytes] | None = None
     try:
         deadline = time.monotonic() + 60
@@ -530,7 +532,7 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
             time.sleep(0.1)
         assert odom, (tmp_path / "sim2.log").read_text()[-2000:]
         x0, y0, th0 = odom[0]
-        nav = _spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "use_sim_time:=true", "-p",
+        nav = spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "use_sim_time:=true", "-p",
                      f"world:={out / 'map.yaml'}", "-p", "map_topic:=/no_map", "-p", "localization:=builtin",
                      "-p", f"initial_x:={x0}", "-p", f"initial_y:={y0}", "-p", f"initial_yaw:={th0}")  # fmt: skip
         deadline = time.monotonic() + 120
@@ -540,5 +542,5 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
         assert status and status[-1]["done"], (tmp_path / "nav.log").read_text()[-2000:]
         assert status[-1]["success"] and not status[-1]["collision"], status[-1]
     finally:
-        _stop(*([nav] if nav is not None else []), sim)
+        stop(*([nav] if nav is not None else []), sim)
         probe.close()

@@ -148,13 +148,20 @@ PARAM_HELP: dict[str, str] = {
     "max_scan_ranges": "a scan with more ranges stops the robot",
     "robot": "robot profile: turtlebot3_burger, limo, or a profile YAML file (default: the Burger)",
     "any_robot": "drive a policy trained for another robot profile",
+    # ROS 2 only (hybridnav.ros2.nav2.Nav2Params)
+    "goal_pose_topic": 'geometry_msgs/PoseStamped in, as RViz2\'s 2D Goal Pose publishes it ("": off)',
+    "action_name": 'the nav2_msgs/action/NavigateToPose server ("": off)',
+    "plan_topic": "nav_msgs/Path out: the A* path (as Nav2's /plan)",
+    "costmap_topic": "nav_msgs/OccupancyGrid out: the costmap, Nav2's 0..100 scale",
+    "feedback_hz": "NavigateToPose feedback rate (Hz)",
+    "costmap_hz": "costmap publication rate (Hz)",
 }
 
 
-def param_help() -> str:
-    """The node's parameters with their defaults and units, for ``--help``."""
+def param_help(cls: type | None = None) -> str:
+    """The node's parameters (of ``cls``, :class:`NodeParams` by default) with their defaults and units."""
     lines = ["parameters (ROS private parameters: _name:=value; defaults in brackets):"]
-    for f in fields(NodeParams):
+    for f in fields(cls or NodeParams):
         lines.append(f"  _{f.name} [{f.default!r}]: {PARAM_HELP.get(f.name, '')}")
     return "\n".join(lines)
 
@@ -193,6 +200,8 @@ class NavigatorCore:
         if p.world:
             self.world = load_map(p.world)
         self.goal: tuple[float, float] | None = None
+        #: why the current goal cannot be reached (off the map, no free point near it), else None
+        self.goal_error: str | None = None
         self.scan: _Stamped | None = None
         #: why the newest scan was rejected (the node commands zero until a good scan arrives), else None
         self.bad_scan: str | None = None
@@ -305,6 +314,13 @@ class NavigatorCore:
         if self.goal is not None and math.hypot(x - self.goal[0], y - self.goal[1]) < 1e-3:
             return  # the same goal again (a latched goal re-delivered, a publisher that repeats it): carry on
         self.goal = (x, y)
+        self.goal_error = None
+        self._ready = False
+
+    def clear_goal(self) -> None:
+        """Forget the goal: the robot stops (mode "idle: no goal") until the next one."""
+        self.goal = None
+        self.goal_error = None
         self._ready = False
 
     # ---- output
@@ -342,6 +358,10 @@ class NavigatorCore:
         if self.world is None:
             self.mode = "idle: no map"
             return Twist(0.0, 0.0)
+        if not self._ready:  # before the sensors' checks: a goal off the map is said at once, sensors or not
+            if not self._aim(self.goal, self.world):
+                return Twist(0.0, 0.0)
+            self._ready = True
         if self.bad_scan is not None:
             self.mode = f"stopped: bad scan ({self.bad_scan})"
             return Twist(0.0, 0.0)
@@ -356,10 +376,6 @@ class NavigatorCore:
         if math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y) < p.reach_m:
             self.mode = "reached"
             return Twist(0.0, 0.0)
-        if not self._ready:
-            if not self._aim(self.goal, self.world):
-                return Twist(0.0, 0.0)
-            self._ready = True
         frame = self.image.value if self.image is not None and now - self.image.t <= p.timeout_s else None
         obs = NavObservation(
             scan=self.scan.value, pose=pose, velocity=self.odom.value[1], frame=frame, time_s=float(now)
@@ -382,6 +398,7 @@ class NavigatorCore:
             near = free_goal_near(world, goal)
             if near is None:
                 self.mode = f"stopped: {e}"
+                self.goal_error = str(e)
                 return False
         self.nav.reset(near, world, self._rng)
         self.mode = f"goal moved to the free point ({near[0]:.2f}, {near[1]:.2f}) next to it"

@@ -1,4 +1,5 @@
 # mypy: disable-error-code="misc, call-arg"
+# ruff: noqa: N801  (ROS 2 type names: NavigateToPose_Goal is rosidl's NavigateToPose_Goal_)
 """The ROS 2 messages hybridnav speaks, as DDS types (cyclonedds IDL structs), with ROS 2's names and layouts.
 
 Conventions (ROS 2 design, "Topic and Service name mapping to DDS"; rosidl_generator_dds_idl; rmw_cyclonedds_cpp):
@@ -24,7 +25,20 @@ from dataclasses import dataclass, field
 
 import cyclonedds.idl.annotations as annotate
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float32, float64, int8, int32, sequence, uint8, uint32
+from cyclonedds.idl.types import (
+    array,
+    float32,
+    float64,
+    int8,
+    int16,
+    int32,
+    int64,
+    sequence,
+    uint8,
+    uint16,
+    uint32,
+    uint64,
+)
 
 
 def _zeros36() -> list[float]:
@@ -206,6 +220,171 @@ class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
     clock: Time = field(default_factory=Time)
 
 
+@dataclass
+@annotate.final
+class Duration(IdlStruct, typename="builtin_interfaces::msg::dds_::Duration_"):
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+def _zeros16() -> list[int]:
+    return [0] * 16
+
+
+@dataclass
+@annotate.final
+class UUID(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
+    uuid: array[uint8, 16] = field(default_factory=_zeros16)
+
+
+@dataclass
+@annotate.final
+class GoalInfo(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
+    goal_id: UUID = field(default_factory=UUID)
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+@annotate.final
+class GoalStatus(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
+    goal_info: GoalInfo = field(default_factory=GoalInfo)
+    status: int8 = 0
+
+
+@dataclass
+@annotate.final
+class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
+    status_list: sequence[GoalStatus] = field(default_factory=list)
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_Goal(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_Goal_"):
+    pose: PoseStamped = field(default_factory=PoseStamped)
+    behavior_tree: str = ""
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_Result(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_Result_"):
+    error_code: uint16 = 0
+    error_msg: str = ""
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_Feedback(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_Feedback_"):
+    current_pose: PoseStamped = field(default_factory=PoseStamped)
+    navigation_time: Duration = field(default_factory=Duration)
+    estimated_time_remaining: Duration = field(default_factory=Duration)
+    number_of_recoveries: int16 = 0
+    distance_remaining: float32 = 0.0
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_FeedbackMessage(IdlStruct, typename="nav2_msgs::action::dds_::NavigateToPose_FeedbackMessage_"):
+    goal_id: UUID = field(default_factory=UUID)
+    feedback: NavigateToPose_Feedback = field(default_factory=NavigateToPose_Feedback)
+
+
+# ---- services, in rmw_cyclonedds_cpp's mapping: every request and reply starts with the request header
+# (``cdds_request_header_t``: the client's 64-bit id, then the request's sequence number, both 8 bytes), which the
+# server copies into its reply so the client can match it. 16 bytes keep the fields' CDR alignment as without it.
+
+
+class _Malformed:
+    """Set on a request that did not deserialize (or left bytes over): ``malformed`` says why; the header fields
+    hold what the first 16 bytes said, so the server can still answer."""
+
+    malformed: str = ""
+
+
+class ServiceMessage(IdlStruct):
+    """A service request or reply: ``guid`` and ``seq`` are the request header. A payload that does not parse as
+    the type (a peer with another layout, a truncated sample) comes back as a default instance with
+    ``malformed`` set instead of raising in the DDS listener."""
+
+    @classmethod
+    def deserialize(cls, data: bytes, has_header: bool = True, use_version_2: bool | None = None) -> "ServiceMessage":
+        import struct
+
+        try:
+            obj: ServiceMessage = super().deserialize(data, has_header=has_header, use_version_2=use_version_2)
+            used = len(obj.serialize())
+            if abs(len(data) - used) >= 4:  # padding aside, the payload must be exactly this type
+                raise ValueError(f"{len(data)} bytes for a {used}-byte {cls.__name__}")
+            return obj
+        except Exception as e:
+            obj = cls()
+            raw = bytes(data[4:20]) if has_header else bytes(data[:16])
+            if len(raw) == 16:
+                endian = "<" if not has_header or data[1] & 1 else ">"
+                obj.guid, obj.seq = struct.unpack(endian + "Qq", raw)  # type: ignore[attr-defined]
+            obj.malformed = f"{type(e).__name__}: {e}"  # type: ignore[attr-defined]
+            return obj
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_SendGoal_Request(
+    ServiceMessage, typename="nav2_msgs::action::dds_::NavigateToPose_SendGoal_Request_"
+):
+    guid: uint64 = 0
+    seq: int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+    goal: NavigateToPose_Goal = field(default_factory=NavigateToPose_Goal)
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_SendGoal_Response(
+    ServiceMessage, typename="nav2_msgs::action::dds_::NavigateToPose_SendGoal_Response_"
+):
+    guid: uint64 = 0
+    seq: int64 = 0
+    accepted: bool = False
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_GetResult_Request(
+    ServiceMessage, typename="nav2_msgs::action::dds_::NavigateToPose_GetResult_Request_"
+):
+    guid: uint64 = 0
+    seq: int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+
+
+@dataclass
+@annotate.final
+class NavigateToPose_GetResult_Response(
+    ServiceMessage, typename="nav2_msgs::action::dds_::NavigateToPose_GetResult_Response_"
+):
+    guid: uint64 = 0
+    seq: int64 = 0
+    status: int8 = 0
+    result: NavigateToPose_Result = field(default_factory=NavigateToPose_Result)
+
+
+@dataclass
+@annotate.final
+class CancelGoal_Request(ServiceMessage, typename="action_msgs::srv::dds_::CancelGoal_Request_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    goal_info: GoalInfo = field(default_factory=GoalInfo)
+
+
+@dataclass
+@annotate.final
+class CancelGoal_Response(ServiceMessage, typename="action_msgs::srv::dds_::CancelGoal_Response_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    return_code: int8 = 0
+    goals_canceling: sequence[GoalInfo] = field(default_factory=list)
+
+
 #: ROS 2 type name -> DDS type (the ones hybridnav publishes or subscribes)
 TYPES: dict[str, type[IdlStruct]] = {
     "builtin_interfaces/msg/Time": Time,
@@ -230,7 +409,50 @@ TYPES: dict[str, type[IdlStruct]] = {
     "nav_msgs/msg/OccupancyGrid": OccupancyGrid,
     "nav_msgs/msg/Path": Path,
     "rosgraph_msgs/msg/Clock": Clock,
+    "builtin_interfaces/msg/Duration": Duration,
+    "unique_identifier_msgs/msg/UUID": UUID,
+    "action_msgs/msg/GoalInfo": GoalInfo,
+    "action_msgs/msg/GoalStatus": GoalStatus,
+    "action_msgs/msg/GoalStatusArray": GoalStatusArray,
+    "nav2_msgs/action/NavigateToPose_Goal": NavigateToPose_Goal,
+    "nav2_msgs/action/NavigateToPose_Result": NavigateToPose_Result,
+    "nav2_msgs/action/NavigateToPose_Feedback": NavigateToPose_Feedback,
+    "nav2_msgs/action/NavigateToPose_FeedbackMessage": NavigateToPose_FeedbackMessage,
 }
+
+#: service request / reply types (with rmw_cyclonedds_cpp's request header in front) -> their service's ROS name
+SERVICE_TYPES: dict[type[IdlStruct], str] = {
+    NavigateToPose_SendGoal_Request: "nav2_msgs/action/NavigateToPose_SendGoal",
+    NavigateToPose_SendGoal_Response: "nav2_msgs/action/NavigateToPose_SendGoal",
+    NavigateToPose_GetResult_Request: "nav2_msgs/action/NavigateToPose_GetResult",
+    NavigateToPose_GetResult_Response: "nav2_msgs/action/NavigateToPose_GetResult",
+    CancelGoal_Request: "action_msgs/srv/CancelGoal",
+    CancelGoal_Response: "action_msgs/srv/CancelGoal",
+}
+
+
+#: the definitions (ROS 2 Jazzy's .msg / .srv / .action, split as rosidl splits them) of the types above that
+#: rosbags' Jazzy store lacks: nav2_msgs/action/NavigateToPose (Nav2 Jazzy) and action_msgs/srv/CancelGoal (rcl
+#: interfaces). For the type hashes and the serializer cross-check. Services get rosidl's three parts: request,
+#: response and the service event (``service_msgs/ServiceEventInfo`` + at most one of each).
+_NAV = "nav2_msgs/action/NavigateToPose"
+DEFINITIONS: dict[str, str] = {
+    f"{_NAV}_Goal": "geometry_msgs/PoseStamped pose\nstring behavior_tree",
+    f"{_NAV}_Result": "uint16 error_code\nstring error_msg",
+    f"{_NAV}_Feedback": (
+        "geometry_msgs/PoseStamped current_pose\nbuiltin_interfaces/Duration navigation_time\n"
+        "builtin_interfaces/Duration estimated_time_remaining\nint16 number_of_recoveries\nfloat32 distance_remaining"
+    ),
+    f"{_NAV}_FeedbackMessage": f"unique_identifier_msgs/UUID goal_id\n{_NAV}_Feedback feedback",
+    f"{_NAV}_SendGoal_Request": f"unique_identifier_msgs/UUID goal_id\n{_NAV}_Goal goal",
+    f"{_NAV}_SendGoal_Response": "bool accepted\nbuiltin_interfaces/Time stamp",
+    f"{_NAV}_GetResult_Request": "unique_identifier_msgs/UUID goal_id",
+    f"{_NAV}_GetResult_Response": f"int8 status\n{_NAV}_Result result",
+    "action_msgs/srv/CancelGoal_Request": "action_msgs/GoalInfo goal_info",
+    "action_msgs/srv/CancelGoal_Response": "int8 return_code\naction_msgs/GoalInfo[] goals_canceling",
+}
+#: the services among them (their type hash is the service's: request, response and event)
+SERVICES = (f"{_NAV}_SendGoal", f"{_NAV}_GetResult", "action_msgs/srv/CancelGoal")
 
 
 def ros_type_name(cls: type[IdlStruct]) -> str:

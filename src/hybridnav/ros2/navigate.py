@@ -5,9 +5,12 @@ watchdog on the node's and the wall clock, the scan checks, the goal radius) on 
 (sensor_msgs/LaserScan, sensor-data QoS), ``/odom`` (nav_msgs/Odometry), ``/tf`` (``map -> odom``), the camera
 (sensor-data QoS), ``/map`` and the goal (transient local, as a map server and a latched goal publish them) in;
 ``/cmd_vel`` (geometry_msgs/Twist, reliable), ``~/mode`` (std_msgs/String) and ``~/path`` (nav_msgs/Path) out.
+Nav2's interfaces (:mod:`hybridnav.ros2.nav2`): goals also on ``/goal_pose`` and as NavigateToPose actions on
+``/navigate_to_pose``; the plan on ``/plan``, the costmap on ``/global_costmap/costmap``.
 
-Parameters: the ROS 1 node's (:class:`~hybridnav.ros.node.NodeParams`, without the leading ``~``), plus
-``use_sim_time`` (the node's clock is ``/clock``), from ``--params-file FILE`` (ROS 2's layout:
+Parameters: the ROS 1 node's (:class:`~hybridnav.ros.node.NodeParams`, without the leading ``~``), Nav2's
+(:class:`~hybridnav.ros2.nav2.Nav2Params`), and ``use_sim_time`` (the node's clock is ``/clock``),
+from ``--params-file FILE`` (ROS 2's layout:
 ``NODE: {ros__parameters: {...}}`` or ``/**: ...``) and ``-p name:=value`` (later ones win).
 """
 
@@ -30,11 +33,15 @@ NODE_NAME = "hybridnav_navigator"
 
 
 def parse_params(
-    params_file: str | None, overrides: list[str], node: str = NODE_NAME, cls: type[Any] = NodeParams
+    params_file: str | None, overrides: list[str], node: str = NODE_NAME, cls: type[Any] | None = None
 ) -> tuple[Any, bool]:
-    """The node's parameters (a ``cls``: :class:`~hybridnav.ros.node.NodeParams` by default) from a ROS 2
+    """The node's parameters (a ``cls``: :class:`~hybridnav.ros2.nav2.Nav2Params` by default) from a ROS 2
     parameters file and ``name:=value`` overrides; and use_sim_time."""
     import yaml
+
+    from hybridnav.ros2.nav2 import Nav2Params
+
+    cls = cls or Nav2Params
 
     values: dict[str, Any] = {}
     if params_file:
@@ -78,7 +85,8 @@ def _ros2_names(p: NodeParams) -> dict[str, str]:
 
 class DdsTransport:
     """:class:`~hybridnav.ros.node.Transport` over DDS (:class:`~hybridnav.ros2.transport.Ros2Node`), with ROS 2's
-    QoS: sensor data for the scan and the camera, transient local for the map and the goal."""
+    QoS: sensor data for the scan and the camera, transient local for the map and the goal. The path goes out on
+    ``~/path`` and on the Nav2 params' ``plan_topic``."""
 
     def __init__(self, params: NodeParams, sim_time: bool) -> None:
         from hybridnav.ros2 import msgs
@@ -98,7 +106,10 @@ class DdsTransport:
         }
         self._cmd = self.node.publisher(params.cmd_topic, msgs.Twist)
         self._mode = self.node.publisher(names["mode"], msgs.String, LATCHED)
-        self._path = self.node.publisher(names["path"], msgs.Path, LATCHED)
+        self._paths = [self.node.publisher(names["path"], msgs.Path, LATCHED)]
+        plan = getattr(params, "plan_topic", "")
+        if plan and plan != names["path"]:
+            self._paths.append(self.node.publisher(plan, msgs.Path, LATCHED))
         self._tf = self.node.publisher("/tf", msgs.TFMessage) if params.localization == "builtin" else None
         self.clock = 0.0
         if sim_time:
@@ -125,7 +136,8 @@ class DdsTransport:
         m = self.msgs
         header = m.Header(stamp=m.stamp(stamp), frame_id=self.params.map_frame)
         poses = [m.PoseStamped(header=header, pose=m.Pose(position=m.Point(x=float(x), y=float(y)))) for x, y in points]
-        self._path(m.Path(header=header, poses=poses))
+        for pub in self._paths:
+            pub(m.Path(header=header, poses=poses))
 
     def map_to_odom(self, tf: Pose2D, stamp: float) -> None:
         if self._tf is None:
@@ -151,16 +163,50 @@ class DdsTransport:
         self.node.close()
 
 
+class Nav2NavigatorNode(NavigatorNode):
+    """The navigator node with Nav2's interfaces (:class:`~hybridnav.ros2.nav2.Nav2Interface`): goals on
+    ``goal_topic`` and ``goal_pose_topic`` ("" turns either off) and the NavigateToPose action."""
+
+    def __init__(self, params: NodeParams, transport: DdsTransport) -> None:
+        from hybridnav.ros2.nav2 import Nav2Interface
+
+        super().__init__(params, transport)
+        self.nav2 = Nav2Interface(self, transport)
+
+    def inputs(self) -> list[tuple[str, str, Any]]:
+        subs = [s for s in super().inputs() if s[0]]
+        extra = getattr(self.params, "goal_pose_topic", "")
+        if extra and extra != self.params.goal_topic:
+            subs.append((extra, "PoseStamped", self.on_goal))
+        return subs
+
+    def on_goal(self, msg: Any) -> None:
+        frame = str(msg.header.frame_id).lstrip("/")
+        if frame and frame != self.params.map_frame:
+            raise ValueError(f"goal in frame {frame!r}; hybridnav takes goals in the map frame")
+        before = self.core.goal
+        super().on_goal(msg)
+        if self.core.goal != before:
+            self.nav2.on_topic_goal()
+
+    def tick(self, timer: bool = True) -> None:
+        super().tick(timer)
+        self.nav2.tick()
+
+
 def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event | None = None) -> int:
-    """Run :class:`~hybridnav.ros.node.NavigatorNode` on ROS 2 until SIGINT / SIGTERM (or ``stop``): a tick every
-    control period on the wall clock; a zero Twist on the way out."""
+    """Run the navigator node (:class:`Nav2NavigatorNode`) on ROS 2 until SIGINT / SIGTERM (or ``stop``): a tick
+    every control period on the wall clock; a zero Twist on the way out."""
     transport = DdsTransport(params, sim_time)
-    node = NavigatorNode(params, transport)
+    node = Nav2NavigatorNode(params, transport)
     node.subscribe_all()
     from hybridnav.ros2.transport import stop_on_signals
 
     stop = stop_on_signals(stop)
-    log.info("hybridnav: %s navigator up on ROS 2 (DDS); waiting for a goal on %s", params.method, params.goal_topic)
+    sources = [t for t in (params.goal_topic, getattr(params, "goal_pose_topic", "")) if t]
+    if getattr(params, "action_name", ""):
+        sources.append(f"the action {params.action_name}")  # type: ignore[attr-defined]
+    log.info("hybridnav: %s navigator up on ROS 2 (DDS); waiting for a goal on %s", params.method, ", ".join(sources))
     period = 1.0 / params.rate_hz
     next_t = time.monotonic()
     while not stop.is_set():

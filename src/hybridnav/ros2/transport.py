@@ -62,15 +62,61 @@ def qos(profile: str, type_hash: str | None = None) -> Qos:
     return Qos(*policies)
 
 
+def extend_store(store: Any) -> Any:
+    """``store`` (a rosbags type store) with the action and service types of :data:`msgs.DEFINITIONS` and the
+    services' event and service types (rosidl's layout: request_message, response_message, event_message). A
+    store that has ``service_msgs/ServiceEventInfo`` gets it re-registered with ``uint8[16] client_gid``: its .msg
+    says ``char[16]``, which rosidl turns into uint8 (rosbags hashes it as char, and the event's hash would
+    differ from rosidl's: checked against rosidl's generated hashes of rosapi_msgs/srv/GetROSVersion and
+    action_msgs/srv/CancelGoal in tests/ros2)."""
+    from rosbags.typesys import get_types_from_msg
+
+    def fix(node: Any) -> Any:  # rosbags reads a nested pkg/srv/T or pkg/action/T as pkg/srv/msg/T
+        if isinstance(node, str):
+            return node.replace("/srv/msg/", "/srv/").replace("/action/msg/", "/action/")
+        return tuple(fix(x) for x in node) if isinstance(node, tuple) else node
+
+    def register(name: str, text: str) -> None:
+        ((_, (consts, fields)),) = get_types_from_msg(text, "hybridnav_tmp/msg/T").items()
+        store.fielddefs.pop(name, None)
+        store.register({name: (consts, [(n, fix(d)) for n, d in fields])})
+
+    if "service_msgs/msg/ServiceEventInfo" in store.fielddefs:
+        register("service_msgs/msg/ServiceEventInfo", "uint8 event_type\nbuiltin_interfaces/Time stamp\n"
+                 "uint8[16] client_gid\nint64 sequence_number")  # fmt: skip
+    for name, text in msgs.DEFINITIONS.items():
+        register(name, text)
+    if "service_msgs/msg/ServiceEventInfo" in store.fielddefs:
+        for srv in msgs.SERVICES:
+            register(f"{srv}_Event", f"service_msgs/ServiceEventInfo info\n{srv}_Request[<=1] request\n"
+                     f"{srv}_Response[<=1] response")  # fmt: skip
+            register(srv, f"{srv}_Request request_message\n{srv}_Response response_message\n"
+                     f"{srv}_Event event_message")  # fmt: skip
+    return store
+
+
+@functools.lru_cache(maxsize=1)
+def typestore() -> Any:
+    """rosbags' ROS 2 Jazzy type store with hybridnav's action and service types (:func:`extend_store`)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return extend_store(get_typestore(Stores.ROS2_JAZZY))
+
+
 @functools.lru_cache(maxsize=64)
 def type_hash(ros_type: str) -> str:
-    """The RIHS01 hash of a ROS 2 message type (as ROS 2 Jazzy computes it), or '' if it cannot be computed."""
+    """The RIHS01 hash of a ROS 2 message or service type (as ROS 2 Jazzy computes it), or '' if it cannot be
+    computed."""
     try:
-        from rosbags.typesys import Stores, get_typestore
-
-        return str(get_typestore(Stores.ROS2_JAZZY).hash_rihs01(ros_type))
+        return str(typestore().hash_rihs01(ros_type))
     except Exception:  # an older rosbags without the hash: ROS 2 Humble peers do not need it
         return ""
+
+
+def endpoint_hash(cls: type) -> str:
+    """The type hash an endpoint of ``cls`` advertises: its message's, or for a service request / reply its
+    service's (as rmw does)."""
+    return type_hash(msgs.SERVICE_TYPES.get(cls) or msgs.ros_type_name(cls))
 
 
 def dds_topic(name: str, namespace: str = "/") -> str:
@@ -108,16 +154,16 @@ class Ros2Node:
         self._warned: dict[str, float] = {}
 
     def _topic(self, name: str, cls: type) -> Topic:
-        dds = dds_topic(name, self.namespace.rstrip("/") + "/" + self.name)
+        """The DDS topic of ROS topic ``name``, or of the DDS name itself when it starts with ``rq/`` / ``rr/``
+        (a service's requests and replies, :mod:`hybridnav.ros2.action`)."""
+        dds = name if name.startswith(("rq/", "rr/")) else dds_topic(name, self.namespace.rstrip("/") + "/" + self.name)
         if dds not in self._topics:
             self._topics[dds] = Topic(self.participant, dds, cls)
         return self._topics[dds]
 
     def publisher(self, name: str, cls: type, profile: str = DEFAULT) -> Callable[[Any], None]:
         """A function that publishes a ``cls`` message on the ROS 2 topic ``name``."""
-        writer = DataWriter(
-            self.participant, self._topic(name, cls), qos=qos(profile, type_hash(msgs.ros_type_name(cls)))
-        )
+        writer = DataWriter(self.participant, self._topic(name, cls), qos=qos(profile, endpoint_hash(cls)))
         self._keep.append(writer)
         write: Callable[[Any], None] = writer.write
         return write
@@ -125,7 +171,9 @@ class Ros2Node:
     def subscribe(self, name: str, cls: type, callback: Callable[[Any], None], profile: str = DEFAULT) -> None:
         """Call ``callback(message)`` for each ``cls`` message on ``name``."""
 
-        def on_data(reader: DataReader) -> None:
+        def on_data(reader: DataReader | None) -> None:
+            if reader is None:  # data that arrived while the node was closing
+                return
             for sample in reader.take(N=100):
                 if not isinstance(sample, cls):  # an invalid sample (e.g. a writer that went away)
                     continue
@@ -139,7 +187,7 @@ class Ros2Node:
 
         # a node does not hear its own messages: a local reader of a topic this participant writes would have the
         # writer (holding the GIL) deliver to it, waiting on a listener thread that waits for the GIL
-        reader_qos = qos(profile, type_hash(msgs.ros_type_name(cls)))
+        reader_qos = qos(profile, endpoint_hash(cls))
         reader_qos += Qos(Policy.IgnoreLocal.Participant)
         reader = DataReader(
             self.participant,
