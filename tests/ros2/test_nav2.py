@@ -164,8 +164,8 @@ def test_malformed_goals_are_rejected_or_aborted_with_a_reason_and_the_node_serv
         time.sleep(1.0)
         gid, accepted = client.send_goal(1.0, 1.0, timeout_s=10.0)
         assert accepted
-        goal_pose = node.publisher("/goal_pose", M.PoseStamped, LATCHED)
-        time.sleep(0.5)
+        goal_pose = node.publisher("/goal_pose", M.PoseStamped)  # volatile, as RViz2's 2D Goal Pose tool
+        time.sleep(1.0)
         goal_pose(M.PoseStamped(header=M.Header(frame_id="map"), pose=M.Pose(position=M.Point(x=-1.0, y=1.0))))
         status, result = client.result(gid, timeout_s=10.0) or (None, None)
         assert status == A.ABORTED and result is not None and "preempted" in result.error_msg, (status, result)
@@ -246,3 +246,24 @@ def test_nav2_costmap_values_and_the_distance_left() -> None:
     path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
     assert distance_along(path, 0.9, 0.1, (1.0, 1.2)) == pytest.approx(math.hypot(0.1, 0.1) + 1.0 + 0.2)
     assert distance_along(None, 0.0, 0.0, (3.0, 4.0)) == 5.0
+
+
+def test_the_rviz2_config_shows_what_the_node_publishes_and_its_tools_send_what_it_takes() -> None:
+    """docs/hybridnav.rviz: its displays' topics are the node's defaults (map, costmap, plan, scan), its tools
+    publish the initial pose and the goal where the node listens, with QoS the node's endpoints match."""
+    import yaml
+
+    from hybridnav.ros2.nav2 import Nav2Params
+
+    rviz = yaml.safe_load((pathlib.Path(__file__).resolve().parents[2] / "docs" / "hybridnav.rviz").read_text())
+    manager = rviz["Visualization Manager"]
+    shown = {d["Topic"]["Value"]: d for d in manager["Displays"] if "Topic" in d}
+    p = Nav2Params()
+    for topic in (p.map_topic, p.costmap_topic, p.plan_topic, p.scan_topic):
+        assert topic in shown, topic
+    assert shown[p.costmap_topic]["Color Scheme"] == "costmap"
+    assert shown[p.costmap_topic]["Topic"]["Durability Policy"] == "Transient Local"  # the node latches it
+    tools = {t["Class"]: t for t in manager["Tools"]}
+    assert tools["rviz_default_plugins/SetGoal"]["Topic"]["Value"] == p.goal_pose_topic
+    assert tools["rviz_default_plugins/SetInitialPose"]["Topic"]["Value"] == "/initialpose"
+    assert "nav2_rviz_plugins/GoalTool" in tools  # Nav2's goal tool: the NavigateToPose action

@@ -102,6 +102,9 @@ class DdsTransport:
             "Image": (msgs.Image, SENSOR),
             "OccupancyGrid": (msgs.OccupancyGrid, LATCHED),
             "PoseStamped": (msgs.PoseStamped, LATCHED),
+            # RViz2's 2D Goal Pose publishes volatile: a transient-local reader would not match it (DDS's
+            # durability rule), a volatile one matches both
+            "GoalPose": (msgs.PoseStamped, "default"),
             "PoseWithCovarianceStamped": (msgs.PoseWithCovarianceStamped, "default"),
         }
         self._cmd = self.node.publisher(params.cmd_topic, msgs.Twist)
@@ -177,7 +180,7 @@ class Nav2NavigatorNode(NavigatorNode):
         subs = [s for s in super().inputs() if s[0]]
         extra = getattr(self.params, "goal_pose_topic", "")
         if extra and extra != self.params.goal_topic:
-            subs.append((extra, "PoseStamped", self.on_goal))
+            subs.append((extra, "GoalPose", self.on_goal))
         return subs
 
     def on_goal(self, msg: Any) -> None:
