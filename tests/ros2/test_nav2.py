@@ -97,7 +97,8 @@ def test_ros2_goto_reaches_map2s_target_and_rviz_sees_the_plan_and_the_costmap(
     domain: dict[str, str], tmp_path: pathlib.Path
 ) -> None:
     """`hybridnav ros2 goto X Y` (a NavigateToPose goal) against `ros2 sim` + `ros2 navigate`: exits 0 once the
-    robot is at map2's target, which the simulator confirms; meanwhile /plan is the A* path (map frame, from the
+    robot is at map2's target, which the simulator confirms; a goto that runs out of time cancels its goal and
+    exits 1; meanwhile /plan is the A* path (map frame, from the
     start towards the target) and /global_costmap/costmap is the costmap on Nav2's scale (100 on the walls)."""
     from hybridnav.ros2.transport import LATCHED, Ros2Node
 
@@ -116,9 +117,13 @@ def test_ros2_goto_reaches_map2s_target_and_rviz_sees_the_plan_and_the_costmap(
             env=domain, capture_output=True, text=True, timeout=160,
         )  # fmt: skip
         time.sleep(0.5)
+        # a goal that does not end in time is canceled on the way out (as Ctrl-C does), exit 1
+        late = subprocess.run([*spawn_args(), "ros2", "goto", "1.5", "1.5", "--timeout-s", "2"],
+                              env=domain, capture_output=True, text=True, timeout=60)  # fmt: skip
     finally:
         stop(nav, sim)
         probe.close()
+    assert late.returncode == 1 and "canceling the goal" in late.stderr and "canceled" in late.stderr, late.stderr
     assert r.returncode == 0, (r.stderr[-2000:], (tmp_path / "nav.log").read_text()[-2000:])
     assert "accepted" in r.stderr and "succeeded" in r.stderr and "m to go" in r.stderr
     assert status and status[-1]["success"] and not status[-1]["collision"], status[-1:]
