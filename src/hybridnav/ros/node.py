@@ -40,7 +40,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -108,10 +108,13 @@ class NodeParams:
             kw[f.name] = check_value(type(default), rospy.get_param("~" + f.name, default), f"parameter ~{f.name}")
         return cls(**kw)
 
+    #: the parameters that must be > 0 (a subclass adds its own)
+    POSITIVE: ClassVar[tuple[str, ...]] = ("rate_hz", "timeout_s", "reach_m")
+
     def __post_init__(self) -> None:
         from hybridnav.config import ConfigError
 
-        for name in ("rate_hz", "timeout_s", "reach_m"):
+        for name in self.POSITIVE:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"parameter ~{name} must be positive, got {getattr(self, name)}")
         if self.max_scan_ranges < 1 or not 0 <= self.min_scan_fov_deg <= 360:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -58,13 +58,7 @@ class Nav2Params(NodeParams):
     #: costmap publication rate (Hz; Nav2's global costmap publishes at 1 Hz)
     costmap_hz: float = 1.0
 
-    def __post_init__(self) -> None:
-        from hybridnav.config import ConfigError
-
-        super().__post_init__()
-        for name in ("feedback_hz", "costmap_hz"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"parameter {name} must be positive, got {getattr(self, name)}")
+    POSITIVE: ClassVar[tuple[str, ...]] = (*NodeParams.POSITIVE, "feedback_hz", "costmap_hz")
 
 
 def nav2_costmap_values(cost: np.ndarray) -> np.ndarray:
