@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 import torch
 
@@ -372,3 +374,41 @@ def test_bench_detect_times_both_detectors(capsys: pytest.CaptureFixture[str]) -
     recs = json.loads(capsys.readouterr().out)
     assert [r["detector"] for r in recs] == ["threshold", "onnx shipped"]
     assert all(r["median_ms"] > 0 and r["p95_ms"] >= r["median_ms"] and r["frames"] == 40 for r in recs)
+
+
+def _reference_postprocess(d: Any, conf: float, iou: float) -> list[tuple[float, ...]]:
+    """Every row scored (objectness x best class probability), kept above ``conf``, then the brute-force NMS per
+    class; rows of x0, y0, x1, y1, score, class."""
+    rows = []
+    for r in d.tolist():
+        probs = r[5:] or [1.0]
+        k = max(range(len(probs)), key=lambda i: (r[4] * probs[i], -i))
+        if r[4] * probs[k] > conf:
+            rows.append((r[0] - r[2] / 2, r[1] - r[3] / 2, r[0] + r[2] / 2, r[1] + r[3] / 2, r[4] * probs[k], k))
+    out = []
+    for k in sorted({r[5] for r in rows}):
+        mine = [r for r in rows if r[5] == k]
+        out += [mine[i] for i in _reference_nms([r[:4] for r in mine], [r[4] for r in mine], iou)]
+    return sorted(out, key=lambda r: -r[4])
+
+
+def test_postprocess_matches_a_reference_that_scores_every_row() -> None:
+    """The objectness pre-filter (rows that cannot reach the threshold dropped first) changes nothing: the same
+    boxes as scoring every row, with class probabilities below 1 (the filter's case) and above (no filter)."""
+    import numpy as np
+
+    from hybridnav.perception.postprocess import postprocess
+
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        n, classes = int(rng.integers(1, 60)), int(rng.integers(0, 3))
+        d = rng.random((1, n, 5 + classes)).astype(np.float32)
+        d[..., :2] *= 100
+        d[..., 2:4] = d[..., 2:4] * 30 + 2
+        if trial % 4 == 0:
+            d[..., 5:] *= 1.6
+        (out,) = postprocess(d, conf_threshold=0.2, iou_threshold=0.45)
+        want = _reference_postprocess(d[0].astype(np.float64), 0.2, 0.45)
+        assert out.shape == (len(want), 6), trial
+        assert out[:, :5] == pytest.approx(np.array([w[:5] for w in want]).reshape(-1, 5), abs=1e-4), trial
+        assert out[:, 5].tolist() == [float(w[5]) for w in want], trial

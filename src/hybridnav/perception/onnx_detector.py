@@ -215,10 +215,10 @@ class OnnxDetector:
             label = self.labels[k] if self.labels is not None and k < len(self.labels) else str(k)
             out.append(
                 Detection(
-                    int(np.clip(round(x0), 0, w - 1)),
-                    int(np.clip(round(y0), 0, h - 1)),
-                    int(np.clip(round(x1), 0, w - 1)),
-                    int(np.clip(round(y1), 0, h - 1)),
+                    min(max(round(x0), 0), w - 1),
+                    min(max(round(y0), 0), h - 1),
+                    min(max(round(x1), 0), w - 1),
+                    min(max(round(y1), 0), h - 1),
                     float(score),
                     label,
                 )

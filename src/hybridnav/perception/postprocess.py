@@ -80,6 +80,11 @@ def postprocess(
         raise ValueError(f"decoded boxes must be (B, N, 5 + classes), got {d_all.shape}")
     out = []
     for d in d_all:
+        if d.shape[1] > 5 and d[:, 5:].max(initial=0.0) <= 1.0:
+            # a score is objectness x a class probability <= 1: a row whose objectness is not above the
+            # threshold cannot pass it. Dropping those first leaves the same rows, in the same order, and the
+            # same floats, for a fraction of the work (most of a frame's 1,260 rows are background)
+            d = d[d[:, 4] > conf_threshold]
         cls_p = d[:, 5:] if d.shape[1] > 5 else np.ones_like(d[:, 4:5])
         joint = d[:, 4:5] * cls_p
         cls = joint.argmax(1)
