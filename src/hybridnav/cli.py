@@ -271,7 +271,8 @@ def _bench_evaluate(args: Any) -> int:
             print(
                 f"  {r['method']:10s} {r['map']:6s} {r['episodes']} episodes, {r['steps']} steps, {r['wall_s']:.1f} s "
                 f"on {r['workers']} workers (lockstep {r['lockstep']}): {r['cpu_ms_per_step']:.2f} ms CPU per step "
-                f"(measured {r['measured_cpu_ms_per_step']:.2f}) = {r['ratio_to_inference']:.2f} x one inference",
+                f"(measured {r['measured_cpu_ms_per_step']:.2f}) = {r['ratio_to_inference']:.2f} x one inference "
+                f"({r['inference_ms']:.3f} ms: the mean of before and after, {r['inference_after_ms']:.3f})",
                 file=sys.stderr,
             )
         else:

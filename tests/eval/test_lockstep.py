@@ -90,7 +90,9 @@ def test_bench_evaluate_reports_the_cost_per_step_and_its_parts() -> None:
     ref, ev, prof = recs
     assert ref["what"] == "inference" and ref["median_ms"] > 0
     assert ev["what"] == "evaluate" and ev["steps"] > 0 and ev["detector"] == "none"
-    assert ev["ratio_to_inference"] == pytest.approx(ev["cpu_ms_per_step"] / ref["median_ms"])
+    # the ratio is to the mean of the inference measured before the run and after it
+    assert ev["inference_ms"] == pytest.approx(0.5 * (ref["median_ms"] + ev["inference_after_ms"]))
+    assert ev["ratio_to_inference"] == pytest.approx(ev["cpu_ms_per_step"] / ev["inference_ms"])
     parts = prof["ms_per_step"]
     assert prof["steps"] > 0 and parts["DWA"] > 0 and parts["costmap"] > 0 and "inference (onnxruntime)" not in parts
     assert prof["total_ms_per_step"] == pytest.approx(sum(parts.values()))

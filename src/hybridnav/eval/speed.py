@@ -124,6 +124,10 @@ def bench_evaluate(
     records: list[dict[str, Any]] = [{"what": "inference", "detector": "onnx shipped", "batch": 1, **ref}]
     if progress:
         progress(records[0])
+    # the reference again after each run: this machine's speed drifts within minutes (a batch-1 inference
+    # measured 0.96 and 1.64 ms ten minutes apart on 2026-12-20), so each run's ratio is to the mean of the
+    # inferences measured just before and just after it
+    before = det_ms
     nproc = workers or min(cores, 8)
     for m in maps:
         for meth in methods:
@@ -134,6 +138,8 @@ def bench_evaluate(
             c0, t0 = _cpu_s(), time.perf_counter()
             _, recs = evaluate(run, progress=False)
             wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
+            after = float(inference_ms()["median_ms"])
+            det_ms, before = 0.5 * (before + after), after
             steps = sum(r.steps for r in recs)
             rec = {
                 "what": "evaluate", "method": meth, "map": m, "episodes": episodes,
@@ -141,7 +147,8 @@ def bench_evaluate(
                 "wall_s": wall,
                 "success": sum(r.success for r in recs) / len(recs),
                 "cpu_ms_per_step": 1000.0 * wall * cores / steps, "measured_cpu_ms_per_step": 1000.0 * cpu / steps,
-                "inference_ms": det_ms, "ratio_to_inference": 1000.0 * wall * cores / steps / det_ms, "cores": cores,
+                "inference_ms": det_ms, "inference_after_ms": after,
+                "ratio_to_inference": 1000.0 * wall * cores / steps / det_ms, "cores": cores,
             }  # fmt: skip
             records.append(rec)
             if progress:
