@@ -113,6 +113,33 @@ def test_wavefront_equals_astar_distances() -> None:
             assert d[j, i] == pytest.approx(length, abs=1e-9)
 
 
+def test_the_sweep_wavefront_gives_dijkstras_floats_bit_for_bit() -> None:
+    """The raster-sweep wavefront against the Dijkstra reference: the same float64 in every cell (not merely
+    close: the DWA's scores, and so every recorded episode, depend on them), over random windows of walls,
+    clutter, inscribed cells and many seeds, some on obstacles or outside the window."""
+    from hybridnav.planning.dwa import wavefront, wavefront_dijkstra
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        h, w = (int(v) for v in rng.integers(20, 90, 2))
+        cost = np.zeros((h, w), np.uint8)
+        for _ in range(int(rng.integers(0, 12))):
+            a, b = int(rng.integers(0, h)), int(rng.integers(0, w))
+            cost[a : a + int(rng.integers(1, 25)), b : b + int(rng.integers(1, 6))] = 254
+            cost[a : a + int(rng.integers(1, 6)), b : b + int(rng.integers(1, 25))] = 253
+        cost[rng.random((h, w)) < rng.uniform(0, 0.3)] = 254
+        cost[rng.random((h, w)) < 0.05] = 120  # costly but passable
+        n = int(rng.integers(1, 30))
+        seeds = np.stack([rng.integers(-3, h + 3, n), rng.integers(-3, w + 3, n)], 1).astype(np.int64)
+        j0, i0 = (int(v) for v in rng.integers(0, 5, 2))
+        j1, i1 = h - int(rng.integers(0, 5)), w - int(rng.integers(0, 5))
+        inside = (seeds[:, 0] >= j0) & (seeds[:, 0] < j1) & (seeds[:, 1] >= i0) & (seeds[:, 1] < i1)
+        seeds[~inside] = np.clip(seeds[~inside], 0, [h - 1, w - 1])  # the cost lookup needs cells on the map
+        a = wavefront(cost, seeds, j0, j1, i0, i1)
+        b = wavefront_dijkstra(cost, seeds, j0, j1, i0, i1)
+        assert a.shape == b.shape and np.array_equal(a, b)
+
+
 def test_dwa_checks_a_rectangle_where_a_circle_would_pass() -> None:
     """Turning in place beside a wall: the Limo's corners would sweep into it, a circle of its inscribed radius
     would not; the footprint-aware DWA refuses exactly the rotations the rectangle cannot make."""
