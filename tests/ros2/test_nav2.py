@@ -68,6 +68,9 @@ def test_a_fast_dds_action_client_cancels_reaches_and_is_told_why_a_goal_fails(
     try:
         time.sleep(4.0)
         canceled = _run_client(action_client, domain, "1.5", "1.5", "2.0", "60")
+        stopped_at = status[-1]["pose"]
+        time.sleep(1.5)
+        after_cancel = status[-1]["pose"]
         reached = _run_client(action_client, domain, f"{TARGET[0]}", f"{TARGET[1]}", "0", "120")
         off_map = _run_client(action_client, domain, "3.5", "0.5", "0", "30")
         in_odom = _run_client(action_client, domain, "1.0", "1.0", "0", "30", "odom")
@@ -80,6 +83,7 @@ def test_a_fast_dds_action_client_cancels_reaches_and_is_told_why_a_goal_fails(
     assert canceled["result"][0] == A.CANCELED and canceled["status"] == A.CANCELED, canceled
     xy = np.array([f[2:] for f in canceled["feedback"]])
     assert len(xy) >= 5 and np.hypot(*(xy[-1] - xy[0])) > 0.05, xy  # it drove before the cancel
+    assert math.hypot(after_cancel[0] - stopped_at[0], after_cancel[1] - stopped_at[1]) < 0.03  # and stopped
     assert reached["result"][0] == A.SUCCEEDED and reached["status"] == A.SUCCEEDED, (reached, log)
     fb = np.array(reached["feedback"])
     assert len(fb) >= 5 and fb[-1, 1] < fb[0, 1] and fb[-1, 1] < 0.8, fb[:, 1]

@@ -108,7 +108,8 @@ class Nav2Interface:
         self._recoveries0 = 0
         p = self.params
         if p.action_name:
-            self.server = A.NavigateToPoseServer(transport.node, p.action_name, self._accept, None)
+            # a canceled goal stays CANCELING until the next tick has cleared the navigator's goal (the robot stops)
+            self.server = A.NavigateToPoseServer(transport.node, p.action_name, self._accept, lambda goal: None)
         self._costmap = (
             transport.node.publisher(p.costmap_topic, M.OccupancyGrid, "latched") if p.costmap_topic else None
         )
