@@ -103,7 +103,7 @@ class Nav2Interface:
         self._topic_goal = False
         self._last_feedback = -1e9
         self._last_costmap = -1e9
-        self._start_pose: Pose2D | None = None
+        self._last_pose: Pose2D | None = None
         self._travelled = 0.0
         self._recoveries0 = 0
         p = self.params
@@ -157,7 +157,7 @@ class Nav2Interface:
                     return
                 pos = g.request.pose.pose.position
                 core.on_goal(float(pos.x), float(pos.y))
-                self._start_pose, self._travelled = core.pose(), 0.0
+                self._last_pose, self._travelled = core.pose(), 0.0
                 self._recoveries0 = self._recoveries()
                 return
             if g.status == A.CANCELING:
@@ -180,9 +180,9 @@ class Nav2Interface:
     def _feedback(self, g: A.Goal) -> M.NavigateToPose_Feedback:
         core = self.node.core
         pose = core.pose() or Pose2D(0.0, 0.0, 0.0)
-        if self._start_pose is not None:
-            self._travelled += math.hypot(pose.x - self._start_pose.x, pose.y - self._start_pose.y)
-        self._start_pose = pose
+        if self._last_pose is not None:
+            self._travelled += math.hypot(pose.x - self._last_pose.x, pose.y - self._last_pose.y)
+        self._last_pose = pose
         elapsed = time.time() - g.accepted_s
         goal = core.goal or (pose.x, pose.y)
         left = distance_along(core.global_path(), pose.x, pose.y, goal)
