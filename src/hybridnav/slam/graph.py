@@ -76,6 +76,10 @@ class PoseGraph:
         params.setRelinearizeThreshold(0.01)
         self.isam = self.gtsam.ISAM2(params)
         self.constraints: list[Constraint] = []
+        #: constraints taken out again (:meth:`remove`): loop closures the rest of the graph disagreed with
+        self.removed: list[Constraint] = []
+        #: iSAM2's factor index of each constraint (-1 until handed over by :meth:`update`)
+        self._factor_ids: list[int] = []
         self.n = 0
         self._pending = (self.gtsam.NonlinearFactorGraph(), self.gtsam.Values())
 
@@ -98,17 +102,37 @@ class PoseGraph:
         self.n += 1
         return self.n - 1
 
-    def add(self, c: Constraint) -> None:
+    def add(self, c: Constraint) -> int:
+        """Add ``c`` (handed to iSAM2 by the next :meth:`update`); returns its index in :attr:`constraints`."""
         self.constraints.append(c)
+        self._factor_ids.append(-1)
         self._pending[0].add(self._factor(c))
+        return len(self.constraints) - 1
 
     def update(self, extra_iterations: int = 0) -> None:
         """Hand the new nodes and constraints to iSAM2 (``extra_iterations`` more relinearizations after a loop)."""
         graph, values = self._pending
-        self.isam.update(graph, values)
+        result = self.isam.update(graph, values)
+        ids = list(result.getNewFactorsIndices())
+        waiting = [q for q, f in enumerate(self._factor_ids) if f < 0]
+        for q, f in zip(waiting, ids, strict=False):
+            self._factor_ids[q] = int(f)
         for _ in range(extra_iterations):
             self.isam.update()
         self._pending = (self.gtsam.NonlinearFactorGraph(), self.gtsam.Values())
+
+    def remove(self, index: int, iterations: int = 2) -> Constraint:
+        """Take constraint ``index`` (of :attr:`constraints`, already handed over) out of the graph and iSAM2's
+        estimate; it moves to :attr:`removed`."""
+        c = self.constraints.pop(index)
+        fid = self._factor_ids.pop(index)
+        self.removed.append(c)
+        if fid >= 0:
+            g = self.gtsam
+            self.isam.update(g.NonlinearFactorGraph(), g.Values(), [fid])
+            for _ in range(iterations):
+                self.isam.update()
+        return c
 
     def poses(self) -> np.ndarray:
         """(n, 3) the current estimate of every keyframe."""

@@ -70,6 +70,17 @@ class SlamConfig:
     minimum_angle_penalty: Fraction = 0.9
     #: a keyframe whose match responds below this keeps its odometry guess
     min_match_response: Fraction = 0.2
+    #: odometry that slipped beyond the search window: a match that ends on the window's edge is searched again,
+    #: by branch and bound, x and y up to this either way of the guess (m) ...
+    wide_search_half_m: NonNegative = 1.0
+    #: ... and yaw up to this either way (rad); 0 turns the wider search off
+    wide_search_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.5236
+    #: ... (also when the window's match responds below this) ...
+    wide_search_below: Fraction = 0.5
+    #: ... and kept when it responds at least this much more than the window's match, and at least this much:
+    #: more than a loop closure's fine response, as it places one scan over a wider space
+    wide_search_gain: Fraction = 0.05
+    wide_search_min_response: Fraction = 0.55
     #: a scan with fewer returns is not matched
     min_points: Annotated[int, Range(3, 100000)] = 20
     #: Gauss-Newton iterations of each refinement
@@ -101,6 +112,10 @@ class SlamConfig:
     loop_sigma_m: Positive = 0.05
     loop_sigma_rad: Positive = 0.02
     huber: NonNegative = 1.345
+    #: a loop closure whose residual (whitened by its sigmas) stays above this once the graph has taken it in
+    #: is one the rest of the graph disagrees with: it is taken out again (at once, and after the final
+    #: optimization, worst first)
+    loop_reject_sigmas: Positive = 10.0
     #: the final match of every scan: x and y up to this either way of its guess (m), yaw up to (rad)
     rematch_half_m: NonNegative = 0.1
     rematch_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.0873
@@ -135,6 +150,33 @@ class Keyframe:
 
 
 @dataclass
+class LoopRecord:
+    """One loop closure that passed both responses: keyframes ``i`` (the older) and ``j`` (the new one), their
+    stamps (s), the coarse and fine responses, what became of it, and its residual in the final graph."""
+
+    i: int
+    j: int
+    t_i: float
+    t_j: float
+    coarse: float
+    fine: float
+    #: "kept", "rejected" (the graph disagreed as it took it in) or "rejected_final" (after the final optimization)
+    status: str = "kept"
+    #: the measurement's disagreement with the final poses: translation (m), rotation (rad), whitened
+    residual_m: float = 0.0
+    residual_rad: float = 0.0
+    residual_sigmas: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "i": self.i, "j": self.j, "t_i": self.t_i, "t_j": self.t_j, "coarse": round(self.coarse, 4),
+            "fine": round(self.fine, 4), "status": self.status, "residual_m": round(self.residual_m, 4),
+            "residual_deg": round(math.degrees(self.residual_rad), 3),
+            "residual_sigmas": round(self.residual_sigmas, 2),
+        }  # fmt: skip
+
+
+@dataclass
 class SlamResult:
     """What :func:`build_map` made: keyframes and their optimized poses, the graph, every scan's pose."""
 
@@ -148,6 +190,8 @@ class SlamResult:
     stats: dict[str, Any] = field(default_factory=dict)
     #: every scan's rays that returned nothing, as free-space ends (base frame; None: not kept), for the map
     scan_free: list[np.ndarray] | None = None
+    #: every loop closure that passed the responses, kept or rejected
+    loop_records: list[LoopRecord] = field(default_factory=list)
 
     @property
     def loops(self) -> list[Constraint]:
@@ -157,6 +201,11 @@ class SlamResult:
 def _reach(points: np.ndarray) -> float:
     """How far the farthest of ``points`` (sensor frame) is (m; 1 for none)."""
     return float(np.hypot(points[:, 0], points[:, 1]).max()) if points.shape[0] else 1.0
+
+
+def _angle_step(res: float, reach: float) -> float:
+    """The yaw step (rad) that moves a point ``reach`` (m) away by at most one cell of ``res`` (m)."""
+    return max(math.acos(max(-1.0, 1.0 - res**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
 
 
 #: no pose left out of a branch-and-bound search
@@ -330,6 +379,8 @@ class Mapper:
         self.counts = {"weak_matches": 0, "loop_attempts": 0, "loops": 0, "sparse_scans": 0, "rematch_weak": 0}
         #: (keyframe, chain start, coarse response, fine response) of each loop search that passed the coarse one
         self.loop_log: list[tuple[int, int, float, float]] = []
+        #: each loop closure that passed both responses, kept or rejected
+        self.loop_records: list[LoopRecord] = []
         c = config
         self._penalties = np.array(
             [c.distance_variance_penalty, c.angle_variance_penalty, c.minimum_distance_penalty, c.minimum_angle_penalty]
@@ -413,6 +464,43 @@ class Mapper:
             return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
         return pose, float(out[3])
 
+    def _on_edge(self, pose: np.ndarray, guess: np.ndarray) -> bool:
+        """Whether ``pose`` found by the local search lies on (or beyond) its window's edge around ``guess``: the
+        best may lie outside, where odometry that slipped put the robot."""
+        c = self.cfg
+        d = between(guess, pose)
+        edge_m = c.search_half_m - c.search_step_m * 0.5
+        edge_rad = c.search_half_angle_rad - c.search_angle_step_rad * 0.5
+        return bool(abs(d[0]) >= edge_m or abs(d[1]) >= edge_m or abs(d[2]) >= edge_rad)
+
+    def _wide_match(
+        self, pts: np.ndarray, fld: Field, guess: np.ndarray, pose: np.ndarray, resp: float
+    ) -> tuple[np.ndarray, float]:
+        """The local match searched again over the wide window around ``guess`` (branch and bound on a coarse
+        field of the same surfaces, then refined on ``fld``); the better of it and (``pose``, ``resp``)."""
+        c = self.cfg
+        self.counts["wide_searches"] = self.counts.get("wide_searches", 0) + 1
+        if fld.ref is None:
+            return pose, resp
+        reach = min(_reach(pts), c.max_range_m)
+        res = c.loop_resolution_m
+        coarse = Field.of(fld.ref, res, res, guess, reach + c.wide_search_half_m + 3 * res)
+        half_cells = int(round(c.wide_search_half_m / res))
+        levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
+        pool = K.max_pool_stack(coarse.values, levels)
+        step = _angle_step(res, reach)
+        best = K.branch_and_bound(
+            pts, pool, coarse.ox, coarse.oy, res, float(guess[0]), float(guess[1]), float(guess[2]), half_cells,
+            c.wide_search_half_angle_rad, step, 0.0, NO_EXCLUSION, 0.0, 0.0,
+        )  # fmt: skip
+        if best[3] < 0:
+            return pose, resp
+        found, found_resp = self.match(pts, fld, best[:3], 2 * res, c.match_resolution_m, 2 * step, step, False)
+        if found_resp >= max(resp + c.wide_search_gain, c.wide_search_min_response):
+            self.counts["wide_kept"] = self.counts.get("wide_kept", 0) + 1
+            return found, found_resp
+        return pose, resp
+
     def _local_field(self, guess: np.ndarray, reach: float) -> Field | None:
         """The field of the recent keyframes near ``guess``, over the square a scan reaching ``reach`` (m) from
         anywhere in the search window can touch."""
@@ -491,6 +579,8 @@ class Mapper:
                 c.search_half_angle_rad,
                 c.search_angle_step_rad,
             )
+            if c.wide_search_half_angle_rad > 0 and (resp < c.wide_search_below or self._on_edge(pose, guess)):
+                pose, resp = self._wide_match(kf.points, fld, guess, pose, resp)
             if resp >= c.min_match_response:
                 kind = "match"
             else:
@@ -624,9 +714,20 @@ class Mapper:
             j = min(chain, key=lambda q: float(np.hypot(*(self.poses[q, :2] - found[:2]))))
             z = between(self.poses[j], found)
             con = Constraint("loop", j, k, tuple(z), (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad), c.huber)  # type: ignore[arg-type]
+            rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, float(best[3]), resp)
+            self.loop_records.append(rec)
             t0 = time.perf_counter()
-            self.graph.add(con)
+            index = self.graph.add(con)
             self.graph.update(extra_iterations=2)
+            self.poses = self.graph.poses()
+            if self._residual(con, self.poses)[2] > c.loop_reject_sigmas:
+                # the graph could not take it in: the rest of it disagrees (a corridor's twin, a room's)
+                self.graph.remove(index)
+                self.poses = self.graph.poses()
+                rec.status = "rejected"
+                self.counts["loops_rejected"] = self.counts.get("loops_rejected", 0) + 1
+                self.timing["solver_s"] += time.perf_counter() - t0
+                continue
             self.timing["solver_s"] += time.perf_counter() - t0
             self.adjacency[j].add(k)
             self.adjacency[k].add(j)
@@ -634,11 +735,48 @@ class Mapper:
             return True
         return False
 
+    def _residual(self, con: Constraint, poses: np.ndarray) -> tuple[float, float, float]:
+        """How far ``poses`` are from ``con``'s measurement: translation (m), rotation (rad), whitened norm."""
+        e = between(between(poses[con.i], poses[con.j]), np.asarray(con.z))
+        w = math.sqrt((e[0] / con.sigmas[0]) ** 2 + (e[1] / con.sigmas[1]) ** 2 + (e[2] / con.sigmas[2]) ** 2)
+        return math.hypot(e[0], e[1]), abs(float(e[2])), w
+
+    def _record_of(self, con: Constraint) -> LoopRecord | None:
+        for rec in reversed(self.loop_records):
+            if rec.i == con.i and rec.j == con.j and rec.status == "kept":
+                return rec
+        return None
+
     # -- the end
-    def optimize(self) -> None:
-        """Levenberg-Marquardt over the whole graph, from iSAM2's estimate."""
+    def optimize(self, max_rejections: int = 20) -> None:
+        """Levenberg-Marquardt over the whole graph, from iSAM2's estimate; then, while the worst loop closure's
+        residual is above ``loop_reject_sigmas``, that loop is taken out and the graph solved again (at most
+        ``max_rejections`` times). Every loop record gets its residual in the final graph."""
         t0 = time.perf_counter()
         self.poses = self.graph.optimize(self.graph.poses())
+        for _ in range(max_rejections):
+            loops = [(q, con) for q, con in enumerate(self.graph.constraints) if con.kind == "loop"]
+            if not loops:
+                break
+            worst_q, worst = max(loops, key=lambda qc: self._residual(qc[1], self.poses)[2])
+            if self._residual(worst, self.poses)[2] <= self.cfg.loop_reject_sigmas:
+                break
+            rec = self._record_of(worst)
+            self.graph.remove(worst_q, iterations=0)
+            self.adjacency[worst.i].discard(worst.j)
+            self.adjacency[worst.j].discard(worst.i)
+            self.counts["loops"] -= 1
+            self.counts["loops_rejected"] = self.counts.get("loops_rejected", 0) + 1
+            if rec is not None:
+                rec.status = "rejected_final"
+            self.poses = self.graph.optimize(self.poses)
+        for rec in self.loop_records:
+            con = Constraint("loop", rec.i, rec.j, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+            match = [x for x in self.graph.constraints + self.graph.removed if x.kind == "loop" and
+                     (x.i, x.j) == (rec.i, rec.j)]  # fmt: skip
+            if match and max(rec.i, rec.j) < len(self.poses):
+                con = match[-1]
+                rec.residual_m, rec.residual_rad, rec.residual_sigmas = self._residual(con, self.poses)
         self.timing["solver_s"] += time.perf_counter() - t0
 
     def final_field(self) -> Field:
@@ -653,26 +791,37 @@ class Mapper:
         kf_scans = np.array([s for s, _ in mine])
         kf_ids = [k for _, k in mine]
         out = np.empty((len(scan_points), 3))
+        prev: np.ndarray | None = None
         for i, pts in enumerate(scan_points):
             q = max(0, int(np.searchsorted(kf_scans, i, side="right")) - 1)
             k = kf_ids[q]
             guess = compose(self.poses[k], between(self.keyframes[k].odom, drive.odom[i]))
             if pts.shape[0] < c.min_points:
                 out[i] = guess
+                prev = None
                 continue
             p = voxel_filter(pts, c.match_resolution_m)
-            pose, resp = self.match(
-                p,
-                fld,
-                guess,
-                c.rematch_half_m,
-                c.match_resolution_m,
-                c.rematch_half_angle_rad,
-                c.rematch_angle_step_rad,
-            )
+            guesses = [guess]
+            if prev is not None and kf_scans[q] != i:
+                # the scan before's pose and the odometry since: where odometry slipped since the keyframe, this
+                # guess still lies in the window
+                seq = compose(prev, between(drive.odom[i - 1], drive.odom[i]))
+                d = between(guess, seq)
+                if max(abs(d[0]), abs(d[1])) > c.rematch_half_m / 2 or abs(d[2]) > c.rematch_half_angle_rad / 2:
+                    guesses.append(seq)
+            best_pose, best_resp = guess, -1.0
+            for g in guesses:
+                half, half_a, step_a = c.rematch_half_m, c.rematch_half_angle_rad, c.rematch_angle_step_rad
+                pose, resp = self.match(p, fld, g, half, c.match_resolution_m, half_a, step_a)
+                if resp > best_resp:
+                    best_pose, best_resp = pose, resp
+            pose, resp = best_pose, best_resp
             if resp < c.min_match_response:
                 self.counts["rematch_weak"] += 1
                 pose = guess
+                prev = None
+            else:
+                prev = pose
             out[i] = pose
         self.timing["rematch_s"] += time.perf_counter() - t0
         return out
@@ -764,6 +913,9 @@ def finish_map(
         "weak_matches": m.counts["weak_matches"],
         "sparse_scans": m.counts["sparse_scans"],
         "rematch_weak": m.counts["rematch_weak"],
+        "loops_rejected": m.counts.get("loops_rejected", 0),
+        "wide_searches": m.counts.get("wide_searches", 0),
+        "wide_kept": m.counts.get("wide_kept", 0),
         "interrupted": interrupted,
         "wall_s": wall,
         "ms_per_scan": 1e3 * wall / max(len(scan_points), 1),
@@ -772,5 +924,13 @@ def finish_map(
         "timing_s": dict(m.timing),
     }
     return SlamResult(
-        cfg, m.keyframes, m.poses.copy(), list(m.graph.constraints), sub.times.copy(), scan_poses, scan_points, stats
+        cfg,
+        m.keyframes,
+        m.poses.copy(),
+        list(m.graph.constraints),
+        sub.times.copy(),
+        scan_poses,
+        scan_points,
+        stats,
+        loop_records=list(m.loop_records),
     )
