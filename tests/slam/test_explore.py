@@ -174,12 +174,13 @@ def test_a_lidar_that_sees_nothing_is_a_clear_error(tmp_path: pathlib.Path) -> N
 
 
 def test_a_kidnapped_robot_ends_the_exploration_with_the_map_made_before() -> None:
-    res = explore("map2", None, 0, ExploreConfig(minutes=2, kidnap_at_s=30.0))
+    # kidnapped at 20 s, while frontiers are left (map2 is explored in about 30 s)
+    res = explore("map2", None, 0, ExploreConfig(minutes=2, kidnap_at_s=20.0))
     rec = res.record
     assert "SLAM lost track" in rec["ended"] and not rec["complete"]
-    assert rec["time_s"] < 40.0
+    assert rec["time_s"] < 30.0
     # the map holds only the scans before the kidnap, placed right: a consistent map, not a smeared one
-    assert rec["scans"] <= 301 and rec["ate_m"] <= 0.05 and rec["map_match"]["precise"] >= 0.95
+    assert rec["scans"] <= 201 and rec["ate_m"] <= 0.05 and rec["map_match"]["precise"] >= 0.95
 
 
 def test_the_explore_command(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:

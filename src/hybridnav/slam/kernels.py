@@ -18,7 +18,7 @@ from numba import njit
 from hybridnav.sim.kernels import wrap_angle
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def distance_field(
     points: np.ndarray, ox: float, oy: float, res: float, h: int, w: int, sigma: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -50,14 +50,14 @@ def distance_field(
     return values, nearest
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _penalty(d2: float, a: float, dist_var: float, ang_var: float, min_d: float, min_a: float) -> float:
     pd = max(min_d, 1.0 - 0.2 * d2 / dist_var)
     pa = max(min_a, 1.0 - 0.2 * a * a / ang_var)
     return pd * pa
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def correlative_search(
     points: np.ndarray,
     field: np.ndarray,
@@ -87,24 +87,48 @@ def correlative_search(
     na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
     ci = np.empty(n, np.int64)
     cj = np.empty(n, np.int64)
+    flat_index = np.empty(n, np.int64)
+    flat = field.ravel()
+    nd = len(range(-half_cells, half_cells + 1, step_cells))
+    sums = np.zeros((nd, nd))
     use_pen = penalties[0] > 0 and penalties[1] > 0
     for ia in range(-na, na + 1):
         da = ia * angle_step
         th = th0 + da
         c, s = math.cos(th), math.sin(th)
+        lo_i, hi_i, lo_j, hi_j = h, -1, w, -1
         for k in range(n):
             px = x0 + c * points[k, 0] - s * points[k, 1]
             py = y0 + s * points[k, 0] + c * points[k, 1]
             cj[k] = int(math.floor((px - ox) / res))
             ci[k] = int(math.floor((py - oy) / res))
-        for di in range(-half_cells, half_cells + 1, step_cells):
-            for dj in range(-half_cells, half_cells + 1, step_cells):
-                acc = 0.0
-                for k in range(n):
-                    i = ci[k] + di
-                    j = cj[k] + dj
-                    if 0 <= i < h and 0 <= j < w:
-                        acc += field[i, j]
+            flat_index[k] = ci[k] * w + cj[k]
+            lo_i, hi_i = min(lo_i, ci[k]), max(hi_i, ci[k])
+            lo_j, hi_j = min(lo_j, cj[k]), max(hi_j, cj[k])
+        # every point stays on the field at every offset: no bounds to check, and each point adds its patch of
+        # the field to every offset's sum at once (the same sums, in the same order; the patch's rows are local)
+        inside = lo_i - half_cells >= 0 and hi_i + half_cells < h and lo_j - half_cells >= 0 and hi_j + half_cells < w
+        if inside:
+            sums[:] = 0.0
+            for k in range(n):
+                base = flat_index[k]
+                for a in range(nd):
+                    row = base + (a * step_cells - half_cells) * w - half_cells
+                    for b in range(nd):
+                        sums[a, b] += flat[row + b * step_cells]
+        for a in range(nd):
+            di = a * step_cells - half_cells
+            for b in range(nd):
+                dj = b * step_cells - half_cells
+                if inside:
+                    acc = sums[a, b]
+                else:
+                    acc = 0.0
+                    for k in range(n):
+                        i = ci[k] + di
+                        j = cj[k] + dj
+                        if 0 <= i < h and 0 <= j < w:
+                            acc += field[i, j]
                 raw = acc / n
                 resp = raw
                 if use_pen:
@@ -119,7 +143,7 @@ def correlative_search(
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bilinear(field: np.ndarray, ox: float, oy: float, res: float, x: float, y: float) -> tuple[float, float, float]:
     """The field's value at (x, y) (m) interpolated between cell centres, and its gradient (per m); 0 outside."""
     h, w = field.shape
@@ -141,7 +165,7 @@ def bilinear(field: np.ndarray, ox: float, oy: float, res: float, x: float, y: f
     return val, gu / res, gv / res
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _field_cost(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose: np.ndarray) -> float:
     """sum (1 - field(T p))^2 over ``points`` (sensor frame) placed at ``pose``."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -153,7 +177,7 @@ def _field_cost(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def mean_value(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose: np.ndarray) -> float:
     """The mean interpolated field value at ``points`` (sensor frame) placed at ``pose``."""
     n = points.shape[0]
@@ -168,7 +192,7 @@ def mean_value(points: np.ndarray, field: np.ndarray, ox: float, oy: float, res:
     return float(acc / n)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x with a x = b for a 3x3 ``a`` by Cramer's rule (NaN when singular)."""
     det = (
@@ -191,7 +215,7 @@ def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def refine(
     points: np.ndarray, field: np.ndarray, ox: float, oy: float, res: float, pose0: np.ndarray, iterations: int
 ) -> np.ndarray:
@@ -250,7 +274,7 @@ def refine(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def max_pool_stack(field: np.ndarray, levels: int) -> np.ndarray:
     """(levels + 1, H, W): level h holds, at each cell, the maximum of the field over the 2^h x 2^h block of cells
     starting there (rows and columns upward), so that a level-h score bounds every offset inside its block."""
@@ -272,7 +296,7 @@ def max_pool_stack(field: np.ndarray, levels: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _level_score(pool: np.ndarray, lev: int, ci: np.ndarray, cj: np.ndarray, di: int, dj: int) -> float:
     h, w = pool.shape[1], pool.shape[2]
     reach = (1 << lev) - 1
@@ -286,7 +310,7 @@ def _level_score(pool: np.ndarray, lev: int, ci: np.ndarray, cj: np.ndarray, di:
     return float(acc / max(ci.shape[0], 1))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def branch_and_bound(
     points: np.ndarray,
     pool: np.ndarray,
@@ -307,8 +331,40 @@ def branch_and_bound(
     """The exact best pose (mean level-0 value at the points' cells) over the grid of x, y in whole cells up to
     ``half_cells`` either way of (x0, y0) and yaw by ``angle_step`` up to ``half_angle`` either way of th0, by
     branch and bound on the max-pooled levels of :func:`max_pool_stack` (Cartographer's fast correlative
-    matcher), leaving out the poses within ``exclude_m`` (x and y) and ``exclude_rad`` of a row of ``exclude``
-    (k, 3). Returns (x, y, yaw, score); the score stays -1 when no pose reaches ``min_score``."""
+    matcher: the top level's blocks of every yaw in one list, best first, so that a good pose found early prunes
+    the other yaws), leaving out the poses within ``exclude_m`` (x and y) and ``exclude_rad`` of a row of
+    ``exclude`` (k, 3). Returns (x, y, yaw, score); the score stays -1 when no pose reaches ``min_score``."""
+    na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
+    return branch_and_bound_yaws(
+        points, pool, ox, oy, res, x0, y0, th0, half_cells, half_angle, angle_step, min_score, exclude, exclude_m,
+        exclude_rad, 0, 1, 2 * na + 1,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def branch_and_bound_yaws(
+    points: np.ndarray,
+    pool: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    x0: float,
+    y0: float,
+    th0: float,
+    half_cells: int,
+    half_angle: float,
+    angle_step: float,
+    min_score: float,
+    exclude: np.ndarray,
+    exclude_m: float,
+    exclude_rad: float,
+    first_yaw: int,
+    yaw_stride: int,
+    yaw_count: int,
+) -> np.ndarray:
+    """:func:`branch_and_bound` over the yaws ``first_yaw``, ``first_yaw + yaw_stride``, ... (indices from the
+    lowest yaw, below ``yaw_count``): two threads with strides 2 from 0 and 1 search the whole window between
+    them."""
     n = points.shape[0]
     top = pool.shape[0] - 1
     best = np.array([x0, y0, th0, -1.0])
@@ -316,50 +372,60 @@ def branch_and_bound(
     if n == 0:
         return best
     na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
-    ci = np.empty(n, np.int64)
-    cj = np.empty(n, np.int64)
-    size = 1 << top
-    # an explicit stack of (level, di, dj, score)
-    stack = np.empty((64 * (na * 2 + 1) + 4096, 4))
-    for ia in range(-na, na + 1):
-        th = th0 + ia * angle_step
+    nyaw = 2 * na + 1
+    ci = np.empty((nyaw, n), np.int64)
+    cj = np.empty((nyaw, n), np.int64)
+    yaws = np.arange(first_yaw, min(yaw_count, nyaw), yaw_stride)
+    for ya in yaws:
+        th = float(th0 + (ya - na) * angle_step)
         c, s = math.cos(th), math.sin(th)
         for k in range(n):
             px = x0 + c * points[k, 0] - s * points[k, 1]
             py = y0 + s * points[k, 0] + c * points[k, 1]
-            cj[k] = int(math.floor((px - ox) / res))
-            ci[k] = int(math.floor((py - oy) / res))
-        # the top level's blocks covering [-half, half]^2, pushed worst first so the best pops first
-        cands = []
+            cj[ya, k] = int(math.floor((px - ox) / res))
+            ci[ya, k] = int(math.floor((py - oy) / res))
+    size = 1 << top
+    per = len(range(-half_cells, half_cells + 1, size)) ** 2
+    tops = np.empty((yaws.shape[0] * per, 4))
+    q = 0
+    for ya in yaws:
         for di in range(-half_cells, half_cells + 1, size):
             for dj in range(-half_cells, half_cells + 1, size):
-                cands.append((_level_score(pool, top, ci, cj, di, dj), di, dj))
-        cands.sort()
+                tops[q, 0] = _level_score(pool, top, ci[ya], cj[ya], di, dj)
+                tops[q, 1] = ya
+                tops[q, 2] = di
+                tops[q, 3] = dj
+                q += 1
+    order = np.argsort(-tops[:, 0], kind="mergesort")
+    # an explicit stack of (level, yaw index, di, dj, score)
+    stack = np.empty((64 * (top + 1) + 64, 5))
+    for oq in range(order.shape[0]):
+        t = order[oq]
+        if tops[t, 0] <= best_score:
+            break  # the rest of the list bounds no better
         sp = 0
-        for q in range(len(cands)):
-            sc, di, dj = cands[q]
-            if sp >= stack.shape[0]:
-                stack = np.concatenate((stack, np.empty_like(stack)))
-            stack[sp, 0] = top
-            stack[sp, 1] = di
-            stack[sp, 2] = dj
-            stack[sp, 3] = sc
-            sp += 1
+        stack[0, 0] = top
+        stack[0, 1] = tops[t, 1]
+        stack[0, 2] = tops[t, 2]
+        stack[0, 3] = tops[t, 3]
+        stack[0, 4] = tops[t, 0]
+        sp = 1
         while sp > 0:
             sp -= 1
             lev = int(stack[sp, 0])
-            di = int(stack[sp, 1])
-            dj = int(stack[sp, 2])
-            sc = stack[sp, 3]
+            a = int(stack[sp, 1])
+            di = int(stack[sp, 2])
+            dj = int(stack[sp, 3])
+            sc = stack[sp, 4]
             if sc <= best_score:
                 continue
+            th = float(th0 + (a - na) * angle_step)
             if lev == 0:
                 cx = x0 + dj * res
                 cy = y0 + di * res
                 banned = False
                 for e in range(exclude.shape[0]):
-                    da = th - exclude[e, 2]
-                    da = wrap_angle(da)
+                    da = wrap_angle(th - exclude[e, 2])
                     if (
                         abs(cx - exclude[e, 0]) <= exclude_m
                         and abs(cy - exclude[e, 1]) <= exclude_m
@@ -370,31 +436,45 @@ def branch_and_bound(
                 if banned:
                     continue
                 best_score = sc
-                best[0] = x0 + dj * res
-                best[1] = y0 + di * res
+                best[0] = cx
+                best[1] = cy
                 best[2] = th
                 best[3] = sc
                 continue
             half = 1 << (lev - 1)
-            kids = []
-            for a in range(2):
-                for b in range(2):
-                    ki = di + a * half
-                    kj = dj + b * half
+            kid_s = np.empty(4)
+            kid_i = np.empty(4, np.int64)
+            kid_j = np.empty(4, np.int64)
+            nk = 0
+            for u in range(2):
+                for v in range(2):
+                    ki = di + u * half
+                    kj = dj + v * half
                     if ki > half_cells or kj > half_cells:
                         continue
-                    kids.append((_level_score(pool, lev - 1, ci, cj, ki, kj), ki, kj))
-            kids.sort()
-            for q in range(len(kids)):
-                ks, ki, kj = kids[q]
+                    kid_s[nk] = _level_score(pool, lev - 1, ci[a], cj[a], ki, kj)
+                    kid_i[nk] = ki
+                    kid_j[nk] = kj
+                    nk += 1
+            # pushed worst first, so that the best pops first
+            for _ in range(nk):
+                w = -1
+                for z in range(nk):
+                    if kid_s[z] > -2.0 and (w < 0 or kid_s[z] < kid_s[w]):
+                        w = z
+                ks = kid_s[w]
+                kid_s[w] = -3.0
                 if ks <= best_score:
                     continue
                 if sp >= stack.shape[0]:
-                    stack = np.concatenate((stack, np.empty_like(stack)))
+                    grown = np.empty((stack.shape[0] * 2, 5))
+                    grown[:sp] = stack[:sp]
+                    stack = grown
                 stack[sp, 0] = lev - 1
-                stack[sp, 1] = ki
-                stack[sp, 2] = kj
-                stack[sp, 3] = ks
+                stack[sp, 1] = a
+                stack[sp, 2] = kid_i[w]
+                stack[sp, 3] = kid_j[w]
+                stack[sp, 4] = ks
                 sp += 1
     return best
 
@@ -445,7 +525,7 @@ def cast_log_odds(
                 log_odds[i1, j1] = max(l_min, log_odds[i1, j1] + l_miss)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def icp_refine(
     points: np.ndarray,
     ref: np.ndarray,
@@ -521,7 +601,7 @@ def icp_refine(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def label8_kernel(mask: np.ndarray, labels: np.ndarray) -> int:
     """Flood-fill the 8-connected components of ``mask`` (bool (h, w)) into ``labels`` (int32, zeros in); returns
     their number. Components are numbered 1.. in row-major order of their first cell."""

@@ -96,6 +96,12 @@ class SlamConfig:
     #: the loop search matches the new keyframe together with this many before it (their returns in its frame):
     #: a few metres of scans tell places apart where one scan of a corridor cannot
     loop_query_keyframes: Annotated[int, Range(1, 100)] = 5
+    #: the coarse search's query is thinned by the largest voxel that keeps at least this many of its points
+    #: (Cartographer's adaptive voxel filter; 0: one point per cell of the coarse field)
+    loop_query_points: Annotated[int, Range(0, 100000)] = 500
+    #: the loop search runs on a worker thread beside the matching (Cartographer's constraint builder pool); a
+    #: keyframe's loop closure enters the graph when the next keyframe is added, with the thread or without
+    loop_search_thread: bool = False
     #: its field's cell size (m; loop_search_space_resolution)
     loop_resolution_m: Annotated[float, Range(0.01, 1.0)] = 0.05
     #: the coarse search's minimum response (loop_match_minimum_response_coarse) ...
@@ -177,6 +183,40 @@ class LoopRecord:
 
 
 @dataclass
+class _LoopJob:
+    """A keyframe's loop search, as taken from the mapper: its index, candidate chains, the poses then, its
+    query's returns (its frame) and the chains' keyframes (in the chains' order)."""
+
+    k: int
+    chains: list[list[int]]
+    poses: np.ndarray
+    points: np.ndarray
+    keyframes: list[Keyframe]
+
+
+@dataclass
+class _LoopFound:
+    """A loop search's outcome: (older keyframe, measurement, coarse, fine response) of the first chain that passed,
+    or None; the chains tried, the responses seen, the seconds it took."""
+
+    job: _LoopJob
+    found: tuple[int, np.ndarray, float, float] | None = None
+    attempts: int = 0
+    log: list[tuple[int, int, float, float]] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+@dataclass
+class _Done:
+    """A finished outcome where a future would be (the loop search without its thread)."""
+
+    value: _LoopFound
+
+    def result(self) -> _LoopFound:
+        return self.value
+
+
+@dataclass
 class SlamResult:
     """What :func:`build_map` made: keyframes and their optimized poses, the graph, every scan's pose."""
 
@@ -206,6 +246,28 @@ def _reach(points: np.ndarray) -> float:
 def _angle_step(res: float, reach: float) -> float:
     """The yaw step (rad) that moves a point ``reach`` (m) away by at most one cell of ``res`` (m)."""
     return max(math.acos(max(-1.0, 1.0 - res**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
+
+
+_BNB_POOL: Any = None
+
+
+def branch_and_bound_2(points: np.ndarray, pool: np.ndarray, fld: Field, guess: np.ndarray, half_cells: int,
+                       half_angle: float, angle_step: float, min_score: float) -> np.ndarray:  # fmt: skip
+    """:func:`kernels.branch_and_bound` (no exclusion) on two threads, each over every other yaw: the same
+    optimum (the better of the two halves' exact bests; a tie goes to the even yaws)."""
+    global _BNB_POOL
+    if _BNB_POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _BNB_POOL = ThreadPoolExecutor(1, thread_name_prefix="hybridnav-bnb")
+    na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
+    args = (points, pool, fld.ox, fld.oy, fld.res, float(guess[0]), float(guess[1]), float(guess[2]), half_cells,
+            half_angle, angle_step, min_score, NO_EXCLUSION, 0.0, 0.0)  # fmt: skip
+    odd = _BNB_POOL.submit(K.branch_and_bound_yaws, *args, 1, 2, 2 * na + 1)
+    even = K.branch_and_bound_yaws(*args, 0, 2, 2 * na + 1)
+    other = odd.result()
+    out: np.ndarray = even if even[3] >= other[3] else other
+    return out
 
 
 #: no pose left out of a branch-and-bound search
@@ -244,13 +306,42 @@ def rotate(vectors: np.ndarray, yaw: float) -> np.ndarray:
     return np.column_stack((c * vectors[:, 0] - s * vectors[:, 1], s * vectors[:, 0] + c * vectors[:, 1]))
 
 
+def voxel_indices(points: np.ndarray, size: float) -> np.ndarray:
+    """The indices (in order) of the first of ``points`` in each ``size`` x ``size`` cell."""
+    if points.shape[0] == 0:
+        return np.zeros(0, np.int64)
+    keys = np.floor(points / size).astype(np.int64)
+    _, idx = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
+    return np.sort(idx)
+
+
 def voxel_filter(points: np.ndarray, size: float) -> np.ndarray:
     """One point per ``size`` x ``size`` cell (the first), so that near walls do not outweigh far ones."""
     if points.shape[0] == 0:
         return points
-    keys = np.floor(points / size).astype(np.int64)
-    _, idx = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
-    kept: np.ndarray = points[np.sort(idx)]
+    kept: np.ndarray = points[voxel_indices(points, size)]
+    return kept
+
+
+def adaptive_voxel_filter(points: np.ndarray, min_size: float, target: int, max_size: float = 1.0) -> np.ndarray:
+    """``points`` thinned by the largest voxel between ``min_size`` and ``max_size`` (m) that keeps at least
+    ``target`` of them (bisection on the size; Cartographer's adaptive voxel filter); ``target`` 0: by
+    ``min_size``."""
+    fine = voxel_filter(points, min_size)
+    if target <= 0 or fine.shape[0] <= target:
+        return fine
+    coarse = voxel_filter(points, max_size)
+    if coarse.shape[0] >= target:
+        return coarse
+    lo, hi = min_size, max_size
+    kept = fine
+    for _ in range(8):
+        mid = 0.5 * (lo + hi)
+        trial = voxel_filter(points, mid)
+        if trial.shape[0] >= target:
+            lo, kept = mid, trial
+        else:
+            hi = mid
     return kept
 
 
@@ -321,16 +412,20 @@ class Field:
         around: np.ndarray | None = None,
         reach: float = 0.0,
         normals: np.ndarray | None = None,
+        box: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> Field:
-        """The field of ``points`` (map frame), over their extent (cut to ``reach`` around ``around``); with
-        ``normals``, also what ICP needs."""
+        """The field of ``points`` (map frame), over their extent (cut to ``reach`` around ``around``, or to
+        ``box``: its lower and upper corner, m); with ``normals``, also what ICP needs."""
         pad = 3.0 * sigma + 2 * res
         lo = points.min(axis=0) - pad if points.size else np.zeros(2)
         hi = points.max(axis=0) + pad if points.size else np.ones(2)
         if around is not None:
             lo = np.maximum(lo, around[:2] - reach)
             hi = np.minimum(hi, around[:2] + reach)
-            hi = np.maximum(hi, lo + res)
+        if box is not None:
+            lo = np.maximum(lo, box[0])
+            hi = np.minimum(hi, box[1])
+        hi = np.maximum(hi, lo + res)
         ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
         w = int(math.ceil((hi[0] - ox) / res)) + 1
         h = int(math.ceil((hi[1] - oy) / res)) + 1
@@ -348,13 +443,37 @@ class Field:
         sigma: float,
         around: np.ndarray | None = None,
         reach: float = 0.0,
+        box: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> Field:
         """The field of keyframes at ``poses``: smeared around their surfaces, with the surfaces' points and
         normals for ICP."""
         surfaces = [kf.surface(config) for kf in kfs]
         pts = np.concatenate([transform(sf[0], p) for sf, p in zip(surfaces, poses, strict=True)])
         nrm = np.concatenate([rotate(sf[1], p[2]) for sf, p in zip(surfaces, poses, strict=True)])
-        return Field.of(pts, res, sigma, around, reach, nrm)
+        if len(kfs) > 1:  # keyframes that saw the same wall: one of its points per half cell is enough
+            keep = voxel_indices(pts, res / 2)
+            pts, nrm = pts[keep], nrm[keep]
+        return Field.of(pts, res, sigma, around, reach, nrm, box)
+
+
+def search_box(
+    points: np.ndarray, pose: np.ndarray, half_m: float, half_angle: float, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The corners (m, map frame) of a box that holds ``points`` (sensor frame) at every pose within ``half_m``
+    (x and y) and ``half_angle`` (rad) of ``pose``, widened by ``margin`` (m): the only part of a field that a
+    search over those poses reads."""
+    if points.shape[0] == 0:
+        return pose[:2] - margin, pose[:2] + margin
+    r = _reach(points)
+    steps = max(2, int(math.ceil(half_angle / 0.1)))
+    corners_lo, corners_hi = [], []
+    for a in np.linspace(-half_angle, half_angle, 2 * steps + 1):
+        q = transform(points, np.array([pose[0], pose[1], pose[2] + a]))
+        corners_lo.append(q.min(axis=0))
+        corners_hi.append(q.max(axis=0))
+    # between two sampled yaws a point strays from the chord by at most r (1 - cos(step / 2))
+    slack = r * (1.0 - math.cos(half_angle / steps / 2)) + half_m + margin
+    return np.min(corners_lo, axis=0) - slack, np.max(corners_hi, axis=0) + slack
 
 
 # ---------------------------------------------------------------- the mapper
@@ -381,6 +500,8 @@ class Mapper:
         self.loop_log: list[tuple[int, int, float, float]] = []
         #: each loop closure that passed both responses, kept or rejected
         self.loop_records: list[LoopRecord] = []
+        self._pool: Any = None
+        self._pending_loop: Any = None
         c = config
         self._penalties = np.array(
             [c.distance_variance_penalty, c.angle_variance_penalty, c.minimum_distance_penalty, c.minimum_angle_penalty]
@@ -484,15 +605,15 @@ class Mapper:
             return pose, resp
         reach = min(_reach(pts), c.max_range_m)
         res = c.loop_resolution_m
-        coarse = Field.of(fld.ref, res, res, guess, reach + c.wide_search_half_m + 3 * res)
+        h, w = fld.values.shape
+        box = (np.array([fld.ox, fld.oy]), np.array([fld.ox + w * fld.res, fld.oy + h * fld.res]))
+        coarse = Field.of(fld.ref, res, res, box=box)
         half_cells = int(round(c.wide_search_half_m / res))
         levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
         pool = K.max_pool_stack(coarse.values, levels)
         step = _angle_step(res, reach)
-        best = K.branch_and_bound(
-            pts, pool, coarse.ox, coarse.oy, res, float(guess[0]), float(guess[1]), float(guess[2]), half_cells,
-            c.wide_search_half_angle_rad, step, 0.0, NO_EXCLUSION, 0.0, 0.0,
-        )  # fmt: skip
+        query = adaptive_voxel_filter(pts, res, c.loop_query_points // 2)
+        best = branch_and_bound_2(query, pool, coarse, guess, half_cells, c.wide_search_half_angle_rad, step, 0.0)
         if best[3] < 0:
             return pose, resp
         found, found_resp = self.match(pts, fld, best[:3], 2 * res, c.match_resolution_m, 2 * step, step, False)
@@ -501,9 +622,9 @@ class Mapper:
             return found, found_resp
         return pose, resp
 
-    def _local_field(self, guess: np.ndarray, reach: float) -> Field | None:
-        """The field of the recent keyframes near ``guess``, over the square a scan reaching ``reach`` (m) from
-        anywhere in the search window can touch."""
+    def _local_field(self, guess: np.ndarray, points: np.ndarray) -> Field | None:
+        """The field of the recent keyframes near ``guess``, over the box that ``points`` (base frame) can touch
+        from anywhere in the search windows."""
         c = self.cfg
         near: list[int] = []
         for k in range(len(self.keyframes) - 1, -1, -1):
@@ -513,14 +634,18 @@ class Mapper:
                 near.append(k)
         if not near or sum(self.keyframes[k].points.shape[0] for k in near) < c.min_points:
             return None
+        margin = 3 * c.match_smear_m + 2 * c.match_resolution_m
+        box = search_box(points, guess, c.search_half_m, c.search_half_angle_rad, margin)
+        if c.wide_search_half_angle_rad > 0:  # the wider search reads the same field
+            wide = search_box(points, guess, c.wide_search_half_m, c.wide_search_half_angle_rad, margin)
+            box = (np.minimum(box[0], wide[0]), np.maximum(box[1], wide[1]))
         return Field.of_keyframes(
             [self.keyframes[k] for k in near],
             [self.poses[k] for k in near],
             c,
             c.match_resolution_m,
             c.match_smear_m,
-            guess,
-            reach + c.search_half_m + 3 * c.match_smear_m + 2 * c.match_resolution_m,
+            box=box,
         )
 
     def add_scan(
@@ -566,7 +691,7 @@ class Mapper:
         prev = self._last_kf
         guess = compose(self.poses[prev], between(self.keyframes[prev].odom, odom))
         t0 = time.perf_counter()
-        fld = self._local_field(guess, _reach(kf.points))
+        fld = self._local_field(guess, kf.points)
         kind = "odometry"
         pose = guess
         if fld is not None:
@@ -602,13 +727,10 @@ class Mapper:
         self._add_keyframe(kf, pose, [Constraint(kind, prev, k, tuple(between(self.poses[prev], pose)), sig)])  # type: ignore[arg-type]
         self._last_odom = odom.copy()
         self._last_kf = k
-        t0 = time.perf_counter()
-        closed = self._close_loop(k)
-        self.timing["loop_s"] += time.perf_counter() - t0
-        if closed:
-            self._refresh_poses()
-        else:
-            self.poses[k] = pose
+        self.poses[k] = pose
+        # the previous keyframe's loop search enters the graph now; this one's starts
+        self.flush_loops()
+        self._submit_loop(k)
         return True
 
     def pose_now(self, odom: np.ndarray) -> np.ndarray:
@@ -645,95 +767,133 @@ class Mapper:
             chains.append(run)
         return sorted(chains, key=len, reverse=True)
 
-    def _close_loop(self, k: int) -> bool:
+    def _loop_job(self, k: int) -> _LoopJob | None:
+        """What the loop search of keyframe ``k`` needs, taken now (the main thread): its candidate chains, the
+        query (the keyframe with the ones before it, in its frame) and the poses as they are."""
         c = self.cfg
-        chains = self._candidate_chains(k)
+        chains = self._candidate_chains(k)[:3]
         if not chains:
-            return False
-        pose = self.poses[k]
+            return None
+        poses = self.poses.copy()
+        pose = poses[k]
         first = max(0, k - c.loop_query_keyframes + 1)
         drive = self.keyframes[k].drive
         query = [
-            transform(self.keyframes[q].points, between(pose, self.poses[q]))
+            transform(self.keyframes[q].points, between(pose, poses[q]))
             for q in range(first, k + 1)
             if self.keyframes[q].drive == drive
         ]
         pts = voxel_filter(np.concatenate(query), c.match_resolution_m)
+        return _LoopJob(k, chains, poses, pts, [self.keyframes[j] for chain in chains for j in chain])
+
+    def _search_loop(self, job: _LoopJob) -> _LoopFound:
+        """The loop search of one keyframe (safe on a worker thread: it reads the job alone): the chains in turn,
+        branch and bound on a coarse field, refined on the fine one; the first that passes both responses."""
+        c = self.cfg
+        t0 = time.perf_counter()
+        out = _LoopFound(job)
+        pose, pts = job.poses[job.k], job.points
+        # the coarse search's query: thinned to about loop_query_points (Cartographer's adaptive voxel filter)
+        coarse_pts = adaptive_voxel_filter(pts, c.loop_resolution_m, c.loop_query_points)
         reach = _reach(pts)
-        angle_step = max(math.acos(max(-1.0, 1.0 - c.loop_resolution_m**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
+        angle_step = _angle_step(c.loop_resolution_m, reach)
         half_cells = int(round(c.loop_window_m / 2 / c.loop_resolution_m))
         levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
-        for chain in chains[:3]:
-            self.counts["loop_attempts"] += 1
-            chain_pts = np.concatenate([transform(self.keyframes[j].surface(c)[0], self.poses[j]) for j in chain])
-            coarse = Field.of(
-                chain_pts, c.loop_resolution_m, c.loop_resolution_m, pose, reach + c.loop_window_m / 2 + 0.5
-            )
+        kf = dict(zip([j for chain in job.chains for j in chain], job.keyframes, strict=True))
+        for chain in job.chains:
+            out.attempts += 1
+            chain_pts = np.concatenate([transform(kf[j].surface(c)[0], job.poses[j]) for j in chain])
+            box = search_box(coarse_pts, pose, c.loop_window_m / 2, c.loop_half_angle_rad, 3 * c.loop_resolution_m)
+            coarse = Field.of(chain_pts, c.loop_resolution_m, c.loop_resolution_m, box=box)
             pool = K.max_pool_stack(coarse.values, levels)
-            best = K.branch_and_bound(
-                pts,
-                pool,
-                coarse.ox,
-                coarse.oy,
-                coarse.res,
-                float(pose[0]),
-                float(pose[1]),
-                float(pose[2]),
-                half_cells,
-                c.loop_half_angle_rad,
-                angle_step,
-                c.loop_min_response_coarse,
-                NO_EXCLUSION,
-                0.0,
-                0.0,
-            )
+            best = branch_and_bound_2(coarse_pts, pool, coarse, pose, half_cells, c.loop_half_angle_rad, angle_step,
+                                      c.loop_min_response_coarse)  # fmt: skip
             if best[3] < c.loop_min_response_coarse:
                 continue
+            margin = 3 * c.match_smear_m + 2 * c.match_resolution_m
+            box = search_box(pts, best, 2 * c.loop_resolution_m, 2 * angle_step, margin)
             fine = Field.of_keyframes(
-                [self.keyframes[j] for j in chain],
-                [self.poses[j] for j in chain],
-                c,
-                c.match_resolution_m,
-                c.match_smear_m,
-                best,
-                reach + 0.5,
-            )
+                [kf[j] for j in chain], [job.poses[j] for j in chain], c, c.match_resolution_m, c.match_smear_m,
+                box=box,
+            )  # fmt: skip
             found, resp = self.match(
-                pts,
-                fine,
-                best[:3],
-                2 * c.loop_resolution_m,
-                c.match_resolution_m,
-                angle_step * 2,
-                angle_step,
+                pts, fine, best[:3], 2 * c.loop_resolution_m, c.match_resolution_m, angle_step * 2, angle_step,
                 penalize=False,
-            )
-            self.loop_log.append((k, chain[0], float(best[3]), resp))
+            )  # fmt: skip
+            out.log.append((job.k, chain[0], float(best[3]), resp))
             if resp < c.loop_min_response_fine:
                 continue
-            j = min(chain, key=lambda q: float(np.hypot(*(self.poses[q, :2] - found[:2]))))
-            z = between(self.poses[j], found)
-            con = Constraint("loop", j, k, tuple(z), (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad), c.huber)  # type: ignore[arg-type]
-            rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, float(best[3]), resp)
-            self.loop_records.append(rec)
-            t0 = time.perf_counter()
-            index = self.graph.add(con)
-            self.graph.update(extra_iterations=2)
-            self.poses = self.graph.poses()
-            if self._residual(con, self.poses)[2] > c.loop_reject_sigmas:
-                # the graph could not take it in: the rest of it disagrees (a corridor's twin, a room's)
-                self.graph.remove(index)
-                self.poses = self.graph.poses()
-                rec.status = "rejected"
-                self.counts["loops_rejected"] = self.counts.get("loops_rejected", 0) + 1
-                self.timing["solver_s"] += time.perf_counter() - t0
-                continue
-            self.timing["solver_s"] += time.perf_counter() - t0
+            j = min(chain, key=lambda q: float(np.hypot(*(job.poses[q, :2] - found[:2]))))
+            out.found = (j, between(job.poses[j], found), float(best[3]), resp)
+            break
+        out.seconds = time.perf_counter() - t0
+        return out
+
+    def _apply_loop(self, found: _LoopFound) -> bool:
+        """A loop search's outcome into the graph (the main thread); True when the graph changed. A loop closure
+        the graph cannot take in (its residual stays above ``loop_reject_sigmas``) is taken out again."""
+        c = self.cfg
+        k = found.job.k
+        self.counts["loop_attempts"] += found.attempts
+        self.loop_log.extend(found.log)
+        self.timing["loop_s"] += found.seconds
+        if found.found is None:
+            return False
+        j, z, coarse, fine = found.found
+        con = Constraint("loop", j, k, tuple(z), (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad), c.huber)  # type: ignore[arg-type]
+        rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine)
+        self.loop_records.append(rec)
+        t0 = time.perf_counter()
+        index = self.graph.add(con)
+        self.graph.update(extra_iterations=2)
+        self.poses = self.graph.poses()
+        if self._residual(con, self.poses)[2] > c.loop_reject_sigmas:
+            # the rest of the graph disagrees (a corridor's twin, a room's): taken out again
+            self.graph.remove(index)
+            rec.status = "rejected"
+            self.counts["loops_rejected"] = self.counts.get("loops_rejected", 0) + 1
+        else:
             self.adjacency[j].add(k)
             self.adjacency[k].add(j)
             self.counts["loops"] += 1
-            return True
-        return False
+        self.timing["solver_s"] += time.perf_counter() - t0
+        return True
+
+    def _submit_loop(self, k: int) -> None:
+        """Start keyframe ``k``'s loop search: on the worker thread with ``loop_search_thread``, else at once. Its
+        outcome enters the graph when the next keyframe is added (or at :meth:`flush_loops`), either way, so
+        that the map does not depend on the thread's timing."""
+        job = self._loop_job(k)
+        if job is None:
+            return
+        if self.cfg.loop_search_thread:
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(1, thread_name_prefix="hybridnav-loops")
+            self._pending_loop = self._pool.submit(self._search_loop, job)
+        else:
+            self._pending_loop = _Done(self._search_loop(job))
+
+    def flush_loops(self) -> bool:
+        """Wait for the loop search under way and put its outcome into the graph; True when the graph changed."""
+        pending, self._pending_loop = self._pending_loop, None
+        if pending is None:
+            return False
+        t0 = time.perf_counter()
+        found = pending.result()
+        self.timing["loop_wait_s"] = self.timing.get("loop_wait_s", 0.0) + time.perf_counter() - t0
+        changed = self._apply_loop(found)
+        if changed:
+            self._refresh_poses()
+        return changed
+
+    def close(self) -> None:
+        """Finish the loop search under way and stop the worker thread."""
+        self.flush_loops()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     def _residual(self, con: Constraint, poses: np.ndarray) -> tuple[float, float, float]:
         """How far ``poses`` are from ``con``'s measurement: translation (m), rotation (rad), whitened norm."""
@@ -784,15 +944,43 @@ class Mapper:
         return Field.of_keyframes(self.keyframes, list(self.poses), c, c.match_resolution_m, c.match_smear_m)
 
     def rematch(self, drive: Drive, fld: Field, scan_points: list[np.ndarray]) -> np.ndarray:
-        """Every scan of the current drive matched to ``fld``, from its keyframe's pose and the odometry since."""
-        c = self.cfg
+        """Every scan of the current drive matched to ``fld``, from its keyframe's pose and the odometry since
+        (or the scan before's pose and the odometry since): the two halves of the drive on two threads."""
         t0 = time.perf_counter()
         mine = [(kf.scan, k) for k, kf in enumerate(self.keyframes) if kf.drive == self.drive_index]
         kf_scans = np.array([s for s, _ in mine])
         kf_ids = [k for _, k in mine]
         out = np.empty((len(scan_points), 3))
+        n = len(scan_points)
+        # the second half starts at a keyframe, so that it begins from that keyframe's pose as a drive would
+        mid = int(kf_scans[min(len(kf_scans) - 1, int(np.searchsorted(kf_scans, n // 2)))]) if n > 200 else n
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(1, thread_name_prefix="hybridnav-rematch") as pool:
+            later = pool.submit(self._rematch_span, drive, fld, scan_points, kf_scans, kf_ids, mid, n, out)
+            weak = self._rematch_span(drive, fld, scan_points, kf_scans, kf_ids, 0, mid, out)
+            weak += later.result()
+        self.counts["rematch_weak"] += weak
+        self.timing["rematch_s"] += time.perf_counter() - t0
+        return out
+
+    def _rematch_span(
+        self,
+        drive: Drive,
+        fld: Field,
+        scan_points: list[np.ndarray],
+        kf_scans: np.ndarray,
+        kf_ids: list[int],
+        start: int,
+        stop: int,
+        out: np.ndarray,
+    ) -> int:
+        """:meth:`rematch` of scans ``start:stop`` into ``out``; returns how many matched weakly."""
+        c = self.cfg
+        weak = 0
         prev: np.ndarray | None = None
-        for i, pts in enumerate(scan_points):
+        for i in range(start, stop):
+            pts = scan_points[i]
             q = max(0, int(np.searchsorted(kf_scans, i, side="right")) - 1)
             k = kf_ids[q]
             guess = compose(self.poses[k], between(self.keyframes[k].odom, drive.odom[i]))
@@ -817,14 +1005,13 @@ class Mapper:
                     best_pose, best_resp = pose, resp
             pose, resp = best_pose, best_resp
             if resp < c.min_match_response:
-                self.counts["rematch_weak"] += 1
+                weak += 1
                 pose = guess
                 prev = None
             else:
                 prev = pose
             out[i] = pose
-        self.timing["rematch_s"] += time.perf_counter() - t0
-        return out
+        return weak
 
 
 Progress = Callable[[dict[str, Any]], None]
@@ -896,6 +1083,7 @@ def finish_map(
     if progress is not None:
         progress({"scans": len(scan_points), "total": n, "keyframes": len(m.keyframes), "loops": m.counts["loops"],
                   "stage": "optimizing the graph and matching every scan to the final map"})  # fmt: skip
+    m.close()
     m.optimize()
     fld = m.final_field()
     scan_poses = m.rematch(sub, fld, scan_points)
