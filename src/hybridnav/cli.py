@@ -142,6 +142,8 @@ def _cmd_slam_build(args: Any) -> int:
         + f"; wrote {args.out}/map.yaml",
         file=sys.stderr,
     )
+    for w in st.get("doubt", {}).get("warnings", []):
+        print(f"hybridnav slam build: warning: {w}", file=sys.stderr)
     return 130 if st["interrupted"] else 0
 
 

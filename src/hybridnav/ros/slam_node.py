@@ -332,7 +332,8 @@ class SlamCore:
             free = [self.free[kf.scan] for kf in kfs]
         times = np.array([kf.t for kf in kfs])
         stats = {"keyframes": len(kfs), "live": True, "counts": dict(self.counts)}
-        return SlamResult(m.cfg, kfs, poses, cons, times, poses, [kf.points for kf in kfs], stats, free)
+        recs = list(m.loop_records)
+        return SlamResult(m.cfg, kfs, poses, cons, times, poses, [kf.points for kf in kfs], stats, free, recs)
 
     def _map_loop(self) -> None:
         p = self.params
@@ -397,6 +398,9 @@ class SlamCore:
             result = finish_map(self.mapper, drive, list(self.scan_points), time.perf_counter())
             result.scan_free = list(self.free)
         write_result(result, self.params.out, extra={"live": summary})
+        for w in result.stats["doubt"]["warnings"]:
+            log.warning("hybridnav slam: %s", w)
+        summary["doubt"] = result.stats["doubt"]
         return summary
 
     def summary(self) -> dict[str, Any]:

@@ -767,11 +767,11 @@ class Mapper:
             chains.append(run)
         return sorted(chains, key=len, reverse=True)
 
-    def _loop_job(self, k: int) -> _LoopJob | None:
-        """What the loop search of keyframe ``k`` needs, taken now (the main thread): its candidate chains, the
-        query (the keyframe with the ones before it, in its frame) and the poses as they are."""
+    def _loop_job(self, k: int, chains: list[list[int]] | None = None) -> _LoopJob | None:
+        """What the loop search of keyframe ``k`` needs, taken now (the main thread): its candidate chains (or
+        ``chains``), the query (the keyframe with the ones before it, in its frame) and the poses as they are."""
         c = self.cfg
-        chains = self._candidate_chains(k)[:3]
+        chains = self._candidate_chains(k)[:3] if chains is None else chains
         if not chains:
             return None
         poses = self.poses.copy()
@@ -1014,6 +1014,67 @@ class Mapper:
         return weak
 
 
+#: a kept loop closure whose residual (whitened) is above this is strained: a warning says where
+STRAINED_SIGMAS = 5.0
+#: a map is doubtful when more than this share of its keyframes matched only weakly or needed the wide search
+DOUBTFUL_WEAK_SHARE = 0.05
+
+
+def doubt_summary(m: Mapper) -> dict[str, Any]:
+    """What says a map may be wrong: the loop closures the graph disagreed with (left out), the largest residual
+    of those kept, the share of keyframes whose match was weak or needed the wide search; and a warning per
+    finding, saying where on the map (m, map frame) and when in the drive (s after its first scan)."""
+    recs = m.loop_records
+    t0 = min((kf.t for kf in m.keyframes), default=0.0)
+    rejected = [r for r in recs if r.status != "kept"]
+    kept = [r for r in recs if r.status == "kept"]
+    n = max(len(m.keyframes), 1)
+    weak = m.counts.get("weak_matches", 0)
+    wide = m.counts.get("wide_kept", 0)
+    warnings: list[str] = []
+    groups: list[list[LoopRecord]] = []  # the rejected loops of one place (within 2 m of each other) together
+    for r in rejected:
+        if r.j >= len(m.poses):
+            continue
+        for g in groups:
+            if math.hypot(*(m.poses[g[0].j, :2] - m.poses[r.j, :2])) <= 2.0:
+                g.append(r)
+                break
+        else:
+            groups.append([r])
+    for g in groups:
+        x, y = (float(v) for v in m.poses[g[0].j, :2])
+        worst_m = max(r.residual_m for r in g)
+        what = "a loop closure" if len(g) == 1 else f"{len(g)} loop closures"
+        warnings.append(
+            f"{what} at ({x:.1f}, {y:.1f}) m, joining the drive at {min(r.t_j for r in g) - t0:.0f}"
+            f"-{max(r.t_j for r in g) - t0:.0f} s to its part at {g[0].t_i - t0:.0f} s, disagreed with the rest of "
+            f"the graph by up to {worst_m:.2f} m and {'was' if len(g) == 1 else 'were'} left out: a place that looks "
+            "like another (a corridor, twin rooms); check the map there"
+        )
+    worst = max(kept, key=lambda r: r.residual_sigmas, default=None)
+    if worst is not None and worst.residual_sigmas > min(STRAINED_SIGMAS, m.cfg.loop_reject_sigmas):
+        x, y = (float(v) for v in m.poses[worst.j, :2])
+        warnings.append(
+            f"the loop closure at ({x:.1f}, {y:.1f}) m (drive at {worst.t_j - t0:.0f} s) is kept but strained: "
+            f"residual {worst.residual_m:.2f} m / {math.degrees(worst.residual_rad):.1f} deg"
+        )
+    if (weak + wide) / n > DOUBTFUL_WEAK_SHARE:
+        warnings.append(
+            f"{weak} keyframes matched weakly and {wide} needed the wide search ({100 * (weak + wide) / n:.0f} % of "
+            f"{n}): the odometry slipped often or the laser saw little; check the map where it did"
+        )
+    return {
+        "doubtful": bool(warnings),
+        "loops_rejected": len(rejected),
+        "largest_residual_m": round(max((r.residual_m for r in kept), default=0.0), 4),
+        "largest_residual_deg": round(math.degrees(max((r.residual_rad for r in kept), default=0.0)), 3),
+        "weak_match_share": round(weak / n, 4),
+        "wide_search_share": round(wide / n, 4),
+        "warnings": warnings,
+    }
+
+
 Progress = Callable[[dict[str, Any]], None]
 
 
@@ -1105,6 +1166,8 @@ def finish_map(
         "wide_searches": m.counts.get("wide_searches", 0),
         "wide_kept": m.counts.get("wide_kept", 0),
         "interrupted": interrupted,
+        "loops": [rec.to_json() | {"at": [round(float(v), 3) for v in m.poses[rec.j, :2]]} for rec in m.loop_records],
+        "doubt": doubt_summary(m),
         "wall_s": wall,
         "ms_per_scan": 1e3 * wall / max(len(scan_points), 1),
         "drive_s": span,

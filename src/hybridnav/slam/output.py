@@ -119,11 +119,19 @@ def png_bytes(grid: GridMap, result: SlamResult, title: str = "") -> bytes:
         ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="tab:red", lw=0.8, alpha=0.7)
     if result.loops:
         ax.plot([], [], "-", color="tab:red", label=f"loop closures ({len(result.loops)})")
+    left_out = [r for r in result.loop_records if r.status != "kept"]
+    for r in left_out:  # the loop closures the graph disagreed with: where the map is doubtful
+        if max(r.i, r.j) < len(result.poses):
+            a, b = result.poses[r.i], result.poses[r.j]
+            ax.plot([a[0], b[0]], [a[1], b[1]], ":", color="tab:orange", lw=1.5)
+            ax.plot([b[0]], [b[1]], "x", color="tab:orange", ms=9, mew=2)
+    if left_out:
+        ax.plot([], [], "x:", color="tab:orange", label=f"loop closures left out, the map doubtful ({len(left_out)})")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"{result.stats.get('scans_used', 0)} scans, {len(result.keyframes)} keyframes")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
     plt.close(fig)
