@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint typecheck docs bench clean venv ros-deps
+.PHONY: demo test test-all lint typecheck docs bench clean venv ros-deps peer-karto
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,6 +43,13 @@ bench: $(STAMP)
 	$(BIN)/hybridnav bench localization --json
 	$(BIN)/hybridnav bench train --json
 
+# the SLAM peer for `hybridnav bench slam --peer karto`: yag-slam (OpenKarto's matcher + SPA, GPL-3.0) in an
+# environment of its own, run in its own process by bench/peer_karto.py; hybridnav never imports it
+KARTO_VENV ?= .venv-karto
+peer-karto:
+	test -x $(KARTO_VENV)/bin/python || $(PYTHON) -m venv $(KARTO_VENV)
+	$(KARTO_VENV)/bin/python -m pip install -q yag-slam==0.3.0 opencv-python-headless
+
 # ROS 1 (Noetic-era, Debian bookworm packages) for `hybridnav ros ...` and its tests; needs root or sudo
 ROS_DEBS := ros-core python3-rospy python3-rosbag python3-sensor-msgs python3-nav-msgs python3-geometry-msgs \
 	python3-std-msgs python3-tf2-msgs python3-rosgraph-msgs \
@@ -57,4 +64,4 @@ ros-deps:
 	fi
 
 clean:
-	rm -rf $(VENV) build site *.egg-info src/*.egg-info
+	rm -rf $(VENV) $(KARTO_VENV) build site *.egg-info src/*.egg-info

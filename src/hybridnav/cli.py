@@ -189,7 +189,8 @@ def _cmd_bench(args: Any) -> int:
         if args.log:
             if not args.relations:
                 raise ValueError("bench slam --log needs --relations FILE (the benchmark's reference relations)")
-            return _emit([bench_slam(args.log, args.relations, args.map_out, baselines=not args.quick)], args)
+            rec = bench_slam(args.log, args.relations, args.map_out, baselines=not args.quick, peer=args.peer)
+            return _emit([rec], args)
         from hybridnav.eval.mapping import bench_sim_slam
 
         def show_slam(r: dict[str, Any]) -> None:

@@ -197,6 +197,9 @@ class BenchCmd(Episodes, ManyMaps, Workers, LockstepFlag):
     relations: str | None = None
     #: slam: where the built map goes (default: a temporary folder)
     map_out: str | None = None
+    #: slam --log: also run this peer on the same log in the same run, scored by the same evaluator (karto:
+    #: yag-slam, OpenKarto's matcher + SPA, in its own environment: make peer-karto)
+    peer: Literal["karto"] | None = None
     #: evaluate: the methods
     methods: tuple[str, ...] = ("sac_bc", "hybrid")
     #: evaluate: also profile this many episodes per method in one process (ms per step of each part)

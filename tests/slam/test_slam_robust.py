@@ -114,3 +114,25 @@ def test_slam_json_records_every_loop_and_the_doubts(tmp_path: pathlib.Path) -> 
     assert doubt["wide_search_share"] > 0  # the slipping odometry, said
     # the CLI says each warning on a line of its own
     assert p.stderr.count("warning:") == len(doubt["warnings"])
+
+
+def test_the_degraded_copy_of_a_log_is_the_worse_robot_it_names(tmp_path: pathlib.Path) -> None:
+    """bench/degrade_log.py: distances 5 % longer, 4 deg more turn per metre, half the beams, 3.5 m of range."""
+    script = pathlib.Path(__file__).resolve().parents[2] / "bench" / "degrade_log.py"
+    src = DATA / "intel_excerpt.log.xz"
+    dst = tmp_path / "worse.log"
+    cmd = [sys.executable, str(script), str(src), str(dst), "--scale", "0.05", "--turn-deg-per-m", "4",
+           "--beam-stride", "2", "--max-range-m", "3.5"]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    a, b = read_carmen(src), read_carmen(dst)
+    assert len(a) == len(b) and b.ranges.shape[1] == a.ranges.shape[1] // 2
+    np.testing.assert_allclose(b.times, a.times)
+    step_a = np.hypot(*np.diff(a.odom[:, :2], axis=0).T)
+    step_b = np.hypot(*np.diff(b.odom[:, :2], axis=0).T)
+    assert step_b.sum() == pytest.approx(1.05 * step_a.sum(), rel=1e-3)
+    turn_a = np.angle(np.exp(1j * np.diff(a.odom[:, 2])))
+    turn_b = np.angle(np.exp(1j * np.diff(b.odom[:, 2])))
+    assert (turn_b - turn_a).sum() == pytest.approx(math.radians(4) * step_b.sum(), rel=1e-2)
+    kept = b.ranges[np.isfinite(b.ranges)]
+    assert kept[kept < b.range_max].max() <= 3.5
