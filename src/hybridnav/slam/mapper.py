@@ -73,8 +73,8 @@ class SlamConfig:
     #: odometry that slipped beyond the search window: a match that ends on the window's edge is searched again,
     #: by branch and bound, x and y up to this either way of the guess (m) ...
     wide_search_half_m: NonNegative = 1.0
-    #: ... and yaw up to this either way (rad); 0 turns the wider search off
-    wide_search_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.5236
+    #: ... and yaw up to this either way (rad; Freiburg 079 slips 36 degrees between two keyframes); 0 turns it off
+    wide_search_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.785
     #: ... (also when the window's match responds below this) ...
     wide_search_below: Fraction = 0.5
     #: ... and kept when it responds at least this much more than the window's match, and at least this much:
