@@ -16,28 +16,15 @@ Usage:
 from __future__ import annotations
 
 import argparse
-import io
-import lzma
 import math
 import pathlib
 import sys
-import tarfile
 
 import numpy as np
 
+from hybridnav.slam.logs import _open_text as open_text
+
 NO_RETURN_M = 81.91
-
-
-def _open(path: pathlib.Path) -> io.TextIOBase:
-    if path.name.endswith(".tar.xz"):
-        tar = tarfile.open(path)  # noqa: SIM115 (the caller closes the stream it reads)
-        member = next(m for m in tar.getmembers() if m.isfile())
-        raw = tar.extractfile(member)
-        assert raw is not None
-        return io.TextIOWrapper(raw, errors="replace")
-    if path.suffix == ".xz":
-        return lzma.open(path, "rt", errors="replace")  # type: ignore[return-value]
-    return open(path, errors="replace")
 
 
 class OdometryDegrader:
@@ -74,7 +61,7 @@ def degrade(src: pathlib.Path, dst: pathlib.Path, args: argparse.Namespace) -> d
     odo = OdometryDegrader(args.scale, math.radians(args.turn_deg_per_m))
     counts = {"flaser": 0, "odom": 0, "other": 0}
     tmp = dst.with_name(dst.name + ".tmp")
-    with _open(src) as f, open(tmp, "w") as out:
+    with open_text(src) as f, open(tmp, "w") as out:
         for line in f:
             parts = line.split()
             if parts and parts[0] == "ODOM" and len(parts) >= 4:
