@@ -27,11 +27,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=pathlib.Path)
     p.add_argument("--max-s", type=float, default=math.inf, help="stop after this much of the drive (s)")
     args = p.parse_args(argv)
-    from hybridnav.ros.slam_node import SlamCore, SlamNodeParams
+    from hybridnav.ros.slam_node import SlamCore, SlamNodeParams, warm_up
     from hybridnav.slam.logs import _bag_messages, _stamp, _yaw
     from hybridnav.types import LaserScan, Pose2D
 
-    core = SlamCore(SlamNodeParams(out=str(args.out), save_every_s=0.0), lambda g, t: None, lambda q, t: None)
+    params = SlamNodeParams(out=str(args.out), save_every_s=0.0)
+    warm_up(params)  # as the nodes do before they subscribe
+    core = SlamCore(params, lambda g, t: None, lambda q, t: None)
     core.start()
     wall0 = time.monotonic()
     t_first: float | None = None
