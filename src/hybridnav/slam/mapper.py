@@ -172,13 +172,15 @@ class LoopRecord:
     residual_m: float = 0.0
     residual_rad: float = 0.0
     residual_sigmas: float = 0.0
+    #: the measurement: keyframe ``j``'s pose in keyframe ``i``'s frame (m, m, rad)
+    z: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def to_json(self) -> dict[str, Any]:
         return {
             "i": self.i, "j": self.j, "t_i": self.t_i, "t_j": self.t_j, "coarse": round(self.coarse, 4),
             "fine": round(self.fine, 4), "status": self.status, "residual_m": round(self.residual_m, 4),
             "residual_deg": round(math.degrees(self.residual_rad), 3),
-            "residual_sigmas": round(self.residual_sigmas, 2),
+            "residual_sigmas": round(self.residual_sigmas, 2), "z": [round(float(v), 5) for v in self.z],
         }  # fmt: skip
 
 
@@ -841,7 +843,7 @@ class Mapper:
             return False
         j, z, coarse, fine = found.found
         con = Constraint("loop", j, k, tuple(z), (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad), c.huber)  # type: ignore[arg-type]
-        rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine)
+        rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine, z=con.z)
         self.loop_records.append(rec)
         t0 = time.perf_counter()
         index = self.graph.add(con)
