@@ -69,7 +69,7 @@ def _false_loop(sd: object, reject_sigmas: float) -> tuple[Mapper, np.ndarray, f
     assert coarse >= cfg.loop_min_response_coarse and fine >= cfg.loop_min_response_fine
     off = between(between(truth[j], truth[k]), z)
     m._apply_loop(found)
-    m.close()
+    m.flush_loops()
     m.optimize()
     return m, truth, math.hypot(off[0], off[1])
 

@@ -99,9 +99,6 @@ class SlamConfig:
     #: the coarse search's query is thinned by the largest voxel that keeps at least this many of its points
     #: (Cartographer's adaptive voxel filter; 0: one point per cell of the coarse field)
     loop_query_points: Annotated[int, Range(0, 100000)] = 500
-    #: the loop search runs on a worker thread beside the matching (Cartographer's constraint builder pool); a
-    #: keyframe's loop closure enters the graph when the next keyframe is added, with the thread or without
-    loop_search_thread: bool = False
     #: its field's cell size (m; loop_search_space_resolution)
     loop_resolution_m: Annotated[float, Range(0.01, 1.0)] = 0.05
     #: the coarse search's minimum response (loop_match_minimum_response_coarse) ...
@@ -206,16 +203,6 @@ class _LoopFound:
     attempts: int = 0
     log: list[tuple[int, int, float, float]] = field(default_factory=list)
     seconds: float = 0.0
-
-
-@dataclass
-class _Done:
-    """A finished outcome where a future would be (the loop search without its thread)."""
-
-    value: _LoopFound
-
-    def result(self) -> _LoopFound:
-        return self.value
 
 
 @dataclass
@@ -502,8 +489,7 @@ class Mapper:
         self.loop_log: list[tuple[int, int, float, float]] = []
         #: each loop closure that passed both responses, kept or rejected
         self.loop_records: list[LoopRecord] = []
-        self._pool: Any = None
-        self._pending_loop: Any = None
+        self._pending_loop: _LoopFound | None = None
         c = config
         self._penalties = np.array(
             [c.distance_variance_penalty, c.angle_variance_penalty, c.minimum_distance_penalty, c.minimum_angle_penalty]
@@ -862,40 +848,21 @@ class Mapper:
         return True
 
     def _submit_loop(self, k: int) -> None:
-        """Start keyframe ``k``'s loop search: on the worker thread with ``loop_search_thread``, else at once. Its
-        outcome enters the graph when the next keyframe is added (or at :meth:`flush_loops`), either way, so
-        that the map does not depend on the thread's timing."""
+        """Search keyframe ``k``'s loop closures; the outcome enters the graph when the next keyframe is added
+        (or at :meth:`flush_loops`)."""
         job = self._loop_job(k)
-        if job is None:
-            return
-        if self.cfg.loop_search_thread:
-            if self._pool is None:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self._pool = ThreadPoolExecutor(1, thread_name_prefix="hybridnav-loops")
-            self._pending_loop = self._pool.submit(self._search_loop, job)
-        else:
-            self._pending_loop = _Done(self._search_loop(job))
+        if job is not None:
+            self._pending_loop = self._search_loop(job)
 
     def flush_loops(self) -> bool:
-        """Wait for the loop search under way and put its outcome into the graph; True when the graph changed."""
-        pending, self._pending_loop = self._pending_loop, None
-        if pending is None:
+        """Put the last loop search's outcome into the graph; True when the graph changed."""
+        found, self._pending_loop = self._pending_loop, None
+        if found is None:
             return False
-        t0 = time.perf_counter()
-        found = pending.result()
-        self.timing["loop_wait_s"] = self.timing.get("loop_wait_s", 0.0) + time.perf_counter() - t0
         changed = self._apply_loop(found)
         if changed:
             self._refresh_poses()
         return changed
-
-    def close(self) -> None:
-        """Finish the loop search under way and stop the worker thread."""
-        self.flush_loops()
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
 
     def _residual(self, con: Constraint, poses: np.ndarray) -> tuple[float, float, float]:
         """How far ``poses`` are from ``con``'s measurement: translation (m), rotation (rad), whitened norm."""
@@ -932,12 +899,10 @@ class Mapper:
             if rec is not None:
                 rec.status = "rejected_final"
             self.poses = self.graph.optimize(self.poses)
+        sig = (self.cfg.loop_sigma_m, self.cfg.loop_sigma_m, self.cfg.loop_sigma_rad)
         for rec in self.loop_records:
-            con = Constraint("loop", rec.i, rec.j, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
-            match = [x for x in self.graph.constraints + self.graph.removed if x.kind == "loop" and
-                     (x.i, x.j) == (rec.i, rec.j)]  # fmt: skip
-            if match and max(rec.i, rec.j) < len(self.poses):
-                con = match[-1]
+            if max(rec.i, rec.j) < len(self.poses):
+                con = Constraint("loop", rec.i, rec.j, rec.z, sig)
                 rec.residual_m, rec.residual_rad, rec.residual_sigmas = self._residual(con, self.poses)
         self.timing["solver_s"] += time.perf_counter() - t0
 
@@ -1146,7 +1111,7 @@ def finish_map(
     if progress is not None:
         progress({"scans": len(scan_points), "total": n, "keyframes": len(m.keyframes), "loops": m.counts["loops"],
                   "stage": "optimizing the graph and matching every scan to the final map"})  # fmt: skip
-    m.close()
+    m.flush_loops()
     m.optimize()
     fld = m.final_field()
     scan_poses = m.rematch(sub, fld, scan_points)
