@@ -573,6 +573,19 @@ class Mapper:
             return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
         return pose, float(out[3])
 
+    def _match_local(self, pts: np.ndarray, fld: Field | None, guess: np.ndarray) -> tuple[str, np.ndarray]:
+        """A new keyframe's returns ``pts`` matched on the local field around ``guess`` (its window, then the wide
+        search where the window's best is on its edge or weak): ("match", pose), or ("odometry", ``guess``) when
+        nothing responds enough."""
+        c = self.cfg
+        if fld is None:
+            return "odometry", guess
+        half, step = c.search_half_m, c.search_step_m
+        pose, resp = self.match(pts, fld, guess, half, step, c.search_half_angle_rad, c.search_angle_step_rad)
+        if c.wide_search_half_angle_rad > 0 and (resp < c.wide_search_below or self._on_edge(pose, guess)):
+            pose, resp = self._wide_match(pts, fld, guess, pose, resp)
+        return ("match", pose) if resp >= c.min_match_response else ("odometry", guess)
+
     def _on_edge(self, pose: np.ndarray, guess: np.ndarray) -> bool:
         """Whether ``pose`` found by the local search lies on (or beyond) its window's edge around ``guess``: the
         best may lie outside, where odometry that slipped put the robot."""
@@ -680,24 +693,7 @@ class Mapper:
         guess = compose(self.poses[prev], between(self.keyframes[prev].odom, odom))
         t0 = time.perf_counter()
         fld = self._local_field(guess, kf.points)
-        kind = "odometry"
-        pose = guess
-        if fld is not None:
-            pose, resp = self.match(
-                kf.points,
-                fld,
-                guess,
-                c.search_half_m,
-                c.search_step_m,
-                c.search_half_angle_rad,
-                c.search_angle_step_rad,
-            )
-            if c.wide_search_half_angle_rad > 0 and (resp < c.wide_search_below or self._on_edge(pose, guess)):
-                pose, resp = self._wide_match(kf.points, fld, guess, pose, resp)
-            if resp >= c.min_match_response:
-                kind = "match"
-            else:
-                pose = guess
+        kind, pose = self._match_local(kf.points, fld, guess)
         if kind == "odometry" and reject_weak and fld is not None:
             self.counts["rejected"] = self.counts.get("rejected", 0) + 1
             self.last_rejected = True
