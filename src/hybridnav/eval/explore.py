@@ -832,7 +832,8 @@ def write_comparison(res: ExploreResult, path: pathlib.Path) -> None:
     sh, sw = surf.shape
     ext = (origin[0], origin[0] + sw * grid.resolution, origin[1], origin[1] + sh * grid.resolution)
     axes[1].imshow(np.where(surf, 0.0, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower", extent=ext)
-    axes[1].set_title(f"the world: {rec['map']}")
+    shown = pathlib.Path(rec["map"]).name if str(rec["map"]).endswith((".yaml", ".yml")) else rec["map"]
+    axes[1].set_title(f"the world: {shown}")
     for a in axes:
         a.set_xlim(ext[0] - 0.5, ext[1] + 0.5)
         a.set_ylim(ext[2] - 0.5, ext[3] + 0.5)

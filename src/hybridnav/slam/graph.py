@@ -4,6 +4,7 @@ sits at ``z`` in keyframe ``i``'s frame."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +24,8 @@ def import_gtsam() -> Any:
 
 @dataclass(frozen=True)
 class Constraint:
-    """A relative-pose measurement between two keyframes, with its standard deviations (m, m, rad)."""
+    """A relative-pose measurement between two keyframes, with its standard deviations (m, m, rad): the first
+    two along axes turned by ``axis`` (rad) from the measurement's own x and y (0: along them)."""
 
     kind: str  #: "prior", "match" (consecutive keyframes), "odometry" (a match that failed) or "loop"
     i: int
@@ -32,9 +34,10 @@ class Constraint:
     sigmas: tuple[float, float, float]
     #: Huber's threshold on the whitened error (0: plain least squares)
     huber: float = 0.0
+    axis: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "kind": self.kind,
             "i": self.i,
             "j": self.j,
@@ -42,6 +45,15 @@ class Constraint:
             "sigmas": list(self.sigmas),
             "huber": self.huber,
         }
+        if self.axis != 0.0:
+            out["axis"] = self.axis
+        return out
+
+    def whitened(self, e: np.ndarray) -> float:
+        """The norm of the error ``e`` (x, y in the measurement's frame (m), yaw (rad)) in standard deviations."""
+        c, s = math.cos(self.axis), math.sin(self.axis)
+        u, v = c * e[0] + s * e[1], -s * e[0] + c * e[1]
+        return math.sqrt((u / self.sigmas[0]) ** 2 + (v / self.sigmas[1]) ** 2 + (e[2] / self.sigmas[2]) ** 2)
 
     @staticmethod
     def from_json(d: dict[str, Any]) -> Constraint:
@@ -51,7 +63,10 @@ class Constraint:
         sig = triple(d["sigmas"], "sigmas")
         if min(sig) <= 0:
             raise ValueError(f"constraint sigmas {sig} must be > 0")
-        return Constraint(kind, int(d["i"]), int(d["j"]), triple(d["z"], "z"), sig, float(d.get("huber", 0.0)))
+        axis = float(d.get("axis", 0.0))
+        if not math.isfinite(axis):
+            raise ValueError(f"constraint axis {axis} is not finite")
+        return Constraint(kind, int(d["i"]), int(d["j"]), triple(d["z"], "z"), sig, float(d.get("huber", 0.0)), axis)
 
 
 def triple(v: Any, what: str) -> tuple[float, float, float]:
@@ -85,7 +100,14 @@ class PoseGraph:
 
     def _noise(self, c: Constraint) -> Any:
         g = self.gtsam
-        base = g.noiseModel.Diagonal.Sigmas(np.asarray(c.sigmas, float))
+        if c.axis == 0.0:
+            base = g.noiseModel.Diagonal.Sigmas(np.asarray(c.sigmas, float))
+        else:
+            rot = np.array([[math.cos(c.axis), -math.sin(c.axis)], [math.sin(c.axis), math.cos(c.axis)]])
+            cov = np.zeros((3, 3))
+            cov[:2, :2] = rot @ np.diag([c.sigmas[0] ** 2, c.sigmas[1] ** 2]) @ rot.T
+            cov[2, 2] = c.sigmas[2] ** 2
+            base = g.noiseModel.Gaussian.Covariance(cov)
         if c.huber > 0:
             return g.noiseModel.Robust.Create(g.noiseModel.mEstimator.Huber.Create(c.huber), base)
         return base

@@ -25,6 +25,7 @@ import numpy as np
 
 from hybridnav.config import Fraction, NonNegative, Positive, Range, check_fields
 from hybridnav.slam import kernels as K
+from hybridnav.slam import ridge
 from hybridnav.slam.graph import Constraint, PoseGraph
 from hybridnav.slam.logs import Drive, SlamInputError
 from hybridnav.types import wrap_angle
@@ -105,6 +106,14 @@ class SlamConfig:
     loop_min_response_coarse: Fraction = 0.35
     #: ... and the refined match's (loop_match_minimum_response_fine)
     loop_min_response_fine: Fraction = 0.45
+    #: how firmly a loop closure's match pins the pose down: the poses within this of the best response, over
+    #: ``loop_spread_half_m`` either way, weighted by response, give its constraint's spread along its principal
+    #: axes (Karto's match covariance; 0: the loop sigmas alone). Along a corridor a match knows little; where
+    #: those poses reach the edge of that square, nothing (half the loop window)
+    loop_spread_drop: Fraction = 0.05
+    loop_spread_half_m: NonNegative = 0.5
+    #: a spread this many times longer along one axis than across is a ridge: the match says nothing along it
+    loop_ridge_ratio: Annotated[float, Range(1.0, 1000.0)] = 3.0
     #: the standard deviations of a matched consecutive pair (m, rad)
     match_sigma_m: Positive = 0.03
     match_sigma_rad: Positive = 0.01
@@ -171,6 +180,9 @@ class LoopRecord:
     residual_sigmas: float = 0.0
     #: the measurement: keyframe ``j``'s pose in keyframe ``i``'s frame (m, m, rad)
     z: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: its standard deviations along its principal axes (m), the larger (the axis the match pinned down least:
+    #: a corridor's length) first, and that axis's direction in the measurement's frame (rad); 0: the loop sigmas
+    spread: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -178,6 +190,7 @@ class LoopRecord:
             "fine": round(self.fine, 4), "status": self.status, "residual_m": round(self.residual_m, 4),
             "residual_deg": round(math.degrees(self.residual_rad), 3),
             "residual_sigmas": round(self.residual_sigmas, 2), "z": [round(float(v), 5) for v in self.z],
+            "sigma_along_m": round(self.spread[0], 4),
         }  # fmt: skip
 
 
@@ -200,6 +213,9 @@ class _LoopFound:
 
     job: _LoopJob
     found: tuple[int, np.ndarray, float, float] | None = None
+    #: the found match's standard deviations along its principal axes (m, m) and the first axis's direction
+    #: in the measurement's frame (rad)
+    spread: tuple[float, float, float] = (0.0, 0.0, 0.0)
     attempts: int = 0
     log: list[tuple[int, int, float, float]] = field(default_factory=list)
     seconds: float = 0.0
@@ -809,9 +825,25 @@ class Mapper:
                 continue
             j = min(chain, key=lambda q: float(np.hypot(*(job.poses[q, :2] - found[:2]))))
             out.found = (j, between(job.poses[j], found), float(best[3]), resp)
+            out.spread = self._spread(coarse_pts, coarse, found)
             break
         out.seconds = time.perf_counter() - t0
         return out
+
+    def _spread(self, pts: np.ndarray, fld: Field, found: np.ndarray) -> tuple[float, float, float]:
+        """A loop match's standard deviations along its principal axes (m), the larger first, with the first
+        axis's direction in the frame of ``found`` (rad): :func:`ridge.match_spread` of ``pts`` (sensor frame)
+        on ``fld`` around ``found``, plus ``loop_sigma_m`` in quadrature."""
+        c = self.cfg
+        half = int(round(c.loop_spread_half_m / fld.res))
+        if c.loop_spread_drop <= 0 or half == 0:
+            return c.loop_sigma_m, c.loop_sigma_m, 0.0
+        grid = ridge.response_grid(pts, fld.values, fld.ox, fld.oy, fld.res, found, half)
+        cov, inside = ridge.match_spread(grid, fld.res, c.loop_spread_drop)
+        s_big, s_small, axis = ridge.principal_sigmas(cov, c.loop_sigma_m, float(found[2]))
+        if not inside or s_big > c.loop_ridge_ratio * s_small:  # a ridge: the match says nothing along it
+            s_big = max(s_big, c.loop_window_m / 2)
+        return s_big, s_small, axis
 
     def _apply_loop(self, found: _LoopFound) -> bool:
         """A loop search's outcome into the graph (the main thread); True when the graph changed. A loop closure
@@ -824,8 +856,11 @@ class Mapper:
         if found.found is None:
             return False
         j, z, coarse, fine = found.found
-        con = Constraint("loop", j, k, tuple(z), (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad), c.huber)  # type: ignore[arg-type]
-        rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine, z=con.z)
+        s_big, s_small, axis = found.spread if found.spread[0] > 0 else (c.loop_sigma_m, c.loop_sigma_m, 0.0)
+        con = Constraint("loop", j, k, tuple(z), (s_big, s_small, c.loop_sigma_rad), c.huber, axis)  # type: ignore[arg-type]
+        rec = LoopRecord(
+            j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine, z=con.z, spread=(s_big, s_small, axis)
+        )
         self.loop_records.append(rec)
         t0 = time.perf_counter()
         index = self.graph.add(con)
@@ -863,8 +898,7 @@ class Mapper:
     def _residual(self, con: Constraint, poses: np.ndarray) -> tuple[float, float, float]:
         """How far ``poses`` are from ``con``'s measurement: translation (m), rotation (rad), whitened norm."""
         e = between(between(poses[con.i], poses[con.j]), np.asarray(con.z))
-        w = math.sqrt((e[0] / con.sigmas[0]) ** 2 + (e[1] / con.sigmas[1]) ** 2 + (e[2] / con.sigmas[2]) ** 2)
-        return math.hypot(e[0], e[1]), abs(float(e[2])), w
+        return math.hypot(e[0], e[1]), abs(float(e[2])), con.whitened(e)
 
     def _record_of(self, con: Constraint) -> LoopRecord | None:
         for rec in reversed(self.loop_records):
@@ -895,10 +929,11 @@ class Mapper:
             if rec is not None:
                 rec.status = "rejected_final"
             self.poses = self.graph.optimize(self.poses)
-        sig = (self.cfg.loop_sigma_m, self.cfg.loop_sigma_m, self.cfg.loop_sigma_rad)
+        c = self.cfg
         for rec in self.loop_records:
             if max(rec.i, rec.j) < len(self.poses):
-                con = Constraint("loop", rec.i, rec.j, rec.z, sig)
+                s_big, s_small, axis = rec.spread if rec.spread[0] > 0 else (c.loop_sigma_m, c.loop_sigma_m, 0.0)
+                con = Constraint("loop", rec.i, rec.j, rec.z, (s_big, s_small, c.loop_sigma_rad), axis=axis)
                 rec.residual_m, rec.residual_rad, rec.residual_sigmas = self._residual(con, self.poses)
         self.timing["solver_s"] += time.perf_counter() - t0
 
@@ -1030,6 +1065,8 @@ def doubt_summary(m: Mapper) -> dict[str, Any]:
     return {
         "doubtful": bool(warnings),
         "loops_rejected": len(rejected),
+        # kept loops whose match pinned the pose only across (a corridor): they bind nothing along it
+        "loops_on_a_ridge": sum(1 for r in kept if r.spread[0] >= m.cfg.loop_window_m / 2),
         "largest_residual_m": round(max((r.residual_m for r in kept), default=0.0), 4),
         "largest_residual_deg": round(math.degrees(max((r.residual_rad for r in kept), default=0.0)), 3),
         "weak_match_share": round(weak / n, 4),
