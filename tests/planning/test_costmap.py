@@ -103,3 +103,23 @@ def test_trajectory_cost_is_the_max_along_it() -> None:
     c = cm.trajectory_cost(traj)
     assert c[0] == LETHAL  # ends inside the cylinder at (1, 1) (within its radius)
     assert c[1] == cm.cost_at(traj[1]).max()
+
+
+def test_from_world_at_resamples_a_grid_of_another_resolution_keeping_its_extent_and_thin_walls() -> None:
+    from hybridnav.world.maps import OccupancyGrid, grid_world
+
+    data = np.zeros((100, 150), np.int8)  # 4.5 m x 3.0 m at 0.03 m
+    data[:, 70] = 100  # a wall one cell (3 cm) thick at x = 2.1 m
+    data[80:, :20] = -1  # an unknown corner
+    world = grid_world(OccupancyGrid(data, 0.03, (-1.0, 2.0, 0.0)), "fine grid")
+    native = Costmap.from_world(world, CostmapConfig(resolution_m=0.05))
+    assert native.resolution == pytest.approx(0.03)  # from_world keeps the grid as is
+    cm = Costmap.from_world_at(world, CostmapConfig(resolution_m=0.05, inflation_radius_m=0.0, inscribed_radius_m=0.0))
+    assert cm.resolution == pytest.approx(0.05) and cm.origin == pytest.approx((-1.0, 2.0))
+    assert cm.static_lethal.shape == (60, 90)  # 3.0 m x 4.5 m at 0.05 m
+    cols = np.nonzero(cm.static_lethal.any(axis=0))[0]
+    assert cols.tolist() == [int((70 + 0.5) * 0.03 / 0.05)]  # the wall where it was, in metres
+    assert cm.static_lethal[:, cols[0]].all()  # and unbroken
+    assert cm.unknown[-1, 0] and not cm.unknown[0, 0] and not cm.unknown[-1, -1]
+    same = Costmap.from_world_at(world, CostmapConfig(resolution_m=0.03))
+    assert same.static_lethal.shape == data.shape

@@ -103,7 +103,9 @@ def test_slam_json_records_every_loop_and_the_doubts(tmp_path: pathlib.Path) -> 
     assert p.returncode == 0, p.stderr
     stats = json.loads((out / "slam.json").read_text())
     doubt = stats["doubt"]
-    for key in ("doubtful", "loops_rejected", "loops_on_a_ridge", "largest_residual_m", "weak_match_share", "wide_search_share"):
+    keys = ("doubtful", "loops_rejected", "loops_on_a_ridge", "largest_residual_m", "weak_match_share",
+            "wide_search_share")  # fmt: skip
+    for key in keys:
         assert key in doubt, key
     assert len(stats["loops"]) >= stats["loop_closures"] >= 1
     for rec in stats["loops"]:

@@ -209,7 +209,7 @@ def _reachable_free(
     from hybridnav.planning.costmap import INSCRIBED, Costmap, CostmapConfig
     from hybridnav.slam.metrics import label8
 
-    cm = Costmap.from_world(
+    cm = Costmap.from_world_at(
         world, CostmapConfig(resolution_m=res, inflation_radius_m=radius_m, inscribed_radius_m=radius_m)
     )
     free = ~cm.static_lethal & ~cm.unknown & (cm.cost < INSCRIBED)

@@ -322,7 +322,7 @@ def surface_cells(world: Any, res: float) -> tuple[np.ndarray, tuple[float, floa
     """The world's static occupied cells that border free space (the surfaces a LiDAR can see), at ``res``."""
     from hybridnav.planning.costmap import Costmap, CostmapConfig
 
-    cm = Costmap.from_world(world, CostmapConfig(resolution_m=res, inflation_radius_m=0.0, inscribed_radius_m=0.0))
+    cm = Costmap.from_world_at(world, CostmapConfig(resolution_m=res, inflation_radius_m=0.0, inscribed_radius_m=0.0))
     occ = cm.static_lethal
     free = ~occ & ~cm.unknown
     from hybridnav.slam.metrics import dilate8

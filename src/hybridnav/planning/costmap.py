@@ -278,6 +278,30 @@ class Costmap:
         occ = rasterize_clearance(x0, y0, res, nx, ny, sc.boxes, sc.circles, sc.segs, sc.polys, sc.grid, sc.gmeta)
         return Costmap(occ, np.zeros_like(occ), res, (x0, y0), cfg)
 
+    @staticmethod
+    def from_world_at(world: WorldMap, config: CostmapConfig) -> Costmap:
+        """:meth:`from_world` at exactly ``config.resolution_m``: a grid map of another resolution is resampled
+        over its extent, a cell lethal (unknown) when any grid cell whose centre falls in it is, so that a thin
+        wall stays a wall. What scores a map against a world needs its cells at the built map's resolution."""
+        cm = Costmap.from_world(world, config)
+        res = config.resolution_m
+        if abs(cm.resolution - res) <= 1e-9 * res:
+            return cm
+        h, w = cm.static_lethal.shape
+        ny = int(math.ceil(h * cm.resolution / res))
+        nx = int(math.ceil(w * cm.resolution / res))
+        rows = np.minimum(((np.arange(h) + 0.5) * cm.resolution / res).astype(np.int64), ny - 1)
+        cols = np.minimum(((np.arange(w) + 0.5) * cm.resolution / res).astype(np.int64), nx - 1)
+
+        def pooled(mask: np.ndarray) -> np.ndarray:
+            out = np.zeros((ny, nx), dtype=np.bool_)
+            i, j = np.nonzero(mask)
+            out[rows[i], cols[j]] = True
+            return out
+
+        lethal = pooled(cm.static_lethal)
+        return Costmap(lethal, pooled(cm.unknown) & ~lethal, res, cm.origin, _with_res(config, res))
+
     @property
     def circumscribed_cost(self) -> int:
         """The cost of a cell at the circumscribed radius from the nearest lethal cell (Nav2's "possibly
