@@ -5,8 +5,9 @@ session bag are left out to keep results/ small).
 
     python bench/explore_worlds.py                       # the six built-in runs: map2, turtlebot3_world,
                                                          # aws_small_house x Burger, Limo -> results/explore
-    python bench/explore_worlds.py --public              # public building maps from ../shared/data/maps
+    python bench/explore_worlds.py --public --minutes 60 # public building maps from ../shared/data/maps
                                                          # (Nav2's depot and warehouse, Willow Garage)
+                                                         # -> results/explore/public
 
 Each run is ``hybridnav explore --map W --robot R --seed 0`` with its defaults (30 simulated minutes, or
 ``--minutes``). The public maps are read where they lie (``../shared``, beside the checkout): benchmarks may;
@@ -77,7 +78,7 @@ def table(records: list[dict[str, object]]) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="results/explore")
+    ap.add_argument("--out", default=None, help="default: results/explore (--public: results/explore/public)")
     ap.add_argument("--public", action="store_true", help="the public building maps instead of the built-in worlds")
     ap.add_argument("--worlds", nargs="+", help="these worlds instead (names, or map YAMLs)")
     ap.add_argument("--robots", nargs="+", default=None, help=f"default: {' '.join(ROBOTS)}")
@@ -96,7 +97,7 @@ def main() -> int:
         worlds = [(w, pathlib.Path(w).stem if w.endswith(".yaml") else w) for w in (args.worlds or BUILT_IN)]
         robots = args.robots or ROBOTS
         name = "summary"
-    out = pathlib.Path(args.out)
+    out = pathlib.Path(args.out or ("results/explore/public" if args.public else "results/explore"))
     out.mkdir(parents=True, exist_ok=True)
     records = [run_one(w, label, r, args.minutes, out) for r in robots for w, label in worlds]
     from hybridnav.io import atomic_write_text
