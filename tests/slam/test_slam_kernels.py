@@ -10,7 +10,7 @@ import pytest
 
 from hybridnav.slam import kernels as K
 from hybridnav.slam import reference as R
-from hybridnav.slam.mapper import Field, scan_normals, transform
+from hybridnav.slam.scan import Field, scan_normals, transform
 
 
 def test_distance_field_equals_its_reference() -> None:

@@ -9,7 +9,8 @@ import pytest
 
 from hybridnav.slam import ridge
 from hybridnav.slam.graph import Constraint, PoseGraph
-from hybridnav.slam.mapper import Field, SlamConfig
+from hybridnav.slam.mapper import SlamConfig
+from hybridnav.slam.scan import Field
 
 
 def _wall(x0: float, y0: float, x1: float, y1: float, step: float = 0.02) -> np.ndarray:

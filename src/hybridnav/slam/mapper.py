@@ -28,7 +28,21 @@ from hybridnav.slam import kernels as K
 from hybridnav.slam import ridge
 from hybridnav.slam.graph import Constraint, PoseGraph
 from hybridnav.slam.logs import Drive, SlamInputError
-from hybridnav.types import wrap_angle
+from hybridnav.slam.loops import LoopRecord, doubt_summary
+from hybridnav.slam.scan import (
+    Field,
+    adaptive_voxel_filter,
+    between,
+    branch_and_bound_2,
+    compose,
+    densify_scan,
+    farthest_return,
+    scan_normals,
+    search_box,
+    transform,
+    voxel_filter,
+    yaw_step,
+)
 
 
 @dataclass(frozen=True)
@@ -162,39 +176,6 @@ class Keyframe:
 
 
 @dataclass
-class LoopRecord:
-    """One loop closure that passed both responses: keyframes ``i`` (the older) and ``j`` (the new one), their
-    stamps (s), the coarse and fine responses, what became of it, and its residual in the final graph."""
-
-    i: int
-    j: int
-    t_i: float
-    t_j: float
-    coarse: float
-    fine: float
-    #: "kept", "rejected" (the graph disagreed as it took it in) or "rejected_final" (after the final optimization)
-    status: str = "kept"
-    #: the measurement's disagreement with the final poses: translation (m), rotation (rad), whitened
-    residual_m: float = 0.0
-    residual_rad: float = 0.0
-    residual_sigmas: float = 0.0
-    #: the measurement: keyframe ``j``'s pose in keyframe ``i``'s frame (m, m, rad)
-    z: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    #: its standard deviations along its principal axes (m), the larger (the axis the match pinned down least:
-    #: a corridor's length) first, and that axis's direction in the measurement's frame (rad); 0: the loop sigmas
-    spread: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "i": self.i, "j": self.j, "t_i": self.t_i, "t_j": self.t_j, "coarse": round(self.coarse, 4),
-            "fine": round(self.fine, 4), "status": self.status, "residual_m": round(self.residual_m, 4),
-            "residual_deg": round(math.degrees(self.residual_rad), 3),
-            "residual_sigmas": round(self.residual_sigmas, 2), "z": [round(float(v), 5) for v in self.z],
-            "sigma_along_m": round(self.spread[0], 4),
-        }  # fmt: skip
-
-
-@dataclass
 class _LoopJob:
     """A keyframe's loop search, as taken from the mapper: its index, candidate chains, the poses then, its
     query's returns (its frame) and the chains' keyframes (in the chains' order)."""
@@ -241,244 +222,6 @@ class SlamResult:
     @property
     def loops(self) -> list[Constraint]:
         return [c for c in self.constraints if c.kind == "loop"]
-
-
-def _reach(points: np.ndarray) -> float:
-    """How far the farthest of ``points`` (sensor frame) is (m; 1 for none)."""
-    return float(np.hypot(points[:, 0], points[:, 1]).max()) if points.shape[0] else 1.0
-
-
-def _angle_step(res: float, reach: float) -> float:
-    """The yaw step (rad) that moves a point ``reach`` (m) away by at most one cell of ``res`` (m)."""
-    return max(math.acos(max(-1.0, 1.0 - res**2 / (2.0 * max(reach, 1.0) ** 2))), 1e-3)
-
-
-_BNB_POOL: Any = None
-
-
-def branch_and_bound_2(points: np.ndarray, pool: np.ndarray, fld: Field, guess: np.ndarray, half_cells: int,
-                       half_angle: float, angle_step: float, min_score: float) -> np.ndarray:  # fmt: skip
-    """:func:`kernels.branch_and_bound` (no exclusion) on two threads, each over every other yaw: the same
-    optimum (the better of the two halves' exact bests; a tie goes to the even yaws)."""
-    global _BNB_POOL
-    if _BNB_POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _BNB_POOL = ThreadPoolExecutor(1, thread_name_prefix="hybridnav-bnb")
-    na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
-    args = (points, pool, fld.ox, fld.oy, fld.res, float(guess[0]), float(guess[1]), float(guess[2]), half_cells,
-            half_angle, angle_step, min_score, NO_EXCLUSION, 0.0, 0.0)  # fmt: skip
-    odd = _BNB_POOL.submit(K.branch_and_bound_yaws, *args, 1, 2, 2 * na + 1)
-    even = K.branch_and_bound_yaws(*args, 0, 2, 2 * na + 1)
-    other = odd.result()
-    out: np.ndarray = even if even[3] >= other[3] else other
-    return out
-
-
-#: no pose left out of a branch-and-bound search
-NO_EXCLUSION = np.zeros((0, 3))
-
-
-# ---------------------------------------------------------------- pose algebra
-
-
-def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose ``b`` given in frame ``a``, expressed in ``a``'s parent frame."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    th = a[2] + b[2]
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(th)])
-
-
-def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose ``b`` in frame ``a``: inv(a) * b."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    th = b[2] - a[2]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(th)])
-
-
-def transform(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """``points`` (n, 2) from the frame at ``pose`` to its parent frame."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return np.column_stack(
-        (pose[0] + c * points[:, 0] - s * points[:, 1], pose[1] + s * points[:, 0] + c * points[:, 1])
-    )
-
-
-def rotate(vectors: np.ndarray, yaw: float) -> np.ndarray:
-    """``vectors`` (n, 2) rotated by ``yaw`` (rad)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack((c * vectors[:, 0] - s * vectors[:, 1], s * vectors[:, 0] + c * vectors[:, 1]))
-
-
-def voxel_indices(points: np.ndarray, size: float) -> np.ndarray:
-    """The indices (in order) of the first of ``points`` in each ``size`` x ``size`` cell."""
-    if points.shape[0] == 0:
-        return np.zeros(0, np.int64)
-    keys = np.floor(points / size).astype(np.int64)
-    _, idx = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
-    return np.sort(idx)
-
-
-def voxel_filter(points: np.ndarray, size: float) -> np.ndarray:
-    """One point per ``size`` x ``size`` cell (the first), so that near walls do not outweigh far ones."""
-    if points.shape[0] == 0:
-        return points
-    kept: np.ndarray = points[voxel_indices(points, size)]
-    return kept
-
-
-def adaptive_voxel_filter(points: np.ndarray, min_size: float, target: int, max_size: float = 1.0) -> np.ndarray:
-    """``points`` thinned by the largest voxel between ``min_size`` and ``max_size`` (m) that keeps at least
-    ``target`` of them (bisection on the size; Cartographer's adaptive voxel filter); ``target`` 0: by
-    ``min_size``."""
-    fine = voxel_filter(points, min_size)
-    if target <= 0 or fine.shape[0] <= target:
-        return fine
-    coarse = voxel_filter(points, max_size)
-    if coarse.shape[0] >= target:
-        return coarse
-    lo, hi = min_size, max_size
-    kept = fine
-    for _ in range(8):
-        mid = 0.5 * (lo + hi)
-        trial = voxel_filter(points, mid)
-        if trial.shape[0] >= target:
-            lo, kept = mid, trial
-        else:
-            hi = mid
-    return kept
-
-
-def scan_normals(points: np.ndarray, max_gap_m: float) -> np.ndarray:
-    """Unit normals (n, 2) of ``points`` in scan order, from the line through each point's neighbours closer than
-    ``max_gap_m`` (one side when the other is far); zero where both are far."""
-    n = points.shape[0]
-    out = np.zeros((n, 2))
-    if n < 2:
-        return out
-    d = np.hypot(*(points[1:] - points[:-1]).T)
-    near_next = np.concatenate((d < max_gap_m, [False]))
-    near_prev = np.concatenate(([False], d < max_gap_m))
-    nxt = np.where(near_next[:, None], np.concatenate((points[1:], points[-1:])), points)
-    prv = np.where(near_prev[:, None], np.concatenate((points[:1], points[:-1])), points)
-    t = nxt - prv
-    norm = np.hypot(t[:, 0], t[:, 1])
-    ok = norm > 1e-9
-    out[ok, 0] = -t[ok, 1] / norm[ok]
-    out[ok, 1] = t[ok, 0] / norm[ok]
-    return out
-
-
-def densify_scan(
-    points: np.ndarray, normals: np.ndarray, max_gap_m: float, step_m: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """``points`` (in scan order) with points added every ``step_m`` between neighbours closer than
-    ``max_gap_m`` (the surface between two returns of one wall, so that a field smeared around them has no
-    ripples between beams), and the normals: the given ones, and each added point's segment's."""
-    if points.shape[0] < 2:
-        return points, normals
-    a, b = points[:-1], points[1:]
-    gap = np.hypot(*(b - a).T)
-    n = np.where(gap < max_gap_m, np.floor(gap / step_m).astype(np.int64), 0)
-    if not n.any():
-        return points, normals
-    seg = np.repeat(np.arange(a.shape[0]), n)
-    k = np.arange(seg.shape[0]) - np.repeat(np.cumsum(n) - n, n)
-    t = (k + 1) / (n[seg] + 1)
-    d = b[seg] - a[seg]
-    extra = a[seg] + d * t[:, None]
-    length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-    extra_n = np.column_stack((-d[:, 1] / length, d[:, 0] / length))
-    return np.concatenate((points, extra)), np.concatenate((normals, extra_n))
-
-
-# ---------------------------------------------------------------- fields
-
-
-@dataclass(frozen=True)
-class Field:
-    """A likelihood field: values (H, W) and the map-frame corner of cell (0, 0) (m) at ``res`` (m)."""
-
-    values: np.ndarray
-    ox: float
-    oy: float
-    res: float
-    #: the points (map frame) and their unit normals that ICP refines against, and each cell's nearest point
-    ref: np.ndarray | None = None
-    normals: np.ndarray | None = None
-    nearest: np.ndarray | None = None
-
-    @staticmethod
-    def of(
-        points: np.ndarray,
-        res: float,
-        sigma: float,
-        around: np.ndarray | None = None,
-        reach: float = 0.0,
-        normals: np.ndarray | None = None,
-        box: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> Field:
-        """The field of ``points`` (map frame), over their extent (cut to ``reach`` around ``around``, or to
-        ``box``: its lower and upper corner, m); with ``normals``, also what ICP needs."""
-        pad = 3.0 * sigma + 2 * res
-        lo = points.min(axis=0) - pad if points.size else np.zeros(2)
-        hi = points.max(axis=0) + pad if points.size else np.ones(2)
-        if around is not None:
-            lo = np.maximum(lo, around[:2] - reach)
-            hi = np.minimum(hi, around[:2] + reach)
-        if box is not None:
-            lo = np.maximum(lo, box[0])
-            hi = np.minimum(hi, box[1])
-        hi = np.maximum(hi, lo + res)
-        ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
-        w = int(math.ceil((hi[0] - ox) / res)) + 1
-        h = int(math.ceil((hi[1] - oy) / res)) + 1
-        values, nearest = K.distance_field(points, ox, oy, res, h, w, sigma)
-        if normals is None:
-            return Field(values, ox, oy, res)
-        return Field(values, ox, oy, res, points, normals, nearest)
-
-    @staticmethod
-    def of_keyframes(
-        kfs: list[Keyframe],
-        poses: list[np.ndarray],
-        config: SlamConfig,
-        res: float,
-        sigma: float,
-        around: np.ndarray | None = None,
-        reach: float = 0.0,
-        box: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> Field:
-        """The field of keyframes at ``poses``: smeared around their surfaces, with the surfaces' points and
-        normals for ICP."""
-        surfaces = [kf.surface(config) for kf in kfs]
-        pts = np.concatenate([transform(sf[0], p) for sf, p in zip(surfaces, poses, strict=True)])
-        nrm = np.concatenate([rotate(sf[1], p[2]) for sf, p in zip(surfaces, poses, strict=True)])
-        if len(kfs) > 1:  # keyframes that saw the same wall: one of its points per half cell is enough
-            keep = voxel_indices(pts, res / 2)
-            pts, nrm = pts[keep], nrm[keep]
-        return Field.of(pts, res, sigma, around, reach, nrm, box)
-
-
-def search_box(
-    points: np.ndarray, pose: np.ndarray, half_m: float, half_angle: float, margin: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """The corners (m, map frame) of a box that holds ``points`` (sensor frame) at every pose within ``half_m``
-    (x and y) and ``half_angle`` (rad) of ``pose``, widened by ``margin`` (m): the only part of a field that a
-    search over those poses reads."""
-    if points.shape[0] == 0:
-        return pose[:2] - margin, pose[:2] + margin
-    r = _reach(points)
-    steps = max(2, int(math.ceil(half_angle / 0.1)))
-    corners_lo, corners_hi = [], []
-    for a in np.linspace(-half_angle, half_angle, 2 * steps + 1):
-        q = transform(points, np.array([pose[0], pose[1], pose[2] + a]))
-        corners_lo.append(q.min(axis=0))
-        corners_hi.append(q.max(axis=0))
-    # between two sampled yaws a point strays from the chord by at most r (1 - cos(step / 2))
-    slack = r * (1.0 - math.cos(half_angle / steps / 2)) + half_m + margin
-    return np.min(corners_lo, axis=0) - slack, np.max(corners_hi, axis=0) + slack
 
 
 # ---------------------------------------------------------------- the mapper
@@ -620,7 +363,7 @@ class Mapper:
         self.counts["wide_searches"] = self.counts.get("wide_searches", 0) + 1
         if fld.ref is None:
             return pose, resp
-        reach = min(_reach(pts), c.max_range_m)
+        reach = min(farthest_return(pts), c.max_range_m)
         res = c.loop_resolution_m
         h, w = fld.values.shape
         box = (np.array([fld.ox, fld.oy]), np.array([fld.ox + w * fld.res, fld.oy + h * fld.res]))
@@ -628,7 +371,7 @@ class Mapper:
         half_cells = int(round(c.wide_search_half_m / res))
         levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
         pool = K.max_pool_stack(coarse.values, levels)
-        step = _angle_step(res, reach)
+        step = yaw_step(res, reach)
         query = adaptive_voxel_filter(pts, res, c.loop_query_points // 2)
         best = branch_and_bound_2(query, pool, coarse, guess, half_cells, c.wide_search_half_angle_rad, step, 0.0)
         if best[3] < 0:
@@ -795,8 +538,8 @@ class Mapper:
         pose, pts = job.poses[job.k], job.points
         # the coarse search's query: thinned to about loop_query_points (Cartographer's adaptive voxel filter)
         coarse_pts = adaptive_voxel_filter(pts, c.loop_resolution_m, c.loop_query_points)
-        reach = _reach(pts)
-        angle_step = _angle_step(c.loop_resolution_m, reach)
+        reach = farthest_return(pts)
+        angle_step = yaw_step(c.loop_resolution_m, reach)
         half_cells = int(round(c.loop_window_m / 2 / c.loop_resolution_m))
         levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
         kf = dict(zip([j for chain in job.chains for j in chain], job.keyframes, strict=True))
@@ -1010,69 +753,6 @@ class Mapper:
                 prev = pose
             out[i] = pose
         return weak
-
-
-#: a kept loop closure whose residual (whitened) is above this is strained: a warning says where
-STRAINED_SIGMAS = 5.0
-#: a map is doubtful when more than this share of its keyframes matched only weakly or needed the wide search
-DOUBTFUL_WEAK_SHARE = 0.05
-
-
-def doubt_summary(m: Mapper) -> dict[str, Any]:
-    """What says a map may be wrong: the loop closures the graph disagreed with (left out), the largest residual
-    of those kept, the share of keyframes whose match was weak or needed the wide search; and a warning per
-    finding, saying where on the map (m, map frame) and when in the drive (s after its first scan)."""
-    recs = m.loop_records
-    t0 = min((kf.t for kf in m.keyframes), default=0.0)
-    rejected = [r for r in recs if r.status != "kept"]
-    kept = [r for r in recs if r.status == "kept"]
-    n = max(len(m.keyframes), 1)
-    weak = m.counts.get("weak_matches", 0)
-    wide = m.counts.get("wide_kept", 0)
-    warnings: list[str] = []
-    groups: list[list[LoopRecord]] = []  # the rejected loops of one place (within 2 m of each other) together
-    for r in rejected:
-        if r.j >= len(m.poses):
-            continue
-        for g in groups:
-            if math.hypot(*(m.poses[g[0].j, :2] - m.poses[r.j, :2])) <= 2.0:
-                g.append(r)
-                break
-        else:
-            groups.append([r])
-    for g in groups:
-        x, y = (float(v) for v in m.poses[g[0].j, :2])
-        worst_m = max(r.residual_m for r in g)
-        what = "a loop closure" if len(g) == 1 else f"{len(g)} loop closures"
-        warnings.append(
-            f"{what} at ({x:.1f}, {y:.1f}) m, joining the drive at {min(r.t_j for r in g) - t0:.0f}"
-            f"-{max(r.t_j for r in g) - t0:.0f} s to its part at {g[0].t_i - t0:.0f} s, disagreed with the rest of "
-            f"the graph by up to {worst_m:.2f} m and {'was' if len(g) == 1 else 'were'} left out: a place that looks "
-            "like another (a corridor, twin rooms); check the map there"
-        )
-    worst = max(kept, key=lambda r: r.residual_sigmas, default=None)
-    if worst is not None and worst.residual_sigmas > min(STRAINED_SIGMAS, m.cfg.loop_reject_sigmas):
-        x, y = (float(v) for v in m.poses[worst.j, :2])
-        warnings.append(
-            f"the loop closure at ({x:.1f}, {y:.1f}) m (drive at {worst.t_j - t0:.0f} s) is kept but strained: "
-            f"residual {worst.residual_m:.2f} m / {math.degrees(worst.residual_rad):.1f} deg"
-        )
-    if (weak + wide) / n > DOUBTFUL_WEAK_SHARE:
-        warnings.append(
-            f"{weak} keyframes matched weakly and {wide} needed the wide search ({100 * (weak + wide) / n:.0f} % of "
-            f"{n}): the odometry slipped often or the laser saw little; check the map where it did"
-        )
-    return {
-        "doubtful": bool(warnings),
-        "loops_rejected": len(rejected),
-        # kept loops whose match pinned the pose only across (a corridor): they bind nothing along it
-        "loops_on_a_ridge": sum(1 for r in kept if r.spread[0] >= m.cfg.loop_window_m / 2),
-        "largest_residual_m": round(max((r.residual_m for r in kept), default=0.0), 4),
-        "largest_residual_deg": round(math.degrees(max((r.residual_rad for r in kept), default=0.0)), 3),
-        "weak_match_share": round(weak / n, 4),
-        "wide_search_share": round(wide / n, 4),
-        "warnings": warnings,
-    }
 
 
 Progress = Callable[[dict[str, Any]], None]

@@ -4,7 +4,7 @@ A scan of a corridor matches as well slid along the corridor as where it was tak
 there knows the pose across the corridor, not along it. Karto computes a match's covariance this way (the
 poses within a margin of the best response, weighted by their response); here it gives each loop closure's
 constraint its own principal axes, so that the graph takes from the loop what the match knows and leaves the
-rest to the drive. Poses are map frame (m, rad), fields are likelihood fields of :class:`mapper.Field`.
+rest to the drive. Poses are map frame (m, rad), fields are likelihood fields of :class:`scan.Field`.
 """
 
 from __future__ import annotations
