@@ -11,6 +11,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from hybridnav.slam.graph import Constraint
+
 
 class _Stamped(Protocol):
     @property
@@ -55,6 +57,12 @@ class LoopRecord:
     #: its standard deviations along its principal axes (m), the larger (the axis the match pinned down least:
     #: a corridor's length) first, and that axis's direction in the measurement's frame (rad); 0: the loop sigmas
     spread: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def constraint(self, sigma_rad: float, huber: float = 0.0) -> Constraint:
+        """The loop closure as the graph takes it: its measurement, its spread's sigmas along their axis, and
+        ``sigma_rad`` (rad) in yaw."""
+        return Constraint("loop", self.i, self.j, self.z, (self.spread[0], self.spread[1], sigma_rad), huber,
+                          self.spread[2])  # fmt: skip
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -599,11 +599,8 @@ class Mapper:
         if found.found is None:
             return False
         j, z, coarse, fine = found.found
-        s_big, s_small, axis = found.spread if found.spread[0] > 0 else (c.loop_sigma_m, c.loop_sigma_m, 0.0)
-        con = Constraint("loop", j, k, tuple(z), (s_big, s_small, c.loop_sigma_rad), c.huber, axis)  # type: ignore[arg-type]
-        rec = LoopRecord(
-            j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine, z=con.z, spread=(s_big, s_small, axis)
-        )
+        rec = LoopRecord(j, k, self.keyframes[j].t, self.keyframes[k].t, coarse, fine, z=tuple(z), spread=found.spread)  # type: ignore[arg-type]
+        con = rec.constraint(c.loop_sigma_rad, c.huber)
         self.loop_records.append(rec)
         t0 = time.perf_counter()
         index = self.graph.add(con)
@@ -672,11 +669,9 @@ class Mapper:
             if rec is not None:
                 rec.status = "rejected_final"
             self.poses = self.graph.optimize(self.poses)
-        c = self.cfg
         for rec in self.loop_records:
             if max(rec.i, rec.j) < len(self.poses):
-                s_big, s_small, axis = rec.spread if rec.spread[0] > 0 else (c.loop_sigma_m, c.loop_sigma_m, 0.0)
-                con = Constraint("loop", rec.i, rec.j, rec.z, (s_big, s_small, c.loop_sigma_rad), axis=axis)
+                con = rec.constraint(self.cfg.loop_sigma_rad)
                 rec.residual_m, rec.residual_rad, rec.residual_sigmas = self._residual(con, self.poses)
         self.timing["solver_s"] += time.perf_counter() - t0
 
