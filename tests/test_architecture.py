@@ -15,6 +15,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav"
 #: lower layers never import higher ones (a package may import any package of a lower layer)
 LAYERS = [
     {"errors"},
+    {"geometry"},
     {"types", "config", "io", "threads"},
     {"conditions", "distributed", "flags"},
     {"robot", "world"},

@@ -8,18 +8,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-def wrap_angle(a: float) -> float:
-    """The angle ``a`` (rad) wrapped to [-pi, pi). The one wrap of the package: the numba kernels compile this very
-    function (:data:`hybridnav.sim.kernels.wrap_angle`), :func:`wrap_angles` is its array form."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def wrap_angles(a: np.ndarray) -> np.ndarray:
-    """:func:`wrap_angle` of each element of ``a`` (rad)."""
-    out: np.ndarray = (np.asarray(a, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
-    return out
-
-
 @dataclass(frozen=True)
 class Pose2D:
     """A planar pose in the map frame: x, y (m), theta (rad, counter-clockwise from +x)."""

@@ -11,8 +11,8 @@ import pytest
 
 from hybridnav.conditions import make_conditions, paper_conditions, parse_map_source
 from hybridnav.config import ConfigError
-from hybridnav.eval.explore import compose_world
 from hybridnav.eval.map_source import BuiltMap, MapFrameNavigator, load_built_map
+from hybridnav.geometry import compose_all
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 
 
@@ -34,7 +34,7 @@ def test_the_built_frame_is_the_inverse_of_the_start_pose() -> None:
     start = np.array([1.3, -0.7, 2.2])
     built = BuiltMap(None, (1.3, -0.7, 2.2), "")
     poses = np.column_stack((rng.uniform(-5, 5, (20, 2)), rng.uniform(-3, 3, 20)))
-    back = compose_world(start, np.array([built.to_map(*p) for p in poses]))
+    back = compose_all(start, np.array([built.to_map(*p) for p in poses]))
     np.testing.assert_allclose(back[:, :2], poses[:, :2], atol=1e-12)
     np.testing.assert_allclose(np.cos(back[:, 2] - poses[:, 2]), 1.0, atol=1e-12)
 

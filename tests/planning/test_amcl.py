@@ -8,14 +8,13 @@ import numpy as np
 import pytest
 
 from hybridnav.config import ConfigError
+from hybridnav.geometry import compose, inverse
 from hybridnav.planning import reference as R
 from hybridnav.planning.amcl import (
     AmclConfig,
     AmclPose,
     LikelihoodField,
     cluster_mean,
-    compose,
-    inverse,
     kld_count,
     kld_limit,
     likelihood_field,

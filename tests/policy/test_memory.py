@@ -10,7 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from hybridnav.envs.nav import NavEnv, NavVectorEnv
-from hybridnav.policy.memory import MEMORY_FEATURES, TargetMemory, memory_size, motion_in_frame
+from hybridnav.geometry import between_all
+from hybridnav.policy.memory import MEMORY_FEATURES, TargetMemory, memory_size
 
 
 def _compose(p: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -25,7 +26,7 @@ def test_motion_in_frame_inverts_composition() -> None:
         p = rng.uniform([-3, -3, -np.pi], [3, 3, np.pi])
         d = rng.uniform([-0.5, -0.5, -1.0], [0.5, 0.5, 1.0])
         q = _compose(p, d)
-        np.testing.assert_allclose(motion_in_frame(p[None], q[None])[0], d, atol=1e-12)
+        np.testing.assert_allclose(between_all(p[None], q[None])[0], d, atol=1e-12)
 
 
 def test_a_remembered_target_stays_put_in_the_world_while_the_robot_moves() -> None:
@@ -42,7 +43,7 @@ def test_a_remembered_target_stays_put_in_the_world_while_the_robot_moves() -> N
     hidden[0, 0] = 2.0
     for step in range(40):
         new = _compose(pose, rng.uniform([-0.02, -0.01, -0.25], [0.022, 0.01, 0.25]))
-        f = mem.step(hidden, motion_in_frame(pose[None], new[None]), 0.1)[0]
+        f = mem.step(hidden, between_all(pose[None], new[None]), 0.1)[0]
         pose = new
         x, y = f[24 + 1 : 24 + 3] * 3.5
         np.testing.assert_allclose(_compose(pose, np.array([x, y, 0.0]))[:2], world, atol=1e-6)

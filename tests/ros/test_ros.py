@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hybridnav.geometry import quaternion_from_yaw
 from hybridnav.ros import convert, ros_available
 
 
 def _quat(yaw: float) -> Msg:
-    x, y, z, w = convert.quaternion_from_yaw(yaw)
+    x, y, z, w = quaternion_from_yaw(yaw)
     return Msg(x=x, y=y, z=z, w=w)
 
 
@@ -76,7 +77,7 @@ def test_scan_image_pose_and_grid_conversions() -> None:
 def test_builtin_localization_finds_map_to_odom_while_the_node_drives_the_robot() -> None:
     from hybridnav.closed_loop import observation
     from hybridnav.envs.nav import NavEnv
-    from hybridnav.planning.amcl import compose, inverse
+    from hybridnav.geometry import compose, inverse
     from hybridnav.ros.node import NavigatorCore, NodeParams
     from hybridnav.types import Pose2D, Twist
 

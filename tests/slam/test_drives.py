@@ -173,12 +173,8 @@ def test_alignment_recovers_a_rigid_motion() -> None:
 
 
 def test_map_agreement_counts_cells_within_one_cell() -> None:
-    from hybridnav.slam.metrics import dilate8, map_agreement
+    from hybridnav.slam.metrics import map_agreement
 
-    g = np.zeros((5, 6), bool)
-    g[0, 0] = True
-    d = dilate8(g)
-    assert d.sum() == 4 and d[1, 1] and not d[4, 5]  # the corner's three neighbours; nothing wraps around
     truth = np.zeros((6, 6), bool)
     truth[2, 1:5] = True  # a wall of 4 cells
     built = np.zeros((6, 6), bool)

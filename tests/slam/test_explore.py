@@ -41,42 +41,6 @@ def test_live_classes_split_never_observed_free_and_occupied() -> None:
     np.testing.assert_array_equal(occ, [[False, False, False], [True, True, False]])
 
 
-def _label_reference(mask: np.ndarray) -> np.ndarray:
-    """8-connected components by breadth-first search, numbered in row-major order of their first cell."""
-    from collections import deque
-
-    labels = np.zeros(mask.shape, np.int32)
-    n = 0
-    for i0, j0 in zip(*np.nonzero(mask), strict=True):
-        if labels[i0, j0]:
-            continue
-        n += 1
-        labels[i0, j0] = n
-        todo = deque([(i0, j0)])
-        while todo:
-            i, j = todo.popleft()
-            for di in (-1, 0, 1):
-                for dj in (-1, 0, 1):
-                    a, b = i + di, j + dj
-                    if 0 <= a < mask.shape[0] and 0 <= b < mask.shape[1] and mask[a, b] and not labels[a, b]:
-                        labels[a, b] = n
-                        todo.append((a, b))
-    return labels
-
-
-def test_label8_matches_a_breadth_first_reference() -> None:
-    from hybridnav.slam.metrics import label8
-
-    rng = np.random.default_rng(3)
-    for p in (0.2, 0.45, 0.6):
-        mask = rng.random((37, 29)) < p
-        labels, n = label8(mask)
-        ref = _label_reference(mask)
-        np.testing.assert_array_equal(labels, ref)
-        assert n == ref.max()
-    assert label8(np.zeros((3, 4), bool))[1] == 0
-
-
 def test_the_nearest_frontier_cell_by_the_wavefront_is_the_goal() -> None:
     cost, free, unknown = _grid()
     fr = find_frontiers(cost, free, unknown, (10, 2), 0.05, 5)

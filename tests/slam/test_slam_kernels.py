@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from hybridnav.geometry import transform
 from hybridnav.slam import kernels as K
 from hybridnav.slam import reference as R
-from hybridnav.slam.scan import Field, scan_normals, transform
+from hybridnav.slam.scan import Field, scan_normals
 
 
 def test_distance_field_equals_its_reference() -> None:

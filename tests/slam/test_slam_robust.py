@@ -13,11 +13,11 @@ import sys
 import numpy as np
 import pytest
 
+from hybridnav.geometry import between
 from hybridnav.slam.logs import read_carmen
 from hybridnav.slam.loops import doubt_summary
 from hybridnav.slam.mapper import Mapper, SlamConfig, build_map
 from hybridnav.slam.metrics import absolute_trajectory_error, read_relations, score_relations
-from hybridnav.slam.scan import between
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data" / "slam"
 

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import wrap_angle
 from hybridnav.planning.amcl import AmclConfig, AmclPose
-from hybridnav.types import wrap_angle
 
 LOCALIZATION_MAPS = ("map1", "map2", "map3", "turtlebot3_world", "aws_small_house")
 CONVERGED_M = 0.3

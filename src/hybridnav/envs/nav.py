@@ -25,7 +25,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from hybridnav.envs.config import EnvConfig, make_env_config
-from hybridnav.policy.memory import TargetMemory, memory_size, motion_in_frame
+from hybridnav.geometry import between_all
+from hybridnav.policy.memory import TargetMemory, memory_size
 from hybridnav.sim.batch import TERM_NAMES as _TERMS
 from hybridnav.sim.engine import BatchSim
 from hybridnav.world.maps import WorldMap
@@ -210,7 +211,7 @@ class NavVectorEnv(VectorEnv):  # type: ignore[misc]
             actions = self.delay.actuated(np.asarray(actions, dtype=np.float64))
         sim.step(actions)
         if self.memory is not None:
-            self.memory.step(sim.obs, motion_in_frame(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
+            self.memory.step(sim.obs, between_all(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
         obs = self.observations()
         if self.delay is not None:
             obs = self.delay.sensed(obs, self._rngs)
@@ -347,7 +348,7 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             a = delay.actuated(a)
         sim.step(a)
         if memory is not None:
-            memory.step(sim.obs, motion_in_frame(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
+            memory.step(sim.obs, between_all(before, sim.poses), self.config.dt_s)  # type: ignore[arg-type]
         terminated = bool(sim.terminated[0])
         truncated = bool(sim.truncated[0])
         self._needs_reset = terminated or truncated

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError
+from hybridnav.geometry import compose_all, to_frame
 
 log = logging.getLogger(__name__)
 
@@ -127,8 +128,8 @@ def find_frontiers(
     costmap: passable below INSCRIBED), nearest first by the wavefront distance (m). A cluster's goal is its
     nearest cell of cost below ``goal_cost`` where it has one (not against a wall), else its nearest cell; never a
     cell of ``excluded`` (frontiers reached or given up on before)."""
+    from hybridnav.geometry import label8
     from hybridnav.planning.dwa import UNREACHABLE, wavefront
-    from hybridnav.slam.metrics import label8
 
     h, w = free.shape
     unk = np.pad(unknown, 1, constant_values=True)
@@ -206,8 +207,8 @@ def _reachable_free(
 ) -> tuple[np.ndarray, tuple[float, float]]:
     """The world's free cells (with ``radius_m`` of clearance: where a robot's centre can be) 8-connected to the
     point ``xy`` (m) at ``res`` (all of them when ``xy`` is not on one), and the grid's origin."""
+    from hybridnav.geometry import label8
     from hybridnav.planning.costmap import INSCRIBED, Costmap, CostmapConfig
-    from hybridnav.slam.metrics import label8
 
     cm = Costmap.from_world_at(
         world, CostmapConfig(resolution_m=res, inflation_radius_m=radius_m, inscribed_radius_m=radius_m)
@@ -224,17 +225,10 @@ def _reachable_free(
 def _world_free_area(world: Any, res: float, start_xy: tuple[float, float]) -> tuple[np.ndarray, tuple[float, float]]:
     """The world's free cells with all 8 neighbours free that are 8-connected to the start (the area a LiDAR can
     see from where the robot can go), at ``res``."""
-    from hybridnav.slam.metrics import dilate8
+    from hybridnav.geometry import dilate8
 
     reach, origin = _reachable_free(world, res, start_xy)
     return reach & ~dilate8(~reach), origin
-
-
-def _to_map(start: np.ndarray, wx: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World points into the built map's frame (the start pose is its origin)."""
-    c, s = math.cos(start[2]), math.sin(start[2])
-    dx, dy = wx - start[0], wy - start[1]
-    return c * dx + s * dy, -s * dx + c * dy
 
 
 def mapped_share(
@@ -248,7 +242,7 @@ def mapped_share(
         return 0.0
     wx = area_origin[0] + (jj + 0.5) * res
     wy = area_origin[1] + (ii + 0.5) * res
-    mx, my = _to_map(start, wx, wy)
+    mx, my = to_frame(np.column_stack((wx, wy)), start).T
     bj = np.floor((mx - origin[0]) / map_res).astype(int)
     bi = np.floor((my - origin[1]) / map_res).astype(int)
     ok = (bi >= 0) & (bi < free.shape[0]) & (bj >= 0) & (bj < free.shape[1])
@@ -268,7 +262,8 @@ def map_match(
     cell. Surfaces no robot inside can face (the outer faces of a building's walls, a gap between double walls
     narrower than the robot) do not count."""
     from hybridnav.eval.mapping import built_on_world, surface_cells
-    from hybridnav.slam.metrics import dilate8, map_agreement
+    from hybridnav.geometry import dilate8
+    from hybridnav.slam.metrics import map_agreement
 
     surf, origin = surface_cells(world, grid.resolution)
     xy = reach_from if reach_from is not None else (float(start[0]), float(start[1]))
@@ -283,16 +278,6 @@ def map_match(
     if outside:  # built cells off the world count against precision
         precise *= float(built.sum()) / float(built.sum() + outside)
     return {"complete": complete, "precise": precise}
-
-
-def compose_world(start: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """Map-frame poses (n, 3) in the world frame, by the start pose."""
-    c, s = math.cos(start[2]), math.sin(start[2])
-    out = np.empty_like(poses)
-    out[:, 0] = start[0] + c * poses[:, 0] - s * poses[:, 1]
-    out[:, 1] = start[1] + s * poses[:, 0] + c * poses[:, 1]
-    out[:, 2] = np.arctan2(np.sin(poses[:, 2] + start[2]), np.cos(poses[:, 2] + start[2]))
-    return out
 
 
 def grid_world_of(grid: Any, name: str) -> Any:
@@ -628,8 +613,8 @@ class _Explorer:
         grid = render_result(result)
         true = np.asarray(truth)
         start = self.start
-        est_world = compose_world(start, result.scan_poses)
-        live_world = compose_world(start, np.asarray(live))
+        est_world = compose_all(start, result.scan_poses)
+        live_world = compose_all(start, np.asarray(live))
         share = mapped_share(self.area, self.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
         self.curve.append((self.t, share))
         record = {
@@ -825,7 +810,7 @@ def write_comparison(res: ExploreResult, path: pathlib.Path) -> None:
     im = ax.imshow(img, cmap="gray", vmin=0, vmax=1, origin="lower", interpolation="nearest",
                    extent=(ox, ox + w * grid.resolution, oy, oy + h * grid.resolution))  # fmt: skip
     im.set_transform(tr)
-    p = compose_world(s, res.slam.scan_poses)
+    p = compose_all(s, res.slam.scan_poses)
     ax.plot(p[:, 0], p[:, 1], "-", color="tab:red", lw=0.6)
     rec = res.record
     ax.set_title(f"built: {100 * rec['mapped_share']:.1f} % of the free area, ATE {rec['ate_m']:.3f} m")

@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError
-from hybridnav.types import NavObservation, Pose2D, Twist, wrap_angle
+from hybridnav.geometry import between
+from hybridnav.types import NavObservation, Pose2D, Twist
 
 
 def cache_home() -> pathlib.Path:
@@ -69,10 +70,8 @@ class BuiltMap:
 
     def to_map(self, x: float, y: float, yaw: float = 0.0) -> tuple[float, float, float]:
         """A world-frame pose in the built map's frame."""
-        sx, sy, sth = self.origin_in_world
-        c, s = math.cos(sth), math.sin(sth)
-        dx, dy = x - sx, y - sy
-        return (c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - sth))
+        mx, my, myaw = between(np.asarray(self.origin_in_world), np.array([x, y, yaw]))
+        return (float(mx), float(my), float(myaw))
 
 
 def load_built_map(folder: str | pathlib.Path) -> BuiltMap:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import transform
 from hybridnav.slam.logs import Drive
 
 #: the SLAM benchmark's simulated maps and the robots that drive them (the Burger's LDS-01, the Limo's X2L)
@@ -97,11 +98,12 @@ def simulated_drive(
     fractional std of v and w per step, :class:`~hybridnav.planning.localization.OdometryPose`)."""
     from hybridnav.envs.config import with_overrides
     from hybridnav.envs.nav import NavEnv
+    from hybridnav.geometry import wrap_angle
     from hybridnav.planning.astar import AStarPlanner, densify
     from hybridnav.planning.localization import OdometryPose
     from hybridnav.robot import profile_env_overrides
     from hybridnav.slam.logs import DriveBuilder
-    from hybridnav.types import Pose2D, Twist, wrap_angle
+    from hybridnav.types import Pose2D, Twist
 
     beams = SENSOR_BEAMS.get(robot, 360)
     env = NavEnv(
@@ -325,7 +327,7 @@ def surface_cells(world: Any, res: float) -> tuple[np.ndarray, tuple[float, floa
     cm = Costmap.from_world_at(world, CostmapConfig(resolution_m=res, inflation_radius_m=0.0, inscribed_radius_m=0.0))
     occ = cm.static_lethal
     free = ~occ & ~cm.unknown
-    from hybridnav.slam.metrics import dilate8
+    from hybridnav.geometry import dilate8
 
     return occ & dilate8(free), cm.origin
 
@@ -334,7 +336,8 @@ def score_sim(result: Any, sd: SimulatedDrive) -> dict[str, Any]:
     """ATE (m) of every scan's pose against the truth, and the built map against the world's surfaces (completeness:
     the share of surface cells within one cell of a built occupied cell; precision: the reverse), after aligning
     the built map with the transform that best fits the trajectory to the truth."""
-    from hybridnav.slam.metrics import align_2d, dilate8, map_agreement
+    from hybridnav.geometry import dilate8
+    from hybridnav.slam.metrics import align_2d, map_agreement
     from hybridnav.slam.output import render_result
 
     est = result.scan_poses[:, :2]
@@ -366,8 +369,7 @@ def built_on_world(
     ii, jj = np.nonzero(grid.occupied())
     mx = grid.origin[0] + (jj + 0.5) * grid.resolution
     my = grid.origin[1] + (ii + 0.5) * grid.resolution
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    wx, wy = pose[0] + c * mx - s * my, pose[1] + s * mx + c * my
+    wx, wy = transform(np.column_stack((mx, my)), pose).T
     built = np.zeros(shape, np.bool_)
     bj = np.floor((wx - origin[0]) / grid.resolution).astype(int)
     bi = np.floor((wy - origin[1]) / grid.resolution).astype(int)
@@ -384,10 +386,7 @@ def seen_cells(sd: SimulatedDrive, shape: tuple[int, int], origin: tuple[float, 
         pts = d.points(i, d.range_max)
         if not pts.shape[0]:
             continue
-        x, y, th = sd.truth[i]
-        c, s = math.cos(th), math.sin(th)
-        wx = x + c * pts[:, 0] - s * pts[:, 1]
-        wy = y + s * pts[:, 0] + c * pts[:, 1]
+        wx, wy = transform(pts, sd.truth[i]).T
         bj = np.floor((wx - origin[0]) / res).astype(int)
         bi = np.floor((wy - origin[1]) / res).astype(int)
         ok = (bi >= 0) & (bi < shape[0]) & (bj >= 0) & (bj < shape[1])

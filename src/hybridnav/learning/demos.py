@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from hybridnav.envs.nav import NavEnv
+from hybridnav.geometry import wrap_angles
 from hybridnav.io import atomic_path
-from hybridnav.types import wrap_angles
 
 
 @dataclass

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybridnav.geometry import between_all
 from hybridnav.perception.detectors import Detector, TargetFinder
 from hybridnav.policy import NumpyPolicy, PolicyError
-from hybridnav.policy.memory import TargetMemory, motion_in_frame
+from hybridnav.policy.memory import TargetMemory
 from hybridnav.robot import TURTLEBOT3_BURGER, BodyConfig, RobotConfig
 from hybridnav.types import LaserScan, NavObservation, Twist
 from hybridnav.world.maps import WorldMap
@@ -115,7 +116,7 @@ class PolicyNavigator:
         else:
             last_pose, last_t = self._last
             dt = obs.time_s - last_t if obs.time_s > last_t else self.robot.dt_s
-            mem.step(core[None, :], motion_in_frame(last_pose[None, :], pose[None, :]), dt)
+            mem.step(core[None, :], between_all(last_pose[None, :], pose[None, :]), dt)
             if dt > 1.5 * self.robot.dt_s:
                 mem.prev[:] = mem.cur
         self._last = (pose, obs.time_s)

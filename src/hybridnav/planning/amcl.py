@@ -48,9 +48,10 @@ import numpy as np
 from numba import njit
 
 from hybridnav.config import ConfigError
+from hybridnav.geometry import compose, inverse, wrap_angles
 from hybridnav.planning.costmap import Costmap, CostmapConfig, squared_edt
 from hybridnav.sim.kernels import wrap_angle
-from hybridnav.types import LaserScan, Pose2D, Twist, wrap_angles
+from hybridnav.types import LaserScan, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
 
 TWO_PI = 2.0 * math.pi
@@ -341,19 +342,7 @@ def cluster_mean(
     return out
 
 
-# ---------------------------------------------------------------------------------------------- frames
-
-
-def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose ``b`` (x, y, theta) given in frame ``a``, expressed in ``a``'s parent frame."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2])])
-
-
-def inverse(a: np.ndarray) -> np.ndarray:
-    """The inverse of the rigid transform ``a`` (x, y, theta)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap_angle(-a[2])])
+# ---------------------------------------------------------------------------------------------- odometry
 
 
 def odometry_delta(old: np.ndarray, new: np.ndarray) -> tuple[float, float, float]:

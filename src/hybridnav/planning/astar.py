@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from hybridnav.geometry import flood8
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap, PlanningError
 from hybridnav.planning.heap import replace_root_indexed, sift_up_indexed
 from hybridnav.types import Path
@@ -136,39 +137,10 @@ def prepare_grid(
                     factor[k] = 1.0 + cost_multiplier * cc / 252.0
 
 
-@njit(cache=True)
 def reachable_from(cost: np.ndarray, sj: int, si: int, allow_unknown: bool) -> np.ndarray:
     """Cells reachable from (sj, si) under the same moves as the search (8-connected, no corner cutting)."""
-    h, w = cost.shape
-    seen = np.zeros((h, w), dtype=np.bool_)
-    stack = np.empty(h * w, dtype=np.int64)
-    top = 0
-    stack[top] = sj * w + si
-    top += 1
-    seen[sj, si] = True
-    while top > 0:
-        top -= 1
-        node = stack[top]
-        j = node // w
-        i = node - j * w
-        for dj in range(-1, 2):
-            for di in range(-1, 2):
-                nj = j + dj
-                ni = i + di
-                if (dj == 0 and di == 0) or nj < 0 or nj >= h or ni < 0 or ni >= w or seen[nj, ni]:
-                    continue
-                if not _passable(cost[nj, ni], allow_unknown):
-                    continue
-                if (
-                    dj != 0
-                    and di != 0
-                    and (not _passable(cost[j, ni], allow_unknown) or not _passable(cost[nj, i], allow_unknown))
-                ):
-                    continue
-                seen[nj, ni] = True
-                stack[top] = nj * w + ni
-                top += 1
-    return seen
+    passable = (cost < INSCRIBED) | (allow_unknown & (cost == NO_INFORMATION))
+    return flood8(passable, sj, si, corners=True)
 
 
 @njit(cache=True)

@@ -20,7 +20,6 @@ from numba import njit
 from hybridnav.config import ConfigError
 from hybridnav.errors import HybridnavError
 from hybridnav.robot import TURTLEBOT3_BURGER
-from hybridnav.sim import kernels as K
 from hybridnav.types import LaserScan, Pose2D
 from hybridnav.world.maps import WorldMap
 
@@ -204,31 +203,6 @@ def update_obstacle_layer(
             bounds[3] = max(bounds[3], i + 1)
 
 
-@njit(cache=True)
-def rasterize_clearance(
-    x0: float,
-    y0: float,
-    res: float,
-    nx: int,
-    ny: int,
-    boxes: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    polys: np.ndarray,
-    grid: np.ndarray,
-    gmeta: np.ndarray,
-) -> np.ndarray:
-    """Occupancy (ny, nx) of cells whose centre lies within half a cell of a static solid (exactly half: free)."""
-    occ = np.zeros((ny, nx), dtype=np.bool_)
-    half = 0.5 * res
-    for j in range(ny):
-        for i in range(nx):
-            px = x0 + (i + 0.5) * res
-            py = y0 + (j + 0.5) * res
-            occ[j, i] = K.static_clearance(px, py, half, boxes, circles, segs, polys, grid, gmeta) < half - 1e-9
-    return occ
-
-
 class Costmap:
     """Static + obstacle + inflation layers over one grid; see the module docstring for conventions."""
 
@@ -275,7 +249,12 @@ class Costmap:
         res = cfg.resolution_m
         nx = int(math.ceil((x1 - x0) / res))
         ny = int(math.ceil((y1 - y0) / res))
-        occ = rasterize_clearance(x0, y0, res, nx, ny, sc.boxes, sc.circles, sc.segs, sc.polys, sc.grid, sc.gmeta)
+        from hybridnav.sim.clearance import clear_cells
+
+        # a cell is a wall when its centre lies within half a cell of a static solid (exactly half: free)
+        occ = ~clear_cells(
+            x0, y0, res, nx, ny, 0.5 * res, 1e-9, sc.boxes, sc.circles, sc.segs, sc.polys, sc.grid, sc.gmeta
+        )
         return Costmap(occ, np.zeros_like(occ), res, (x0, y0), cfg)
 
     @staticmethod

@@ -29,11 +29,12 @@ import numpy as np
 from numba import njit
 
 from hybridnav.config import ConfigError
+from hybridnav.geometry import wrap_angle
 from hybridnav.planning.astar import densify
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from hybridnav.planning.heap import replace_root, sift_up
 from hybridnav.robot import TURTLEBOT3_BURGER
-from hybridnav.types import Pose2D, Twist, wrap_angle
+from hybridnav.types import Pose2D, Twist
 
 SQRT2 = math.sqrt(2.0)
 UNREACHABLE = 1e9

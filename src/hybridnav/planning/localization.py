@@ -13,7 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
-from hybridnav.types import LaserScan, Pose2D, Twist, wrap_angle
+from hybridnav.geometry import wrap_angle
+from hybridnav.types import LaserScan, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
 
 

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from hybridnav.geometry import wrap_angle
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from hybridnav.planning.dwa import (
     CRIT_BACKWARD,
@@ -25,7 +26,7 @@ from hybridnav.planning.dwa import (
     MOVING_MPS,
     UNREACHABLE,
 )
-from hybridnav.types import Pose2D, wrap_angle
+from hybridnav.types import Pose2D
 
 
 def _outline_cost_reference(cm: Costmap, fp: np.ndarray, px: float, py: float, th: float) -> int:

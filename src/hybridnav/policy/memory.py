@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybridnav.types import wrap_angles
+from hybridnav.geometry import wrap_angles
 
 #: entries :class:`TargetMemory` appends to the observation after the previous scan's ``k`` ranges
 MEMORY_FEATURES = 5
@@ -36,17 +36,6 @@ MEMORY_FEATURES = 5
 def memory_size(beams: int) -> int:
     """How many entries the memory appends to an observation with ``beams`` LiDAR ranges."""
     return beams + MEMORY_FEATURES
-
-
-def motion_in_frame(before: np.ndarray, after: np.ndarray) -> np.ndarray:
-    """The motion (N, 3) from poses ``before`` to ``after`` (N, 3 map-frame x, y, theta) as (dx, dy, dtheta) in
-    the robot frame at ``before`` (m, m, rad; dtheta wrapped to [-pi, pi])."""
-    b = np.asarray(before, dtype=np.float64).reshape(-1, 3)
-    a = np.asarray(after, dtype=np.float64).reshape(-1, 3)
-    c, s = np.cos(b[:, 2]), np.sin(b[:, 2])
-    dx, dy = a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]
-    dth = wrap_angles(a[:, 2] - b[:, 2])
-    return np.stack([c * dx + s * dy, -s * dx + c * dy, dth], axis=1)
 
 
 class TargetMemory:

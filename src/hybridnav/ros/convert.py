@@ -32,11 +32,6 @@ def yaw_from_quaternion(q: Any) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation by ``yaw`` rad about +z."""
-    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
-
-
 def scan_from_msg(msg: Any) -> LaserScan:
     """A ``sensor_msgs/LaserScan`` as a :class:`LaserScan` (ranges in m at angles in rad, robot frame)."""
     r = np.asarray(msg.ranges, dtype=np.float64)

@@ -44,6 +44,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
+from hybridnav.geometry import compose, inverse
 from hybridnav.ros import convert
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
@@ -290,7 +291,7 @@ class NavigatorCore:
         """Builtin localization: feed the newest scan (once) and odometry to AMCL and keep its map -> odom."""
         if self.params.localization != "builtin" or self.world is None or self.odom is None or self.scan is None:
             return
-        from hybridnav.planning.amcl import AmclConfig, AmclPose, compose, inverse
+        from hybridnav.planning.amcl import AmclConfig, AmclPose
 
         odom_pose, velocity = self.odom.value
         if self.localizer is None or self._localized_world is not self.world:
@@ -332,9 +333,7 @@ class NavigatorCore:
         if self.odom is None:
             return None
         o: Pose2D = self.odom.value[0]
-        m = self.map_to_odom
-        c, s = math.cos(m.theta), math.sin(m.theta)
-        return Pose2D(m.x + c * o.x - s * o.y, m.y + s * o.x + c * o.y, m.theta + o.theta)
+        return Pose2D.from_array(compose(self.map_to_odom.as_array(), o.as_array()))
 
     def step(self, now: float, wall: float | None = None) -> Twist:
         """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why.

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.ros import convert
+from hybridnav.geometry import quaternion_from_yaw
 
 
 def run_sim(
@@ -149,7 +149,7 @@ def _tf_msg(gm: Any, parent: str, child: str, x: float, y: float, yaw: float, st
     t.header.frame_id, t.child_frame_id = parent, child
     t.header.stamp = stamp
     t.transform.translation.x, t.transform.translation.y = x, y
-    qx, qy, qz, qw = convert.quaternion_from_yaw(yaw)
+    qx, qy, qz, qw = quaternion_from_yaw(yaw)
     t.transform.rotation.x, t.transform.rotation.y = qx, qy
     t.transform.rotation.z, t.transform.rotation.w = qz, qw
     return t
@@ -175,7 +175,7 @@ def _odom_msg(nm: Any, s: Any, stamp: Any) -> Any:
     odom.header.frame_id, odom.header.stamp, odom.child_frame_id = "odom", stamp, "base_footprint"
     odom.pose.pose.position.x, odom.pose.pose.position.y = s.odom[0], s.odom[1]
     o = odom.pose.pose.orientation
-    o.x, o.y, o.z, o.w = convert.quaternion_from_yaw(s.odom[2])
+    o.x, o.y, o.z, o.w = quaternion_from_yaw(s.odom[2])
     odom.twist.twist.linear.x, odom.twist.twist.angular.z = s.v, s.w
     return odom
 

@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.types import Twist, wrap_angle
+from hybridnav.geometry import compose, inverse
+from hybridnav.types import Twist
 
 
 @dataclass
@@ -32,10 +33,8 @@ class RobotState:
     def map_to_odom(self) -> tuple[float, float, float]:
         """The ``map -> odom`` transform that puts the odometry pose on the exact one (the simulator's exact
         localization): pose * inv(odom)."""
-        ox, oy, oth = self.odom
-        yaw = self.theta - oth
-        c, s = math.cos(yaw), math.sin(yaw)
-        return (self.x - (c * ox - s * oy), self.y - (s * ox + c * oy), wrap_angle(yaw))
+        x, y, yaw = compose(np.array([self.x, self.y, self.theta]), inverse(np.asarray(self.odom)))
+        return (float(x), float(y), float(yaw))
 
 
 class SimSession:

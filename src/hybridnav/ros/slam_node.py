@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError
+from hybridnav.geometry import between, compose
 from hybridnav.types import LaserScan, Pose2D
 
 log = logging.getLogger(__name__)
@@ -103,19 +104,6 @@ def slam_param_help() -> str:
     lines = ["parameters (ROS private parameters: _name:=value on ROS 1, -p name:=value on ROS 2; defaults):"]
     lines += [f"  {f.name} [{f.default!r}]: {docs.get(f.name, '')}".rstrip(": ") for f in fields(SlamNodeParams)]
     return "\n".join(lines)
-
-
-def _between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose b in the frame of pose a."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2]))])
-
-
-def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    c, s = math.cos(a[2]), math.sin(a[2])
-    th = a[2] + b[2]
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(th), math.cos(th))])
 
 
 def _room_ranges(x: float, y: float, heading: float, angles: np.ndarray, hx: float, hy: float) -> np.ndarray:
@@ -235,8 +223,8 @@ class SlamCore:
         for (t0, p0), (t1, p1) in zip(hist[:-1], hist[1:], strict=True):
             if t0 <= t <= t1:
                 a = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
-                d = _between(p0, p1)
-                return _compose(p0, a * d)
+                d = between(p0, p1)
+                return compose(p0, a * d)
         return hist[0][1].copy() if hist[0][0] - t <= 0.2 else None
 
     # ---- threads
@@ -302,7 +290,7 @@ class SlamCore:
             est = self.mapper.pose_now(odom)
         self.counts["scans"] += 1
         self.match_s.append(time.perf_counter() - t0)
-        m = _compose(est, _between(odom, np.zeros(3)))  # map -> odom = est o odom^-1
+        m = compose(est, between(odom, np.zeros(3)))  # map -> odom = est o odom^-1
         self.map_to_odom = Pose2D(float(m[0]), float(m[1]), float(m[2]))
         since = self.lost_since
         lost = since is not None and stamp - since > self.params.lost_timeout_s

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.ros import convert
+from hybridnav.geometry import quaternion_from_yaw
 from hybridnav.ros.simcore import RobotState, SimSession, run_paced
 
 log = logging.getLogger(__name__)
@@ -76,7 +76,7 @@ def run_sim2(
     lc = session.lidar
 
     def tf(parent: str, child: str, x: float, y: float, yaw: float, st: M.Time) -> M.TransformStamped:
-        qx, qy, qz, qw = convert.quaternion_from_yaw(yaw)
+        qx, qy, qz, qw = quaternion_from_yaw(yaw)
         return M.TransformStamped(
             header=M.Header(stamp=st, frame_id=parent),
             child_frame_id=child,
@@ -99,7 +99,7 @@ def run_sim2(
             )
         )
         ox, oy, oth = s.odom
-        qx, qy, qz, qw = convert.quaternion_from_yaw(oth)
+        qx, qy, qz, qw = quaternion_from_yaw(oth)
         pose = M.Pose(position=M.Point(x=ox, y=oy), orientation=M.Quaternion(x=qx, y=qy, z=qz, w=qw))
         twist = M.Twist(linear=M.Vector3(x=s.v), angular=M.Vector3(z=s.w))
         pubs["odom"](

@@ -45,3 +45,31 @@ def body_gap(
 def body_hits(gap: float, fp: np.ndarray) -> bool:
     """Whether :func:`body_gap`'s ``gap`` is a collision: a circle overlaps (< 0), a polygon touches (<= 0)."""
     return gap < 0.0 if fp.shape[0] == 0 else gap <= 0.0
+
+
+@njit(cache=True)
+def clear_cells(
+    x0: float,
+    y0: float,
+    res: float,
+    nx: int,
+    ny: int,
+    need: float,
+    slack: float,
+    boxes: np.ndarray,
+    circles: np.ndarray,
+    segs: np.ndarray,
+    polys: np.ndarray,
+    grid: np.ndarray,
+    gmeta: np.ndarray,
+) -> np.ndarray:
+    """Whether the centre of each cell (ny, nx; cell size ``res`` m, corner (x0, y0) in the map frame) is at least
+    ``need - slack`` m from every static solid (searched to ``need``): where a body of clearance ``need`` fits
+    (the spawn region), or with ``need`` half a cell, the cells free of a wall (the costmap of a vector world)."""
+    ok = np.zeros((ny, nx), dtype=np.bool_)
+    for j in range(ny):
+        for i in range(nx):
+            px = x0 + (i + 0.5) * res
+            py = y0 + (j + 0.5) * res
+            ok[j, i] = K.static_clearance(px, py, need, boxes, circles, segs, polys, grid, gmeta) >= need - slack
+    return ok

@@ -15,12 +15,12 @@ import numpy as np
 
 from hybridnav.config import ConfigError
 from hybridnav.errors import HybridnavError
+from hybridnav.geometry import wrap_angle
 from hybridnav.sim import batch as B
 from hybridnav.sim import clearance as C
 from hybridnav.sim.arrays import EnvState, Outcome, Sensed
 from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig, RewardConfig
 from hybridnav.sim.scene import PALETTE, Scene, build_scene
-from hybridnav.types import wrap_angle
 from hybridnav.world.maps import WorldMap
 from hybridnav.world.registry import load_map
 

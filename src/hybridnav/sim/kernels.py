@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numba import njit, uint64
 
+from hybridnav.geometry import wrap_angle as _wrap_angle
 from hybridnav.sim.layout import (
     BOX_COS,
     BOX_HALF_L,
@@ -41,7 +42,6 @@ from hybridnav.sim.layout import (
     GRID_RES,
     GRID_SIN,
 )
-from hybridnav.types import wrap_angle as _wrap_angle
 
 INF = np.inf
 
@@ -500,5 +500,5 @@ def dynamic_clearance(px: float, py: float, dboxes: np.ndarray, dcircles: np.nda
     return best
 
 
-#: :func:`hybridnav.types.wrap_angle`, compiled for the kernels
+#: :func:`hybridnav.geometry.wrap_angle`, compiled for the kernels
 wrap_angle = njit(cache=True, inline="always")(_wrap_angle)

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
-from hybridnav.sim import kernels as K
+from hybridnav.geometry import largest_component
 from hybridnav.sim.arrays import MovingObstacles, StaticScene, TargetShape
+from hybridnav.sim.clearance import clear_cells
 from hybridnav.sim.config import TargetConfig
 from hybridnav.sim.layout import (
     KIND_BOX,
@@ -129,70 +129,6 @@ def target_tiers(cfg: TargetConfig) -> tuple[np.ndarray, int]:
     return tiers, MAT_TARGET_TROPHY
 
 
-@njit(cache=True)
-def _clearance_raster(
-    x0: float,
-    y0: float,
-    res: float,
-    nx: int,
-    ny: int,
-    need: float,
-    boxes: np.ndarray,
-    circles: np.ndarray,
-    segs: np.ndarray,
-    polys: np.ndarray,
-    grid: np.ndarray,
-    gmeta: np.ndarray,
-) -> np.ndarray:
-    ok = np.zeros((ny, nx), dtype=np.bool_)
-    for j in range(ny):
-        for i in range(nx):
-            px = x0 + (i + 0.5) * res
-            py = y0 + (j + 0.5) * res
-            ok[j, i] = K.static_clearance(px, py, need, boxes, circles, segs, polys, grid, gmeta) >= need
-    return ok
-
-
-@njit(cache=True)
-def _largest_component(ok: np.ndarray) -> np.ndarray:
-    """Label 8-connected components of ``ok`` and keep the largest."""
-    ny, nx = ok.shape
-    label = np.full((ny, nx), -1, dtype=np.int64)
-    stack = np.empty(ny * nx, dtype=np.int64)
-    best_label = -1
-    best_size = 0
-    cur = 0
-    for j0 in range(ny):
-        for i0 in range(nx):
-            if not ok[j0, i0] or label[j0, i0] >= 0:
-                continue
-            size = 0
-            top = 0
-            stack[top] = j0 * nx + i0
-            top += 1
-            label[j0, i0] = cur
-            while top > 0:
-                top -= 1
-                c = stack[top]
-                j = c // nx
-                i = c % nx
-                size += 1
-                for dj in range(-1, 2):
-                    for di in range(-1, 2):
-                        jj = j + dj
-                        ii = i + di
-                        if 0 <= jj < ny and 0 <= ii < nx and ok[jj, ii] and label[jj, ii] < 0:
-                            label[jj, ii] = cur
-                            stack[top] = jj * nx + ii
-                            top += 1
-            if size > best_size:
-                best_size = size
-                best_label = cur
-            cur += 1
-    keep: np.ndarray = label == best_label
-    return keep
-
-
 def _static_arrays(world: WorldMap) -> tuple[np.ndarray, ...]:
     """The static primitives as kernel arrays: boxes, circles, segments, polygons (segment ranges), grid, grid meta."""
     boxes = [_box_row(b.center[0], b.center[1], b.yaw, b.size[0] / 2, b.size[1] / 2, MAT_WALL) for b in world.boxes]
@@ -299,9 +235,9 @@ def _spawn_cells(world: WorldMap, need: float, statics: tuple[np.ndarray, ...]) 
         res *= 1.5
         nx = max(1, int(math.ceil((sx1 - sx0) / res)))
         ny = max(1, int(math.ceil((sy1 - sy0) / res)))
-    ok = _clearance_raster(sx0, sy0, res, nx, ny, need, *statics)
+    ok = clear_cells(sx0, sy0, res, nx, ny, need, 0.0, *statics)
     if ok.any():
-        ok = _largest_component(ok)
+        ok = largest_component(ok)
     js, is_ = np.nonzero(ok)
     return np.stack([sx0 + is_ * res, sy0 + js * res], axis=1).astype(np.float64).reshape(-1, 2), res
 

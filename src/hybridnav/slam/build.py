@@ -11,10 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import between, compose, transform
 from hybridnav.slam import kernels as K
 from hybridnav.slam.logs import Drive, SlamInputError, read_drive
 from hybridnav.slam.mapper import Mapper, Progress, SlamConfig, SlamResult, build_map
-from hybridnav.slam.scan import Field, between, compose, transform, voxel_filter
+from hybridnav.slam.scan import Field, voxel_filter
 
 
 def slam_config(overrides: Mapping[str, Any] | None = None, base: SlamConfig | None = None) -> SlamConfig:

@@ -599,37 +599,3 @@ def icp_refine(
     out[3] = used
     out[4] = rms
     return out
-
-
-@njit(cache=True, nogil=True)
-def label8_kernel(mask: np.ndarray, labels: np.ndarray) -> int:
-    """Flood-fill the 8-connected components of ``mask`` (bool (h, w)) into ``labels`` (int32, zeros in); returns
-    their number. Components are numbered 1.. in row-major order of their first cell."""
-    h, w = mask.shape
-    stack = np.empty(h * w, np.int64)
-    n = 0
-    for i0 in range(h):
-        for j0 in range(w):
-            if not mask[i0, j0] or labels[i0, j0] != 0:
-                continue
-            n += 1
-            labels[i0, j0] = n
-            stack[0] = i0 * w + j0
-            top = 1
-            while top > 0:
-                top -= 1
-                c = stack[top]
-                i = c // w
-                j = c - i * w
-                for di in range(-1, 2):
-                    ii = i + di
-                    if ii < 0 or ii >= h:
-                        continue
-                    for dj in range(-1, 2):
-                        jj = j + dj
-                        if jj < 0 or jj >= w or not mask[ii, jj] or labels[ii, jj] != 0:
-                            continue
-                        labels[ii, jj] = n
-                        stack[top] = ii * w + jj
-                        top += 1
-    return n

@@ -25,7 +25,7 @@ from typing import IO, Any
 import numpy as np
 
 from hybridnav.errors import HybridnavError
-from hybridnav.types import wrap_angle
+from hybridnav.geometry import wrap_angle
 
 
 class SlamInputError(HybridnavError, ValueError):

@@ -24,6 +24,7 @@ from typing import Annotated, Any
 import numpy as np
 
 from hybridnav.config import Fraction, NonNegative, Positive, Range, check_fields
+from hybridnav.geometry import between, compose, transform
 from hybridnav.slam import kernels as K
 from hybridnav.slam import ridge
 from hybridnav.slam.graph import Constraint, PoseGraph
@@ -32,14 +33,11 @@ from hybridnav.slam.loops import LoopRecord, doubt_summary
 from hybridnav.slam.scan import (
     Field,
     adaptive_voxel_filter,
-    between,
     branch_and_bound_2,
-    compose,
     densify_scan,
     farthest_return,
     scan_normals,
     search_box,
-    transform,
     voxel_filter,
     yaw_step,
 )

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import dilate8, wrap_angles
 from hybridnav.slam.logs import SlamInputError
-from hybridnav.types import wrap_angles
 
 
 @dataclass(frozen=True)
@@ -118,27 +118,6 @@ def align_2d(est: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, float]:
 def absolute_trajectory_error(est: np.ndarray, truth: np.ndarray) -> float:
     """ATE (m): the RMS position error of ``est`` (n, >= 2) against ``truth`` after the best rigid alignment."""
     return align_2d(np.asarray(est)[:, :2], np.asarray(truth)[:, :2])[1]
-
-
-def dilate8(grid: np.ndarray) -> np.ndarray:
-    """A boolean grid with every cell's 8 neighbours set too (nothing wraps around the edges)."""
-    pad = np.pad(grid, 1)
-    out = np.zeros_like(grid)
-    h, w = grid.shape
-    for di in range(3):
-        for dj in range(3):
-            out |= pad[di : di + h, dj : dj + w]
-    return out
-
-
-def label8(mask: np.ndarray) -> tuple[np.ndarray, int]:
-    """The 8-connected components of a boolean grid: labels (int32, 0 outside ``mask``, 1..n inside, numbered in
-    row-major order of each component's first cell) and n."""
-    from hybridnav.slam.kernels import label8_kernel
-
-    labels = np.zeros(mask.shape, np.int32)
-    n = label8_kernel(np.ascontiguousarray(mask, dtype=np.bool_), labels)
-    return labels, int(n)
 
 
 def map_agreement(built: np.ndarray, truth: np.ndarray) -> tuple[float, float]:

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import transform
 from hybridnav.io import atomic_write_bytes, atomic_write_text
 from hybridnav.slam import kernels as K
 from hybridnav.slam.mapper import Mapper, SlamConfig, SlamResult
-from hybridnav.slam.scan import transform
 
 #: map_server's defaults: a cell is occupied above 0.65, free below 0.196
 OCCUPIED_THRESH = 0.65

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from hybridnav.types import wrap_angle
+from hybridnav.geometry import wrap_angle
 
 
 def splat_field_reference(

@@ -13,8 +13,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from hybridnav.geometry import rotate, transform
 from hybridnav.slam import kernels as K
-from hybridnav.types import wrap_angle
 
 
 class Surfaced(Protocol):
@@ -58,38 +58,6 @@ def branch_and_bound_2(points: np.ndarray, pool: np.ndarray, fld: Field, guess: 
 
 #: no pose left out of a branch-and-bound search
 NO_EXCLUSION = np.zeros((0, 3))
-
-
-# ---------------------------------------------------------------- pose algebra
-
-
-def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose ``b`` given in frame ``a``, expressed in ``a``'s parent frame."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    th = a[2] + b[2]
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(th)])
-
-
-def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose ``b`` in frame ``a``: inv(a) * b."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    th = b[2] - a[2]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(th)])
-
-
-def transform(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """``points`` (n, 2) from the frame at ``pose`` to its parent frame."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return np.column_stack(
-        (pose[0] + c * points[:, 0] - s * points[:, 1], pose[1] + s * points[:, 0] + c * points[:, 1])
-    )
-
-
-def rotate(vectors: np.ndarray, yaw: float) -> np.ndarray:
-    """``vectors`` (n, 2) rotated by ``yaw`` (rad)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack((c * vectors[:, 0] - s * vectors[:, 1], s * vectors[:, 0] + c * vectors[:, 1]))
 
 
 def voxel_indices(points: np.ndarray, size: float) -> np.ndarray:
