@@ -49,6 +49,9 @@ nav:
       - Navigators: api/navigation.md
       - Planning: api/planning.md
       - Mapping (SLAM): api/slam.md
+      - Exploration: api/explore.md
+      - Experiments: api/experiments.md
+      - Speed benchmarks: api/bench.md
       - Simulator and envs: api/sim.md
       - Robots, maps, conditions: api/world.md
       - ROS: api/ros.md

@@ -36,7 +36,8 @@ FIELDS = ("map", "robot", "ended", "time_s", "mapped_share", "distance_m", "ate_
 
 
 def run_one(world: str, label: str, robot: str, minutes: float, out: pathlib.Path) -> dict[str, object]:
-    from hybridnav.eval.explore import ExploreConfig, explore, print_explore_progress, write_explore
+    from hybridnav.explore.explorer import ExploreConfig, explore
+    from hybridnav.explore.outputs import print_explore_progress, write_explore
 
     print(f"{label} / {robot}:", file=sys.stderr)
     res = explore(world, robot, 0, ExploreConfig(minutes=minutes), progress=print_explore_progress)

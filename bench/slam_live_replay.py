@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=pathlib.Path)
     p.add_argument("--max-s", type=float, default=math.inf, help="stop after this much of the drive (s)")
     args = p.parse_args(argv)
-    from hybridnav.ros.slam_node import SlamCore, SlamNodeParams, warm_up
+    from hybridnav.node.slam import SlamCore, SlamNodeParams, warm_up
     from hybridnav.slam.logs import _bag_messages, _stamp, _yaw
     from hybridnav.types import LaserScan, Pose2D
 

@@ -2,9 +2,12 @@ from __future__ import annotations
 
 import pathlib
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # the tests' shared helpers (fuzzing.py)
 
 #: test data shipped with the repository (maps, Moving AI benchmarks, peer worlds): see tests/data/README.md
 DATA = pathlib.Path(__file__).resolve().parent / "data"
@@ -16,9 +19,20 @@ def test_data() -> pathlib.Path:
     return DATA
 
 
+@pytest.fixture(scope="module")
+def ray_instance() -> Iterator[None]:
+    """One local Ray instance (2 CPUs, no dashboard) for the test module that asks for it."""
+    from hybridnav.distributed import import_ray, ray_init
+
+    started = ray_init(None, 2)
+    yield
+    if started:
+        import_ray().shutdown()
+
+
 def pytest_terminal_summary(terminalreporter: Any) -> None:
     """How many cases the property (fuzz) tests generated, per loader (README's reliability figures)."""
-    mod = sys.modules.get("test_fuzz") or sys.modules.get("tests.test_fuzz")
+    mod = sys.modules.get("fuzzing")
     cases = getattr(mod, "CASES", None)
     if cases:
         parts = ", ".join(f"{k} {v}" for k, v in sorted(cases.items()))

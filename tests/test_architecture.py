@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import pathlib
+import re
 import subprocess
 import sys
 from collections import defaultdict
@@ -17,7 +18,7 @@ LAYERS = [
     {"errors"},
     {"geometry"},
     {"types", "config", "io", "threads"},
-    {"conditions", "distributed", "flags"},
+    {"conditions", "distributed"},
     {"robot", "world"},
     {"sim"},
     {"planning", "policy", "slam"},
@@ -26,11 +27,13 @@ LAYERS = [
     {"navigation"},
     {"closed_loop"},
     {"viz"},
-    {"learning", "bench"},
+    {"explore"},
+    {"learning"},
     {"eval"},
-    {"demo", "ros"},
+    {"experiments", "bench"},
+    {"demo", "node"},
+    {"ros1"},
     {"ros2"},
-    {"commands"},
     {"cli"},
 ]
 
@@ -135,11 +138,12 @@ def _loaded_after(statement: str) -> set[str]:
 
 
 def test_the_planners_and_the_ros_node_load_no_simulator_env() -> None:
-    for statement in ("import hybridnav.planning.navigator", "import hybridnav.navigation.factory", "import hybridnav"):
+    statements = ("import hybridnav.navigation.classical", "import hybridnav.navigation.factory", "import hybridnav")
+    for statement in statements:
         mods = _loaded_after(statement)
         assert "gymnasium" not in mods and "hybridnav.envs" not in mods, statement
         assert "hybridnav.sim.engine" not in mods, statement
-    mods = _loaded_after("import hybridnav.ros.node")
+    mods = _loaded_after("import hybridnav.node.node")
     assert not any(m.startswith("hybridnav.envs") for m in mods) and "gymnasium" not in mods
 
 
@@ -149,10 +153,27 @@ def test_importing_the_envs_registers_the_gymnasium_ids() -> None:
 
 
 def test_the_tests_mirror_the_package() -> None:
-    """Each folder of tests is named after the package it tests (tests of the top-level modules stay on top)."""
+    """Each package has its folder of tests, named after it (tests of the top-level modules stay on top), and each
+    folder of tests is a package's."""
     tests = pathlib.Path(__file__).resolve().parent
     folders = {p.name for p in tests.iterdir() if p.is_dir() and p.name not in ("data", "peers", "__pycache__")}
     packages = {p.name for p in SRC.iterdir() if (p / "__init__.py").exists()}
-    assert folders and folders <= packages, sorted(folders - packages)
+    assert folders == packages, f"packages without tests: {sorted(packages - folders)}; folders of no package: " + str(
+        sorted(folders - packages)
+    )
     for folder in folders:
         assert list((tests / folder).glob("test_*.py")), folder
+
+
+def test_the_architecture_page_names_every_package_on_its_layer() -> None:
+    """docs/architecture.md's table has one row per package and top-level module, on the row of its layer here."""
+    page = (SRC.parents[1] / "docs" / "architecture.md").read_text()
+    rows = re.findall(r"^\| (\d+) \| `(\w+)` \|", page, flags=re.M)
+    documented = {name: int(layer) for layer, name in rows}
+    expected = {p: k for k, layer in enumerate(LAYERS) for p in layer}
+    assert len(rows) == len(documented), "a package is named twice in the table"
+    assert documented == expected, {
+        "missing": sorted(set(expected) - set(documented)),
+        "not a package": sorted(set(documented) - set(expected)),
+        "on another layer": sorted(n for n in set(documented) & set(expected) if documented[n] != expected[n]),
+    }

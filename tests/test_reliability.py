@@ -92,13 +92,13 @@ def test_bad_input_is_one_line_error_naming_the_problem(
 def test_a_bug_prints_a_short_message_and_logs_its_traceback(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import hybridnav.cli as cli
+    import hybridnav.cli.run as cli_run
 
     def broken(args: object) -> int:
         raise TypeError("unsupported operand")
 
     monkeypatch.setenv("HYBRIDNAV_LOG_DIR", str(tmp_path))
-    monkeypatch.setattr(cli, "_cmd_plan", broken)
+    monkeypatch.setattr(cli_run, "run_plan", broken)
     rc = main(["plan", "--map", "map2", "--start", "0", "0", "--goal", "1", "1"])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err.count("\n") == 0
@@ -164,7 +164,7 @@ def test_a_map_file_edited_in_a_running_process_is_read_again(tmp_path: pathlib.
 
 
 def test_ros_navigate_without_a_master_says_so_and_lists_its_parameters() -> None:
-    from hybridnav.ros import ros_available
+    from hybridnav.ros1 import ros_available
 
     out = subprocess.run(
         [sys.executable, "-m", "hybridnav.cli", "ros", "navigate", "--help"], capture_output=True, text=True, check=True

@@ -132,7 +132,8 @@ def test_cli_robot_errors_and_records(tmp_path: pathlib.Path, capsys: pytest.Cap
 
 
 def test_the_ros_core_builds_the_profile_and_places_its_scans() -> None:
-    from hybridnav.ros.node import NavigatorCore, NodeParams
+    from hybridnav.node.core import NavigatorCore
+    from hybridnav.node.params import NodeParams
 
     core = NavigatorCore(NodeParams(method="navigation", robot="limo"))
     assert core.robot.name == "limo" and core.robot.body.footprint is not None
@@ -236,7 +237,7 @@ def test_demo_drives_the_limo_draws_its_rectangle_and_records_it(tmp_path: pathl
 
 
 def test_the_sim_bridge_simulates_the_profile() -> None:
-    from hybridnav.ros.simcore import SimSession
+    from hybridnav.node.sim_session import SimSession
 
     session = SimSession("map2", seed=0, beams=90, robot="limo")
     assert session.env.config.robot.name == "limo" and session.lidar.mount_x_m == pytest.approx(0.103)

@@ -98,7 +98,7 @@ class Conditions:
     ``pose`` and ``detector`` (None: the method's options decide) apply to the methods that read them;
     ``acceleration`` = (m/s^2, rad/s^2) limits of the simulated base (None: the map's, unlimited on map1-3);
     ``map_source``: the map the map-based halves plan and localize on, ``truth`` (the simulator's) or ``built``
-    (the one ``hybridnav explore`` built, :mod:`hybridnav.eval.map_source`), whose folder ``map_dir`` names once
+    (the one ``hybridnav explore`` built, :mod:`hybridnav.explore.cache`), whose folder ``map_dir`` names once
     resolved."""
 
     name: str = "ideal"

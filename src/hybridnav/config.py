@@ -10,11 +10,14 @@ the closest valid keys, so a typo never passes silently::
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import difflib
 import functools
+import inspect
 import math
 import pathlib
+import textwrap
 import types
 import typing
 from collections.abc import Mapping
@@ -195,6 +198,19 @@ def read_yaml(path: str | pathlib.Path, what: str = "YAML file", error: type[Exc
         raise error(f"{path}: cannot read the {what}: nested too deeply") from e
 
 
+def load_config(cls: type[T], path: str | None, overrides: Mapping[str, Any], what: str, where: str | None = None) -> T:
+    """``cls`` (a frozen dataclass) from the YAML mapping of its fields at ``path`` (None: none; ``what`` names it
+    in errors), then the ``overrides`` that are not None (a command's flags); unknown keys name the close matches
+    (``where``: how the errors name the whole, default the class's name)."""
+    extra: dict[str, Any] = {}
+    if path:
+        loaded = read_yaml(path, what)
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{path}: a {what} must be a mapping of {cls.__name__} fields")
+        extra = dict(loaded or {})
+    return from_mapping(cls, {**extra, **{k: v for k, v in overrides.items() if v is not None}}, where)
+
+
 def from_mapping(cls: type[T], data: Mapping[str, Any], where: str | None = None) -> T:
     """Build the frozen dataclass ``cls`` from ``data``; unknown keys raise ``ConfigError`` with hints."""
     where = where or cls.__name__
@@ -274,3 +290,31 @@ def to_dict(obj: Any) -> Any:
     if isinstance(obj, tuple | list):
         return [to_dict(v) for v in obj]
     return obj
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """Each field's ``#:`` doc comment, searched through the class and its bases (the nearest one wins)."""
+    docs: dict[str, str] = {}
+    source_of_defaults = getattr(cls, "defaults_from", None)
+    classes = [*([source_of_defaults] if source_of_defaults is not None else []), *reversed(cls.__mro__)]
+    for klass in classes:
+        if not (isinstance(klass, type) and dataclasses.is_dataclass(klass)):
+            continue
+        try:
+            source = textwrap.dedent(inspect.getsource(klass))
+        except (OSError, TypeError):
+            continue
+        lines = source.splitlines()
+        body = ast.parse(source).body[0]
+        assert isinstance(body, ast.ClassDef)
+        for node in body.body:
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                comment: list[str] = []
+                i = node.lineno - 2
+                while i >= 0 and lines[i].strip().startswith("#:"):
+                    comment.insert(0, lines[i].strip()[2:].strip())
+                    i -= 1
+                if comment:
+                    docs[node.target.id] = " ".join(comment).replace("``", "`")
+    return docs

@@ -185,7 +185,7 @@ def test_the_benchmark_table_names_its_conditions(tmp_path) -> None:  # type: ig
     import json
 
     from hybridnav.conditions import named_conditions
-    from hybridnav.eval.benchmark import benchmark
+    from hybridnav.experiments.table1 import benchmark
 
     cond = named_conditions("paper")
     from dataclasses import replace

@@ -168,8 +168,8 @@ def _shipped(name: str) -> pathlib.Path:
 def test_beams_experiment_writes_curves_plots_and_resumes(tmp_path: pathlib.Path) -> None:
     import csv
 
+    from hybridnav.experiments.beams import beams_experiment
     from hybridnav.learning.config import TrainConfig
-    from hybridnav.learning.experiment import beams_experiment
 
     base = TrainConfig(
         steps=1_600,

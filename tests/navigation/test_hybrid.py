@@ -213,39 +213,6 @@ def test_bad_goals_and_policies_are_clear_errors(tmp_path: object) -> None:
         build_navigator("navigation", world, options={"slope": 0.5})
 
 
-def test_benchmark_writes_table1_with_the_papers_numbers(tmp_path: object) -> None:
-    import json
-    import pathlib
-
-    from hybridnav.eval.benchmark import PAPER_TABLE1, benchmark
-
-    out = pathlib.Path(str(tmp_path))
-    summaries = benchmark(out, maps=["map1"], episodes=2, seed=3, workers=1, progress=False)
-    assert [s["method"] for s in summaries] == ["sac", "navigation", "sac_bc", "bc", "hybrid"]
-    assert all(s["episodes"] == 2 and s["seed"] == 3 for s in summaries)
-    md = (out / "table1.md").read_text()
-    for meth, paper in PAPER_TABLE1["map1"].items():
-        assert f"({paper})" in md, meth
-    assert json.loads((out / "results.json").read_text())[1]["pose_source"] == "noisy"
-    for name in ("results.csv", "bars.png", "trajectories_map1.png"):
-        assert (out / name).stat().st_size > 0, name
-    assert len((out / "results.csv").read_text().splitlines()) == 6
-
-
-def test_the_benchmark_adds_a_hybrid_column_per_further_detector(tmp_path: object) -> None:
-    import pathlib
-
-    from hybridnav.eval.benchmark import benchmark
-
-    out = pathlib.Path(str(tmp_path))
-    summaries = benchmark(
-        out, maps=["map1"], methods=["hybrid"], episodes=2, workers=1, progress=False, detectors=["threshold", "onnx"]
-    )
-    assert [(s["column"], s["detector"]) for s in summaries] == [("hybrid", "threshold"), ("hybrid [onnx]", "onnx")]
-    md = (out / "table1.md").read_text()
-    assert "Navigation with SAC (ours) [onnx]" in md and "| hybrid [onnx] | map1 |" in md
-
-
 def test_detector_names_and_the_navigators_that_use_them() -> None:
     from hybridnav.closed_loop import observation
     from hybridnav.config import ConfigError
@@ -341,7 +308,7 @@ def test_at_the_maps_target_position_without_the_target_in_view_the_hybrid_looks
 
 def test_the_classical_navigator_retargets_and_knows_where_an_object_could_stand() -> None:
     from hybridnav.config import ConfigError
-    from hybridnav.planning.navigator import ClassicalNavigator
+    from hybridnav.navigation.classical import ClassicalNavigator
     from hybridnav.world.registry import load_map
 
     world = load_map("map2")

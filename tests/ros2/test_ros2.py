@@ -199,7 +199,7 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["latency"]["samples"] > 10
     # the bag (rosbag2, MCAP) says what the simulator said
-    from hybridnav.ros.record import convert_bag, metrics
+    from hybridnav.ros1.record import convert_bag, metrics
 
     m = metrics(str(bag))
     assert m["success"] == status[-1]["success"] and m["sim"]["success"]
@@ -218,7 +218,7 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages, of
     # which some may be dropped under load)
     pytest.importorskip("gtsam")
-    from hybridnav.eval.mapping import score_session
+    from hybridnav.explore.drive import score_session
 
     s = score_session(bag, tmp_path / "map")
     assert s["with_truth"] >= max(50, s["scans"] // 2), s
@@ -226,7 +226,7 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     assert (tmp_path / "map" / "map.yaml").is_file()
     # converted to a ROS 1 bag, the same figures
     convert_bag(str(bag), str(tmp_path / "session.bag"))
-    from hybridnav.ros import ros_available
+    from hybridnav.ros1 import ros_available
 
     if ros_available():
         m1 = metrics(str(tmp_path / "session.bag"))
@@ -425,7 +425,7 @@ def test_ros2_record_writes_sqlite3_bags_and_endpoints_carry_the_type_hash(
     from cyclonedds.pub import DataWriter
     from cyclonedds.qos import Policy
 
-    from hybridnav.ros.record import metrics
+    from hybridnav.ros1.record import metrics
     from hybridnav.ros2.record import record2
     from hybridnav.ros2.transport import Ros2Node, type_hash
 
@@ -471,7 +471,7 @@ def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_m
     started where the robot was put down), reaches the target in a new session."""
     import math
 
-    from hybridnav.eval.explore import map_match
+    from hybridnav.explore.score import map_match
     from hybridnav.ros2.transport import LATCHED, Ros2Node
     from hybridnav.world.registry import load_map
 

@@ -15,10 +15,12 @@ import pytest
 
 pytest.importorskip("gtsam")
 
-from hybridnav.eval.mapping import score_sim, simulated_drive, truth_from_bag, write_drive_bag
+from hybridnav.explore.drive import simulated_drive, truth_from_bag, write_drive_bag
+from hybridnav.explore.score import score_sim
 from hybridnav.slam.build import run_build
+from hybridnav.slam.config import SlamConfig
 from hybridnav.slam.logs import SlamInputError, read_bag, read_carmen
-from hybridnav.slam.mapper import SlamConfig, build_map
+from hybridnav.slam.mapper import build_map
 from hybridnav.slam.metrics import absolute_trajectory_error, read_relations, score_relations
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data" / "slam"

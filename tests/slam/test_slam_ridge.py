@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from hybridnav.slam import ridge
+from hybridnav.slam.config import SlamConfig
 from hybridnav.slam.graph import Constraint, PoseGraph
-from hybridnav.slam.mapper import SlamConfig
 from hybridnav.slam.scan import Field
 
 

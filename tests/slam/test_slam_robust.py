@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 from hybridnav.geometry import between
+from hybridnav.slam.closure import loop_job, search_loop
+from hybridnav.slam.config import SlamConfig
 from hybridnav.slam.logs import read_carmen
 from hybridnav.slam.loops import doubt_summary
-from hybridnav.slam.mapper import Mapper, SlamConfig, build_map
+from hybridnav.slam.mapper import Mapper, build_map
 from hybridnav.slam.metrics import absolute_trajectory_error, read_relations, score_relations
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data" / "slam"
@@ -39,7 +41,7 @@ def test_fr079_excerpt_holds_where_the_odometry_slips() -> None:
 
 @pytest.fixture(scope="module")
 def twin_drive() -> object:
-    from hybridnav.eval.mapping import simulated_drive
+    from hybridnav.explore.drive import simulated_drive
 
     return simulated_drive(str(DATA / "twin_rooms.yaml"), seed=0, odometry_slip=0.1, spacing_m=0.6)
 
@@ -63,9 +65,9 @@ def _false_loop(sd: object, reject_sigmas: float) -> tuple[Mapper, np.ndarray, f
             runs.append([])
         runs[-1].append(j)
     chain = max(runs, key=len)
-    job = m._loop_job(k, [chain])
+    job = loop_job(cfg, m.poses, m.adjacency, m.keyframes, k, [chain])
     assert job is not None
-    found = m._search_loop(job)
+    found = search_loop(cfg, job, m.match)
     assert found.found is not None, "the matcher alone does not tell the rooms apart"
     j, z, coarse, fine = found.found
     assert coarse >= cfg.loop_min_response_coarse and fine >= cfg.loop_min_response_fine

@@ -68,9 +68,9 @@ def drive_episodes(
     import hybridnav.envs  # noqa: F401  (registers the envs)
     from hybridnav.closed_loop import closed_loop_step, start_episode
     from hybridnav.envs.nav import NavEnv
+    from hybridnav.navigation.classical import ClassicalNavigator
     from hybridnav.navigation.factory import build_navigator, method_spec, options_for
     from hybridnav.planning.localization import NoisyPose
-    from hybridnav.planning.navigator import ClassicalNavigator
     from hybridnav.types import Pose2D
 
     opts = options_for("navigation", {"pose": "amcl"})

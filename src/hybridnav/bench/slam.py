@@ -111,7 +111,8 @@ def bench_slam(
         "published": PUBLISHED_FR079 if "fr079" in os.path.basename(log) else PUBLISHED_INTEL,
     }
     if baselines:
-        from hybridnav.slam.mapper import SlamConfig, build_map
+        from hybridnav.slam.config import SlamConfig
+        from hybridnav.slam.mapper import build_map
 
         no_loops = build_map(drive, SlamConfig(loop_search_distance_m=0.0))
         rec["baselines"] = {
@@ -119,7 +120,7 @@ def bench_slam(
             "without_loop_closure": score_relations(no_loops.scan_times, no_loops.scan_poses, rel).as_dict(),
         }
     if peer is not None:
-        from hybridnav.slam.mapper import SlamConfig as _Cfg
+        from hybridnav.slam.config import SlamConfig as _Cfg
 
         runs = [run_peer(log, rel, t, h, _Cfg().max_range_m) for t, h in PEER_SETTINGS]
         best = min(runs, key=lambda run: float(run["relations"]["trans_mean_m"]))

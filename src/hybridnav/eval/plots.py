@@ -90,3 +90,19 @@ def plot_modes(
     ax.plot(goal[0], goal[1], "s", color="tab:red", ms=8, label="target")
     ax.legend(loc="upper right", fontsize=8)
     save_figure(fig, path)
+
+
+def plot_plan(world: WorldMap, cm: Any, pts: np.ndarray, path: str) -> None:
+    """``world``'s costmap ``cm`` (free cells clear) and the path ``pts`` (n, 2; map frame, m) into the PNG ``path``."""
+
+    fig, ax = map_axes(world, title=f"{world.name}: costmap and path")
+    h, w = cm.shape
+    x0, y0 = cm.origin
+    ext = (x0, x0 + w * cm.resolution, y0, y0 + h * cm.resolution)
+    shown = np.where(cm.cost == 0, np.nan, cm.cost.astype(float))  # the inflation over the map, free cells clear
+    ax.imshow(shown, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=254, alpha=0.6)
+    ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:blue", lw=2, label="A* path")
+    ax.plot(pts[0, 0], pts[0, 1], "o", color="tab:green", label="start")
+    ax.plot(pts[-1, 0], pts[-1, 1], "*", color="tab:red", ms=12, label="goal")
+    ax.legend(fontsize=8)
+    save_figure(fig, path)

@@ -66,3 +66,26 @@ def markdown_table(summaries: Sequence[dict[str, Any]]) -> str:
             f"{_fmt(s, 'mean_time_s')} | {_fmt(s, 'mean_path_length_m')} | {_fmt(s, 'spl')} |"
         )
     return "\n".join(rows) + "\n"
+
+
+class EpisodeSink:
+    """Each finished episode appended (one JSON line, flushed) to ``<json stem>_episodes.partial.jsonl`` as it
+    arrives, so that a run that dies (a worker, the machine, an output that fails at the end) keeps them; the file
+    goes once the final outputs are written."""
+
+    def __init__(self, json_path: str) -> None:
+        from hybridnav.io import check_writable
+
+        check_writable(json_path, "--json")
+        p = pathlib.Path(json_path)
+        self.path = p.with_name(p.stem + "_episodes.partial.jsonl")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "w")  # noqa: SIM115 - closed in done()
+
+    def write(self, rec: Any) -> None:
+        self._f.write(json.dumps(asdict(rec)) + "\n")
+        self._f.flush()
+
+    def done(self) -> None:
+        self._f.close()
+        self.path.unlink(missing_ok=True)

@@ -57,12 +57,13 @@ def make_env_and_navigator(
 ) -> tuple[NavEnv, Navigator]:
     """The evaluation env and the ``method`` navigator built for its robot and map; with ``map_dir`` (a folder
     ``hybridnav explore`` wrote) the navigator's map-based halves use that built map
-    (:class:`~hybridnav.eval.map_source.MapFrameNavigator`) while the env runs the true world."""
+    (:class:`~hybridnav.navigation.map_frame.MapFrameNavigator`) while the env runs the true world."""
     env = NavEnv(**env_kwargs, **env_extra)
     if map_dir is None:
         nav = build_navigator(method, env.sim.world, env.config.robot_config(), options, map_name=env.config.map)
         return env, nav
-    from hybridnav.eval.map_source import MapFrameNavigator, load_built_map
+    from hybridnav.navigation.map_frame import MapFrameNavigator
+    from hybridnav.world.built import load_built_map
 
     built = load_built_map(map_dir)
     inner = build_navigator(method, built.world, env.config.robot_config(), options, map_name=env.config.map)

@@ -108,7 +108,7 @@ class RunSpec:
         if conditions.detector is not None and "detector" in spec.reads:
             conditions = replace(conditions, detector=opts.detector)
         if conditions.map_source == "built" and conditions.map_dir is None:
-            from hybridnav.eval.map_source import built_map_dir
+            from hybridnav.explore.cache import built_map_dir
 
             conditions = replace(conditions, map_dir=str(built_map_dir(map, robot, seed)))
         profile = profile_env_overrides(robot)

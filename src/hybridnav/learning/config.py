@@ -119,7 +119,7 @@ ROBUST_ENV = {
 }
 
 #: the fields the ``hybridnav train`` command line names (the others go into ``--config`` YAML)
-COMMAND_LINE_FIELDS = ("map", "beams", "method", "steps", "seed", "demos", "robust", "robot")
+COMMAND_LINE_FIELDS = ("map", "beams", "method", "steps", "seed", "n_envs", "demos", "robust", "robot")
 
 
 def env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
@@ -148,6 +148,8 @@ def train_command(cfg: TrainConfig, out: str | pathlib.Path) -> str:
     if cfg.method not in ("bc", "dagger"):
         cmd += f"--steps {cfg.steps} "
     cmd += f"--seed {cfg.seed} --out {out}"
+    if cfg.n_envs != TrainConfig().n_envs:
+        cmd += f" --n-envs {cfg.n_envs}"
     if cfg.demos:
         cmd += f" --demos {cfg.demos}"
     if cfg.robust:

@@ -162,8 +162,8 @@ def check_policy_robot(policy: NumpyPolicy, robot: RobotConfig, allow: bool = Fa
 
 
 def _classical(ctx: BuildContext) -> Navigator:
+    from hybridnav.navigation.classical import ClassicalNavigator
     from hybridnav.planning.localization import make_pose_source
-    from hybridnav.planning.navigator import ClassicalNavigator
 
     return ClassicalNavigator(ctx.world, pose_source=make_pose_source(ctx.options.pose, ctx.world), robot=ctx.robot)
 

@@ -29,7 +29,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hybridnav.ros.node import NavigatorNode, NodeParams
+from hybridnav.node.node import NavigatorNode
+from hybridnav.node.params import NodeParams
 from hybridnav.ros2 import action as A
 from hybridnav.ros2 import msgs as M
 from hybridnav.types import Pose2D
@@ -91,7 +92,7 @@ def _duration(seconds: float) -> M.Duration:
 
 
 class Nav2Interface:
-    """Nav2's interfaces around a :class:`~hybridnav.ros.node.NavigatorNode` on ROS 2: the action server, the
+    """Nav2's interfaces around a :class:`~hybridnav.node.node.NavigatorNode` on ROS 2: the action server, the
     /goal_pose subscription, the plan and the costmap. :meth:`tick` runs after each of the node's ticks, on its
     thread; the action's requests arrive on DDS listener threads and only validate and queue."""
 

@@ -1,6 +1,6 @@
 """``hybridnav ros2 navigate``: the navigator as a ROS 2 node, over DDS (no rclpy), with the ROS 1 node's core.
 
-The same logic as ``hybridnav ros navigate`` (:class:`hybridnav.ros.node.NavigatorCore`: the navigator, the
+The same logic as ``hybridnav ros navigate`` (:class:`hybridnav.node.node.NavigatorCore`: the navigator, the
 watchdog on the node's and the wall clock, the scan checks, the goal radius) on ROS 2 topics: ``/scan``
 (sensor_msgs/LaserScan, sensor-data QoS), ``/odom`` (nav_msgs/Odometry), ``/tf`` (``map -> odom``), the camera
 (sensor-data QoS), ``/map`` and the goal (transient local, as a map server and a latched goal publish them) in;
@@ -8,7 +8,7 @@ watchdog on the node's and the wall clock, the scan checks, the goal radius) on 
 Nav2's interfaces (:mod:`hybridnav.ros2.nav2`): goals also on ``/goal_pose`` and as NavigateToPose actions on
 ``/navigate_to_pose``; the plan on ``/plan``, the costmap on ``/global_costmap/costmap``.
 
-Parameters: the ROS 1 node's (:class:`~hybridnav.ros.node.NodeParams`, without the leading ``~``), Nav2's
+Parameters: the ROS 1 node's (:class:`~hybridnav.node.node.NodeParams`, without the leading ``~``), Nav2's
 (:class:`~hybridnav.ros2.nav2.Nav2Params`), and ``use_sim_time`` (the node's clock is ``/clock``),
 from ``--params-file FILE`` (ROS 2's layout:
 ``NODE: {ros__parameters: {...}}`` or ``/**: ...``) and ``-p name:=value`` (later ones win).
@@ -20,11 +20,10 @@ import logging
 import math
 import threading
 import time
-from dataclasses import fields
 from typing import Any
 
-from hybridnav.config import ConfigError, check_value, close_matches, read_yaml
-from hybridnav.ros.node import NavigatorNode, NodeParams
+from hybridnav.node.node import NavigatorNode
+from hybridnav.node.params import NodeParams, ros2_params
 from hybridnav.types import Pose2D, Twist
 
 log = logging.getLogger(__name__)
@@ -37,42 +36,9 @@ def parse_params(
 ) -> tuple[Any, bool]:
     """The node's parameters (a ``cls``: :class:`~hybridnav.ros2.nav2.Nav2Params` by default) from a ROS 2
     parameters file and ``name:=value`` overrides; and use_sim_time."""
-    import yaml
-
     from hybridnav.ros2.nav2 import Nav2Params
 
-    cls = cls or Nav2Params
-
-    values: dict[str, Any] = {}
-    if params_file:
-        data = read_yaml(params_file, "ROS 2 parameters file")
-        if not isinstance(data, dict):
-            raise ConfigError(f"{params_file}: expected NODE: {{ros__parameters: {{...}}}}")
-        for key in ("/**", node, "/" + node):
-            section = data.get(key)
-            if isinstance(section, dict):
-                inner = section.get("ros__parameters")
-                if not isinstance(inner, dict):
-                    raise ConfigError(f"{params_file}: {key}: expected a ros__parameters mapping")
-                values.update(inner)
-    for item in overrides:
-        name, sep, raw = item.partition(":=")
-        if not sep or not name:
-            raise ConfigError(f"-p {item!r}: expected name:=value")
-        values[name] = yaml.safe_load(raw) if raw else ""
-    sim_time = bool(values.pop("use_sim_time", False))
-    known = {f.name: f for f in fields(cls)}
-    kw: dict[str, Any] = {}
-    for name, value in values.items():
-        if name not in known:
-            hint = close_matches(name, known)
-            raise ConfigError(
-                f"unknown parameter {name!r}" + (f"; did you mean {hint[0]!r}?" if hint else "") + f" valid: "
-                f"{', '.join(known)}, use_sim_time"
-            )
-        default: Any = known[name].default
-        kw[name] = check_value(type(default), value, f"parameter {name}")
-    return cls(**kw), sim_time
+    return ros2_params(cls or Nav2Params, params_file, overrides, node)
 
 
 def _ros2_names(p: NodeParams) -> dict[str, str]:
@@ -84,7 +50,7 @@ def _ros2_names(p: NodeParams) -> dict[str, str]:
 
 
 class DdsTransport:
-    """:class:`~hybridnav.ros.node.Transport` over DDS (:class:`~hybridnav.ros2.transport.Ros2Node`), with ROS 2's
+    """:class:`~hybridnav.node.node.Transport` over DDS (:class:`~hybridnav.ros2.transport.Ros2Node`), with ROS 2's
     QoS: sensor data for the scan and the camera, transient local for the map and the goal. The path goes out on
     ``~/path`` and on the Nav2 params' ``plan_topic``."""
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.geometry import quaternion_from_yaw
-from hybridnav.ros.simcore import RobotState, SimSession, run_paced
+from hybridnav.node.sim_session import RobotState, SimSession, run_paced
 
 log = logging.getLogger(__name__)
 

@@ -1,8 +1,8 @@
-"""``hybridnav ros2 slam``: :class:`~hybridnav.ros.slam_node.SlamCore` on ROS 2 topics over DDS (no rclpy).
+"""``hybridnav ros2 slam``: :class:`~hybridnav.node.slam.SlamCore` on ROS 2 topics over DDS (no rclpy).
 
 ``/scan`` with the sensor-data QoS, ``/odom`` (or ``/tf``) reliable, ``/map`` transient local (a late RViz2 or
 navigator gets the newest map), ``/tf`` reliable; stamps are the messages' own (the simulator's clock under
-use_sim_time). Parameters: :class:`~hybridnav.ros.slam_node.SlamNodeParams` from ``--params-file`` (ROS 2's
+use_sim_time). Parameters: :class:`~hybridnav.node.slam.SlamNodeParams` from ``--params-file`` (ROS 2's
 ``NODE: {ros__parameters: {...}}``) and ``-p name:=value``.
 """
 
@@ -14,8 +14,8 @@ import math
 import threading
 from typing import Any
 
-from hybridnav.ros import convert
-from hybridnav.ros.slam_node import SlamCore, SlamNodeParams, warm_up
+from hybridnav.node import convert
+from hybridnav.node.slam import SlamCore, SlamNodeParams, warm_up
 from hybridnav.types import Pose2D
 
 log = logging.getLogger(__name__)

@@ -13,8 +13,9 @@ import numpy as np
 
 from hybridnav.geometry import between, compose, transform
 from hybridnav.slam import kernels as K
+from hybridnav.slam.config import SlamConfig, SlamResult
 from hybridnav.slam.logs import Drive, SlamInputError, read_drive
-from hybridnav.slam.mapper import Mapper, Progress, SlamConfig, SlamResult, build_map
+from hybridnav.slam.mapper import Mapper, Progress, build_map
 from hybridnav.slam.scan import Field, voxel_filter
 
 

@@ -11,6 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from hybridnav.geometry import between
 from hybridnav.slam.graph import Constraint
 
 
@@ -135,3 +136,17 @@ def doubt_summary(m: MapperState) -> dict[str, Any]:
         "wide_search_share": round(wide / n, 4),
         "warnings": warnings,
     }
+
+
+def residual(con: Constraint, poses: np.ndarray) -> tuple[float, float, float]:
+    """How far ``poses`` are from ``con``'s measurement: translation (m), rotation (rad), whitened norm."""
+    e = between(between(poses[con.i], poses[con.j]), np.asarray(con.z))
+    return math.hypot(e[0], e[1]), abs(float(e[2])), con.whitened(e)
+
+
+def kept_record(records: list[LoopRecord], con: Constraint) -> LoopRecord | None:
+    """The kept loop record of the loop constraint ``con`` (the latest), or None."""
+    for rec in reversed(records):
+        if rec.i == con.i and rec.j == con.j and rec.status == "kept":
+            return rec
+    return None

@@ -16,7 +16,8 @@ import numpy as np
 from hybridnav.geometry import transform
 from hybridnav.io import atomic_write_bytes, atomic_write_text
 from hybridnav.slam import kernels as K
-from hybridnav.slam.mapper import Mapper, SlamConfig, SlamResult
+from hybridnav.slam.config import SlamConfig, SlamResult
+from hybridnav.slam.mapper import Mapper
 
 #: map_server's defaults: a cell is occupied above 0.65, free below 0.196
 OCCUPIED_THRESH = 0.65

@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.slam.config import Keyframe, SlamConfig, SlamResult
 from hybridnav.slam.graph import Constraint, PoseGraph, triple
 from hybridnav.slam.logs import SlamInputError
-from hybridnav.slam.mapper import Keyframe, Mapper, SlamConfig, SlamResult
+from hybridnav.slam.mapper import Mapper
 
 FORMAT = "hybridnav-slam-graph/1"
 

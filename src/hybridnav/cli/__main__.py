@@ -1,0 +1,7 @@
+"""``python -m hybridnav.cli``."""
+
+import sys
+
+from hybridnav.cli.main import main
+
+sys.exit(main())

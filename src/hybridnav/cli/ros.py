@@ -1,0 +1,295 @@
+"""ROS 1 and ROS 2: the navigator and the SLAM node, the simulator as a robot, bags."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any, Literal
+
+from hybridnav.cli.flags import arg
+from hybridnav.cli.shared import Command, JsonOut, LiveView, OneMap, RobotFlag, Seeded, foxglove_view, frozen
+from hybridnav.config import Positive, Range
+from hybridnav.io import atomic_write_text
+
+
+@frozen
+class RosArgs:
+    #: ROS remappings and private parameters (name:=value, _param:=value), from the command line's rest
+    ros_args: tuple[str, ...] = arg((), cli=False)
+
+
+@frozen
+class RosNavigateCmd(RosArgs):
+    """The navigator as a ROS 1 node: /scan, /odom, /tf, camera, /map and the goal in; /cmd_vel out."""
+
+
+@frozen
+class SimFlags(Seeded, OneMap, RobotFlag, LiveView):
+    #: times real time (the sim clock only)
+    speed: Annotated[float, Range(0.01, 100.0)] = 1.0
+    #: no /clock: step and stamp on the wall clock
+    wall_clock: bool = False
+    #: LiDAR beams
+    beams: Annotated[int, Range(1, 10_000)] = 360
+    #: zero velocity after this long without /cmd_vel (s)
+    cmd_timeout_s: Annotated[float, Range(0.0, 60.0, lo_open=True)] = 0.5
+    #: exit when the episode ends
+    exit_when_done: bool = False
+    #: /odom drifts: the velocity integrated with this fractional std on v and w per step (0: the exact pose);
+    #: map -> odom on /tf keeps the exact localization
+    odometry_slip: Annotated[float, Range(0.0, 1.0)] = 0.0
+    #: Gaussian noise on every LiDAR range (m)
+    lidar_noise: Annotated[float, Range(0.0, 1.0)] = 0.0
+
+
+@frozen
+class RosSimCmd(SimFlags, RosArgs):
+    """The simulator as a ROS 1 robot (/cmd_vel in; /scan, /odom, /tf, ... out)."""
+
+
+@frozen
+class RosRecordCmd:
+    """Record a session's topics to a ROS 1 bag."""
+
+    #: the bag to write
+    out: str = "session.bag"
+    #: the topics (default: scan, odom, cmd_vel, goal, mode, path)
+    topics: tuple[str, ...] | None = None
+    #: seconds (0: until Ctrl-C)
+    duration: Annotated[float, Range(0.0, 10**7)] = 0.0
+
+
+@frozen
+class RosConvertCmd:
+    """Convert a bag: ROS 1 .bag <-> ROS 2 rosbag2 folder (rosbags)."""
+
+    #: a ROS 1 .bag or a rosbag2 folder
+    src: str = arg(positional=True)
+    #: the bag to write (a .bag for ROS 1, a folder for ROS 2)
+    dst: str = arg(positional=True)
+    #: ROS 2 storage
+    storage: Literal["mcap", "sqlite3"] = "mcap"
+
+
+@frozen
+class RosMetricsCmd(JsonOut):
+    """Evaluate-style figures of a recorded session (ROS 1 or ROS 2 bag)."""
+
+    #: the bag
+    bag: str = arg(positional=True)
+    #: success radius around the goal (m)
+    reach: Positive = 0.3
+
+
+@frozen
+class Ros2NavigateCmd:
+    """The navigator as a ROS 2 node (the ROS 1 node's parameters, without the '_')."""
+
+    #: ROS 2 parameters YAML (NODE: {ros__parameters: {...}})
+    params_file: str | None = None
+    #: a parameter
+    param: tuple[str, ...] = arg((), short="-p", append=True, metavar="NAME:=VALUE")
+
+
+@frozen
+class Ros2GotoCmd:
+    """Send a nav2_msgs/action/NavigateToPose goal, print its feedback, exit with its result (0: succeeded; 1:
+    aborted, canceled or rejected; 2: no server; Ctrl-C cancels the goal)."""
+
+    #: goal x in the map frame (m)
+    x: Annotated[float, Range(-1e6, 1e6)] = arg(positional=True, metavar="X")
+    #: goal y in the map frame (m)
+    y: Annotated[float, Range(-1e6, 1e6)] = arg(positional=True, metavar="Y")
+    #: goal heading in the map frame (rad; hybridnav drives to the position)
+    yaw: Annotated[float, Range(-10.0, 10.0)] = arg(0.0, positional=True, metavar="YAW")
+    #: the goal's frame
+    frame: str = "map"
+    #: the action server
+    action: str = "/navigate_to_pose"
+    #: give up (and cancel the goal) after this long (s; 0: never)
+    timeout_s: Annotated[float, Range(0.0, 1e6)] = 0.0
+
+
+@frozen
+class RosSlamCmd(RosArgs):
+    """Live mapping as a ROS 1 node: /scan and /odom (or /tf) in; /map and map -> odom on /tf out; the map and
+    graph written to --out DIR (or _out:=DIR) every _save_every_s and on shutdown."""
+
+    #: the folder the map and graph are written to (the parameter out)
+    out: str | None = None
+
+
+@frozen
+class Ros2SlamCmd(Ros2NavigateCmd):
+    """Live mapping as a ROS 2 node: /scan and /odom (or /tf) in; /map (transient local) and map -> odom on /tf
+    out; the map and graph written to --out DIR (or -p out:=DIR) every save_every_s and on shutdown."""
+
+    #: the folder the map and graph are written to (the parameter out)
+    out: str | None = None
+
+
+@frozen
+class Ros2SimCmd(SimFlags):
+    """The simulator as a ROS 2 robot (/cmd_vel in; /scan, /odom, /tf, ... out)."""
+
+
+@frozen
+class Ros2RecordCmd(RosRecordCmd):
+    """Record ROS 2 topics to a rosbag2 bag (MCAP; sqlite3 for Humble)."""
+
+    #: the bag folder to create
+    out: str = arg(metavar="FOLDER")
+    #: the storage
+    storage: Literal["mcap", "sqlite3"] = "mcap"
+
+
+def run_ros_navigate(spec: RosNavigateCmd) -> int:
+    """The ROS 1 node (a missing ROS is a RosUnavailableError: main's one-line error)."""
+    from hybridnav.ros1.rospy_node import run_node
+
+    return run_node(["hybridnav", *spec.ros_args])
+
+
+def run_ros_sim(spec: RosSimCmd) -> int:
+    from hybridnav.ros1.sim_bridge import run_sim
+    from hybridnav.world.registry import load_map
+
+    view = foxglove_view(spec, load_map(spec.map), spec.robot)
+    try:
+        return run_sim(
+            spec.map,
+            seed=spec.seed,
+            speed=spec.speed,
+            sim_clock=not spec.wall_clock,
+            argv=["hybridnav", *spec.ros_args],
+            view=view,
+            robot=spec.robot,
+            beams=spec.beams,
+            cmd_timeout_s=spec.cmd_timeout_s,
+            exit_when_done=spec.exit_when_done,
+            odometry_slip=spec.odometry_slip,
+            lidar_noise_m=spec.lidar_noise,
+        )
+    finally:
+        if view is not None:
+            view.close()
+
+
+def run_ros_record(spec: RosRecordCmd) -> int:
+    from hybridnav.ros1.record import DEFAULT_TOPICS, record
+
+    n = record(spec.out, spec.topics or DEFAULT_TOPICS, spec.duration)
+    print(f"wrote {n} messages to {spec.out}")
+    return 0
+
+
+def run_ros_convert(spec: RosConvertCmd) -> int:
+    from hybridnav.ros1.record import convert_bag
+
+    convert_bag(spec.src, spec.dst, spec.storage)
+    print(f"wrote {spec.dst}")
+    return 0
+
+
+def run_ros_metrics(spec: RosMetricsCmd) -> int:
+    from hybridnav.ros1.record import metrics
+
+    m = metrics(spec.bag, spec.reach)
+    print(json.dumps(m, indent=1))
+    if spec.json:
+        atomic_write_text(spec.json, json.dumps(m, indent=1))
+    return 0
+
+
+def _need_cyclonedds() -> None:
+    try:
+        import cyclonedds  # noqa: F401
+    except ImportError as e:
+        raise ValueError(f"ROS 2 needs cyclonedds: pip install 'hybridnav[ros2]' ({e})") from e
+
+
+def run_ros2_goto(spec: Ros2GotoCmd) -> int:
+    from hybridnav.ros2.goto import run_goto
+
+    return run_goto(spec.x, spec.y, spec.yaw, frame=spec.frame, action=spec.action, timeout_s=spec.timeout_s)
+
+
+def run_ros2_navigate(spec: Ros2NavigateCmd) -> int:
+    _need_cyclonedds()
+    from hybridnav.ros2.navigate import parse_params, run_node2
+
+    params, sim_time = parse_params(spec.params_file, list(spec.param))
+    return run_node2(params, sim_time)
+
+
+def run_ros2_slam(spec: Ros2SlamCmd) -> int:
+    _need_cyclonedds()
+    from hybridnav.node.slam import SlamNodeParams
+    from hybridnav.ros2.navigate import parse_params
+    from hybridnav.ros2.slam import NODE_NAME, run_slam2
+    from hybridnav.slam.graph import import_gtsam
+
+    import_gtsam()
+    given = list(spec.param) + ([f"out:={spec.out}"] if spec.out else [])
+    params, _ = parse_params(spec.params_file, given, NODE_NAME, SlamNodeParams)
+    return run_slam2(params)
+
+
+def run_ros_slam(spec: RosSlamCmd) -> int:
+    from hybridnav.ros1.rospy_node import run_slam_node
+    from hybridnav.slam.graph import import_gtsam
+
+    import_gtsam()
+    return run_slam_node(["hybridnav", *spec.ros_args, *([f"_out:={spec.out}"] if spec.out else [])])
+
+
+def run_ros2_record(spec: Ros2RecordCmd) -> int:
+    _need_cyclonedds()
+    from hybridnav.ros2.record import record2
+
+    n = record2(spec.out, spec.topics, spec.duration, spec.storage)
+    print(f"wrote {n} messages to {spec.out} ({spec.storage})")
+    return 0
+
+
+def run_ros2_sim(spec: Ros2SimCmd) -> int:
+    _need_cyclonedds()
+    from hybridnav.ros2.sim import run_sim2
+    from hybridnav.world.registry import load_map
+
+    view = foxglove_view(spec, load_map(spec.map), spec.robot)
+    try:
+        return run_sim2(
+            spec.map,
+            seed=spec.seed,
+            speed=spec.speed,
+            wall_clock=spec.wall_clock,
+            beams=spec.beams,
+            cmd_timeout_s=spec.cmd_timeout_s,
+            exit_when_done=spec.exit_when_done,
+            odometry_slip=spec.odometry_slip,
+            lidar_noise_m=spec.lidar_noise,
+            view=view,
+            robot=spec.robot,
+        )
+    finally:
+        if view is not None:
+            view.close()
+
+
+#: ``hybridnav ros WHAT``
+ROS1: dict[str, Command[Any]] = {
+    "navigate": Command(RosNavigateCmd, run_ros_navigate),
+    "slam": Command(RosSlamCmd, run_ros_slam),
+    "sim": Command(RosSimCmd, run_ros_sim),
+    "record": Command(RosRecordCmd, run_ros_record),
+    "convert": Command(RosConvertCmd, run_ros_convert),
+    "metrics": Command(RosMetricsCmd, run_ros_metrics),
+}
+#: ``hybridnav ros2 WHAT``
+ROS2: dict[str, Command[Any]] = {
+    "navigate": Command(Ros2NavigateCmd, run_ros2_navigate),
+    "goto": Command(Ros2GotoCmd, run_ros2_goto),
+    "slam": Command(Ros2SlamCmd, run_ros2_slam),
+    "sim": Command(Ros2SimCmd, run_ros2_sim),
+    "record": Command(Ros2RecordCmd, run_ros2_record),
+}

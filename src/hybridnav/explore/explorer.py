@@ -1,0 +1,504 @@
+"""Frontier exploration: the simulated robot maps a world it has never seen, on its own.
+
+Each control period the LiDAR scan and the wheel odometry (with slip) go to the SLAM mapper
+(:class:`~hybridnav.slam.mapper.Mapper`, the one ``hybridnav slam build`` runs); the robot's pose is the one SLAM
+estimates (the last keyframe's optimized pose and the odometry since), never the simulator's. Every ``refresh_s``
+the map so far is rendered, the frontiers (known free cells beside never-observed ones) are found, and the nearest
+reachable one by the wavefront over the built map's costmap becomes the goal of the classical navigator (A* +
+DWA, :class:`~hybridnav.navigation.classical.ClassicalNavigator`) planning on that built map. It ends when no
+reachable frontier remains, at the time limit, or on a fault (collision, a LiDAR that sees nothing, SLAM losing
+track); in every case the map of what was mapped is finished (the graph optimized, every scan matched to the final
+map) and written.
+
+Frames: the built map's frame is where SLAM started (the robot's start pose is its origin); the simulator's world
+frame differs from it by the exploration's start pose, which the scores use as the one transform between the two
+(no fitting): SLAM's drift counts against it.
+
+What is measured against the world (the simulator's truth, never shown to the robot):
+
+- ``mapped_share``: the share of the world's free area, the free cells whose 8 neighbours are free too in the
+  static map (0.05 m) and that are connected to the start, that the written map holds as free;
+- ``ate_m``: the RMS position error of every scan's pose in the written map against the true poses;
+- ``map_match``: the world's surface cells (occupied cells beside free ones) within one cell of an occupied cell
+  of the written map (``complete``), and the reverse (``precise``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hybridnav.config import ConfigError
+from hybridnav.explore.frontiers import (
+    Frontier,
+    cell_xy,
+    excluded_cells,
+    find_frontiers,
+    free_ends,
+    live_classes,
+    on_frontier,
+    passable_seed,
+    scan_points,
+)
+from hybridnav.explore.score import map_match, mapped_share, rms, world_free_area
+from hybridnav.geometry import compose_all
+
+log = logging.getLogger(__name__)
+
+#: returns the progress callback is handed
+Progress = Callable[[dict[str, Any]], None]
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """The explorer's settings; times are simulated seconds."""
+
+    #: the time limit (simulated minutes)
+    minutes: float = 30.0
+    #: the map is rendered and the frontier chosen again at this period (s)
+    refresh_s: float = 2.0
+    #: frontier clusters smaller than this many cells are noise (a gap between two rays)
+    min_frontier_cells: int = 5
+    #: a frontier the robot reached, or gave up on, is not chosen again within this radius (m)
+    blacklist_radius_m: float = 0.5
+    #: give up on a frontier the robot has not come 0.1 m closer to for this long (s)
+    goal_timeout_s: float = 30.0
+    #: the LiDAR's Gaussian range noise (m) and the odometry's slip (fractional std of v and w per step)
+    lidar_noise_m: float = 0.01
+    odometry_slip: float = 0.05
+    #: SLAM has lost track after this many consecutive keyframes matched to nothing (their scan's match response
+    #: below ``SlamConfig.min_match_response`` around where the odometry put them; in exploring the built-in
+    #: worlds no keyframe was, so one is a kidnapped robot or a broken odometry)
+    lost_keyframes: int = 1
+    #: end when no keyframe could be made (the LiDAR sees nothing within range) for this long (s)
+    blind_s: float = 20.0
+    #: a frame of the GIF and a point of the mapped-share curve every (s)
+    frame_every_s: float = 5.0
+    #: teleport the robot to a random free place at this time (s; the kidnapped-robot fault; None: never)
+    kidnap_at_s: float | None = None
+    #: a ray that returns nothing marks free space to this fraction of the LiDAR's range (Cartographer's
+    #: missing-data rays; 0: off, only returns map anything)
+    missing_ray_fraction: float = 0.9
+    #: leave the episode's target object standing while exploring (off: the building is mapped before the object
+    #: is put in it, so a map used across episodes holds no object where one episode's target happened to stand)
+    with_target: bool = False
+    #: keep the world's moving obstacles moving while exploring (off: the building is mapped empty, as one maps
+    #: a building before the people come in; on, they leave occupied traces and shadows in a map that is kept)
+    with_moving_obstacles: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("minutes", "refresh_s", "goal_timeout_s", "blind_s", "frame_every_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"explore: {name} must be a finite number > 0, got {v}")
+        if not 0.0 <= self.missing_ray_fraction <= 1.0:
+            raise ConfigError(f"explore: missing_ray_fraction must be in [0, 1], got {self.missing_ray_fraction}")
+        if self.min_frontier_cells < 1 or self.lost_keyframes < 1:
+            raise ConfigError("explore: min_frontier_cells and lost_keyframes must be >= 1")
+
+
+@dataclass
+class Frame:
+    """One picture of the exploration: the live map's classes (0 free, 1 occupied, 2 unknown), its origin (m), the
+    estimated trajectory so far, the frontier cells (map frame, m) and the goal."""
+
+    classes: np.ndarray
+    origin: tuple[float, float]
+    trajectory: np.ndarray
+    frontier_xy: np.ndarray
+    goal: tuple[float, float] | None
+    t: float
+
+
+@dataclass
+class ExploreResult:
+    """What :func:`explore` did; ``record`` is ``explore.json``."""
+
+    record: dict[str, Any]
+    slam: Any
+    drive: Any
+    truth: np.ndarray
+    start: np.ndarray
+    frames: list[Frame] = field(default_factory=list)
+
+
+def grid_world_of(grid: Any, name: str) -> Any:
+    """A live map as the world the navigator plans on: occupied 100, free 0, never observed -1 (unknown)."""
+    from hybridnav.world.maps import OccupancyGrid, grid_world
+
+    free, occ, _ = live_classes(grid.probability)
+    data = np.full(grid.probability.shape, -1, np.int8)
+    data[free] = 0
+    data[occ] = 100
+    og = OccupancyGrid(data, grid.resolution, (grid.origin[0], grid.origin[1], 0.0), source=name)
+    return grid_world(og, name)
+
+
+class _SlamPose:
+    """The navigator's pose source during exploration: the pose SLAM estimates, handed in as the observation."""
+
+    def reset(self, pose: Any, rng: np.random.Generator) -> None:
+        return None
+
+    def estimate(self, pose: Any, velocity: Any, dt: float, scan: Any = None) -> Any:
+        return pose
+
+
+def explore(
+    map_name: str,
+    robot: str | None = None,
+    seed: int = 0,
+    config: ExploreConfig | None = None,
+    progress: Progress | None = None,
+    report_s: float = 2.0,
+    start_pose: tuple[float, float, float] | None = None,
+) -> ExploreResult:
+    """Explore ``map_name`` (a built-in world or a map file) with ``robot`` (a profile; None: the TurtleBot3
+    Burger) from the seeded episode's start, until no reachable frontier remains or ``config.minutes``; see the
+    module docstring. ``progress`` is called every ``report_s`` wall seconds. ``start_pose`` (x, y, yaw; world
+    frame, m and rad): where the robot is put down (None: the seeded episode's start); a pose inside an obstacle is
+    a ``ConfigError``."""
+    ex = _Explorer(map_name, robot, seed, config or ExploreConfig(), start_pose)
+    reason = ex.run(progress, report_s)
+    return ex.finish(reason, progress)
+
+
+class _Explorer:
+    """One exploration's state: the simulator, the mapper, the navigator on the map being built, the goal."""
+
+    def __init__(
+        self, map_name: str, robot: str | None, seed: int, cfg: ExploreConfig,
+        start_pose: tuple[float, float, float] | None,
+    ) -> None:  # fmt: skip
+        from hybridnav.envs.config import with_overrides
+        from hybridnav.envs.nav import NavEnv
+        from hybridnav.explore.drive import SENSOR_BEAMS
+        from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator
+        from hybridnav.planning.localization import OdometryPose
+        from hybridnav.robot import profile_env_overrides
+        from hybridnav.slam.config import SlamConfig
+        from hybridnav.slam.logs import DriveBuilder
+        from hybridnav.slam.mapper import Mapper
+        from hybridnav.types import Pose2D, Twist
+        from hybridnav.world.registry import load_map
+
+        self.map_name, self.robot, self.seed, self.cfg = map_name, robot, seed, cfg
+        world = load_map(map_name)
+        if not cfg.with_moving_obstacles:
+            world = dataclasses.replace(world, moving=())
+        lidar = {"beams": SENSOR_BEAMS.get(robot, 360), "noise_std_m": cfg.lidar_noise_m}
+        self.env = env = NavEnv(
+            world=world, **with_overrides(profile_env_overrides(robot), {"map": map_name, "lidar": lidar})
+        )
+        self.rng = np.random.default_rng(seed)
+        env.reset(seed=seed)
+        self.sim = sim = env.sim
+        if not cfg.with_target:
+            _remove_target(sim)
+        if start_pose is not None:
+            try:
+                sim.place(0, start_pose, None)
+            except ValueError as e:
+                raise ConfigError(f"explore --start: {e}; put the robot down on free floor") from None
+        self.world = sim.world
+        self.lc = lc = env.config.lidar
+        self.start = sim.poses[0].astype(float).copy()
+        self.slam_cfg = SlamConfig(max_range_m=min(lc.max_range_m, SlamConfig().max_range_m))
+        self.mapper = Mapper(self.slam_cfg)
+        self.odo = OdometryPose(slip_v=cfg.odometry_slip, slip_w=cfg.odometry_slip)
+        self.odo.reset(Pose2D(0.0, 0.0, 0.0), self.rng)
+        # no target object to drive up to: every return near the goal is an obstacle; and a wider padding than in
+        # evaluation: the pose comes from SLAM, the map is being made
+        self.nav_cfg = ClassicalConfig(track_moving=False, replan_period_s=1.0, goal_ignore_radius_m=0.0,
+                                       footprint_padding_m=0.05)  # fmt: skip
+        self.nav: ClassicalNavigator | None = None
+        self.angles = np.asarray(sim.angles, float)
+        self.mount = (float(lc.mount_x_m), float(lc.mount_y_m))
+        self.builder = DriveBuilder(f"exploration of {map_name}")
+        self.builder.range_max, self.builder.range_min = lc.max_range_m, lc.min_range_m
+        self.truth: list[np.ndarray] = []
+        self.live: list[np.ndarray] = []
+        self.scan_points: list[np.ndarray] = []
+        self.free_pts: list[np.ndarray] = []
+        self.odoms: list[np.ndarray] = []
+        # a ray that returned nothing saw free space to the LiDAR's range: mapped as free to nine tenths of it
+        self.free_len = cfg.missing_ray_fraction * min(lc.max_range_m, self.slam_cfg.max_range_m)
+        self.area, self.area_origin = world_free_area(self.world, 0.05, (float(self.start[0]), float(self.start[1])))
+        self.blacklist: list[tuple[float, float]] = []
+        self.frames: list[Frame] = []
+        self.curve: list[tuple[float, float]] = []
+        self.frontiers: list[Frontier] = []
+        self.goal: tuple[float, float] | None = None
+        self.goal_best, self.goal_since = math.inf, 0.0
+        self.last_refresh = self.last_frame = -math.inf
+        self.last_seen_t = 0.0
+        self.lost = 0
+        self.cut: int | None = None
+        self.travelled = self.t = self.share_live = 0.0
+        self.n_goals = self.n_given_up = 0
+        self.vel = Twist(0.0, 0.0)
+        self.kidnapped = False
+        self.t_wall = time.perf_counter()
+
+    def run(self, progress: Progress | None, report_s: float) -> str:
+        """Sense, map, choose frontiers and drive until a reason to stop; returns it."""
+        last_report = self.t_wall
+        limit_s = 60.0 * self.cfg.minutes
+        while True:
+            ranges, est, why = self._sense()
+            if why is None:
+                why = self._refresh(est)
+            if why is not None:
+                return why
+            self._watch_goal(est)
+            if self.t >= limit_s:
+                return f"time limit ({self.cfg.minutes:g} min) with frontiers left"
+            why = self._drive(ranges, est)
+            if why is not None:
+                return why
+            now = time.perf_counter()
+            if progress is not None and now - last_report >= report_s:
+                last_report = now
+                progress({"t": self.t, "limit_s": limit_s, "mapped_share": self.share_live,
+                          "keyframes": len(self.mapper.keyframes), "frontiers": len(self.frontiers),
+                          "wall_s": now - self.t_wall})  # fmt: skip
+
+    def _sense(self) -> tuple[np.ndarray, np.ndarray, str | None]:
+        """This period's scan and odometry into the mapper; the scan, SLAM's pose now and a reason to stop."""
+        from hybridnav.types import Pose2D
+
+        sim, lc, cfg, m = self.sim, self.lc, self.cfg, self.mapper
+        t = self.t
+        odom = (
+            self.odo.estimate(Pose2D(*sim.poses[0]), self.vel, self.env.config.dt_s).as_array()
+            if t > 0
+            else np.zeros(3)
+        )
+        ranges = np.asarray(sim.scans[0], float)
+        pts = scan_points(ranges, self.angles, lc.min_range_m, self.slam_cfg.max_range_m, self.mount)
+        i = len(self.builder.times)
+        self.builder.add(t, ranges, self.angles, (float(odom[0]), float(odom[1]), float(odom[2])))
+        self.odoms.append(odom)
+        self.scan_points.append(pts)
+        self.free_pts.append(free_ends(ranges, self.angles, lc.max_range_m, self.free_len, self.mount))
+        self.truth.append(sim.poses[0].astype(float).copy())
+        weak = m.counts["weak_matches"]
+        if m.add_scan(t, i, odom, pts):
+            self.lost = self.lost + 1 if m.counts["weak_matches"] > weak else 0
+        est = m.pose_now(odom)
+        self.live.append(est)
+        if self.lost >= cfg.lost_keyframes:
+            self.cut = _lost_from(m, self.lost)
+            return ranges, est, (f"SLAM lost track: {self.lost} keyframe(s) in a row matched nothing on the map "
+                                 f"around where the odometry put them (at t = {t:.1f} s); the map holds the "
+                                 f"{self.cut} scans before")  # fmt: skip
+        if len(pts) >= self.slam_cfg.min_points:
+            self.last_seen_t = t
+        elif t - self.last_seen_t >= cfg.blind_s:
+            return ranges, est, (f"the LiDAR saw fewer than {self.slam_cfg.min_points} returns within "
+                                 f"{self.slam_cfg.max_range_m} m for {cfg.blind_s:g} s (to t = {t:.1f} s): nothing "
+                                 "to map (open space beyond its range?)")  # fmt: skip
+        return ranges, est, None
+
+    def _refresh(self, est: np.ndarray) -> str | None:
+        """Every refresh period (or without a goal, or at one): the map so far, its frontiers and the goal; a
+        reason to stop when no reachable frontier is left."""
+        from hybridnav.navigation.classical import ClassicalNavigator
+        from hybridnav.slam.output import live_grid
+
+        cfg, t = self.cfg, self.t
+        reached = self.nav is not None and self.nav.mode == "goal_reached"
+        if not self.mapper.keyframes or not (t - self.last_refresh >= cfg.refresh_s or self.goal is None or reached):
+            return None
+        self.last_refresh = t
+        grid = live_grid(self.mapper, self.free_pts if self.free_len > 0 else None)
+        wmap = grid_world_of(grid, f"{self.map_name} (being explored)")
+        if self.nav is None:
+            rc = self.env.config.robot_config()
+            self.nav = ClassicalNavigator(wmap, self.nav_cfg, _SlamPose(), robot=rc)  # type: ignore[arg-type]
+        else:
+            self.nav.set_map(wmap)
+        cost = self.nav._static.cost
+        res = grid.resolution
+        free, _, unknown = live_classes(grid.probability)
+        rcell = (int((est[1] - grid.origin[1]) / res), int((est[0] - grid.origin[0]) / res))
+        seed_cell = passable_seed(cost, rcell, int(0.3 / res))
+        excluded = excluded_cells(grid, self.blacklist, cfg.blacklist_radius_m)
+        self.frontiers = find_frontiers(cost, free, unknown, seed_cell, res, cfg.min_frontier_cells, excluded=excluded)
+        still = self.goal is not None and on_frontier(grid, self.frontiers, self.goal, 2 * res)
+        if self.goal is not None and reached:
+            self.blacklist.append(self.goal)
+            still = False
+        if not still:
+            self._choose(grid, est)
+        if self.goal is None:
+            if self.n_goals:
+                return "explored: no reachable frontier is left"
+            return "no reachable frontier from the start: the robot is boxed in (or sees no free space)"
+        if t - self.last_frame >= cfg.frame_every_s:
+            self.last_frame = t
+            self.share_live = mapped_share(self.area, self.area_origin, 0.05, free, grid.origin, res, self.start)
+            self.curve.append((t, self.share_live))
+            fxy = np.concatenate([f.cells for f in self.frontiers]) if self.frontiers else np.zeros((0, 2), int)
+            fxy_m = np.column_stack(
+                (grid.origin[0] + (fxy[:, 1] + 0.5) * res, grid.origin[1] + (fxy[:, 0] + 0.5) * res)
+            )
+            classes = np.where(free, 0, np.where(unknown, 2, 1)).astype(np.uint8)
+            self.frames.append(Frame(classes, grid.origin, np.asarray(self.live)[:, :2].copy(), fxy_m, self.goal, t))
+        return None
+
+    def _choose(self, grid: Any, est: np.ndarray) -> None:
+        """The nearest frontier not given up on becomes the goal (the same one, moved a little as the map grew,
+        keeps its give-up clock); None when there is none."""
+        from hybridnav.types import Pose2D
+
+        assert self.nav is not None
+        prev, self.goal = self.goal, None
+        r = self.cfg.blacklist_radius_m
+        for f in self.frontiers:
+            g = cell_xy(grid, f.goal)
+            if any(math.hypot(g[0] - bx, g[1] - by) < r for bx, by in self.blacklist):
+                continue
+            self.goal = g
+            moved = math.hypot(g[0] - prev[0], g[1] - prev[1]) if prev is not None else math.inf
+            if moved < 0.25:
+                if moved > 0.5 * grid.resolution:
+                    self.nav.retarget(g)
+                return
+            self.goal_best, self.goal_since = math.inf, self.t
+            self.n_goals += 1
+            log.debug("t %.1f s: frontier goal (%.2f, %.2f), %.2f m away by the wavefront, from (%.2f, %.2f)",
+                      self.t, g[0], g[1], f.distance_m, est[0], est[1])  # fmt: skip
+            self.nav.reset(g, None, self.rng, Pose2D(*est))
+            return
+
+    def _watch_goal(self, est: np.ndarray) -> None:
+        """Give up on a goal the robot has not come 0.1 m closer to for ``goal_timeout_s``."""
+        if self.goal is None or self.nav is None:
+            return
+        d = math.hypot(self.goal[0] - est[0], self.goal[1] - est[1])
+        if d < self.goal_best - 0.1:
+            self.goal_best, self.goal_since = d, self.t
+        elif self.t - self.goal_since > self.cfg.goal_timeout_s:
+            log.debug("t %.1f s: gave up on (%.2f, %.2f), %.2f m away, mode %s", self.t, *self.goal, d, self.nav.mode)
+            self.blacklist.append(self.goal)
+            self.n_given_up += 1
+            self.goal = None
+            self.last_refresh = -math.inf
+
+    def _drive(self, ranges: np.ndarray, est: np.ndarray) -> str | None:
+        """The navigator's command (a turn on the spot before there is a goal) for one period; a collision
+        ends the run."""
+        from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
+
+        sim, lc = self.sim, self.lc
+        if self.nav is None or self.goal is None:
+            tw = Twist(0.0, 0.8)  # no map yet: turn in place to see around
+        else:
+            scan = LaserScan(ranges.copy(), self.angles, lc.min_range_m, lc.max_range_m, *self.mount)
+            tw = self.nav.act(NavObservation(scan=scan, pose=Pose2D(*est), velocity=self.vel, time_s=self.t))
+        if self.cfg.kidnap_at_s is not None and not self.kidnapped and self.t >= self.cfg.kidnap_at_s:
+            self.kidnapped = True
+            _kidnap(sim, self.rng)
+        dt = self.env.config.dt_s
+        sim.step(np.asarray([self.env.config.robot.to_action(tw)]))
+        self.t += dt
+        self.vel = Twist(float(sim.vels[0, 0]), float(sim.vels[0, 1]))
+        self.travelled += abs(self.vel.v) * dt
+        if sim.collision[0]:
+            return f"collision at t = {self.t:.1f} s (true pose {np.round(sim.poses[0], 2).tolist()})"
+        return None
+
+    def finish(self, reason: str, progress: Progress | None) -> ExploreResult:
+        """The map of what was mapped (optimized, every scan matched to it) and the record scored against the
+        world."""
+        from hybridnav.slam.logs import SlamInputError
+        from hybridnav.slam.mapper import Mapper, finish_map
+        from hybridnav.slam.metrics import absolute_trajectory_error
+        from hybridnav.slam.output import render_result
+
+        drive = self.builder.drive(min_scans=1)
+        drive.mount = (self.mount[0], self.mount[1], 0.0)
+        if not self.mapper.keyframes:
+            raise SlamInputError(f"exploring {self.map_name}: {reason}; no map was made")
+        sim_wall = time.perf_counter() - self.t_wall
+        mapper, scan_points, truth, live, free_pts = self.mapper, self.scan_points, self.truth, self.live, self.free_pts
+        if self.cut is not None:  # the map of what was mapped before the track was lost: the scans before, again
+            cut = self.cut
+            scan_points, truth, live, free_pts = scan_points[:cut], truth[:cut], live[:cut], free_pts[:cut]
+            drive = drive.slice(0, cut)
+            mapper = Mapper(self.slam_cfg)
+            for j in range(cut):
+                mapper.add_scan(float(self.builder.times[j]), j, self.odoms[j], scan_points[j])
+        if progress is not None:
+            progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
+        result = finish_map(mapper, drive, scan_points, self.t_wall)
+        if self.free_len > 0:
+            result.scan_free = free_pts
+        grid = render_result(result)
+        true = np.asarray(truth)
+        start = self.start
+        est_world = compose_all(start, result.scan_poses)
+        live_world = compose_all(start, np.asarray(live))
+        share = mapped_share(self.area, self.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
+        self.curve.append((self.t, share))
+        record = {
+            "map": self.map_name,
+            "robot": self.robot or "turtlebot3_burger",
+            "seed": self.seed,
+            "ended": reason,
+            "complete": reason.startswith("explored"),
+            "time_s": self.t,
+            "mapped_share": share,
+            "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in self.curve],
+            "distance_m": self.travelled,
+            "ate_m": rms(est_world[:, :2] - true[:, :2]),
+            "ate_live_m": rms(live_world[:, :2] - true[:, :2]),
+            "ate_aligned_m": absolute_trajectory_error(result.scan_poses, true),
+            "map_match": map_match(grid, self.world, start, robot_radius_m=self.env.config.robot.radius_m),
+            "start_pose": [float(v) for v in start],
+            "goals": self.n_goals,
+            "goals_given_up": self.n_given_up,
+            "scans": len(drive),
+            "keyframes": len(mapper.keyframes),
+            "loop_closures": mapper.counts["loops"],
+            "weak_matches": mapper.counts["weak_matches"],
+            "wall_s": time.perf_counter() - self.t_wall,
+            "wall_s_exploring": sim_wall,
+            "config": asdict(self.cfg),
+            "free_area_m2": float(self.area.sum()) * 0.05**2,
+        }
+        return ExploreResult(record, result, drive, true, start, self.frames)
+
+
+def _lost_from(mapper: Any, lost: int) -> int:
+    """The number of scans up to the last keyframe SLAM placed (the ones since may already be wrong: the robot
+    can have been carried off at any time after it)."""
+    k = len(mapper.keyframes) - lost - 1
+    return int(mapper.keyframes[k].scan) + 1 if k >= 0 else 0
+
+
+def _remove_target(sim: Any) -> None:
+    """Take the target object out of the simulated world (far beyond its bounds, where no ray reaches)."""
+    _, _, x1, y1 = sim.world.bounds
+    sim.tgt[0, :2] = (x1 + 1e4, y1 + 1e4)
+    sim.place(0, None, None)  # the observation again, without it
+
+
+def _kidnap(sim: Any, rng: np.random.Generator) -> None:
+    """Move the robot to a random free place far from where it is (the kidnapped-robot fault)."""
+    x0, y0, x1, y1 = sim.world.bounds
+    here = sim.poses[0, :2].copy()
+    for _ in range(1000):
+        x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+        if math.hypot(x - here[0], y - here[1]) > 2.0 and sim.static_clearance(x, y, 0.4) >= 0.4:
+            sim.poses[0] = (x, y, float(rng.uniform(-math.pi, math.pi)))
+            sim.step(np.zeros((1, 2), np.float32))
+            return

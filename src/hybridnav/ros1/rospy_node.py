@@ -1,0 +1,194 @@
+"""``hybridnav ros navigate``: :class:`~hybridnav.node.node.NavigatorNode` on ROS 1 (rospy): a rospy timer on the
+node's clock ticks it, and a wall-clock thread publishes zeros when that clock stops (a simulator that died stops
+/clock, and with it rospy's timers)."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from hybridnav.node.node import NavigatorNode
+from hybridnav.node.params import NodeParams, ros1_params
+from hybridnav.types import Pose2D, Twist
+
+
+class RospyTransport:
+    """:class:`~hybridnav.node.node.Transport` over rospy."""
+
+    def __init__(self, rospy: Any, params: NodeParams) -> None:
+        import geometry_msgs.msg as gm
+        import nav_msgs.msg as nm
+        import sensor_msgs.msg as sm
+        import std_msgs.msg as stdm
+        import tf2_msgs.msg as tfm
+
+        self.rospy, self.params = rospy, params
+        self.gm, self.nm, self.stdm, self.tfm = gm, nm, stdm, tfm
+        self.types = {
+            "LaserScan": sm.LaserScan,
+            "Odometry": nm.Odometry,
+            "TFMessage": tfm.TFMessage,
+            "Image": sm.Image,
+            "OccupancyGrid": nm.OccupancyGrid,
+            "PoseStamped": gm.PoseStamped,
+            "PoseWithCovarianceStamped": gm.PoseWithCovarianceStamped,
+        }
+        self._cmd = rospy.Publisher(params.cmd_topic, gm.Twist, queue_size=1)
+        self._mode = rospy.Publisher(params.mode_topic, stdm.String, queue_size=1, latch=True)
+        self._path = rospy.Publisher(params.path_topic, nm.Path, queue_size=1, latch=True)
+        self._tf = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10) if params.localization == "builtin" else None
+
+    def now(self) -> float:
+        return float(self.rospy.get_time())
+
+    def subscribe(self, topic: str, kind: str, callback: Any) -> None:
+        extra: dict[str, Any] = {"queue_size": 10 if kind == "TFMessage" else 1}
+        if kind == "Image":
+            extra["buff_size"] = 2**22
+        if kind == "PoseWithCovarianceStamped":
+            extra = {}
+        self.rospy.Subscriber(topic, self.types[kind], callback, **extra)
+
+    def cmd(self, cmd: Twist) -> None:
+        t = self.gm.Twist()
+        t.linear.x, t.angular.z = float(cmd.v), float(cmd.w)
+        self._cmd.publish(t)
+
+    def mode(self, text: str) -> None:
+        self._mode.publish(self.stdm.String(data=text))
+
+    def path(self, points: np.ndarray, stamp: float) -> None:
+        msg = self.nm.Path()
+        msg.header.frame_id = self.params.map_frame
+        msg.header.stamp = self.rospy.Time.now()
+        for x, y in points:
+            ps = self.gm.PoseStamped()
+            ps.header.frame_id = self.params.map_frame
+            ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+            ps.pose.orientation.w = 1.0
+            msg.poses.append(ps)
+        self._path.publish(msg)
+
+    def map_to_odom(self, tf: Pose2D, stamp: float) -> None:
+        if self._tf is None:
+            return
+        t = self.gm.TransformStamped()
+        t.header.frame_id, t.header.stamp, t.child_frame_id = self.params.map_frame, self.rospy.Time.now(), "odom"
+        t.transform.translation.x, t.transform.translation.y = tf.x, tf.y
+        t.transform.rotation.z, t.transform.rotation.w = math.sin(tf.theta / 2), math.cos(tf.theta / 2)
+        self._tf.publish(self.tfm.TFMessage(transforms=[t]))
+
+    def info(self, text: str) -> None:
+        self.rospy.loginfo(text)
+
+    def warn(self, text: str) -> None:
+        self.rospy.logwarn(text)
+
+
+def run_node(argv: list[str] | None = None) -> int:
+    """Start the node (blocks until ROS shuts down)."""
+    from hybridnav.ros1 import import_rospy, require_master
+
+    rospy = import_rospy()
+    require_master()
+    rospy.init_node("hybridnav_navigator", argv=argv)
+    params = ros1_params(NodeParams, rospy)
+    node = NavigatorNode(params, RospyTransport(rospy, params))
+    node.subscribe_all()
+    rospy.on_shutdown(node.shutdown)
+    rospy.Timer(rospy.Duration(1.0 / params.rate_hz), lambda event: node.tick(timer=True))
+
+    def wall_watchdog() -> None:
+        period = 1.0 / params.rate_hz
+        while not rospy.is_shutdown():
+            time.sleep(period)
+            stale = node.watchdog()
+            if stale is not None:
+                rospy.logwarn_throttle(5.0, f"hybridnav: {stale}; commanding zero")
+
+    threading.Thread(target=wall_watchdog, name="hybridnav-wall-watchdog", daemon=True).start()
+    rospy.loginfo(f"hybridnav: {params.method} navigator up; waiting for a goal on {params.goal_topic}")
+    rospy.spin()
+    return 0
+
+
+def run_slam_node(argv: list[str] | None = None) -> int:
+    """The live SLAM node on ROS 1 (blocks until ROS shuts down, then writes the final map to ``~out``)."""
+    from hybridnav.node import convert
+    from hybridnav.node.slam import SlamCore, SlamNodeParams, warm_up
+    from hybridnav.ros1 import import_rospy, require_master
+
+    rospy = import_rospy()
+    require_master()
+    import nav_msgs.msg as nm
+    import sensor_msgs.msg as sm
+    import tf2_msgs.msg as tfm
+    from geometry_msgs.msg import TransformStamped
+
+    rospy.init_node("hybridnav_slam", argv=argv)
+    params = ros1_params(SlamNodeParams, rospy)
+    map_pub = rospy.Publisher(params.map_topic, nm.OccupancyGrid, queue_size=1, latch=True)
+    tf_pub = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10)
+
+    def publish_map(grid: Any, stamp: float) -> None:
+        msg = nm.OccupancyGrid()
+        msg.header.frame_id, msg.header.stamp = params.map_frame, rospy.Time.from_sec(stamp)
+        h, w = grid.probability.shape
+        msg.info.resolution, msg.info.width, msg.info.height = float(grid.resolution), w, h
+        msg.info.origin.position.x, msg.info.origin.position.y = float(grid.origin[0]), float(grid.origin[1])
+        msg.info.origin.orientation.w = 1.0
+        msg.data = convert.grid_to_msg_fields(grid.occupied(), ~grid.free())
+        map_pub.publish(msg)
+
+    def publish_tf(tf: Pose2D, stamp: float) -> None:
+        t = TransformStamped()
+        t.header.frame_id, t.child_frame_id = params.map_frame, params.odom_frame
+        t.header.stamp = rospy.Time.from_sec(stamp)
+        t.transform.translation.x, t.transform.translation.y = tf.x, tf.y
+        t.transform.rotation.z, t.transform.rotation.w = math.sin(tf.theta / 2), math.cos(tf.theta / 2)
+        tf_pub.publish(tfm.TFMessage(transforms=[t]))
+
+    warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive
+    rospy.loginfo(f"hybridnav slam: kernels ready in {warm['s']:.1f} s")
+    core = SlamCore(params, publish_map, publish_tf)
+
+    def guarded(fn: Any) -> Any:
+        def cb(msg: Any) -> None:
+            try:
+                fn(msg)
+            except convert.MessageError as e:
+                rospy.logwarn_throttle(5.0, f"hybridnav slam: dropped a message: {e}")
+
+        return cb
+
+    def on_tf(m: Any) -> None:
+        for t in m.transforms:
+            if t.header.frame_id.lstrip("/") == params.odom_frame and t.child_frame_id.lstrip("/") == params.base_frame:
+                tr = t.transform.translation
+                yaw = convert.yaw_from_quaternion(t.transform.rotation)
+                core.on_odom(Pose2D(float(tr.x), float(tr.y), yaw), t.header.stamp.to_sec())
+
+    def on_scan(m: Any) -> None:
+        core.on_scan(convert.scan_from_msg(m), m.header.stamp.to_sec())
+
+    def on_odom(m: Any) -> None:
+        core.on_odom(convert.pose_from_msg(m.pose.pose), m.header.stamp.to_sec())
+
+    rospy.Subscriber(params.scan_topic, sm.LaserScan, guarded(on_scan), queue_size=5)
+    if params.odom_source == "odom":
+        rospy.Subscriber(params.odom_topic, nm.Odometry, guarded(on_odom), queue_size=50)
+    else:
+        rospy.Subscriber("/tf", tfm.TFMessage, guarded(on_tf), queue_size=50)
+    core.start()
+    rospy.loginfo(f"hybridnav slam up: {params.scan_topic} in, {params.map_topic} and {params.map_frame} -> "
+                  f"{params.odom_frame} out")  # fmt: skip
+    rospy.spin()
+    summary = core.shutdown()
+    rospy.loginfo(f"hybridnav slam: {summary}")
+    if params.out:
+        print(f"hybridnav slam: wrote {params.out}/map.yaml", flush=True)
+    return 0
