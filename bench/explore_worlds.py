@@ -36,7 +36,8 @@ FIELDS = ("map", "robot", "ended", "time_s", "mapped_share", "distance_m", "ate_
 
 
 def run_one(world: str, label: str, robot: str, minutes: float, out: pathlib.Path) -> dict[str, object]:
-    from hybridnav.explore.explorer import ExploreConfig, explore
+    from hybridnav.explore.config import ExploreConfig
+    from hybridnav.explore.explorer import explore
     from hybridnav.explore.outputs import print_explore_progress, write_explore
 
     print(f"{label} / {robot}:", file=sys.stderr)

@@ -10,7 +10,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from hybridnav.explore.explorer import ExploreConfig, explore
+from hybridnav.explore.config import ExploreConfig
+from hybridnav.explore.explorer import explore
 from hybridnav.explore.frontiers import find_frontiers, live_classes, passable_seed
 from hybridnav.explore.outputs import write_explore
 from hybridnav.planning.costmap import INSCRIBED, LETHAL

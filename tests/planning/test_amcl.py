@@ -10,17 +10,14 @@ import pytest
 from hybridnav.config import ConfigError
 from hybridnav.geometry import compose, inverse
 from hybridnav.planning import reference as R
-from hybridnav.planning.amcl import (
-    AmclConfig,
-    AmclPose,
-    LikelihoodField,
+from hybridnav.planning.amcl import AmclConfig, AmclPose, LikelihoodField, odometry_delta
+from hybridnav.planning.amcl_kernels import (
     cluster_mean,
     kld_count,
     kld_limit,
     likelihood_field,
     low_variance_resample,
     motion_update,
-    odometry_delta,
 )
 from hybridnav.planning.localization import make_pose_source
 from hybridnav.types import LaserScan, Pose2D, Twist

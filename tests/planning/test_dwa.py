@@ -97,7 +97,7 @@ def test_dwa_rejects_trajectories_into_obstacles() -> None:
 
 def test_wavefront_equals_astar_distances() -> None:
     from hybridnav.planning.astar import GridAStar
-    from hybridnav.planning.dwa import UNREACHABLE, wavefront
+    from hybridnav.planning.wavefront import UNREACHABLE, wavefront
 
     rng = np.random.default_rng(3)
     cost = np.where(rng.random((30, 40)) < 0.2, 254, 0).astype(np.uint8)
@@ -117,7 +117,8 @@ def test_the_sweep_wavefront_gives_dijkstras_floats_bit_for_bit() -> None:
     """The raster-sweep wavefront against the Dijkstra reference: the same float64 in every cell (not merely
     close: the DWA's scores, and so every recorded episode, depend on them), over random windows of walls,
     clutter, inscribed cells and many seeds, some on obstacles or outside the window."""
-    from hybridnav.planning.dwa import wavefront, wavefront_dijkstra
+    from hybridnav.planning.reference import wavefront_dijkstra
+    from hybridnav.planning.wavefront import wavefront
 
     rng = np.random.default_rng(0)
     for _ in range(300):

@@ -10,7 +10,7 @@ import shapely
 from shapely.geometry import LineString, Point, box
 from shapely.geometry import Polygon as SPolygon
 
-from hybridnav.sim import clearance, motion, rays
+from hybridnav.sim import clearance, motion, noise, rays
 from hybridnav.sim import kernels as K
 from hybridnav.sim.arrays import StaticScene, TargetShape
 
@@ -29,14 +29,14 @@ def test_mix64_matches_reference() -> None:
     for _ in range(200):
         key = int(rng.integers(0, 2**63))
         ctr = int(rng.integers(0, 2**40))
-        assert int(K.mix64(np.uint64(key), np.uint64(ctr))) == splitmix_ref(key, ctr)
+        assert int(noise.mix64(np.uint64(key), np.uint64(ctr))) == splitmix_ref(key, ctr)
 
 
 def test_normal_stream_statistics() -> None:
-    z = np.array([K.normal01(np.uint64(12345), np.uint64(c)) for c in range(20000)])
+    z = np.array([noise.normal01(np.uint64(12345), np.uint64(c)) for c in range(20000)])
     assert abs(z.mean()) < 0.03
     assert abs(z.std() - 1.0) < 0.03
-    u = np.array([K.uniform01(np.uint64(7), np.uint64(c)) for c in range(20000)])
+    u = np.array([noise.uniform01(np.uint64(7), np.uint64(c)) for c in range(20000)])
     assert u.min() > 0.0 and u.max() < 1.0
     assert abs(u.mean() - 0.5) < 0.01
 

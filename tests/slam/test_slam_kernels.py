@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hybridnav.geometry import transform
+from hybridnav.slam import bnb
 from hybridnav.slam import kernels as K
 from hybridnav.slam import reference as R
 from hybridnav.slam.scan import Field, scan_normals
@@ -48,16 +49,16 @@ def test_branch_and_bound_finds_the_exhaustive_optimum() -> None:
     for trial in range(6):
         field = (rng.random((40, 36)) ** 3).astype(np.float32)
         pts = rng.uniform(-0.5, 0.5, (15, 2))
-        pool = K.max_pool_stack(field, 3)
+        pool = bnb.max_pool_stack(field, 3)
         guess = (float(rng.uniform(0.5, 1.2)), float(rng.uniform(0.5, 1.2)), float(rng.uniform(-1, 1)))
-        got = K.branch_and_bound(pts, pool, 0.0, 0.0, 0.05, *guess, 9, 0.3, 0.1, 0.0, np.zeros((0, 3)), 0.0, 0.0)
+        got = bnb.branch_and_bound(pts, pool, 0.0, 0.0, 0.05, *guess, 9, 0.3, 0.1, 0.0, np.zeros((0, 3)), 0.0, 0.0)
         want = R.exhaustive_search_reference(pts, field, 0.0, 0.0, 0.05, guess, 9, 0.3, 0.1)
         assert got[3] == pytest.approx(want, abs=1e-6), trial
         # the pose it returns scores what it says
         assert R.cell_score_reference(pts, field, 0.0, 0.0, 0.05, tuple(got[:3])) == pytest.approx(got[3], abs=1e-6)
         # with the optimum's neighbourhood left out: the best of the rest
         ex = got[None, :3].copy()
-        got2 = K.branch_and_bound(pts, pool, 0.0, 0.0, 0.05, *guess, 9, 0.3, 0.1, 0.0, ex, 0.12, 0.15)
+        got2 = bnb.branch_and_bound(pts, pool, 0.0, 0.0, 0.05, *guess, 9, 0.3, 0.1, 0.0, ex, 0.12, 0.15)
         want2 = R.exhaustive_search_reference(
             pts, field, 0.0, 0.0, 0.05, guess, 9, 0.3, 0.1, (tuple(ex[0]),), 0.12, 0.15
         )
@@ -67,7 +68,7 @@ def test_branch_and_bound_finds_the_exhaustive_optimum() -> None:
 def test_max_pool_bounds_every_block() -> None:
     rng = np.random.default_rng(3)
     field = rng.random((13, 11)).astype(np.float32)
-    pool = K.max_pool_stack(field, 3)
+    pool = bnb.max_pool_stack(field, 3)
     for lev in range(4):
         s = 1 << lev
         for i in range(13):

@@ -101,7 +101,8 @@ def run_slam_build(spec: SlamBuildCmd) -> int:
 
 
 def run_explore(spec: ExploreCmd) -> int:
-    from hybridnav.explore.explorer import ExploreConfig, explore
+    from hybridnav.explore.config import ExploreConfig
+    from hybridnav.explore.explorer import explore
     from hybridnav.explore.outputs import print_explore_progress, write_explore
     from hybridnav.slam.graph import import_gtsam
 

@@ -30,12 +30,13 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from hybridnav.config import ConfigError
+from hybridnav.explore.config import ExploreConfig, ExploreResult, Frame
 from hybridnav.explore.frontiers import (
     Frontier,
     cell_xy,
@@ -47,86 +48,12 @@ from hybridnav.explore.frontiers import (
     passable_seed,
     scan_points,
 )
-from hybridnav.explore.score import map_match, mapped_share, rms, world_free_area
-from hybridnav.geometry import compose_all
+from hybridnav.explore.score import map_match, mapped_share, trajectory_errors, world_free_area
 
 log = logging.getLogger(__name__)
 
 #: returns the progress callback is handed
 Progress = Callable[[dict[str, Any]], None]
-
-
-@dataclass(frozen=True)
-class ExploreConfig:
-    """The explorer's settings; times are simulated seconds."""
-
-    #: the time limit (simulated minutes)
-    minutes: float = 30.0
-    #: the map is rendered and the frontier chosen again at this period (s)
-    refresh_s: float = 2.0
-    #: frontier clusters smaller than this many cells are noise (a gap between two rays)
-    min_frontier_cells: int = 5
-    #: a frontier the robot reached, or gave up on, is not chosen again within this radius (m)
-    blacklist_radius_m: float = 0.5
-    #: give up on a frontier the robot has not come 0.1 m closer to for this long (s)
-    goal_timeout_s: float = 30.0
-    #: the LiDAR's Gaussian range noise (m) and the odometry's slip (fractional std of v and w per step)
-    lidar_noise_m: float = 0.01
-    odometry_slip: float = 0.05
-    #: SLAM has lost track after this many consecutive keyframes matched to nothing (their scan's match response
-    #: below ``SlamConfig.min_match_response`` around where the odometry put them; in exploring the built-in
-    #: worlds no keyframe was, so one is a kidnapped robot or a broken odometry)
-    lost_keyframes: int = 1
-    #: end when no keyframe could be made (the LiDAR sees nothing within range) for this long (s)
-    blind_s: float = 20.0
-    #: a frame of the GIF and a point of the mapped-share curve every (s)
-    frame_every_s: float = 5.0
-    #: teleport the robot to a random free place at this time (s; the kidnapped-robot fault; None: never)
-    kidnap_at_s: float | None = None
-    #: a ray that returns nothing marks free space to this fraction of the LiDAR's range (Cartographer's
-    #: missing-data rays; 0: off, only returns map anything)
-    missing_ray_fraction: float = 0.9
-    #: leave the episode's target object standing while exploring (off: the building is mapped before the object
-    #: is put in it, so a map used across episodes holds no object where one episode's target happened to stand)
-    with_target: bool = False
-    #: keep the world's moving obstacles moving while exploring (off: the building is mapped empty, as one maps
-    #: a building before the people come in; on, they leave occupied traces and shadows in a map that is kept)
-    with_moving_obstacles: bool = False
-
-    def __post_init__(self) -> None:
-        for name in ("minutes", "refresh_s", "goal_timeout_s", "blind_s", "frame_every_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"explore: {name} must be a finite number > 0, got {v}")
-        if not 0.0 <= self.missing_ray_fraction <= 1.0:
-            raise ConfigError(f"explore: missing_ray_fraction must be in [0, 1], got {self.missing_ray_fraction}")
-        if self.min_frontier_cells < 1 or self.lost_keyframes < 1:
-            raise ConfigError("explore: min_frontier_cells and lost_keyframes must be >= 1")
-
-
-@dataclass
-class Frame:
-    """One picture of the exploration: the live map's classes (0 free, 1 occupied, 2 unknown), its origin (m), the
-    estimated trajectory so far, the frontier cells (map frame, m) and the goal."""
-
-    classes: np.ndarray
-    origin: tuple[float, float]
-    trajectory: np.ndarray
-    frontier_xy: np.ndarray
-    goal: tuple[float, float] | None
-    t: float
-
-
-@dataclass
-class ExploreResult:
-    """What :func:`explore` did; ``record`` is ``explore.json``."""
-
-    record: dict[str, Any]
-    slam: Any
-    drive: Any
-    truth: np.ndarray
-    start: np.ndarray
-    frames: list[Frame] = field(default_factory=list)
 
 
 def grid_world_of(grid: Any, name: str) -> Any:
@@ -420,8 +347,7 @@ class _Explorer:
         """The map of what was mapped (optimized, every scan matched to it) and the record scored against the
         world."""
         from hybridnav.slam.logs import SlamInputError
-        from hybridnav.slam.mapper import Mapper, finish_map
-        from hybridnav.slam.metrics import absolute_trajectory_error
+        from hybridnav.slam.mapper import finish_map
         from hybridnav.slam.output import render_result
 
         drive = self.builder.drive(min_scans=1)
@@ -434,9 +360,7 @@ class _Explorer:
             cut = self.cut
             scan_points, truth, live, free_pts = scan_points[:cut], truth[:cut], live[:cut], free_pts[:cut]
             drive = drive.slice(0, cut)
-            mapper = Mapper(self.slam_cfg)
-            for j in range(cut):
-                mapper.add_scan(float(self.builder.times[j]), j, self.odoms[j], scan_points[j])
+            mapper = _mapped_again(self.slam_cfg, self.builder.times, self.odoms, scan_points)
         if progress is not None:
             progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
         result = finish_map(mapper, drive, scan_points, self.t_wall)
@@ -445,8 +369,6 @@ class _Explorer:
         grid = render_result(result)
         true = np.asarray(truth)
         start = self.start
-        est_world = compose_all(start, result.scan_poses)
-        live_world = compose_all(start, np.asarray(live))
         share = mapped_share(self.area, self.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
         self.curve.append((self.t, share))
         record = {
@@ -459,9 +381,7 @@ class _Explorer:
             "mapped_share": share,
             "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in self.curve],
             "distance_m": self.travelled,
-            "ate_m": rms(est_world[:, :2] - true[:, :2]),
-            "ate_live_m": rms(live_world[:, :2] - true[:, :2]),
-            "ate_aligned_m": absolute_trajectory_error(result.scan_poses, true),
+            **trajectory_errors(start, result.scan_poses, np.asarray(live), true),
             "map_match": map_match(grid, self.world, start, robot_radius_m=self.env.config.robot.radius_m),
             "start_pose": [float(v) for v in start],
             "goals": self.n_goals,
@@ -476,6 +396,16 @@ class _Explorer:
             "free_area_m2": float(self.area.sum()) * 0.05**2,
         }
         return ExploreResult(record, result, drive, true, start, self.frames)
+
+
+def _mapped_again(cfg: Any, times: Any, odoms: list[np.ndarray], scan_points: list[np.ndarray]) -> Any:
+    """A new mapper fed the scans (stamps s, odometry poses, returns in the base frame) again, in order."""
+    from hybridnav.slam.mapper import Mapper
+
+    mapper = Mapper(cfg)
+    for j in range(len(scan_points)):
+        mapper.add_scan(float(times[j]), j, odoms[j], scan_points[j])
+    return mapper
 
 
 def _lost_from(mapper: Any, lost: int) -> int:

@@ -46,7 +46,7 @@ def find_frontiers(
     nearest cell of cost below ``goal_cost`` where it has one (not against a wall), else its nearest cell; never a
     cell of ``excluded`` (frontiers reached or given up on before)."""
     from hybridnav.geometry import label8
-    from hybridnav.planning.dwa import UNREACHABLE, wavefront
+    from hybridnav.planning.wavefront import UNREACHABLE, wavefront
 
     h, w = free.shape
     unk = np.pad(unknown, 1, constant_values=True)

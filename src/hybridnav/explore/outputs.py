@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.explore.explorer import ExploreResult
+from hybridnav.explore.config import ExploreResult
 from hybridnav.geometry import compose_all
 
 

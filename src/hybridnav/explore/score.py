@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.explore.drive import SimulatedDrive
-from hybridnav.geometry import dilate8, label8, to_frame, transform
+from hybridnav.geometry import compose_all, dilate8, label8, to_frame, transform
 from hybridnav.world.registry import load_map
 
 
@@ -162,3 +162,17 @@ def seen_cells(sd: SimulatedDrive, shape: tuple[int, int], origin: tuple[float, 
         ok = (bi >= 0) & (bi < shape[0]) & (bj >= 0) & (bj < shape[1])
         out[bi[ok], bj[ok]] = True
     return out
+
+
+def trajectory_errors(start: np.ndarray, poses: np.ndarray, live: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """The RMS position errors (m) against the true poses ``truth`` (n, 3; world frame) of the written map's scan
+    poses ``poses`` and of the live estimates ``live`` (map frame, placed in the world by the start pose
+    ``start``, no fitting: ``ate_m``, ``ate_live_m``), and of the written poses after the best rigid alignment
+    (``ate_aligned_m``)."""
+    from hybridnav.slam.metrics import absolute_trajectory_error
+
+    return {
+        "ate_m": rms(compose_all(start, poses)[:, :2] - truth[:, :2]),
+        "ate_live_m": rms(compose_all(start, live)[:, :2] - truth[:, :2]),
+        "ate_aligned_m": absolute_trajectory_error(poses, truth),
+    }

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybridnav.sim.batch import binarize_columns
+from hybridnav.sim.frames import binarize_columns
 
 
 @dataclass(frozen=True)

@@ -32,12 +32,10 @@ from hybridnav.config import ConfigError
 from hybridnav.geometry import wrap_angle
 from hybridnav.planning.astar import densify
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
-from hybridnav.planning.heap import replace_root, sift_up
+from hybridnav.planning.wavefront import UNREACHABLE, local_maps
 from hybridnav.robot import TURTLEBOT3_BURGER
 from hybridnav.types import Pose2D, Twist
 
-SQRT2 = math.sqrt(2.0)
-UNREACHABLE = 1e9
 _NO_DYNAMIC = np.zeros((0, 5))
 _TB3 = TURTLEBOT3_BURGER.body
 
@@ -128,137 +126,6 @@ def dynamic_window(cfg: DWAConfig, v0: float, w0: float) -> tuple[np.ndarray, np
         if lo <= 0.0 <= hi:
             arr[int(np.argmin(np.abs(arr)))] = 0.0
     return vs, ws
-
-
-@njit(cache=True)
-def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1: int) -> np.ndarray:
-    """Shortest-path distances (cells; 1 straight, sqrt 2 diagonal, no corner cutting past an impassable cell)
-    from the seed cells (S, 2) [row, col] over the window [j0, j1) x [i0, i1) of passable cells (cost <
-    INSCRIBED); UNREACHABLE elsewhere. Window-local array.
-
-    By raster sweeps to the fixed point: a forward scan relaxes each cell from its four neighbours already
-    scanned (west, north-west, north, north-east), a backward scan from the other four, until a pair of scans
-    changes nothing; every edge's constraint then holds. The result is the same floats as Dijkstra's
-    (:func:`wavefront_dijkstra`, the reference): with positive steps and IEEE addition, which is monotone, both
-    give each cell the least, over all paths from a seed, of the path's step lengths added up from the seed.
-    3x faster on the DWA's windows (2-4 scan pairs; tests/planning/test_dwa.py checks equality)."""
-    h = j1 - j0
-    w = i1 - i0
-    dist = np.full((h + 2, w + 2), UNREACHABLE)  # with a border ring that stays impassable
-    ok = np.zeros((h + 2, w + 2), dtype=np.bool_)
-    for j in range(h):
-        for i in range(w):
-            ok[j + 1, i + 1] = cost[j + j0, i + i0] < INSCRIBED
-    for s in range(seeds.shape[0]):
-        j = seeds[s, 0] - j0
-        i = seeds[s, 1] - i0
-        if 0 <= j < h and 0 <= i < w and ok[j + 1, i + 1]:
-            dist[j + 1, i + 1] = 0.0
-    changed = True
-    while changed:
-        changed = False
-        for sign in (1, -1):  # forward, then backward
-            for jj in range(1, h + 1):
-                j = jj if sign > 0 else h + 1 - jj
-                for ii in range(1, w + 1):
-                    i = ii if sign > 0 else w + 1 - ii
-                    if not ok[j, i]:
-                        continue
-                    jb, ib, ia = j - sign, i - sign, i + sign  # the row scanned before; the cells before / after
-                    best = dist[j, i]
-                    if ok[j, ib] and dist[j, ib] + 1.0 < best:
-                        best = dist[j, ib] + 1.0
-                    if ok[jb, i]:
-                        if dist[jb, i] + 1.0 < best:
-                            best = dist[jb, i] + 1.0
-                        if ok[j, ib] and ok[jb, ib] and dist[jb, ib] + SQRT2 < best:
-                            best = dist[jb, ib] + SQRT2
-                        if ok[j, ia] and ok[jb, ia] and dist[jb, ia] + SQRT2 < best:
-                            best = dist[jb, ia] + SQRT2
-                    if best < dist[j, i]:
-                        dist[j, i] = best
-                        changed = True
-    return dist[1 : h + 1, 1 : w + 1].copy()
-
-
-@njit(cache=True)
-def wavefront_dijkstra(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1: int) -> np.ndarray:
-    """:func:`wavefront` by Dijkstra over a binary heap: the reference its sweeps are checked against."""
-    h = j1 - j0
-    w = i1 - i0
-    dist = np.full((h, w), UNREACHABLE)
-    cap = 8 * h * w + seeds.shape[0] + 16  # each cell is pushed at most once per neighbour
-    hf = np.empty(cap)
-    hn = np.empty(cap, dtype=np.int64)
-    size = 0
-    for s in range(seeds.shape[0]):
-        j = seeds[s, 0] - j0
-        i = seeds[s, 1] - i0
-        if 0 <= j < h and 0 <= i < w and cost[seeds[s, 0], seeds[s, 1]] < INSCRIBED and dist[j, i] > 0.0:
-            dist[j, i] = 0.0
-            sift_up(hf, hn, size, 0.0, j * w + i)
-            size += 1
-    dj = (0, 1, 0, -1, 1, 1, -1, -1)
-    di = (1, 0, -1, 0, 1, -1, 1, -1)
-    while size > 0:
-        d0 = hf[0]
-        node = hn[0]
-        size -= 1
-        replace_root(hf, hn, size)
-        j = node // w
-        i = node - j * w
-        if d0 > dist[j, i]:
-            continue
-        for d in range(8):
-            nj = j + dj[d]
-            ni = i + di[d]
-            if nj < 0 or nj >= h or ni < 0 or ni >= w:
-                continue
-            if cost[nj + j0, ni + i0] >= INSCRIBED:
-                continue
-            step = 1.0
-            if d >= 4:
-                if cost[j + j0, ni + i0] >= INSCRIBED or cost[nj + j0, i + i0] >= INSCRIBED:
-                    continue
-                step = SQRT2
-            nd = d0 + step
-            if nd < dist[nj, ni]:
-                dist[nj, ni] = nd
-                if size >= cap:
-                    continue
-                sift_up(hf, hn, size, nd, nj * w + ni)
-                size += 1
-    return dist
-
-
-@njit(cache=True)
-def local_maps(
-    cost: np.ndarray, dense: np.ndarray, ox: float, oy: float, res: float, j0: int, j1: int, i0: int, i1: int
-) -> tuple[np.ndarray, np.ndarray, int]:
-    """Wavefront maps over the window to the first run of path points (P, 2) inside it, and to its last point
-    (the local goal); returns (path_map, goal_map, index of the local goal in ``dense``, -1 when none inside)."""
-    n = dense.shape[0]
-    first = -1
-    last = -1
-    for k in range(n):
-        i = int(math.floor((dense[k, 0] - ox) / res))
-        j = int(math.floor((dense[k, 1] - oy) / res))
-        inside = j0 <= j < j1 and i0 <= i < i1
-        if inside:
-            if first < 0:
-                first = k
-            last = k
-        elif first >= 0:
-            break
-    if first < 0:
-        return np.empty((1, 1)), np.empty((1, 1)), -1
-    seeds = np.empty((last - first + 1, 2), dtype=np.int64)
-    for k in range(first, last + 1):
-        seeds[k - first, 0] = int(math.floor((dense[k, 1] - oy) / res))
-        seeds[k - first, 1] = int(math.floor((dense[k, 0] - ox) / res))
-    path_map = wavefront(cost, seeds, j0, j1, i0, i1)
-    goal_map = wavefront(cost, seeds[-1:], j0, j1, i0, i1)
-    return path_map, goal_map, last
 
 
 @njit(cache=True)

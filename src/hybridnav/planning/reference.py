@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from hybridnav.geometry import wrap_angle
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
@@ -24,8 +25,9 @@ from hybridnav.planning.dwa import (
     FORBID_TURN_LEFT,
     FORBID_TURN_RIGHT,
     MOVING_MPS,
-    UNREACHABLE,
 )
+from hybridnav.planning.heap import replace_root, sift_up
+from hybridnav.planning.wavefront import SQRT2, UNREACHABLE
 from hybridnav.types import Pose2D
 
 
@@ -285,3 +287,53 @@ def kld_count_reference(
         if t + 1 >= n_max or t + 1 > kld_limit_reference(len(bins), err, z, n_min, n_max):
             return t + 1
     return len(samples)
+
+
+@njit(cache=True)
+def wavefront_dijkstra(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1: int) -> np.ndarray:
+    """:func:`wavefront` by Dijkstra over a binary heap: the reference its sweeps are checked against."""
+    h = j1 - j0
+    w = i1 - i0
+    dist = np.full((h, w), UNREACHABLE)
+    cap = 8 * h * w + seeds.shape[0] + 16  # each cell is pushed at most once per neighbour
+    hf = np.empty(cap)
+    hn = np.empty(cap, dtype=np.int64)
+    size = 0
+    for s in range(seeds.shape[0]):
+        j = seeds[s, 0] - j0
+        i = seeds[s, 1] - i0
+        if 0 <= j < h and 0 <= i < w and cost[seeds[s, 0], seeds[s, 1]] < INSCRIBED and dist[j, i] > 0.0:
+            dist[j, i] = 0.0
+            sift_up(hf, hn, size, 0.0, j * w + i)
+            size += 1
+    dj = (0, 1, 0, -1, 1, 1, -1, -1)
+    di = (1, 0, -1, 0, 1, -1, 1, -1)
+    while size > 0:
+        d0 = hf[0]
+        node = hn[0]
+        size -= 1
+        replace_root(hf, hn, size)
+        j = node // w
+        i = node - j * w
+        if d0 > dist[j, i]:
+            continue
+        for d in range(8):
+            nj = j + dj[d]
+            ni = i + di[d]
+            if nj < 0 or nj >= h or ni < 0 or ni >= w:
+                continue
+            if cost[nj + j0, ni + i0] >= INSCRIBED:
+                continue
+            step = 1.0
+            if d >= 4:
+                if cost[j + j0, ni + i0] >= INSCRIBED or cost[nj + j0, i + i0] >= INSCRIBED:
+                    continue
+                step = SQRT2
+            nd = d0 + step
+            if nd < dist[nj, ni]:
+                dist[nj, ni] = nd
+                if size >= cap:
+                    continue
+                sift_up(hf, hn, size, nd, nj * w + ni)
+                size += 1
+    return dist

@@ -2,15 +2,17 @@
 
 Inputs, as :class:`~hybridnav.sim.engine.BatchSim` packs them:
 
-- ``P``: float64 parameter vector, indexed by the ``P_*`` constants below; ``W``: the reward weights, ``W_*``.
+- ``params``: float64 parameter vector, indexed by the ``P_*`` constants below; ``weights``: the reward weights,
+  ``W_*``.
 - ``angles``: (2, k) cos and sin of the k beam angles (robot frame).
-- ``X``: the state of every env (:class:`~hybridnav.sim.arrays.EnvState`); ``Y``: what the sensors write
-  (:class:`~hybridnav.sim.arrays.Sensed`); ``R``: a step's outcome (:class:`~hybridnav.sim.arrays.Outcome`).
-- ``S``, ``M``, ``T``: the static scene, the moving obstacles and the target's shape
+- ``state``: the state of every env (:class:`~hybridnav.sim.arrays.EnvState`); ``sensed``: what the sensors write
+  (:class:`~hybridnav.sim.arrays.Sensed`); ``outcome``: a step's outcome (:class:`~hybridnav.sim.arrays.Outcome`).
+- ``static``, ``moving``, ``target``: the static scene, the moving obstacles and the target's shape
   (:class:`~hybridnav.sim.arrays.StaticScene`, :class:`~hybridnav.sim.arrays.MovingObstacles`,
   :class:`~hybridnav.sim.arrays.TargetShape`).
-- ``FP``: the robot's polygon footprint (n, 2) in the robot frame (m); (0, 2) for a circle of ``P[P_RADIUS]``.
-  With a polygon, ``P[P_RADIUS]`` is its circumscribed radius (spawning keeps that much clearance, so any
+- ``footprint``: the robot's polygon footprint (n, 2) in the robot frame (m); (0, 2) for a circle of
+  ``params[P_RADIUS]``.
+  With a polygon, ``params[P_RADIUS]`` is its circumscribed radius (spawning keeps that much clearance, so any
   heading is free) and ``P[P_RIN]`` its inscribed radius.
 - The LiDAR sits at (``P[P_LIDAR_X]``, ``P[P_LIDAR_Y]``) and the camera ``P[P_CAM_X]`` ahead, robot frame (m).
 """
@@ -91,135 +93,157 @@ def sensor_pose(pose: np.ndarray, mx: float, my: float) -> np.ndarray:
 
 @njit(cache=True)
 def observe_one(
-    i: int, P: np.ndarray, angles: np.ndarray, X: EnvState, Y: Sensed, S: StaticScene, T: TargetShape
+    i: int,
+    params: np.ndarray,
+    angles: np.ndarray,
+    state: EnvState,
+    sensed: Sensed,
+    static: StaticScene,
+    target: TargetShape,
 ) -> None:
     """Scan, locate the target in the image and write env i's observation and true minimum range (m)."""
-    poses, vels, steps, episodes, keys = X.poses, X.vels, X.steps, X.episodes, X.keys
-    dboxes, dcircles, tgt = X.dboxes, X.dcircles, X.tgt
-    scans, obs, tbox, min_range = Y.scans, Y.obs, Y.tbox, Y.min_range
+    poses, vels, steps, episodes, keys = state.poses, state.vels, state.steps, state.episodes, state.keys
+    dboxes, dcircles, tgt = state.dboxes, state.dcircles, state.tgt
+    scans, obs, tbox, min_range = sensed.scans, sensed.obs, sensed.tbox, sensed.min_range
     counter = (episodes[i] << 32) + steps[i]
-    lidar_pose = sensor_pose(poses[i], P[P_LIDAR_X], P[P_LIDAR_Y])
+    lidar_pose = sensor_pose(poses[i], params[P_LIDAR_X], params[P_LIDAR_Y])
     min_range[i] = lidar.lidar_scan(
         lidar_pose,
         angles[0],
         angles[1],
-        P[P_MIN_R],
-        P[P_MAX_R],
-        P[P_NOISE],
-        P[P_DROPOUT],
-        P[P_NO_RETURN],
+        params[P_MIN_R],
+        params[P_MAX_R],
+        params[P_NOISE],
+        params[P_DROPOUT],
+        params[P_NO_RETURN],
         keys[i],
         counter,
-        S,
+        static,
         dboxes[i],
         dcircles[i],
         tgt[i],
-        T,
+        target,
         scans[i],
     )
-    w = int(P[P_CAM_W])
-    h = int(P[P_CAM_HPX])
+    w = int(params[P_CAM_W])
+    h = int(params[P_CAM_HPX])
     left, top, right, bottom = camera.target_box_in_image(
-        sensor_pose(poses[i], P[P_CAM_X], 0.0), w, h, P[P_CAM_F], P[P_CAM_H], S, dboxes[i], dcircles[i], tgt[i], T
+        sensor_pose(poses[i], params[P_CAM_X], 0.0),
+        w,
+        h,
+        params[P_CAM_F],
+        params[P_CAM_H],
+        static,
+        dboxes[i],
+        dcircles[i],
+        tgt[i],
+        target,
     )
     tbox[i, 0] = left
     tbox[i, 1] = top
     tbox[i, 2] = right
     tbox[i, 3] = bottom
-    max_r = P[P_MAX_R]
+    max_r = params[P_MAX_R]
     k = angles.shape[1]
     if left >= 0:
         centre = (right - left) / 2.0 + left  # paper Eq. 2
         obs[i, 0] = 2.0 * centre / (w - 1) - 1.0
     else:
-        obs[i, 0] = P[P_ABSENT]
+        obs[i, 0] = params[P_ABSENT]
     for j in range(k):
         r = scans[i, j]
         if not (r < max_r):  # inf, nan, or beyond range
             r = max_r
         obs[i, 1 + j] = r / max_r
     col = 1 + k
-    if P[P_OBS_FLAG] > 0:
+    if params[P_OBS_FLAG] > 0:
         obs[i, col] = 1.0 if left >= 0 else 0.0
         col += 1
-    if P[P_OBS_GOAL] > 0:
+    if params[P_OBS_GOAL] > 0:
         dx = tgt[i, 0] - poses[i, 0]
         dy = tgt[i, 1] - poses[i, 1]
-        obs[i, col] = min(math.hypot(dx, dy) / P[P_DIAG], 1.0)
+        obs[i, col] = min(math.hypot(dx, dy) / params[P_DIAG], 1.0)
         obs[i, col + 1] = K.wrap_angle(math.atan2(dy, dx) - poses[i, 2]) / math.pi
         col += 2
-    if P[P_OBS_LAST] > 0:
-        vr = max(abs(P[P_VMAX]), abs(P[P_VMIN]), 1e-9)
+    if params[P_OBS_LAST] > 0:
+        vr = max(abs(params[P_VMAX]), abs(params[P_VMIN]), 1e-9)
         obs[i, col] = vels[i, 0] / vr
-        obs[i, col + 1] = vels[i, 1] / P[P_WMAX]
+        obs[i, col + 1] = vels[i, 1] / params[P_WMAX]
 
 
 @njit(cache=True)
 def reset_one(
     i: int,
-    P: np.ndarray,
+    params: np.ndarray,
     angles: np.ndarray,
-    X: EnvState,
-    Y: Sensed,
+    state: EnvState,
+    sensed: Sensed,
     cells: np.ndarray,
     cell_res: float,
-    S: StaticScene,
-    M: MovingObstacles,
-    T: TargetShape,
+    static: StaticScene,
+    moving: MovingObstacles,
+    target: TargetShape,
 ) -> bool:
     """Start episode ``episodes[i]`` of env i: obstacles at t = 0, a sampled start and target, first obs."""
-    poses, vels, times, steps, episodes, keys = X.poses, X.vels, X.times, X.steps, X.episodes, X.keys
-    obst, dboxes, dcircles, tgt = X.obst, X.dboxes, X.dcircles, X.tgt
+    poses, vels, times, steps, episodes, keys = (
+        state.poses,
+        state.vels,
+        state.times,
+        state.steps,
+        state.episodes,
+        state.keys,
+    )
+    obst, dboxes, dcircles, tgt = state.obst, state.dboxes, state.dcircles, state.tgt
     times[i] = 0.0
     steps[i] = 0
     vels[i, 0] = 0.0
     vels[i, 1] = 0.0
-    obstacles.init_obstacles(keys[i], episodes[i], M, obst[i])
-    obstacles.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
+    obstacles.init_obstacles(keys[i], episodes[i], moving, obst[i])
+    obstacles.write_dynamic(moving, obst[i], dboxes[i], dcircles[i])
     ok = spawning.sample_episode(
         keys[i],
         episodes[i],
         cells,
         cell_res,
-        P[P_RADIUS] + P[P_SPAWN_MARGIN],
-        P[P_TARGET_NEED],
-        P[P_MIN_GOAL],
-        P[P_MAX_GOAL],
-        S,
-        M,
+        params[P_RADIUS] + params[P_SPAWN_MARGIN],
+        params[P_TARGET_NEED],
+        params[P_MIN_GOAL],
+        params[P_MAX_GOAL],
+        static,
+        moving,
         dboxes[i],
         dcircles[i],
         poses[i],
         tgt[i],
         2000,
     )
-    observe_one(i, P, angles, X, Y, S, T)
+    observe_one(i, params, angles, state, sensed, static, target)
     return ok
 
 
 @njit(cache=True, parallel=True)
 def _reset_parallel(
     mask: np.ndarray,
-    P: np.ndarray,
+    params: np.ndarray,
     angles: np.ndarray,
-    X: EnvState,
-    Y: Sensed,
+    state: EnvState,
+    sensed: Sensed,
     cells: np.ndarray,
     cell_res: float,
-    S: StaticScene,
-    M: MovingObstacles,
-    T: TargetShape,
+    static: StaticScene,
+    moving: MovingObstacles,
+    target: TargetShape,
     ok: np.ndarray,
 ) -> None:
     for i in prange(mask.shape[0]):
         if mask[i]:
-            ok[i] = reset_one(i, P, angles, X, Y, cells, cell_res, S, M, T)
+            ok[i] = reset_one(i, params, angles, state, sensed, cells, cell_res, static, moving, target)
 
 
 @njit(cache=True)
 def reset_batch(
     mask: np.ndarray,
-    P: np.ndarray,
+    params: np.ndarray,
     angles: np.ndarray,
     x: tuple,
     y: tuple,
@@ -232,44 +256,57 @@ def reset_batch(
 ) -> None:
     """Reset every env with ``mask[i]``; ``ok[i]`` is False where no collision-free spawn was found. The bundles
     as plain tuples."""
-    S, M, T = StaticScene(*s), MovingObstacles(*m), TargetShape(*t)
-    _reset_parallel(mask, P, angles, EnvState(*x), Sensed(*y), cells, cell_res, S, M, T, ok)
+    static, moving, target = StaticScene(*s), MovingObstacles(*m), TargetShape(*t)
+    _reset_parallel(mask, params, angles, EnvState(*x), Sensed(*y), cells, cell_res, static, moving, target, ok)
 
 
 @njit(cache=True)
 def step_one(
     i: int,
     act: np.ndarray,
-    P: np.ndarray,
-    W: np.ndarray,
+    params: np.ndarray,
+    weights: np.ndarray,
     angles: np.ndarray,
-    X: EnvState,
-    Y: Sensed,
-    R: Outcome,
-    S: StaticScene,
-    M: MovingObstacles,
-    T: TargetShape,
-    FP: np.ndarray,
+    state: EnvState,
+    sensed: Sensed,
+    outcome: Outcome,
+    static: StaticScene,
+    moving: MovingObstacles,
+    target: TargetShape,
+    footprint: np.ndarray,
 ) -> None:
     """One control period of env i: command from the normalized action (Eq. 1), acceleration limits, exact
     arc integration with collision checks along it, obstacle motion, sensing, reward and termination."""
-    poses, vels, times, steps, episodes, keys = X.poses, X.vels, X.times, X.steps, X.episodes, X.keys
-    obst, dboxes, dcircles, tgt, limits = X.obst, X.dboxes, X.dcircles, X.tgt, X.limits
-    min_range = Y.min_range
-    reward, terms, terminated, truncated, success = R.reward, R.terms, R.terminated, R.truncated, R.success
-    collision = R.collision
-    dt = P[P_DT]
-    radius = P[P_RADIUS]
+    poses, vels, times, steps, episodes, keys = (
+        state.poses,
+        state.vels,
+        state.times,
+        state.steps,
+        state.episodes,
+        state.keys,
+    )
+    obst, dboxes, dcircles, tgt, limits = state.obst, state.dboxes, state.dcircles, state.tgt, state.limits
+    min_range = sensed.min_range
+    reward, terms, terminated, truncated, success = (
+        outcome.reward,
+        outcome.terms,
+        outcome.terminated,
+        outcome.truncated,
+        outcome.success,
+    )
+    collision = outcome.collision
+    dt = params[P_DT]
+    radius = params[P_RADIUS]
     a0 = min(1.0, max(-1.0, act[i, 0]))
     a1 = min(1.0, max(-1.0, act[i, 1]))
     # Eq. 1: [-1, 1] -> [vmin, vmax] (symmetric limits give v = a * vmax), w = a * wmax
-    v = P[P_VMIN] + (a0 + 1.0) * 0.5 * (P[P_VMAX] - P[P_VMIN])
-    w = a1 * P[P_WMAX]
-    if P[P_ACC_V] > 0:
-        dv = P[P_ACC_V] * dt
+    v = params[P_VMIN] + (a0 + 1.0) * 0.5 * (params[P_VMAX] - params[P_VMIN])
+    w = a1 * params[P_WMAX]
+    if params[P_ACC_V] > 0:
+        dv = params[P_ACC_V] * dt
         v = min(vels[i, 0] + dv, max(vels[i, 0] - dv, v))
-    if P[P_ACC_W] > 0:
-        dw = P[P_ACC_W] * dt
+    if params[P_ACC_W] > 0:
+        dw = params[P_ACC_W] * dt
         w = min(vels[i, 1] + dw, max(vels[i, 1] - dw, w))
     vels[i, 0] = v
     vels[i, 1] = w
@@ -280,40 +317,42 @@ def step_one(
     times[i] += dt
     steps[i] += 1
     # obstacles move first, then the robot sweeps its arc against them
-    obstacles.advance_obstacles(keys[i], episodes[i], steps[i], times[i], dt, M, obst[i])
-    obstacles.write_dynamic(M, obst[i], dboxes[i], dcircles[i])
+    obstacles.advance_obstacles(keys[i], episodes[i], steps[i], times[i], dt, moving, obst[i])
+    obstacles.write_dynamic(moving, obst[i], dboxes[i], dcircles[i])
     # sub-steps of at most half the inscribed radius, for the centre and (a polygon's) corners alike
-    sweep = max(abs(v), abs(w) * radius if FP.shape[0] > 0 else 0.0) * dt
-    nsub = max(1, int(math.ceil(sweep / (0.5 * P[P_RIN]))))
-    V = np.empty((FP.shape[0], 2))
+    sweep = max(abs(v), abs(w) * radius if footprint.shape[0] > 0 else 0.0) * dt
+    nsub = max(1, int(math.ceil(sweep / (0.5 * params[P_RIN]))))
+    V = np.empty((footprint.shape[0], 2))
     hit = False
     x = x0
     y = y0
     th = th0
     for s in range(1, nsub + 1):
         x, y, th = motion.integrate_unicycle(x0, y0, th0, v, w, dt * s / nsub)
-        if clearance.body_hits(clearance.body_gap(x, y, th, radius, FP, V, 0.0, S, dboxes[i], dcircles[i]), FP):
+        if clearance.body_hits(
+            clearance.body_gap(x, y, th, radius, footprint, V, 0.0, static, dboxes[i], dcircles[i]), footprint
+        ):
             hit = True
             break
     poses[i, 0] = x
     poses[i, 1] = y
     poses[i, 2] = th
-    observe_one(i, P, angles, X, Y, S, T)
+    observe_one(i, params, angles, state, sensed, static, target)
     true_min = min_range[i]
     d = math.hypot(tgt[i, 0] - x, tgt[i, 1] - y)
-    reached = (not hit) and d <= P[P_REACH]
+    reached = (not hit) and d <= params[P_REACH]
     # paper Eqs. 4-6, r_scan, and the terminal terms
-    r_dis = W[W_DIS] / (d + W[W_LAMBDA])
+    r_dis = weights[W_DIS] / (d + weights[W_LAMBDA])
     goal_angle = math.atan2(tgt[i, 1] - y, tgt[i, 0] - x)
-    r_angle = -W[W_ANGLE] * abs(K.wrap_angle(goal_angle - th))
-    r_action = W[W_ACTION] * (v - abs(w))
-    r_scan = -W[W_SCAN] if true_min < W[W_SCAN_THR] else 0.0
-    r_prog = W[W_PROGRESS] * (d_prev - d)
+    r_angle = -weights[W_ANGLE] * abs(K.wrap_angle(goal_angle - th))
+    r_action = weights[W_ACTION] * (v - abs(w))
+    r_scan = -weights[W_SCAN] if true_min < weights[W_SCAN_THR] else 0.0
+    r_prog = weights[W_PROGRESS] * (d_prev - d)
     r_term = 0.0
     if hit:
-        r_term = -W[W_COLLISION]
+        r_term = -weights[W_COLLISION]
     elif reached:
-        r_term = W[W_REACH]
+        r_term = weights[W_REACH]
     terms[i, TERM_DIS] = r_dis
     terms[i, TERM_ANGLE] = r_angle
     terms[i, TERM_ACTION] = r_action
@@ -330,26 +369,26 @@ def step_one(
 @njit(cache=True, parallel=True)
 def _step_parallel(
     act: np.ndarray,
-    P: np.ndarray,
-    W: np.ndarray,
+    params: np.ndarray,
+    weights: np.ndarray,
     angles: np.ndarray,
-    X: EnvState,
-    Y: Sensed,
-    R: Outcome,
-    S: StaticScene,
-    M: MovingObstacles,
-    T: TargetShape,
-    FP: np.ndarray,
+    state: EnvState,
+    sensed: Sensed,
+    outcome: Outcome,
+    static: StaticScene,
+    moving: MovingObstacles,
+    target: TargetShape,
+    footprint: np.ndarray,
 ) -> None:
     for i in prange(act.shape[0]):
-        step_one(i, act, P, W, angles, X, Y, R, S, M, T, FP)
+        step_one(i, act, params, weights, angles, state, sensed, outcome, static, moving, target, footprint)
 
 
 @njit(cache=True)
 def step_batch(
     act: np.ndarray,
-    P: np.ndarray,
-    W: np.ndarray,
+    params: np.ndarray,
+    weights: np.ndarray,
     angles: np.ndarray,
     x: tuple,
     y: tuple,
@@ -357,18 +396,30 @@ def step_batch(
     s: tuple,
     m: tuple,
     t: tuple,
-    FP: np.ndarray,
+    footprint: np.ndarray,
 ) -> None:
     """Step every env once (see :func:`step_one`), envs spread over the thread pool; the bundles as plain tuples."""
-    X, Y, R = EnvState(*x), Sensed(*y), Outcome(*r)
-    _step_parallel(act, P, W, angles, X, Y, R, StaticScene(*s), MovingObstacles(*m), TargetShape(*t), FP)
+    state, sensed, outcome = EnvState(*x), Sensed(*y), Outcome(*r)
+    _step_parallel(
+        act,
+        params,
+        weights,
+        angles,
+        state,
+        sensed,
+        outcome,
+        StaticScene(*s),
+        MovingObstacles(*m),
+        TargetShape(*t),
+        footprint,
+    )
 
 
 @njit(cache=True)
 def step_batch_serial(
     act: np.ndarray,
-    P: np.ndarray,
-    W: np.ndarray,
+    params: np.ndarray,
+    weights: np.ndarray,
     angles: np.ndarray,
     x: tuple,
     y: tuple,
@@ -376,83 +427,10 @@ def step_batch_serial(
     s: tuple,
     m: tuple,
     t: tuple,
-    FP: np.ndarray,
+    footprint: np.ndarray,
 ) -> None:
     """:func:`step_batch` in this thread (faster for a few envs)."""
-    X, Y, R = EnvState(*x), Sensed(*y), Outcome(*r)
-    S, M, T = StaticScene(*s), MovingObstacles(*m), TargetShape(*t)
+    state, sensed, outcome = EnvState(*x), Sensed(*y), Outcome(*r)
+    static, moving, target = StaticScene(*s), MovingObstacles(*m), TargetShape(*t)
     for i in range(act.shape[0]):
-        step_one(i, act, P, W, angles, X, Y, R, S, M, T, FP)
-
-
-@njit(cache=True, parallel=True)
-def _render_parallel(
-    idx: np.ndarray,
-    P: np.ndarray,
-    poses: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
-    S: StaticScene,
-    T: TargetShape,
-    palette: np.ndarray,
-    frames: np.ndarray,
-) -> None:
-    for q in prange(idx.shape[0]):
-        i = idx[q]
-        camera.render_frame(
-            sensor_pose(poses[i], P[P_CAM_X], 0.0),
-            P[P_CAM_F],
-            P[P_CAM_H],
-            P[P_WALL_H],
-            S,
-            dboxes[i],
-            dcircles[i],
-            tgt[i],
-            T,
-            palette,
-            frames[i],
-        )
-
-
-@njit(cache=True)
-def render_batch(
-    idx: np.ndarray,
-    P: np.ndarray,
-    poses: np.ndarray,
-    dboxes: np.ndarray,
-    dcircles: np.ndarray,
-    tgt: np.ndarray,
-    s: tuple,
-    t: tuple,
-    palette: np.ndarray,
-    frames: np.ndarray,
-) -> None:
-    """Render the camera frames of envs ``idx`` into ``frames`` (N, H, W, 3); the static scene and the target's
-    shape as plain tuples."""
-    _render_parallel(idx, P, poses, dboxes, dcircles, tgt, StaticScene(*s), TargetShape(*t), palette, frames)
-
-
-@njit(cache=True, parallel=True)
-def binarize_columns(frames: np.ndarray, idx: np.ndarray, r_min: float, ratio: float, out: np.ndarray) -> None:
-    """The paper's sim detector on frames ``idx``: a pixel is target when R >= r_min and R >= ratio * G and
-    R >= ratio * B; ``out[q] = (leftmost, rightmost)`` target column, (-1, -1) when none."""
-    h = frames.shape[1]
-    w = frames.shape[2]
-    for q in prange(idx.shape[0]):
-        i = idx[q]
-        hit = np.zeros(w, dtype=np.bool_)
-        for r in range(h):
-            for c in range(w):
-                red = float(frames[i, r, c, 0])
-                if red >= r_min and red >= ratio * frames[i, r, c, 1] and red >= ratio * frames[i, r, c, 2]:
-                    hit[c] = True
-        left = -1
-        right = -1
-        for c in range(w):
-            if hit[c]:
-                if left < 0:
-                    left = c
-                right = c
-        out[q, 0] = left
-        out[q, 1] = right
+        step_one(i, act, params, weights, angles, state, sensed, outcome, static, moving, target, footprint)

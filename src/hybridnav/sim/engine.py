@@ -18,6 +18,7 @@ from hybridnav.errors import HybridnavError
 from hybridnav.geometry import wrap_angle
 from hybridnav.sim import batch as B
 from hybridnav.sim import clearance as C
+from hybridnav.sim import frames as F
 from hybridnav.sim.arrays import EnvState, Outcome, Sensed
 from hybridnav.sim.config import REWARD_SCHEMES, EnvConfig, RewardConfig
 from hybridnav.sim.scene import PALETTE, Scene, build_scene
@@ -61,6 +62,49 @@ def default_step_limit(config: EnvConfig, world: WorldMap) -> int:
     return config.task.step_limit((x1 - x0) + (y1 - y0), config.robot.max_v_mps, config.dt_s)
 
 
+def kernel_params(
+    config: EnvConfig, scene: Scene, focal_px: float, bounds: tuple[float, float, float, float]
+) -> np.ndarray:
+    """The kernels' float64 parameter vector (indexed by :mod:`hybridnav.sim.batch`'s ``P_*``) of ``config``, the
+    built ``scene``, the camera's focal length (px) and the world's bounds (m, map frame)."""
+    body = config.robot
+    cam = config.camera
+    x0, y0, x1, y1 = bounds
+    params = np.zeros(B.P_SIZE)
+    params[B.P_DT] = config.dt_s
+    params[B.P_RADIUS] = body.circumscribed_radius_m
+    params[B.P_RIN] = body.inscribed_radius_m
+    params[B.P_LIDAR_X] = config.lidar.mount_x_m
+    params[B.P_LIDAR_Y] = config.lidar.mount_y_m
+    params[B.P_CAM_X] = cam.mount_x_m
+    params[B.P_VMIN] = config.robot.min_v_mps
+    params[B.P_VMAX] = config.robot.max_v_mps
+    params[B.P_WMAX] = config.robot.max_w_radps
+    params[B.P_ACC_V] = config.robot.acc_lim_v_mps2
+    params[B.P_ACC_W] = config.robot.acc_lim_w_radps2
+    params[B.P_MIN_R] = config.lidar.min_range_m
+    params[B.P_MAX_R] = config.lidar.max_range_m
+    params[B.P_NOISE] = config.lidar.noise_std_m
+    params[B.P_DROPOUT] = config.lidar.dropout_prob
+    params[B.P_NO_RETURN] = math.inf if config.lidar.no_return == "inf" else 0.0
+    params[B.P_CAM_F] = focal_px
+    params[B.P_CAM_H] = cam.height_m
+    params[B.P_CAM_W] = cam.width
+    params[B.P_CAM_HPX] = cam.height
+    params[B.P_WALL_H] = cam.wall_height_m
+    params[B.P_REACH] = config.task.reach_radius_m
+    params[B.P_ABSENT] = config.observation.target_absent_value
+    params[B.P_OBS_FLAG] = float(config.observation.target_flag)
+    params[B.P_OBS_GOAL] = float(config.observation.goal)
+    params[B.P_OBS_LAST] = float(config.observation.last_action)
+    params[B.P_DIAG] = math.hypot(x1 - x0, y1 - y0)
+    params[B.P_SPAWN_MARGIN] = config.task.spawn_margin_m
+    params[B.P_MIN_GOAL] = config.task.min_goal_distance_m
+    params[B.P_MAX_GOAL] = min(config.task.max_goal_distance_m, 1e12)
+    params[B.P_TARGET_NEED] = scene.t_footprint_r + config.task.spawn_margin_m
+    return params
+
+
 class BatchSim:
     """N robots in N copies of ``config.map``; see the module docstring for frames and units."""
 
@@ -101,45 +145,12 @@ class BatchSim:
         )
         cam = config.camera
         self.focal_px = camera_focal_px(cam.width, cam.hfov_deg)
-        x0, y0, x1, y1 = world.bounds
-        P = np.zeros(B.P_SIZE)
-        P[B.P_DT] = config.dt_s
-        P[B.P_RADIUS] = r_spawn
-        P[B.P_RIN] = body.inscribed_radius_m
-        P[B.P_LIDAR_X] = config.lidar.mount_x_m
-        P[B.P_LIDAR_Y] = config.lidar.mount_y_m
-        P[B.P_CAM_X] = cam.mount_x_m
-        P[B.P_VMIN] = config.robot.min_v_mps
-        P[B.P_VMAX] = config.robot.max_v_mps
-        P[B.P_WMAX] = config.robot.max_w_radps
-        P[B.P_ACC_V] = config.robot.acc_lim_v_mps2
-        P[B.P_ACC_W] = config.robot.acc_lim_w_radps2
-        P[B.P_MIN_R] = config.lidar.min_range_m
-        P[B.P_MAX_R] = config.lidar.max_range_m
-        P[B.P_NOISE] = config.lidar.noise_std_m
-        P[B.P_DROPOUT] = config.lidar.dropout_prob
-        P[B.P_NO_RETURN] = math.inf if config.lidar.no_return == "inf" else 0.0
-        P[B.P_CAM_F] = self.focal_px
-        P[B.P_CAM_H] = cam.height_m
-        P[B.P_CAM_W] = cam.width
-        P[B.P_CAM_HPX] = cam.height
-        P[B.P_WALL_H] = cam.wall_height_m
-        P[B.P_REACH] = config.task.reach_radius_m
-        P[B.P_ABSENT] = config.observation.target_absent_value
-        P[B.P_OBS_FLAG] = float(config.observation.target_flag)
-        P[B.P_OBS_GOAL] = float(config.observation.goal)
-        P[B.P_OBS_LAST] = float(config.observation.last_action)
-        P[B.P_DIAG] = math.hypot(x1 - x0, y1 - y0)
-        P[B.P_SPAWN_MARGIN] = config.task.spawn_margin_m
-        P[B.P_MIN_GOAL] = config.task.min_goal_distance_m
-        P[B.P_MAX_GOAL] = min(config.task.max_goal_distance_m, 1e12)
-        P[B.P_TARGET_NEED] = self.scene.t_footprint_r + config.task.spawn_margin_m
-        self.P = P
-        self.W = reward_weights(self.reward_config)
+        self.params = kernel_params(config, self.scene, self.focal_px, world.bounds)
+        self.weights = reward_weights(self.reward_config)
         sc = self.scene
-        self.S, self.M, self.T = sc.static(), sc.moving(), sc.target()
+        self.static, self.moving, self.target_shape = sc.static(), sc.moving(), sc.target()
         # the per-step kernels take the bundles as plain tuples (numba receives those from Python fastest)
-        self._s, self._m, self._t = tuple(self.S), tuple(self.M), tuple(self.T)
+        self._s, self._m, self._t = tuple(self.static), tuple(self.moving), tuple(self.target_shape)
         km = sc.m_kind.shape[0]
         # state
         self.poses = np.zeros((n, 3))
@@ -193,7 +204,7 @@ class BatchSim:
         self._ok[:] = True
         B.reset_batch(
             mask,
-            self.P,
+            self.params,
             self.beam_cs,
             self._x,
             self._y,
@@ -240,14 +251,14 @@ class BatchSim:
         if goal is not None:
             gx, gy = (float(v) for v in goal)
             need = self.scene.t_footprint_r
-            c = C.clearance(gx, gy, need, self.S, self.dboxes[i], self.dcircles[i])
+            c = C.clearance(gx, gy, need, self.static, self.dboxes[i], self.dcircles[i])
             if not (math.isfinite(gx) and math.isfinite(gy)) or c < need:
                 raise ValueError(
                     f"goal ({gx:.3f}, {gy:.3f}) is not free on map {self.world.name!r}: the target needs "
                     f"{need:.3f} m of clearance, it has {c:.3f} m"
                 )
             self.tgt[i] = (gx, gy, 1.0, 0.0)
-        B.observe_one(i, self.P, self.beam_cs, self.state, self.sensed, self.S, self.T)
+        B.observe_one(i, self.params, self.beam_cs, self.state, self.sensed, self.static, self.target_shape)
         if self.frames is not None:
             self.refresh_frames(np.array([i], dtype=np.int64))
 
@@ -255,14 +266,16 @@ class BatchSim:
         """The distance (m) from the point (x, y) (map frame) to the static scene, searched to ``horizon_m`` (the
         moving obstacles and the target are not counted)."""
         none = np.zeros((0, self.dboxes.shape[2])), np.zeros((0, self.dcircles.shape[2]))
-        return float(C.clearance(x, y, horizon_m, self.S, *none))
+        return float(C.clearance(x, y, horizon_m, self.static, *none))
 
     def body_gap(self, i: int, x: float, y: float, theta: float, horizon_m: float = 0.0) -> float:
         """The gap (m) between env ``i``'s robot body posed at [x, y, theta] (map frame) and the nearest solid
         now, searched to ``horizon_m`` (see :func:`hybridnav.sim.clearance.body_gap`)."""
         V = np.empty((self.footprint.shape[0], 2))
-        r = self.P[B.P_RADIUS]
-        return float(C.body_gap(x, y, theta, r, self.footprint, V, horizon_m, self.S, self.dboxes[i], self.dcircles[i]))
+        r = self.params[B.P_RADIUS]
+        return float(
+            C.body_gap(x, y, theta, r, self.footprint, V, horizon_m, self.static, self.dboxes[i], self.dcircles[i])
+        )
 
     # ------------------------------------------------------------------------------------------ stepping
 
@@ -279,8 +292,8 @@ class BatchSim:
         fn = B.step_batch if self.parallel else B.step_batch_serial
         fn(
             act,
-            self.P,
-            self.W,
+            self.params,
+            self.weights,
             self.beam_cs,
             self._x,
             self._y,
@@ -299,9 +312,9 @@ class BatchSim:
         idx = np.ascontiguousarray(idx, dtype=np.int64)
         if idx.size == 0:
             return
-        B.render_batch(
+        F.render_batch(
             idx,
-            self.P,
+            self.params,
             self.poses,
             self.dboxes,
             self.dcircles,
@@ -312,7 +325,7 @@ class BatchSim:
             self.frames,
         )
         cols = np.zeros((idx.size, 2), dtype=np.int64)
-        B.binarize_columns(self.frames, idx, 50.0, 2.0, cols)
+        F.binarize_columns(self.frames, idx, 50.0, 2.0, cols)
         w = self.config.camera.width
         seen = cols[:, 0] >= 0
         centre = (cols[:, 1] - cols[:, 0]) / 2.0 + cols[:, 0]
@@ -326,9 +339,9 @@ class BatchSim:
             return np.array(self.frames[i])
         cam = self.config.camera
         out = np.zeros((1, cam.height, cam.width, 3), dtype=np.uint8)
-        B.render_batch(
+        F.render_batch(
             np.array([i], dtype=np.int64),
-            self.P,
+            self.params,
             self.poses[i : i + 1],
             self.dboxes[i : i + 1],
             self.dcircles[i : i + 1],

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hybridnav.sim import kernels as K
+from hybridnav.sim import noise
 from hybridnav.sim.arrays import StaticScene, TargetShape
 from hybridnav.sim.layout import (
     STREAM_DROPOUT,
@@ -45,15 +45,15 @@ def lidar_scan(
     mat = np.empty(k, dtype=np.int64)
     fan_directions(pose[2], ca, sa, dxs, dys)
     cast_fan(pose[0], pose[1], dxs, dys, max_r, S, dboxes, dcircles, tg, T, out, mat)
-    kn = K.stream_key(key, STREAM_LIDAR, counter)
-    kd = K.stream_key(key, STREAM_DROPOUT, counter)
+    kn = noise.stream_key(key, STREAM_LIDAR, counter)
+    kd = noise.stream_key(key, STREAM_DROPOUT, counter)
     true_min = INF
     for j in range(k):
         d = out[j]
         true_min = min(true_min, d)
         if noise_std > 0.0 and d <= max_r:
-            d = d + noise_std * K.normal01(kn, j)
-        if d < min_r or d > max_r or (dropout > 0.0 and K.uniform01(kd, j) < dropout):
+            d = d + noise_std * noise.normal01(kn, j)
+        if d < min_r or d > max_r or (dropout > 0.0 and noise.uniform01(kd, j) < dropout):
             d = no_return
         out[j] = d
     return true_min

@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from hybridnav.sim import kernels as K
+from hybridnav.sim import noise
 from hybridnav.sim.arrays import MovingObstacles
 from hybridnav.sim.layout import (
     BOX_COS,
@@ -82,7 +83,7 @@ def init_obstacles(key: int, episode: int, M: MovingObstacles, state: np.ndarray
     p = M.params
     wp = M.waypoints
     m_size = M.size
-    kk = K.stream_key(key, STREAM_WANDER_INIT, episode)
+    kk = noise.stream_key(key, STREAM_WANDER_INIT, episode)
     for k in range(m_type.shape[0]):
         if m_type[k] == MOTION_RANDOM:
             inset = max(m_size[k, 0], m_size[k, 1])
@@ -92,9 +93,9 @@ def init_obstacles(key: int, episode: int, M: MovingObstacles, state: np.ndarray
             else:
                 span_x = max(p[k, WALK_X1] - p[k, WALK_X0] - 2 * inset, 0.0)
                 span_y = max(p[k, WALK_Y1] - p[k, WALK_Y0] - 2 * inset, 0.0)
-                state[k, 0] = p[k, WALK_X0] + inset + K.uniform01(kk, 3 * k) * span_x
-                state[k, 1] = p[k, WALK_Y0] + inset + K.uniform01(kk, 3 * k + 1) * span_y
-            state[k, 2] = 2.0 * math.pi * K.uniform01(kk, 3 * k + 2)
+                state[k, 0] = p[k, WALK_X0] + inset + noise.uniform01(kk, 3 * k) * span_x
+                state[k, 1] = p[k, WALK_Y0] + inset + noise.uniform01(kk, 3 * k + 1) * span_y
+            state[k, 2] = 2.0 * math.pi * noise.uniform01(kk, 3 * k + 2)
         else:
             obstacle_pose(k, 0.0, M, state)
 
@@ -107,10 +108,10 @@ def advance_obstacles(
     m_type = M.motion
     p = M.params
     m_size = M.size
-    kk = K.stream_key(key, STREAM_WANDER, (episode << 32) + step)
+    kk = noise.stream_key(key, STREAM_WANDER, (episode << 32) + step)
     for k in range(m_type.shape[0]):
         if m_type[k] == MOTION_RANDOM:
-            head = state[k, 2] + p[k, WALK_TURN_STD] * math.sqrt(dt) * K.normal01(kk, k)
+            head = state[k, 2] + p[k, WALK_TURN_STD] * math.sqrt(dt) * noise.normal01(kk, k)
             x = state[k, 0] + p[k, WALK_SPEED] * dt * math.cos(head)
             y = state[k, 1] + p[k, WALK_SPEED] * dt * math.sin(head)
             inset = max(m_size[k, 0], m_size[k, 1])

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from hybridnav.sim import kernels as K
+from hybridnav.sim import noise
 from hybridnav.sim.arrays import MovingObstacles, StaticScene
 from hybridnav.sim.clearance import clearance
 from hybridnav.sim.layout import (
@@ -63,17 +64,17 @@ def sample_episode(
 ) -> bool:
     """Draw a collision-free start pose and a target position for one episode from the (key, episode)
     stream, with the obstacles already at their t = 0 poses. False when ``max_tries`` draws all failed."""
-    kk = K.stream_key(key, STREAM_SPAWN, episode)
+    kk = noise.stream_key(key, STREAM_SPAWN, episode)
     m = cells.shape[0]
     if m == 0:
         return False
     c = 0
     found = False
     for _ in range(max_tries):
-        i = min(m - 1, int(K.uniform01(kk, c) * m))
-        x = cells[i, 0] + res * K.uniform01(kk, c + 1)
-        y = cells[i, 1] + res * K.uniform01(kk, c + 2)
-        th = 2.0 * math.pi * K.uniform01(kk, c + 3) - math.pi
+        i = min(m - 1, int(noise.uniform01(kk, c) * m))
+        x = cells[i, 0] + res * noise.uniform01(kk, c + 1)
+        y = cells[i, 1] + res * noise.uniform01(kk, c + 2)
+        th = 2.0 * math.pi * noise.uniform01(kk, c + 3) - math.pi
         c += 4
         if clearance(x, y, robot_need, S, dboxes, dcircles) >= robot_need:
             pose[0] = x
@@ -84,10 +85,10 @@ def sample_episode(
     if not found:
         return False
     for _ in range(max_tries):
-        i = min(m - 1, int(K.uniform01(kk, c) * m))
-        x = cells[i, 0] + res * K.uniform01(kk, c + 1)
-        y = cells[i, 1] + res * K.uniform01(kk, c + 2)
-        yaw = 2.0 * math.pi * K.uniform01(kk, c + 3)
+        i = min(m - 1, int(noise.uniform01(kk, c) * m))
+        x = cells[i, 0] + res * noise.uniform01(kk, c + 1)
+        y = cells[i, 1] + res * noise.uniform01(kk, c + 2)
+        yaw = 2.0 * math.pi * noise.uniform01(kk, c + 3)
         c += 4
         d = math.hypot(x - pose[0], y - pose[1])
         if d < min_goal or d > max_goal:

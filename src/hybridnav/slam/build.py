@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.geometry import between, compose, transform
-from hybridnav.slam import kernels as K
+from hybridnav.slam import bnb
 from hybridnav.slam.config import SlamConfig, SlamResult
 from hybridnav.slam.logs import Drive, SlamInputError, read_drive
 from hybridnav.slam.mapper import Mapper, Progress, build_map
@@ -68,11 +68,11 @@ def place_drive(mapper: Mapper, drive: Drive, hint: np.ndarray | None = None) ->
         half, half_angle = int(round(1.0 / coarse.res)), math.radians(30.0)
     levels = max(1, int(math.ceil(math.log2(max(half, 2)))) - 1)
 
-    pool = K.max_pool_stack(coarse.values, levels)
+    pool = bnb.max_pool_stack(coarse.values, levels)
 
     def search(exclude: np.ndarray) -> np.ndarray:
         x0, y0, th0 = float(center[0]), float(center[1]), float(center[2])
-        found: np.ndarray = K.branch_and_bound(
+        found: np.ndarray = bnb.branch_and_bound(
             q, pool, coarse.ox, coarse.oy, coarse.res, x0, y0, th0, half, half_angle, step,
             c.loop_min_response_coarse, exclude, 1.0, math.radians(30.0),
         )  # fmt: skip

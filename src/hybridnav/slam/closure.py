@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hybridnav.geometry import between, transform
-from hybridnav.slam import kernels as K
-from hybridnav.slam import ridge
+from hybridnav.slam import bnb, ridge
 from hybridnav.slam.config import Keyframe, SlamConfig
 from hybridnav.slam.scan import (
     Field,
@@ -130,7 +129,7 @@ def search_loop(cfg: SlamConfig, job: LoopJob, match: Matcher) -> LoopFound:
         chain_pts = np.concatenate([transform(kf[j].surface(c)[0], job.poses[j]) for j in chain])
         box = search_box(coarse_pts, pose, c.loop_window_m / 2, c.loop_half_angle_rad, 3 * c.loop_resolution_m)
         coarse = Field.of(chain_pts, c.loop_resolution_m, c.loop_resolution_m, box=box)
-        pool = K.max_pool_stack(coarse.values, levels)
+        pool = bnb.max_pool_stack(coarse.values, levels)
         best = branch_and_bound_2(coarse_pts, pool, coarse, pose, half_cells, c.loop_half_angle_rad, angle_step,
                                   c.loop_min_response_coarse)  # fmt: skip
         if best[3] < c.loop_min_response_coarse:

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from hybridnav.geometry import between
-from hybridnav.slam import kernels as K
+from hybridnav.slam import bnb
 from hybridnav.slam.closure import Matcher
 from hybridnav.slam.config import Keyframe, SlamConfig
 from hybridnav.slam.scan import Field, adaptive_voxel_filter, branch_and_bound_2, farthest_return, search_box, yaw_step
@@ -87,7 +87,7 @@ def wide_match(
     coarse = Field.of(fld.ref, res, res, box=box)
     half_cells = int(round(c.wide_search_half_m / res))
     levels = max(1, int(math.ceil(math.log2(max(half_cells, 2)))) - 1)
-    pool = K.max_pool_stack(coarse.values, levels)
+    pool = bnb.max_pool_stack(coarse.values, levels)
     step = yaw_step(res, reach)
     query = adaptive_voxel_filter(pts, res, c.loop_query_points // 2)
     best = branch_and_bound_2(query, pool, coarse, guess, half_cells, c.wide_search_half_angle_rad, step, 0.0)

@@ -19,7 +19,7 @@ def response_grid(
 ) -> np.ndarray:
     """(2h+1, 2h+1), h = ``half_cells``: the mean field value at the cells of ``points`` (sensor frame) for the
     pose ``pose`` shifted by (dx, dy) whole cells of ``res`` (m), row dy, column dx, both from -h; the yaw is
-    ``pose``'s. Points off the field score 0 (as in :func:`kernels.branch_and_bound`)."""
+    ``pose``'s. Points off the field score 0 (as in :func:`bnb.branch_and_bound`)."""
     n = points.shape[0]
     side = 2 * half_cells + 1
     if n == 0:

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hybridnav.geometry import rotate, transform
+from hybridnav.slam import bnb
 from hybridnav.slam import kernels as K
 
 
@@ -39,7 +40,7 @@ _BNB_POOL: Any = None
 
 def branch_and_bound_2(points: np.ndarray, pool: np.ndarray, fld: Field, guess: np.ndarray, half_cells: int,
                        half_angle: float, angle_step: float, min_score: float) -> np.ndarray:  # fmt: skip
-    """:func:`kernels.branch_and_bound` (no exclusion) on two threads, each over every other yaw: the same
+    """:func:`bnb.branch_and_bound` (no exclusion) on two threads, each over every other yaw: the same
     optimum (the better of the two halves' exact bests; a tie goes to the even yaws)."""
     global _BNB_POOL
     if _BNB_POOL is None:
@@ -49,8 +50,8 @@ def branch_and_bound_2(points: np.ndarray, pool: np.ndarray, fld: Field, guess: 
     na = int(round(half_angle / angle_step)) if angle_step > 0 else 0
     args = (points, pool, fld.ox, fld.oy, fld.res, float(guess[0]), float(guess[1]), float(guess[2]), half_cells,
             half_angle, angle_step, min_score, NO_EXCLUSION, 0.0, 0.0)  # fmt: skip
-    odd = _BNB_POOL.submit(K.branch_and_bound_yaws, *args, 1, 2, 2 * na + 1)
-    even = K.branch_and_bound_yaws(*args, 0, 2, 2 * na + 1)
+    odd = _BNB_POOL.submit(bnb.branch_and_bound_yaws, *args, 1, 2, 2 * na + 1)
+    even = bnb.branch_and_bound_yaws(*args, 0, 2, 2 * na + 1)
     other = odd.result()
     out: np.ndarray = even if even[3] >= other[3] else other
     return out
