@@ -177,3 +177,25 @@ def test_the_architecture_page_names_every_package_on_its_layer() -> None:
         "not a package": sorted(set(documented) - set(expected)),
         "on another layer": sorted(n for n in set(documented) & set(expected) if documented[n] != expected[n]),
     }
+
+
+def test_rooms_a_person_can_hold() -> None:
+    """No module over 500 lines, no class over 300, no function over 80: a compiled kernel may take 150, and the
+    plain-Python references the kernels are checked against (``reference.py``) are exempt."""
+    too_long = []
+    for f in sorted(SRC.rglob("*.py")):
+        rel = f.relative_to(SRC)
+        text = f.read_text()
+        if len(text.splitlines()) > 500:
+            too_long.append(f"{rel}: {len(text.splitlines())} lines")
+        if f.name == "reference.py":
+            continue
+        for node in ast.walk(ast.parse(text)):
+            size = (node.end_lineno or node.lineno) - node.lineno + 1 if hasattr(node, "lineno") else 0
+            if isinstance(node, ast.ClassDef) and size > 300:
+                too_long.append(f"{rel}: class {node.name} {size} lines")
+            elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                kernel = any("jit" in ast.unparse(d) for d in node.decorator_list)
+                if size > (150 if kernel else 80):
+                    too_long.append(f"{rel}: {node.name} {size} lines")
+    assert not too_long, too_long

@@ -93,6 +93,7 @@ def _episode(
     from hybridnav.eval.plots import plot_modes
     from hybridnav.eval.runner import make_env_and_navigator
     from hybridnav.eval.spec import RunSpec
+    from hybridnav.explore.cache import with_built_map
     from hybridnav.navigation.factory import options_for
 
     t0 = time.perf_counter()
@@ -103,7 +104,7 @@ def _episode(
         seed,
         robot=robot,
         options=options_for(method, {"detector": detector, "any_robot": any_robot}),
-        conditions=conditions,
+        conditions=with_built_map(conditions, map_name, robot, seed),
     )
     kw = {**run.env, "frames": True}
     conditions = run.conditions

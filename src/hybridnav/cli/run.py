@@ -199,8 +199,10 @@ def run_evaluate(spec: EvaluateCmd) -> int:
     from hybridnav.eval.report import EpisodeSink, markdown_table, write_outputs
     from hybridnav.eval.runner import evaluate
     from hybridnav.eval.spec import RunSpec
+    from hybridnav.explore.cache import with_built_map
     from hybridnav.world.registry import load_map
 
+    conditions = spec.run_conditions(pose=spec.pose, detector=spec.detector)
     run = RunSpec.create(
         spec.method,
         spec.map,
@@ -211,7 +213,7 @@ def run_evaluate(spec: EvaluateCmd) -> int:
         pose=spec.pose,
         detector=spec.detector,
         any_robot=spec.any_robot,
-        conditions=spec.run_conditions(pose=spec.pose, detector=spec.detector),
+        conditions=with_built_map(conditions, spec.map, spec.robot, spec.seed),
         max_steps=spec.max_steps,
         backend=backend_of(spec),
         workers=spec.workers,

@@ -290,6 +290,55 @@ class _RayEpisodes:
         return _work_chunk(jobs)
 
 
+def _reporter(
+    what: str, episodes: int, records: list[EpisodeRecord], on_episode: Callable[[EpisodeRecord], None] | None,
+    progress: bool,
+) -> Callable[[EpisodeRecord], None]:  # fmt: skip
+    """What takes each finished record: kept in ``records``, handed to ``on_episode``, and with ``progress`` a line
+    on stderr (episodes done, success so far, rate, ETA)."""
+    t0 = time.perf_counter()
+
+    def report(rec: EpisodeRecord) -> None:
+        records.append(rec)
+        if on_episode is not None:
+            on_episode(rec)
+        if not progress:
+            return
+        done = len(records)
+        el = time.perf_counter() - t0
+        eta = el / done * (episodes - done)
+        sr = sum(r.success for r in records) / done
+        print(
+            f"\r{what}: {done}/{episodes} episodes, success {sr:.3f}, {done / el:.2f} episodes/s, ETA {eta:4.0f} s",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return report
+
+
+def _run_here(
+    jobs: list[tuple[int, int, bool]], setup: tuple[str, dict[str, Any], Any, Any],
+    report: Callable[[EpisodeRecord], None], lockstep: int, on_step: Any,
+) -> None:  # fmt: skip
+    """The episodes on this process (one worker, or a live view's ``on_step`` hook), numba's threads as before."""
+    import numba
+
+    threads = numba.get_num_threads()  # this process's setting again afterwards
+    try:
+        _init_worker(*setup, lockstep)
+        _WORKER["on_step"] = on_step
+        if "lockstep" in _WORKER and "error" not in _WORKER:
+            _WORKER["lockstep"].run(jobs, report)
+        else:
+            for job in jobs:
+                report(_work(job))
+    finally:
+        numba.set_num_threads(threads)
+        _WORKER.clear()
+
+
 def evaluate(
     run: RunSpec,
     progress: bool = True,
@@ -318,25 +367,7 @@ def evaluate(
     jobs = [(i, seed, i < run.keep_trajectories) for i in range(episodes)]
     t0 = time.perf_counter()
     records: list[EpisodeRecord] = []
-
-    def report(rec: EpisodeRecord) -> None:
-        records.append(rec)
-        if on_episode is not None:
-            on_episode(rec)
-        if not progress:
-            return
-        done = len(records)
-        el = time.perf_counter() - t0
-        eta = el / done * (episodes - done)
-        sr = sum(r.success for r in records) / done
-        print(
-            f"\r{method} on {map_name}: {done}/{episodes} episodes, success {sr:.3f}, "
-            f"{done / el:.2f} episodes/s, ETA {eta:4.0f} s",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
-
+    report = _reporter(f"{method} on {map_name}", episodes, records, on_episode, progress)
     if on_step is not None:
         workers = 1
     lockstep = 1 if on_step is not None else backend.lockstep  # a live view: one episode at a time
@@ -344,20 +375,7 @@ def evaluate(
         # Ray: every CPU of the cluster unless the run names its workers
         run_ray(jobs, (method, kw, opts, conditions), report, backend.address, run.workers, lockstep)
     elif workers <= 1:
-        import numba
-
-        threads = numba.get_num_threads()  # this process's setting again afterwards
-        try:
-            _init_worker(method, kw, opts, conditions, lockstep)
-            _WORKER["on_step"] = on_step
-            if "lockstep" in _WORKER and "error" not in _WORKER:
-                _WORKER["lockstep"].run(jobs, report)
-            else:
-                for job in jobs:
-                    report(_work(job))
-        finally:
-            numba.set_num_threads(threads)
-            _WORKER.clear()
+        _run_here(jobs, (method, kw, opts, conditions), report, lockstep, on_step)
     elif pool is not None and backend.name == "local":
         pool.run(jobs, (method, kw, opts, conditions), report, lockstep)
     else:

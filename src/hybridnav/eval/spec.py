@@ -70,9 +70,8 @@ class RunSpec:
         keep_trajectories: int = 9,
     ) -> RunSpec:
         """Resolve a run (see the module docstring for the precedence); a :class:`ConfigError` names the setting
-        that is wrong or the two that disagree."""
-        from hybridnav.robot import profile_env_overrides
-
+        that is wrong or the two that disagree; a built map is built by the caller first (it takes an
+        exploration)."""
         if episodes < 1:
             raise ConfigError(f"episodes must be >= 1, got {episodes}")
         if workers is not None and workers < 1:
@@ -80,48 +79,14 @@ class RunSpec:
         if max_steps is not None and max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {max_steps}")
         spec = method_spec(method)
-        opts = parse_options(options)
-        given = to_dict(opts) if options is not None else {}
-        for name, value, what in (
-            ("pose", pose, "does not use a pose estimate (it drives from the sensors)"),
-            ("detector", detector, "does not look for the target with a camera"),
-        ):
-            if value is None:
-                continue
-            if name not in spec.reads:
-                raise ConfigError(f"--{name}: method {method!r} {what}")
-            if name in given and given[name] != getattr(NavigatorOptions(), name) and given[name] != value:
-                raise ConfigError(f"the {name} {value!r} and the options' {name} {given[name]!r} disagree; give one")
-        if any_robot and "any_robot" not in spec.reads:
-            raise ConfigError(f"--any-robot: method {method!r} drives no policy")
-        if any_robot:
-            opts = replace(opts, any_robot=True)
-        chosen_pose = pose or conditions.pose
-        if chosen_pose is not None and "pose" in spec.reads:
-            opts = replace(opts, pose=chosen_pose)
-        chosen_detector = detector or conditions.detector
-        if chosen_detector is not None and "detector" in spec.reads:
-            opts = replace(opts, detector=chosen_detector)
-        # the conditions record what was used, where they name a pose source or a detector
-        if conditions.pose is not None and "pose" in spec.reads:
-            conditions = replace(conditions, pose=opts.pose)
-        if conditions.detector is not None and "detector" in spec.reads:
-            conditions = replace(conditions, detector=opts.detector)
+        opts, conditions = _resolve_options(method, spec, options, pose, detector, any_robot, conditions)
         if conditions.map_source == "built" and conditions.map_dir is None:
-            from hybridnav.explore.cache import built_map_dir
-
-            conditions = replace(conditions, map_dir=str(built_map_dir(map, robot, seed)))
-        profile = profile_env_overrides(robot)
-        body = profile.get("robot")
-        robot_name = body.get("name") if isinstance(body, Mapping) else None  # its shipped policies' prefix
-        kw: dict[str, Any] = with_overrides(profile, conditions.env_overrides())
-        if max_steps is not None:
-            kw = with_overrides(kw, {"task": {"max_steps": max_steps}})
-        kw = with_overrides(kw, env)
-        method_env: dict[str, Any] = {"map": map, "lidar": {"beams": spec.beams(opts, map, robot_name)}}
-        if spec.uses_camera(opts):
-            method_env["frames"] = True  # the detector reads the rendered camera frames
-        kw = with_overrides(method_env, kw)
+            raise ConfigError(
+                f"conditions {conditions.name!r} ask for a built map of {map!r} but name no folder: build it first "
+                f"(hybridnav.explore.cache.with_built_map, or `hybridnav explore --map {map} --out DIR` and "
+                "--map-source built:DIR)"
+            )
+        kw = _run_env(spec, opts, map, robot, conditions, max_steps, env)
         return cls(
             method=method,
             map=map,
@@ -135,3 +100,59 @@ class RunSpec:
             workers=workers,
             keep_trajectories=keep_trajectories,
         )
+
+
+def _resolve_options(
+    method: str, spec: Any, options: NavigatorOptions | Mapping[str, Any] | None, pose: str | None,
+    detector: str | None, any_robot: bool, conditions: Conditions,
+) -> tuple[NavigatorOptions, Conditions]:  # fmt: skip
+    """The method's options with the pose source and the detector chosen (see the module docstring), and the
+    conditions recording them where they name one."""
+    opts = parse_options(options)
+    given = to_dict(opts) if options is not None else {}
+    for name, value, what in (
+        ("pose", pose, "does not use a pose estimate (it drives from the sensors)"),
+        ("detector", detector, "does not look for the target with a camera"),
+    ):
+        if value is None:
+            continue
+        if name not in spec.reads:
+            raise ConfigError(f"--{name}: method {method!r} {what}")
+        if name in given and given[name] != getattr(NavigatorOptions(), name) and given[name] != value:
+            raise ConfigError(f"the {name} {value!r} and the options' {name} {given[name]!r} disagree; give one")
+    if any_robot and "any_robot" not in spec.reads:
+        raise ConfigError(f"--any-robot: method {method!r} drives no policy")
+    if any_robot:
+        opts = replace(opts, any_robot=True)
+    chosen_pose = pose or conditions.pose
+    if chosen_pose is not None and "pose" in spec.reads:
+        opts = replace(opts, pose=chosen_pose)
+    chosen_detector = detector or conditions.detector
+    if chosen_detector is not None and "detector" in spec.reads:
+        opts = replace(opts, detector=chosen_detector)
+    if conditions.pose is not None and "pose" in spec.reads:
+        conditions = replace(conditions, pose=opts.pose)
+    if conditions.detector is not None and "detector" in spec.reads:
+        conditions = replace(conditions, detector=opts.detector)
+    return opts, conditions
+
+
+def _run_env(
+    spec: Any, opts: NavigatorOptions, map: str, robot: str | None, conditions: Conditions, max_steps: int | None,
+    env: Mapping[str, Any] | None,
+) -> dict[str, Any]:  # fmt: skip
+    """The run's env settings, in the module docstring's order: the robot profile, the conditions, ``max_steps``,
+    ``env``, then what the method needs (its beams, camera frames for a detector)."""
+    from hybridnav.robot import profile_env_overrides
+
+    profile = profile_env_overrides(robot)
+    body = profile.get("robot")
+    robot_name = body.get("name") if isinstance(body, Mapping) else None  # its shipped policies' prefix
+    kw: dict[str, Any] = with_overrides(profile, conditions.env_overrides())
+    if max_steps is not None:
+        kw = with_overrides(kw, {"task": {"max_steps": max_steps}})
+    kw = with_overrides(kw, env)
+    method_env: dict[str, Any] = {"map": map, "lidar": {"beams": spec.beams(opts, map, robot_name)}}
+    if spec.uses_camera(opts):
+        method_env["frames"] = True  # the detector reads the rendered camera frames
+    return with_overrides(method_env, kw)

@@ -86,6 +86,19 @@ def _train_all(todo: list[tuple[TrainConfig, pathlib.Path]], backend: Any, progr
             ray.shutdown()
 
 
+def _finished(summary_path: pathlib.Path, cfg: TrainConfig) -> bool:
+    """Whether the training whose train.json is ``summary_path`` ran ``cfg`` to its end (not running, all its
+    steps, the same configuration)."""
+    if not summary_path.exists():
+        return False
+    prev = json.loads(summary_path.read_text())
+    return bool(
+        prev.get("status") != "running"
+        and prev.get("env_steps", 0) >= cfg.steps
+        and prev.get("config", {}) == json.loads(json.dumps(asdict(cfg)))
+    )
+
+
 def beams_experiment(
     out: str | pathlib.Path,
     maps: Sequence[str] = ("map1", "map2", "map3"),
@@ -111,14 +124,7 @@ def beams_experiment(
         run_dir = out / "runs" / run_name(m, b, meth, s)
         summary_path = run_dir / "train.json"
         cfg = replace(base, map=m, beams=b, method=meth, seed=s)  # type: ignore[arg-type]
-        done = False
-        if summary_path.exists():
-            prev = json.loads(summary_path.read_text())
-            done = (
-                prev.get("status") != "running"
-                and prev.get("env_steps", 0) >= cfg.steps
-                and prev.get("config", {}) == json.loads(json.dumps(asdict(cfg)))
-            )
+        done = _finished(summary_path, cfg)
         if progress:
             el = time.perf_counter() - t0
             print(
@@ -131,26 +137,16 @@ def beams_experiment(
     _train_all(todo, backend, progress, t0)
     for m, b, meth, s in combos:
         summary = json.loads((out / "runs" / run_name(m, b, meth, s) / "train.json").read_text())
-        for h in summary["history"]:
-            if h.get("mean_reward") is not None:
-                rows.append(
-                    {
-                        "map": m,
-                        "beams": b,
-                        "method": meth,
-                        "seed": s,
-                        "steps": h["steps"],
-                        "mean_reward": h["mean_reward"],
-                        "success_rate": h["success_rate"],
-                        "wall_s": h["wall_s"],
-                    }
-                )
+        cell = {"map": m, "beams": b, "method": meth, "seed": s}
+        rows += [
+            {**cell, "steps": h["steps"], "mean_reward": h["mean_reward"], "success_rate": h["success_rate"],
+             "wall_s": h["wall_s"]}
+            for h in summary["history"]
+            if h.get("mean_reward") is not None
+        ]  # fmt: skip
         finals.append(
             {
-                "map": m,
-                "beams": b,
-                "method": meth,
-                "seed": s,
+                **cell,
                 "env_steps": summary["env_steps"],
                 "wall_min": summary["wall_s"] / 60,
                 "final_success": summary["final_eval"]["success_rate"],

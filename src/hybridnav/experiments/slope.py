@@ -25,6 +25,7 @@ from hybridnav.distributed import Backend
 from hybridnav.eval.runner import EpisodeRecord, evaluate, shared_pool
 from hybridnav.eval.spec import RunSpec
 from hybridnav.eval.stats import bootstrap_interval
+from hybridnav.explore.cache import with_built_map
 from hybridnav.io import atomic_open, atomic_write_text
 
 DEFAULT_SLOPES = (1.0, 0.75, 0.5, 0.25)
@@ -72,7 +73,7 @@ def slope_experiment(
                     seed,
                     options=opts,
                     detector=detector,
-                    conditions=cond,
+                    conditions=with_built_map(cond, map_name, None, seed),
                     backend=backend,
                     workers=workers,
                     keep_trajectories=1,

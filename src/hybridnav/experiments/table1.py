@@ -25,6 +25,7 @@ from hybridnav.distributed import Backend
 from hybridnav.eval.report import markdown_table
 from hybridnav.eval.runner import EpisodeRecord, evaluate, shared_pool
 from hybridnav.eval.spec import RunSpec
+from hybridnav.explore.cache import with_built_map
 from hybridnav.io import atomic_open, atomic_path, atomic_write_text
 
 #: Table 1's columns, in the paper's order, and their names there
@@ -101,7 +102,7 @@ def benchmark(
                 robot=robot,
                 detector=det if "detector" in reads else None,  # the column's, also where the conditions name one
                 any_robot=any_robot and "any_robot" in reads,
-                conditions=conditions,
+                conditions=with_built_map(conditions, m, robot, seed),
                 max_steps=max_steps,
                 backend=backend,
                 workers=workers,

@@ -24,6 +24,7 @@ from hybridnav.conditions import IDEAL, Conditions, make_conditions
 from hybridnav.distributed import Backend
 from hybridnav.eval.runner import evaluate, shared_pool
 from hybridnav.eval.spec import RunSpec
+from hybridnav.explore.cache import with_built_map
 from hybridnav.io import atomic_open, atomic_write_text
 from hybridnav.navigation.factory import method_spec
 
@@ -65,7 +66,7 @@ def target_error_experiment(
                     episodes,
                     seed,
                     detector=detector if "detector" in method_spec(meth).reads else None,
-                    conditions=make_conditions(e, base=conditions),
+                    conditions=with_built_map(make_conditions(e, base=conditions), m, None, seed),
                     backend=backend,
                     workers=workers,
                 )

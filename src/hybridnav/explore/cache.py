@@ -15,6 +15,8 @@ import os
 import pathlib
 import sys
 
+from hybridnav.conditions import Conditions
+
 
 def cache_home() -> pathlib.Path:
     """Where built maps are cached: ``$HYBRIDNAV_CACHE_DIR``, else ``$XDG_CACHE_HOME/hybridnav``, else
@@ -48,3 +50,16 @@ def _home_relative(path: pathlib.Path) -> pathlib.Path:
     """``path`` with the user's home folder written ``~`` (results then name no machine's paths)."""
     home = pathlib.Path.home()
     return pathlib.Path("~") / path.relative_to(home) if path.is_relative_to(home) else path
+
+
+def with_built_map(
+    conditions: Conditions, map_name: str, robot: str | None, seed: int, quiet: bool = False
+) -> Conditions:
+    """``conditions`` with the folder of the built map they ask for (``map_source`` built, no ``map_dir``): the
+    one :func:`built_map_dir` holds, explored now when the cache does not; other conditions as they are. A run's
+    spec (:class:`hybridnav.eval.spec.RunSpec`) takes the folder; building the map is this step, the caller's."""
+    from dataclasses import replace
+
+    if conditions.map_source != "built" or conditions.map_dir is not None:
+        return conditions
+    return replace(conditions, map_dir=str(built_map_dir(map_name, robot, seed, quiet)))

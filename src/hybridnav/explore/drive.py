@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import wrap_angle
 from hybridnav.slam.logs import Drive
 
 #: the sensors' beams per turn: LDS-01 360 (one per degree), X2L about 430
@@ -73,6 +74,24 @@ def tour(
     return order
 
 
+def _pursue(path: np.ndarray, k: int, pose: np.ndarray, vmax: float, wmax: float) -> tuple[float, float, int] | None:
+    """The command (m/s, rad/s) that follows ``path`` (n, 2; map frame) from ``pose`` (x, y, theta): toward the
+    first point 0.3 m ahead of the nearest one at or after index ``k``, turning on the spot beyond 0.7 rad of
+    heading error; with the new ``k``. None at the path's end."""
+    x, y, th = (float(v) for v in pose)
+    d = np.hypot(path[:, 0] - x, path[:, 1] - y)
+    k = max(k, int(np.argmin(d[k : k + 40])) + k)
+    if k >= len(path) - 1 and d[-1] < 0.1:
+        return None
+    look = k
+    while look < len(path) - 1 and d[look] < 0.3:
+        look += 1
+    ang = wrap_angle(math.atan2(path[look, 1] - y, path[look, 0] - x) - th)
+    if abs(ang) > 0.7:
+        return 0.0, math.copysign(wmax * 0.6, ang), k
+    return vmax * (1.0 - abs(ang) / 0.9), max(-wmax, min(wmax, 2.0 * ang / 0.8)), k
+
+
 def simulated_drive(
     map_name: str,
     robot: str | None = None,
@@ -88,19 +107,14 @@ def simulated_drive(
     fractional std of v and w per step, :class:`~hybridnav.planning.localization.OdometryPose`)."""
     from hybridnav.envs.config import with_overrides
     from hybridnav.envs.nav import NavEnv
-    from hybridnav.geometry import wrap_angle
     from hybridnav.planning.astar import AStarPlanner, densify
     from hybridnav.planning.localization import OdometryPose
     from hybridnav.robot import profile_env_overrides
     from hybridnav.slam.logs import DriveBuilder
     from hybridnav.types import Pose2D, Twist
 
-    beams = SENSOR_BEAMS.get(robot, 360)
-    env = NavEnv(
-        **with_overrides(
-            profile_env_overrides(robot), {"map": map_name, "lidar": {"beams": beams, "noise_std_m": lidar_noise_m}}
-        )
-    )
+    lidar_settings = {"beams": SENSOR_BEAMS.get(robot, 360), "noise_std_m": lidar_noise_m}
+    env = NavEnv(**with_overrides(profile_env_overrides(robot), {"map": map_name, "lidar": lidar_settings}))
     rng = np.random.default_rng(seed)
     _, info = env.reset(seed=seed)
     sim = env.sim
@@ -116,16 +130,11 @@ def simulated_drive(
     odo.reset(Pose2D(*start), rng)
     angles = np.asarray(sim.angles, float)
     b = DriveBuilder(f"simulated drive on {map_name}")
-    b.range_max = lidar.max_range_m
-    b.range_min = lidar.min_range_m
+    b.range_max, b.range_min = lidar.max_range_m, lidar.min_range_m
     truth: list[np.ndarray] = []
     dt = env.config.dt_s
-    vmax = min(body.max_v_mps, 0.22)
-    wmax = min(body.max_w_radps, 1.5)
-    steps = 0
-    travelled = 0.0
-    collided = False
-    t = 0.0
+    vmax, wmax = min(body.max_v_mps, 0.22), min(body.max_w_radps, 1.5)
+    steps, travelled, collided, t = 0, 0.0, False, 0.0
 
     def record(vel: Twist) -> None:
         pose = sim.poses[0].copy()
@@ -144,21 +153,10 @@ def simulated_drive(
         path = densify(plan.path.points, 0.05)
         k = 0
         while steps < max_steps:
-            x, y, th = (float(v) for v in sim.poses[0])
-            d = np.hypot(path[:, 0] - x, path[:, 1] - y)
-            k = max(k, int(np.argmin(d[k : k + 40])) + k)
-            if k >= len(path) - 1 and d[-1] < 0.1:
+            command = _pursue(path, k, sim.poses[0], vmax, wmax)
+            if command is None:
                 break
-            look = k
-            while look < len(path) - 1 and d[look] < 0.3:
-                look += 1
-            ang = math.atan2(path[look, 1] - y, path[look, 0] - x) - th
-            ang = wrap_angle(ang)
-            if abs(ang) > 0.7:
-                v, w = 0.0, math.copysign(wmax * 0.6, ang)
-            else:
-                v = vmax * (1.0 - abs(ang) / 0.9)
-                w = max(-wmax, min(wmax, 2.0 * ang / 0.8))
+            v, w, k = command
             sim.step(np.asarray([body.to_action(Twist(v, w))]))
             steps += 1
             t += dt
@@ -174,6 +172,57 @@ def simulated_drive(
     drive = b.drive()
     drive.mount = (float(lidar.mount_x_m), float(lidar.mount_y_m), 0.0)
     return SimulatedDrive(drive, np.asarray(truth), map_name, robot, travelled, collided)
+
+
+def _drive_messages(M: Any, stamp: Any, d: Drive, i: int, truth: np.ndarray, t: float) -> tuple[Any, Any, Any, Any]:
+    """Scan ``i`` of the drive as ROS 2 messages stamped ``stamp`` (``M``: the typestore's types): the LaserScan
+    (no return: inf), the Odometry and the odom -> base_footprint transform of its odometry pose, and the
+    simulator's status with the true pose ``truth`` (world frame) at ``t`` (s)."""
+    scan_header = M["std_msgs/msg/Header"](stamp=stamp, frame_id="base_scan")
+    odom_header = M["std_msgs/msg/Header"](stamp=stamp, frame_id="odom")
+    r = np.nan_to_num(d.ranges[i].astype(np.float32), nan=0.0)
+    r = np.where(r >= d.range_max, np.float32(np.inf), r).astype(np.float32)
+    inc = float(d.angles[1] - d.angles[0]) if len(d.angles) > 1 else 0.0
+    scan = M["sensor_msgs/msg/LaserScan"](
+        header=scan_header,
+        angle_min=float(d.angles[0]),
+        angle_max=float(d.angles[-1]),
+        angle_increment=inc,
+        time_increment=0.0,
+        scan_time=0.1,
+        range_min=float(d.range_min),
+        range_max=float(d.range_max),
+        ranges=r,
+        intensities=np.zeros(0, np.float32),
+    )
+    x, y, th = (float(v) for v in d.odom[i])
+    q = M["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2))
+    pose = M["geometry_msgs/msg/Pose"](position=M["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=q)
+    cov = np.zeros(36)
+    twist = M["geometry_msgs/msg/Twist"](
+        linear=M["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+        angular=M["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+    )
+    odom = M["nav_msgs/msg/Odometry"](
+        header=odom_header,
+        child_frame_id="base_footprint",
+        pose=M["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov),
+        twist=M["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov),
+    )
+    tf = M["tf2_msgs/msg/TFMessage"](
+        transforms=[
+            M["geometry_msgs/msg/TransformStamped"](
+                header=odom_header,
+                child_frame_id="base_footprint",
+                transform=M["geometry_msgs/msg/Transform"](
+                    translation=M["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.0), rotation=q
+                ),
+            )
+        ]
+    )
+    tx, ty, tth = (float(v) for v in truth)
+    status = M["std_msgs/msg/String"](data=json.dumps({"t": t, "pose": [tx, ty, tth]}))
+    return scan, odom, tf, status
 
 
 def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Path:
@@ -211,48 +260,7 @@ def write_drive_bag(sd: SimulatedDrive, path: str | pathlib.Path) -> pathlib.Pat
             t = float(d.times[i]) + 1.0
             ns = int(round(t * 1e9))
             stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
-            r = np.nan_to_num(d.ranges[i].astype(np.float32), nan=0.0)
-            r = np.where(r >= d.range_max, np.float32(np.inf), r).astype(np.float32)
-            inc = float(d.angles[1] - d.angles[0]) if len(d.angles) > 1 else 0.0
-            scan = M["sensor_msgs/msg/LaserScan"](
-                header=Header(stamp=stamp, frame_id="base_scan"),
-                angle_min=float(d.angles[0]),
-                angle_max=float(d.angles[-1]),
-                angle_increment=inc,
-                time_increment=0.0,
-                scan_time=0.1,
-                range_min=float(d.range_min),
-                range_max=float(d.range_max),
-                ranges=r,
-                intensities=np.zeros(0, np.float32),
-            )
-            x, y, th = (float(v) for v in d.odom[i])
-            q = M["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2))
-            pose = M["geometry_msgs/msg/Pose"](position=M["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=q)
-            cov = np.zeros(36)
-            twist = M["geometry_msgs/msg/Twist"](
-                linear=M["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-                angular=M["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-            )
-            odom = M["nav_msgs/msg/Odometry"](
-                header=Header(stamp=stamp, frame_id="odom"),
-                child_frame_id="base_footprint",
-                pose=M["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov),
-                twist=M["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov),
-            )
-            tf = M["tf2_msgs/msg/TFMessage"](
-                transforms=[
-                    M["geometry_msgs/msg/TransformStamped"](
-                        header=Header(stamp=stamp, frame_id="odom"),
-                        child_frame_id="base_footprint",
-                        transform=M["geometry_msgs/msg/Transform"](
-                            translation=M["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.0), rotation=q
-                        ),
-                    )
-                ]
-            )
-            tx, ty, tth = (float(v) for v in sd.truth[i])
-            status = M["std_msgs/msg/String"](data=json.dumps({"t": t, "pose": [tx, ty, tth]}))
+            scan, odom, tf, status = _drive_messages(M, stamp, d, i, sd.truth[i], t)
             w.write(c_scan, ns, ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan"))
             w.write(c_odom, ns, ts.serialize_cdr(odom, "nav_msgs/msg/Odometry"))
             w.write(c_tf, ns, ts.serialize_cdr(tf, "tf2_msgs/msg/TFMessage"))

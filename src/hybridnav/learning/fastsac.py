@@ -14,6 +14,7 @@ TD3+BC term ``lam * mean|Q| * MSE(tanh(mean(s_d)), a_d)`` in the actor loss.
 
 from __future__ import annotations
 
+import functools
 import pathlib
 from typing import Any, NamedTuple
 
@@ -189,6 +190,26 @@ def to_numpy_policy(actor: dict[str, Any], meta: dict[str, Any]) -> NumpyPolicy:
     return NumpyPolicy(layers, dict(meta))
 
 
+def _init_state(opt: Any, params: dict[str, Any], init_alpha: float) -> dict[str, Any]:
+    """The update's state at the start: the networks ``params``, the critics' targets (a copy), the temperature,
+    the optimizer ``opt``'s states, no actor update yet."""
+    import jax
+    import jax.numpy as jnp
+
+    log_alpha = jnp.asarray(np.log(init_alpha), dtype=jnp.float32)
+    return {
+        "params": params,
+        "target": jax.tree.map(lambda x: x, params["critic"]),
+        "log_alpha": log_alpha,
+        "opt": {
+            "actor": opt.init(params["actor"]),
+            "critic": opt.init(params["critic"]),
+            "alpha": opt.init(log_alpha),
+        },
+        "actor_updates": jnp.asarray(0.0, dtype=jnp.float32),
+    }
+
+
 def make_update(cfg: Any, fixed_alpha: float | None, demos: tuple[Any, Any] | None) -> Any:
     """The jitted ``update(state, batch (steps, B, ...), key, actor_on) -> (state, metrics)``."""
     import jax
@@ -266,21 +287,7 @@ def make_update(cfg: Any, fixed_alpha: float | None, demos: tuple[Any, Any] | No
         (state, key, _), metrics = jax.lax.scan(one, (state, key, actor_on), batch)
         return state, key, metrics.mean(axis=0)
 
-    def init_state(params: dict[str, Any], init_alpha: float) -> dict[str, Any]:
-        log_alpha = jnp.asarray(np.log(init_alpha), dtype=jnp.float32)
-        return {
-            "params": params,
-            "target": jax.tree.map(lambda x: x, params["critic"]),
-            "log_alpha": log_alpha,
-            "opt": {
-                "actor": opt.init(params["actor"]),
-                "critic": opt.init(params["critic"]),
-                "alpha": opt.init(log_alpha),
-            },
-            "actor_updates": jnp.asarray(0.0, dtype=jnp.float32),
-        }
-
-    update.init_state = init_state  # type: ignore[attr-defined]
+    update.init_state = functools.partial(_init_state, opt)  # type: ignore[attr-defined]
     return update
 
 

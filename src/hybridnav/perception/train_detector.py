@@ -190,6 +190,76 @@ def _save_atomic(obj: Any, path: pathlib.Path) -> None:
     os.replace(tmp, path)
 
 
+def _resume_state(last_path: pathlib.Path, cfg: DetectTrainConfig) -> dict[str, Any]:
+    """The training state ``last_path`` holds (written by :func:`train_detector` itself), for ``cfg`` alone."""
+    if not last_path.exists():
+        raise FileNotFoundError(f"nothing to resume: no {last_path}; start without --resume")
+    state: dict[str, Any] = torch.load(last_path, weights_only=False)
+    if state["config"] != asdict(cfg):
+        changed = sorted(k for k, v in asdict(cfg).items() if state["config"].get(k) != v)
+        raise ValueError(f"--resume with a different configuration ({', '.join(changed)}); use the same flags")
+    return state
+
+
+def _anchors(cfg: DetectTrainConfig, labels: list[np.ndarray], h: int, w: int, rng: np.random.Generator) -> Any:
+    """The anchors (w, h px per stride): k-means of the training boxes (``fit``) or YOLOv7's (``coco``)."""
+    if cfg.anchors == "fit":
+        wh = np.concatenate([lab[:, 3:5] * (w, h) for lab in labels if len(lab)] or [np.zeros((0, 2))])
+        return fit_anchors(wh, rng=rng)
+    if cfg.anchors == "coco":
+        return ANCHORS
+    raise ValueError(f"anchors must be 'fit' or 'coco', got {cfg.anchors!r}")
+
+
+def _train_epoch(
+    model: Any, loss_fn: Any, opt: Any, sched: Any, ema: Any, images: np.ndarray, labels: list[np.ndarray],
+    batch_size: int, rng: np.random.Generator,
+) -> float:  # fmt: skip
+    """One pass over the training images in a random order (half of each batch flipped left-right); the mean
+    batch loss."""
+    model.train()
+    h, w = images.shape[1:3]
+    perm = rng.permutation(len(images))
+    total = 0.0
+    for s in range(0, len(perm), batch_size):
+        idx = perm[s : s + batch_size]
+        flip = rng.random(len(idx)) < 0.5
+        batch = images[idx].copy()
+        batch[flip] = batch[flip][:, :, ::-1]
+        loss, _ = loss_fn(model(to_tensor(batch)), targets_for(labels, idx, h, w, flip))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if ema is not None:
+            ema.update(model)
+        total += float(loss.detach())
+    return total / max(1, len(perm) // batch_size)
+
+
+def _checkpoint(
+    parts: dict[str, Any], rng: np.random.Generator, history: list[dict[str, Any]], best: float, epoch: int,
+    cfg: DetectTrainConfig, anchors: Any,
+) -> dict[str, Any]:  # fmt: skip
+    """Everything a resumed training needs after ``epoch`` epochs: the model, its EMA, the optimizer and the
+    schedule (``parts``), both random states, the history and the best mAP."""
+    ema = parts["ema"]
+    return {
+        "model": parts["model"].state_dict(),
+        "ema": ema.model.state_dict() if ema is not None else None,
+        "ema_updates": ema.updates if ema is not None else 0,
+        "optimizer": parts["optimizer"].state_dict(),
+        "scheduler": parts["scheduler"].state_dict(),
+        "rng": rng.bit_generator.state,
+        "torch_rng": torch.get_rng_state(),
+        "history": history,
+        "best": best,
+        "epoch": epoch,
+        "config": asdict(cfg),
+        "anchors": anchors,
+    }
+
+
 def train_detector(
     data: str | pathlib.Path,
     out: str | pathlib.Path,
@@ -204,28 +274,13 @@ def train_detector(
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     last_path = out / "last.pt"
-    state: dict[str, Any] | None = None
-    if resume:
-        if not last_path.exists():
-            raise FileNotFoundError(f"nothing to resume: no {last_path}; start without --resume")
-        state = torch.load(last_path, weights_only=False)
-        if state["config"] != asdict(cfg):
-            changed = sorted(k for k, v in asdict(cfg).items() if state["config"].get(k) != v)
-            raise ValueError(f"--resume with a different configuration ({', '.join(changed)}); use the same flags")
+    state = _resume_state(last_path, cfg) if resume else None
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     tr_x, tr_y = load_split(data, "train")
     va_x, va_y = load_split(data, "val")
     h, w = tr_x.shape[1:3]
-    if state is not None:
-        anchors: Any = state["anchors"]
-    elif cfg.anchors == "fit":
-        wh = np.concatenate([lab[:, 3:5] * (w, h) for lab in tr_y if len(lab)] or [np.zeros((0, 2))])
-        anchors = fit_anchors(wh, rng=rng)
-    elif cfg.anchors == "coco":
-        anchors = ANCHORS
-    else:
-        raise ValueError(f"anchors must be 'fit' or 'coco', got {cfg.anchors!r}")
+    anchors: Any = state["anchors"] if state is not None else _anchors(cfg, tr_y, h, w, rng)
     if progress:
         print(f"anchors (w, h px) per stride 8/16/32: {anchors}", file=sys.stderr)
     model = YoloV7Tiny(classes=cfg.classes, width=cfg.width, anchors=anchors)
@@ -250,27 +305,12 @@ def train_detector(
         history, best, start = state["history"], state["best"], state["epoch"]
     t0 = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
     for epoch in range(start, cfg.epochs):
-        model.train()
-        perm = rng.permutation(len(tr_x))
-        total = 0.0
         t_ep = time.perf_counter()
-        for s in range(0, len(perm), cfg.batch_size):
-            idx = perm[s : s + cfg.batch_size]
-            flip = rng.random(len(idx)) < 0.5
-            batch = tr_x[idx].copy()
-            batch[flip] = batch[flip][:, :, ::-1]
-            loss, _ = loss_fn(model(to_tensor(batch)), targets_for(tr_y, idx, h, w, flip))
-            opt.zero_grad()
-            loss.backward()  # type: ignore[no-untyped-call]
-            opt.step()
-            sched.step()
-            if ema is not None:
-                ema.update(model)
-            total += float(loss.detach())
-        imgs_per_s = len(perm) / (time.perf_counter() - t_ep)
+        loss = _train_epoch(model, loss_fn, opt, sched, ema, tr_x, tr_y, cfg.batch_size, rng)
+        imgs_per_s = len(tr_x) / (time.perf_counter() - t_ep)
         final = ema.model if ema is not None else model
         ev = evaluate_detector(final, va_x, va_y, cfg.conf_threshold)
-        rec = {"epoch": epoch + 1, "loss": total / max(1, len(perm) // cfg.batch_size), **ev}
+        rec = {"epoch": epoch + 1, "loss": loss, **ev}
         rec["wall_s"] = time.perf_counter() - t0
         rec["images_per_s"] = imgs_per_s
         history.append(rec)
@@ -286,23 +326,8 @@ def train_detector(
             best = ev["map50"]
             ck = {"state_dict": final.state_dict(), "config": asdict(cfg), "eval": ev, "epoch": epoch + 1}
             _save_atomic({**ck, "anchors": anchors}, out / "detector.pt")
-        _save_atomic(
-            {
-                "model": model.state_dict(),
-                "ema": ema.model.state_dict() if ema is not None else None,
-                "ema_updates": ema.updates if ema is not None else 0,
-                "optimizer": opt.state_dict(),
-                "scheduler": sched.state_dict(),
-                "rng": rng.bit_generator.state,
-                "torch_rng": torch.get_rng_state(),
-                "history": history,
-                "best": best,
-                "epoch": epoch + 1,
-                "config": asdict(cfg),
-                "anchors": anchors,
-            },
-            last_path,
-        )
+        parts = {"model": model, "ema": ema, "optimizer": opt, "scheduler": sched}
+        _save_atomic(_checkpoint(parts, rng, history, best, epoch + 1, cfg, anchors), last_path)
     best_model = load_detector(out / "detector.pt")
     export_onnx(best_model, out / "detector.onnx", height=-(-h // 32) * 32, width=-(-w // 32) * 32)
     summary = {"config": asdict(cfg), "data": str(data), "anchors": anchors, "history": history, "best_map50": best}

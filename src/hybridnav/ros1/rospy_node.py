@@ -4,7 +4,6 @@ node's clock ticks it, and a wall-clock thread publishes zeros when that clock s
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from typing import Any
@@ -13,6 +12,7 @@ import numpy as np
 
 from hybridnav.node.node import NavigatorNode
 from hybridnav.node.params import NodeParams, ros1_params
+from hybridnav.ros1.messages import transform_stamped
 from hybridnav.types import Pose2D, Twist
 
 
@@ -76,10 +76,7 @@ class RospyTransport:
     def map_to_odom(self, tf: Pose2D, stamp: float) -> None:
         if self._tf is None:
             return
-        t = self.gm.TransformStamped()
-        t.header.frame_id, t.header.stamp, t.child_frame_id = self.params.map_frame, self.rospy.Time.now(), "odom"
-        t.transform.translation.x, t.transform.translation.y = tf.x, tf.y
-        t.transform.rotation.z, t.transform.rotation.w = math.sin(tf.theta / 2), math.cos(tf.theta / 2)
+        t = transform_stamped(self.gm, self.params.map_frame, "odom", tf.x, tf.y, tf.theta, self.rospy.Time.now())
         self._tf.publish(self.tfm.TFMessage(transforms=[t]))
 
     def info(self, text: str) -> None:
@@ -124,10 +121,10 @@ def run_slam_node(argv: list[str] | None = None) -> int:
 
     rospy = import_rospy()
     require_master()
+    import geometry_msgs.msg as gm
     import nav_msgs.msg as nm
     import sensor_msgs.msg as sm
     import tf2_msgs.msg as tfm
-    from geometry_msgs.msg import TransformStamped
 
     rospy.init_node("hybridnav_slam", argv=argv)
     params = ros1_params(SlamNodeParams, rospy)
@@ -145,11 +142,7 @@ def run_slam_node(argv: list[str] | None = None) -> int:
         map_pub.publish(msg)
 
     def publish_tf(tf: Pose2D, stamp: float) -> None:
-        t = TransformStamped()
-        t.header.frame_id, t.child_frame_id = params.map_frame, params.odom_frame
-        t.header.stamp = rospy.Time.from_sec(stamp)
-        t.transform.translation.x, t.transform.translation.y = tf.x, tf.y
-        t.transform.rotation.z, t.transform.rotation.w = math.sin(tf.theta / 2), math.cos(tf.theta / 2)
+        t = transform_stamped(gm, params.map_frame, params.odom_frame, tf.x, tf.y, tf.theta, rospy.Time.from_sec(stamp))
         tf_pub.publish(tfm.TFMessage(transforms=[t]))
 
     warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive

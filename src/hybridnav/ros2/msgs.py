@@ -470,3 +470,16 @@ def stamp(t_s: float) -> Time:
 
 def seconds(t: Time) -> float:
     return float(t.sec) + 1e-9 * float(t.nanosec)
+
+
+def transform_stamped(parent: str, child: str, x: float, y: float, yaw: float, at: Time) -> TransformStamped:
+    """The planar transform ``parent`` -> ``child`` (x, y in m, yaw in rad about +z) stamped ``at``: the one way the
+    nodes and the simulator write ``map -> odom`` and the robot's frames."""
+    from hybridnav.geometry import quaternion_from_yaw
+
+    qx, qy, qz, qw = quaternion_from_yaw(yaw)
+    return TransformStamped(
+        header=Header(stamp=at, frame_id=parent),
+        child_frame_id=child,
+        transform=Transform(translation=Vector3(x=float(x), y=float(y)), rotation=Quaternion(x=qx, y=qy, z=qz, w=qw)),
+    )

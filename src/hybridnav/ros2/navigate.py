@@ -17,7 +17,6 @@ from ``--params-file FILE`` (ROS 2's layout:
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from typing import Any
@@ -112,14 +111,7 @@ class DdsTransport:
         if self._tf is None:
             return
         m = self.msgs
-        t = m.TransformStamped(
-            header=m.Header(stamp=m.stamp(stamp), frame_id=self.params.map_frame),
-            child_frame_id="odom",
-            transform=m.Transform(
-                translation=m.Vector3(x=float(tf.x), y=float(tf.y)),
-                rotation=m.Quaternion(z=math.sin(tf.theta / 2), w=math.cos(tf.theta / 2)),
-            ),
-        )
+        t = m.transform_stamped(self.params.map_frame, "odom", tf.x, tf.y, tf.theta, m.stamp(stamp))
         self._tf(m.TFMessage(transforms=[t]))
 
     def info(self, text: str) -> None:

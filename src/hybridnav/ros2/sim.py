@@ -24,6 +24,46 @@ from hybridnav.node.sim_session import RobotState, SimSession, run_paced
 log = logging.getLogger(__name__)
 
 
+def _scan(M: Any, st: Any, angles: np.ndarray, lidar: Any, ranges: Any) -> Any:
+    """The sensor_msgs/LaserScan of one scan (``angles``: the beams', rad; ``lidar``: its range limits, m)."""
+    return M.LaserScan(
+        header=M.Header(stamp=st, frame_id="base_scan"),
+        angle_min=float(angles[0]),
+        angle_max=float(angles[-1]),
+        angle_increment=float(angles[1] - angles[0]) if len(angles) > 1 else 0.0,
+        range_min=float(lidar.min_range_m),
+        range_max=float(lidar.max_range_m),
+        ranges=ranges,
+    )
+
+
+def _odometry(M: Any, st: Any, s: RobotState) -> Any:
+    """The nav_msgs/Odometry of the robot's odometry pose and measured velocity."""
+    ox, oy, oth = s.odom
+    qx, qy, qz, qw = quaternion_from_yaw(oth)
+    pose = M.Pose(position=M.Point(x=ox, y=oy), orientation=M.Quaternion(x=qx, y=qy, z=qz, w=qw))
+    twist = M.Twist(linear=M.Vector3(x=s.v), angular=M.Vector3(z=s.w))
+    return M.Odometry(
+        header=M.Header(stamp=st, frame_id="odom"),
+        child_frame_id="base_footprint",
+        pose=M.PoseWithCovariance(pose=pose),
+        twist=M.TwistWithCovariance(twist=twist),
+    )
+
+
+def _image(M: Any, st: Any, frame: np.ndarray) -> Any:
+    """The sensor_msgs/Image (rgb8) of a camera frame (H, W, 3)."""
+    f = np.ascontiguousarray(frame)
+    return M.Image(
+        header=M.Header(stamp=st, frame_id="camera"),
+        height=int(f.shape[0]),
+        width=int(f.shape[1]),
+        encoding="rgb8",
+        step=int(f.shape[1]) * 3,
+        data=f.tobytes(),
+    )
+
+
 def run_sim2(
     map_name: str,
     seed: int = 0,
@@ -75,62 +115,24 @@ def run_sim2(
     ang = session.angles
     lc = session.lidar
 
-    def tf(parent: str, child: str, x: float, y: float, yaw: float, st: M.Time) -> M.TransformStamped:
-        qx, qy, qz, qw = quaternion_from_yaw(yaw)
-        return M.TransformStamped(
-            header=M.Header(stamp=st, frame_id=parent),
-            child_frame_id=child,
-            transform=M.Transform(translation=M.Vector3(x=x, y=y), rotation=M.Quaternion(x=qx, y=qy, z=qz, w=qw)),
-        )
-
     def publish(s: RobotState) -> None:
         st = stamp()
         if not wall_clock:
             pubs["clock"](M.Clock(clock=st))
-        pubs["scan"](
-            M.LaserScan(
-                header=M.Header(stamp=st, frame_id="base_scan"),
-                angle_min=float(ang[0]),
-                angle_max=float(ang[-1]),
-                angle_increment=float(ang[1] - ang[0]) if len(ang) > 1 else 0.0,
-                range_min=float(lc.min_range_m),
-                range_max=float(lc.max_range_m),
-                ranges=s.ranges,
-            )
-        )
+        pubs["scan"](_scan(M, st, ang, lc, s.ranges))
+        pubs["odom"](_odometry(M, st, s))
         ox, oy, oth = s.odom
-        qx, qy, qz, qw = quaternion_from_yaw(oth)
-        pose = M.Pose(position=M.Point(x=ox, y=oy), orientation=M.Quaternion(x=qx, y=qy, z=qz, w=qw))
-        twist = M.Twist(linear=M.Vector3(x=s.v), angular=M.Vector3(z=s.w))
-        pubs["odom"](
-            M.Odometry(
-                header=M.Header(stamp=st, frame_id="odom"),
-                child_frame_id="base_footprint",
-                pose=M.PoseWithCovariance(pose=pose),
-                twist=M.TwistWithCovariance(twist=twist),
-            )
-        )
         pubs["tf"](
             M.TFMessage(
                 transforms=[
-                    tf("map", "odom", *s.map_to_odom(), st),
-                    tf("odom", "base_footprint", ox, oy, oth, st),
-                    tf("base_footprint", "base_scan", session.lidar.mount_x_m, session.lidar.mount_y_m, 0.0, st),
+                    M.transform_stamped("map", "odom", *s.map_to_odom(), st),
+                    M.transform_stamped("odom", "base_footprint", ox, oy, oth, st),
+                    M.transform_stamped("base_footprint", "base_scan", lc.mount_x_m, lc.mount_y_m, 0.0, st),
                 ]
             )
         )
         if s.frame is not None:
-            f = np.ascontiguousarray(s.frame)
-            pubs["image"](
-                M.Image(
-                    header=M.Header(stamp=st, frame_id="camera"),
-                    height=int(f.shape[0]),
-                    width=int(f.shape[1]),
-                    encoding="rgb8",
-                    step=int(f.shape[1]) * 3,
-                    data=f.tobytes(),
-                )
-            )
+            pubs["image"](_image(M, st, s.frame))
         pubs["status"](M.String(data=json.dumps(s.status)))
 
     stop_on_signals(stop)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import threading
 from typing import Any
 
@@ -42,14 +41,7 @@ def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> in
         map_pub(M.OccupancyGrid(header=M.Header(stamp=M.stamp(stamp), frame_id=params.map_frame), info=info, data=data))
 
     def publish_tf(tf: Pose2D, stamp: float) -> None:
-        t = M.TransformStamped(
-            header=M.Header(stamp=M.stamp(stamp), frame_id=params.map_frame),
-            child_frame_id=params.odom_frame,
-            transform=M.Transform(
-                translation=M.Vector3(x=float(tf.x), y=float(tf.y)),
-                rotation=M.Quaternion(z=math.sin(tf.theta / 2), w=math.cos(tf.theta / 2)),
-            ),
-        )
+        t = M.transform_stamped(params.map_frame, params.odom_frame, tf.x, tf.y, tf.theta, M.stamp(stamp))
         tf_pub(M.TFMessage(transforms=[t]))
 
     warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive

@@ -280,6 +280,43 @@ def _bag_messages(path: pathlib.Path, topics: set[str]) -> Iterator[tuple[str, A
                 yield conn.topic, None, t_ns
 
 
+def _scan_row(msg: Any, t_ns: int) -> tuple[float, np.ndarray, np.ndarray, float, float, str] | None:
+    """A LaserScan message as (stamp s, ranges, angles rad, range_min, range_max, frame); None when its range
+    count does not match its angles."""
+    n = len(msg.ranges)
+    inc = float(msg.angle_increment)
+    span = float(msg.angle_max) - float(msg.angle_min)
+    if n == 0 or not math.isfinite(inc) or inc == 0 or abs(span / inc + 1 - n) > 1.01:
+        return None
+    angles = float(msg.angle_min) + np.arange(n) * inc
+    ranges = np.asarray(msg.ranges, float)
+    return (
+        _stamp(msg.header, t_ns),
+        ranges,
+        angles,
+        float(msg.range_min),
+        float(msg.range_max),
+        str(msg.header.frame_id),
+    )
+
+
+def _transforms(msg: Any) -> list[tuple[str, str, Any, tuple[float, float, float]]]:
+    """A TFMessage's planar transforms: (parent, child, header, (x, y, yaw))."""
+    out = []
+    for tr in msg.transforms:
+        v, q = tr.transform.translation, tr.transform.rotation
+        pose = (float(v.x), float(v.y), _yaw(q))
+        out.append((tr.header.frame_id.lstrip("/"), tr.child_frame_id.lstrip("/"), tr.header, pose))
+    return out
+
+
+def _in_time_order(times: list[float], poses: list[tuple[float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (s) and poses sorted by stamp (stable)."""
+    ts = np.asarray(times)
+    order = np.argsort(ts, kind="stable")
+    return ts[order], np.asarray(poses, float)[order]
+
+
 def read_bag(
     path: str | pathlib.Path, scan_topic: str = "/scan", odom_topic: str = "/odom", odom_frame: str = "odom"
 ) -> Drive:
@@ -310,37 +347,21 @@ def read_bag(
                 continue
             try:
                 if topic == scan_topic:
-                    n = len(msg.ranges)
-                    inc = float(msg.angle_increment)
-                    span = float(msg.angle_max) - float(msg.angle_min)
-                    if n == 0 or not math.isfinite(inc) or inc == 0 or abs(span / inc + 1 - n) > 1.01:
+                    row = _scan_row(msg, t_ns)
+                    if row is None:
                         b.skipped["range count unlike its angles"] += 1
-                        continue
-                    angles = float(msg.angle_min) + np.arange(n) * inc
-                    scans.append(
-                        (
-                            _stamp(msg.header, t_ns),
-                            np.asarray(msg.ranges, float),
-                            angles,
-                            float(msg.range_min),
-                            float(msg.range_max),
-                            str(msg.header.frame_id),
-                        )
-                    )
+                    else:
+                        scans.append(row)
                 elif topic == odom_topic:
                     p = msg.pose.pose
                     odo_t.append(_stamp(msg.header, t_ns))
                     odo_p.append((float(p.position.x), float(p.position.y), _yaw(p.orientation)))
                 else:
-                    for tr in msg.transforms:
-                        parent = tr.header.frame_id.lstrip("/")
-                        child = tr.child_frame_id.lstrip("/")
-                        v, q = tr.transform.translation, tr.transform.rotation
-                        pose = (float(v.x), float(v.y), _yaw(q))
+                    for parent, child, header, pose in _transforms(msg):
                         if topic == "/tf_static":
                             statics[child] = (parent, pose)
                         elif parent == odom_frame:
-                            tf_t.append(_stamp(tr.header, t_ns))
+                            tf_t.append(_stamp(header, t_ns))
                             tf_p.append(pose)
             except (AttributeError, TypeError, ValueError):
                 malformed[topic] += 1
@@ -355,15 +376,12 @@ def read_bag(
         raise SlamInputError(f"{path}: no usable LaserScan on {scan_topic} (skipped: {why})")
     if not scans:
         raise SlamInputError(f"{path}: no sensor_msgs/LaserScan on {scan_topic} (give the topic with --scan-topic)")
-    ts_list, ps_list = (odo_t, odo_p) if odo_t else (tf_t, tf_p)
-    if not ts_list:
+    if not odo_t and not tf_t:
         raise SlamInputError(
             f"{path}: no odometry: nothing on {odom_topic} and no /tf {odom_frame} -> base "
             f"transforms (give the topic with --odom-topic)"
         )
-    ts = np.asarray(ts_list)
-    order = np.argsort(ts, kind="stable")
-    ts, ps = ts[order], np.asarray(ps_list, float)[order]
+    ts, ps = _in_time_order(odo_t, odo_p) if odo_t else _in_time_order(tf_t, tf_p)
     frame = scans[0][5].lstrip("/")
     if frame in statics:
         b.mount = statics[frame][1]  # type: ignore[attr-defined]

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridnav.geometry import transform
 from hybridnav.world.maps import WorldMap
 
 #: colours (RGBA 0..1)
@@ -149,18 +150,13 @@ class FoxgloveView:
         camera frame, the target (m), moving obstacles (K, 3: x, y, radius m), the global path (P, 2), the command
         (v m/s, w rad/s) and the mode."""
         from foxglove.messages import (
-            CylinderPrimitive,
             FrameTransform,
             FrameTransforms,
             LaserScan,
-            LinePrimitive,
-            LinePrimitiveLineType,
             Log,
             LogLevel,
-            Point3,
             Quaternion,
             RawImage,
-            SceneEntity,
             SceneUpdate,
             Vector3,
         )
@@ -187,22 +183,15 @@ class FoxgloveView:
             )  # fmt: skip
 
         def disc(name: str, cx: float, cy: float, radius: float, color: Any, height: float = 0.2) -> Any:
-            cyl = CylinderPrimitive(pose=self._pose(cx, cy, 0.0, height / 2), size=Vector3(x=2 * radius, y=2 * radius,
-                                    z=height), bottom_scale=1.0, top_scale=1.0, color=self._color(color))  # fmt: skip
-            return SceneEntity(timestamp=ts, frame_id="map", id=name, cylinders=[cyl])
+            return self._disc(ts, name, cx, cy, radius, color, height)
 
         def line(name: str, pts: np.ndarray, color: Any) -> Any:
-            lp = LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=self._pose(0.0, 0.0), thickness=0.03,
-                               scale_invariant=False, points=[Point3(x=float(a), y=float(b), z=0.02) for a, b in pts],
-                               color=self._color(color))  # fmt: skip
-            return SceneEntity(timestamp=ts, frame_id="map", id=name, lines=[lp])
+            return self._line(ts, name, pts, color)
 
         if self.footprint is None:
             entities = [disc("robot", x, y, self.radius, ROBOT, 0.15)]
         else:
-            c, s = np.cos(th), np.sin(th)
-            fp = self.footprint
-            ring = np.stack([x + c * fp[:, 0] - s * fp[:, 1], y + s * fp[:, 0] + c * fp[:, 1]], axis=1)
+            ring = transform(self.footprint, np.array([x, y, th]))
             entities = [line("robot", np.vstack([ring, ring[:1]]), ROBOT)]
         if target is not None:
             entities.append(disc("target", float(target[0]), float(target[1]), 0.1, TARGET, 0.3))
@@ -216,6 +205,23 @@ class FoxgloveView:
         if mode is not None and mode != self._mode:
             self._mode = mode
             self.ch["mode"].log(Log(timestamp=ts, level=LogLevel.Info, message=mode, name="navigator"), log_time=ns)
+
+    def _disc(self, ts: Any, name: str, cx: float, cy: float, radius: float, color: Any, height: float) -> Any:
+        """A cylinder of ``radius`` and ``height`` (m) standing at (cx, cy) in the map frame."""
+        from foxglove.messages import CylinderPrimitive, SceneEntity, Vector3
+
+        cyl = CylinderPrimitive(pose=self._pose(cx, cy, 0.0, height / 2), size=Vector3(x=2 * radius, y=2 * radius,
+                                z=height), bottom_scale=1.0, top_scale=1.0, color=self._color(color))  # fmt: skip
+        return SceneEntity(timestamp=ts, frame_id="map", id=name, cylinders=[cyl])
+
+    def _line(self, ts: Any, name: str, pts: np.ndarray, color: Any) -> Any:
+        """A line strip through ``pts`` (n, 2; map frame, m)."""
+        from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3, SceneEntity
+
+        lp = LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=self._pose(0.0, 0.0), thickness=0.03,
+                           scale_invariant=False, points=[Point3(x=float(a), y=float(b), z=0.02) for a, b in pts],
+                           color=self._color(color))  # fmt: skip
+        return SceneEntity(timestamp=ts, frame_id="map", id=name, lines=[lp])
 
     def close(self) -> None:
         if self.mcap is not None:
