@@ -1,9 +1,8 @@
 """One BLAS thread: every matrix product here is small (a policy's MLP on tens of robots, AMCL's poses), and an
 idle multi-threaded OpenBLAS keeps its threads spinning on the cores the simulator's numba threads need.
 
-Measured on this 2-core machine: 32 robots stepped by the vectorized simulator with the numpy policy acting
-took 9.2 ms per period with OpenBLAS's default threads and 0.79 ms with one (``hybridnav bench`` and the
-training loops call :func:`single_blas_thread` first).
+``hybridnav bench`` and the training loops call :func:`single_blas_thread` first; docs/results.md gives the
+figures.
 """
 
 from __future__ import annotations
@@ -26,8 +25,8 @@ def single_blas_thread() -> None:
     _LIMIT = threadpool_limits(limits=1, user_api="blas")
 
 
-#: XLA on one thread: the SAC update's matrices are small, and on 2 cores one XLA thread beside the simulator's
-#: thread beats XLA's thread pool fighting it (measured: 0.90 vs 1.25 ms per gradient step, 8 steps per call)
+#: XLA on one thread: the SAC update's matrices are small, and on a small machine one XLA thread beside the
+#: simulator's thread does better than XLA's thread pool fighting it for the cores
 XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
 
@@ -46,9 +45,7 @@ def single_thread_xla() -> bool:
 def single_numba_thread() -> None:
     """Run numba's parallel kernels on one thread in this process: an evaluation steps one env, and a ``prange``
     over its single camera frame costs more in waking threads (which onnxruntime's and the other workers' threads
-    also want) than it saves. Measured on this 2-core machine (hybrid under ``--conditions paper``, map2, 6
-    episodes, one process): 10.4 ms per control step with numba's default threads, 4.4 ms with one; the frame's
-    rendering went from 2.7 ms to 0.08 ms and the threshold columns from 2.0 ms to microseconds."""
+    also want) than it saves (``hybridnav bench evaluate --profile`` shows the parts of a control step)."""
     import numba
 
     numba.set_num_threads(1)

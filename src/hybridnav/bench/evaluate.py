@@ -124,9 +124,8 @@ def bench_evaluate(
     records: list[dict[str, Any]] = [{"what": "inference", "detector": "onnx shipped", "batch": 1, **ref}]
     if progress:
         progress(records[0])
-    # the reference again after each run: this machine's speed drifts within minutes (a batch-1 inference
-    # measured 0.96 and 1.64 ms ten minutes apart on 2026-12-20), so each run's ratio is to the mean of the
-    # inferences measured just before and just after it
+    # the reference again after each run: a shared machine's speed drifts within minutes, so each run's ratio
+    # is to the mean of the inferences measured just before and just after it
     before = det_ms
     nproc = workers or min(cores, 8)
     for m in maps:

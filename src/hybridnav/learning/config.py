@@ -8,6 +8,7 @@ import pathlib
 from dataclasses import asdict, dataclass, field
 from typing import Annotated, Any, Literal
 
+from hybridnav.conditions import TB3_ACCELERATION
 from hybridnav.config import Fraction, NonNegative, Positive, Range, check_fields
 
 #: the methods ``hybridnav train`` runs
@@ -115,7 +116,7 @@ class TrainConfig:
 #: what ``robust`` adds to the env: the latency randomization and the TurtleBot3's acceleration limits
 ROBUST_ENV = {
     "delay": {"max_sense_steps": 2, "max_act_steps": 1, "jitter_prob": 0.2},
-    "robot": {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2},
+    "robot": {"acc_lim_v_mps2": TB3_ACCELERATION[0], "acc_lim_w_radps2": TB3_ACCELERATION[1]},
 }
 
 #: the fields the ``hybridnav train`` command line names (the others go into ``--config`` YAML)

@@ -34,7 +34,8 @@ class HybridConfig:
     lost_frames: int = 5
     #: the policy takes over only when the target is also nearer than this (m), by the LiDAR range along the
     #: target's bearing (the paper's abstract: "when the target object is far away, A* and DWA ... are employed");
-    #: None: whenever it is seen (Fig. 11 as drawn). 0.7 m measured best of 0.7 / 1.0 / 1.5 / None on map2 + map3
+    #: None: whenever it is seen (Fig. 11 as drawn). The value chosen among 0.7 / 1.0 / 1.5 / None on map2 + map3
+    #: (docs/results.md)
     near_m: float | None = 0.7
     #: half-width (deg) of the LiDAR cone around the target's bearing that measures its distance
     range_cone_deg: float = 5.0

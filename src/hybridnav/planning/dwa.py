@@ -338,7 +338,7 @@ def score_samples(
                 continue
             # the path and goal critics (DWB's PathDist and GoalDist): the rollout's end and a point
             # weights[CRIT_FORWARD_M] ahead of it, by their wavefront distances to the path and to the local goal
-            # (written out here: as a function of its own this costs 8 % of the scoring time)
+            # (written out here rather than called: this loop is the kernel's hot path)
             pd = _lookup(path_map, px, py, ox, oy, res, j0, i0)
             gd = _lookup(goal_map, px, py, ox, oy, res, j0, i0)
             if pd >= UNREACHABLE or gd >= UNREACHABLE:

@@ -72,8 +72,8 @@ TERM_NAMES = ("r_dis", "r_angle", "r_action", "r_scan", "r_progress", "r_termina
 (TERM_DIS, TERM_ANGLE, TERM_ACTION, TERM_SCAN, TERM_PROGRESS, TERM_TERMINAL) = range(6)
 
 
-# The entry kernels called from Python take the bundles as plain tuples (numba takes those from Python fastest: a
-# named tuple costs about 0.8 us more per argument and call) and name them before the work starts; the parallel loops
+# The entry kernels called from Python take the bundles as plain tuples (numba unboxes those fastest; a named tuple
+# costs more per argument and call) and name them before the work starts; the parallel loops
 # get the named tuples from them (numba's parallel lowering cannot unpack a tuple built inside its function).
 
 
