@@ -192,11 +192,14 @@ def make_env_config(
 
 
 def with_overrides(kwargs: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Env keyword arguments with ``overrides`` applied; a dict override of a dict entry (e.g. ``lidar``) merges
-    into it one level deep instead of replacing it."""
+    """Env settings (:class:`EnvConfig`'s fields, nested as its parts are) with ``overrides`` applied at every
+    depth: a mapping merges into the mapping it overrides (``{"lidar": {"beams": 24}}`` keeps the other LiDAR
+    settings), anything else replaces what was there. The one merge of env settings: the run spec, the training
+    config, the conditions and the robot profiles all go through it."""
     out = dict(kwargs)
     for k, v in (overrides or {}).items():
-        out[k] = {**out[k], **v} if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+        old = out.get(k)
+        out[k] = with_overrides(old, v) if isinstance(v, Mapping) and isinstance(old, Mapping) else v
     return out
 
 
