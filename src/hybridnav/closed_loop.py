@@ -8,7 +8,6 @@ limits and turned into the env's normalized action (the inverse of the paper's E
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from hybridnav.conditions import Latency, TargetError
 from hybridnav.envs.nav import NavEnv
+from hybridnav.latency import LagLines
 from hybridnav.navigation.base import Navigator
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 
@@ -78,26 +78,26 @@ def start_episode(
 class DelayLine:
     """The latency between the world and a navigator (:class:`~hybridnav.conditions.Latency`): observations go in
     as they are taken and come out ``sense_steps`` (+1 with ``jitter_prob``) periods later; commands go in as the
-    navigator makes them and reach the wheels ``act_steps`` periods later (zero before the first one arrives)."""
+    navigator makes them and reach the wheels ``act_steps`` periods later (zero before the first one arrives). One
+    stream of :class:`hybridnav.latency.LagLines` with the latency's fixed lags; ``rng`` draws the late periods."""
 
     def __init__(self, latency: Latency, rng: np.random.Generator) -> None:
         self.latency = latency
         self._rng = rng
-        self._seen: deque[NavObservation] = deque(maxlen=latency.sense_steps + 2)
-        self._commands: deque[Twist] = deque([Twist(0.0, 0.0)] * latency.act_steps)
+        self._lines = LagLines(1, latency.sense_steps, latency.act_steps)
+        self._lines.sense[0] = latency.sense_steps
+        self._lines.act[0] = latency.act_steps
 
     def sensed(self, obs: NavObservation) -> NavObservation:
         """The observation the navigator gets now, given the one just taken."""
-        self._seen.append(obs)
-        lag = self.latency.sense_steps
-        if self.latency.jitter_prob > 0 and self._rng.random() < self.latency.jitter_prob:
-            lag += 1
-        return self._seen[max(0, len(self._seen) - 1 - lag)]
+        late = self.latency.jitter_prob > 0 and self._rng.random() < self.latency.jitter_prob
+        seen: NavObservation = self._lines.sensed([obs], np.array([late]))[0]
+        return seen
 
     def actuated(self, cmd: Twist) -> Twist:
         """The command that reaches the wheels now, given the one just made."""
-        self._commands.append(cmd)
-        return self._commands.popleft()
+        v, w = self._lines.actuated(np.array([[cmd.v, cmd.w]]))[0]
+        return Twist(float(v), float(w))
 
 
 def sensed_observation(env: NavEnv, info: dict[str, Any], delay: DelayLine | None = None) -> NavObservation:

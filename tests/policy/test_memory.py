@@ -140,8 +140,8 @@ def test_the_randomized_delay_shows_old_observations_and_applies_old_actions() -
     now = NavVectorEnv(6, map="map2", task={"max_steps": 1000})
     lo, _ = late.reset(seed=3)
     no, _ = now.reset(seed=3)
-    assert late.delay is not None and set(late.delay.sense) | set(late.delay.act) != {0}
-    sense, act = late.delay.sense.copy(), late.delay.act.copy()
+    assert late.delay is not None and set(late.delay.lines.sense) | set(late.delay.lines.act) != {0}
+    sense, act = late.delay.lines.sense.copy(), late.delay.lines.act.copy()
     rng = np.random.default_rng(4)
     chosen = [np.zeros((6, 2))] * 3
     seen = [no]

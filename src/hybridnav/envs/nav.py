@@ -26,6 +26,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from hybridnav.envs.config import EnvConfig, make_env_config
 from hybridnav.geometry import between_all
+from hybridnav.latency import LagLines
 from hybridnav.policy.memory import TargetMemory, memory_size
 from hybridnav.sim.batch import TERM_NAMES as _TERMS
 from hybridnav.sim.engine import BatchSim
@@ -77,46 +78,31 @@ ACTION_SPACE = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
 
 
 class DelayLines:
-    """Per-env latency for :class:`NavVectorEnv` (:class:`~hybridnav.sim.config.DelayConfig`), batched: each env
-    draws its sensing and actuation lags at the start of every episode from its own generator."""
+    """Per-env latency for :class:`NavVectorEnv` (:class:`~hybridnav.sim.config.DelayConfig`): the lags of
+    :class:`hybridnav.latency.LagLines`, drawn by each env's own generator at the start of every episode, and its
+    late periods drawn each step."""
 
     def __init__(self, n: int, config: Any, obs_dim: int) -> None:
         self.cfg = config
-        self.h = config.max_sense_steps + 2
-        self.obs = np.zeros((n, self.h, obs_dim), dtype=np.float32)
-        self.count = np.zeros(n, dtype=np.int64)
-        self.a = config.max_act_steps
-        self.actions = np.zeros((n, self.a + 1, 2))
-        self.sense = np.zeros(n, dtype=np.int64)
-        self.act = np.zeros(n, dtype=np.int64)
+        self.lines = LagLines(n, config.max_sense_steps, config.max_act_steps, obs_dim)
 
     def restart(self, mask: np.ndarray, first_obs: np.ndarray, rngs: list[np.random.Generator]) -> None:
         """New episodes where ``mask``: new lags, the history holding only ``first_obs``, no command on its way."""
+        sense, act = self.lines.sense.copy(), self.lines.act.copy()
         for i in np.flatnonzero(mask):
-            self.sense[i] = rngs[i].integers(0, self.cfg.max_sense_steps + 1)
-            self.act[i] = rngs[i].integers(0, self.a + 1)
-        self.obs[mask] = first_obs[mask][:, None, :]
-        self.count[mask] = 1
-        self.actions[mask] = 0.0
+            sense[i] = rngs[i].integers(0, self.cfg.max_sense_steps + 1)
+            act[i] = rngs[i].integers(0, self.cfg.max_act_steps + 1)
+        self.lines.restart(mask, first_obs, sense, act)
 
     def actuated(self, actions: np.ndarray) -> np.ndarray:
         """The actions that reach the wheels now, given the ones just chosen (N, 2)."""
-        self.actions[:, :-1] = self.actions[:, 1:]
-        self.actions[:, -1] = actions
-        out: np.ndarray = self.actions[np.arange(len(actions)), self.a - self.act]
-        return out
+        return self.lines.actuated(actions)
 
     def sensed(self, obs: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
         """The observations the policy gets now (N, D), given the ones just taken."""
-        self.obs[:, :-1] = self.obs[:, 1:]
-        self.obs[:, -1] = obs
-        self.count = np.minimum(self.count + 1, self.h)
-        lag = self.sense.copy()
-        if self.cfg.jitter_prob > 0:
-            lag += np.array([r.random() < self.cfg.jitter_prob for r in rngs], dtype=np.int64)
-        lag = np.minimum(lag, self.count - 1)
-        out: np.ndarray = self.obs[np.arange(len(obs)), self.h - 1 - lag].copy()
-        return out
+        p = self.cfg.jitter_prob
+        late = np.array([r.random() < p for r in rngs], dtype=np.bool_) if p > 0 else None
+        return self.lines.sensed(obs, late)
 
 
 class NavVectorEnv(VectorEnv):  # type: ignore[misc]

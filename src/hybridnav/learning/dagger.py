@@ -159,7 +159,7 @@ class DAgger:
         for s in range(steps):
             # with a randomized latency, the expert labels what the robot should do now, from the observation
             # just taken (not yet delayed); the policy learns it from the late one (and its memory)
-            live = venv.delay.obs[:, -1] if venv.delay is not None and cfg.dagger_live_labels else obs
+            live = venv.delay.lines.obs[:, -1] if venv.delay is not None and cfg.dagger_live_labels else obs
             a_exp = self.expert.act(live)
             new_o[s * n : (s + 1) * n] = obs
             new_a[s * n : (s + 1) * n] = a_exp
