@@ -1,4 +1,5 @@
-"""``hybridnav ros navigate``: any hybridnav navigator (default: the paper's hybrid) as a ROS 1 node.
+"""The navigator node of ``hybridnav ros navigate`` and ``ros2 navigate``: any hybridnav navigator (default: the
+paper's hybrid) as a ROS node, over a :class:`Transport` (ROS 1: :mod:`hybridnav.ros1`; ROS 2: :mod:`hybridnav.ros2`).
 
 Subscribes (names are ROS parameters, defaults for a TurtleBot3 / Limo):
 

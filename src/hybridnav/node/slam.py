@@ -9,7 +9,7 @@ Stamps are the messages' own, so the node runs on a simulator's clock as on the 
 accepted and changes nothing).
 
 Start-up: the node runs a synthetic drive through the matcher (:func:`warm_up`) before it subscribes, so that a
-fresh install compiles its kernels then (about 20 s once; 1-2 s after), not on the first scan while the robot
+fresh install compiles its kernels then (once; cached after), not on the first scan while the robot
 drives. A scan newer than the newest odometry waits up to ``odom_wait_s`` for the odometry of its instant.
 
 Threads: the subscriptions only queue (a scan arriving while the matcher is busy replaces the oldest waiting one,
