@@ -35,7 +35,8 @@ class BenchSimCmd(Seeded, Quick, BenchOut):
 
 @frozen
 class BenchAstarCmd(BenchOut):
-    """A* on the Moving AI benchmark maps against peers (networkx, a plain-Python heapq A*) and the known optima."""
+    """A* on the Moving AI benchmark maps against pyastar2d (C++) and pathfinding (pure Python), each query timed
+    alone; our lengths checked against the scenarios' optima."""
 
     #: the Moving AI folder (default: tests/data/movingai of a source checkout)
     data: str | None = None
@@ -56,8 +57,9 @@ class BenchDetectCmd(Quick, BenchOut):
 
 @frozen
 class BenchLocalizationCmd(Episodes, ManyMaps, Quick, BenchOut):
-    """AMCL's accuracy and update time on simulated drives, against the exact pose and odometry alone; --maps
-    default: map1 map2 map3 turtlebot3_world aws_small_house; --episodes: per map."""
+    """AMCL's accuracy while the navigator drives on it (beside odometry alone and the noisy source) and its update
+    time against the plain-Python reference; --maps default: map1 map2 map3 turtlebot3_world aws_small_house;
+    --episodes: per map."""
 
     maps: tuple[str, ...] = ("map1", "map2", "map3", "turtlebot3_world", "aws_small_house")
 
