@@ -51,8 +51,9 @@ class BenchDwaCmd(BenchOut):
 
 @frozen
 class BenchDetectCmd(Quick, BenchOut):
-    """Target detector latency per frame (the threshold detector, the shipped YOLO-v7-tiny at batch 1 and more);
-    --quick: the shipped model only."""
+    """Per-frame latency of the target detectors on the same rendered frames: the paper's threshold detector, the
+    shipped YOLO-v7-tiny (ONNX), and with PyTorch the published-width network at two input sizes; --quick: the
+    shipped model only."""
 
 
 @frozen
