@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from hybridnav.cli.main import build_parser, commands, main
+from hybridnav.cli.parser import build_parser, commands, main
 
 __all__ = ["build_parser", "commands", "main"]

@@ -2,6 +2,6 @@
 
 import sys
 
-from hybridnav.cli.main import main
+from hybridnav.cli.parser import main
 
 sys.exit(main())

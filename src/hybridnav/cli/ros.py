@@ -6,7 +6,7 @@ import json
 from typing import Annotated, Any, Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import Command, JsonOut, LiveView, OneMap, RobotFlag, Seeded, foxglove_view, frozen
+from hybridnav.cli.shared import Command, JsonOut, LiveView, OneMap, RobotFlag, Seeded, frozen, live_view
 from hybridnav.config import Positive, Range
 from hybridnav.io import atomic_write_text
 
@@ -153,8 +153,7 @@ def run_ros_sim(spec: RosSimCmd) -> int:
     from hybridnav.ros1.sim_bridge import run_sim
     from hybridnav.world.registry import load_map
 
-    view = foxglove_view(spec, load_map(spec.map), spec.robot)
-    try:
+    with live_view(spec, load_map(spec.map), spec.robot) as view:
         return run_sim(
             spec.map,
             seed=spec.seed,
@@ -169,9 +168,6 @@ def run_ros_sim(spec: RosSimCmd) -> int:
             odometry_slip=spec.odometry_slip,
             lidar_noise_m=spec.lidar_noise,
         )
-    finally:
-        if view is not None:
-            view.close()
 
 
 def run_ros_record(spec: RosRecordCmd) -> int:
@@ -256,8 +252,7 @@ def run_ros2_sim(spec: Ros2SimCmd) -> int:
     from hybridnav.ros2.sim import run_sim2
     from hybridnav.world.registry import load_map
 
-    view = foxglove_view(spec, load_map(spec.map), spec.robot)
-    try:
+    with live_view(spec, load_map(spec.map), spec.robot) as view:
         return run_sim2(
             spec.map,
             seed=spec.seed,
@@ -271,9 +266,6 @@ def run_ros2_sim(spec: Ros2SimCmd) -> int:
             view=view,
             robot=spec.robot,
         )
-    finally:
-        if view is not None:
-            view.close()
 
 
 #: ``hybridnav ros WHAT``

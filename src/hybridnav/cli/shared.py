@@ -7,9 +7,10 @@ Units: metres, seconds, radians unless a name says otherwise (``_deg``, ``_ms``)
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Generic, Literal, TypeVar
 
@@ -239,6 +240,17 @@ def foxglove_view(spec: LiveView, world: WorldMap, robot: str | None) -> Any:
             f"Foxglove: open ws://{spec.foxglove_host}:{view.port} (layout: docs/foxglove_layout.json)", file=sys.stderr
         )
     return view
+
+
+@contextlib.contextmanager
+def live_view(spec: LiveView, world: WorldMap, robot: str | None) -> Iterator[Any]:
+    """:func:`foxglove_view` for the length of a ``with`` block, closed however the block ends."""
+    view = foxglove_view(spec, world, robot)
+    try:
+        yield view
+    finally:
+        if view is not None:
+            view.close()
 
 
 def emit(recs: list[dict[str, Any]], to_stdout: bool, out: str | None) -> int:
