@@ -116,10 +116,11 @@ def _use_world(world: Any) -> None:
 
 def _use_profile(profile: Any) -> None:
     """A robot profile that loaded must work: an env of that robot resets and steps (or says it cannot place it)."""
-    from hybridnav.envs.config import with_overrides
+    from hybridnav.config import merge
+    from hybridnav.envs.config import map_env_config, with_max_steps
     from hybridnav.envs.nav import NavEnv
 
-    env = NavEnv(**with_overrides(profile, {"map": "map1", "task": {"max_steps": 5}}))
+    env = NavEnv(config=with_max_steps(merge(map_env_config("map1"), profile), 5))
     env.reset(seed=0)
     env.step(np.zeros(2))
 

@@ -17,7 +17,7 @@ from hybridnav.navigation.policy import ObstacleOverride
 from hybridnav.planning.costmap import Costmap
 from hybridnav.policy import NumpyPolicy, PolicyError
 from hybridnav.policy.shipped import shipped_policy_path
-from hybridnav.robot import TURTLEBOT3_BURGER, profile_env_overrides, robot_profile, robot_summary
+from hybridnav.robot import TURTLEBOT3_BURGER, robot_profile, robot_summary
 from hybridnav.types import LaserScan, Pose2D
 from hybridnav.world.registry import load_map
 
@@ -25,7 +25,9 @@ LIMO = robot_profile("limo")
 
 
 def limo_env(**kw: object) -> NavEnv:
-    return NavEnv(**{**profile_env_overrides("limo"), "map": "map1", **kw})
+    from hybridnav.envs.config import map_env_config, with_profile
+
+    return NavEnv(config=with_profile(map_env_config("map1"), "limo"), **kw)
 
 
 def test_the_limo_collides_with_its_corner_where_a_circle_would_not() -> None:
@@ -144,11 +146,11 @@ def test_the_ros_core_builds_the_profile_and_places_its_scans() -> None:
 
 def _expert_success(robot: str | None, body_aware: bool, episodes: int = 60) -> float:
     from hybridnav.envs.nav import NavVectorEnv
-    from hybridnav.learning.config import TrainConfig, env_kwargs
-    from hybridnav.learning.dagger import memory_env_kwargs
+    from hybridnav.learning.config import TrainConfig, env_config
+    from hybridnav.learning.dagger import with_memory
     from hybridnav.learning.demos import MemorySeeker
 
-    env = NavVectorEnv(episodes, **memory_env_kwargs(env_kwargs(TrainConfig(map="map2", robot=robot))))
+    env = NavVectorEnv(episodes, with_memory(env_config(TrainConfig(map="map2", robot=robot))))
     obs, _ = env.reset(seed=0)
     expert = MemorySeeker(env.config, env.sim.angles)
     if not body_aware:

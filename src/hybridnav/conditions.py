@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
@@ -115,12 +115,6 @@ class Conditions:
             raise ConfigError(f"conditions {self.name!r}: map_source must be truth or built, got {self.map_source!r}")
         if self.acceleration is not None and not all(math.isfinite(a) and a > 0 for a in self.acceleration):
             raise ConfigError(f"conditions {self.name!r}: acceleration limits must be > 0, got {self.acceleration}")
-
-    def env_overrides(self) -> dict[str, Any]:
-        """The env fields these conditions set (the base's acceleration limits)."""
-        if self.acceleration is None:
-            return {}
-        return {"robot": {"acc_lim_v_mps2": self.acceleration[0], "acc_lim_w_radps2": self.acceleration[1]}}
 
 
 #: today's conditions: the map-based methods get the target's exact position

@@ -11,7 +11,7 @@ import logging
 import pathlib
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -106,9 +106,9 @@ def _episode(
         options=options_for(method, {"detector": detector, "any_robot": any_robot}),
         conditions=with_built_map(conditions, map_name, robot, seed),
     )
-    kw = {**run.env, "frames": True}
     conditions = run.conditions
-    env, nav = make_env_and_navigator(method, kw, run.options, conditions.map_dir, render_mode="rgb_array")
+    shown = replace(run.env, frames=True)  # the GIF shows the camera
+    env, nav = make_env_and_navigator(method, shown, run.options, conditions.map_dir, render_mode="rgb_array")
     info = start_episode(
         env, nav, seed, np.random.default_rng(seed), conditions.target_error, np.random.default_rng([seed, 1])
     )

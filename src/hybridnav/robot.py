@@ -339,7 +339,7 @@ def profile_names() -> list[str]:
 
 
 def load_profile(name_or_file: str) -> dict[str, Any]:
-    """A robot profile as env overrides (``robot``, ``lidar``, ``camera``, ``dt_s``): a shipped profile's name, or
+    """A robot profile as env settings (``robot``, ``lidar``, ``camera``, ``dt_s``): a shipped profile's name, or
     a YAML file of the same layout (``profiles/limo.yaml`` is an example). Checked in full; a wrong key or value
     raises :class:`ConfigError` naming the file and the key. A file without ``robot.name`` is named after it."""
     path = profile_dir() / f"{name_or_file}.yaml"
@@ -370,9 +370,9 @@ def load_profile(name_or_file: str) -> dict[str, Any]:
     return out
 
 
-def profile_env_overrides(name_or_file: str | None) -> dict[str, Any]:
-    """The env overrides of a robot profile for a run whose method chooses the LiDAR's beam count itself (its
-    ``lidar.beams`` left out); {} for None."""
+def profile_settings(name_or_file: str | None) -> dict[str, Any]:
+    """The env settings of a robot profile (:func:`load_profile`) for a run whose method chooses the LiDAR's beam
+    count itself (its ``lidar.beams`` left out); {} for None."""
     if not name_or_file:
         return {}
     prof = load_profile(name_or_file)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import pytest
 from hybridnav.closed_loop import marked_target
 from hybridnav.conditions import Conditions, TargetError, paper_target_error
 from hybridnav.config import ConfigError
+from hybridnav.envs.config import EnvConfig
 from hybridnav.envs.nav import NavEnv
 from hybridnav.eval.runner import evaluate
 from hybridnav.eval.spec import RunSpec
@@ -152,10 +154,13 @@ def test_named_conditions_and_the_knobs_that_change_them() -> None:
     # a method gets the parts it reads: the pose source and the detector, and every env the base's limits
     run = RunSpec.create("navigation", "map2", conditions=paper)
     assert run.options.pose == "amcl" and run.options.detector == "threshold"
-    assert run.env["robot"] == {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2}
+    body = EnvConfig().robot
+    assert run.env.robot == replace(body, acc_lim_v_mps2=2.5, acc_lim_w_radps2=3.2)
     run = RunSpec.create("sac_bc", "map2", conditions=paper, env={"robot": {"radius_m": 0.2}})
     assert run.options.pose == "noisy" and run.options.detector == "onnx"
-    assert run.env["robot"] == {"acc_lim_v_mps2": 2.5, "acc_lim_w_radps2": 3.2, "radius_m": 0.2}
+    assert run.env.robot == replace(body, acc_lim_v_mps2=2.5, acc_lim_w_radps2=3.2, radius_m=0.2)
+    with pytest.raises(ConfigError, match="may not set the map"):
+        RunSpec.create("sac_bc", "map2", env={"map": "map3"})
     with pytest.raises(ConfigError, match="acceleration"):
         Conditions(acceleration=(0.0, 1.0))
 
@@ -219,10 +224,11 @@ def test_a_run_spec_resolves_each_setting_once_and_names_the_ones_that_disagree(
         RunSpec.create("navigation", "map2", any_robot=True)
     # a robot profile does not take the conditions' acceleration limits away (paper applies them to every robot)
     limo = RunSpec.create("navigation", "map2", robot="limo", conditions=paper)
-    assert limo.env["robot"]["name"] == "limo" and limo.env["robot"]["acc_lim_v_mps2"] == 2.5
-    assert limo.env["robot"]["acc_lim_w_radps2"] == 3.2 and limo.env["lidar"]["beams"] == 360
-    assert RunSpec.create("navigation", "map2", robot="limo").env["robot"]["acc_lim_v_mps2"] == 0.0
-    # the method's needs come last: its beams, and camera frames for a detector
-    assert RunSpec.create("sac_bc", "map2", detector="onnx").env["frames"] is True
-    assert "frames" not in RunSpec.create("sac_bc", "map2", detector="exact").env
-    assert RunSpec.create("navigation", "map2", max_steps=7).env["task"] == {"max_steps": 7}
+    assert limo.env.robot.name == "limo" and limo.env.robot.acc_lim_v_mps2 == 2.5
+    assert limo.env.robot.acc_lim_w_radps2 == 3.2 and limo.env.lidar.beams == 360
+    assert RunSpec.create("navigation", "map2", robot="limo").env.robot.acc_lim_v_mps2 == 0.0
+    # the method's needs: its beams, and camera frames for a detector; the map's step limit unless one is given
+    assert RunSpec.create("sac_bc", "map2", detector="onnx").env.frames is True
+    assert RunSpec.create("sac_bc", "map2", detector="exact").env.frames is False
+    assert RunSpec.create("navigation", "map2").env.task == replace(EnvConfig().task, max_steps=500)
+    assert RunSpec.create("navigation", "map2", max_steps=7).env.task == replace(EnvConfig().task, max_steps=7)

@@ -69,7 +69,7 @@ def test_lockstep_with_onnx_batches_the_frames() -> None:
     from hybridnav.eval.runner import EpisodeRecord, make_env_and_navigator
 
     run = RunSpec.create("hybrid", "map2", 3, 0, detector="onnx", conditions=paper_conditions(), max_steps=40)
-    ls = Lockstep(lambda: make_env_and_navigator("hybrid", dict(run.env), run.options), run.conditions, 3)
+    ls = Lockstep(lambda: make_env_and_navigator("hybrid", run.env, run.options), run.conditions, 3)
     got: list[EpisodeRecord] = []
     ls.run([(i, 0, False) for i in range(3)], got.append)
     assert sorted(r.index for r in got) == [0, 1, 2] and ls.batches >= 40 and ls.frames >= 3 * 40 - 3

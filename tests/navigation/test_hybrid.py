@@ -232,11 +232,11 @@ def test_detector_names_and_the_navigators_that_use_them() -> None:
     with pytest.raises(ConfigError, match="does not exist"):
         make_detector("onnx:missing.onnx")
     # a camera method renders frames unless the detector is exact; the classical one never needs them
-    assert RunSpec.create("sac_bc", "map2", detector="onnx").env["frames"] is True
-    assert "frames" not in RunSpec.create("sac_bc", "map2", detector="exact").env
-    assert "frames" not in RunSpec.create("navigation", "map2").env
+    assert RunSpec.create("sac_bc", "map2", detector="onnx").env.frames is True
+    assert RunSpec.create("sac_bc", "map2", detector="exact").env.frames is False
+    assert RunSpec.create("navigation", "map2").env.frames is False
     # the policy navigator's Target comes from the detector on the frame, not from the simulator's column
-    env = NavEnv(**RunSpec.create("sac_bc", "map2", detector="onnx").env)
+    env = NavEnv(config=RunSpec.create("sac_bc", "map2", detector="onnx").env)
     _, info = env.reset(seed=0)
     x, y, _ = info["pose"]
     gx, gy = info["goal"]

@@ -59,11 +59,12 @@ def _time_single(map_name: str, beams: int | None, frames: bool, min_s: float, s
 def _time_vector(
     map_name: str, n_envs: int, beams: int, frames: bool, min_s: float, seed: int, robot: str | None = None
 ) -> BenchRecord:
-    from hybridnav.envs.config import with_overrides
-    from hybridnav.robot import DEFAULT_PROFILE, profile_env_overrides
+    from dataclasses import replace
 
-    kw = with_overrides(profile_env_overrides(robot), {"map": map_name, "frames": frames, "lidar": {"beams": beams}})
-    env = NavVectorEnv(n_envs, **kw)
+    from hybridnav.envs.config import robot_env_config
+    from hybridnav.robot import DEFAULT_PROFILE
+
+    env = NavVectorEnv(n_envs, replace(robot_env_config(map_name, robot, beams), frames=frames))
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     acts = rng.uniform(-1, 1, size=(64, n_envs, 2)).astype(np.float32)

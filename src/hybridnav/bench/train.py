@@ -21,11 +21,11 @@ def _plain_sbx(map_name: str, steps: int, n_envs: int, gradient_steps: int, seed
     from sbx import SAC
 
     from hybridnav.envs.sb3 import SB3VecEnv
-    from hybridnav.learning.config import TrainConfig, env_kwargs
+    from hybridnav.learning.config import TrainConfig, env_config
     from hybridnav.learning.sbx_trainer import sbx_sac_kwargs
 
     cfg = TrainConfig(map=map_name, n_envs=n_envs, gradient_steps=gradient_steps, seed=seed)
-    venv = SB3VecEnv(n_envs, **env_kwargs(cfg))
+    venv = SB3VecEnv(n_envs, env_config(cfg))
     venv.seed(seed)
     model = SAC("MlpPolicy", venv, learning_rate=cfg.learning_rate, **sbx_sac_kwargs(cfg))
     t0 = time.perf_counter()

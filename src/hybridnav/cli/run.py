@@ -237,12 +237,11 @@ def run_evaluate(spec: EvaluateCmd) -> int:
 
 
 def run_record(spec: RecordCmd) -> int:
-    from hybridnav.envs.config import with_overrides
+    from hybridnav.envs.config import robot_env_config
     from hybridnav.envs.nav import NavEnv
     from hybridnav.learning.demos import record_expert, record_seeker
-    from hybridnav.robot import profile_env_overrides
 
-    env = NavEnv(**with_overrides(profile_env_overrides(spec.robot), {"map": spec.map, "lidar": {"beams": spec.beams}}))
+    env = NavEnv(config=robot_env_config(spec.map, spec.robot, spec.beams))
     rec = record_seeker if spec.expert == "seeker" else record_expert
     d = rec(env, spec.episodes, seed=spec.seed)
     d.save(spec.out)

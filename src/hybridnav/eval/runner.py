@@ -14,13 +14,14 @@ import logging
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 from hybridnav.conditions import Conditions
 from hybridnav.config import WorkerDiedError, to_dict
 from hybridnav.distributed import import_ray, ray_init
+from hybridnav.envs.config import EnvConfig
 from hybridnav.envs.nav import NavEnv
 from hybridnav.errors import HybridnavError
 from hybridnav.eval.episode import EpisodeRecord, EpisodeRun, oscillation, run_episode, shortest_length
@@ -50,15 +51,15 @@ __all__ = [
 
 def make_env_and_navigator(
     method: str,
-    env_kwargs: Mapping[str, Any],
+    env_config: EnvConfig,
     options: NavigatorOptions,
     map_dir: str | None = None,
-    **env_extra: Any,
+    render_mode: str | None = None,
 ) -> tuple[NavEnv, Navigator]:
     """The evaluation env and the ``method`` navigator built for its robot and map; with ``map_dir`` (a folder
     ``hybridnav explore`` wrote) the navigator's map-based halves use that built map
     (:class:`~hybridnav.navigation.map_frame.MapFrameNavigator`) while the env runs the true world."""
-    env = NavEnv(**env_kwargs, **env_extra)
+    env = NavEnv(config=env_config, render_mode=render_mode)
     if map_dir is None:
         nav = build_navigator(method, env.sim.world, env.config.robot_config(), options, map_name=env.config.map)
         return env, nav
@@ -76,7 +77,7 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(
-    method: str, env_kwargs: dict[str, Any], options: NavigatorOptions, conditions: Conditions, lockstep: int = 1
+    method: str, env_config: EnvConfig, options: NavigatorOptions, conditions: Conditions, lockstep: int = 1
 ) -> None:
     # an initializer that raises makes multiprocessing start a new worker, forever: keep the error for _work
     from hybridnav.threads import single_blas_thread, single_numba_thread
@@ -85,7 +86,7 @@ def _init_worker(
     single_numba_thread()  # one env per worker: its single frame gains nothing from numba's thread pool
     _WORKER.clear()
     try:
-        _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_kwargs, options, conditions.map_dir)
+        _WORKER["env"], _WORKER["nav"] = make_env_and_navigator(method, env_config, options, conditions.map_dir)
         _WORKER["conditions"] = conditions
         if lockstep > 1:
             from hybridnav.eval.lockstep import Lockstep
@@ -93,7 +94,7 @@ def _init_worker(
             first = [(_WORKER["env"], _WORKER["nav"])]
 
             def make() -> tuple[NavEnv, Navigator]:
-                return first.pop() if first else make_env_and_navigator(method, env_kwargs, options, conditions.map_dir)
+                return first.pop() if first else make_env_and_navigator(method, env_config, options, conditions.map_dir)
 
             _WORKER["lockstep"] = Lockstep(make, conditions, lockstep)
     except Exception as e:
@@ -319,7 +320,7 @@ def _reporter(
 
 
 def _run_here(
-    jobs: list[tuple[int, int, bool]], setup: tuple[str, dict[str, Any], Any, Any],
+    jobs: list[tuple[int, int, bool]], setup: tuple[str, EnvConfig, Any, Any],
     report: Callable[[EpisodeRecord], None], lockstep: int, on_step: Any,
 ) -> None:  # fmt: skip
     """The episodes on this process (one worker, or a live view's ``on_step`` hook), numba's threads as before."""
@@ -353,7 +354,7 @@ def evaluate(
     time, in this process). ``pool``: worker processes to run on (kept across evaluations; its size is then the
     run's workers), else the run starts its own. The same seeds give the same episodes on every backend."""
     method, map_name, episodes, seed, backend = run.method, run.map, run.episodes, run.seed, run.backend
-    opts, kw, conditions = run.options, dict(run.env), run.conditions
+    opts, kw, conditions = run.options, run.env, run.conditions
     workers = run.workers if run.workers is not None else min(mp.cpu_count(), 8)
     if pool is not None and backend.name == "local":
         workers = pool.workers
@@ -392,7 +393,7 @@ def evaluate(
             "robot": robot,
             "pose_source": opts.pose,
             "wall_s": time.perf_counter() - t0,
-            "env": kw,
+            "env": to_dict(kw),
             "localization": _pose_params(opts.pose),
             "options": to_dict(opts),
             "conditions": to_dict(conditions),

@@ -6,9 +6,9 @@ Every setting of a run has one place where it is decided, :meth:`RunSpec.create`
   options', else the method's default; a method that does not read one refuses it (``--pose`` for a policy that
   drives from its sensors is a mistake, not a no-op), and options that name another one than ``pose=`` are an
   error;
-- the env: the robot profile, then the conditions' acceleration limits (``paper`` applies the TurtleBot3's to every
-  robot), then ``max_steps``, then the env settings given, then what the method needs (its LiDAR beams, camera
-  frames for a detector).
+- the env (:mod:`hybridnav.envs.config`'s steps): the map's, the robot profile, what the method needs (its LiDAR
+  beams, camera frames for a detector), the conditions' acceleration limits (``paper`` applies the TurtleBot3's to
+  every robot), ``max_steps``, then the env settings given (a mapping, merged at every depth; not the map).
 
 The runner (:func:`hybridnav.eval.runner.evaluate`), the benchmark and the experiments take the spec as it is.
 """
@@ -23,7 +23,7 @@ from hybridnav.conditions import IDEAL, Conditions
 from hybridnav.config import ConfigError, to_dict
 from hybridnav.distributed import Backend
 from hybridnav.navigation.factory import NavigatorOptions, method_spec, parse_options
-from hybridnav.sim.config import with_overrides
+from hybridnav.sim.config import EnvConfig
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,8 @@ class RunSpec:
     conditions: Conditions
     #: the robot profile (name or file); None: the map's robot
     robot: str | None
-    #: the :class:`~hybridnav.sim.config.EnvConfig` settings of the run (``NavEnv(**env)``)
-    env: Mapping[str, Any] = field(default_factory=dict)
+    #: the run's env, every setting resolved (``NavEnv(config=env)``)
+    env: EnvConfig = field(default_factory=EnvConfig)
     backend: Backend = field(default_factory=Backend)
     #: processes (None: all cores, at most 8)
     workers: int | None = None
@@ -86,7 +86,7 @@ class RunSpec:
                 f"(hybridnav.explore.cache.with_built_map, or `hybridnav explore --map {map} --out DIR` and "
                 "--map-source built:DIR)"
             )
-        kw = _run_env(spec, opts, map, robot, conditions, max_steps, env)
+        run_env = _run_env(spec, opts, map, robot, conditions, max_steps, env)
         return cls(
             method=method,
             map=map,
@@ -95,7 +95,7 @@ class RunSpec:
             options=opts,
             conditions=conditions,
             robot=robot,
-            env=kw,
+            env=run_env,
             backend=backend or Backend(),
             workers=workers,
             keep_trajectories=keep_trajectories,
@@ -140,19 +140,22 @@ def _resolve_options(
 def _run_env(
     spec: Any, opts: NavigatorOptions, map: str, robot: str | None, conditions: Conditions, max_steps: int | None,
     env: Mapping[str, Any] | None,
-) -> dict[str, Any]:  # fmt: skip
-    """The run's env settings, in the module docstring's order: the robot profile, the conditions, ``max_steps``,
-    ``env``, then what the method needs (its beams, camera frames for a detector)."""
-    from hybridnav.robot import profile_env_overrides
+) -> EnvConfig:  # fmt: skip
+    """The run's env, in the module docstring's order: the map's, the robot profile, what the method needs (its
+    beams, camera frames for a detector), the conditions, ``max_steps``, then the settings ``env`` gives."""
+    from hybridnav.envs.config import (
+        map_env_config,
+        with_acceleration,
+        with_beams,
+        with_max_steps,
+        with_profile,
+        with_settings,
+    )
 
-    profile = profile_env_overrides(robot)
-    body = profile.get("robot")
-    robot_name = body.get("name") if isinstance(body, Mapping) else None  # its shipped policies' prefix
-    kw: dict[str, Any] = with_overrides(profile, conditions.env_overrides())
-    if max_steps is not None:
-        kw = with_overrides(kw, {"task": {"max_steps": max_steps}})
-    kw = with_overrides(kw, env)
-    method_env: dict[str, Any] = {"map": map, "lidar": {"beams": spec.beams(opts, map, robot_name)}}
+    out = with_profile(map_env_config(map), robot)
+    robot_name = out.robot.name if robot else None  # its shipped policies' prefix
+    out = with_beams(out, spec.beams(opts, map, robot_name))
     if spec.uses_camera(opts):
-        method_env["frames"] = True  # the detector reads the rendered camera frames
-    return with_overrides(method_env, kw)
+        out = replace(out, frames=True)  # the detector reads the rendered camera frames
+    out = with_max_steps(with_acceleration(out, conditions.acceleration), max_steps)
+    return with_settings(out, env, "the run's env settings")

@@ -105,16 +105,16 @@ def simulated_drive(
     its real LiDAR (beams per :data:`SENSOR_BEAMS`, range and field of view from the profile) with Gaussian range
     noise ``lidar_noise_m`` (m), odometry integrated from the measured velocity with ``odometry_slip`` (the
     fractional std of v and w per step, :class:`~hybridnav.planning.localization.OdometryPose`)."""
-    from hybridnav.envs.config import with_overrides
+    from hybridnav.envs.config import robot_env_config, with_lidar_noise
     from hybridnav.envs.nav import NavEnv
     from hybridnav.planning.astar import AStarPlanner, densify
     from hybridnav.planning.localization import OdometryPose
-    from hybridnav.robot import profile_env_overrides
     from hybridnav.slam.logs import DriveBuilder
     from hybridnav.types import Pose2D, Twist
 
-    lidar_settings = {"beams": SENSOR_BEAMS.get(robot, 360), "noise_std_m": lidar_noise_m}
-    env = NavEnv(**with_overrides(profile_env_overrides(robot), {"map": map_name, "lidar": lidar_settings}))
+    env = NavEnv(
+        config=with_lidar_noise(robot_env_config(map_name, robot, SENSOR_BEAMS.get(robot, 360)), lidar_noise_m)
+    )
     rng = np.random.default_rng(seed)
     _, info = env.reset(seed=seed)
     sim = env.sim

@@ -104,12 +104,11 @@ class _Explorer:
         self, map_name: str, robot: str | None, seed: int, cfg: ExploreConfig,
         start_pose: tuple[float, float, float] | None,
     ) -> None:  # fmt: skip
-        from hybridnav.envs.config import with_overrides
+        from hybridnav.envs.config import robot_env_config, with_lidar_noise
         from hybridnav.envs.nav import NavEnv
         from hybridnav.explore.drive import SENSOR_BEAMS
         from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator
         from hybridnav.planning.localization import OdometryPose
-        from hybridnav.robot import profile_env_overrides
         from hybridnav.slam.config import SlamConfig
         from hybridnav.slam.logs import DriveBuilder
         from hybridnav.slam.mapper import Mapper
@@ -120,10 +119,8 @@ class _Explorer:
         world = load_map(map_name)
         if not cfg.with_moving_obstacles:
             world = dataclasses.replace(world, moving=())
-        lidar = {"beams": SENSOR_BEAMS.get(robot, 360), "noise_std_m": cfg.lidar_noise_m}
-        self.env = env = NavEnv(
-            world=world, **with_overrides(profile_env_overrides(robot), {"map": map_name, "lidar": lidar})
-        )
+        env_cfg = with_lidar_noise(robot_env_config(map_name, robot, SENSOR_BEAMS.get(robot, 360)), cfg.lidar_noise_m)
+        self.env = env = NavEnv(config=env_cfg, world=world)
         self.rng = np.random.default_rng(seed)
         env.reset(seed=seed)
         self.sim = sim = env.sim

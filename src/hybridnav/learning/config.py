@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import json
 import pathlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Annotated, Any, Literal
 
 from hybridnav.conditions import TB3_ACCELERATION
 from hybridnav.config import Fraction, NonNegative, Positive, Range, check_fields
+from hybridnav.sim.config import DelayConfig, EnvConfig
 
 #: the methods ``hybridnav train`` runs
 METHODS = ("sac", "sac_bc", "bc", "dagger", "ppo")
@@ -113,28 +114,30 @@ class TrainConfig:
         check_fields(self)
 
 
-#: what ``robust`` adds to the env: the latency randomization and the TurtleBot3's acceleration limits
-ROBUST_ENV = {
-    "delay": {"max_sense_steps": 2, "max_act_steps": 1, "jitter_prob": 0.2},
-    "robot": {"acc_lim_v_mps2": TB3_ACCELERATION[0], "acc_lim_w_radps2": TB3_ACCELERATION[1]},
-}
+#: the latency ``robust`` trains under, drawn per episode
+ROBUST_DELAY = DelayConfig(max_sense_steps=2, max_act_steps=1, jitter_prob=0.2)
+
+
+def robust_env(env: EnvConfig) -> EnvConfig:
+    """What ``robust`` makes of ``env``: :data:`ROBUST_DELAY`'s latency and the TurtleBot3's acceleration limits."""
+    from hybridnav.envs.config import with_acceleration
+
+    return with_acceleration(replace(env, delay=ROBUST_DELAY), TB3_ACCELERATION)
+
 
 #: the fields the ``hybridnav train`` command line names (the others go into ``--config`` YAML)
 COMMAND_LINE_FIELDS = ("map", "beams", "method", "steps", "seed", "n_envs", "demos", "robust", "robot")
 
 
-def env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
-    """The :class:`~hybridnav.envs.nav.NavEnv` settings ``cfg`` trains in: the robot's profile, the map and the
-    beams, ``robust``'s latency and limits, then ``cfg.env_overrides``."""
-    from hybridnav.envs.config import with_overrides
-    from hybridnav.robot import profile_env_overrides
+def env_config(cfg: TrainConfig) -> EnvConfig:
+    """The env ``cfg`` trains in (and evaluates its policies in): the map's, the robot's profile, the beams,
+    ``robust``'s latency and limits, then ``cfg.env_overrides``."""
+    from hybridnav.envs.config import robot_env_config, with_settings
 
-    kw: dict[str, Any] = with_overrides(
-        profile_env_overrides(cfg.robot), {"map": cfg.map, "lidar": {"beams": cfg.beams}}
-    )
+    env = robot_env_config(cfg.map, cfg.robot, cfg.beams)
     if cfg.robust:
-        kw = with_overrides(kw, ROBUST_ENV)
-    return with_overrides(kw, cfg.env_overrides)
+        env = robust_env(env)
+    return with_settings(env, cfg.env_overrides, "env_overrides")
 
 
 def config_changes(cfg: TrainConfig) -> dict[str, Any]:

@@ -15,21 +15,21 @@ the data set and the weights, atomically); ``--resume`` continues from it.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from hybridnav.learning.checkpoint import Checkpoint, CheckpointError
-from hybridnav.learning.config import TrainConfig, env_kwargs
+from hybridnav.learning.config import TrainConfig, env_config
 from hybridnav.learning.loop import Advance, Part
 from hybridnav.policy import NumpyPolicy
+from hybridnav.sim.config import EnvConfig
 
 
-def memory_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``env_kwargs`` with the memory observation switched on."""
-    from hybridnav.envs.config import with_overrides
-
-    return with_overrides(env_kwargs, {"observation": {"memory": True}})
+def with_memory(env: EnvConfig) -> EnvConfig:
+    """``env`` with the memory observation switched on."""
+    return replace(env, observation=replace(env.observation, memory=True))
 
 
 def _init(key: Any, sizes: list[int]) -> list[tuple[Any, Any]]:
@@ -75,8 +75,8 @@ class DAgger:
         from hybridnav.learning.demos import MemorySeeker
 
         self.cfg = cfg
-        self.env_kwargs = memory_env_kwargs(env_kwargs(cfg))
-        self.venv = NavVectorEnv(cfg.dagger_envs, **self.env_kwargs)
+        self.env_config = with_memory(env_config(cfg))
+        self.venv = NavVectorEnv(cfg.dagger_envs, self.env_config)
         self.expert = MemorySeeker(self.venv.config, self.venv.sim.angles)
         self.obs_dim = int(np.prod(self.venv.single_observation_space.shape or (0,)))
         self.sizes = [self.obs_dim, *cfg.dagger_net_arch, 2]

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hybridnav.learning.checkpoint import Checkpoint, CheckpointError
-from hybridnav.learning.config import TrainConfig, ent_coef_of, env_kwargs
+from hybridnav.learning.config import TrainConfig, ent_coef_of, env_config
 from hybridnav.learning.demos import Demonstrations
 from hybridnav.learning.loop import Advance, Part
 from hybridnav.policy import NumpyPolicy
@@ -346,8 +346,8 @@ class FastSAC:
 
         self.cfg, self.demos = cfg, demos
         self.kind = f"fast-{cfg.method}"
-        self.env_kwargs = env_kwargs(cfg)
-        self.venv = NavVectorEnv(cfg.n_envs, **self.env_kwargs)
+        self.env_config = env_config(cfg)
+        self.venv = NavVectorEnv(cfg.n_envs, self.env_config)
         # one core for the simulator, the other for the update running beside it (numba's two threads would fight it)
         self.venv.sim.parallel = False
         self.obs_dim = int(np.prod(self.venv.single_observation_space.shape or (0,)))

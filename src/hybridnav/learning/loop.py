@@ -26,6 +26,7 @@ from hybridnav.learning.checkpoint import Checkpoint, load_checkpoint, save_chec
 from hybridnav.learning.config import TrainConfig, config_changes, train_command
 from hybridnav.learning.evaluation import EVAL_SEED, evaluate_vector, robot_record
 from hybridnav.policy import NumpyPolicy
+from hybridnav.sim.config import EnvConfig
 
 #: a checkpoint part: (file suffix, a function that writes the part to the path it is given)
 Part = tuple[str, Callable[[pathlib.Path], None]]
@@ -46,8 +47,8 @@ class Trainer(Protocol):
     kind: str
     #: log, evaluate and checkpoint after every advance (DAgger's iterations) instead of every N env steps
     per_advance: bool
-    #: the env kwargs it trains in (also the evaluation's)
-    env_kwargs: dict[str, Any]
+    #: the env it trains in (also the evaluation's)
+    env_config: EnvConfig
 
     @property
     def steps(self) -> int:
@@ -226,7 +227,7 @@ class TrainingRun:
         self.t_start = time.perf_counter()
         self.meta: dict[str, Any] = {
             "map": cfg.map,
-            "robot": robot_record(trainer.env_kwargs),
+            "robot": robot_record(trainer.env_config),
             "beams": cfg.beams,
             "method": cfg.method,
             "seed": cfg.seed,
@@ -265,7 +266,7 @@ class TrainingRun:
         """Evaluate the current policy, record it, keep it if it is the best so far."""
         n = self.trainer.steps
         pol = self.policy()
-        ev = evaluate_vector(pol, self.trainer.env_kwargs, episodes, EVAL_SEED)
+        ev = evaluate_vector(pol, self.trainer.env_config, episodes, EVAL_SEED)
         self.last_eval = (n, ev)
         self.history.append({"steps": n, "eval": ev})
         if on_eval is not None:
@@ -343,7 +344,7 @@ class TrainingRun:
         if self.last_eval is not None and self.last_eval[0] == n:
             final = self.last_eval[1]
         else:
-            final = evaluate_vector(policy, self.trainer.env_kwargs, self.cfg.eval_episodes, EVAL_SEED)
+            final = evaluate_vector(policy, self.trainer.env_config, self.cfg.eval_episodes, EVAL_SEED)
             self.keep_if_best(policy, final)
         policy.save(self.out / "policy.npz")
         fields = {

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.learning.checkpoint import Checkpoint
-from hybridnav.learning.config import TrainConfig, ent_coef_of, env_kwargs, parse_ent_coef
+from hybridnav.learning.config import TrainConfig, ent_coef_of, env_config, parse_ent_coef
 from hybridnav.learning.demos import Demonstrations
 from hybridnav.learning.loop import Advance, Part
 from hybridnav.policy import NumpyPolicy, from_sbx_params, from_sbx_ppo_params
@@ -81,8 +81,8 @@ class SBXTrainer:
 
         self.cfg, self.out, self.demos = cfg, out, demos
         self.kind = f"sbx-{cfg.method}"
-        self.env_kwargs = env_kwargs(cfg)
-        self.venv = SB3VecEnv(cfg.n_envs, **self.env_kwargs)
+        self.env_config = env_config(cfg)
+        self.venv = SB3VecEnv(cfg.n_envs, self.env_config)
         self.venv.seed(cfg.seed)
         self.cls: Any = SAC
         if cfg.method == "ppo":

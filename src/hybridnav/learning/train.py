@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.learning.config import TrainConfig, env_kwargs
+from hybridnav.learning.config import TrainConfig, env_config
 from hybridnav.learning.demos import Demonstrations
 from hybridnav.learning.loop import Trainer, TrainingRun, standard_callbacks
 
@@ -70,10 +70,10 @@ def training_demos(cfg: TrainConfig, out: pathlib.Path, resume: bool) -> Demonst
     path = out / "demos.npz"
     if resume and path.exists():
         return Demonstrations.load(path)
-    kw = env_kwargs(cfg)
+    env_cfg = env_config(cfg)
     if cfg.demos:
         demos = Demonstrations.load(cfg.demos)
-        env = NavEnv(**kw)
+        env = NavEnv(config=env_cfg)
         want = int(np.prod(env.observation_space.shape or (0,)))
         if demos.obs.shape[1] != want:
             raise ValueError(
@@ -82,7 +82,7 @@ def training_demos(cfg: TrainConfig, out: pathlib.Path, resume: bool) -> Demonst
             )
     else:
         # the observation-only expert: its actions are a function of what the policy sees
-        demos = record_seeker(NavEnv(**kw), cfg.demo_episodes, seed=10_000 + cfg.seed)
+        demos = record_seeker(NavEnv(config=env_cfg), cfg.demo_episodes, seed=10_000 + cfg.seed)
         if len(demos) == 0:
             raise ValueError(
                 f"the target seeker reached the target in none of its {cfg.demo_episodes} demonstration episodes "

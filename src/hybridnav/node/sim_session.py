@@ -57,16 +57,14 @@ class SimSession:
         ``odometry_slip``: the odometry integrates the measured velocity with this fractional std on v and w per
         step (:class:`~hybridnav.planning.localization.OdometryPose`), so that it drifts from the exact pose;
         ``lidar_noise_m``: Gaussian range noise (m)."""
-        from hybridnav.envs.config import with_overrides
+        from dataclasses import replace
+
+        from hybridnav.envs.config import robot_env_config, with_lidar_noise
         from hybridnav.envs.nav import NavEnv
         from hybridnav.planning.costmap import Costmap, CostmapConfig
-        from hybridnav.robot import profile_env_overrides
 
         self.env = NavEnv(
-            **with_overrides(
-                profile_env_overrides(robot),
-                {"map": map_name, "frames": True, "lidar": {"beams": beams, "noise_std_m": lidar_noise_m}},
-            )
+            config=replace(with_lidar_noise(robot_env_config(map_name, robot, beams), lidar_noise_m), frames=True)
         )
         _, self.info = self.env.reset(seed=seed)
         from hybridnav.planning.localization import OdometryPose

@@ -191,18 +191,6 @@ def make_env_config(
     return merge(base, user)
 
 
-def with_overrides(kwargs: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Env settings (:class:`EnvConfig`'s fields, nested as its parts are) with ``overrides`` applied at every
-    depth: a mapping merges into the mapping it overrides (``{"lidar": {"beams": 24}}`` keeps the other LiDAR
-    settings), anything else replaces what was there. The one merge of env settings: the run spec, the training
-    config, the conditions and the robot profiles all go through it."""
-    out = dict(kwargs)
-    for k, v in (overrides or {}).items():
-        old = out.get(k)
-        out[k] = with_overrides(old, v) if isinstance(v, Mapping) and isinstance(old, Mapping) else v
-    return out
-
-
 __all__ = [
     "BodyConfig",
     "CameraConfig",
@@ -214,5 +202,4 @@ __all__ = [
     "TargetConfig",
     "TaskConfig",
     "make_env_config",
-    "with_overrides",
 ]
