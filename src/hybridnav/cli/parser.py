@@ -3,7 +3,8 @@
 Each group of commands lives in its own module with its specs and handlers (:mod:`hybridnav.cli.run`,
 :mod:`~hybridnav.cli.experiments`, :mod:`~hybridnav.cli.train`, :mod:`~hybridnav.cli.bench`,
 :mod:`~hybridnav.cli.mapping`, :mod:`~hybridnav.cli.ros`, :mod:`~hybridnav.cli.detect`,
-:mod:`~hybridnav.cli.info`); the flags several commands share are :mod:`hybridnav.cli.shared`'s bases.
+:mod:`~hybridnav.cli.info`, :mod:`~hybridnav.cli.barn`); the flags several commands share are
+:mod:`hybridnav.cli.shared`'s bases.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from hybridnav.cli.shared import Command
 from hybridnav.io import atomic_write_text
 
 GROUPS: dict[str, str] = {
+    "barn": "the BARN navigation benchmark: a method on its worlds by the challenge's protocol and score",
     "bench": "speed benchmarks: the simulator, A*, DWA, the detectors, AMCL, training, SLAM, evaluation",
     "detect": "target detection: synthetic data sets, YOLO-v7-tiny training and evaluation",
     "experiment": "the paper's experiments: LiDAR beams and SAC vs SAC+BC; the target position's error; the slope",
@@ -32,7 +34,7 @@ GROUPS: dict[str, str] = {
 
 def commands() -> dict[str, Command[Any] | dict[str, Command[Any]]]:
     """The commands: name -> its spec and handler, or a group of them."""
-    from hybridnav.cli import bench, detect, experiments, info, mapping, ros, run, train
+    from hybridnav.cli import barn, bench, detect, experiments, info, mapping, ros, run, train
 
     return {
         "demo": Command(run.DemoCmd, run.run_demo),
@@ -43,6 +45,7 @@ def commands() -> dict[str, Command[Any] | dict[str, Command[Any]]]:
         "detect": detect.COMMANDS,
         "benchmark": Command(experiments.BenchmarkCmd, experiments.run_benchmark),
         "experiment": experiments.COMMANDS,
+        "barn": barn.COMMANDS,
         "ros": ros.ROS1,
         "ros2": ros.ROS2,
         "sweep": Command(train.SweepCmd, train.run_sweep),

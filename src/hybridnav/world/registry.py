@@ -37,9 +37,10 @@ def available_maps() -> list[str]:
 def load_map(name_or_path: str) -> WorldMap:
     """A built-in map by name, or a map file by path.
 
-    A path may be a YAML world (primitives), a ROS map_server YAML (it has an ``image`` key), or a Moving AI
-    ``.map`` file (1 m cells). An unknown name lists the built-in ones and the closest matches. Maps are cached,
-    keyed on the files' modification times and sizes: a file edited since it was loaded is read again.
+    A path may be a YAML world (primitives), a ROS map_server YAML (it has an ``image`` key), a Moving AI
+    ``.map`` file (1 m cells) or a Gazebo world (``.world`` / ``.sdf``, :mod:`hybridnav.world.sdf`). An unknown
+    name lists the built-in ones and the closest matches. Maps are cached, keyed on the files' modification times
+    and sizes: a file edited since it was loaded is read again.
     """
     if name_or_path in BUILTIN_MAPS:
         return _load_cached(name_or_path, ())
@@ -86,4 +87,11 @@ def _load_cached(name_or_path: str, stamps: tuple[tuple[str, int, int], ...]) ->
         if isinstance(head, dict) and "image" in head:
             return grid_world(load_ros_map(path), name=path.stem)
         return load_world_yaml(path)
-    raise MapError(f"{path}: unknown map file type {path.suffix!r}; use .yaml (world or ROS map) or .map (Moving AI)")
+    if path.suffix in (".world", ".sdf"):
+        from hybridnav.world.sdf import load_sdf_world
+
+        return load_sdf_world(path)
+    raise MapError(
+        f"{path}: unknown map file type {path.suffix!r}; use .yaml (world or ROS map), .map (Moving AI) or .world / "
+        ".sdf (Gazebo)"
+    )

@@ -1,0 +1,284 @@
+"""One BARN evaluation: a method on the selected worlds, N runs each, by the challenge's protocol
+(:mod:`~hybridnav.experiments.barn.protocol`).
+
+A run simulates the Jackal (its profile, ``--robot jackal``) in the world at the profile's control period (20 Hz).
+The navigator is mapless: it gets the goal, its odometry and the LiDAR, and plans on a blank map of the area (odom
+frame = the world frame at the start, where the odometry starts). What differs between the runs of a world is their
+seed: the LiDAR's range noise (the UST-10's 1 mm) and the odometry's slip (``odometry_slip``, the fractional std of
+v and w per step). The goal marker the simulator places at the goal lies below the LiDAR's plane: BARN has no
+object there.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from hybridnav.config import ConfigError
+from hybridnav.distributed import Backend
+from hybridnav.experiments.barn.protocol import GOAL, START, TIME_LIMIT_S, RunClock, run_score, world_means
+from hybridnav.experiments.barn.worlds import BarnWorld
+from hybridnav.sim.config import EnvConfig
+
+#: the robot BARN drives
+BARN_ROBOT = "jackal"
+
+
+@dataclass(frozen=True)
+class BarnSpec:
+    """What a BARN evaluation runs: the method, runs per world, the seed, the noise, where it runs."""
+
+    method: str = "navigation"
+    runs: int = 1
+    seed: int = 0
+    #: the odometry's slip: fractional std of v and w per control step
+    odometry_slip: float = 0.02
+    #: processes (None: all cores, at most 8)
+    workers: int | None = None
+    backend: Backend = field(default_factory=Backend)
+
+    def __post_init__(self) -> None:
+        if self.runs < 1:
+            raise ConfigError(f"--runs must be >= 1, got {self.runs}")
+        if not (math.isfinite(self.odometry_slip) and self.odometry_slip >= 0):
+            raise ConfigError(f"odometry_slip must be a finite number >= 0, got {self.odometry_slip}")
+
+
+@dataclass(frozen=True)
+class BarnRecord:
+    """One run: the protocol's outcome, its time (s, on the protocol's clock) and score, and the path driven."""
+
+    world: int
+    run: int
+    success: bool
+    collided: bool
+    timeout: bool
+    time_s: float
+    score: float
+    optimal_time_s: float
+    steps: int
+    #: the robot's true (x, y) every control step (m, world frame)
+    trajectory: np.ndarray
+
+    def row(self) -> dict[str, Any]:
+        """The record's fields for JSON and CSV (no trajectory)."""
+        return {
+            "world": self.world, "run": self.run, "success": self.success, "collided": self.collided,
+            "timeout": self.timeout, "time_s": round(self.time_s, 3), "score": round(self.score, 6),
+            "optimal_time_s": round(self.optimal_time_s, 4), "steps": self.steps,
+            "distance_m": round(self.distance_m, 4),
+        }  # fmt: skip
+
+    @property
+    def distance_m(self) -> float:
+        """The length of the path driven (m)."""
+        return float(np.sum(np.hypot(*np.diff(self.trajectory.astype(np.float64), axis=0).T)))
+
+
+def barn_env_config() -> EnvConfig:
+    """The env a BARN run simulates: the Jackal, a goal reached within 1 m, a goal marker below the LiDAR, a step
+    limit past the protocol's (which ends the runs itself)."""
+    from hybridnav.envs.config import with_profile
+
+    env = with_profile(EnvConfig(map="barn"), BARN_ROBOT)
+    env = replace(env, lidar=replace(env.lidar, beams=720))  # the profile's beams (a method choosing none)
+    steps = int(math.ceil(2 * TIME_LIMIT_S / env.dt_s))
+    return replace(
+        env,
+        task=replace(env.task, reach_radius_m=1.0, max_steps=steps),
+        target=replace(env.target, box_height_m=0.05),
+    )
+
+
+def run_world(method: str, bw: BarnWorld, run: int, spec: BarnSpec, env_config: EnvConfig | None = None) -> BarnRecord:
+    """Run ``run`` of ``method`` on the world ``bw`` (seeded by ``spec.seed``, the world and the run)."""
+    from hybridnav.closed_loop import closed_loop_step
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.experiments.barn.methods import barn_navigator
+    from hybridnav.navigation.mapless import blank_world
+    from hybridnav.planning.localization import OdometryPose
+    from hybridnav.types import Pose2D
+
+    cfg = env_config or barn_env_config()
+    env = NavEnv(config=cfg, world=bw.world)
+    seeds = np.random.SeedSequence([spec.seed, bw.index, run]).spawn(2)
+    _, info = env.reset(seed=int(seeds[0].generate_state(1)[0]), options={"start": START, "goal": GOAL})
+    odometry = OdometryPose(spec.odometry_slip, spec.odometry_slip)
+    nav = barn_navigator(method, cfg.robot_config(), blank_world(bw.world.bounds), odometry)
+    nav.reset(GOAL, nav.world, np.random.default_rng(seeds[1]), start=Pose2D(*START))
+    clock = RunClock(cfg.dt_s)
+    path = [info["pose"][:2].copy()]
+    outcome = None
+    while outcome is None:
+        step = closed_loop_step(env, nav, info)
+        info = step.info
+        xy = info["pose"][:2]
+        path.append(xy.copy())
+        outcome = clock.step((float(xy[0]), float(xy[1])), bool(info["collision"]))
+        if outcome is None and (step.terminated or step.truncated):
+            outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
+    success = outcome == "success"
+    ot = bw.optimal_time_s
+    return BarnRecord(
+        world=bw.index, run=run, success=success, collided=outcome == "collision", timeout=outcome == "timeout",
+        time_s=clock.elapsed_s, score=run_score(success, clock.elapsed_s, ot), optimal_time_s=ot,
+        steps=len(path) - 1, trajectory=np.asarray(path, dtype=np.float32),
+    )  # fmt: skip
+
+
+def summarize_barn(records: Sequence[BarnRecord], method: str, spec: BarnSpec, wall_s: float) -> dict[str, Any]:
+    """The challenge's figures (means over worlds of each world's mean over its runs) and the run's settings."""
+    by: dict[str, dict[int, list[float]]] = {k: {} for k in ("score", "success", "collision", "timeout", "time_s")}
+    for r in records:
+        for key, val in (("score", r.score), ("success", r.success), ("collision", r.collided),
+                         ("timeout", r.timeout)):  # fmt: skip
+            by[key].setdefault(r.world, []).append(float(val))
+        if r.success:
+            by["time_s"].setdefault(r.world, []).append(r.time_s)
+    return {
+        "method": method,
+        "worlds": len({r.world for r in records}),
+        "runs_per_world": spec.runs,
+        "runs": len(records),
+        "score": world_means(by["score"]),
+        "success": world_means(by["success"]),
+        "collision": world_means(by["collision"]),
+        "timeout": world_means(by["timeout"]),
+        "time_s": world_means(by["time_s"]),
+        "seed": spec.seed,
+        "odometry_slip": spec.odometry_slip,
+        "wall_s": round(wall_s, 1),
+    }
+
+
+# ---------------------------------------------------------------------------------------------- workers
+
+
+_JOBS: dict[str, Any] = {}
+
+
+def _init(method: str, worlds: dict[int, BarnWorld], spec: BarnSpec) -> None:
+    from hybridnav.threads import single_blas_thread, single_numba_thread
+
+    single_blas_thread()
+    single_numba_thread()
+    _JOBS.update(method=method, worlds=worlds, spec=spec, env=barn_env_config())
+
+
+def _job(task: tuple[int, int]) -> BarnRecord:
+    world, run = task
+    return run_world(_JOBS["method"], _JOBS["worlds"][world], run, _JOBS["spec"], _JOBS["env"])
+
+
+def barn_run(
+    method: str,
+    worlds: Sequence[BarnWorld],
+    spec: BarnSpec,
+    progress: bool = True,
+    on_record: Callable[[BarnRecord], None] | None = None,
+) -> tuple[dict[str, Any], list[BarnRecord]]:
+    """Every run of ``method`` on ``worlds`` (``spec.runs`` each), on local processes or Ray; the summary
+    (:func:`summarize_barn`) and the records in world, run order."""
+    from hybridnav.experiments.barn.methods import BARN_METHODS
+
+    if method not in BARN_METHODS:
+        from hybridnav.config import unknown_name_message
+
+        raise ConfigError(unknown_name_message("BARN method", method, BARN_METHODS))
+    tasks = [(w.index, r) for w in worlds for r in range(spec.runs)]
+    by_index = {w.index: w for w in worlds}
+    workers = spec.workers or min(mp.cpu_count(), 8)
+    records: list[BarnRecord] = []
+    t0 = time.perf_counter()
+    show = _Progress(len(tasks))
+
+    def report(rec: BarnRecord) -> None:
+        records.append(rec)
+        if on_record is not None:
+            on_record(rec)
+        if progress:
+            show(records)
+
+    if spec.backend.name == "ray":
+        _on_ray(tasks, (method, by_index, spec), report, spec.backend.address, spec.workers)
+    elif workers <= 1 or len(tasks) == 1:
+        _init(method, by_index, spec)
+        for t in tasks:
+            report(_job(t))
+    else:
+        _on_pool(tasks, (method, by_index, spec), report, workers)
+    records.sort(key=lambda r: (r.world, r.run))
+    return summarize_barn(records, method, spec, time.perf_counter() - t0), records
+
+
+class _Progress:
+    """A progress line (runs, rate, success and score so far, ETA): rewritten in place on a terminal at most every
+    0.5 s, a new line every 10 % of the runs otherwise."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.t0, self.shown, self.tty = total, time.perf_counter(), 0.0, sys.stderr.isatty()
+        self.step = max(1, total // 10)
+
+    def __call__(self, records: Sequence[BarnRecord]) -> None:
+        n, now = len(records), time.perf_counter()
+        last = n == self.total
+        if self.tty and not last and now - self.shown < 0.5:
+            return
+        if not self.tty and not last and n % self.step:
+            return
+        self.shown = now
+        elapsed = now - self.t0
+        rate = n / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - n) / rate if rate > 0 else math.inf
+        ok = np.mean([r.success for r in records])
+        score = np.mean([r.score for r in records])
+        line = f"barn: {n}/{self.total} runs, {rate:.2f} runs/s, success {ok:.2f}, score {score:.3f}, ETA {eta:.0f} s"
+        sys.stderr.write(f"\r{line}   " if self.tty else line + "\n")
+        if self.tty and last:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _on_pool(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Callable[[BarnRecord], None],
+             workers: int) -> None:  # fmt: skip
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")  # not fork: numba's thread pool may be running
+    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx, initializer=_init, initargs=initargs) as pool:
+        pending = {pool.submit(_job, t) for t in tasks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                report(fut.result())
+
+
+def _on_ray(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Callable[[BarnRecord], None],
+            address: str | None, workers: int | None) -> None:  # fmt: skip
+    from hybridnav.distributed import import_ray, ray_init
+
+    ray = import_ray()
+    started = ray_init(address, workers)
+    try:
+        method, by_index, spec = initargs
+        shared = ray.put((method, by_index, spec))
+
+        @ray.remote(num_cpus=1)
+        def one(args: Any, task: tuple[int, int]) -> BarnRecord:
+            if not _JOBS:
+                _init(*args)
+            return _job(task)
+
+        refs = [one.remote(shared, t) for t in tasks]
+        while refs:
+            done, refs = ray.wait(refs, num_returns=1)
+            report(ray.get(done[0]))
+    finally:
+        if started:
+            ray.shutdown()

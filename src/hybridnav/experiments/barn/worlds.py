@@ -1,0 +1,141 @@
+"""The BARN worlds as shipped: ``worlds/world_N.world`` (Gazebo SDF) and ``paths/path_N.npy`` (the dataset's A*
+path across the field, (row, column) cells), in a ``.tar.xz`` or a folder; and which of them a run takes.
+
+A world becomes a map (:func:`hybridnav.world.sdf.sdf_world`) whose bounds reach past the start and the goal: the
+field is open ground beyond its cylinders, as in Gazebo."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import pathlib
+import re
+import tarfile
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybridnav.config import ConfigError
+from hybridnav.experiments.barn.protocol import GOAL, START, TEST_WORLDS, optimal_time_s
+from hybridnav.world.maps import WorldMap
+
+#: the BARN dataset's world indices
+ALL_WORLDS = range(300)
+#: open ground kept around the start, the goal and the field (m)
+GROUND_MARGIN_M = 3.0
+
+_WORLD_RE = re.compile(r"(?:^|/)worlds/world_(\d+)\.world$")
+_PATH_RE = re.compile(r"(?:^|/)paths/path_(\d+)\.npy$")
+
+
+@dataclass(frozen=True)
+class BarnWorld:
+    """One BARN world: its index (difficulty grows with it), the map, the dataset's path cells."""
+
+    index: int
+    world: WorldMap
+    path_cells: np.ndarray
+
+    @property
+    def optimal_time_s(self) -> float:
+        return optimal_time_s(self.path_cells)
+
+
+def parse_selection(spec: str) -> tuple[int, ...] | None:
+    """World indices from ``--select``: ``all`` (None: every world the source holds), ``test`` (0, 6, ..., 294),
+    a list ``0,6,12``, a range ``0-49`` (both ends included) or a slice ``0:300:6``, or lists of those."""
+    spec = spec.strip()
+    if spec == "all":
+        return None
+    if spec == "test":
+        return TEST_WORLDS
+    out: list[int] = []
+    for part in spec.split(","):
+        part = part.strip()
+        try:
+            if ":" in part:
+                bits = [int(b) if b else None for b in part.split(":")]
+                if len(bits) > 3:
+                    raise ValueError
+                out.extend(range(300)[slice(*bits)])
+            elif "-" in part[1:]:
+                lo, hi = part.split("-", 1)
+                out.extend(range(int(lo), int(hi) + 1))
+            else:
+                out.append(int(part))
+        except ValueError:
+            raise ConfigError(
+                f"--select: {part!r} is not a world index, range (0-49) or slice (0:300:6); or use all / test"
+            ) from None
+    bad = [i for i in out if i not in ALL_WORLDS]
+    if bad:
+        raise ConfigError(f"--select: world indices run 0..299, got {bad[:5]}")
+    return tuple(dict.fromkeys(out))
+
+
+def _read_source(path: pathlib.Path, wanted: tuple[int, ...] | None) -> tuple[dict[int, bytes], dict[int, bytes]]:
+    """The world files' and path files' bytes by index, from a ``.tar.xz`` or a folder."""
+    worlds: dict[int, bytes] = {}
+    paths: dict[int, bytes] = {}
+
+    def keep(name: str, data_of: object) -> None:
+        for rx, into in ((_WORLD_RE, worlds), (_PATH_RE, paths)):
+            m = rx.search(name)
+            if m and (wanted is None or int(m.group(1)) in wanted):
+                into[int(m.group(1))] = data_of()  # type: ignore[operator]
+
+    if path.is_dir():
+        for f in sorted(path.rglob("*")):
+            if f.is_file():
+                keep(f.relative_to(path).as_posix(), f.read_bytes)
+    elif path.is_file():
+        try:
+            with tarfile.open(path, "r:*") as tar:
+                for member in tar:
+                    if member.isfile():
+                        fh = tar.extractfile(member)
+                        if fh is not None:
+                            keep(member.name, fh.read)
+        except (tarfile.TarError, OSError, EOFError) as e:
+            raise ConfigError(f"--worlds {path}: not a readable tar archive ({e})") from None
+    else:
+        raise ConfigError(f"--worlds {path}: no such file or folder (give the BARN .tar.xz or a folder with worlds/)")
+    return worlds, paths
+
+
+def with_open_ground(world: WorldMap) -> WorldMap:
+    """``world`` with bounds that hold the start, the goal and :data:`GROUND_MARGIN_M` of open ground around."""
+    x0, y0, x1, y1 = world.bounds
+    xs = (x0, x1, START[0], GOAL[0])
+    ys = (y0, y1, START[1], GOAL[1])
+    m = GROUND_MARGIN_M
+    return dataclasses.replace(world, bounds=(min(xs) - m, min(ys) - m, max(xs) + m, max(ys) + m))
+
+
+def load_worlds(path: str | pathlib.Path, selection: tuple[int, ...] | None) -> list[BarnWorld]:
+    """The selected BARN worlds of ``path`` (a ``.tar.xz`` as shipped or a folder with ``worlds/`` and
+    ``paths/``), by index; a selected index the source lacks is a :class:`ConfigError` that says which."""
+    from hybridnav.world.sdf import sdf_world
+
+    src = pathlib.Path(path)
+    worlds, paths = _read_source(src, selection)
+    if not worlds:
+        raise ConfigError(f"--worlds {src}: no worlds/world_N.world files in it")
+    wanted = sorted(worlds) if selection is None else list(selection)
+    missing = [i for i in wanted if i not in worlds or i not in paths]
+    if missing:
+        raise ConfigError(
+            f"--worlds {src}: worlds {missing[:8]}{' ...' if len(missing) > 8 else ''} are not in it (a world needs "
+            "worlds/world_N.world and paths/path_N.npy); select others"
+        )
+    out = []
+    for i in wanted:
+        try:
+            cells = np.load(io.BytesIO(paths[i]), allow_pickle=False)
+        except ValueError as e:
+            raise ConfigError(f"--worlds {src}: paths/path_{i}.npy is not a numeric array ({e})") from None
+        if cells.ndim != 2 or cells.shape[1] != 2 or not np.issubdtype(cells.dtype, np.number):
+            raise ConfigError(f"--worlds {src}: paths/path_{i}.npy must be (K, 2) cells, got shape {cells.shape}")
+        world = sdf_world(worlds[i], f"world_{i}", f"{src}:worlds/world_{i}.world")
+        out.append(BarnWorld(i, with_open_ground(world), np.asarray(cells, dtype=np.int64)))
+    return out

@@ -1,0 +1,150 @@
+"""BARN: the challenge's score and clock on hand-made runs, the worlds' source and selection, and one small
+hand-written world run end to end through the command line."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from hybridnav.config import ConfigError
+from hybridnav.experiments.barn.protocol import (
+    GOAL,
+    START,
+    TEST_WORLDS,
+    RunClock,
+    optimal_time_s,
+    path_to_world,
+    run_score,
+    world_means,
+)
+from hybridnav.experiments.barn.worlds import load_worlds, parse_selection
+
+
+def test_the_score_clips_the_time_at_two_and_eight_optimal_times() -> None:
+    assert run_score(True, 8.0, 5.0) == pytest.approx(0.5)  # faster than 2 OT counts as 2 OT
+    assert run_score(True, 10.0, 5.0) == pytest.approx(0.5)
+    assert run_score(True, 20.0, 5.0) == pytest.approx(0.25)
+    assert run_score(True, 40.0, 5.0) == pytest.approx(0.125)
+    assert run_score(True, 95.0, 5.0) == pytest.approx(0.125)  # slower than 8 OT counts as 8 OT
+    assert run_score(False, 10.0, 5.0) == 0.0
+    with pytest.raises(ValueError):
+        run_score(True, math.nan, 5.0)
+    # the challenge's figure: the mean over worlds of each world's mean
+    assert world_means({0: [0.5, 0.0], 6: [0.25]}) == pytest.approx((0.25 + 0.25) / 2)
+
+
+def test_the_optimal_time_runs_start_path_goal_with_the_challenge_offsets() -> None:
+    cells = np.array([[15, 0], [15, 29]])
+    pts = path_to_world(cells)
+    assert pts == pytest.approx(np.array([[-2.325, 5.075], [-2.325, 9.425]]))
+    length = math.hypot(0.075, 2.075) + 4.35 + math.hypot(0.075, 13.0 - 9.425)
+    assert optimal_time_s(cells) == pytest.approx(length / 2.0)
+
+
+def test_the_clock_starts_at_ten_centimetres_and_a_contact_ends_the_run_first() -> None:
+    clock = RunClock(0.5)
+    sx, sy = START[:2]
+    for _ in range(4):  # 2 s standing: the clock does not run
+        assert clock.step((sx, sy), False) is None
+    assert clock.step((sx, sy + 0.1), False) is None  # moved 0.1 m at t = 2.5 s: the clock starts
+    assert clock.started_s == pytest.approx(2.5) and clock.elapsed_s == 0.0
+    outcome = None
+    while outcome is None:
+        outcome = clock.step((sx, sy + 0.1), False)
+    assert outcome == "timeout" and clock.t_s == pytest.approx(102.5)
+    # never moving: a timeout 100 s after the start
+    still = RunClock(1.0)
+    while (o := still.step((sx, sy), False)) is None:
+        pass
+    assert o == "timeout" and still.t_s == pytest.approx(100.0)
+    # at the goal and touching an obstacle in the same step: a collision
+    assert RunClock(0.1).step((GOAL[0], GOAL[1] - 0.5), True) == "collision"
+    assert RunClock(0.1).step((GOAL[0], GOAL[1] - 0.99), False) == "success"
+    assert RunClock(0.1).step((GOAL[0], GOAL[1] - 1.0), False) is None  # within 1 m, not at it
+
+
+def test_the_selection_reads_names_lists_ranges_and_slices() -> None:
+    assert parse_selection("all") is None
+    assert parse_selection("test") == TEST_WORLDS and len(TEST_WORLDS) == 50 and TEST_WORLDS[-1] == 294
+    assert parse_selection("0-2,10") == (0, 1, 2, 10)
+    assert parse_selection("0:13:6, 6") == (0, 6, 12)
+    for bad in ("first", "300", "1-x", "0:1:2:3"):
+        with pytest.raises(ConfigError, match="--select"):
+            parse_selection(bad)
+
+
+# ---------------------------------------------------------------------------------- a world end to end
+
+
+def _cylinder(i: int, x: float, y: float) -> str:
+    return (
+        f"<model name='unit_cylinder_{i}'><static>1</static><pose frame=''>{x:.6f} {y:.6f} 0 0 0 0</pose>"
+        "<link name='link'><collision name='collision'><geometry><cylinder><radius>0.075</radius><length>1</length>"
+        "</cylinder></geometry></collision></link></model>"
+    )
+
+
+def small_barn_folder(root: pathlib.Path) -> pathlib.Path:
+    """A BARN-like world 0: the pen and the field's side walls as BARN builds them (cylinders on the 0.15 m grid),
+    and a wall across the field with a 0.9 m gap 1.5 m off the straight line; its path through the gap."""
+    pts: list[tuple[float, float]] = []
+    for k in range(64):  # the pen's and the field's sides, y 0.075 .. 9.525
+        pts += [(-4.425, 0.075 + 0.15 * k), (-0.075, 0.075 + 0.15 * k)]
+    pts += [(-4.425 + 0.15 * k, 0.075) for k in range(1, 29)]  # behind the start
+    for r in range(1, 29):  # a wall across at y 7.2, open at x -4.2 .. -3.3
+        x = -4.425 + 0.15 * r
+        if not -4.2 <= x <= -3.3:
+            pts.append((x, 7.2))
+    body = "".join(_cylinder(i, x, y) for i, (x, y) in enumerate(pts))
+    (root / "worlds").mkdir(parents=True)
+    (root / "paths").mkdir()
+    (root / "worlds" / "world_0.world").write_text(f"<sdf version='1.6'><world name='default'>{body}</world></sdf>")
+    cells = [(15, 0), (5, 14), (5, 16), (15, 29)]
+    np.save(root / "paths" / "path_0.npy", np.array(cells, dtype=np.int64))
+    return root
+
+
+def test_a_small_world_runs_end_to_end_and_writes_its_figures(tmp_path: pathlib.Path) -> None:
+    from hybridnav.cli.parser import main
+
+    src = small_barn_folder(tmp_path / "barn")
+    worlds = load_worlds(src, (0,))
+    assert len(worlds[0].world.circles) > 150
+    x0, y0, x1, y1 = worlds[0].world.bounds
+    assert x0 < START[0] < x1 and y0 < START[1] and GOAL[1] < y1  # open ground past the goal
+    out = tmp_path / "out"
+    assert main(["barn", "run", "--worlds", str(src), "--select", "0", "--runs", "2", "--workers", "1",
+                 "--out", str(out)]) == 0  # fmt: skip
+    data = json.loads((out / "barn.json").read_text())
+    s, runs = data["summary"], data["runs"]
+    assert s["method"] == "navigation" and s["worlds"] == 1 and s["runs"] == 2 and len(runs) == 2
+    assert s["success"] == 1.0 and s["collision"] == 0.0 and 0.1 < s["score"] <= 0.5
+    # the robot went round through the gap: farther than the 9 m from the start to 1 m short of the goal, and
+    # longer than 8.9 m (less the 0.1 m before the clock starts) take at 2 m/s
+    assert all(r["success"] and r["time_s"] > 8.9 / 2.0 and r["distance_m"] > 9.3 for r in runs)
+    assert s["score"] == pytest.approx(np.mean([r["score"] for r in runs]))
+    assert runs[0]["distance_m"] != runs[1]["distance_m"]  # the runs differ by their seed (noise)
+    assert (out / "barn.csv").read_text().count("\n") == 3
+    assert (out / "score_by_world.png").stat().st_size > 1000 and (out / "hardest.png").stat().st_size > 1000
+    assert "| navigation | 1 x 2 |" in (out / "barn.md").read_text()
+    # the challenge's baseline parameters: at most 0.5 m/s, so at least four times slower
+    base = tmp_path / "base"
+    assert main(["barn", "run", "--worlds", str(src), "--select", "0", "--method", "movebase_dwa", "--workers", "1",
+                 "--out", str(base)]) == 0  # fmt: skip
+    b = json.loads((base / "barn.json").read_text())["runs"][0]
+    assert b["success"] and b["time_s"] > 8.9 / 0.5 and b["score"] < s["score"]
+
+
+def test_a_world_the_source_lacks_is_one_clear_error(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from hybridnav.cli.parser import main
+
+    src = small_barn_folder(tmp_path / "barn")
+    assert main(["barn", "run", "--worlds", str(src), "--select", "0,6", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "worlds [6] are not in it" in err[0]
+    assert main(["barn", "run", "--out", str(tmp_path / "o")]) == 2
+    assert "needs --worlds" in capsys.readouterr().err
