@@ -139,7 +139,9 @@ def test_a_small_world_runs_end_to_end_and_writes_its_figures(tmp_path: pathlib.
     assert b["success"] and b["time_s"] > 8.9 / 0.5 and b["score"] < s["score"]
 
 
-def test_a_world_the_source_lacks_is_one_clear_error(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_world_the_source_lacks_is_one_clear_error(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from hybridnav.cli.parser import main
 
     src = small_barn_folder(tmp_path / "barn")

@@ -82,7 +82,10 @@ def test_spheres_are_their_widest_section_in_the_band_and_shapes_outside_it_are_
 
 
 def test_a_saved_state_moves_the_models_as_gazebo_applies_it() -> None:
-    state = "<state world_name='default'><model name='c'><pose frame=''>4 -1 0 0 0 0</pose><scale>1 1 1</scale></model></state>"
+    state = (
+        "<state world_name='default'><model name='c'><pose frame=''>4 -1 0 0 0 0</pose><scale>1 1 1</scale>"
+        "</model></state>"
+    )
     w = sdf_world(_world(_model("c", "0 0 0 0 0 0", CYL), state), "t", "t.world")
     assert w.circles[0].center == pytest.approx((4.0, -1.0))
     scaled = state.replace("<scale>1 1 1", "<scale>2 2 1")
