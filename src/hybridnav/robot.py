@@ -334,7 +334,7 @@ def profile_dir() -> Path:
 
 
 def profile_names() -> list[str]:
-    """The shipped robot profiles (``turtlebot3_burger``, ``limo``)."""
+    """The shipped robot profiles (``jackal``, ``limo``, ``turtlebot3_burger``)."""
     return sorted(p.stem for p in profile_dir().glob("*.yaml"))
 
 

@@ -15,8 +15,8 @@ import numpy as np
 
 from hybridnav.config import ConfigError
 from hybridnav.planning.astar import AStarPlanner, densify
-from hybridnav.planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
-from hybridnav.planning.dwa import DWAConfig, DWAPlanner
+from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
+from hybridnav.planning.dwa import DWAConfig, DWAPlanner, outline_cost
 from hybridnav.planning.localization import GroundTruthPose, PoseSource
 from hybridnav.planning.tracker import ObstacleTracker, TrackerConfig
 from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
@@ -121,6 +121,8 @@ class ClassicalNavigator:
         self.dynamic = np.zeros((0, 5))
         self.planner = AStarPlanner(cfg.cost_multiplier, goal_tolerance_m=cfg.goal_tolerance_m)
         self.dwa = DWAPlanner(cfg.dwa)
+        #: the padded polygon the DWA checks (robot frame, m); empty for a round robot
+        self._outline = np.asarray(cfg.dwa.footprint or (), dtype=np.float64).reshape(-1, 2)
         self.tracker = ObstacleTracker(self._static, cfg.tracker) if cfg.track_moving else None
         self.mode = "idle"
         self.goal: tuple[float, float] = (0.0, 0.0)
@@ -320,6 +322,23 @@ class ClassicalNavigator:
         reach = d[None, :, 4] + self.robot.radius_m + cfg.threat_margin_m
         return bool(np.any(np.hypot(gx, gy) < reach))
 
+    def _outline_free(self, x: float, y: float, theta: float) -> bool:
+        """Whether the padded polygon posed at (x, y, theta) (map frame) touches no lethal cell (a round robot:
+        always, its centre's cell says it)."""
+        if not len(self._outline):
+            return True
+        cm = self.costmap
+        ox, oy = cm.origin
+        return (
+            outline_cost(x, y, math.cos(theta), math.sin(theta), self._outline, cm.cost, ox, oy, cm.resolution) < LETHAL
+        )
+
+    def _can_turn(self, pose: Pose2D) -> bool:
+        """Whether the body can turn a full circle where it stands (its outline checked every 5 degrees)."""
+        if not len(self._outline):
+            return True
+        return all(self._outline_free(pose.x, pose.y, pose.theta + a) for a in np.radians(np.arange(0.0, 360.0, 5.0)))
+
     def _stuck(self, pose: Pose2D) -> bool:
         cfg = self.config
         if self._progress_ref is None:
@@ -333,18 +352,23 @@ class ClassicalNavigator:
         return self._t - t >= cfg.progress_time_s
 
     def _start_recovery(self, pose: Pose2D, why: str) -> Twist:
-        """Recoveries in order: clear the obstacle layer, rotate in place, back up; then start over."""
+        """Recoveries in order: clear the obstacle layer, rotate in place (a body that cannot turn where it stands
+        backs up instead), back up; then start over. Each lifts the DWA's oscillation latches, as a new plan does in
+        ROS's DWA: a robot that stopped after driving one way may then back out."""
         cfg = self.config
         level = self._recovery_level % 3
         self._recovery_level += 1
         self.stats["recoveries"] += 1
         self._progress_ref = (pose.x, pose.y, self._t)
         self.path = None
+        self.dwa.reset()
         log.debug("recovery %d (%s) at t=%.1f", level, why, self._t)
         if level == 0:
             self.mode = "recovery:clear_costmap"
             self.costmap.clear_obstacle_layer()
             return Twist(0.0, 0.0)
+        if level == 1 and not self._can_turn(pose):
+            level = 2  # a long body that cannot turn where it stands backs up first
         if level == 1:
             self.mode = "recovery:rotate"
             n = int(math.ceil(2 * math.pi / (cfg.rotate_speed_radps * self.dt)))
@@ -358,6 +382,8 @@ class ClassicalNavigator:
                     for s in np.linspace(0.05, abs(cfg.backup_speed_mps) * cfg.backup_time_s + 0.1, 6)
                 ]
             )
-            free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED))
+            free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED)) and all(
+                self._outline_free(float(x), float(y), pose.theta) for x, y in behind
+            )
             self._recovery = [Twist(cfg.backup_speed_mps if free else 0.0, 0.0)] * n
         return self._clamp(self._recovery.pop(0))
