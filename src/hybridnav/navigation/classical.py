@@ -70,6 +70,25 @@ def _map_resolution(world: WorldMap, cfg: CostmapConfig) -> float:
     return world.grid.resolution if only_grid and world.grid is not None else cfg.resolution_m
 
 
+def rear_half(polygon: np.ndarray) -> np.ndarray:
+    """The part of a counter-clockwise polygon (n, 2, robot frame) behind its centre (x <= 0), closed across x = 0:
+    what a robot backing up moves into new space. Empty for an empty polygon."""
+    if not len(polygon):
+        return polygon
+    n = len(polygon)
+    behind = polygon[:, 0] <= 0.0
+    if behind.all() or not behind.any():
+        return polygon
+    start = next(k for k in range(n) if behind[k] and not behind[k - 1])
+    chain = []
+    for q in range(n):
+        v = polygon[(start + q) % n]
+        if v[0] > 0.0:
+            break
+        chain.append(v)
+    return np.concatenate([[[0.0, chain[0][1]]], np.asarray(chain), [[0.0, chain[-1][1]]]])
+
+
 class ClassicalNavigator:
     """A* + DWA on a costmap of the known map, updated from the scans, with recoveries (see module docstring)."""
 
@@ -121,8 +140,10 @@ class ClassicalNavigator:
         self.dynamic = np.zeros((0, 5))
         self.planner = AStarPlanner(cfg.cost_multiplier, goal_tolerance_m=cfg.goal_tolerance_m)
         self.dwa = DWAPlanner(cfg.dwa)
-        #: the padded polygon the DWA checks (robot frame, m); empty for a round robot
+        #: the padded polygon the DWA checks (robot frame, m); empty for a round robot; its rear half, which a
+        #: back-up moves into new space
         self._outline = np.asarray(cfg.dwa.footprint or (), dtype=np.float64).reshape(-1, 2)
+        self._rear = rear_half(self._outline)
         self.tracker = ObstacleTracker(self._static, cfg.tracker) if cfg.track_moving else None
         self.mode = "idle"
         self.goal: tuple[float, float] = (0.0, 0.0)
@@ -322,16 +343,16 @@ class ClassicalNavigator:
         reach = d[None, :, 4] + self.robot.radius_m + cfg.threat_margin_m
         return bool(np.any(np.hypot(gx, gy) < reach))
 
-    def _outline_free(self, x: float, y: float, theta: float) -> bool:
-        """Whether the padded polygon posed at (x, y, theta) (map frame) touches no lethal cell (a round robot:
-        always, its centre's cell says it)."""
-        if not len(self._outline):
+    def _outline_free(self, x: float, y: float, theta: float, outline: np.ndarray | None = None) -> bool:
+        """Whether the padded polygon (or ``outline``, robot frame) posed at (x, y, theta) (map frame) touches no
+        lethal cell (a round robot: always, its centre's cell says it)."""
+        fp = self._outline if outline is None else outline
+        if not len(fp):
             return True
         cm = self.costmap
         ox, oy = cm.origin
-        return (
-            outline_cost(x, y, math.cos(theta), math.sin(theta), self._outline, cm.cost, ox, oy, cm.resolution) < LETHAL
-        )
+        c, sn = math.cos(theta), math.sin(theta)
+        return outline_cost(x, y, c, sn, fp, cm.cost, ox, oy, cm.resolution) < LETHAL
 
     def _can_turn(self, pose: Pose2D) -> bool:
         """Whether the body can turn a full circle where it stands (its outline checked every 5 degrees)."""
@@ -383,7 +404,7 @@ class ClassicalNavigator:
                 ]
             )
             free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED)) and all(
-                self._outline_free(float(x), float(y), pose.theta) for x, y in behind
+                self._outline_free(float(x), float(y), pose.theta, self._rear) for x, y in behind
             )
             self._recovery = [Twist(cfg.backup_speed_mps if free else 0.0, 0.0)] * n
         return self._clamp(self._recovery.pop(0))

@@ -99,6 +99,9 @@ class DWAConfig:
     dynamic_margin_m: float = 0.3
     #: half the side of the square local window around the robot (m)
     local_window_m: float = 1.6
+    #: standing still is a trajectory like the others (ROS's DWA); False: it is never chosen away from the goal, so
+    #: a robot that can only creep forward or back out does, and one that can do nothing says so (no valid trajectory)
+    allow_standstill: bool = True
 
     def __post_init__(self) -> None:
         if self.vx_samples < 1 or self.vth_samples < 1 or self.sim_time_s <= 0 or self.sim_step_s <= 0:
@@ -462,6 +465,9 @@ class DWAPlanner:
         dyn = _NO_DYNAMIC if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64)
         score_samples(pose.x, pose.y, pose.theta, vs, ws, n_steps, cfg.sim_step_s, maps, body, weights, self._forbid,
                       dyn, costs)  # fmt: skip
+        if not cfg.allow_standstill:
+            still = np.flatnonzero((np.abs(vs) < 1e-9)[:, None] & (np.abs(ws) < 1e-9)[None, :])
+            costs[still] = -1.0
         k = _best(costs)
         if k < 0:
             return DWAResult(None, costs, vs, ws, local_goal)

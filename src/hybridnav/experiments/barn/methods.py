@@ -73,7 +73,7 @@ def jackal_navigation(robot: RobotConfig, window: WorldMap, odometry: OdometryPo
             acc_lim_x_mps2=robot.body.acc_lim_v_mps2 or 20.0, acc_lim_theta_radps2=robot.body.acc_lim_w_radps2 or 25.0,
             vx_samples=12, vth_samples=31, sim_time_s=1.2, sim_step_s=0.025,
             path_distance_bias=32.0, goal_distance_bias=24.0, occdist_scale=0.01,
-            forward_point_distance_m=0.325, backward_penalty=100.0, local_window_m=3.5,
+            forward_point_distance_m=0.325, backward_penalty=100.0, local_window_m=3.5, allow_standstill=False,
         ),
         footprint_padding_m=0.03,
         goal_tolerance_m=0.5,
