@@ -61,6 +61,11 @@ class ClassicalConfig:
     threat_horizon_s: float = 2.0
     threat_margin_m: float = 0.1
     rotate_speed_radps: float = 1.5
+    #: recoveries that know the body: one that cannot turn where it stands backs up instead, a back-up checks the
+    #: padded outline's rear half, and each recovery lifts the DWA's oscillation latches (as a new plan does in ROS's
+    #: DWA). Off: the recoveries every published figure of the paper's maps was measured with (which rotate a long
+    #: body into what it stands beside)
+    body_aware_recoveries: bool = False
     backup_speed_mps: float = -0.1
     backup_time_s: float = 1.0
 
@@ -373,23 +378,23 @@ class ClassicalNavigator:
         return self._t - t >= cfg.progress_time_s
 
     def _start_recovery(self, pose: Pose2D, why: str) -> Twist:
-        """Recoveries in order: clear the obstacle layer, rotate in place (a body that cannot turn where it stands
-        backs up instead), back up; then start over. Each lifts the DWA's oscillation latches, as a new plan does in
-        ROS's DWA: a robot that stopped after driving one way may then back out."""
+        """Recoveries in order: clear the obstacle layer, rotate in place, back up; then start over (with
+        ``body_aware_recoveries``, see :class:`ClassicalConfig`)."""
         cfg = self.config
         level = self._recovery_level % 3
         self._recovery_level += 1
         self.stats["recoveries"] += 1
         self._progress_ref = (pose.x, pose.y, self._t)
         self.path = None
-        self.dwa.reset()
         log.debug("recovery %d (%s) at t=%.1f", level, why, self._t)
+        if cfg.body_aware_recoveries:
+            self.dwa.reset()
+            if level == 1 and not self._can_turn(pose):
+                level = 2  # a long body that cannot turn where it stands backs up first
         if level == 0:
             self.mode = "recovery:clear_costmap"
             self.costmap.clear_obstacle_layer()
             return Twist(0.0, 0.0)
-        if level == 1 and not self._can_turn(pose):
-            level = 2  # a long body that cannot turn where it stands backs up first
         if level == 1:
             self.mode = "recovery:rotate"
             n = int(math.ceil(2 * math.pi / (cfg.rotate_speed_radps * self.dt)))
@@ -403,8 +408,8 @@ class ClassicalNavigator:
                     for s in np.linspace(0.05, abs(cfg.backup_speed_mps) * cfg.backup_time_s + 0.1, 6)
                 ]
             )
-            free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED)) and all(
-                self._outline_free(float(x), float(y), pose.theta, self._rear) for x, y in behind
-            )
+            free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED))
+            if cfg.body_aware_recoveries:
+                free = free and all(self._outline_free(float(x), float(y), pose.theta, self._rear) for x, y in behind)
             self._recovery = [Twist(cfg.backup_speed_mps if free else 0.0, 0.0)] * n
         return self._clamp(self._recovery.pop(0))

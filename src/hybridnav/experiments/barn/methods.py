@@ -57,6 +57,7 @@ def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -
         goal_tolerance_m=0.5,
         xy_goal_tolerance_m=0.5,
         track_moving=False,
+        body_aware_recoveries=True,
     )  # fmt: skip
     return ClassicalNavigator(window, cfg, odometry, nav_robot)
 
@@ -80,6 +81,7 @@ def jackal_navigation(robot: RobotConfig, window: WorldMap, odometry: OdometryPo
         xy_goal_tolerance_m=0.5,
         replan_period_s=0.5,
         track_moving=False,
+        body_aware_recoveries=True,
     )  # fmt: skip
     return ClassicalNavigator(window, cfg, odometry, _hull_body(robot))
 
