@@ -41,6 +41,7 @@ nav:
   - Robots: robots.md
   - ROS: ros.md
   - Ray: cluster.md
+  - BARN benchmark: barn.md
   - Results: results.md
   - Architecture: architecture.md
   - API reference:

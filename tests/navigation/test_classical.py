@@ -69,7 +69,8 @@ def test_body_aware_recoveries_back_a_long_body_out_instead_of_turning_it_into_a
     The plain recoveries rotate it anyway; the body-aware ones back it up, checking only the space behind it."""
     from dataclasses import replace
 
-    from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator, rear_half
+    from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator
+    from hybridnav.planning.outline import rear_half
     from hybridnav.robot import robot_profile
     from hybridnav.world.maps import Box, WorldMap
 

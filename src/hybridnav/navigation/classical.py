@@ -15,9 +15,10 @@ import numpy as np
 
 from hybridnav.config import ConfigError
 from hybridnav.planning.astar import AStarPlanner, densify
-from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
-from hybridnav.planning.dwa import DWAConfig, DWAPlanner, outline_cost
+from hybridnav.planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
+from hybridnav.planning.dwa import DWAConfig, DWAPlanner
 from hybridnav.planning.localization import GroundTruthPose, PoseSource
+from hybridnav.planning.outline import can_turn, outline_free, rear_half
 from hybridnav.planning.tracker import ObstacleTracker, TrackerConfig
 from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
 from hybridnav.types import NavObservation, Pose2D, Twist
@@ -73,25 +74,6 @@ class ClassicalConfig:
 def _map_resolution(world: WorldMap, cfg: CostmapConfig) -> float:
     only_grid = world.grid is not None and not (world.boxes or world.circles or world.polygons or world.lines)
     return world.grid.resolution if only_grid and world.grid is not None else cfg.resolution_m
-
-
-def rear_half(polygon: np.ndarray) -> np.ndarray:
-    """The part of a counter-clockwise polygon (n, 2, robot frame) behind its centre (x <= 0), closed across x = 0:
-    what a robot backing up moves into new space. Empty for an empty polygon."""
-    if not len(polygon):
-        return polygon
-    n = len(polygon)
-    behind = polygon[:, 0] <= 0.0
-    if behind.all() or not behind.any():
-        return polygon
-    start = next(k for k in range(n) if behind[k] and not behind[k - 1])
-    chain = []
-    for q in range(n):
-        v = polygon[(start + q) % n]
-        if v[0] > 0.0:
-            break
-        chain.append(v)
-    return np.concatenate([[[0.0, chain[0][1]]], np.asarray(chain), [[0.0, chain[-1][1]]]])
 
 
 class ClassicalNavigator:
@@ -348,23 +330,6 @@ class ClassicalNavigator:
         reach = d[None, :, 4] + self.robot.radius_m + cfg.threat_margin_m
         return bool(np.any(np.hypot(gx, gy) < reach))
 
-    def _outline_free(self, x: float, y: float, theta: float, outline: np.ndarray | None = None) -> bool:
-        """Whether the padded polygon (or ``outline``, robot frame) posed at (x, y, theta) (map frame) touches no
-        lethal cell (a round robot: always, its centre's cell says it)."""
-        fp = self._outline if outline is None else outline
-        if not len(fp):
-            return True
-        cm = self.costmap
-        ox, oy = cm.origin
-        c, sn = math.cos(theta), math.sin(theta)
-        return outline_cost(x, y, c, sn, fp, cm.cost, ox, oy, cm.resolution) < LETHAL
-
-    def _can_turn(self, pose: Pose2D) -> bool:
-        """Whether the body can turn a full circle where it stands (its outline checked every 5 degrees)."""
-        if not len(self._outline):
-            return True
-        return all(self._outline_free(pose.x, pose.y, pose.theta + a) for a in np.radians(np.arange(0.0, 360.0, 5.0)))
-
     def _stuck(self, pose: Pose2D) -> bool:
         cfg = self.config
         if self._progress_ref is None:
@@ -389,7 +354,7 @@ class ClassicalNavigator:
         log.debug("recovery %d (%s) at t=%.1f", level, why, self._t)
         if cfg.body_aware_recoveries:
             self.dwa.reset()
-            if level == 1 and not self._can_turn(pose):
+            if level == 1 and not can_turn(self.costmap, self._outline, pose):
                 level = 2  # a long body that cannot turn where it stands backs up first
         if level == 0:
             self.mode = "recovery:clear_costmap"
@@ -402,14 +367,10 @@ class ClassicalNavigator:
         else:
             self.mode = "recovery:back_up"
             n = int(math.ceil(cfg.backup_time_s / self.dt))
-            behind = np.array(
-                [
-                    [pose.x - s * math.cos(pose.theta), pose.y - s * math.sin(pose.theta)]
-                    for s in np.linspace(0.05, abs(cfg.backup_speed_mps) * cfg.backup_time_s + 0.1, 6)
-                ]
-            )
+            back = np.linspace(0.05, abs(cfg.backup_speed_mps) * cfg.backup_time_s + 0.1, 6)
+            behind = np.stack([pose.x - back * math.cos(pose.theta), pose.y - back * math.sin(pose.theta)], axis=1)
             free = bool(np.all(self.costmap.cost_at(behind) < INSCRIBED))
             if cfg.body_aware_recoveries:
-                free = free and all(self._outline_free(float(x), float(y), pose.theta, self._rear) for x, y in behind)
+                free = free and all(outline_free(self.costmap, self._rear, x, y, pose.theta) for x, y in behind)
             self._recovery = [Twist(cfg.backup_speed_mps if free else 0.0, 0.0)] * n
         return self._clamp(self._recovery.pop(0))

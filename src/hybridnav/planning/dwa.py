@@ -32,6 +32,7 @@ from hybridnav.config import ConfigError
 from hybridnav.geometry import wrap_angle
 from hybridnav.planning.astar import densify
 from hybridnav.planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
+from hybridnav.planning.outline import outline_cost
 from hybridnav.planning.wavefront import UNREACHABLE, local_maps
 from hybridnav.robot import TURTLEBOT3_BURGER
 from hybridnav.types import Pose2D, Twist
@@ -152,38 +153,6 @@ def _lookup(dmap: np.ndarray, x: float, y: float, ox: float, oy: float, res: flo
         return UNREACHABLE
     d: float = dmap[j, i]
     return d
-
-
-@njit(cache=True)
-def outline_cost(
-    px: float, py: float, cs: float, sn: float, fp: np.ndarray, cost: np.ndarray, ox: float, oy: float, res: float
-) -> int:
-    """The highest cost (uint8 scale) of the cells under the outline of the footprint ``fp`` (n, 2, robot frame)
-    posed at (px, py) with heading (cos, sin) = (cs, sn); LETHAL if it leaves the map. Edges are sampled every
-    half cell, unknown cells count as LETHAL - 2 (as the centre's)."""
-    h, w = cost.shape
-    n = fp.shape[0]
-    best = 0
-    for k in range(n):
-        ax = px + cs * fp[k, 0] - sn * fp[k, 1]
-        ay = py + sn * fp[k, 0] + cs * fp[k, 1]
-        k2 = (k + 1) % n
-        bx = px + cs * fp[k2, 0] - sn * fp[k2, 1]
-        by = py + sn * fp[k2, 0] + cs * fp[k2, 1]
-        m = max(1, int(math.ceil(math.hypot(bx - ax, by - ay) / (0.5 * res))))
-        for q in range(m):
-            u = q / m
-            ci = int(math.floor((ax + u * (bx - ax) - ox) / res))
-            cj = int(math.floor((ay + u * (by - ay) - oy) / res))
-            if ci < 0 or cj < 0 or ci >= w or cj >= h:
-                return LETHAL
-            c = int(cost[cj, ci])
-            if c == NO_INFORMATION:
-                c = LETHAL - 2
-            if c >= LETHAL:
-                return LETHAL
-            best = max(best, c)
-    return best
 
 
 class LocalMaps(NamedTuple):
