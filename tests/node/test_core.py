@@ -204,3 +204,33 @@ def test_the_wall_clock_watchdog_stops_the_robot_when_the_inputs_or_the_clock_st
 
 
 # ------------------------------------------------------------------------------------------------ over ROS
+
+
+def test_a_mapless_node_drives_to_a_goal_in_the_odom_frame_from_its_scans_alone() -> None:
+    """No /map, no ~world: the node plans on a blank map around itself and the goal, and the LiDAR shows it the
+    walls of map2 as it drives; a /map that arrives is not used."""
+    from hybridnav.closed_loop import observation
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.node.core import NavigatorCore
+    from hybridnav.node.params import NodeParams
+    from hybridnav.types import Twist
+    from hybridnav.world.maps import WorldMap
+
+    env = NavEnv(map="map2", lidar={"beams": 360})
+    _, info = env.reset(seed=3)
+    core = NavigatorCore(NodeParams(method="navigation", mapless=True))
+    core.on_goal(float(info["goal"][0]), float(info["goal"][1]))
+    assert core.step(0.0) == Twist(0.0, 0.0) and core.mode == "idle: mapless, waiting for odometry"
+    core.on_map(WorldMap("elsewhere", (50.0, 50.0, 60.0, 60.0)))
+    for k in range(400):
+        t = 0.1 * k
+        o = observation(env, info)
+        core.on_odom(o.pose, o.velocity, t)  # the odom frame is the simulator's here
+        core.on_scan(o.scan, t)
+        cmd = core.step(t)
+        _, _, term, trunc, info = env.step(env.config.robot.to_action(Twist(cmd.v, cmd.w)))
+        if term or trunc:
+            break
+    assert info["success"], info
+    assert core.world is not None and core.world.name == "mapless" and not core.world.boxes
+    assert core.nav.costmap.obstacle.any()  # what it planned around, it saw

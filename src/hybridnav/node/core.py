@@ -157,6 +157,8 @@ class NavigatorCore:
         self.image = _Stamped(frame, t)
 
     def on_map(self, world: WorldMap) -> None:
+        if self.params.mapless:
+            return  # mapless: the map is the blank one around the robot and the goal
         self.world = world
         self._ready = False
 
@@ -168,6 +170,8 @@ class NavigatorCore:
         self.goal = (x, y)
         self.goal_error = None
         self._ready = False
+        if self.params.mapless:
+            self.world = None  # a blank map around the robot and this goal, made at the next tick
 
     def clear_goal(self) -> None:
         """Forget the goal: the robot stops (mode "idle: no goal") until the next one."""
@@ -205,8 +209,10 @@ class NavigatorCore:
         if self.goal is None:
             self.mode = "idle: no goal"
             return Twist(0.0, 0.0)
+        if self.world is None and p.mapless:
+            self.world = self._blank_map(self.goal)
         if self.world is None:
-            self.mode = "idle: no map"
+            self.mode = "idle: no map" if not p.mapless else "idle: mapless, waiting for odometry"
             return Twist(0.0, 0.0)
         if not self._ready:  # before the sensors' checks: a goal off the map is said at once, sensors or not
             if not self._aim(self.goal, self.world):
@@ -233,6 +239,16 @@ class NavigatorCore:
         cmd = self.nav.act(obs)
         self.mode = self.nav.mode
         return cmd
+
+    def _blank_map(self, goal: tuple[float, float]) -> WorldMap | None:
+        """Mapless: a blank map of the odom frame around the robot's odometry pose and ``goal`` (None before the
+        first odometry)."""
+        from hybridnav.navigation.mapless import blank_world, mapless_window
+
+        pose = self.pose()
+        if pose is None:
+            return None
+        return blank_world(mapless_window((pose.x, pose.y), goal), name="mapless")
 
     def _aim(self, goal: tuple[float, float], world: WorldMap) -> bool:
         """Reset the navigator towards ``goal`` on ``world``; a goal on an obstacle of the map (the target object

@@ -8,7 +8,8 @@ Subscribes (names are ROS parameters, defaults for a TurtleBot3 / Limo):
   (AMCL, a SLAM node) is composed with it when present
 - ``~image_topic`` (``/camera/image_raw``, sensor_msgs/Image, rgb8 / bgr8 / rgba8 / bgra8 / mono8)
 - ``~map_topic`` (``/map``, nav_msgs/OccupancyGrid): what the map-based half plans on (or ``~world``: a
-  built-in map or a world file, when there is no map server)
+  built-in map or a world file, when there is no map server; or ``~mapless``: no map, a blank one of the odom
+  frame around the robot and the goal, the costmap built from the scans)
 - ``~goal_topic`` (``/move_base_simple/goal``, geometry_msgs/PoseStamped, map frame): where the target is
 
 Publishes ``~cmd_topic`` (``/cmd_vel``, geometry_msgs/Twist) at ``~rate_hz`` (10), the mode (``~mode``,

@@ -29,6 +29,9 @@ class NodeParams:
     detector: str = "threshold"
     #: built-in map or world file to plan on when there is no /map (default: /map)
     world: str = ""
+    #: no map at all: plan on a blank map of the odom frame around the robot and each goal (given in that frame),
+    #: the costmap built from the scans as the robot drives; /map and ~world are not used
+    mapless: bool = False
     #: control rate (Hz)
     rate_hz: float = 10.0
     #: watchdog: zero /cmd_vel when the scan or pose is older than this (s, node and wall clock)

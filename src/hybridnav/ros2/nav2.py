@@ -129,7 +129,7 @@ class Nav2Interface:
             goal.abort_reason = (
                 f"goal in frame {frame!r}; hybridnav takes goals in the map frame {self.params.map_frame!r}"
             )
-        elif self.node.core.world is None:
+        elif self.node.core.world is None and not self.params.mapless:
             goal.abort_reason = "no map yet: publish /map (or set -p world:=...) before sending goals"
         return None
 
