@@ -186,10 +186,6 @@ class _Reader:
             self.polygons.append(Polygon(_hull(pts[:, :2])))
 
     def cylinder(self, frame: _Pose, r: float, length: float) -> None:
-        a = np.linspace(0.0, 2 * math.pi, RIM_POINTS, endpoint=False)
-        rim = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)], axis=1)
-        caps = np.concatenate([rim + [0, 0, -0.5 * length], rim + [0, 0, 0.5 * length]])
-        pts = frame.apply(caps)
         if _upright(frame):
             z = float(frame.pos[2])
             if not self.in_band(z - 0.5 * length, z + 0.5 * length):
@@ -198,6 +194,9 @@ class _Reader:
             self.grow(cx - r, cy - r, cx + r, cy + r)
             self.circles.append(Circle((cx, cy), r))
             return
+        a = np.linspace(0.0, 2 * math.pi, RIM_POINTS, endpoint=False)
+        rim = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)], axis=1)
+        pts = frame.apply(np.concatenate([rim + [0, 0, -0.5 * length], rim + [0, 0, 0.5 * length]]))
         if not self.in_band(float(pts[:, 2].min()), float(pts[:, 2].max())):
             return
         self.grow(*pts[:, :2].min(0), *pts[:, :2].max(0))
