@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pathlib
 import sys
 from typing import Literal
 
@@ -39,9 +40,10 @@ def run_barn(spec: BarnRunCmd) -> int:
 
     if spec.worlds is None:
         raise ConfigError("barn run needs --worlds PATH: the BARN .tar.xz as shipped, or a folder with worlds/, paths/")
-    worlds = load_worlds(spec.worlds, parse_selection(spec.select))
+    selection = parse_selection(spec.select)
+    worlds = load_worlds(spec.worlds, selection)
     run = BarnSpec(spec.method, spec.runs, spec.seed, spec.odometry_slip, spec.workers, backend_of(spec))
-    summary, records = barn_run(spec.method, worlds, run)
+    summary, records = barn_run(spec.method, worlds, run, source=(str(pathlib.Path(spec.worlds).resolve()), selection))
     path = write_barn_outputs(spec.out, summary, records, worlds)
     sys.stdout.write(barn_table([summary]) + f"wrote {path} and its CSV, table and plots\n")
     return 0

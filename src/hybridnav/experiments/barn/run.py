@@ -164,12 +164,20 @@ def summarize_barn(records: Sequence[BarnRecord], method: str, spec: BarnSpec, w
 _JOBS: dict[str, Any] = {}
 
 
-def _init(method: str, worlds: dict[int, BarnWorld], spec: BarnSpec) -> None:
+#: where a worker's worlds come from: the worlds themselves, or the source to read them from (a path on this
+#: machine and the selection: quicker than receiving them, 0.4 MB of SDF each)
+WorldSource = tuple[BarnWorld, ...] | tuple[str, tuple[int, ...] | None]
+
+
+def _init(method: str, source: WorldSource, spec: BarnSpec) -> None:
+    """A worker's state: the worlds (each read when first run), the method, the spec, the env."""
+    from hybridnav.experiments.barn.worlds import load_worlds
     from hybridnav.threads import single_blas_thread, single_numba_thread
 
     single_blas_thread()
     single_numba_thread()
-    _JOBS.update(method=method, worlds=worlds, spec=spec, env=barn_env_config())
+    worlds = load_worlds(source[0], source[1]) if isinstance(source[0], str) else source
+    _JOBS.update(method=method, worlds={w.index: w for w in worlds}, spec=spec, env=barn_env_config())
 
 
 def _job(task: tuple[int, int]) -> BarnRecord:
@@ -183,9 +191,11 @@ def barn_run(
     spec: BarnSpec,
     progress: bool = True,
     on_record: Callable[[BarnRecord], None] | None = None,
+    source: tuple[str, tuple[int, ...] | None] | None = None,
 ) -> tuple[dict[str, Any], list[BarnRecord]]:
     """Every run of ``method`` on ``worlds`` (``spec.runs`` each), on local processes or Ray; the summary
-    (:func:`summarize_barn`) and the records in world, run order."""
+    (:func:`summarize_barn`) and the records in world, run order. ``source``: the path and selection the worlds
+    were loaded from, for local workers to read them themselves."""
     from hybridnav.experiments.barn.methods import BARN_METHODS
 
     if method not in BARN_METHODS:
@@ -193,7 +203,7 @@ def barn_run(
 
         raise ConfigError(unknown_name_message("BARN method", method, BARN_METHODS))
     tasks = [(w.index, r) for w in worlds for r in range(spec.runs)]
-    by_index = {w.index: w for w in worlds}
+    shipped: WorldSource = tuple(worlds)
     workers = spec.workers or min(mp.cpu_count(), 8)
     records: list[BarnRecord] = []
     t0 = time.perf_counter()
@@ -207,13 +217,13 @@ def barn_run(
             show(records)
 
     if spec.backend.name == "ray":
-        _on_ray(tasks, (method, by_index, spec), report, spec.backend.address, spec.workers)
+        _on_ray(tasks, (method, shipped, spec), report, spec.backend.address, spec.workers)
     elif workers <= 1 or len(tasks) == 1:
-        _init(method, by_index, spec)
+        _init(method, shipped, spec)
         for t in tasks:
             report(_job(t))
     else:
-        _on_pool(tasks, (method, by_index, spec), report, workers)
+        _on_pool(tasks, (method, source or shipped, spec), report, workers)
     records.sort(key=lambda r: (r.world, r.run))
     return summarize_barn(records, method, spec, time.perf_counter() - t0), records
 
@@ -266,8 +276,7 @@ def _on_ray(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Cal
     ray = import_ray()
     started = ray_init(address, workers)
     try:
-        method, by_index, spec = initargs
-        shared = ray.put((method, by_index, spec))
+        shared = ray.put(initargs)
 
         @ray.remote(num_cpus=1)
         def one(args: Any, task: tuple[int, int]) -> BarnRecord:

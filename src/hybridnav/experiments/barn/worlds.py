@@ -2,11 +2,13 @@
 path across the field, (row, column) cells), in a ``.tar.xz`` or a folder; and which of them a run takes.
 
 A world becomes a map (:func:`hybridnav.world.sdf.sdf_world`) whose bounds reach past the start and the goal: the
-field is open ground beyond its cylinders, as in Gazebo."""
+field is open ground beyond its cylinders, as in Gazebo. It is read when first used (a worker reads the worlds it
+runs; a malformed one is a :class:`~hybridnav.world.maps.MapError` naming the file then)."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import io
 import pathlib
 import re
@@ -30,11 +32,20 @@ _PATH_RE = re.compile(r"(?:^|/)paths/path_(\d+)\.npy$")
 
 @dataclass(frozen=True)
 class BarnWorld:
-    """One BARN world: its index (difficulty grows with it), the map, the dataset's path cells."""
+    """One BARN world: its index (difficulty grows with it), the dataset's path cells, its SDF text and where it
+    came from; the map is read from the text when first asked for."""
 
     index: int
-    world: WorldMap
     path_cells: np.ndarray
+    sdf: bytes = dataclasses.field(repr=False)
+    where: str = ""
+
+    @functools.cached_property
+    def world(self) -> WorldMap:
+        """The world as a map, with open ground around (:func:`with_open_ground`)."""
+        from hybridnav.world.sdf import sdf_world
+
+        return with_open_ground(sdf_world(self.sdf, f"world_{self.index}", self.where))
 
     @property
     def optimal_time_s(self) -> float:
@@ -115,8 +126,6 @@ def with_open_ground(world: WorldMap) -> WorldMap:
 def load_worlds(path: str | pathlib.Path, selection: tuple[int, ...] | None) -> list[BarnWorld]:
     """The selected BARN worlds of ``path`` (a ``.tar.xz`` as shipped or a folder with ``worlds/`` and
     ``paths/``), by index; a selected index the source lacks is a :class:`ConfigError` that says which."""
-    from hybridnav.world.sdf import sdf_world
-
     src = pathlib.Path(path)
     worlds, paths = _read_source(src, selection)
     if not worlds:
@@ -136,6 +145,5 @@ def load_worlds(path: str | pathlib.Path, selection: tuple[int, ...] | None) -> 
             raise ConfigError(f"--worlds {src}: paths/path_{i}.npy is not a numeric array ({e})") from None
         if cells.ndim != 2 or cells.shape[1] != 2 or not np.issubdtype(cells.dtype, np.number):
             raise ConfigError(f"--worlds {src}: paths/path_{i}.npy must be (K, 2) cells, got shape {cells.shape}")
-        world = sdf_world(worlds[i], f"world_{i}", f"{src}:worlds/world_{i}.world")
-        out.append(BarnWorld(i, with_open_ground(world), np.asarray(cells, dtype=np.int64)))
+        out.append(BarnWorld(i, np.asarray(cells, dtype=np.int64), worlds[i], f"{src}:worlds/world_{i}.world"))
     return out
