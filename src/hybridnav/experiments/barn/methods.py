@@ -38,12 +38,23 @@ def _hull_body(robot: RobotConfig, footprint: tuple[tuple[float, float], ...] | 
     return replace(robot, body=replace(robot.body, footprint=footprint))
 
 
+def _mapless_config(
+    costmap: CostmapConfig, dwa: DWAConfig, footprint_padding_m: float, replan_period_s: float = 1.0
+) -> ClassicalConfig:
+    """What both BARN navigators share: stop within 0.5 m of the goal (the protocol's success radius is 1 m), a
+    static world (no moving-obstacle tracker), recoveries that know the body."""
+    return ClassicalConfig(
+        costmap=costmap, dwa=dwa, footprint_padding_m=footprint_padding_m, replan_period_s=replan_period_s,
+        goal_tolerance_m=0.5, xy_goal_tolerance_m=0.5, track_moving=False, body_aware_recoveries=True,
+    )  # fmt: skip
+
+
 def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
     """The challenge's move_base + DWA baseline (see the module docstring), on ``robot``'s control period, planning
     on the blank ``window`` (odom frame) from ``odometry``."""
     body = replace(robot.body, min_v_mps=0.1, max_v_mps=0.5, max_w_radps=1.57)
     nav_robot = _hull_body(replace(robot, body=body), ((0.21, -0.165), (0.21, 0.165), (-0.21, 0.165), (-0.21, -0.165)))
-    cfg = ClassicalConfig(
+    cfg = _mapless_config(
         costmap=CostmapConfig(
             resolution_m=CELL_M, inflation_radius_m=0.30, cost_scaling_factor=10.0,
             obstacle_range_m=2.5, raytrace_range_m=3.0, track_unknown=False,
@@ -54,10 +65,6 @@ def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -
             forward_point_distance_m=0.0, backward_penalty=0.0, local_window_m=2.5,
         ),
         footprint_padding_m=0.1,
-        goal_tolerance_m=0.5,
-        xy_goal_tolerance_m=0.5,
-        track_moving=False,
-        body_aware_recoveries=True,
     )  # fmt: skip
     return ClassicalNavigator(window, cfg, odometry, nav_robot)
 
@@ -65,7 +72,7 @@ def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -
 def jackal_navigation(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
     """The classical navigator tuned for the Jackal on BARN: its own limits (up to 2 m/s), its body's outline
     with a little padding, a horizon and a local window for that speed."""
-    cfg = ClassicalConfig(
+    cfg = _mapless_config(
         costmap=CostmapConfig(
             resolution_m=CELL_M, inflation_radius_m=0.6, cost_scaling_factor=6.0,
             obstacle_range_m=5.0, raytrace_range_m=6.0, track_unknown=False,
@@ -77,11 +84,7 @@ def jackal_navigation(robot: RobotConfig, window: WorldMap, odometry: OdometryPo
             forward_point_distance_m=0.325, backward_penalty=100.0, local_window_m=3.5, allow_standstill=False,
         ),
         footprint_padding_m=0.03,
-        goal_tolerance_m=0.5,
-        xy_goal_tolerance_m=0.5,
         replan_period_s=0.5,
-        track_moving=False,
-        body_aware_recoveries=True,
     )  # fmt: skip
     return ClassicalNavigator(window, cfg, odometry, _hull_body(robot))
 
