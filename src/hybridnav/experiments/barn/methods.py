@@ -1,9 +1,10 @@
 """The navigators BARN runs, each mapless (:mod:`hybridnav.navigation.mapless`): the goal, odometry and the LiDAR.
 
 - ``movebase_dwa``: the challenge's baseline as its parameters give it (SOURCE.md: ``base_local_planner`` with DWA,
-  max 0.5 m/s, min 0.1 m/s, 1.57 rad/s, accelerations 10 m/s^2 and 20 rad/s^2, a 2.0 s horizon, 6 x 20 samples,
-  occdist 0.1, pdist 0.75, gdist 1.0, a 0.30 m inflation, obstacles marked to 2.5 m and cleared to 3.0 m, 20 Hz,
-  the 0.42 x 0.33 m costmap footprint with 0.1 m of padding). ``base_local_planner`` scores path and goal distances
+  max 0.5 m/s, min 0.1 m/s (backing out at -0.1 m/s, its escape velocity, only when nothing ahead is valid),
+  1.57 rad/s, accelerations 10 m/s^2 and 20 rad/s^2, a 2.0 s horizon, 6 x 20 samples, occdist 0.1, pdist 0.75,
+  gdist 1.0, a 0.30 m inflation, obstacles marked to 2.5 m and cleared to 3.0 m, 20 Hz, the 0.42 x 0.33 m costmap
+  footprint with 0.1 m of padding). ``base_local_planner`` scores path and goal distances
   in cells; this DWA in metres, so its biases are the scales divided by the 0.05 m cell.
 - ``navigation``: the classical navigator tuned for the Jackal and this benchmark (up to 2 m/s).
 """
@@ -52,7 +53,9 @@ def _mapless_config(
 def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
     """The challenge's move_base + DWA baseline (see the module docstring), on ``robot``'s control period, planning
     on the blank ``window`` (odom frame) from ``odometry``."""
-    body = replace(robot.body, min_v_mps=0.1, max_v_mps=0.5, max_w_radps=1.57)
+    # base_local_planner never plans below min_vel_x 0.1 m/s but backs out at its escape_vel (-0.1 m/s) when no
+    # forward trajectory is valid: reverse to -0.1 m/s, scored so that it is chosen only then
+    body = replace(robot.body, min_v_mps=-0.1, max_v_mps=0.5, max_w_radps=1.57)
     nav_robot = _hull_body(replace(robot, body=body), ((0.21, -0.165), (0.21, 0.165), (-0.21, 0.165), (-0.21, -0.165)))
     cfg = _mapless_config(
         costmap=CostmapConfig(
@@ -62,7 +65,7 @@ def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -
         dwa=DWAConfig(
             acc_lim_x_mps2=10.0, acc_lim_theta_radps2=20.0, vx_samples=6, vth_samples=20, sim_time_s=2.0,
             sim_step_s=0.1, path_distance_bias=0.75 / CELL_M, goal_distance_bias=1.0 / CELL_M, occdist_scale=0.1,
-            forward_point_distance_m=0.0, backward_penalty=0.0, local_window_m=2.5,
+            forward_point_distance_m=0.0, backward_penalty=100.0, local_window_m=2.5,
         ),
         footprint_padding_m=0.1,
     )  # fmt: skip
