@@ -150,3 +150,22 @@ def test_a_world_the_source_lacks_is_one_clear_error(
     assert len(err) == 1 and "worlds [6] are not in it" in err[0]
     assert main(["barn", "run", "--out", str(tmp_path / "o")]) == 2
     assert "needs --worlds" in capsys.readouterr().err
+
+
+def test_ray_and_local_workers_give_the_same_runs(ray_instance: None, tmp_path: pathlib.Path) -> None:
+    """The runs of a world are seeded by (seed, world, run): the same records on Ray, on local workers reading the
+    worlds from their source, and in this process."""
+    from hybridnav.distributed import Backend
+    from hybridnav.experiments.barn.run import BarnSpec, barn_run
+
+    src = small_barn_folder(tmp_path / "barn")
+    worlds = load_worlds(src, (0,))
+    rows = {}
+    for name, spec, source in (
+        ("here", BarnSpec(runs=2, workers=1), None),
+        ("pool", BarnSpec(runs=2, workers=2), (str(src), (0,))),
+        ("ray", BarnSpec(runs=2, workers=2, backend=Backend("ray")), None),
+    ):
+        _, records = barn_run("navigation", worlds, spec, progress=False, source=source)
+        rows[name] = [r.row() for r in records]
+    assert rows["here"] == rows["pool"] == rows["ray"]

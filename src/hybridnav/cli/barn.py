@@ -7,7 +7,7 @@ import sys
 from typing import Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import BackendFlag, Command, Count, Seeded, Workers, backend_of, frozen
+from hybridnav.cli.shared import BackendFlag, Command, Count, Seed, Seeded, Workers, backend_of, frozen
 from hybridnav.config import ConfigError, NonNegative
 
 
@@ -31,6 +31,8 @@ class BarnRunCmd(Seeded, Workers, BackendFlag):
     odometry_slip: NonNegative = 0.02
     #: the output folder
     out: str = "results/barn"
+    #: the seed; run r of world N draws its LiDAR noise and odometry slip from (seed, N, r), the same on any backend
+    seed: Seed = 0
 
 
 def run_barn(spec: BarnRunCmd) -> int:

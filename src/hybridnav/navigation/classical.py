@@ -67,6 +67,9 @@ class ClassicalConfig:
     #: DWA). Off: the recoveries every published figure of the paper's maps was measured with (which rotate a long
     #: body into what it stands beside)
     body_aware_recoveries: bool = False
+    #: the DWA's (min v m/s, max v m/s, max w rad/s) when narrower than the robot's, as move_base's min_vel_x /
+    #: max_vel_x / max_vel_theta are (the recoveries keep the robot's own limits); None: the robot's
+    planner_limits: tuple[float, float, float] | None = None
     backup_speed_mps: float = -0.1
     backup_time_s: float = 1.0
 
@@ -90,7 +93,8 @@ class ClassicalNavigator:
         and control period the DWA's velocity window."""
         cfg = config or ClassicalConfig()
         b = robot.body
-        dt_s, min_v_mps, max_v_mps, max_w_radps = robot.dt_s, *b.limits
+        dt_s = robot.dt_s
+        min_v_mps, max_v_mps, max_w_radps = cfg.planner_limits or b.limits
         # a polygon footprint: the costmap's inscribed zone is its inscribed circle, the DWA checks the outline
         # (padded alike) where a rollout comes within the circumscribed radius of an obstacle, as Nav2 does
         pad = cfg.footprint_padding_m + 0.5 * math.sqrt(2) * _map_resolution(world, cfg.costmap)

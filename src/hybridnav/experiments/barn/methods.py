@@ -1,11 +1,11 @@
 """The navigators BARN runs, each mapless (:mod:`hybridnav.navigation.mapless`): the goal, odometry and the LiDAR.
 
-- ``movebase_dwa``: the challenge's baseline as its parameters give it (SOURCE.md: ``base_local_planner`` with DWA,
-  max 0.5 m/s, min 0.1 m/s (backing out at -0.1 m/s, its escape velocity, only when nothing ahead is valid),
-  1.57 rad/s, accelerations 10 m/s^2 and 20 rad/s^2, a 2.0 s horizon, 6 x 20 samples, occdist 0.1, pdist 0.75,
-  gdist 1.0, a 0.30 m inflation, obstacles marked to 2.5 m and cleared to 3.0 m, 20 Hz, the 0.42 x 0.33 m costmap
-  footprint with 0.1 m of padding). ``base_local_planner`` scores path and goal distances
-  in cells; this DWA in metres, so its biases are the scales divided by the 0.05 m cell.
+- ``movebase_dwa``: the challenge's baseline as its parameters give it (SOURCE.md: ``base_local_planner`` with DWA;
+  the DWA's max 0.5 m/s, min 0.1 m/s and 1.57 rad/s, the recoveries keeping the Jackal's own limits; accelerations
+  10 m/s^2 and 20 rad/s^2, a 2.0 s horizon, 6 x 20 samples, occdist 0.1, pdist 0.75, gdist 1.0, a 0.30 m
+  inflation, obstacles marked to 2.5 m and cleared to 3.0 m, 20 Hz, the 0.42 x 0.33 m costmap footprint with 0.1 m
+  of padding). ``base_local_planner`` scores path and goal distances in cells; this DWA in metres, so its biases are
+  the scales divided by the 0.05 m cell.
 - ``navigation``: the classical navigator tuned for the Jackal and this benchmark (up to 2 m/s).
 """
 
@@ -40,12 +40,14 @@ def _hull_body(robot: RobotConfig, footprint: tuple[tuple[float, float], ...] | 
 
 
 def _mapless_config(
-    costmap: CostmapConfig, dwa: DWAConfig, footprint_padding_m: float, replan_period_s: float = 1.0
-) -> ClassicalConfig:
+    costmap: CostmapConfig, dwa: DWAConfig, footprint_padding_m: float, replan_period_s: float = 1.0,
+    planner_limits: tuple[float, float, float] | None = None,
+) -> ClassicalConfig:  # fmt: skip
     """What both BARN navigators share: stop within 0.5 m of the goal (the protocol's success radius is 1 m), a
     static world (no moving-obstacle tracker), recoveries that know the body."""
     return ClassicalConfig(
         costmap=costmap, dwa=dwa, footprint_padding_m=footprint_padding_m, replan_period_s=replan_period_s,
+        planner_limits=planner_limits,
         goal_tolerance_m=0.5, xy_goal_tolerance_m=0.5, track_moving=False, body_aware_recoveries=True,
     )  # fmt: skip
 
@@ -53,10 +55,7 @@ def _mapless_config(
 def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
     """The challenge's move_base + DWA baseline (see the module docstring), on ``robot``'s control period, planning
     on the blank ``window`` (odom frame) from ``odometry``."""
-    # base_local_planner never plans below min_vel_x 0.1 m/s but backs out at its escape_vel (-0.1 m/s) when no
-    # forward trajectory is valid: reverse to -0.1 m/s, scored so that it is chosen only then
-    body = replace(robot.body, min_v_mps=-0.1, max_v_mps=0.5, max_w_radps=1.57)
-    nav_robot = _hull_body(replace(robot, body=body), ((0.21, -0.165), (0.21, 0.165), (-0.21, 0.165), (-0.21, -0.165)))
+    nav_robot = _hull_body(robot, ((0.21, -0.165), (0.21, 0.165), (-0.21, 0.165), (-0.21, -0.165)))
     cfg = _mapless_config(
         costmap=CostmapConfig(
             resolution_m=CELL_M, inflation_radius_m=0.30, cost_scaling_factor=10.0,
@@ -65,9 +64,10 @@ def movebase_dwa(robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -
         dwa=DWAConfig(
             acc_lim_x_mps2=10.0, acc_lim_theta_radps2=20.0, vx_samples=6, vth_samples=20, sim_time_s=2.0,
             sim_step_s=0.1, path_distance_bias=0.75 / CELL_M, goal_distance_bias=1.0 / CELL_M, occdist_scale=0.1,
-            forward_point_distance_m=0.0, backward_penalty=100.0, local_window_m=2.5,
+            forward_point_distance_m=0.0, backward_penalty=0.0, local_window_m=2.5,
         ),
         footprint_padding_m=0.1,
+        planner_limits=(0.1, 0.5, 1.57),
     )  # fmt: skip
     return ClassicalNavigator(window, cfg, odometry, nav_robot)
 
