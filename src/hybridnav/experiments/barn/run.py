@@ -15,6 +15,7 @@ import math
 import multiprocessing as mp
 import sys
 import time
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -269,6 +270,14 @@ def _on_pool(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Ca
                 report(fut.result())
 
 
+def _ray_job(args: tuple[Any, ...], key: str, task: tuple[int, int]) -> BarnRecord:
+    """A Ray task: one run, the worker's state built from ``args`` once per evaluation ``key``."""
+    if _JOBS.get("key") != key:
+        _init(*args)
+        _JOBS["key"] = key
+    return _job(task)
+
+
 def _on_ray(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Callable[[BarnRecord], None],
             address: str | None, workers: int | None) -> None:  # fmt: skip
     from hybridnav.distributed import import_ray, ray_init
@@ -277,14 +286,9 @@ def _on_ray(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Cal
     started = ray_init(address, workers)
     try:
         shared = ray.put(initargs)
-
-        @ray.remote(num_cpus=1)
-        def one(args: Any, task: tuple[int, int]) -> BarnRecord:
-            if not _JOBS:
-                _init(*args)
-            return _job(task)
-
-        refs = [one.remote(shared, t) for t in tasks]
+        one = ray.remote(num_cpus=1)(_ray_job)
+        key = uuid.uuid4().hex  # this evaluation's: a worker that ran another one builds its state again
+        refs = [one.remote(shared, key, t) for t in tasks]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
             report(ray.get(done[0]))
