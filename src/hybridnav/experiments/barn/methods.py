@@ -99,8 +99,13 @@ BARN_METHODS: dict[str, Callable[[RobotConfig, WorldMap, OdometryPose], Classica
 }
 
 
-def barn_navigator(method: str, robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
-    """The ``method`` navigator for ``robot`` (see the module docstring) on the blank map ``window``."""
+def barn_method(method: str) -> Callable[[RobotConfig, WorldMap, OdometryPose], ClassicalNavigator]:
+    """The builder of the BARN method ``method``; an unknown name is a :class:`ConfigError` naming the close ones."""
     if method not in BARN_METHODS:
         raise ConfigError(unknown_name_message("BARN method", method, BARN_METHODS))
-    return BARN_METHODS[method](robot, window, odometry)
+    return BARN_METHODS[method]
+
+
+def barn_navigator(method: str, robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
+    """The ``method`` navigator for ``robot`` (see the module docstring) on the blank map ``window``."""
+    return barn_method(method)(robot, window, odometry)

@@ -98,8 +98,12 @@ def barn_env_config() -> EnvConfig:
     )
 
 
-def run_world(method: str, bw: BarnWorld, run: int, spec: BarnSpec, env_config: EnvConfig | None = None) -> BarnRecord:
-    """Run ``run`` of ``method`` on the world ``bw`` (seeded by ``spec.seed``, the world and the run)."""
+def run_world(
+    method: str, bw: BarnWorld, run: int, spec: BarnSpec, env_config: EnvConfig | None = None, env: Any = None
+) -> BarnRecord:
+    """Run ``run`` of ``method`` on the world ``bw`` (seeded by ``spec.seed``, the world and the run). ``env``: a
+    :class:`~hybridnav.envs.nav.NavEnv` of this world to reuse (building one takes longer than many runs' steps);
+    the seeded reset makes the run the same either way."""
     from hybridnav.closed_loop import closed_loop_step
     from hybridnav.envs.nav import NavEnv
     from hybridnav.experiments.barn.methods import barn_navigator
@@ -107,8 +111,9 @@ def run_world(method: str, bw: BarnWorld, run: int, spec: BarnSpec, env_config: 
     from hybridnav.planning.localization import OdometryPose
     from hybridnav.types import Pose2D
 
-    cfg = env_config or barn_env_config()
-    env = NavEnv(config=cfg, world=bw.world)
+    cfg = env.config if env is not None else env_config or barn_env_config()
+    if env is None:
+        env = NavEnv(config=cfg, world=bw.world)
     seeds = np.random.SeedSequence([spec.seed, bw.index, run]).spawn(2)
     _, info = env.reset(seed=int(seeds[0].generate_state(1)[0]), options={"start": START, "goal": GOAL})
     odometry = OdometryPose(spec.odometry_slip, spec.odometry_slip)
@@ -178,12 +183,19 @@ def _init(method: str, source: WorldSource, spec: BarnSpec) -> None:
     single_blas_thread()
     single_numba_thread()
     worlds = load_worlds(source[0], source[1]) if isinstance(source[0], str) else source
+    _JOBS.clear()
     _JOBS.update(method=method, worlds={w.index: w for w in worlds}, spec=spec, env=barn_env_config())
 
 
 def _job(task: tuple[int, int]) -> BarnRecord:
+    """One run, on the worker's env of that world (kept for the world's next run; tasks come world by world)."""
+    from hybridnav.envs.nav import NavEnv
+
     world, run = task
-    return run_world(_JOBS["method"], _JOBS["worlds"][world], run, _JOBS["spec"], _JOBS["env"])
+    bw = _JOBS["worlds"][world]
+    if _JOBS.get("env_of") != world:
+        _JOBS["sim"], _JOBS["env_of"] = NavEnv(config=_JOBS["env"], world=bw.world), world
+    return run_world(_JOBS["method"], bw, run, _JOBS["spec"], env=_JOBS["sim"])
 
 
 def barn_run(
@@ -197,12 +209,9 @@ def barn_run(
     """Every run of ``method`` on ``worlds`` (``spec.runs`` each), on local processes or Ray; the summary
     (:func:`summarize_barn`) and the records in world, run order. ``source``: the path and selection the worlds
     were loaded from, for local workers to read them themselves."""
-    from hybridnav.experiments.barn.methods import BARN_METHODS
+    from hybridnav.experiments.barn.methods import barn_method
 
-    if method not in BARN_METHODS:
-        from hybridnav.config import unknown_name_message
-
-        raise ConfigError(unknown_name_message("BARN method", method, BARN_METHODS))
+    barn_method(method)  # an unknown name fails here, not in every worker
     tasks = [(w.index, r) for w in worlds for r in range(spec.runs)]
     shipped: WorldSource = tuple(worlds)
     workers = spec.workers or min(mp.cpu_count(), 8)

@@ -13,6 +13,7 @@ import io
 import pathlib
 import re
 import tarfile
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,11 +90,11 @@ def _read_source(path: pathlib.Path, wanted: tuple[int, ...] | None) -> tuple[di
     worlds: dict[int, bytes] = {}
     paths: dict[int, bytes] = {}
 
-    def keep(name: str, data_of: object) -> None:
+    def keep(name: str, data_of: Callable[[], bytes]) -> None:
         for rx, into in ((_WORLD_RE, worlds), (_PATH_RE, paths)):
             m = rx.search(name)
             if m and (wanted is None or int(m.group(1)) in wanted):
-                into[int(m.group(1))] = data_of()  # type: ignore[operator]
+                into[int(m.group(1))] = data_of()
 
     if path.is_dir():
         for f in sorted(path.rglob("*")):
