@@ -101,6 +101,39 @@ def test_builtin_localization_finds_map_to_odom_while_the_node_drives_the_robot(
         NavigatorCore(NodeParams(method="navigation", world="map2", localization="amcl"))
 
 
+def test_an_initial_pose_starts_the_filter_with_the_spread_of_its_covariance() -> None:
+    """/initialpose's covariance sets the particles' spread, as AMCL reads it; a zero or broken one: the defaults."""
+    from hybridnav.closed_loop import observation
+    from hybridnav.envs.nav import NavEnv
+    from hybridnav.node.core import NavigatorCore
+    from hybridnav.node.params import NodeParams
+    from hybridnav.types import Pose2D, Twist
+
+    cov = [0.0] * 36
+    cov[0], cov[7], cov[35] = 0.04**2, 0.03**2, 0.01**2
+    assert convert.pose_spread_from_msg(Msg(covariance=cov)) == pytest.approx((0.04, 0.01))
+    for bad in ([0.0] * 36, [math.nan] * 36, [-1.0] * 36, [0.1] * 35):
+        assert convert.pose_spread_from_msg(Msg(covariance=bad)) is None
+    env = NavEnv(map="map2", lidar={"beams": 360})
+    _, info = env.reset(seed=4)
+    pose = Pose2D.from_array(info["pose"])
+    spreads = []
+    for spread in ((0.04, 0.01), None):
+        core = NavigatorCore(NodeParams(method="navigation", world="map2", localization="builtin"))
+        core.on_initial_pose(pose, spread)
+        o = observation(env, info)
+        core.on_odom(o.pose, Twist(0.0, 0.0), 0.0)
+        core.on_scan(o.scan, 0.0)
+        core.localize()
+        assert core.localizer is not None
+        spreads.append(np.std(core.localizer.particles, axis=0))
+    tight, default = spreads
+    assert tight[:2] == pytest.approx([0.04, 0.04], rel=0.3) and tight[2] == pytest.approx(0.01, rel=0.3)
+    assert default[:2] == pytest.approx([0.25, 0.25], rel=0.3) and default[2] == pytest.approx(0.2, rel=0.3)
+    with pytest.raises(convert.MessageError, match="not finite"):
+        core.on_initial_pose(Pose2D(math.nan, 0.0, 0.0), None)
+
+
 def test_the_node_core_stops_on_stale_data_and_at_the_goal() -> None:
     from hybridnav.node.core import NavigatorCore
     from hybridnav.node.params import NodeParams

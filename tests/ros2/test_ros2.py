@@ -284,7 +284,12 @@ def test_the_ros2_navigator_localizes_itself_broadcasts_map_to_odom_and_takes_in
             position=M.Point(x=x + 0.6, y=y), orientation=M.Quaternion(z=math.sin(th / 2), w=math.cos(th / 2))
         )
         t_init = time.monotonic()
-        pub(M.PoseWithCovarianceStamped(header=M.Header(frame_id="map"), pose=M.PoseWithCovariance(pose=pose)))
+        # a tight spread (0.05 m, 0.02 rad), which the filter takes from the covariance: it starts 0.6 m off, not
+        # anywhere within AMCL's default 0.25 m and 0.2 rad
+        cov = [0.0] * 36
+        cov[0] = cov[7] = 0.05**2
+        cov[35] = 0.02**2
+        pub(M.PoseWithCovarianceStamped(header=M.Header(frame_id="map"), pose=M.PoseWithCovariance(pose, cov)))
         deadline = t_init + 10
         moved = []
         while time.monotonic() < deadline and not moved:

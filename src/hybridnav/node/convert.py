@@ -87,6 +87,19 @@ def pose_from_msg(pose: Any) -> Pose2D:
     return Pose2D(x, y, yaw_from_quaternion(pose.orientation))
 
 
+def pose_spread_from_msg(msg: Any) -> tuple[float, float] | None:
+    """The spread of a ``geometry_msgs/PoseWithCovariance`` (m per axis, rad): the square roots of the larger of its
+    x and y variances and of its yaw variance; None where the covariance is zero (RViz's pose tool sends 0.25 m^2 and
+    0.0685 rad^2) or not a spread (negative, non-finite)."""
+    cov = [float(c) for c in msg.covariance]
+    if len(cov) != 36:
+        return None
+    sxx, syy, stt = cov[0], cov[7], cov[35]
+    if not all(math.isfinite(v) and v > 0.0 for v in (sxx, syy, stt)):
+        return None
+    return math.sqrt(max(sxx, syy)), math.sqrt(stt)
+
+
 def twist_from_odom(msg: Any) -> Twist:
     """The body-frame velocity of a ``nav_msgs/Odometry`` (v forward m/s, w rad/s)."""
     v, w = float(msg.twist.twist.linear.x), float(msg.twist.twist.angular.z)

@@ -75,6 +75,8 @@ class NavigatorCore:
         self._localized_world: WorldMap | None = None
         self._localized_scan: _Stamped | None = None
         self.initial_pose = Pose2D(p.initial_x, p.initial_y, p.initial_yaw)
+        #: the initial pose's spread as given on /initialpose (m per axis, rad); None: AMCL's defaults
+        self.initial_spread: tuple[float, float] | None = None
         #: (the node clock's last value, the wall time it took it), for :meth:`wall_stale`
         self._clock: tuple[float, float] | None = None
 
@@ -128,11 +130,13 @@ class NavigatorCore:
         if self.params.localization == "external":
             self.map_to_odom = tf
 
-    def on_initial_pose(self, pose: Pose2D) -> None:
-        """A new initial pose (map frame): builtin localization starts again around it."""
+    def on_initial_pose(self, pose: Pose2D, spread: tuple[float, float] | None = None) -> None:
+        """A new initial pose (map frame): builtin localization starts again around it, its particles spread by
+        ``spread`` (m per axis, rad; None: AMCL's defaults), as AMCL reads the covariance of /initialpose."""
         if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta)):
             raise convert.MessageError(f"initial pose {pose} is not finite")
         self.initial_pose = pose
+        self.initial_spread = spread
         self.localizer = None
 
     def localize(self) -> None:
@@ -143,7 +147,11 @@ class NavigatorCore:
 
         odom_pose, velocity = self.odom.value
         if self.localizer is None or self._localized_world is not self.world:
-            self.localizer = AmclPose(self.world, AmclConfig(odom_slip=0.0, odom_scale_sigma=0.0))
+            config = AmclConfig(odom_slip=0.0, odom_scale_sigma=0.0)
+            if self.initial_spread is not None:
+                sxy, sth = self.initial_spread
+                config = replace(config, initial_sigma_xy_m=sxy, initial_sigma_theta_rad=sth)
+            self.localizer = AmclPose(self.world, config)
             self.localizer.start(self.initial_pose, odom_pose, self._rng)
             self._localized_world = self.world
         if self.scan is self._localized_scan:

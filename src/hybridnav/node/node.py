@@ -149,7 +149,7 @@ class NavigatorNode:
         self.core.on_odom(pose, twist, self.transport.now(), time.perf_counter())
 
     def on_initialpose(self, msg: Any) -> None:
-        self.core.on_initial_pose(convert.pose_from_msg(msg.pose.pose))
+        self.core.on_initial_pose(convert.pose_from_msg(msg.pose.pose), convert.pose_spread_from_msg(msg.pose))
         self.transport.info(f"hybridnav: initial pose {self.core.initial_pose}")
 
     def on_tf(self, msg: Any) -> None:
