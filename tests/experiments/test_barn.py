@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import pathlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from hybridnav.experiments.barn.protocol import (
     world_means,
 )
 from hybridnav.experiments.barn.worlds import load_worlds, parse_selection
+from hybridnav.types import LaserScan, Pose2D, Twist
 
 
 def test_the_score_clips_the_time_at_two_and_eight_optimal_times() -> None:
@@ -88,9 +90,10 @@ def _cylinder(i: int, x: float, y: float) -> str:
     )
 
 
-def small_barn_folder(root: pathlib.Path) -> pathlib.Path:
-    """A BARN-like world 0: the pen and the field's side walls as BARN builds them (cylinders on the 0.15 m grid),
-    and a wall across the field with a 0.9 m gap 1.5 m off the straight line; its path through the gap."""
+def small_barn_folder(root: pathlib.Path, indices: tuple[int, ...] = (0,)) -> pathlib.Path:
+    """A BARN-like world (as world 0, or each index of ``indices``): the pen and the field's side walls as BARN
+    builds them (cylinders on the 0.15 m grid), and a wall across the field with a 0.9 m gap 1.5 m off the straight
+    line; its path through the gap."""
     pts: list[tuple[float, float]] = []
     for k in range(64):  # the pen's and the field's sides, y 0.075 .. 9.525
         pts += [(-4.425, 0.075 + 0.15 * k), (-0.075, 0.075 + 0.15 * k)]
@@ -102,9 +105,12 @@ def small_barn_folder(root: pathlib.Path) -> pathlib.Path:
     body = "".join(_cylinder(i, x, y) for i, (x, y) in enumerate(pts))
     (root / "worlds").mkdir(parents=True)
     (root / "paths").mkdir()
-    (root / "worlds" / "world_0.world").write_text(f"<sdf version='1.6'><world name='default'>{body}</world></sdf>")
     cells = [(15, 0), (5, 14), (5, 16), (15, 29)]
-    np.save(root / "paths" / "path_0.npy", np.array(cells, dtype=np.int64))
+    for i in indices:
+        (root / "worlds" / f"world_{i}.world").write_text(
+            f"<sdf version='1.6'><world name='default'>{body}</world></sdf>"
+        )
+        np.save(root / "paths" / f"path_{i}.npy", np.array(cells, dtype=np.int64))
     return root
 
 
@@ -169,3 +175,111 @@ def test_ray_and_local_workers_give_the_same_runs(ray_instance: None, tmp_path: 
         _, records = barn_run("navigation", worlds, spec, progress=False, source=source)
         rows[name] = [r.row() for r in records]
     assert rows["here"] == rows["pool"] == rows["ray"]
+
+
+# ---------------------------------------------------------------------------------- the learned policy, the hybrid
+
+
+def _scan(ranges: np.ndarray) -> LaserScan:
+    """A UST-10-like scan: ``ranges`` over 270 degrees, 0.1-30 m, mounted at the robot's centre."""
+    angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, len(ranges))
+    return LaserScan(np.asarray(ranges, dtype=np.float64), angles, 0.1, 30.0)
+
+
+def test_the_policy_features_pool_sectors_and_place_the_goal() -> None:
+    from hybridnav.experiments.barn.learned import OBS_DIM, RANGE_CAP_M, SECTORS, barn_features
+
+    rng = np.random.default_rng(3)
+    r = rng.uniform(0.05, 12.0, 720)
+    r[rng.integers(0, 720, 40)] = np.inf  # no return
+    r[rng.integers(0, 720, 20)] = np.nan  # invalid
+    f = barn_features(_scan(r), Pose2D(1.0, 2.0, math.pi / 2), Twist(1.0, -2.0), (0.0, 2.0), (-2.0, 2.0, 4.0))
+    assert f.shape == (OBS_DIM,) and f.dtype == np.float32 and np.all(np.abs(f) <= 1.0)
+    # facing +y, the goal 1 m along -x lies to the robot's left: bearing +pi/2, distance 1 m of the 10 m cap
+    assert f[0] == pytest.approx(0.5) and f[1] == pytest.approx(0.1) and f[2:4] == pytest.approx([0.5, -0.5])
+    for s in range(SECTORS):  # the slow reference: each sector's nearest return, capped; no return or bad: the cap
+        vals = []
+        for q in r[s * 10 : (s + 1) * 10]:
+            ok = math.isfinite(q) and 0.1 <= q < 30.0
+            vals.append(min(q, RANGE_CAP_M) if ok else RANGE_CAP_M)
+        assert f[4 + s] == pytest.approx(min(vals) / RANGE_CAP_M, abs=1e-6)
+
+
+def test_the_goal_is_in_sight_only_through_a_clear_corridor() -> None:
+    from hybridnav.experiments.barn.learned import goal_in_sight
+
+    free = np.full(720, np.inf)
+    at = Pose2D(0.0, 0.0, 0.0)
+    assert goal_in_sight(_scan(free), at, (3.0, 0.0))
+    angles = _scan(free).angles
+
+    def with_post(x: float, y: float) -> LaserScan:  # a post seen by the beam nearest its bearing
+        r = free.copy()
+        r[int(np.argmin(np.abs(angles - math.atan2(y, x))))] = math.hypot(x, y)
+        return _scan(r)
+
+    assert not goal_in_sight(with_post(1.5, 0.0), at, (3.0, 0.0))  # in the way
+    assert not goal_in_sight(with_post(1.5, 0.15), at, (3.0, 0.0))  # within the robot's half width
+    assert goal_in_sight(with_post(1.5, 0.5), at, (3.0, 0.0))  # beside the corridor
+    assert goal_in_sight(with_post(4.0, 0.0), at, (3.0, 0.0))  # beyond the goal
+    assert not goal_in_sight(_scan(free), at, (-3.0, 0.0))  # behind: outside the 270 degrees
+    assert not goal_in_sight(_scan(free), at, (40.0, 0.0))  # beyond the LiDAR's range
+    # the robot's heading turns the scan: facing +y, the goal at +y is straight ahead
+    assert goal_in_sight(with_post(1.5, 0.5), Pose2D(0.0, 0.0, math.pi / 2), (0.0, 3.0))
+
+
+def test_dagger_on_barn_worlds_imitates_its_expert_and_resumes(tmp_path: pathlib.Path) -> None:
+    """Two iterations on two training worlds: the fitted actor imitates the expert's labels far better than the
+    untrained one; a resumed run keeps the done iterations and adds one."""
+    from hybridnav.experiments.barn.learned import CHECKPOINT, OBS_DIM, BarnTrainSpec, barn_dagger, check_policy
+    from hybridnav.learning.dagger import ActorFit
+    from hybridnav.policy import NumpyPolicy
+
+    src = small_barn_folder(tmp_path / "barn", (1, 2))
+    spec = BarnTrainSpec(iterations=2, runs_per_iteration=2, updates=300, hidden=(64, 64), run_limit_s=12.0,
+                         workers=1)  # fmt: skip
+    out = tmp_path / "train"
+    rec = barn_dagger(str(src), (1, 2), spec, out, say=lambda m: None)
+    hist = rec["history"]
+    assert [h["iteration"] for h in hist] == [0, 1] and hist[0]["expert_success"] == 1.0
+    assert hist[1]["labelled_steps"] > hist[0]["labelled_steps"] > 100
+    policy = NumpyPolicy.load(out / "barn_policy.npz")
+    check_policy(policy, "trained")
+    with np.load(out / CHECKPOINT) as z:
+        obs, act = z["obs"], z["act"]
+        trained = NumpyPolicy([(z["W0"], z["b0"]), (z["W1"], z["b1"]), (z["W2"], z["b2"])])
+    untrained = ActorFit([OBS_DIM, 64, 64, 2], 1e-3, 0).policy({})
+    err = float(np.mean((trained.act(obs) - act) ** 2))
+    assert err < 0.3 * float(np.mean((untrained.act(obs) - act) ** 2))
+    assert (out / "training.md").read_text().count("\n| ") == 3 and (out / "training.png").stat().st_size > 1000
+    again = barn_dagger(str(src), (1, 2), replace(spec, iterations=3), out, resume=True, say=lambda m: None)
+    assert again["history"][:2] == hist and len(again["history"]) == 3
+    assert again["history"][2]["labelled_steps"] > hist[1]["labelled_steps"]
+
+
+def test_the_learned_methods_run_end_to_end_and_a_foreign_policy_is_refused(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The shipped BARN policy alone and in the hybrid through ``barn run``; the hybrid hands the drive to the
+    policy once the goal is in sight past the wall's gap; a policy of the paper's maps is one clear error."""
+    from hybridnav.cli.parser import main
+    from hybridnav.policy.shipped import shipped_policy_path
+
+    src = small_barn_folder(tmp_path / "barn")
+    for method in ("hybrid", "policy"):
+        out = tmp_path / method
+        assert main(["barn", "run", "--worlds", str(src), "--select", "0", "--method", method, "--workers", "1",
+                     "--out", str(out)]) == 0  # fmt: skip
+        data = json.loads((out / "barn.json").read_text())
+        (run,) = data["runs"]
+        assert data["summary"]["method"] == method and 0.0 < data["summary"]["policy_share"] <= 1.0
+        if method == "policy":
+            assert run["policy_steps"] == run["steps"]
+        else:  # through the gap on the map half, the last stretch on the policy
+            assert run["success"] and 0 < run["policy_steps"] < run["steps"]
+    foreign = shipped_policy_path("map1", "dagger")
+    capsys.readouterr()  # the runs' progress lines
+    assert main(["barn", "run", "--worlds", str(src), "--select", "0", "--method", "hybrid", "--policy",
+                 str(foreign), "--out", str(tmp_path / "x")]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a BARN policy" in err[0]

@@ -58,30 +58,18 @@ def _to_policy(params: list[tuple[Any, Any]], meta: dict[str, Any]) -> NumpyPoli
     return NumpyPolicy([(np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in params], meta)
 
 
-class DAgger:
-    """DAgger as a :class:`~hybridnav.learning.loop.Trainer`: one advance is one iteration (a rollout of
-    ``dagger_steps`` env steps labelled by the expert, then ``dagger_updates`` fitting updates); its step count is
-    the labelled steps. The checkpoint holds the data set and the weights."""
+class ActorFit:
+    """An MLP actor (``sizes``: input, hidden..., 2; ReLU, tanh out) fitted to expert actions in [-1, 1] by MSE on
+    its output, Adam (JAX): what DAgger fits after each iteration."""
 
-    kind = "dagger"
-    per_advance = True
-
-    def __init__(self, cfg: TrainConfig) -> None:
+    def __init__(self, sizes: list[int], learning_rate: float, seed: int) -> None:
         import jax
         import jax.numpy as jnp
         import optax
 
-        from hybridnav.envs.nav import NavVectorEnv
-        from hybridnav.learning.demos import MemorySeeker
-
-        self.cfg = cfg
-        self.env_config = with_memory(env_config(cfg))
-        self.venv = NavVectorEnv(cfg.dagger_envs, self.env_config)
-        self.expert = MemorySeeker(self.venv.config, self.venv.sim.angles)
-        self.obs_dim = int(np.prod(self.venv.single_observation_space.shape or (0,)))
-        self.sizes = [self.obs_dim, *cfg.dagger_net_arch, 2]
-        self.opt = optax.adam(cfg.dagger_learning_rate)
-        self.params = _init(jax.random.PRNGKey(cfg.seed), self.sizes)
+        self.sizes = sizes
+        self.opt = optax.adam(learning_rate)
+        self.params = _init(jax.random.PRNGKey(seed), sizes)
         self.opt_state = self.opt.init(self.params)
         opt = self.opt
 
@@ -91,7 +79,52 @@ class DAgger:
             upd, s = opt.update(g, s, p)
             return optax.apply_updates(p, upd), s, loss
 
-        self.update = update
+        self._update = update
+
+    def set_params(self, params: list[tuple[Any, Any]]) -> None:
+        """Start from ``params`` (a checkpoint's), with a fresh optimizer state."""
+        self.params = params
+        self.opt_state = self.opt.init(params)
+
+    def fit(self, obs: np.ndarray, act: np.ndarray, updates: int, batch_size: int, rng: np.random.Generator) -> float:
+        """``updates`` Adam steps on minibatches of (``obs``, ``act``) drawn by ``rng``; the mean loss of the last
+        100."""
+        losses = []
+        for _ in range(updates):
+            idx = rng.integers(0, len(obs), size=min(batch_size, len(obs)))
+            self.params, self.opt_state, loss = self._update(self.params, self.opt_state, obs[idx], act[idx])
+            losses.append(float(loss))
+        return float(np.mean(losses[-100:])) if losses else float("nan")
+
+    def policy(self, meta: dict[str, Any]) -> NumpyPolicy:
+        """The actor now, as a :class:`~hybridnav.policy.NumpyPolicy` with ``meta``."""
+        return _to_policy(self.params, meta)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The weights as ``W{i}``, ``b{i}`` arrays (a checkpoint's part)."""
+        out = {f"W{i}": np.asarray(w) for i, (w, _) in enumerate(self.params)}
+        return out | {f"b{i}": np.asarray(b) for i, (_, b) in enumerate(self.params)}
+
+
+class DAgger:
+    """DAgger as a :class:`~hybridnav.learning.loop.Trainer`: one advance is one iteration (a rollout of
+    ``dagger_steps`` env steps labelled by the expert, then ``dagger_updates`` fitting updates); its step count is
+    the labelled steps. The checkpoint holds the data set and the weights."""
+
+    kind = "dagger"
+    per_advance = True
+
+    def __init__(self, cfg: TrainConfig) -> None:
+        from hybridnav.envs.nav import NavVectorEnv
+        from hybridnav.learning.demos import MemorySeeker
+
+        self.cfg = cfg
+        self.env_config = with_memory(env_config(cfg))
+        self.venv = NavVectorEnv(cfg.dagger_envs, self.env_config)
+        self.expert = MemorySeeker(self.venv.config, self.venv.sim.angles)
+        self.obs_dim = int(np.prod(self.venv.single_observation_space.shape or (0,)))
+        self.sizes = [self.obs_dim, *cfg.dagger_net_arch, 2]
+        self.actor = ActorFit(self.sizes, cfg.dagger_learning_rate, cfg.seed)
         self.data_o = np.zeros((0, self.obs_dim), dtype=np.float32)
         self.data_a = np.zeros((0, 2), dtype=np.float32)
         self.iteration = 0
@@ -136,8 +169,8 @@ class DAgger:
                 f"{ck.parts['state']}: does not fit this run ({e}); resume with the config the run was started "
                 "with (dagger_net_arch, beams, observation), or start again with --overwrite"
             ) from e
-        self.data_o, self.data_a, self.params, self.iteration = data_o, data_a, params, start_it
-        self.opt_state = self.opt.init(params)
+        self.data_o, self.data_a, self.iteration = data_o, data_a, start_it
+        self.actor.set_params(params)
         return f"{len(data_o)} labelled steps, iteration {start_it}"
 
     def finished(self) -> bool:
@@ -148,7 +181,7 @@ class DAgger:
         venv = self.venv
         t0 = time.perf_counter()
         beta = 1.0 if it == 0 else cfg.dagger_beta**it
-        policy = _to_policy(self.params, {})
+        policy = self.actor.policy({})
         obs, _ = venv.reset(seed=cfg.seed * 100_003 + 1_000 * it)
         use_expert = rng.random(n) < beta
         steps = self.per_iteration // n
@@ -177,19 +210,13 @@ class DAgger:
         self.data_o = np.concatenate([self.data_o, new_o])
         self.data_a = np.concatenate([self.data_a, new_a])
         t_roll = time.perf_counter() - t0
-        losses = []
-        for _ in range(cfg.dagger_updates):
-            idx = rng.integers(0, len(self.data_o), size=min(cfg.dagger_batch_size, len(self.data_o)))
-            self.params, self.opt_state, loss = self.update(
-                self.params, self.opt_state, self.data_o[idx], self.data_a[idx]
-            )
-            losses.append(float(loss))
+        loss = self.actor.fit(self.data_o, self.data_a, cfg.dagger_updates, cfg.dagger_batch_size, rng)
         self._updates += cfg.dagger_updates
         self.last = {
             "iteration": it,
             "beta": beta,
             "labelled_steps": self.steps,
-            "loss": float(np.mean(losses[-100:])),
+            "loss": loss,
             "rollout_s": t_roll,
             "rollout_env_steps_per_s": steps * n / max(t_roll, 1e-9),
         }
@@ -200,13 +227,11 @@ class DAgger:
         return dict(self.last)
 
     def policy(self, meta: dict[str, Any]) -> NumpyPolicy:
-        return _to_policy(self.params, {**meta, "iteration": self.iteration - 1, "labelled_steps": self.steps})
+        return self.actor.policy({**meta, "iteration": self.iteration - 1, "labelled_steps": self.steps})
 
     def parts(self) -> dict[str, Part]:
-        weights = {f"W{i}": np.asarray(w) for i, (w, _) in enumerate(self.params)}
-        weights |= {f"b{i}": np.asarray(b) for i, (_, b) in enumerate(self.params)}
         arrays: dict[str, Any] = {"obs": self.data_o, "act": self.data_a, "iteration": np.array(self.iteration - 1)}
-        arrays |= weights
+        arrays |= self.actor.arrays()
         return {"state": (".npz", lambda p: np.savez(p, **arrays))}
 
     def close(self) -> None:

@@ -57,6 +57,15 @@ def shipped_policy_path(map_name: str, method: str = "sac_bc", robot: str | None
     return pathlib.Path(str(importlib.resources.files("hybridnav.policy") / "pretrained" / f"{map_name}_{method}.npz"))
 
 
+#: the shipped BARN policy (the Jackal's, :mod:`hybridnav.experiments.barn.learned`)
+BARN_POLICY = "jackal_barn_dagger.npz"
+
+
+def barn_policy_path() -> pathlib.Path:
+    """Path of the shipped BARN policy (README there: how it was trained)."""
+    return pathlib.Path(str(importlib.resources.files("hybridnav.policy") / "pretrained" / BARN_POLICY))
+
+
 def _is_map_name(text: str) -> bool:
     p = pathlib.Path(text)
     return not p.exists() and not p.suffix and "/" not in text

@@ -7,12 +7,17 @@
   of padding). ``base_local_planner`` scores path and goal distances in cells; this DWA in metres, so its biases are
   the scales divided by the 0.05 m cell.
 - ``navigation``: the classical navigator tuned for the Jackal and this benchmark (up to 2 m/s).
+- ``policy``: the learned BARN policy alone (:mod:`~hybridnav.experiments.barn.learned`; the shipped one, or
+  ``--policy FILE``), on the wheel odometry.
+- ``hybrid``: the paper's switch: the policy while the goal is in the LiDAR's line of sight, ``navigation``
+  otherwise.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 from hybridnav.config import ConfigError, unknown_name_message
 from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator
@@ -99,13 +104,31 @@ BARN_METHODS: dict[str, Callable[[RobotConfig, WorldMap, OdometryPose], Classica
 }
 
 
-def barn_method(method: str) -> Callable[[RobotConfig, WorldMap, OdometryPose], ClassicalNavigator]:
-    """The builder of the BARN method ``method``; an unknown name is a :class:`ConfigError` naming the close ones."""
-    if method not in BARN_METHODS:
-        raise ConfigError(unknown_name_message("BARN method", method, BARN_METHODS))
-    return BARN_METHODS[method]
+#: the BARN methods that drive a learned policy
+LEARNED_METHODS = ("policy", "hybrid")
+#: every BARN method's name
+METHOD_NAMES = (*BARN_METHODS, *LEARNED_METHODS)
 
 
-def barn_navigator(method: str, robot: RobotConfig, window: WorldMap, odometry: OdometryPose) -> ClassicalNavigator:
-    """The ``method`` navigator for ``robot`` (see the module docstring) on the blank map ``window``."""
-    return barn_method(method)(robot, window, odometry)
+def barn_method(method: str) -> str:
+    """``method`` if it names a BARN method; else a :class:`ConfigError` naming the close ones."""
+    if method not in METHOD_NAMES:
+        raise ConfigError(unknown_name_message("BARN method", method, METHOD_NAMES))
+    return method
+
+
+def barn_navigator(
+    method: str, robot: RobotConfig, window: WorldMap, odometry: OdometryPose, policy: Any = None
+) -> Any:
+    """The ``method`` navigator for ``robot`` (see the module docstring) on the blank map ``window``; the learned
+    methods drive ``policy`` (a BARN :class:`~hybridnav.policy.NumpyPolicy`)."""
+    from hybridnav.experiments.barn.learned import BarnHybrid, PolicyDriver
+
+    barn_method(method)
+    if method in BARN_METHODS:
+        return BARN_METHODS[method](robot, window, odometry)
+    if policy is None:
+        raise ConfigError(f"BARN method {method!r} needs a policy")
+    if method == "policy":
+        return PolicyDriver(policy, robot, odometry, window)
+    return BarnHybrid(jackal_navigation(robot, window, odometry), policy)

@@ -44,6 +44,8 @@ class BarnSpec:
     #: processes (None: all cores, at most 8)
     workers: int | None = None
     backend: Backend = field(default_factory=Backend)
+    #: the learned methods' policy file (None: the shipped BARN policy)
+    policy: str | None = None
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -67,6 +69,8 @@ class BarnRecord:
     steps: int
     #: the robot's true (x, y) every control step (m, world frame)
     trajectory: np.ndarray
+    #: the control steps the learned policy drove (the policy alone: all; the classical methods: 0)
+    policy_steps: int = 0
 
     def row(self) -> dict[str, Any]:
         """The record's fields for JSON and CSV (no trajectory)."""
@@ -74,7 +78,7 @@ class BarnRecord:
             "world": self.world, "run": self.run, "success": self.success, "collided": self.collided,
             "timeout": self.timeout, "time_s": round(self.time_s, 3), "score": round(self.score, 6),
             "optimal_time_s": round(self.optimal_time_s, 4), "steps": self.steps,
-            "distance_m": round(self.distance_m, 4),
+            "distance_m": round(self.distance_m, 4), "policy_steps": self.policy_steps,
         }  # fmt: skip
 
     @property
@@ -98,12 +102,30 @@ def barn_env_config() -> EnvConfig:
     )
 
 
+def barn_policy(spec: BarnSpec, method: str) -> Any:
+    """The policy ``method`` drives (``spec.policy`` or the shipped BARN policy), None for a classical method; a
+    file that is not a BARN policy is a :class:`~hybridnav.policy.PolicyError`."""
+    from hybridnav.experiments.barn.learned import check_policy
+    from hybridnav.experiments.barn.methods import LEARNED_METHODS
+    from hybridnav.policy import NumpyPolicy
+    from hybridnav.policy.shipped import barn_policy_path
+
+    if method not in LEARNED_METHODS:
+        return None
+    path = spec.policy or barn_policy_path()
+    policy = NumpyPolicy.load(path)
+    check_policy(policy, str(path))
+    return policy
+
+
 def run_world(
-    method: str, bw: BarnWorld, run: int, spec: BarnSpec, env_config: EnvConfig | None = None, env: Any = None
-) -> BarnRecord:
+    method: str, bw: BarnWorld, run: int, spec: BarnSpec, env_config: EnvConfig | None = None, env: Any = None,
+    policy: Any = None,
+) -> BarnRecord:  # fmt: skip
     """Run ``run`` of ``method`` on the world ``bw`` (seeded by ``spec.seed``, the world and the run). ``env``: a
     :class:`~hybridnav.envs.nav.NavEnv` of this world to reuse (building one takes longer than many runs' steps);
-    the seeded reset makes the run the same either way."""
+    the seeded reset makes the run the same either way. ``policy``: what a learned method drives (None: loaded by
+    :func:`barn_policy`)."""
     from hybridnav.closed_loop import closed_loop_step
     from hybridnav.envs.nav import NavEnv
     from hybridnav.experiments.barn.methods import barn_navigator
@@ -117,7 +139,9 @@ def run_world(
     seeds = np.random.SeedSequence([spec.seed, bw.index, run]).spawn(2)
     _, info = env.reset(seed=int(seeds[0].generate_state(1)[0]), options={"start": START, "goal": GOAL})
     odometry = OdometryPose(spec.odometry_slip, spec.odometry_slip)
-    nav = barn_navigator(method, cfg.robot_config(), blank_world(bw.world.bounds), odometry)
+    if policy is None:
+        policy = barn_policy(spec, method)
+    nav = barn_navigator(method, cfg.robot_config(), blank_world(bw.world.bounds), odometry, policy)
     nav.reset(GOAL, nav.world, np.random.default_rng(seeds[1]), start=Pose2D(*START))
     clock = RunClock(cfg.dt_s)
     path = [info["pose"][:2].copy()]
@@ -136,6 +160,7 @@ def run_world(
         world=bw.index, run=run, success=success, collided=outcome == "collision", timeout=outcome == "timeout",
         time_s=clock.elapsed_s, score=run_score(success, clock.elapsed_s, ot), optimal_time_s=ot,
         steps=len(path) - 1, trajectory=np.asarray(path, dtype=np.float32),
+        policy_steps=int(getattr(nav, "modes", {}).get("policy", 0)),
     )  # fmt: skip
 
 
@@ -158,6 +183,7 @@ def summarize_barn(records: Sequence[BarnRecord], method: str, spec: BarnSpec, w
         "collision": world_means(by["collision"]),
         "timeout": world_means(by["timeout"]),
         "time_s": world_means(by["time_s"]),
+        "policy_share": float(np.mean([r.policy_steps / max(r.steps, 1) for r in records])) if records else 0.0,
         "seed": spec.seed,
         "odometry_slip": spec.odometry_slip,
         "wall_s": round(wall_s, 1),
@@ -184,7 +210,8 @@ def _init(method: str, source: WorldSource, spec: BarnSpec) -> None:
     single_numba_thread()
     worlds = load_worlds(source[0], source[1]) if isinstance(source[0], str) else source
     _JOBS.clear()
-    _JOBS.update(method=method, worlds={w.index: w for w in worlds}, spec=spec, env=barn_env_config())
+    _JOBS.update(method=method, worlds={w.index: w for w in worlds}, spec=spec, env=barn_env_config(),
+                 policy=barn_policy(spec, method))  # fmt: skip
 
 
 def _job(task: tuple[int, int]) -> BarnRecord:
@@ -195,7 +222,7 @@ def _job(task: tuple[int, int]) -> BarnRecord:
     bw = _JOBS["worlds"][world]
     if _JOBS.get("env_of") != world:
         _JOBS["sim"], _JOBS["env_of"] = NavEnv(config=_JOBS["env"], world=bw.world), world
-    return run_world(_JOBS["method"], bw, run, _JOBS["spec"], env=_JOBS["sim"])
+    return run_world(_JOBS["method"], bw, run, _JOBS["spec"], env=_JOBS["sim"], policy=_JOBS["policy"])
 
 
 def barn_run(
@@ -211,7 +238,8 @@ def barn_run(
     were loaded from, for local workers to read them themselves."""
     from hybridnav.experiments.barn.methods import barn_method
 
-    barn_method(method)  # an unknown name fails here, not in every worker
+    barn_method(method)  # an unknown name or a wrong policy fails here, not in every worker
+    barn_policy(spec, method)
     tasks = [(w.index, r) for w in worlds for r in range(spec.runs)]
     shipped: WorldSource = tuple(worlds)
     workers = spec.workers or min(mp.cpu_count(), 8)

@@ -26,6 +26,8 @@ from hybridnav.world.maps import WorldMap
 ALL_WORLDS = range(300)
 #: open ground kept around the start, the goal and the field (m)
 GROUND_MARGIN_M = 3.0
+#: half the side of the square around the start the simulator spawns in (m; the runs start at START)
+SPAWN_HALF_M = 1.5
 
 _WORLD_RE = re.compile(r"(?:^|/)worlds/world_(\d+)\.world$")
 _PATH_RE = re.compile(r"(?:^|/)paths/path_(\d+)\.npy$")
@@ -116,12 +118,19 @@ def _read_source(path: pathlib.Path, wanted: tuple[int, ...] | None) -> tuple[di
 
 
 def with_open_ground(world: WorldMap) -> WorldMap:
-    """``world`` with bounds that hold the start, the goal and :data:`GROUND_MARGIN_M` of open ground around."""
+    """``world`` with bounds that hold the start, the goal and :data:`GROUND_MARGIN_M` of open ground around, and
+    the spawn region the pen around the start (:data:`SPAWN_HALF_M`): every BARN run starts and ends where the
+    protocol says, so the simulator's random spawn is never used, and finding the free cells of a 3 m square takes
+    a few ms where the whole area took 0.3 s, most of building an env."""
     x0, y0, x1, y1 = world.bounds
     xs = (x0, x1, START[0], GOAL[0])
     ys = (y0, y1, START[1], GOAL[1])
-    m = GROUND_MARGIN_M
-    return dataclasses.replace(world, bounds=(min(xs) - m, min(ys) - m, max(xs) + m, max(ys) + m))
+    m, h = GROUND_MARGIN_M, SPAWN_HALF_M
+    return dataclasses.replace(
+        world,
+        bounds=(min(xs) - m, min(ys) - m, max(xs) + m, max(ys) + m),
+        spawn_region=(START[0] - h, START[1] - h, START[0] + h, START[1] + h),
+    )
 
 
 def load_worlds(path: str | pathlib.Path, selection: tuple[int, ...] | None) -> list[BarnWorld]:
