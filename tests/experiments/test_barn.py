@@ -283,3 +283,66 @@ def test_the_learned_methods_run_end_to_end_and_a_foreign_policy_is_refused(
                  str(foreign), "--out", str(tmp_path / "x")]) == 2  # fmt: skip
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a BARN policy" in err[0]
+
+
+def test_the_hybrid_drives_the_policy_in_sight_and_hands_a_stalled_one_to_the_map_half() -> None:
+    """Goal in sight: the policy drives; a policy that stands still (zero weights) hands over to the classical
+    navigator for 3 s after 3 s without 0.3 m of progress, then gets the goal back; out of sight: classical."""
+    from hybridnav.experiments.barn.learned import OBS_DIM, OBSERVATION, BarnHybrid
+    from hybridnav.experiments.barn.methods import jackal_navigation
+    from hybridnav.navigation.mapless import blank_world
+    from hybridnav.planning.localization import OdometryPose
+    from hybridnav.policy import NumpyPolicy
+    from hybridnav.robot import robot_profile
+    from hybridnav.types import NavObservation
+
+    still = NumpyPolicy([(np.zeros((OBS_DIM, 8)), np.zeros(8)), (np.zeros((8, 2)), np.zeros(2))],
+                        {"observation": OBSERVATION})  # fmt: skip
+    robot = robot_profile("jackal")
+    hybrid = BarnHybrid(jackal_navigation(robot, blank_world((-10.0, -10.0, 10.0, 10.0)), OdometryPose(0, 0)), still)
+    start = Pose2D(0.0, 0.0, 0.0)
+    hybrid.reset((5.0, 0.0), None, np.random.default_rng(0), start=start)
+    modes, cmds = [], []
+    for k in range(200):  # 10 s at 20 Hz, the robot held where it is (the policy's command is zero)
+        cmd = hybrid.act(NavObservation(_scan(np.full(720, np.inf)), start, Twist(0.0, 0.0), time_s=0.05 * k))
+        modes.append(hybrid.mode)
+        cmds.append(cmd)
+    first = modes.index("classical")
+    assert set(modes[:first]) == {"policy"} and all(c.v == 0.0 and c.w == 0.0 for c in cmds[:first])
+    assert first == 60 and modes[60:120] == ["classical"] * 60 and cmds[60].v > 0  # 3 s, then 3 s classical
+    assert modes[120:180] == ["policy"] * 60 and modes[180] == "classical"
+    assert hybrid.modes == {"policy": modes.count("policy"), "classical": modes.count("classical")}
+    wall = np.full(720, np.inf)
+    wall[350:370] = 2.0  # a post straight ahead: the goal out of sight
+    hybrid.reset((5.0, 0.0), None, np.random.default_rng(0), start=start)
+    hybrid.act(NavObservation(_scan(wall), start, Twist(0.0, 0.0), time_s=0.0))
+    assert hybrid.mode == "classical"
+
+
+def test_the_hybrids_shield_replaces_a_policy_command_that_would_touch_an_obstacle() -> None:
+    """The goal is in sight past a post just beside the corridor; the policy's straight drive would sweep the body
+    over the post within 1 s: the shield gives the classical command instead; the same post farther aside: not."""
+    from hybridnav.experiments.barn.learned import OBS_DIM, OBSERVATION, BarnHybrid
+    from hybridnav.experiments.barn.methods import jackal_navigation
+    from hybridnav.navigation.mapless import blank_world
+    from hybridnav.planning.localization import OdometryPose
+    from hybridnav.policy import NumpyPolicy
+    from hybridnav.robot import robot_profile
+    from hybridnav.types import NavObservation
+
+    ahead = NumpyPolicy(
+        [(np.zeros((OBS_DIM, 8)), np.zeros(8)), (np.zeros((8, 2)), np.array([math.atanh(0.5), 0.0]))],
+        {"observation": OBSERVATION},
+    )  # fmt: skip: v = 1 m/s, w = 0
+    robot = robot_profile("jackal")
+    angles = _scan(np.zeros(720)).angles
+    start = Pose2D(0.0, 0.0, 0.0)
+    for y, shielded in ((0.25, True), (0.8, False)):
+        r = np.full(720, np.inf)
+        r[int(np.argmin(np.abs(angles - math.atan2(y, 0.6))))] = math.hypot(0.6, y)
+        nav = jackal_navigation(robot, blank_world((-10.0, -10.0, 10.0, 10.0)), OdometryPose(0, 0))
+        hybrid = BarnHybrid(nav, ahead)
+        hybrid.reset((5.0, 0.0), None, np.random.default_rng(0), start=start)
+        cmd = hybrid.act(NavObservation(_scan(r), start, Twist(0.0, 0.0), time_s=0.0))
+        assert hybrid.mode == ("shield" if shielded else "policy"), y
+        assert (cmd.v, cmd.w) != (1.0, 0.0) if shielded else (cmd.v, cmd.w) == pytest.approx((1.0, 0.0))

@@ -149,6 +149,11 @@ class ClassicalNavigator:
         self._pose_rng = np.random.default_rng(0)
         self._started = False
 
+    @property
+    def outline(self) -> np.ndarray:
+        """The padded footprint polygon (n, 2, robot frame, m) the DWA checks on the costmap; empty: a round robot."""
+        return self._outline
+
     # ------------------------------------------------------------------------------------------ Navigator API
 
     def reset(

@@ -173,15 +173,19 @@ class PolicyDriver:
 class BarnHybrid:
     """The hybrid switch on BARN (a :class:`~hybridnav.navigation.base.Navigator`): the classical navigator runs
     every step (its costmap and pose estimate stay current); its command drives unless the goal is in the LiDAR's
-    line of sight (:func:`goal_in_sight`), when the policy's does. A policy that stalls (the goal less than
-    ``stall_progress_m`` nearer after ``stall_s`` of driving) hands over to the classical navigator for ``hold_s``.
-    ``modes`` counts the steps of each."""
+    line of sight (:func:`goal_in_sight`), when the policy's does. A safety shield, as the paper hybrid's: a policy
+    command whose arc, held for ``shield_horizon_s``, would bring the body's outline onto a lethal cell of the
+    classical navigator's costmap is replaced by the classical command (None: no shield). A policy that stalls (the
+    goal less than ``stall_progress_m`` nearer after ``stall_s`` of driving) hands over to the classical navigator
+    for ``hold_s``. ``modes`` counts the steps of each (policy, classical, shield)."""
 
     def __init__(self, classical: ClassicalNavigator, policy: NumpyPolicy, stall_s: float = 3.0,
-                 stall_progress_m: float = 0.3, hold_s: float = 3.0) -> None:  # fmt: skip
+                 stall_progress_m: float = 0.3, hold_s: float = 3.0,
+                 shield_horizon_s: float | None = 1.0) -> None:  # fmt: skip
         check_policy(policy, "--policy")
         self.classical, self.policy = classical, policy
         self.stall_s, self.stall_progress_m, self.hold_s = stall_s, stall_progress_m, hold_s
+        self.shield_horizon_s = shield_horizon_s
         self.limits = classical.limits
         self.mode = "idle"
         self.modes: dict[str, int] = {}
@@ -218,14 +222,35 @@ class BarnHybrid:
                     self._hold_until, use = obs.time_s + self.hold_s, False
                 self._policy_since = (obs.time_s, dist)
         if use and pose is not None:
-            self.mode = "policy"
-            cmd = policy_twist(self.policy, barn_features(obs.scan, pose, obs.velocity, goal, self.limits),
-                               self.limits)  # fmt: skip
+            mine = policy_twist(self.policy, barn_features(obs.scan, pose, obs.velocity, goal, self.limits),
+                                self.limits)  # fmt: skip
+            if self.safe(mine, pose):
+                self.mode, cmd = "policy", mine
+            else:
+                self.mode = "shield"
         else:
             self.mode = "classical"
             self._policy_since = None
         self.modes[self.mode] = self.modes.get(self.mode, 0) + 1
         return cmd
+
+    def safe(self, cmd: Twist, pose: Pose2D) -> bool:
+        """Whether ``cmd`` held for the shield's horizon from ``pose`` (odom frame) keeps the body's padded outline
+        off the lethal cells of the classical navigator's costmap (checked every 0.05 s of the arc)."""
+        from hybridnav.planning.outline import outline_free
+
+        if self.shield_horizon_s is None:
+            return True
+        outline = self.classical.outline
+        cm = self.classical.costmap
+        x, y, th = pose.x, pose.y, pose.theta
+        dt = 0.05
+        for _ in range(max(1, int(round(self.shield_horizon_s / dt)))):
+            th_mid = th + 0.5 * cmd.w * dt
+            x, y, th = x + cmd.v * dt * math.cos(th_mid), y + cmd.v * dt * math.sin(th_mid), th + cmd.w * dt
+            if not outline_free(cm, outline, x, y, th):
+                return False
+        return True
 
 
 # ---------------------------------------------------------------------------------------------- training
