@@ -73,11 +73,11 @@ class BarnTrainCmd(Seeded, Workers):
     #: the BARN worlds: the .tar.xz as shipped, or a folder holding worlds/ and paths/
     worlds: str | None = arg(None, metavar="PATH")
     #: DAgger iterations (0: the expert drives; later: the policy, the expert in a share beta**it of the runs)
-    iterations: Count = 6
+    iterations: Count = 8
     #: runs per iteration, on training worlds drawn without replacement
     runs_per_iteration: Count = 200
     #: gradient steps fitting the actor after each iteration
-    updates: Count = 4000
+    updates: Count = 5000
     #: the output folder
     out: str = "results/barn/train"
     #: continue the run in --out from its checkpoint

@@ -260,7 +260,7 @@ class BarnHybrid:
 class BarnTrainSpec:
     """A BARN DAgger run: iterations, runs per iteration, the expert, the actor's fit."""
 
-    iterations: int = 5
+    iterations: int = 8
     #: runs per iteration, on training worlds drawn without replacement (all of them if fewer)
     runs_per_iteration: int = 200
     #: the shadow expert (a BARN classical method)
@@ -273,7 +273,7 @@ class BarnTrainSpec:
     run_limit_s: float = 40.0
     hidden: tuple[int, ...] = (256, 256)
     learning_rate: float = 1e-3
-    updates: int = 4000
+    updates: int = 5000
     batch_size: int = 512
     seed: int = 0
     odometry_slip: float = 0.02
