@@ -231,7 +231,8 @@ def test_the_goal_is_in_sight_only_through_a_clear_corridor() -> None:
 def test_dagger_on_barn_worlds_imitates_its_expert_and_resumes(tmp_path: pathlib.Path) -> None:
     """Two iterations on two training worlds: the fitted actor imitates the expert's labels far better than the
     untrained one; a resumed run keeps the done iterations and adds one."""
-    from hybridnav.experiments.barn.learned import CHECKPOINT, OBS_DIM, BarnTrainSpec, barn_dagger, check_policy
+    from hybridnav.experiments.barn.learned import OBS_DIM, check_policy
+    from hybridnav.experiments.barn.training import CHECKPOINT, BarnTrainSpec, barn_dagger
     from hybridnav.learning.dagger import ActorFit
     from hybridnav.policy import NumpyPolicy
 

@@ -94,6 +94,69 @@ def test_hybrid_switches_with_hysteresis_and_keeps_the_classical_side_current() 
     assert hyb.switches == 2
 
 
+class _Staged(_Fixed):
+    """A stand-in with the classical navigator's two stages: it counts what the hybrid asks of it."""
+
+    def __init__(self, cmd: Twist, mode: str) -> None:
+        super().__init__(cmd, mode)
+        self.observed = self.decided = self.standby = 0
+
+    def observe(self, obs: NavObservation) -> Pose2D:
+        self.observed += 1
+        return obs.pose
+
+    def decide(self, pose: Pose2D) -> Twist:
+        self.decided += 1
+        return self.cmd
+
+    def stand_by(self) -> None:
+        self.standby += 1
+
+
+def test_the_map_half_observes_every_step_and_decides_only_when_its_command_is_used() -> None:
+    classical = _Staged(Twist(0.1, 0.5), "navigate")
+    hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(seen_frames=2, lost_frames=3, near_m=None,
+                                                                           shield_horizon_s=None))  # type: ignore[arg-type]  # fmt: skip
+    hyb.reset((1.0, 1.0), None, np.random.default_rng(0))  # type: ignore[arg-type]
+    seen = [None, 0.1, 0.1, 0.2, 0.3, None, None, None, None]
+    modes = []
+    for col in seen:
+        hyb.act(NavObservation(scan=_scan(np.full(24, 2.0)), pose=Pose2D(0, 0, 0), target_column=col))
+        modes.append("P" if hyb.using_policy else "C")
+    assert "".join(modes) == "CCPPPPPCC"
+    assert classical.observed == len(seen) and classical.calls == 0  # never act(): observe, then decide or not
+    assert classical.decided == modes.count("C") and classical.standby == modes.count("P")
+    # with the shield on and the policy driving at a wall: the shield needs the map half's command
+    shielded = _Staged(Twist(0.0, 0.5), "navigate")
+    hyb = HybridNavigator(_FixedPolicy(), shielded, config=HybridConfig(seen_frames=1, near_m=None))  # type: ignore[arg-type]
+    hyb.reset((1.0, 1.0), None, np.random.default_rng(0))  # type: ignore[arg-type]
+    wall = np.full(360, 3.0)
+    wall[0] = 0.3  # a return straight ahead, the target far to the right
+    cmd = hyb.act(NavObservation(scan=_scan(wall), pose=Pose2D(0, 0, 0), target_column=-0.9))
+    assert hyb.mode == "classical:shield" and (cmd.v, cmd.w) == (0.0, 0.5)
+    assert (shielded.decided, shielded.standby) == (1, 0)
+
+
+def test_standing_by_drops_a_recovery_and_restarts_the_progress_check_and_the_plan() -> None:
+    from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator
+    from hybridnav.planning.localization import GroundTruthPose
+    from hybridnav.world.registry import load_map
+
+    nav = ClassicalNavigator(load_map("map1"), ClassicalConfig(track_moving=False), GroundTruthPose())
+    start = Pose2D(-1.0, -1.0, 0.0)
+    nav.reset((1.5, 1.5), rng=np.random.default_rng(0), start=start)
+    obs = NavObservation(scan=_scan(np.full(24, 3.0)), pose=start, time_s=0.0)
+    nav.act(obs)
+    assert nav.path is not None and nav._progress_ref is not None
+    nav._recovery = [Twist(0.0, 1.0)] * 5
+    nav.stand_by()
+    assert nav.path is None and nav._progress_ref is None and nav._recovery == []
+    pose = nav.observe(NavObservation(scan=_scan(np.full(24, 3.0)), pose=start, time_s=0.1))
+    plans = nav.stats["plans"]
+    nav.decide(pose)
+    assert nav.stats["plans"] == plans + 1  # planned afresh from where the robot is
+
+
 def test_a_failing_detector_falls_back_to_the_map(caplog: pytest.LogCaptureFixture) -> None:
     class Broken:
         def detect(self, frame: np.ndarray) -> list:  # type: ignore[type-arg]

@@ -97,6 +97,29 @@ def test_windowed_reinflation_equals_full_recompute() -> None:
     np.testing.assert_array_equal(windowed, cm.cost)
 
 
+def test_only_what_changed_is_reinflated_and_the_result_is_the_full_recompute() -> None:
+    """A scan that sees what the layer already holds changes nothing (its hits are cleared and marked again); a
+    robot driving past obstacles, scan by scan, gets the costs of a full re-inflation at every step."""
+    cm = Costmap.from_world(load_map("map3"))
+    rng = np.random.default_rng(2)
+    angles = np.linspace(-math.pi, math.pi, 180, endpoint=False)
+    scan = LaserScan(rng.uniform(0.3, 3.0, 180), angles, 0.12, 3.5)
+    assert cm.update_from_scan(Pose2D(-1.0, 0.0, 0.0), scan)
+    layer, cost = cm.obstacle.copy(), cm.cost.copy()
+    assert not cm.update_from_scan(Pose2D(-1.0, 0.0, 0.0), scan)  # the same scan again: nothing new
+    np.testing.assert_array_equal(layer, cm.obstacle)
+    np.testing.assert_array_equal(cost, cm.cost)
+    posts = rng.uniform(0.4, 2.5, 180)
+    for k in range(30):
+        x = -1.5 + 0.1 * k
+        ranges = posts + rng.normal(0.0, 0.02, 180)  # the same things, seen again a little differently
+        ranges[rng.integers(0, 180, 10)] = np.inf
+        cm.update_from_scan(Pose2D(x, 0.2 * math.sin(k), 0.05 * k), LaserScan(ranges, angles, 0.12, 3.5))
+        windowed = cm.cost.copy()
+        cm.reinflate()
+        np.testing.assert_array_equal(windowed, cm.cost, err_msg=f"scan {k}")
+
+
 def test_trajectory_cost_is_the_max_along_it() -> None:
     cm = Costmap.from_world(load_map("map2"))
     traj = np.array([[[0.0, 0.0], [0.5, 0.5], [0.9, 0.9]], [[0.0, 0.0], [-0.2, 0.0], [-0.4, 0.0]]])

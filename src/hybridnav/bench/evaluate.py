@@ -1,12 +1,17 @@
 """``hybridnav bench evaluate``: what one control step of an evaluation costs under ``--conditions paper`` (the
-shipped YOLO on every camera frame, AMCL, latency), against one batch-1 inference of that detector measured in the
-same run (``hybridnav bench detect``'s figure: :meth:`OnnxDetector.detect` on map 2's frames, onnxruntime on every
-core), so that the ratio holds on a machine whose speed varies from day to day.
+shipped YOLO on every camera frame, AMCL, latency), against one inference of that detector measured in the same run,
+so that the ratio holds on a machine whose speed varies from day to day.
 
-Per method and map: the episodes' control steps, the wall time, the CPU time per step as the wall time x the machine's
-cores / the steps (the figure the targets name) and as measured (this process and its workers), and the ratio to the
-inference. With ``profile``, each method also runs a few episodes in this process under cProfile, and the
-exclusive time of every function is summed by the part it belongs to (:data:`PARTS`), in ms per control step.
+The yardstick (:func:`yardstick_ms`): one batch-1 :meth:`OnnxDetector.detect` of the shipped model on one thread,
+the 10th percentile over 300 frames after a warm-up (steadier than the median on all cores, which swings with
+what else the machine does), measured before the first run and after each.
+
+Per method and map the cost is the marginal one: the run of ``episodes`` episodes minus the run of its first
+``episodes // 4`` (the same seeds), so start-up, worker spawning and compilation cancel: CPU per step = the
+difference of the CPU time (this process and its workers) over the difference of the control steps; also as the
+wall time x the cores. The ratio is to the mean of the yardsticks just before and after the pair. With
+``profile``, each method also runs a few episodes in this process under cProfile, and the exclusive time of every
+function is summed by the part it belongs to (:data:`PARTS`), in ms per control step.
 """
 
 from __future__ import annotations
@@ -74,12 +79,27 @@ def profile_parts(stats: pstats.Stats, steps: int) -> dict[str, float]:
     return {k: 1000.0 * v / max(steps, 1) for k, v in sorted(out.items(), key=lambda kv: -kv[1])}
 
 
-def inference_ms(frames: int = 50, repeats: int = 4) -> dict[str, Any]:
-    """``bench detect``'s shipped-model record: batch-1 latency of :meth:`OnnxDetector.detect` (ms)."""
-    from hybridnav.bench.detect import bench_detect
+def yardstick_ms(frames: int = 300, warmup: int = 30) -> dict[str, Any]:
+    """One batch-1 inference of the shipped YOLO on one onnxruntime thread (ms): the 10th percentile and the median
+    over ``frames`` frames of map 2 after ``warmup`` untimed ones."""
+    import numpy as np
 
-    (rec,) = [r for r in bench_detect(frames, repeats, full=False) if r["detector"] == "onnx shipped"]
-    return rec
+    from hybridnav.bench.detect import bench_frames
+    from hybridnav.perception.detectors import shipped_model_path
+    from hybridnav.perception.onnx_detector import OnnxDetector
+
+    det = OnnxDetector(shipped_model_path(), threads=1)
+    imgs = bench_frames(50)
+    for k in range(warmup):
+        det.detect(imgs[k % len(imgs)])
+    times = []
+    for k in range(frames):
+        t0 = time.perf_counter()
+        det.detect(imgs[k % len(imgs)])
+        times.append(time.perf_counter() - t0)
+    ms = 1000.0 * np.asarray(times)
+    return {"p10_ms": float(np.percentile(ms, 10)), "median_ms": float(np.median(ms)), "frames": frames,
+            "threads": 1}  # fmt: skip
 
 
 def _cpu_s() -> float:
@@ -119,35 +139,40 @@ def bench_evaluate(
     from hybridnav.eval.runner import evaluate
 
     cores = os.cpu_count() or 1
-    ref = inference_ms()
-    det_ms = float(ref["median_ms"])
+    ref = yardstick_ms()
     records: list[dict[str, Any]] = [{"what": "inference", "detector": "onnx shipped", "batch": 1, **ref}]
     if progress:
         progress(records[0])
-    # the reference again after each run: a shared machine's speed drifts within minutes, so each run's ratio
-    # is to the mean of the inferences measured just before and just after it
-    before = det_ms
+    # the yardstick again after each pair of runs: a shared machine's speed drifts within minutes, so each ratio is
+    # to the mean of the yardsticks just before and just after it
+    before = det_ms = float(ref["p10_ms"])
     nproc = workers or min(cores, 8)
+    short = max(1, episodes // 4)
     for m in maps:
         for meth in methods:
-            run = _paper_run(meth, m, episodes, seed, backend=Backend(lockstep=lockstep), workers=nproc)
-            # one episode first, in this process: a fresh install compiles (and caches) the kernels here, untimed;
-            # the profiles below run after it too
+            # one episode first, in this process: a fresh install compiles (and caches) the kernels here, untimed
             evaluate(_paper_run(meth, m, 1, seed + 10_000, workers=1, max_steps=50), progress=False)
-            c0, t0 = _cpu_s(), time.perf_counter()
-            _, recs = evaluate(run, progress=False)
-            wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
-            after = float(inference_ms()["median_ms"])
+            runs = []
+            for n in (short, episodes):
+                run = _paper_run(meth, m, n, seed, backend=Backend(lockstep=lockstep), workers=nproc)
+                c0, t0 = _cpu_s(), time.perf_counter()
+                _, recs = evaluate(run, progress=False)
+                runs.append((time.perf_counter() - t0, _cpu_s() - c0, sum(r.steps for r in recs), recs))
+            after = float(yardstick_ms()["p10_ms"])
             det_ms, before = 0.5 * (before + after), after
-            steps = sum(r.steps for r in recs)
+            (wall_a, cpu_a, steps_a, _), (wall_b, cpu_b, steps_b, recs) = runs
+            steps = max(steps_b - steps_a, 1)
+            cpu_ms = 1000.0 * (cpu_b - cpu_a) / steps
             rec = {
-                "what": "evaluate", "method": meth, "map": m, "episodes": episodes,
-                "detector": _detector(meth) or "none", "workers": nproc, "lockstep": lockstep, "steps": steps,
-                "wall_s": wall,
-                "success": sum(r.success for r in recs) / len(recs),
-                "cpu_ms_per_step": 1000.0 * wall * cores / steps, "measured_cpu_ms_per_step": 1000.0 * cpu / steps,
+                "what": "evaluate", "method": meth, "map": m, "episodes": episodes, "short_episodes": short,
+                "detector": _detector(meth) or "none", "workers": nproc, "lockstep": lockstep, "steps": steps_b,
+                "marginal_steps": steps_b - steps_a, "wall_s": wall_b,
+                "success": sum(r.success for r in recs) / len(recs), "cpu_ms_per_step": cpu_ms,
+                "wall_cores_ms_per_step": 1000.0 * (wall_b - wall_a) * cores / steps,
+                # the short run's CPU less its steps' share: start-up, spawning, compilation
+                "start_up_cpu_s": cpu_a - cpu_ms * steps_a / 1000.0,
                 "inference_ms": det_ms, "inference_after_ms": after,
-                "ratio_to_inference": 1000.0 * wall * cores / steps / det_ms, "cores": cores,
+                "ratio_to_inference": cpu_ms / det_ms, "cores": cores,
             }  # fmt: skip
             records.append(rec)
             if progress:

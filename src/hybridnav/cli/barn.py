@@ -86,8 +86,8 @@ class BarnTrainCmd(Seeded, Workers):
 
 
 def train_barn(spec: BarnTrainCmd) -> int:
-    from hybridnav.experiments.barn.learned import BarnTrainSpec, barn_dagger
     from hybridnav.experiments.barn.protocol import TEST_WORLDS
+    from hybridnav.experiments.barn.training import BarnTrainSpec, barn_dagger
     from hybridnav.experiments.barn.worlds import load_worlds
 
     source = str(pathlib.Path(_worlds_path(spec.worlds, "train")).resolve())

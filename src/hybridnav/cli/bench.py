@@ -89,8 +89,8 @@ class BenchSlamCmd(Seeded, Quick, BenchOut):
 
 @frozen
 class BenchEvaluateCmd(Episodes, Workers, ManyMaps, LockstepFlag, BenchOut):
-    """CPU time per control step under --conditions paper with YOLO, against one batch-1 inference measured in the
-    same run; --episodes per method."""
+    """The marginal CPU time per control step under --conditions paper with YOLO (the run of --episodes less the run
+    of its first quarter), against one single-thread batch-1 inference measured in the same run."""
 
     #: the methods
     methods: tuple[str, ...] = ("sac_bc", "hybrid")
@@ -202,13 +202,17 @@ def run_evaluate(spec: BenchEvaluateCmd) -> int:
 
     def show(r: dict[str, Any]) -> None:
         if r["what"] == "inference":
-            _stderr(f"  shipped YOLO, batch 1: median {r['median_ms']:.3f} ms per frame")
+            _stderr(
+                f"  shipped YOLO, batch 1, one thread: 10th percentile {r['p10_ms']:.3f} ms, median "
+                f"{r['median_ms']:.3f} ms per frame"
+            )
         elif r["what"] == "evaluate":
             _stderr(
-                f"  {r['method']:10s} {r['map']:6s} {r['episodes']} episodes, {r['steps']} steps, {r['wall_s']:.1f} s "
-                f"on {r['workers']} workers (lockstep {r['lockstep']}): {r['cpu_ms_per_step']:.2f} ms CPU per step "
-                f"(measured {r['measured_cpu_ms_per_step']:.2f}) = {r['ratio_to_inference']:.2f} x one inference "
-                f"({r['inference_ms']:.3f} ms: the mean of before and after, {r['inference_after_ms']:.3f})"
+                f"  {r['method']:10s} {r['map']:6s} {r['episodes']} - {r['short_episodes']} episodes, "
+                f"{r['marginal_steps']} steps, on {r['workers']} workers (lockstep {r['lockstep']}): "
+                f"{r['cpu_ms_per_step']:.2f} ms CPU per step (wall x cores {r['wall_cores_ms_per_step']:.2f}) = "
+                f"{r['ratio_to_inference']:.2f} x one inference ({r['inference_ms']:.3f} ms: the mean of before and "
+                f"after, {r['inference_after_ms']:.3f}); start-up {r['start_up_cpu_s']:.1f} s CPU"
             )
         else:
             parts = ", ".join(f"{k} {v:.3f}" for k, v in r["ms_per_step"].items())

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from hybridnav.types import NavObservation, Twist
+from hybridnav.types import NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
 
 
@@ -22,4 +22,23 @@ class Navigator(Protocol):
 
     def act(self, obs: NavObservation) -> Twist:
         """The velocity command (robot frame) for this step; always finite and within the robot's limits."""
+        ...
+
+
+@runtime_checkable
+class StagedNavigator(Navigator, Protocol):
+    """A navigator whose step splits in two (the classical navigator): :meth:`observe`, what carries state into the
+    next steps whoever drives, and :meth:`decide`, the command; ``act(obs)`` is ``decide(observe(obs))``. A hybrid
+    that does not use its command this step calls :meth:`stand_by` instead of :meth:`decide`."""
+
+    def observe(self, obs: NavObservation) -> Pose2D:
+        """Update the pose estimate and the maps from ``obs``; the pose estimate (map frame)."""
+        ...
+
+    def decide(self, pose: Pose2D) -> Twist:
+        """The command for this step, from ``pose`` (what :meth:`observe` returned)."""
+        ...
+
+    def stand_by(self) -> None:
+        """Another navigator drives this step."""
         ...

@@ -79,6 +79,51 @@ def _map_resolution(world: WorldMap, cfg: CostmapConfig) -> float:
     return world.grid.resolution if only_grid and world.grid is not None else cfg.resolution_m
 
 
+def path_blocked(path: np.ndarray | None, pose: Pose2D, costmap: Costmap, lookahead_m: float) -> bool:
+    """Whether the next ``lookahead_m`` of ``path`` (P, 2, map frame) from its point nearest ``pose`` crosses an
+    inscribed or lethal cell of ``costmap`` (a path of fewer than two points counts as blocked)."""
+    if path is None or len(path) < 2:
+        return True
+    d = np.hypot(path[:, 0] - pose.x, path[:, 1] - pose.y)
+    ahead = path[int(np.argmin(d)) :]
+    seg = np.hypot(*np.diff(ahead, axis=0).T) if len(ahead) > 1 else np.zeros(0)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    keep = ahead[: max(2, int(np.searchsorted(cum, lookahead_m, side="right")))]
+    dense = densify(keep, 0.5 * costmap.resolution)
+    c = costmap.cost_at(dense[1:])  # the first point is where the (estimated) robot is
+    return bool(np.any((c >= INSCRIBED) & (c != NO_INFORMATION)))
+
+
+def threatened(dynamic: np.ndarray, pose: Pose2D, horizon_s: float, dt: float, radius_m: float,
+               margin_m: float) -> bool:  # fmt: skip
+    """Whether a tracked moving obstacle (rows [x, y, vx, vy, r], map frame) is predicted to come within its radius
+    + the robot's ``radius_m`` + ``margin_m`` of the robot where it stands, within ``horizon_s`` (every ``dt`` s)."""
+    d = dynamic
+    if not len(d):
+        return False
+    t = np.arange(0.0, horizon_s + 1e-9, dt)
+    gx = d[None, :, 0] + t[:, None] * d[None, :, 2] - pose.x
+    gy = d[None, :, 1] + t[:, None] * d[None, :, 3] - pose.y
+    return bool(np.any(np.hypot(gx, gy) < d[None, :, 4] + radius_m + margin_m))
+
+
+def could_stand(static: Costmap, dynamic: np.ndarray, xy: tuple[float, float], radius_m: float,
+                moving_mps: float) -> bool:  # fmt: skip
+    """:meth:`ClassicalNavigator.could_stand_at` on the static costmap ``static`` and the tracked obstacles
+    ``dynamic`` (rows [x, y, vx, vy, r])."""
+    j, i = static.world_to_cell(xy[0], xy[1])
+    if not static.in_bounds(j, i):
+        return False
+    if int(static.cost_at(np.array([xy], dtype=np.float64))[0]) >= INSCRIBED:
+        return False
+    d = dynamic
+    if not len(d):
+        return True
+    moving = np.hypot(d[:, 2], d[:, 3]) > moving_mps
+    near = np.hypot(d[:, 0] - xy[0], d[:, 1] - xy[1]) < d[:, 4] + radius_m
+    return not bool(np.any(moving & near))
+
+
 class ClassicalNavigator:
     """A* + DWA on a costmap of the known map, updated from the scans, with recoveries (see module docstring)."""
 
@@ -141,6 +186,7 @@ class ClassicalNavigator:
         self.path: np.ndarray | None = None
         self.pose_estimate: Pose2D | None = None
         self._t = 0.0
+        self._velocity = Twist(0.0, 0.0)
         self._last_plan_t = -1e9
         self._progress_ref: tuple[float, float, float] | None = None
         self._recovery_level = 0
@@ -214,25 +260,21 @@ class ClassicalNavigator:
         map's inscribed zone, and clear of the obstacles tracked now that move faster than ``moving_mps``. (A
         tracked cluster that stands still may be the object itself: the map does not have it, so the tracker
         follows it like any unexplained return until the goal is moved onto it.)"""
-        j, i = self._static.world_to_cell(xy[0], xy[1])
-        if not self._static.in_bounds(j, i):
-            return False
-        if int(self._static.cost_at(np.array([xy], dtype=np.float64))[0]) >= INSCRIBED:
-            return False
-        d = self.dynamic
-        if not len(d):
-            return True
-        moving = np.hypot(d[:, 2], d[:, 3]) > moving_mps
-        near = np.hypot(d[:, 0] - xy[0], d[:, 1] - xy[1]) < d[:, 4] + radius_m
-        return not bool(np.any(moving & near))
+        return could_stand(self._static, self.dynamic, xy, radius_m, moving_mps)
 
     def act(self, obs: NavObservation) -> Twist:
+        return self.decide(self.observe(obs))
+
+    def observe(self, obs: NavObservation) -> Pose2D:
+        """The part of a step that carries state into the next ones whoever drives: the pose estimate, the moving
+        obstacles' tracker and the costmap, from ``obs``. Returns the pose estimate (map frame)."""
         if not self._started:
             self.pose_source.reset(obs.pose, self._pose_rng)
             self._started = True
         pose = self.pose_source.estimate(obs.pose, obs.velocity, self.dt, obs.scan)
         self.pose_estimate = pose
         self._t = obs.time_s
+        self._velocity = obs.velocity
         cfg = self.config
         markable = None
         if self.tracker is not None:
@@ -243,6 +285,21 @@ class ClassicalNavigator:
         self.costmap.update_from_scan(
             pose, obs.scan, ignore_xy=self.goal, ignore_radius_m=cfg.goal_ignore_radius_m, markable=markable
         )
+        return pose
+
+    def stand_by(self) -> None:
+        """Another navigator drives this step (the hybrid's policy) and :meth:`decide` is not called: a recovery
+        under way is dropped, the progress checker starts again and the path is planned afresh when this navigator
+        drives again (from where the robot is then), so time and motion it did not command never count as its
+        own."""
+        self._recovery = []
+        self._progress_ref = None
+        self.path = None
+
+    def decide(self, pose: Pose2D) -> Twist:
+        """The command for this step, after :meth:`observe` gave ``pose``: the goal check, recoveries, the global
+        (re)plan and the DWA."""
+        cfg = self.config
         if math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y) < cfg.xy_goal_tolerance_m:
             self.mode = "goal_reached"
             return Twist(0.0, 0.0)
@@ -257,12 +314,12 @@ class ClassicalNavigator:
         if replan and not self._plan(pose):
             return self._start_recovery(pose, "no global path")
         assert self.path is not None
-        res = self.dwa.command(pose, obs.velocity, self.path, self.costmap, self.dynamic)
+        res = self.dwa.command(pose, self._velocity, self.path, self.costmap, self.dynamic)
         if res.twist is None:
             self.stats["dwa_failures"] += 1
             # a fresh path may help before recovering
             if self._plan(pose):
-                res = self.dwa.command(pose, obs.velocity, self.path, self.costmap, self.dynamic)
+                res = self.dwa.command(pose, self._velocity, self.path, self.costmap, self.dynamic)
             if res.twist is None:
                 return self._start_recovery(pose, "no valid trajectory")
         self.mode = "navigate"
@@ -313,31 +370,11 @@ class ClassicalNavigator:
         return True
 
     def _path_blocked(self, pose: Pose2D) -> bool:
-        if self.path is None or len(self.path) < 2:
-            return True
-        pts = self.path
-        d = np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y)
-        k = int(np.argmin(d))
-        ahead = pts[k:]
-        seg = np.hypot(*np.diff(ahead, axis=0).T) if len(ahead) > 1 else np.zeros(0)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
-        keep = ahead[: max(2, int(np.searchsorted(cum, self.config.blocked_lookahead_m, side="right")))]
-        dense = densify(keep, 0.5 * self.costmap.resolution)
-        c = self.costmap.cost_at(dense[1:])  # the first point is where the (estimated) robot is
-        return bool(np.any((c >= INSCRIBED) & (c != NO_INFORMATION)))
+        return path_blocked(self.path, pose, self.costmap, self.config.blocked_lookahead_m)
 
     def _threatened(self, pose: Pose2D) -> bool:
-        """Whether a tracked moving obstacle is predicted to reach the robot where it stands within
-        ``threat_horizon_s`` (its radius + the robot's + ``threat_margin_m``)."""
-        d = self.dynamic
-        if not len(d):
-            return False
         cfg = self.config
-        t = np.arange(0.0, cfg.threat_horizon_s + 1e-9, self.dt)
-        gx = d[None, :, 0] + t[:, None] * d[None, :, 2] - pose.x
-        gy = d[None, :, 1] + t[:, None] * d[None, :, 3] - pose.y
-        reach = d[None, :, 4] + self.robot.radius_m + cfg.threat_margin_m
-        return bool(np.any(np.hypot(gx, gy) < reach))
+        return threatened(self.dynamic, pose, cfg.threat_horizon_s, self.dt, self.robot.radius_m, cfg.threat_margin_m)
 
     def _stuck(self, pose: Pose2D) -> bool:
         cfg = self.config

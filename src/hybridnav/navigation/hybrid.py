@@ -4,9 +4,12 @@ the map (with the imperfect pose) when it is not.
 Each control step the detector looks at the camera frame (or, without a frame, the observation's target column,
 which the simulator computes exactly); ``seen_frames`` consecutive detections hand control to the policy and
 ``lost_frames`` consecutive misses hand it back, so the mode does not chatter at the edge of the field of view.
-The classical navigator runs every step either way (its pose estimate, costmap and moving-obstacle tracker stay
-current), and only its command is discarded while the policy drives. A detector that raises is logged once and
-counted as "not seen": the robot keeps going on the map, never on a stale detection.
+The classical navigator observes every step either way (its pose estimate, costmap and moving-obstacle tracker stay
+current); its command (the goal check, recoveries, the global plan, the DWA) is computed only on the steps that use
+it: while the policy drives it stands by (a recovery under way is dropped, the progress checker starts again, the
+path is planned afresh from where the robot is when it drives again), unless the shield needs its command. A
+detector that raises is logged once and counted as "not seen": the robot keeps going on the map, never on a stale
+detection.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hybridnav.navigation.base import Navigator
+from hybridnav.navigation.base import Navigator, StagedNavigator
 from hybridnav.navigation.policy import PolicyNavigator
 from hybridnav.perception.detectors import Detector, TargetFinder
 from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
@@ -251,20 +254,34 @@ class HybridNavigator:
         if was != self.using_policy:
             self.switches += 1
             log.debug("t = %.1f s: %s drives", obs.time_s, "the policy" if self.using_policy else "the map")
-        classical_cmd = self.classical.act(obs)
-        if col is not None and self.config.track_target:
-            self._track(obs, col)
+        # the map-based half's state (pose estimate, tracker, costmap) follows every step; its command (the goal
+        # check, recoveries, the plan, the DWA) is computed only when it is used
+        staged = self.classical if isinstance(self.classical, StagedNavigator) else None
+        pose = staged.observe(obs) if staged is not None else None
+        classical_cmd = None if staged is not None else self.classical.act(obs)
+
+        def classical() -> Twist:
+            if classical_cmd is not None:
+                return classical_cmd
+            assert staged is not None and pose is not None
+            return staged.decide(pose)
+
         if self.using_policy:
             cmd = self.policy.act(replace(obs, target_column=col))
             self.mode = self.policy.mode
             if self.config.shield_horizon_s is not None and not self.safe(cmd, obs, col):
-                cmd = classical_cmd
+                cmd = classical()
                 self.mode = "classical:shield"
-        elif self.classical.mode == "goal_reached" and col is None and self.config.search_turn_radps:
-            # at the map's target position and the target is not in view: the position was wrong; look around
-            cmd = Twist(0.0, self.config.search_turn_radps)
-            self.mode = "classical:search"
+            elif staged is not None:
+                staged.stand_by()
         else:
-            cmd = classical_cmd
-            self.mode = f"classical:{self.classical.mode}"
+            cmd = classical()
+            if self.classical.mode == "goal_reached" and col is None and self.config.search_turn_radps:
+                # at the map's target position and the target is not in view: the position was wrong; look around
+                cmd = Twist(0.0, self.config.search_turn_radps)
+                self.mode = "classical:search"
+            else:
+                self.mode = f"classical:{self.classical.mode}"
+        if col is not None and self.config.track_target:
+            self._track(obs, col)
         return cmd.clamped(*self.limits)

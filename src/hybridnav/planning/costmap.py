@@ -168,9 +168,12 @@ def update_obstacle_layer(
     """Clear along each ray up to its hit (or the raytrace range), then mark the hits of ``markable`` beams
     within the obstacle range.
 
-    ``bounds`` [j0, j1, i0, i1] grows to hold every cell that changed. Hits within ``ignore_r`` of
-    (ignore_x, ignore_y) are not marked (the target the robot is driving to)."""
+    ``bounds`` [j0, j1, i0, i1] grows to hold every cell whose value changed: a cell cleared and marked again in the
+    same scan (an obstacle seen where it was) has not, so only what is new to the layer is re-inflated. Hits within
+    ``ignore_r`` of (ignore_x, ignore_y) are not marked (the target the robot is driving to)."""
     h, w = obstacle.shape
+    cleared = np.zeros((h, w), dtype=np.uint8)  # 1: cleared by this scan; 2: cleared and marked again
+    cj0, cj1, ci0, ci1 = h, -1, w, -1  # the box of the cleared cells
     for b in range(dxs.shape[0]):
         r = ranges[b] if valid[b] else raytrace_range
         length = min(r, raytrace_range)
@@ -182,10 +185,8 @@ def update_obstacle_layer(
             j = int(math.floor((py + t * dys[b] - y0) / res))
             if 0 <= i < w and 0 <= j < h and obstacle[j, i]:
                 obstacle[j, i] = False
-                bounds[0] = min(bounds[0], j)
-                bounds[1] = max(bounds[1], j + 1)
-                bounds[2] = min(bounds[2], i)
-                bounds[3] = max(bounds[3], i + 1)
+                cleared[j, i] = 1
+                cj0, cj1, ci0, ci1 = min(cj0, j), max(cj1, j), min(ci0, i), max(ci1, i)
     for b in range(dxs.shape[0]):
         if not valid[b] or not markable[b] or ranges[b] > obstacle_range:
             continue
@@ -197,10 +198,20 @@ def update_obstacle_layer(
         j = int(math.floor((hy - y0) / res))
         if 0 <= i < w and 0 <= j < h and not static_lethal[j, i] and not obstacle[j, i]:
             obstacle[j, i] = True
+            if cleared[j, i] == 1:
+                cleared[j, i] = 2  # as it was before this scan
+                continue
             bounds[0] = min(bounds[0], j)
             bounds[1] = max(bounds[1], j + 1)
             bounds[2] = min(bounds[2], i)
             bounds[3] = max(bounds[3], i + 1)
+    for j in range(cj0, cj1 + 1):
+        for i in range(ci0, ci1 + 1):
+            if cleared[j, i] == 1:
+                bounds[0] = min(bounds[0], j)
+                bounds[1] = max(bounds[1], j + 1)
+                bounds[2] = min(bounds[2], i)
+                bounds[3] = max(bounds[3], i + 1)
 
 
 class Costmap:

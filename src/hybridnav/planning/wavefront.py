@@ -40,17 +40,28 @@ def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1
         i = seeds[s, 1] - i0
         if 0 <= j < h and 0 <= i < w and ok[j + 1, i + 1]:
             dist[j + 1, i + 1] = 0.0
+    # a row is relaxed in a sweep only if it, or the row it reads from (the one scanned before it), changed since it
+    # was last relaxed in that direction: otherwise every constraint that sweep checks still holds
+    changed_at = np.zeros(h + 2, dtype=np.int64)  # the sweep in which each row last changed (0: the seeds)
+    done_at = np.full((2, h + 2), -1, dtype=np.int64)  # the sweep in which each row was last relaxed, per direction
+    sweep = 0
     changed = True
     while changed:
         changed = False
-        for sign in (1, -1):  # forward, then backward
+        for d, sign in enumerate((1, -1)):  # forward, then backward
+            sweep += 1
             for jj in range(1, h + 1):
                 j = jj if sign > 0 else h + 1 - jj
+                jb = j - sign  # the row scanned before
+                if changed_at[j] <= done_at[d, j] and changed_at[jb] <= done_at[d, j]:
+                    continue
+                done_at[d, j] = sweep
+                row_changed = False
                 for ii in range(1, w + 1):
                     i = ii if sign > 0 else w + 1 - ii
                     if not ok[j, i]:
                         continue
-                    jb, ib, ia = j - sign, i - sign, i + sign  # the row scanned before; the cells before / after
+                    ib, ia = i - sign, i + sign  # the cells before / after
                     best = dist[j, i]
                     if ok[j, ib] and dist[j, ib] + 1.0 < best:
                         best = dist[j, ib] + 1.0
@@ -63,7 +74,10 @@ def wavefront(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0: int, i1
                             best = dist[jb, ia] + SQRT2
                     if best < dist[j, i]:
                         dist[j, i] = best
-                        changed = True
+                        row_changed = True
+                if row_changed:
+                    changed_at[j] = sweep
+                    changed = True
     return dist[1 : h + 1, 1 : w + 1].copy()
 
 
