@@ -100,6 +100,8 @@ class HybridNavigator:
         self.hfov = robot.hfov_rad
         self.radius = robot.radius_m
         self.classical = classical
+        #: the map half's two stages, when it has them (checked once: a Protocol isinstance is slow per step)
+        self._staged = classical if isinstance(classical, StagedNavigator) else None
         self.finder = TargetFinder(detector)
         self.config = config or HybridConfig()
         self.limits = robot.limits
@@ -256,7 +258,7 @@ class HybridNavigator:
             log.debug("t = %.1f s: %s drives", obs.time_s, "the policy" if self.using_policy else "the map")
         # the map-based half's state (pose estimate, tracker, costmap) follows every step; its command (the goal
         # check, recoveries, the plan, the DWA) is computed only when it is used
-        staged = self.classical if isinstance(self.classical, StagedNavigator) else None
+        staged = self._staged
         pose = staged.observe(obs) if staged is not None else None
         classical_cmd = None if staged is not None else self.classical.act(obs)
 

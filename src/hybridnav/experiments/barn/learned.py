@@ -91,11 +91,15 @@ def goal_in_sight(scan: LaserScan, pose: Pose2D, goal: tuple[float, float],
     return not bool(blocking.any())
 
 
-def policy_twist(policy: NumpyPolicy, features: np.ndarray, limits: tuple[float, float, float]) -> Twist:
-    """The policy's command for ``features``: its action scaled by max v and max w, clamped to ``limits``."""
-    a = policy.act(features)
+def action_twist(a: np.ndarray, limits: tuple[float, float, float]) -> Twist:
+    """The command for a normalized action ``a`` (v / max v, w / max w): scaled, clamped to ``limits``."""
     _, vmax, wmax = limits
     return Twist(float(a[0]) * vmax, float(a[1]) * wmax).clamped(*limits)
+
+
+def policy_twist(policy: NumpyPolicy, features: np.ndarray, limits: tuple[float, float, float]) -> Twist:
+    """The policy's command for ``features`` (:func:`action_twist` of its action)."""
+    return action_twist(policy.act(features), limits)
 
 
 def expert_label(cmd: Twist, limits: tuple[float, float, float]) -> np.ndarray:

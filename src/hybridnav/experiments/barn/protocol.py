@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -80,6 +81,15 @@ class RunClock:
         if self.elapsed_s >= TIME_LIMIT_S:
             return "timeout"
         return None
+
+    def after_step(self, info: dict[str, Any], ended: bool) -> str | None:
+        """:meth:`step` on an env step's ``info`` (the true pose, the contact); when the env ended the episode
+        (``ended``) before the protocol did, the env's own outcome."""
+        xy = info["pose"][:2]
+        outcome = self.step((float(xy[0]), float(xy[1])), bool(info["collision"]))
+        if outcome is None and ended:
+            outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
+        return outcome
 
     @property
     def elapsed_s(self) -> float:

@@ -149,11 +149,8 @@ def run_world(
     while outcome is None:
         step = closed_loop_step(env, nav, info)
         info = step.info
-        xy = info["pose"][:2]
-        path.append(xy.copy())
-        outcome = clock.step((float(xy[0]), float(xy[1])), bool(info["collision"]))
-        if outcome is None and (step.terminated or step.truncated):
-            outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
+        path.append(info["pose"][:2].copy())
+        outcome = clock.after_step(info, step.terminated or step.truncated)
     success = outcome == "success"
     ot = bw.optimal_time_s
     return BarnRecord(
@@ -261,7 +258,7 @@ def barn_run(
         for t in tasks:
             report(_job(t))
     else:
-        _on_pool(tasks, (method, source or shipped, spec), report, workers)
+        on_pool(tasks, _init, (method, source or shipped, spec), _job, report, workers)
     records.sort(key=lambda r: (r.world, r.run))
     return summarize_barn(records, method, spec, time.perf_counter() - t0), records
 
@@ -294,13 +291,15 @@ class _Progress:
         sys.stderr.flush()
 
 
-def _on_pool(tasks: list[tuple[int, int]], initargs: tuple[Any, ...], report: Callable[[BarnRecord], None],
-             workers: int) -> None:  # fmt: skip
+def on_pool(tasks: Sequence[Any], init: Callable[..., None], initargs: tuple[Any, ...], job: Callable[[Any], Any],
+            report: Callable[[Any], None], workers: int) -> None:  # fmt: skip
+    """``job(task)`` for every task on ``workers`` spawned processes, each set up once by ``init(*initargs)``;
+    ``report`` gets each result as it comes (in the order they finish)."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = mp.get_context("spawn")  # not fork: numba's thread pool may be running
-    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx, initializer=_init, initargs=initargs) as pool:
-        pending = {pool.submit(_job, t) for t in tasks}
+    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=ctx, initializer=init, initargs=initargs) as pool:
+        pending = {pool.submit(job, t) for t in tasks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:

@@ -30,13 +30,14 @@ from hybridnav.experiments.barn.learned import (
     OBSERVATION,
     RANGE_CAP_M,
     SECTORS,
+    action_twist,
     barn_features,
     expert_label,
     policy_twist,
 )
 from hybridnav.planning.localization import OdometryPose
 from hybridnav.policy import NumpyPolicy
-from hybridnav.types import Pose2D, Twist
+from hybridnav.types import Pose2D
 
 
 @dataclass(frozen=True)
@@ -125,16 +126,12 @@ def rollout(bw: Any, run: int, policy: NumpyPolicy | None, expert_drives: bool, 
         obs_rows.append(feats)
         labels.append(label)
         if drive_expert:
-            a = np.clip(label + noise.normal(0.0, spec.noise, 2), -1.0, 1.0)
-            drive = Twist(float(a[0]) * limits[1], float(a[1]) * limits[2]).clamped(*limits)
+            drive = action_twist(np.clip(label + noise.normal(0.0, spec.noise, 2), -1.0, 1.0), limits)
         else:
             assert policy is not None
             drive = policy_twist(policy, feats, limits)
         _, _, term, trunc, info = env.step(command_action(env, cfg.robot.clamp(drive)))
-        xy = info["pose"][:2]
-        outcome = clock.step((float(xy[0]), float(xy[1])), bool(info["collision"]))
-        if outcome is None and (term or trunc):
-            outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
+        outcome = clock.after_step(info, term or trunc)
         if outcome is not None:
             break
     success = outcome == "success"
@@ -171,24 +168,24 @@ def _worker_job(task: tuple[int, int, bool]) -> Rollout:
 
 def _run_tasks(source: str, indices: tuple[int, ...], spec: BarnTrainSpec, policy: NumpyPolicy | None,
                tasks: list[tuple[int, int, bool]], on_done: Callable[[int], None]) -> list[Rollout]:  # fmt: skip
+    """The iteration's runs, in task order (world order: a world runs once per iteration)."""
+    from hybridnav.experiments.barn.run import on_pool
+
+    out: list[Rollout] = []
+
+    def report(r: Rollout) -> None:
+        out.append(r)
+        on_done(len(out))
+
     workers = spec.workers or min(mp.cpu_count(), 8)
     if workers <= 1:
         _worker_init(source, indices, spec, policy)
-        out = []
         for t in tasks:
-            out.append(_worker_job(t))
-            on_done(len(out))
-        return out
-    from concurrent.futures import ProcessPoolExecutor
-
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
-                             initargs=(source, indices, spec, policy)) as pool:  # fmt: skip
-        out = []
-        for r in pool.map(_worker_job, tasks):
-            out.append(r)
-            on_done(len(out))
-        return out
+            report(_worker_job(t))
+    else:
+        on_pool(tasks, _worker_init, (source, indices, spec, policy), _worker_job, report, workers)
+    order = {t[0]: k for k, t in enumerate(tasks)}
+    return sorted(out, key=lambda r: order[r.world])
 
 
 CHECKPOINT = "barn_dagger.npz"
