@@ -20,3 +20,28 @@ def test_bench_evaluate_reports_the_cost_per_step_and_its_parts() -> None:
     parts = prof["ms_per_step"]
     assert prof["steps"] > 0 and parts["DWA"] > 0 and parts["costmap"] > 0 and "inference (onnxruntime)" not in parts
     assert prof["total_ms_per_step"] == pytest.approx(sum(parts.values()))
+
+
+def test_a_library_function_s_time_goes_to_its_callers_parts_by_call_site_time() -> None:
+    """numpy's reduction called by DWA for 3 s and by the costmap for 1 s splits 3:1; a cycle of library calls
+    (a -> b -> a) ends; every second is counted once."""
+    from types import SimpleNamespace
+
+    from hybridnav.bench.evaluate import OTHER, profile_parts
+
+    dwa = ("src/hybridnav/planning/dwa.py", 1, "score")
+    cost = ("src/hybridnav/planning/costmap.py", 1, "inflate")
+    red = ("~", 0, "<method 'reduce' of 'numpy.ufunc' objects>")
+    lib_a, lib_b = ("numpy/a.py", 1, "a"), ("numpy/b.py", 1, "b")
+    stats = {  # func: (calls, primitive calls, tottime, cumtime, {caller: (nc, cc, tottime, cumtime)})
+        dwa: (1, 1, 1.0, 4.0, {}),
+        cost: (1, 1, 0.5, 1.5, {}),
+        red: (4, 4, 2.0, 2.0, {dwa: (3, 3, 1.5, 1.5), cost: (1, 1, 0.5, 0.5)}),
+        lib_a: (1, 1, 0.25, 0.5, {lib_b: (1, 1, 0.25, 0.25), cost: (1, 1, 0.25, 0.25)}),
+        lib_b: (1, 1, 0.25, 0.25, {lib_a: (1, 1, 0.25, 0.25)}),
+    }
+    parts = profile_parts(SimpleNamespace(stats=stats), steps=1000)  # type: ignore[arg-type]
+    assert parts["DWA"] == pytest.approx(1.0 + 1.5)  # ms per step: seconds x 1000 / 1000 steps
+    assert parts["costmap"] + parts.get(OTHER, 0.0) == pytest.approx(0.5 + 0.5 + 0.5)
+    assert parts["costmap"] >= 0.5 + 0.5
+    assert sum(parts.values()) == pytest.approx(4.0)

@@ -412,3 +412,29 @@ def test_postprocess_matches_a_reference_that_scores_every_row() -> None:
         assert out.shape == (len(want), 6), trial
         assert out[:, :5] == pytest.approx(np.array([w[:5] for w in want]).reshape(-1, 5), abs=1e-4), trial
         assert out[:, 5].tolist() == [float(w[5]) for w in want], trial
+
+
+@pytest.mark.parametrize("classes", [0, 1, 3])
+def test_the_compiled_postprocess_is_the_numpy_reference_bit_for_bit(classes: int) -> None:
+    """Random heads with clustered boxes, tied scores and more candidates than the NMS takes (``max_nms``): the
+    same boxes, in the same order, with the same float32 values."""
+    import numpy as np
+
+    from hybridnav.perception.postprocess import postprocess
+    from hybridnav.perception.reference import postprocess_reference
+
+    rng = np.random.default_rng(classes)
+    for trial in range(30):
+        n = int(rng.integers(1, 400))
+        centres = rng.uniform(0, 320, (6, 2))
+        d = np.empty((2, n, 5 + classes), dtype=np.float32)
+        d[..., :2] = centres[rng.integers(0, 6, (2, n))] + rng.normal(0, 4, (2, n, 2))
+        d[..., 2:4] = rng.uniform(4, 60, (2, n, 2))
+        d[..., 4:] = rng.random((2, n, 1 + classes))
+        if trial % 3 == 0:
+            d[..., 4] = np.round(d[..., 4], 1)  # many equal scores: ties keep the rows' order
+        kw = {"conf_threshold": float(rng.uniform(0.05, 0.5)), "iou_threshold": float(rng.uniform(0.2, 0.7)),
+              "max_det": int(rng.integers(1, 50)), "max_nms": int(rng.integers(1, 200))}  # fmt: skip
+        for got, want in zip(postprocess(d, **kw), postprocess_reference(d, **kw), strict=True):
+            assert got.dtype == np.float32 and got.shape == want.shape
+            np.testing.assert_array_equal(got, want)

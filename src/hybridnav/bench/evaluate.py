@@ -59,23 +59,32 @@ def profile_parts(stats: pstats.Stats, steps: int) -> dict[str, float]:
     function's time is split among its callers by the time each call site spent in it, up the stack to the first
     function of ours (a NumPy reduction inside DWA counts as DWA)."""
     raw: dict[Any, tuple[Any, ...]] = stats.stats  # type: ignore[attr-defined]
-    out: dict[str, float] = {}
+    shares: dict[Any, dict[str, float]] = {}
 
-    def add(func: Any, seconds: float, depth: int) -> None:
+    def share(func: Any, visiting: frozenset[Any]) -> dict[str, float]:
+        """How a function's time splits among the parts (each function worked out once; a cycle counts as OTHER)."""
+        if func in shares:
+            return shares[func]
         filename, _, name = func
         part = _part(filename if filename != "~" else name, name)
         entry = raw.get(func)
         callers = entry[4] if entry is not None else {}
         total = sum(c[2] for c in callers.values()) if callers else 0.0
-        if part is None and depth < 20 and total > 0:
+        if part is not None or total <= 0 or func in visiting:
+            out = {part or OTHER: 1.0}
+        else:
+            out = {}
             for caller, c in callers.items():
-                add(caller, seconds * c[2] / total, depth + 1)
-            return
-        key = part or OTHER
-        out[key] = out.get(key, 0.0) + seconds
+                for key, f in share(caller, visiting | {func}).items():
+                    out[key] = out.get(key, 0.0) + f * c[2] / total
+        if func not in visiting:
+            shares[func] = out
+        return out
 
+    out: dict[str, float] = {}
     for func, (_, _, tottime, _, _) in raw.items():
-        add(func, tottime, 0)
+        for key, f in share(func, frozenset()).items():
+            out[key] = out.get(key, 0.0) + tottime * f
     return {k: 1000.0 * v / max(steps, 1) for k, v in sorted(out.items(), key=lambda kv: -kv[1])}
 
 

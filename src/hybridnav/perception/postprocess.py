@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 #: YOLOv7 / YOLOv7-tiny's published anchors (w, h in input pixels, for 640-pixel inputs), per stride 8, 16, 32
 ANCHORS: tuple[tuple[tuple[float, float], ...], ...] = (
@@ -65,6 +66,68 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarr
     return np.asarray(keep, dtype=np.int64)
 
 
+@njit(cache=True)
+def _select(d: np.ndarray, conf: float, iou: float, max_det: int, max_nms: int) -> np.ndarray:
+    """One image's (N, 5 + classes) float32 rows to its (K, 6) kept boxes: the joint score of each row's best class
+    (the first of equals), those above ``conf``, the ``max_nms`` best of them, then greedy class-aware NMS. Every
+    product, difference and ratio is float32, as NumPy computes them on float32 arrays (the thresholds rounded to
+    float32, as NumPy does with a Python float against a float32 array), so the boxes, their order and their
+    scores are the reference's (:func:`hybridnav.perception.reference.postprocess_reference`)."""
+    n, no = d.shape
+    conf32, iou32 = np.float32(conf), np.float32(iou)
+    half, shift, eps, zero = np.float32(0.5), np.float32(4096.0), np.float32(1e-9), np.float32(0.0)
+    rows = np.empty(n, dtype=np.int64)
+    scores = np.empty(n, dtype=np.float32)
+    classes = np.empty(n, dtype=np.int64)
+    k = 0
+    for r in range(n):
+        obj = d[r, 4]
+        best, cls = obj, 0  # a one-class model without class columns: the objectness itself
+        if no > 5:
+            best = obj * d[r, 5]
+            for c in range(1, no - 5):
+                joint = obj * d[r, 5 + c]
+                if joint > best:
+                    best, cls = joint, c
+        if best > conf32:
+            rows[k], scores[k], classes[k] = r, best, cls
+            k += 1
+    order = np.argsort(-scores[:k], kind="mergesort")[:max_nms]
+    m = order.shape[0]
+    box = np.empty((m, 4), dtype=np.float32)  # x0, y0, x1, y1, each class shifted apart
+    for q in range(m):
+        r, off = rows[order[q]], np.float32(classes[order[q]]) * shift
+        box[q, 0] = d[r, 0] - d[r, 2] * half + off
+        box[q, 1] = d[r, 1] - d[r, 3] * half + off
+        box[q, 2] = d[r, 0] + d[r, 2] * half + off
+        box[q, 3] = d[r, 1] + d[r, 3] * half + off
+    alive = np.ones(m, dtype=np.bool_)
+    out = np.empty((min(m, max_det), 6), dtype=np.float32)
+    kept = 0
+    for q in range(m):
+        if not alive[q] or kept == max_det:
+            continue
+        r, c = rows[order[q]], classes[order[q]]
+        out[kept, 0] = d[r, 0] - d[r, 2] * half
+        out[kept, 1] = d[r, 1] - d[r, 3] * half
+        out[kept, 2] = d[r, 0] + d[r, 2] * half
+        out[kept, 3] = d[r, 1] + d[r, 3] * half
+        out[kept, 4] = scores[order[q]]
+        out[kept, 5] = np.float32(c)
+        kept += 1
+        area = (box[q, 2] - box[q, 0]) * (box[q, 3] - box[q, 1])
+        for p in range(q + 1, m):
+            if not alive[p]:
+                continue
+            iw = max(min(box[q, 2], box[p, 2]) - max(box[q, 0], box[p, 0]), zero)
+            ih = max(min(box[q, 3], box[p, 3]) - max(box[q, 1], box[p, 1]), zero)
+            inter = iw * ih
+            other = (box[p, 2] - box[p, 0]) * (box[p, 3] - box[p, 1])
+            if not inter / (area + other - inter + eps) <= iou32:
+                alive[p] = False
+    return out[:kept]
+
+
 def postprocess(
     decoded: np.ndarray,
     conf_threshold: float = 0.25,
@@ -78,23 +141,6 @@ def postprocess(
     d_all = np.asarray(decoded, dtype=np.float32)
     if d_all.ndim != 3 or d_all.shape[2] < 5:
         raise ValueError(f"decoded boxes must be (B, N, 5 + classes), got {d_all.shape}")
-    out = []
-    for d in d_all:
-        if d.shape[1] > 5 and d[:, 5:].max(initial=0.0) <= 1.0:
-            # a score is objectness x a class probability <= 1: a row whose objectness is not above the
-            # threshold cannot pass it. Dropping those first leaves the same rows, in the same order, and the
-            # same floats, for a fraction of the work (most of a frame's 1,260 rows are background)
-            d = d[d[:, 4] > conf_threshold]
-        cls_p = d[:, 5:] if d.shape[1] > 5 else np.ones_like(d[:, 4:5])
-        joint = d[:, 4:5] * cls_p
-        cls = joint.argmax(1)
-        score = joint[np.arange(len(d)), cls]
-        m = np.flatnonzero(score > conf_threshold)
-        if len(m) > max_nms:
-            m = m[np.argsort(-score[m], kind="stable")[:max_nms]]
-        d, score, cls = d[m], score[m], cls[m]
-        xyxy = np.concatenate([d[:, :2] - d[:, 2:4] / 2, d[:, :2] + d[:, 2:4] / 2], 1)
-        # class-aware NMS: shift each class's boxes apart so that boxes of different classes never overlap
-        keep = nms(xyxy + cls[:, None].astype(np.float32) * 4096.0, score, iou_threshold)[:max_det]
-        out.append(np.concatenate([xyxy[keep], score[keep, None], cls[keep, None].astype(np.float32)], 1))
-    return out
+    return [
+        _select(np.ascontiguousarray(d), float(conf_threshold), float(iou_threshold), max_det, max_nms) for d in d_all
+    ]

@@ -19,14 +19,15 @@ from numba import njit
 
 from hybridnav.config import ConfigError
 from hybridnav.errors import HybridnavError
+from hybridnav.planning.edt import squared_edt as squared_edt
+from hybridnav.planning.inflation import FREE as FREE
+from hybridnav.planning.inflation import INSCRIBED as INSCRIBED
+from hybridnav.planning.inflation import LETHAL as LETHAL
+from hybridnav.planning.inflation import NO_INFORMATION as NO_INFORMATION
+from hybridnav.planning.inflation import cost_table, inflate_window
 from hybridnav.robot import TURTLEBOT3_BURGER
 from hybridnav.types import LaserScan, Pose2D
 from hybridnav.world.maps import WorldMap
-
-FREE = 0
-INSCRIBED = 253
-LETHAL = 254
-NO_INFORMATION = 255
 
 
 class PlanningError(HybridnavError, ValueError):
@@ -54,94 +55,6 @@ class CostmapConfig:
     def __post_init__(self) -> None:
         if self.resolution_m <= 0 or self.inflation_radius_m < 0 or self.cost_scaling_factor < 0:
             raise ConfigError("costmap resolution must be > 0, inflation radius and scaling factor >= 0")
-
-
-@njit(cache=True)
-def _edt_1d(f: np.ndarray, n: int, d: np.ndarray, v: np.ndarray, z: np.ndarray) -> None:
-    """Felzenszwalb-Huttenlocher 1-D squared distance transform of f[:n] into d[:n]."""
-    k = 0
-    v[0] = 0
-    z[0] = -1e20
-    z[1] = 1e20
-    for q in range(1, n):
-        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
-        while s <= z[k]:
-            k -= 1
-            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
-        k += 1
-        v[k] = q
-        z[k] = s
-        z[k + 1] = 1e20
-    k = 0
-    for q in range(n):
-        while z[k + 1] < q:
-            k += 1
-        d[q] = (q - v[k]) * (q - v[k]) + f[v[k]]
-
-
-@njit(cache=True)
-def squared_edt(mask: np.ndarray) -> np.ndarray:
-    """Exact squared Euclidean distance (cells) from each cell to the nearest True cell of ``mask``."""
-    h, w = mask.shape
-    big = 1e20
-    out = np.empty((h, w))
-    n = max(h, w)
-    f = np.empty(n)
-    d = np.empty(n)
-    v = np.empty(n, dtype=np.int64)
-    z = np.empty(n + 1)
-    for i in range(w):
-        for j in range(h):
-            f[j] = 0.0 if mask[j, i] else big
-        _edt_1d(f, h, d, v, z)
-        for j in range(h):
-            out[j, i] = d[j]
-    for j in range(h):
-        for i in range(w):
-            f[i] = out[j, i]
-        _edt_1d(f, w, d, v, z)
-        for i in range(w):
-            out[j, i] = d[i]
-    return out
-
-
-@njit(cache=True)
-def inflate_window(
-    lethal: np.ndarray,
-    unknown: np.ndarray,
-    cost: np.ndarray,
-    j0: int,
-    j1: int,
-    i0: int,
-    i1: int,
-    pad: int,
-    res: float,
-    inscribed: float,
-    inflation: float,
-    csf: float,
-) -> None:
-    """Recompute ``cost[j0:j1, i0:i1]`` from the lethal cells within ``pad`` cells of that window."""
-    h, w = lethal.shape
-    pj0 = max(0, j0 - pad)
-    pj1 = min(h, j1 + pad)
-    pi0 = max(0, i0 - pad)
-    pi1 = min(w, i1 + pad)
-    d2 = squared_edt(lethal[pj0:pj1, pi0:pi1])
-    for j in range(j0, j1):
-        for i in range(i0, i1):
-            if lethal[j, i]:
-                cost[j, i] = LETHAL
-                continue
-            d = math.sqrt(d2[j - pj0, i - pi0]) * res
-            if d <= inscribed:
-                c = INSCRIBED
-            elif d <= inflation:
-                c = int(math.floor(252.0 * math.exp(-csf * (d - inscribed))))
-            else:
-                c = FREE
-            if unknown[j, i] and c == FREE:
-                c = NO_INFORMATION
-            cost[j, i] = c
 
 
 @njit(cache=True)
@@ -233,6 +146,10 @@ class Costmap:
         self.obstacle = np.zeros_like(self.static_lethal)
         self.cost: np.ndarray = np.zeros(self.static_lethal.shape, dtype=np.uint8)
         self._pad = int(math.ceil(self.config.inflation_radius_m / self.resolution)) + 2
+        cfg = self.config
+        self._table = cost_table(
+            self._pad, self.resolution, cfg.inscribed_radius_m, cfg.inflation_radius_m, cfg.cost_scaling_factor
+        )
         self.reinflate()
 
     # ---------------------------------------------------------------------------------------- construction
@@ -315,6 +232,7 @@ class Costmap:
         c.obstacle = self.obstacle.copy()
         c.cost = self.cost.copy()
         c._pad = self._pad
+        c._table = self._table
         return c
 
     # ---------------------------------------------------------------------------------------- geometry
@@ -383,21 +301,10 @@ class Costmap:
         """Recompute the inflation in ``window`` [j0, j1, i0, i1] (whole map when None)."""
         h, w = self.shape
         j0, j1, i0, i1 = window if window is not None else (0, h, 0, w)
-        cfg = self.config
         inflate_window(
-            self.lethal(),
-            self.unknown,
-            self.cost,
-            max(0, j0),
-            min(h, j1),
-            max(0, i0),
-            min(w, i1),
-            self._pad,
-            self.resolution,
-            cfg.inscribed_radius_m,
-            cfg.inflation_radius_m,
-            cfg.cost_scaling_factor,
-        )
+            self.lethal(), self.unknown, self.cost, max(0, j0), min(h, j1), max(0, i0), min(w, i1), self._pad,
+            self._table,
+        )  # fmt: skip
 
     def update_from_scan(
         self,
