@@ -15,9 +15,11 @@ detection.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 
 from hybridnav.navigation.base import Navigator, StagedNavigator
 from hybridnav.navigation.policy import PolicyNavigator
@@ -27,6 +29,21 @@ from hybridnav.types import NavObservation, Twist
 from hybridnav.world.maps import WorldMap
 
 log = logging.getLogger(__name__)
+
+
+@njit(cache=True)
+def nearest_in_cone(angles: np.ndarray, ranges: np.ndarray, bearing: float, cone: float, range_min: float) -> float:
+    """The nearest finite range (m) at least ``range_min`` among the beams whose angle (rad, robot frame) is within
+    ``cone`` (rad) of ``bearing``; inf when there is none. The angle between them is ``atan2(sin, cos)`` of the
+    difference, the same floats as NumPy's ``angle(exp(1j d))``: beams exactly on the cone's edge (1-degree beams,
+    a 5-degree cone) stay in or out as they were."""
+    best = math.inf
+    for b in range(angles.shape[0]):
+        r = ranges[b]
+        d = angles[b] - bearing
+        if abs(math.atan2(math.sin(d), math.cos(d))) <= cone and math.isfinite(r) and r >= range_min and r < best:
+            best = r
+    return best
 
 
 @dataclass(frozen=True)
@@ -141,13 +158,11 @@ class HybridNavigator:
     def target_range(self, obs: NavObservation, col: float, cone_deg: float | None = None) -> float:
         """The LiDAR's distance (m) along the target's bearing (``col`` in [-1, 1], image right = robot right): the
         nearest return within ``cone_deg`` (default ``range_cone_deg``) of it."""
-        bearing = -col * self.hfov / 2.0
-        a = np.asarray(obs.scan.angles, dtype=np.float64)
         cone = self.config.range_cone_deg if cone_deg is None else cone_deg
-        near = np.abs(np.angle(np.exp(1j * (a - bearing)))) <= np.radians(cone)
-        r = np.asarray(obs.scan.ranges, dtype=np.float64)[near]
-        r = r[np.isfinite(r) & (r >= obs.scan.range_min)]
-        return float(r.min()) if r.size else float("inf")
+        return float(nearest_in_cone(
+            np.asarray(obs.scan.angles, dtype=np.float64), np.asarray(obs.scan.ranges, dtype=np.float64),
+            -col * self.hfov / 2.0, math.radians(cone), float(obs.scan.range_min),
+        ))  # fmt: skip
 
     def measure_target(self, obs: NavObservation, col: float) -> tuple[float, float] | None:
         """Where the target is (map frame, m) by this detection: the bearing of image column ``col``, the LiDAR
