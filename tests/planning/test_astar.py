@@ -142,3 +142,25 @@ def test_a_start_in_the_inscribed_zone_plans_its_way_out_and_does_not_hug_the_wa
     # beyond the escape it keeps clear of the inscribed edge (y 0.26) on its way to the goal (y 0.6)
     far = densify(pts, 0.05)
     assert np.all(far[far[:, 0] > 1.5][:, 1] > 0.3)
+
+
+def test_the_blocked_path_check_is_its_numpy_reference() -> None:
+    """Random polylines over map3's costmap with obstacles marked, from random poses, with lookaheads short and
+    past the path's end (and the robot nearest its last point): the same verdict every time."""
+    from hybridnav.planning.astar import path_ahead_blocked
+    from hybridnav.planning.reference import path_ahead_blocked_reference
+    from hybridnav.types import Pose2D
+    from hybridnav.world.registry import load_map
+
+    rng = np.random.default_rng(4)
+    cm = Costmap.from_world(load_map("map3")).with_marks(rng.uniform(-2.0, 2.0, (8, 2)), 0.1)
+    seen = set()
+    for _ in range(400):
+        path = np.cumsum(rng.normal(0.0, 0.3, (int(rng.integers(2, 12)), 2)), axis=0) + rng.uniform(-2, 2, 2)
+        pose = Pose2D(*(path[-1] if rng.random() < 0.1 else rng.uniform(-2.5, 2.5, 2)), 0.0)
+        look = float(rng.choice([0.2, 1.0, 5.0]))
+        want = path_ahead_blocked_reference(path, pose, cm, look)
+        got = path_ahead_blocked(path, pose.x, pose.y, look, cm.cost, cm.origin[0], cm.origin[1], cm.resolution)
+        assert got == want
+        seen.add(want)
+    assert seen == {True, False}

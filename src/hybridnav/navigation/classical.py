@@ -14,8 +14,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from hybridnav.config import ConfigError
-from hybridnav.planning.astar import AStarPlanner, densify
-from hybridnav.planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapConfig, PlanningError
+from hybridnav.planning.astar import AStarPlanner, path_ahead_blocked
+from hybridnav.planning.costmap import INSCRIBED, Costmap, CostmapConfig, PlanningError
 from hybridnav.planning.dwa import DWAConfig, DWAPlanner
 from hybridnav.planning.localization import GroundTruthPose, PoseSource
 from hybridnav.planning.outline import can_turn, outline_free, rear_half
@@ -84,14 +84,10 @@ def path_blocked(path: np.ndarray | None, pose: Pose2D, costmap: Costmap, lookah
     inscribed or lethal cell of ``costmap`` (a path of fewer than two points counts as blocked)."""
     if path is None or len(path) < 2:
         return True
-    d = np.hypot(path[:, 0] - pose.x, path[:, 1] - pose.y)
-    ahead = path[int(np.argmin(d)) :]
-    seg = np.hypot(*np.diff(ahead, axis=0).T) if len(ahead) > 1 else np.zeros(0)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    keep = ahead[: max(2, int(np.searchsorted(cum, lookahead_m, side="right")))]
-    dense = densify(keep, 0.5 * costmap.resolution)
-    c = costmap.cost_at(dense[1:])  # the first point is where the (estimated) robot is
-    return bool(np.any((c >= INSCRIBED) & (c != NO_INFORMATION)))
+    return bool(path_ahead_blocked(
+        np.ascontiguousarray(path, dtype=np.float64), float(pose.x), float(pose.y), float(lookahead_m), costmap.cost,
+        costmap.origin[0], costmap.origin[1], costmap.resolution,
+    ))  # fmt: skip
 
 
 def threatened(dynamic: np.ndarray, pose: Pose2D, horizon_s: float, dt: float, radius_m: float,

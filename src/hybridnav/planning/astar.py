@@ -453,3 +453,40 @@ def _densify(points: np.ndarray, step: float) -> np.ndarray:
 def movingai_cost_grid(passable: np.ndarray) -> np.ndarray:
     """A cost grid (0 free, 254 lethal) for a plain free/blocked grid."""
     return np.where(passable, 0, LETHAL).astype(np.uint8)
+
+
+@njit(cache=True)
+def path_ahead_blocked(
+    path: np.ndarray, px: float, py: float, lookahead: float, cost: np.ndarray, ox: float, oy: float, res: float
+) -> bool:
+    """Whether the next ``lookahead`` (m) of ``path`` (P >= 2, 2; map frame, m) from its point nearest (px, py),
+    resampled every half cell, crosses an inscribed or lethal cell of the grid ``cost`` (origin (ox, oy), ``res``
+    m per cell; off the grid counts as lethal); its first point (where the robot is) is not checked, and a robot
+    nearest the path's last point has nothing ahead."""
+    m = path.shape[0]
+    k, best = 0, math.inf
+    for q in range(m):
+        d = math.hypot(path[q, 0] - px, path[q, 1] - py)
+        if d < best:
+            k, best = q, d
+    # the points of the path from k whose distance along it is within the lookahead (at least two)
+    cum, n = 0.0, 1
+    for q in range(k + 1, m):
+        cum += math.hypot(path[q, 0] - path[q - 1, 0], path[q, 1] - path[q - 1, 1])
+        if cum > lookahead:
+            break
+        n += 1
+    n = min(max(n, 2), m - k)
+    if n < 2:
+        return False  # the robot is at the path's last point: nothing ahead
+    dense = _densify(path[k : k + n], 0.5 * res)
+    h, w = cost.shape
+    for q in range(1, dense.shape[0]):
+        i = int(math.floor((dense[q, 0] - ox) / res))
+        j = int(math.floor((dense[q, 1] - oy) / res))
+        if not (0 <= i < w and 0 <= j < h):
+            return True
+        c = cost[j, i]
+        if c >= 253 and c != 255:
+            return True
+    return False

@@ -337,3 +337,29 @@ def wavefront_dijkstra(cost: np.ndarray, seeds: np.ndarray, j0: int, j1: int, i0
                 sift_up(hf, hn, size, nd, nj * w + ni)
                 size += 1
     return dist
+
+
+def runs_reference(pts: np.ndarray, idx: np.ndarray, gap: float) -> list[list[int]]:
+    """:func:`hybridnav.planning.tracker.runs` as lists, one point at a time."""
+    groups: list[list[int]] = [[int(idx[0])]] if len(idx) else []
+    for k in idx[1:]:
+        prev = groups[-1][-1]
+        if k == prev + 1 and math.hypot(*(pts[k] - pts[prev])) <= gap:
+            groups[-1].append(int(k))
+        else:
+            groups.append([int(k)])
+    return groups
+
+
+def path_ahead_blocked_reference(path: np.ndarray, pose: Pose2D, costmap: Costmap, lookahead_m: float) -> bool:
+    """:func:`hybridnav.planning.astar.path_ahead_blocked` in NumPy array operations."""
+    from hybridnav.planning.astar import densify
+
+    d = np.hypot(path[:, 0] - pose.x, path[:, 1] - pose.y)
+    ahead = path[int(np.argmin(d)) :]
+    seg = np.hypot(*np.diff(ahead, axis=0).T) if len(ahead) > 1 else np.zeros(0)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    keep = ahead[: max(2, int(np.searchsorted(cum, lookahead_m, side="right")))]
+    dense = densify(keep, 0.5 * costmap.resolution)
+    c = costmap.cost_at(dense[1:])  # the first point is where the (estimated) robot is
+    return bool(np.any((c >= INSCRIBED) & (c != NO_INFORMATION)))

@@ -12,9 +12,29 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hybridnav.planning.costmap import Costmap, squared_edt
 from hybridnav.types import LaserScan, Pose2D, Twist
+
+
+@njit(cache=True)
+def runs(pts: np.ndarray, idx: np.ndarray, gap: float) -> np.ndarray:
+    """The runs of ``idx`` (ascending point indices) in which each index follows the one before and its point
+    (``pts`` (N, 2), m) lies within ``gap`` (m) of that one's: run ``k`` is ``idx[out[k]:out[k + 1]]``."""
+    n = idx.shape[0]
+    out = np.empty(n + 1, dtype=np.int64)
+    out[0] = 0
+    if n == 0:
+        return out[:1]
+    k = 1
+    for q in range(1, n):
+        a, b = idx[q - 1], idx[q]
+        if not (b == a + 1 and math.hypot(pts[b, 0] - pts[a, 0], pts[b, 1] - pts[a, 1]) <= gap):
+            out[k] = q
+            k += 1
+    out[k] = n
+    return out[: k + 1]
 
 
 @dataclass(frozen=True)
@@ -121,13 +141,8 @@ class ObstacleTracker:
         idx = np.flatnonzero(keep)
         if len(idx) == 0:
             return out, members
-        groups: list[list[int]] = [[int(idx[0])]]
-        for k in idx[1:]:
-            prev = groups[-1][-1]
-            if k == prev + 1 and math.hypot(*(pts[k] - pts[prev])) <= cfg.gap_m:
-                groups[-1].append(int(k))
-            else:
-                groups.append([int(k)])
+        cuts = runs(np.ascontiguousarray(pts, dtype=np.float64), idx.astype(np.int64), float(cfg.gap_m))
+        groups: list[list[int]] = [idx[cuts[k] : cuts[k + 1]].tolist() for k in range(len(cuts) - 1)]
         # the scan wraps around: join the last group to the first when they touch
         wraps = len(groups) > 1 and groups[0][0] == 0 and groups[-1][-1] == len(pts) - 1
         if wraps and math.hypot(*(pts[0] - pts[-1])) <= cfg.gap_m:
