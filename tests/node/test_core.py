@@ -155,6 +155,11 @@ def test_the_node_core_stops_on_stale_data_and_at_the_goal() -> None:
     core.on_odom(Pose2D(1.4, 1.5, 0.0), Twist(0.0, 0.0), 1.7)
     core.on_scan(scan, 1.7)
     assert core.step(1.8) == Twist(0.0, 0.0) and core.mode == "reached"
+    # a new goal is not reached before the next step has looked at it (the action would succeed at once)
+    core.on_goal(-1.0, 1.0)
+    assert core.mode == "goal received"
+    core.on_goal(1.5, 1.5)
+    assert core.step(1.85) == Twist(0.0, 0.0) and core.mode == "reached"
     # a map -> odom correction moves the pose the node plans from
     core.on_map_to_odom(Pose2D(1.0, 0.0, math.pi / 2))
     p = core.pose()

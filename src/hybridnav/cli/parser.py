@@ -34,7 +34,7 @@ GROUPS: dict[str, str] = {
 
 def commands() -> dict[str, Command[Any] | dict[str, Command[Any]]]:
     """The commands: name -> its spec and handler, or a group of them."""
-    from hybridnav.cli import barn, bench, detect, experiments, info, mapping, ros, run, train
+    from hybridnav.cli import barn, bench, detect, experiments, info, mapping, ros, run, soak, train
 
     return {
         "demo": Command(run.DemoCmd, run.run_demo),
@@ -48,6 +48,7 @@ def commands() -> dict[str, Command[Any] | dict[str, Command[Any]]]:
         "barn": barn.COMMANDS,
         "ros": ros.ROS1,
         "ros2": ros.ROS2,
+        "soak": soak.COMMAND,
         "sweep": Command(train.SweepCmd, train.run_sweep),
         "record": Command(run.RecordCmd, run.run_record),
         "teleop": Command(run.TeleopCmd, run.run_teleop),

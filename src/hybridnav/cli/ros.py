@@ -39,6 +39,9 @@ class SimFlags(Seeded, OneMap, RobotFlag, LiveView):
     odometry_slip: Annotated[float, Range(0.0, 1.0)] = 0.0
     #: Gaussian noise on every LiDAR range (m)
     lidar_noise: Annotated[float, Range(0.0, 1.0)] = 0.0
+    #: the robot lives on (a soak): reaching the target or the step limit does not end the run, touching an
+    #: obstacle puts it back where it was a step before (a bumper stop; counted as bumps in the status)
+    continuous: bool = False
 
 
 @frozen
@@ -131,6 +134,9 @@ class Ros2SlamCmd(Ros2NavigateCmd):
 class Ros2SimCmd(SimFlags):
     """The simulator as a ROS 2 robot (/cmd_vel in; /scan, /odom, /tf, ... out)."""
 
+    #: do not latch the target on /goal_pose and /move_base_simple/goal (a mission client sends the goals)
+    no_goal: bool = False
+
 
 @frozen
 class Ros2RecordCmd(RosRecordCmd):
@@ -167,6 +173,7 @@ def run_ros_sim(spec: RosSimCmd) -> int:
             exit_when_done=spec.exit_when_done,
             odometry_slip=spec.odometry_slip,
             lidar_noise_m=spec.lidar_noise,
+            continuous=spec.continuous,
         )
 
 
@@ -265,6 +272,8 @@ def run_ros2_sim(spec: Ros2SimCmd) -> int:
             lidar_noise_m=spec.lidar_noise,
             view=view,
             robot=spec.robot,
+            continuous=spec.continuous,
+            publish_goal=not spec.no_goal,
         )
 
 

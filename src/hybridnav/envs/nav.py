@@ -345,6 +345,14 @@ class NavEnv(gym.Env[np.ndarray, np.ndarray]):  # type: ignore[misc]
             obs = delay.sensed(obs, [self.np_random])
         return obs[0], float(sim.reward[0]), terminated, truncated, self._info()
 
+    def continue_episode(self) -> None:
+        """Go on stepping after the episode ended (a soak's robot lives on after reaching the target or touching
+        something): the end's flags are cleared and the next :meth:`step` continues from the state as it is."""
+        sim = self.sim
+        for flags in (sim.terminated, sim.truncated, sim.success, sim.collision):
+            flags[0] = False
+        self._needs_reset = False
+
     def _info(self) -> dict[str, Any]:
         sim = self.sim
         tb = sim.tbox[0]

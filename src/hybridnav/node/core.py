@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -16,6 +17,65 @@ from hybridnav.node import convert
 from hybridnav.node.params import NodeParams
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
+
+#: how many latency samples the node keeps for its figures (a day at 10 Hz is 864,000)
+LATENCY_KEEP = 100_000
+
+
+class TickFigures:
+    """The node's timing, bounded for a node that runs all day: scan arrival -> command publication and the
+    navigator's step time (s), the newest :data:`LATENCY_KEEP` of each, and the same since the last report."""
+
+    def __init__(self) -> None:
+        self.latencies_s: deque[float] = deque(maxlen=LATENCY_KEEP)
+        self.step_s: deque[float] = deque(maxlen=LATENCY_KEEP)
+        self._window: deque[float] = deque(maxlen=LATENCY_KEEP)
+        self._window_steps: deque[float] = deque(maxlen=LATENCY_KEEP)
+        self.ticks = 0
+        self.worst_latency_s = 0.0
+
+    def step(self, took_s: float) -> None:
+        self.step_s.append(took_s)
+        self._window_steps.append(took_s)
+        self.ticks += 1
+
+    def latency(self, lag_s: float) -> None:
+        self.latencies_s.append(lag_s)
+        self._window.append(lag_s)
+        self.worst_latency_s = max(self.worst_latency_s, lag_s)
+
+    def report(self, mode: str) -> dict[str, Any]:
+        """The figures since the last report: every scan -> command latency (ms, rounded to 1 us), its median, p99
+        and max, the step's median and max (ms); the ticks and the worst latency over the node's life; ``mode``."""
+        lat, steps = sorted(self._window), sorted(self._window_steps)
+        raw = [round(1e3 * v, 3) for v in self._window]
+        self._window.clear()
+        self._window_steps.clear()
+
+        def q(t: list[float], f: float) -> float:
+            return 1e3 * t[min(len(t) - 1, int(f * len(t)))] if t else 0.0
+
+        return {
+            "latency_ms": raw, "latency_median_ms": q(lat, 0.5), "latency_p99_ms": q(lat, 0.99),
+            "latency_max_ms": 1e3 * lat[-1] if lat else 0.0, "step_median_ms": q(steps, 0.5),
+            "step_max_ms": 1e3 * steps[-1] if steps else 0.0, "ticks": self.ticks,
+            "worst_latency_ms": 1e3 * self.worst_latency_s, "mode": mode,
+        }  # fmt: skip
+
+    def summary(self, rate_hz: float) -> dict[str, float]:
+        """Median, p95 and max (ms) of the kept latencies and of the step times."""
+        from hybridnav.bench import timing_ms
+
+        if not self.latencies_s:
+            return {"samples": 0}
+        steps = timing_ms(self.step_s)
+        return {
+            "samples": len(self.latencies_s),
+            **timing_ms(self.latencies_s),
+            "step_median_ms": steps["median_ms"],
+            "step_p95_ms": steps["p95_ms"],
+            "rate_hz": rate_hz,
+        }
 
 
 @dataclass
@@ -63,9 +123,8 @@ class NavigatorCore:
         self.mode = "idle"
         self._ready = False
         self._rng = np.random.default_rng(p.seed)
-        self.latencies_s: list[float] = []
-        #: wall time (s) of each tick's navigator step
-        self.step_s: list[float] = []
+        #: scan -> command latency and the navigator's step time
+        self.figures = TickFigures()
         self._used: _Stamped | None = None
         self._counted: _Stamped | None = None
         self._active = False
@@ -178,6 +237,8 @@ class NavigatorCore:
         self.goal = (x, y)
         self.goal_error = None
         self._ready = False
+        # not "reached" any more: the last goal's mode must not answer for this one before the next step
+        self.mode = "goal received"
         if self.params.mapless:
             self.world = None  # a blank map around the robot and this goal, made at the next tick
 
@@ -208,7 +269,7 @@ class NavigatorCore:
             cmd = self._step(now)
         self._active = not self.mode.startswith(("idle", "watchdog", "reached"))
         if self._active:  # the navigator ran: its compute time
-            self.step_s.append(time.perf_counter() - t0)
+            self.figures.step(time.perf_counter() - t0)
         return cmd.clamped(*self.limits) if math.isfinite(cmd.v) and math.isfinite(cmd.w) else Twist(0.0, 0.0)
 
     def _step(self, now: float) -> Twist:
@@ -248,6 +309,10 @@ class NavigatorCore:
         self.mode = self.nav.mode
         return cmd
 
+    def warm_up(self) -> float:
+        """:func:`warm_up` of this node's navigator (seconds taken)."""
+        return warm_up(self)
+
     def _blank_map(self, goal: tuple[float, float]) -> WorldMap | None:
         """Mapless: a blank map of the odom frame around the robot's odometry pose and ``goal`` (None before the
         first odometry)."""
@@ -279,7 +344,10 @@ class NavigatorCore:
         return True
 
     def global_path(self) -> np.ndarray | None:
-        """The map-based half's current path (P, 2) in the map frame, if it has one."""
+        """The map-based half's current path (P, 2) in the map frame, if it has one (none without a goal: not the
+        warm-up's, nor a finished goal's)."""
+        if self.goal is None or not self._ready:
+            return None
         nav = getattr(self.nav, "classical", self.nav)
         path = getattr(nav, "path", None)
         return None if path is None else np.asarray(path)
@@ -288,20 +356,44 @@ class NavigatorCore:
         """Record the latency from a scan's arrival to the publication of the first navigator command computed
         from it (call right after publishing the command of :meth:`step`)."""
         if self._active and self._used is not None and self._used is not self._counted:
-            self.latencies_s.append(now_wall - self._used.wall)
+            self.figures.latency(now_wall - self._used.wall)
             self._counted = self._used
 
     def latency_summary(self) -> dict[str, float]:
         """Scan arrival -> /cmd_vel publication (ms), and the navigator's own compute time per tick (ms)."""
-        from hybridnav.bench import timing_ms
+        return self.figures.summary(self.params.rate_hz)
 
-        if not self.latencies_s:
-            return {"samples": 0}
-        steps = timing_ms(self.step_s)
-        return {
-            "samples": len(self.latencies_s),
-            **timing_ms(self.latencies_s),
-            "step_median_ms": steps["median_ms"],
-            "step_p95_ms": steps["p95_ms"],
-            "rate_hz": self.params.rate_hz,
-        }
+
+def warm_up(core: NavigatorCore, steps: int = 3) -> float:
+    """Drive the navigator a few steps on its policy map, between two free points, with a plausible scan and
+    a grey camera frame, so that its compiled kernels and the detector load here and not in the first goal's
+    command; the next goal resets it. Returns the seconds it took (a failure is only logged)."""
+    import logging
+
+    from hybridnav.planning.costmap import free_goal_near
+    from hybridnav.world.registry import load_map
+
+    t0 = time.perf_counter()
+    try:
+        world = load_map(core.params.policy_map)
+        (x0, y0, x1, y1), mid = world.bounds, (0.0, 0.0)
+        start = free_goal_near(world, (x0 + 0.25 * (x1 - x0), y0 + 0.25 * (y1 - y0)), 2.0) or mid
+        goal = free_goal_near(world, (x0 + 0.75 * (x1 - x0), y0 + 0.75 * (y1 - y0)), 2.0) or mid
+        core.nav.reset(goal, world, np.random.default_rng(0))
+        k = 360
+        scan = LaserScan(np.full(k, np.inf), np.linspace(-math.pi, math.pi, k, endpoint=False), 0.12, 3.5)
+        cam = getattr(core.robot, "camera", None)
+        frame = np.full((cam.height, cam.width, 3), 128, np.uint8) if cam is not None else None
+        for i in range(steps):
+            core.nav.act(NavObservation(scan=scan, pose=Pose2D(*start, 0.0), frame=frame, time_s=0.1 * i))
+        if core.params.localization == "builtin":  # the particle filter's kernels too
+            from hybridnav.planning.amcl import AmclPose
+
+            amcl = AmclPose(world)
+            amcl.start(Pose2D(*start, 0.0), Pose2D(*start, 0.0), np.random.default_rng(0))
+            walls = replace(scan, ranges=np.full(k, 2.0))
+            for _ in range(steps):
+                amcl.estimate(Pose2D(*start, 0.0), Twist(0.0, 0.0), 0.1, walls)
+    except Exception as e:  # optional: the first goal pays the loading instead
+        logging.getLogger(__name__).warning("hybridnav: the navigator's warm-up failed (%s)", e)
+    return time.perf_counter() - t0

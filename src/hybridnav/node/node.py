@@ -72,6 +72,9 @@ class Transport(Protocol):
     def map_to_odom(self, tf: Pose2D, stamp: float) -> None:
         """Broadcast the ``map -> odom`` transform on /tf."""
 
+    def stats(self, text: str) -> None:
+        """Publish the node's figures (JSON) on the stats topic."""
+
     def info(self, text: str) -> None: ...
 
     def warn(self, text: str) -> None: ...
@@ -93,6 +96,9 @@ class NavigatorNode:
         self.last_mode = ""
         self.last_path: np.ndarray | None = None
         self._warned: dict[str, float] = {}
+        self.last_stats = time.monotonic()
+        #: warnings given (each throttled message counts once)
+        self.warnings = 0
 
     def inputs(self) -> list[tuple[str, str, Callable[[Any], None]]]:
         """(topic, ROS message type, callback) of every subscription."""
@@ -129,6 +135,7 @@ class NavigatorNode:
         """A warning at most every ``every_s`` seconds per ``key`` (one message type must not hide another)."""
         if time.monotonic() - self._warned.get(key, -1e9) > every_s:
             self._warned[key] = time.monotonic()
+            self.warnings += 1
             self.transport.warn(text)
 
     # -- inputs
@@ -198,6 +205,10 @@ class NavigatorNode:
         if path is not None and path is not self.last_path:
             tr.path(path, now)
             self.last_path = path
+        period = self.params.stats_period_s
+        if period > 0 and time.monotonic() - self.last_stats >= period:
+            self.last_stats = time.monotonic()
+            tr.stats(json.dumps({**core.figures.report(core.mode), "warnings": self.warnings}))
 
     def _publish_mode(self) -> None:
         if self.core.mode != self.last_mode:

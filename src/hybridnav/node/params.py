@@ -57,6 +57,11 @@ class NodeParams:
     path_topic: str = "~path"
     #: frame of /map and the goal
     map_frame: str = "map"
+    #: std_msgs/String out, every stats_period_s: the node's figures as JSON (scan -> command latency since the
+    #: last report: samples, median, p99, max ms; the step's median and max; ticks; the mode)
+    stats_topic: str = "~stats"
+    #: how often the figures go out on stats_topic (s); 0: never
+    stats_period_s: float = 0.0
     #: write the scan-to-command latency figures (JSON) here on shutdown
     stats_file: str = ""
     #: seed of the navigator's randomness (localization particles)

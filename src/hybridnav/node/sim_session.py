@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -12,6 +13,8 @@ import numpy as np
 
 from hybridnav.geometry import compose, inverse
 from hybridnav.types import Twist
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -52,20 +55,23 @@ class SimSession:
         robot: str | None = None,
         odometry_slip: float = 0.0,
         lidar_noise_m: float = 0.0,
+        continuous: bool = False,
     ):
         """``robot``: a robot profile name or file (None: the default TurtleBot3 Burger); ``beams`` its LiDAR's;
         ``odometry_slip``: the odometry integrates the measured velocity with this fractional std on v and w per
         step (:class:`~hybridnav.planning.localization.OdometryPose`), so that it drifts from the exact pose;
-        ``lidar_noise_m``: Gaussian range noise (m)."""
+        ``lidar_noise_m``: Gaussian range noise (m); ``continuous``: the robot lives on (a soak): reaching the target
+        or the step limit does not end the run, and touching an obstacle puts the robot back where it was the step
+        before (a bumper stop), counted in the status as ``bumps``."""
         from dataclasses import replace
 
-        from hybridnav.envs.config import robot_env_config, with_lidar_noise
+        from hybridnav.envs.config import robot_env_config, with_lidar_noise, with_max_steps
         from hybridnav.envs.nav import NavEnv
         from hybridnav.planning.costmap import Costmap, CostmapConfig
 
-        self.env = NavEnv(
-            config=replace(with_lidar_noise(robot_env_config(map_name, robot, beams), lidar_noise_m), frames=True)
-        )
+        config = replace(with_lidar_noise(robot_env_config(map_name, robot, beams), lidar_noise_m), frames=True)
+        self.continuous = continuous
+        self.env = NavEnv(config=with_max_steps(config, 2**40) if continuous else config)
         _, self.info = self.env.reset(seed=seed)
         from hybridnav.planning.localization import OdometryPose
         from hybridnav.types import Pose2D
@@ -86,6 +92,12 @@ class SimSession:
         self._cmd_wall = -1e9
         #: the command applied in the last step (m/s, rad/s)
         self.applied = (0.0, 0.0)
+        #: touches of an obstacle (continuous runs) and teleports so far
+        self.bumps = 0
+        self.teleports = 0
+        #: the odometry frame's offset from the map frame a teleport leaves (the wheels do not see one)
+        self._odom_offset = np.zeros(3)
+        self._teleport: tuple[float, float, float] | None = None
         self.costmap = Costmap.from_world(
             self.env.sim.world, CostmapConfig(inflation_radius_m=0.0, inscribed_radius_m=0.0)
         )
@@ -114,25 +126,62 @@ class SimSession:
         if math.isfinite(v) and math.isfinite(w):
             self._cmd, self._cmd_wall = (v, w), time.monotonic()
 
+    def request_teleport(self, x: float, y: float, theta: float) -> None:
+        """Teleport the robot (:meth:`teleport`) before the next step (from another thread: a message callback)."""
+        self._teleport = (x, y, theta)
+
     def step(self) -> None:
-        """One control period with the newest fresh command (zero without one); the episode's end freezes it."""
+        """One control period with the newest fresh command (zero without one); the episode's end freezes it
+        (a continuous run goes on: see the constructor). A requested teleport happens first."""
+        pending, self._teleport = self._teleport, None
+        if pending is not None:
+            try:
+                self.teleport(*pending)
+            except ValueError as e:
+                log.warning("teleport refused: %s", e)
         if not self.done:
             fresh = self._cmd is not None and (time.monotonic() - self._cmd_wall) * self.speed <= self.cmd_timeout_s
             v, w = self._cmd if fresh and self._cmd is not None else (0.0, 0.0)
             self.applied = (v, w)
+            px, py, pth = (float(q) for q in self.info["pose"])
+            before = (px, py, pth)
             _, _, terminated, truncated, self.info = self.env.step(self.robot.to_action(Twist(v, w)))
+            if self.continuous and (terminated or truncated):
+                if self.info.get("collision"):
+                    self.bumps += 1
+                    self.env.sim.place(0, before, None)  # a bumper stop: back to the last free pose, at rest
+                    self.env.sim.vels[0] = 0.0
+                    self.info = {**self.info, "pose": np.asarray(before), "velocity": np.zeros(2)}
+                self.env.continue_episode()
+                terminated = truncated = False
             self.done = bool(terminated or truncated)
-            if self.odometry is not None:
-                from hybridnav.types import Pose2D
-
-                vel = self.info["velocity"]
-                est = self.odometry.estimate(
-                    Pose2D(*(float(q) for q in self.info["pose"])), Twist(float(vel[0]), float(vel[1])), self.dt
-                )
-                self._odom = (est.x, est.y, est.theta)
-            else:
-                self._odom = tuple(float(q) for q in self.info["pose"])
+            self._odom = self._odometry_pose()
         self.t += self.dt
+
+    def _odometry_pose(self) -> tuple[float, float, float]:
+        """The wheel odometry's pose after a step: dead reckoning with slip, else the exact pose (in the odometry
+        frame a teleport left)."""
+        if self.odometry is not None:
+            from hybridnav.types import Pose2D
+
+            vel = self.info["velocity"]
+            est = self.odometry.estimate(
+                Pose2D(*(float(q) for q in self.info["pose"])), Twist(float(vel[0]), float(vel[1])), self.dt
+            )
+            return (est.x, est.y, est.theta)
+        pose = compose(self._odom_offset, np.asarray(self.info["pose"], dtype=np.float64))
+        return (float(pose[0]), float(pose[1]), float(pose[2]))
+
+    def teleport(self, x: float, y: float, theta: float) -> None:
+        """Put the robot at (x, y, theta) (map frame; m, rad) at rest, as a kidnapper would: the odometry does not
+        see it. A pose in or touching an obstacle is a ``ValueError`` that says so."""
+        if self.odometry is None:
+            # keep the odometry pose where it was: offset * new pose = the odometry pose before
+            self._odom_offset = compose(np.asarray(self._odom), inverse(np.array([x, y, theta], dtype=np.float64)))
+        self.env.sim.place(0, (x, y, theta), None)
+        self.env.sim.vels[0] = 0.0
+        self.info = {**self.info, "pose": self.env.sim.poses[0].copy(), "velocity": np.zeros(2)}
+        self.teleports += 1
 
     def state(self) -> RobotState:
         x, y, th = (float(v) for v in self.info["pose"])
@@ -145,6 +194,9 @@ class SimSession:
             "success": bool(self.info.get("success", False)),
             "collision": bool(self.info.get("collision", False)),
             "done": self.done,
+            "bumps": self.bumps,
+            "teleports": self.teleports,
+            "cmd": [float(self.applied[0]), float(self.applied[1])],
         }
         ranges = [float(r) for r in self.env.sim.scans[0]]
         odom = (float(self._odom[0]), float(self._odom[1]), float(self._odom[2]))

@@ -40,6 +40,7 @@ class RospyTransport:
         self._cmd = rospy.Publisher(params.cmd_topic, gm.Twist, queue_size=1)
         self._mode = rospy.Publisher(params.mode_topic, stdm.String, queue_size=1, latch=True)
         self._path = rospy.Publisher(params.path_topic, nm.Path, queue_size=1, latch=True)
+        self._stats = rospy.Publisher(params.stats_topic, stdm.String, queue_size=1)
         self._tf = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10) if params.localization == "builtin" else None
 
     def now(self) -> float:
@@ -79,6 +80,9 @@ class RospyTransport:
         t = transform_stamped(self.gm, self.params.map_frame, "odom", tf.x, tf.y, tf.theta, self.rospy.Time.now())
         self._tf.publish(self.tfm.TFMessage(transforms=[t]))
 
+    def stats(self, text: str) -> None:
+        self._stats.publish(self.stdm.String(data=text))
+
     def info(self, text: str) -> None:
         self.rospy.loginfo(text)
 
@@ -95,6 +99,7 @@ def run_node(argv: list[str] | None = None) -> int:
     rospy.init_node("hybridnav_navigator", argv=argv)
     params = ros1_params(NodeParams, rospy)
     node = NavigatorNode(params, RospyTransport(rospy, params))
+    rospy.loginfo(f"hybridnav: navigator warmed up in {node.core.warm_up():.2f} s")
     node.subscribe_all()
     rospy.on_shutdown(node.shutdown)
     rospy.Timer(rospy.Duration(1.0 / params.rate_hz), lambda event: node.tick(timer=True))

@@ -40,6 +40,28 @@ def _start_node(rospy: Any, argv: list[str] | None, sim_clock: bool) -> None:
         rospy.on_shutdown(forget_sim_time)
 
 
+def _publishers(rospy: Any, sim_clock: bool) -> dict[str, Any]:
+    """The bridge's publishers by topic (no /clock on the wall clock)."""
+    import geometry_msgs.msg as gm
+    import nav_msgs.msg as nm
+    import rosgraph_msgs.msg as rgm
+    import sensor_msgs.msg as sm
+    import std_msgs.msg as stdm
+    import tf2_msgs.msg as tfm
+
+    topics = (
+        ("/clock", rgm.Clock, 1, False), ("/scan", sm.LaserScan, 1, False), ("/odom", nm.Odometry, 1, False),
+        ("/tf", tfm.TFMessage, 10, False), ("/camera/image_raw", sm.Image, 1, False),
+        ("~status", stdm.String, 10, True), ("/map", nm.OccupancyGrid, 1, True),
+        ("/move_base_simple/goal", gm.PoseStamped, 1, True),
+    )  # fmt: skip
+    return {
+        topic: rospy.Publisher(topic, cls, queue_size=q, latch=latch)
+        for topic, cls, q, latch in topics
+        if sim_clock or topic != "/clock"
+    }
+
+
 def run_sim(
     map_name: str,
     seed: int = 0,
@@ -53,6 +75,7 @@ def run_sim(
     exit_when_done: bool = False,
     odometry_slip: float = 0.0,
     lidar_noise_m: float = 0.0,
+    continuous: bool = False,
 ) -> int:
     """Run the bridge until ROS shuts down or, with ``exit_when_done``, the episode ends. ``beams``,
     ``cmd_timeout_s`` and ``exit_when_done`` (the command line's) are the defaults of the private parameters of the
@@ -75,17 +98,10 @@ def run_sim(
     publish_goal = bool(rospy.get_param("~publish_goal", True))
     exit_when_done = bool(rospy.get_param("~exit_when_done", exit_when_done))
     session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout, speed=speed, robot=robot,
-                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m)  # fmt: skip
+                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m, continuous=continuous)  # fmt: skip
     lc = session.lidar
 
-    clock_pub = rospy.Publisher("/clock", rgm.Clock, queue_size=1) if sim_clock else None
-    scan_pub = rospy.Publisher("/scan", sm.LaserScan, queue_size=1)
-    odom_pub = rospy.Publisher("/odom", nm.Odometry, queue_size=1)
-    tf_pub = rospy.Publisher("/tf", tfm.TFMessage, queue_size=10)
-    img_pub = rospy.Publisher("/camera/image_raw", sm.Image, queue_size=1)
-    status_pub = rospy.Publisher("~status", stdm.String, queue_size=10, latch=True)
-    map_pub = rospy.Publisher("/map", nm.OccupancyGrid, queue_size=1, latch=True)
-    goal_pub = rospy.Publisher("/move_base_simple/goal", gm.PoseStamped, queue_size=1, latch=True)
+    pub = _publishers(rospy, sim_clock)
 
     def stamp() -> Any:
         return rospy.Time.from_sec(session.t) if sim_clock else rospy.Time.now()
@@ -93,29 +109,29 @@ def run_sim(
     rospy.Subscriber("/cmd_vel", gm.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
 
     def publish_clock() -> None:
-        if clock_pub is not None:
+        if "/clock" in pub:
             c = rgm.Clock()
             c.clock = rospy.Time.from_sec(session.t)
-            clock_pub.publish(c)
+            pub["/clock"].publish(c)
 
     # the static map, as a map server would serve it, and the latched goal
     publish_clock()
-    map_pub.publish(grid_msg(nm, session, stamp()))
+    pub["/map"].publish(grid_msg(nm, session, stamp()))
     goal = session.goal
     if publish_goal:
-        goal_pub.publish(goal_msg(gm, goal, stamp()))
+        pub["/move_base_simple/goal"].publish(goal_msg(gm, goal, stamp()))
 
     def publish_state(s: RobotState) -> None:
         publish_clock()
         st = stamp()
         frames = (("map", "odom", *s.map_to_odom()), ("odom", "base_footprint", *s.odom),
                   ("base_footprint", "base_scan", lc.mount_x_m, lc.mount_y_m, 0.0))  # fmt: skip
-        scan_pub.publish(scan_msg(sm, session, s.ranges, st))
-        odom_pub.publish(odom_msg(nm, s, st))
-        tf_pub.publish(tfm.TFMessage(transforms=[transform_stamped(gm, *f, st) for f in frames]))
+        pub["/scan"].publish(scan_msg(sm, session, s.ranges, st))
+        pub["/odom"].publish(odom_msg(nm, s, st))
+        pub["/tf"].publish(tfm.TFMessage(transforms=[transform_stamped(gm, *f, st) for f in frames]))
         if s.frame is not None:
-            img_pub.publish(image_msg(sm, s.frame, st))
-        status_pub.publish(stdm.String(data=json.dumps(s.status)))
+            pub["/camera/image_raw"].publish(image_msg(sm, s.frame, st))
+        pub["~status"].publish(stdm.String(data=json.dumps(s.status)))
 
     rospy.loginfo(f"hybridnav sim: {map_name} seed {seed}, target at ({goal[0]:.2f}, {goal[1]:.2f}), dt {session.dt} s")
     run_paced(session, publish_state, lambda: not rospy.is_shutdown(), exit_when_done, view)

@@ -44,7 +44,7 @@ def _ros2_names(p: NodeParams) -> dict[str, str]:
     """ROS 1's private names (``~mode``) as ROS 2's (``~/mode``)."""
     return {
         k: ("~/" + v[1:].lstrip("/") if v.startswith("~") else v)
-        for k, v in (("mode", p.mode_topic), ("path", p.path_topic))
+        for k, v in (("mode", p.mode_topic), ("path", p.path_topic), ("stats", p.stats_topic))
     }
 
 
@@ -74,6 +74,7 @@ class DdsTransport:
         }
         self._cmd = self.node.publisher(params.cmd_topic, msgs.Twist)
         self._mode = self.node.publisher(names["mode"], msgs.String, LATCHED)
+        self._stats = self.node.publisher(names["stats"], msgs.String)
         self._paths = [self.node.publisher(names["path"], msgs.Path, LATCHED)]
         plan = getattr(params, "plan_topic", "")
         if plan and plan != names["path"]:
@@ -113,6 +114,9 @@ class DdsTransport:
         m = self.msgs
         t = m.transform_stamped(self.params.map_frame, "odom", tf.x, tf.y, tf.theta, m.stamp(stamp))
         self._tf(m.TFMessage(transforms=[t]))
+
+    def stats(self, text: str) -> None:
+        self._stats(self.msgs.String(data=text))
 
     def info(self, text: str) -> None:
         log.info("%s", text)
@@ -160,6 +164,7 @@ def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event 
     every control period on the wall clock; a zero Twist on the way out."""
     transport = DdsTransport(params, sim_time)
     node = Nav2NavigatorNode(params, transport)
+    log.info("hybridnav: navigator warmed up in %.2f s", node.core.warm_up())
     node.subscribe_all()
     from hybridnav.ros2.transport import stop_on_signals
 

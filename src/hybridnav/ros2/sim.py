@@ -5,13 +5,15 @@ Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``cmd_timeout_s`` witho
 drifting odometry with ``odometry_slip``), ``/tf`` (``map`` -> ``odom``, the exact localization, ``odom`` ->
 ``base_footprint``, ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
 (rgb8, sensor data QoS), ``/clock`` (unless ``wall_clock``) and ``/hybridnav_sim/status`` (std_msgs/String JSON);
-transient local: ``/map`` and the target as ``/goal_pose`` and ``/move_base_simple/goal``.
+transient local: ``/map`` and the target as ``/goal_pose`` and ``/move_base_simple/goal``. ``/hybridnav_sim/teleport``
+(geometry_msgs/PoseStamped) kidnaps the robot.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import math
 import threading
 import time
 from typing import Any
@@ -19,9 +21,14 @@ from typing import Any
 import numpy as np
 
 from hybridnav.geometry import quaternion_from_yaw
+from hybridnav.node.convert import MessageError, yaw_from_quaternion
 from hybridnav.node.sim_session import RobotState, SimSession, run_paced
 
 log = logging.getLogger(__name__)
+
+#: geometry_msgs/PoseStamped (map frame): the robot is put there at rest before the next step, as a kidnapper
+#: would (the odometry does not see it); a pose in an obstacle is refused with a warning
+TELEPORT_TOPIC = "/hybridnav_sim/teleport"
 
 
 def _scan(M: Any, st: Any, angles: np.ndarray, lidar: Any, ranges: Any) -> Any:
@@ -64,6 +71,46 @@ def _image(M: Any, st: Any, frame: np.ndarray) -> Any:
     )
 
 
+def _inputs(node: Any, session: SimSession) -> None:
+    """``/cmd_vel`` drives the robot; a pose on :data:`TELEPORT_TOPIC` kidnaps it (a malformed one is refused)."""
+    from hybridnav.ros2 import msgs as M
+
+    node.subscribe("/cmd_vel", M.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
+
+    def kidnap(m: M.PoseStamped) -> None:
+        p = m.pose.position
+        try:
+            yaw = yaw_from_quaternion(m.pose.orientation)
+        except MessageError as e:
+            log.warning("teleport refused: %s", e)
+            return
+        if not (math.isfinite(float(p.x)) and math.isfinite(float(p.y))):
+            log.warning("teleport refused: the position (%s, %s) is not finite", p.x, p.y)
+            return
+        session.request_teleport(float(p.x), float(p.y), yaw)
+
+    node.subscribe(TELEPORT_TOPIC, M.PoseStamped, kidnap)
+
+
+def _publish_map_and_target(node: Any, session: SimSession, stamp: Any, goal: bool) -> None:
+    """The static map, as a map server serves it, and (with ``goal``) the target as a latched goal on both goal
+    topics."""
+    from hybridnav.ros2 import msgs as M
+    from hybridnav.ros2.transport import LATCHED
+
+    res, h, w, origin, data = session.grid_fields()
+    info = M.MapMetaData(map_load_time=stamp(), resolution=res, width=w, height=h,
+                         origin=M.Pose(position=M.Point(x=origin[0], y=origin[1])))  # fmt: skip
+    node.publisher("/map", M.OccupancyGrid, LATCHED)(
+        M.OccupancyGrid(header=M.Header(stamp=stamp(), frame_id="map"), info=info, data=data)
+    )
+    gx, gy = session.goal
+    for topic in ("/move_base_simple/goal", "/goal_pose") if goal else ():
+        node.publisher(topic, M.PoseStamped, LATCHED)(
+            M.PoseStamped(header=M.Header(stamp=stamp(), frame_id="map"), pose=M.Pose(position=M.Point(x=gx, y=gy)))
+        )
+
+
 def run_sim2(
     map_name: str,
     seed: int = 0,
@@ -77,12 +124,14 @@ def run_sim2(
     robot: str | None = None,
     odometry_slip: float = 0.0,
     lidar_noise_m: float = 0.0,
+    continuous: bool = False,
+    publish_goal: bool = True,
 ) -> int:
     from hybridnav.ros2 import msgs as M
     from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node, stop_on_signals
 
     session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed, robot=robot,
-                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m)  # fmt: skip
+                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m, continuous=continuous)  # fmt: skip
     node = Ros2Node("hybridnav_sim")
     stop = stop or threading.Event()
     pubs = {
@@ -93,25 +142,12 @@ def run_sim2(
         "status": node.publisher("/hybridnav_sim/status", M.String, LATCHED),
         "clock": node.publisher("/clock", M.Clock, SENSOR),
     }
-    map_pub = node.publisher("/map", M.OccupancyGrid, LATCHED)
-    goal_pubs = [node.publisher(t, M.PoseStamped, LATCHED) for t in ("/move_base_simple/goal", "/goal_pose")]
-    node.subscribe("/cmd_vel", M.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
 
     def stamp() -> M.Time:
         return M.stamp(session.t if not wall_clock else time.time())
 
-    res, h, w, origin, data = session.grid_fields()
-    info = M.MapMetaData(
-        map_load_time=stamp(),
-        resolution=res,
-        width=w,
-        height=h,
-        origin=M.Pose(position=M.Point(x=origin[0], y=origin[1])),
-    )
-    map_pub(M.OccupancyGrid(header=M.Header(stamp=stamp(), frame_id="map"), info=info, data=data))
-    gx, gy = session.goal
-    for pub in goal_pubs:
-        pub(M.PoseStamped(header=M.Header(stamp=stamp(), frame_id="map"), pose=M.Pose(position=M.Point(x=gx, y=gy))))
+    _inputs(node, session)
+    _publish_map_and_target(node, session, stamp, publish_goal)
     ang = session.angles
     lc = session.lidar
 
@@ -136,7 +172,8 @@ def run_sim2(
         pubs["status"](M.String(data=json.dumps(s.status)))
 
     stop_on_signals(stop)
-    log.info("hybridnav sim (ROS 2): %s seed %d, target at (%.2f, %.2f), dt %s s", map_name, seed, gx, gy, session.dt)
+    log.info("hybridnav sim (ROS 2): %s seed %d, target at (%.2f, %.2f), dt %s s", map_name, seed, *session.goal,
+             session.dt)  # fmt: skip
     run_paced(session, publish, lambda: not stop.is_set(), exit_when_done, view)
     node.close()
     return 0
