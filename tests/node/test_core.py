@@ -152,8 +152,11 @@ def test_the_node_core_stops_on_stale_data_and_at_the_goal() -> None:
     assert core.step(0.9) == Twist(0.0, 0.0) and core.mode == "watchdog: scan stale"
     core.on_scan(scan, 1.0)
     assert core.step(1.45) == Twist(0.0, 0.0) and core.mode == "watchdog: pose stale"
-    core.on_odom(Pose2D(1.4, 1.5, 0.0), Twist(0.0, 0.0), 1.7)
+    core.on_odom(Pose2D(1.4, 1.5, 0.0), Twist(0.0, 0.0), 1.7)  # 4 m in 0.8 s: a jump, said; the robot stops
     core.on_scan(scan, 1.7)
+    assert core.step(1.75) == Twist(0.0, 0.0) and core.mode == "stopped: odometry jumped"
+    assert core.notices[-1][0] == "odom-jump" and "odometry jumped 4.17 m" in core.notices[-1][1]
+    core.on_odom(Pose2D(1.4, 1.5, 0.0), Twist(0.0, 0.0), 1.78)  # it follows on
     assert core.step(1.8) == Twist(0.0, 0.0) and core.mode == "reached"
     # a new goal is not reached before the next step has looked at it (the action would succeed at once)
     core.on_goal(-1.0, 1.0)
@@ -272,3 +275,39 @@ def test_a_mapless_node_drives_to_a_goal_in_the_odom_frame_from_its_scans_alone(
     assert info["success"], info
     assert core.world is not None and core.world.name == "mapless" and not core.world.boxes
     assert core.nav.costmap.obstacle.any()  # what it planned around, it saw
+
+
+def test_inputs_out_of_order_a_looped_bag_and_a_clock_that_jumps_back_stop_the_robot_and_are_said() -> None:
+    """A scan stamped before the last one is dropped and stops the robot until a good one; a stamp 10 s back is a
+    new time line (taken, said); odometry out of order is dropped; the node's clock going back drops what came on
+    the old time line (zero until fresh inputs), and says so."""
+    from hybridnav.node.core import NavigatorCore
+    from hybridnav.node.params import NodeParams
+    from hybridnav.types import LaserScan, Pose2D, Twist
+
+    core = NavigatorCore(NodeParams(method="navigation", world="map2", timeout_s=0.5))
+    scan = LaserScan(np.full(360, 3.0), np.radians(np.arange(360.0)), 0.12, 3.5)
+    core.on_goal(1.5, 1.5)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.0, stamp=100.0)
+    core.on_scan(scan, 0.0, stamp=100.0)
+    core.step(0.05)
+    assert core.mode.startswith(("navigate", "recovery"))
+    with pytest.raises(convert.MessageError, match="out of order"):
+        core.on_scan(scan, 0.1, stamp=99.95)
+    assert core.step(0.1) == Twist(0.0, 0.0) and core.mode.startswith("stopped: bad scan (LaserScan out of order")
+    core.on_scan(scan, 0.15, stamp=100.1)
+    core.step(0.15)
+    assert core.mode.startswith(("navigate", "recovery"))
+    with pytest.raises(convert.MessageError, match="Odometry out of order"):
+        core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.2, stamp=99.9)
+    core.on_scan(scan, 0.2, stamp=90.0)  # a bag looped: a new time line, taken
+    assert core.bad_scan is None and core.notices[-1][0] == "scan-time"
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.2, stamp=90.0)
+    core.step(0.2)
+    assert core.mode.startswith(("navigate", "recovery"))
+    assert core.step(0.1) == Twist(0.0, 0.0) and core.mode == "watchdog: scan stale"  # the clock went back
+    assert core.notices[-1][0] == "clock" and "jumped back 0.10 s" in core.notices[-1][1]
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.12, stamp=90.1)
+    core.on_scan(scan, 0.12, stamp=90.1)
+    core.step(0.15)
+    assert core.mode.startswith(("navigate", "recovery"))

@@ -32,6 +32,18 @@ def yaw_from_quaternion(q: Any) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def stamp_of(msg: Any) -> float | None:
+    """A message's header stamp (s): ROS 2's sec + nanosec, ROS 1's secs + nsecs; None when it has none or it is
+    zero (unstamped, as many publishers leave it)."""
+    st = getattr(getattr(msg, "header", None), "stamp", None)
+    if st is None:
+        return None
+    sec = getattr(st, "sec", getattr(st, "secs", 0))
+    nsec = getattr(st, "nanosec", getattr(st, "nsecs", 0))
+    t = float(sec) + 1e-9 * float(nsec)
+    return t if t > 0 and math.isfinite(t) else None
+
+
 def scan_from_msg(msg: Any) -> LaserScan:
     """A ``sensor_msgs/LaserScan`` as a :class:`LaserScan` (ranges in m at angles in rad, robot frame)."""
     r = np.asarray(msg.ranges, dtype=np.float64)

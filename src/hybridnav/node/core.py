@@ -14,6 +14,7 @@ import numpy as np
 
 from hybridnav.geometry import compose, inverse
 from hybridnav.node import convert
+from hybridnav.node.checks import InputChecks
 from hybridnav.node.params import NodeParams
 from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
@@ -138,13 +139,25 @@ class NavigatorCore:
         self.initial_spread: tuple[float, float] | None = None
         #: (the node clock's last value, the wall time it took it), for :meth:`wall_stale`
         self._clock: tuple[float, float] | None = None
+        #: the inputs' order and continuity (:mod:`hybridnav.node.checks`)
+        self.checks = InputChecks(float(self.limits[1]), float(self.limits[2]))
+        #: why the odometry cannot be followed now (it jumped; the robot stops until it follows on), else None
+        self.bad_odom: str | None = None
+        #: (key, sentence) the node should log, newest last (the node drains it)
+        self.notices: deque[tuple[str, str]] = deque(maxlen=100)
 
     # ---- inputs
-    def on_scan(self, scan: LaserScan, t: float, wall: float = 0.0) -> None:
-        """A new scan, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``, s). An implausible one
-        (too many ranges, too narrow a field of view) raises :class:`~hybridnav.node.convert.MessageError` and
-        stops the robot until a good one comes."""
+    def on_scan(self, scan: LaserScan, t: float, wall: float = 0.0, stamp: float | None = None) -> None:
+        """A new scan, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``, s), stamped ``stamp``
+        (its header's, s; None: unstamped). An implausible one (too many ranges, too narrow a field of view, out
+        of order) raises :class:`~hybridnav.node.convert.MessageError` and stops the robot until a good one comes."""
         p = self.params
+        order, new_line = self.checks.scan(stamp)
+        if order is not None and not new_line:
+            self.reject_scan(order)
+            raise convert.MessageError(order)
+        if new_line and order is not None:
+            self.notices.append(("scan-time", order))
         n = int(np.asarray(scan.ranges).size)
         fov = float(np.degrees(abs(scan.angles[-1] - scan.angles[0]) * n / max(n - 1, 1))) if n > 1 else 0.0
         need = p.min_scan_fov_deg or 0.9 * self.robot.lidar.fov_deg
@@ -166,8 +179,21 @@ class NavigatorCore:
         """The newest scan could not be trusted (inconsistent, all invalid): command zero until a good one comes."""
         self.bad_scan = reason
 
-    def on_odom(self, pose: Pose2D, velocity: Twist, t: float, wall: float = 0.0) -> None:
-        """A new odometry pose and velocity, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``)."""
+    def on_odom(self, pose: Pose2D, velocity: Twist, t: float, wall: float = 0.0, stamp: float | None = None) -> None:
+        """A new odometry pose and velocity, arrived at ``t`` (node clock, s) / ``wall`` (``time.perf_counter``),
+        stamped ``stamp`` (s; None: unstamped). One out of order raises :class:`~hybridnav.node.convert.MessageError`
+        (dropped); a jump is taken, said, and stops the robot until the next one follows on (the builtin
+        localization starts again from its estimate, so the jump is not taken for motion)."""
+        dropped, said, jumped = self.checks.odom(pose, stamp, t)
+        if dropped is not None:
+            raise convert.MessageError(dropped)
+        if said is not None:
+            self.notices.append(("odom-jump" if jumped else "odom-time", said))
+        if jumped and self.localizer is not None and self.odom is not None:
+            est = self.pose()
+            if est is not None:
+                self.initial_pose, self.localizer = est, None  # restarted at the next step, at the estimate
+        self.bad_odom = said if jumped else None
         self.odom = _Stamped((pose, velocity), t, wall)
 
     def wall_stale(self, now: float, wall: float) -> str | None:
@@ -260,6 +286,10 @@ class NavigatorCore:
         """The command for this tick (zero unless every input is fresh and a goal is set); ``mode`` says why.
         ``now``: the node's clock (s); ``wall``: ``time.perf_counter()`` (s), for the wall-clock watchdog."""
         t0 = time.perf_counter()
+        back = self.checks.clock(now)
+        if back is not None:  # what arrived on the old time line is not fresh on the new one
+            self.notices.append(("clock", back + ": waiting for fresh scans and odometry"))
+            self.scan = self.odom = self.image = None
         self._used = self.scan  # the scan this command is computed from (another may arrive meanwhile)
         stale = self.wall_stale(now, wall) if wall is not None else None
         if stale is not None:
@@ -279,7 +309,7 @@ class NavigatorCore:
             self.mode = "idle: no goal"
             return Twist(0.0, 0.0)
         if self.world is None and p.mapless:
-            self.world = self._blank_map(self.goal)
+            self.world = blank_map(self.pose(), self.goal)
         if self.world is None:
             self.mode = "idle: no map" if not p.mapless else "idle: mapless, waiting for odometry"
             return Twist(0.0, 0.0)
@@ -289,6 +319,9 @@ class NavigatorCore:
             self._ready = True
         if self.bad_scan is not None:
             self.mode = f"stopped: bad scan ({self.bad_scan})"
+            return Twist(0.0, 0.0)
+        if self.bad_odom is not None:
+            self.mode = "stopped: odometry jumped"
             return Twist(0.0, 0.0)
         if self.scan is None or now - self.scan.t > p.timeout_s:
             self.mode = "watchdog: scan stale"
@@ -312,16 +345,6 @@ class NavigatorCore:
     def warm_up(self) -> float:
         """:func:`warm_up` of this node's navigator (seconds taken)."""
         return warm_up(self)
-
-    def _blank_map(self, goal: tuple[float, float]) -> WorldMap | None:
-        """Mapless: a blank map of the odom frame around the robot's odometry pose and ``goal`` (None before the
-        first odometry)."""
-        from hybridnav.navigation.mapless import blank_world, mapless_window
-
-        pose = self.pose()
-        if pose is None:
-            return None
-        return blank_world(mapless_window((pose.x, pose.y), goal), name="mapless")
 
     def _aim(self, goal: tuple[float, float], world: WorldMap) -> bool:
         """Reset the navigator towards ``goal`` on ``world``; a goal on an obstacle of the map (the target object
@@ -397,3 +420,13 @@ def warm_up(core: NavigatorCore, steps: int = 3) -> float:
     except Exception as e:  # optional: the first goal pays the loading instead
         logging.getLogger(__name__).warning("hybridnav: the navigator's warm-up failed (%s)", e)
     return time.perf_counter() - t0
+
+
+def blank_map(pose: Pose2D | None, goal: tuple[float, float]) -> WorldMap | None:
+    """Mapless: a blank map of the odom frame around the robot's odometry ``pose`` and ``goal`` (None before the
+    first odometry)."""
+    from hybridnav.navigation.mapless import blank_world, mapless_window
+
+    if pose is None:
+        return None
+    return blank_world(mapless_window((pose.x, pose.y), goal), name="mapless")

@@ -142,7 +142,7 @@ class NavigatorNode:
     def on_scan(self, msg: Any) -> None:
         arrived = time.perf_counter()
         try:
-            self.core.on_scan(convert.scan_from_msg(msg), self.transport.now(), arrived)
+            self.core.on_scan(convert.scan_from_msg(msg), self.transport.now(), arrived, convert.stamp_of(msg))
         except convert.MessageError as e:
             self.core.reject_scan(str(e))  # stop now, not when the watchdog notices
             if self.params.publish_on_scan:
@@ -153,7 +153,7 @@ class NavigatorNode:
 
     def on_odom(self, msg: Any) -> None:
         pose, twist = convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg)
-        self.core.on_odom(pose, twist, self.transport.now(), time.perf_counter())
+        self.core.on_odom(pose, twist, self.transport.now(), time.perf_counter(), convert.stamp_of(msg))
 
     def on_initialpose(self, msg: Any) -> None:
         self.core.on_initial_pose(convert.pose_from_msg(msg.pose.pose), convert.pose_spread_from_msg(msg.pose))
@@ -198,6 +198,9 @@ class NavigatorNode:
             cmd, core.mode = Twist(0.0, 0.0), "error"
         tr.cmd(cmd)
         core.note_published(time.perf_counter())
+        while core.notices:
+            key, text = core.notices.popleft()
+            self.warn_throttled(key, f"hybridnav: {text}")
         if self.builtin and core.localizer is not None:
             tr.map_to_odom(core.map_to_odom, now)
         self._publish_mode()
