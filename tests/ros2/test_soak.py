@@ -6,6 +6,7 @@ import json
 import pathlib
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -41,3 +42,22 @@ def test_a_two_minute_soak_with_a_kidnap_and_both_faults(domain: dict[str, str],
     rates = data["samples"][-1]["rates_hz"]
     assert rates["scan"] > 5 and rates["cmd_vel"] > 5 and rates["stats"] > 0.5
     assert (out / "soak.png").stat().st_size > 10_000
+
+
+def test_a_second_navigator_on_the_same_topics_is_reported(domain: dict[str, str], tmp_path: pathlib.Path) -> None:
+    """Two navigators on one /cmd_vel: each says so in its log (and in ~/stats), neither fights silently."""
+    from dds_helpers import spawn, stop
+
+    first = spawn(domain, tmp_path / "first.log", "ros2", "navigate", "-p", "method:=navigation")
+    second = spawn(domain, tmp_path / "second.log", "ros2", "navigate", "-p", "method:=navigation")
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            logs = [(tmp_path / f"{n}.log").read_text() for n in ("first", "second")]
+            if all("other publisher(s) on /cmd_vel" in t for t in logs):
+                break
+            time.sleep(0.5)
+    finally:
+        stop(first, second)
+    for t in logs:
+        assert "1 other publisher(s) on /cmd_vel (another navigator, a teleop?)" in t, t[-1500:]

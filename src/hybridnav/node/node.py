@@ -99,6 +99,8 @@ class NavigatorNode:
         self.last_stats = time.monotonic()
         #: warnings given (each throttled message counts once)
         self.warnings = 0
+        #: other nodes publishing on the command topic, where the transport can tell (ROS 2)
+        self.rivals = 0
 
     def inputs(self) -> list[tuple[str, str, Callable[[Any], None]]]:
         """(topic, ROS message type, callback) of every subscription."""
@@ -211,7 +213,9 @@ class NavigatorNode:
         period = self.params.stats_period_s
         if period > 0 and time.monotonic() - self.last_stats >= period:
             self.last_stats = time.monotonic()
-            tr.stats(json.dumps({**core.figures.report(core.mode), "warnings": self.warnings}))
+            tr.stats(
+                json.dumps({**core.figures.report(core.mode), "warnings": self.warnings, "cmd_rivals": self.rivals})
+            )
 
     def _publish_mode(self) -> None:
         if self.core.mode != self.last_mode:

@@ -137,6 +137,8 @@ class Nav2NavigatorNode(NavigatorNode):
 
         super().__init__(params, transport)
         self.nav2 = Nav2Interface(self, transport)
+        # other nodes' writers on the command topic (a second navigator, a teleop): checked every 2 s
+        self._rivals_checked = time.monotonic()
 
     def inputs(self) -> list[tuple[str, str, Any]]:
         subs = [s for s in super().inputs() if s[0]]
@@ -157,6 +159,15 @@ class Nav2NavigatorNode(NavigatorNode):
     def tick(self, timer: bool = True) -> None:
         super().tick(timer)
         self.nav2.tick()
+        now = time.monotonic()
+        if now - self._rivals_checked >= 2.0:
+            self._rivals_checked = now
+            self.rivals = self.transport.node.other_writers(self.params.cmd_topic)  # type: ignore[attr-defined]
+            if self.rivals:
+                self.warn_throttled(
+                    "rivals", f"hybridnav: {self.rivals} other publisher(s) on {self.params.cmd_topic} (another "
+                    "navigator, a teleop?): both reach the same base; stop the other one", every_s=10.0,
+                )  # fmt: skip
 
 
 def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event | None = None) -> int:

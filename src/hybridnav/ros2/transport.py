@@ -161,6 +161,20 @@ class Ros2Node:
             self._topics[dds] = Topic(self.participant, dds, cls)
         return self._topics[dds]
 
+    def other_writers(self, name: str) -> int:
+        """How many writers of other participants (other nodes) are alive on the ROS 2 topic ``name`` now, by DDS
+        discovery (the built-in publication topic)."""
+        from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+        from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState
+
+        if not hasattr(self, "_publications"):
+            self._publications = BuiltinDataReader(self.participant, BuiltinTopicDcpsPublication)
+            self._alive = ReadCondition(self._publications, InstanceState.Alive | ViewState.Any | SampleState.Any)
+        dds = dds_topic(name, self.namespace.rstrip("/") + "/" + self.name)
+        me = self.participant.guid
+        found = self._publications.read(N=1000, condition=self._alive)
+        return len({s.key for s in found if s.topic_name == dds and s.participant_key != me})
+
     def publisher(self, name: str, cls: type, profile: str = DEFAULT) -> Callable[[Any], None]:
         """A function that publishes a ``cls`` message on the ROS 2 topic ``name``."""
         writer = DataWriter(self.participant, self._topic(name, cls), qos=qos(profile, endpoint_hash(cls)))
