@@ -45,7 +45,8 @@ def test_the_summary_counts_what_the_issue_asks_for() -> None:
              ("go", "canceled", ENDED), ("go", "aborted", FAULTED), ("preempt", "aborted", "preempted"),
              ("go", "succeeded", "succeeded"), ("go", "", "")]  # fmt: skip
     for k, (plan, status, reason) in enumerate(plans):
-        log.goals.append(GoalRecord(k, 0.0, 0.0, plan, float(k), status=status, reason=reason))
+        log.goals.append(GoalRecord(k, 0.0, 0.0, plan, float(k), status=status, reason=reason, final_error_m=0.3))
+    log.goals[6].final_error_m = 0.9  # succeeded by the estimate, 0.9 m off by the true pose
     for t, rss in ((0.0, 100.0), (20.0, 110.0), (40.0, 115.5), (60.0, 121.0)):
         log.samples.append({"t": t, "procs": {"nav": {"rss_mb": rss, "threads": 9, "fds": 10, "cpu_s": t}}})
     log.ticks = [(float(k), float(k % 100)) for k in range(1000)]
@@ -54,6 +55,7 @@ def test_the_summary_counts_what_the_issue_asks_for() -> None:
     assert (s["goals"], s["goals_without_result"], s["node_deaths"], s["hangs"]) == (8, 1, 1, 0)
     # go goals with a result, less the one the end cut and the one a fault killed: 2 of 3 succeeded
     assert s["success_rate"] == pytest.approx(2 / 3)
+    assert s["success_rate_true"] == pytest.approx(1 / 3) and s["false_successes"] == 1
     # memory after the first sixth of 120 s (20 s): 110 -> 121 MB
     assert s["rss_growth_after_s"] == 20.0 and s["rss_growth"]["nav"] == pytest.approx(0.1)
     assert s["processes"]["nav"]["threads_min_max"] == [9, 9]

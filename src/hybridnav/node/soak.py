@@ -23,6 +23,9 @@ from hybridnav.world.maps import WorldMap
 ENDED = "the soak ended"
 #: the reason of a goal whose navigator a fault killed (not counted either)
 FAULTED = "the navigator was killed (an injected fault)"
+#: a success farther than this from its goal by the true pose (m; twice the 0.3 m success radius) is one only the
+#: navigator's pose estimate believed
+FALSE_SUCCESS_M = 0.6
 #: a process counts as started up after this long (s): its thread and descriptor counts are compared from then
 SETTLED_S = 10.0
 #: the share of a soak after which memory growth is measured (of at most its first 5 minutes)
@@ -150,9 +153,10 @@ def rss_growth(samples: list[dict[str, Any]], name: str, warm_s: float) -> float
 def summarize(log: SoakLog, duration_s: float, names: list[str]) -> dict[str, Any]:
     """The soak's summary: ``goals`` sent, ``goals_without_result``, ``node_deaths``, ``hangs``, ``success_rate``
     (goals planned to be driven to their end that succeeded, of those; the goal the soak's end cut is not
-    counted, nor one whose navigator an injected fault killed), per process ``rss_growth`` (the share its
-    memory grew after ``min(5 min, a sixth of the soak)``) and the spread of its thread and descriptor counts,
-    ``tick_p99_ms`` / ``tick_max_ms`` (scan -> command over the whole soak), the outcomes by plan, bumps."""
+    counted, nor one whose navigator an injected fault killed) and ``success_rate_true`` (the same by the true
+    pose), per process ``rss_growth`` (the share its memory grew after ``min(5 min, a sixth of the soak)``) and
+    the spread of its thread and descriptor counts, ``tick_p99_ms`` / ``tick_max_ms`` (scan -> command over the
+    whole soak), the outcomes by plan."""
     goals = log.goals
     driven = [g for g in goals if g.plan == "go" and g.status and g.reason not in (ENDED, FAULTED)]
     warm = min(WARM_UP_S, duration_s / 6.0)
@@ -181,9 +185,11 @@ def summarize(log: SoakLog, duration_s: float, names: list[str]) -> dict[str, An
         "kidnaps": sum(1 for e in log.events if e["what"] == "kidnap"),
         # succeeded by the navigator's pose estimate, yet more than twice the success radius from the goal by the
         # true pose; and the true distances of the successes
-        "false_successes": sum(1 for g in goals if g.status == "succeeded" and (g.final_error_m or 0.0) > 0.6),
+        "false_successes": sum(1 for g in goals if g.status == "succeeded" and not _truly(g)),
         "success_error_m": _spread([g.final_error_m for g in goals if g.status == "succeeded"]),
         "success_rate": (sum(g.status == "succeeded" for g in driven) / len(driven)) if driven else None,
+        # the same by the true pose: a success farther than FALSE_SUCCESS_M from its goal is not one
+        "success_rate_true": (sum(_truly(g) for g in driven) / len(driven)) if driven else None,
         "outcomes": outcomes,
         "rss_growth": {n: per_proc[n]["rss_growth"] for n in names},
         "rss_growth_after_s": warm,
@@ -195,6 +201,11 @@ def summarize(log: SoakLog, duration_s: float, names: list[str]) -> dict[str, An
         "faults": [{k: f.get(k) for k in ("fault", "ok", "stopped_after_s", "deadline_s", "next_goal")}
                    for f in log.faults],
     }  # fmt: skip
+
+
+def _truly(g: GoalRecord) -> bool:
+    """Whether ``g`` succeeded by the true pose too (within :data:`FALSE_SUCCESS_M` of its goal)."""
+    return g.status == "succeeded" and (g.final_error_m is None or g.final_error_m <= FALSE_SUCCESS_M)
 
 
 def _spread(values: list[float | None]) -> dict[str, float] | None:
@@ -209,12 +220,16 @@ def summary_line(s: dict[str, Any]) -> str:
     def pct(v: float | None) -> str:
         return "n/a" if v is None else f"{100 * v:+.1f} %"
 
-    rate = "n/a" if s["success_rate"] is None else f"{s['success_rate']:.3f}"
+    rate = (
+        "n/a"
+        if s["success_rate"] is None
+        else f"{s['success_rate']:.3f}, {s['success_rate_true']:.3f} by the true pose"
+    )
     tick = "n/a" if s["tick_p99_ms"] is None else f"p99 {s['tick_p99_ms']:.1f} ms, max {s['tick_max_ms']:.1f} ms"
     rss = ", ".join(f"{n} {pct(v)}" for n, v in s["rss_growth"].items())
     return (
         f"soak {s['duration_s'] / 60:.1f} min: {s['goals']} goals ({s['goals_without_result']} without a result), "
-        f"success {rate} ({s['false_successes']} only by the estimate), {s['node_deaths']} deaths, "
+        f"success {rate}, {s['node_deaths']} deaths, "
         f"{s['hangs']} hangs, {s['kidnaps']} kidnaps; tick {tick}; "
         f"RSS after {s['rss_growth_after_s']:.0f} s: {rss}"
     )
