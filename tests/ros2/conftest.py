@@ -1,16 +1,40 @@
 from __future__ import annotations
 
+import fcntl
 import os
 import random
+import tempfile
 import time
 from collections.abc import Iterator
 
 import pytest
 
+#: the DDS domains tests draw from (ROS 2's range is 0..232; the low ones are left to a user's own nodes)
+DOMAINS = range(100, 211)
+
 
 @pytest.fixture
 def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
-    """A DDS domain of this test's own (so that parallel runs and other tests do not see each other)."""
-    d = str(random.Random(os.getpid() + time.monotonic_ns()).randint(100, 200))
-    monkeypatch.setenv("ROS_DOMAIN_ID", d)
-    yield {**os.environ, "ROS_DOMAIN_ID": d}
+    """A DDS domain of this test's own, held by an exclusive lock file for the test's length: no other test, in
+    this run or in another run on the same machine (a second checkout's `make test`), draws it meanwhile; two
+    tests on one domain would hear each other's maps, goals and commands."""
+    rng = random.Random(os.getpid() + time.monotonic_ns())
+    order = rng.sample(list(DOMAINS), len(DOMAINS))
+    folder = tempfile.gettempdir()
+    for _ in range(600):
+        for d in order:
+            f = open(os.path.join(folder, f"hybridnav-test-dds-domain-{d}.lock"), "a")  # noqa: SIM115 - held
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                f.close()
+                continue
+            try:
+                monkeypatch.setenv("ROS_DOMAIN_ID", str(d))
+                yield {**os.environ, "ROS_DOMAIN_ID": str(d)}
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+                f.close()
+            return
+        time.sleep(0.5)
+    raise RuntimeError(f"every DDS domain in {DOMAINS} is held by other tests")

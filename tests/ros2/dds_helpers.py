@@ -7,6 +7,8 @@ import pathlib
 import shutil
 import subprocess
 import sys
+import time
+from typing import Any
 
 import pytest
 
@@ -17,6 +19,19 @@ def spawn(env: dict[str, str], log: pathlib.Path, *args: str) -> subprocess.Pope
     """``hybridnav ARGS`` in its own process, its output to ``log``."""
     f = open(log, "wb")  # noqa: SIM115 - closed with the process
     return subprocess.Popen([sys.executable, "-m", "hybridnav.cli", *args], env=env, stdout=f, stderr=subprocess.STDOUT)
+
+
+def wait_up(nav_log: pathlib.Path, status: list[Any] | None = None, timeout_s: float = 90.0) -> None:
+    """Until the navigator says it is up (its log) and, given ``status`` (what a probe heard on the simulator's
+    status topic), the simulator publishes: on a loaded machine either may take several seconds to start."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        up = nav_log.exists() and "navigator up on ROS 2" in nav_log.read_text(errors="replace")
+        if up and (status is None or status):
+            time.sleep(0.5)  # the latched map and goal reach the navigator
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"the navigator or the simulator did not come up within {timeout_s} s")
 
 
 def stop(*procs: subprocess.Popen[bytes]) -> None:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from dds_helpers import build_fastdds_peer, spawn, stop
+from dds_helpers import build_fastdds_peer, spawn, stop, wait_up
 
 from hybridnav.ros2 import action as A
 from hybridnav.ros2 import msgs as M
@@ -66,7 +66,7 @@ def test_a_fast_dds_action_client_cancels_reaches_and_is_told_why_a_goal_fails(
     status: list[dict[str, Any]] = []
     probe.subscribe("/hybridnav_sim/status", M.String, lambda m: status.append(json.loads(m.data)), LATCHED)
     try:
-        time.sleep(4.0)
+        wait_up(tmp_path / "nav.log", status)
         canceled = _run_client(action_client, domain, "1.5", "1.5", "2.0", "60")
         stopped_at = status[-1]["pose"]
         time.sleep(1.5)
@@ -115,7 +115,7 @@ def test_ros2_goto_reaches_map2s_target_and_rviz_sees_the_plan_and_the_costmap(
     probe.subscribe("/global_costmap/costmap", M.OccupancyGrid, costmaps.append, LATCHED)
     probe.subscribe("/hybridnav_sim/status", M.String, lambda m: status.append(json.loads(m.data)), LATCHED)
     try:
-        time.sleep(3.0)
+        wait_up(tmp_path / "nav.log", status)
         r = subprocess.run(
             [*spawn_args(), "ros2", "goto", f"{TARGET[0]}", f"{TARGET[1]}", "--timeout-s", "120"],
             env=domain, capture_output=True, text=True, timeout=160,
@@ -202,7 +202,7 @@ def test_a_goal_request_of_another_layout_gets_no_acceptance_and_the_node_serves
     answered as rejected (tests/ros2/test_ros2.py). Either way the node stays up and serves the next goal."""
     nav = spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
     try:
-        time.sleep(3.0)
+        wait_up(tmp_path / "nav.log")
         r = subprocess.run([str(bad_goal)], env=domain, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0 and r.stdout.strip() in ("no reply", "reply 0"), (r.stdout, r.stderr)
         after = _run_client(action_client, domain, "3.5", "0.5", "0", "30")

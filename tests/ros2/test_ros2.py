@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from dds_helpers import build_fastdds_peer, spawn, stop
+from dds_helpers import build_fastdds_peer, spawn, stop, wait_up
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -404,7 +404,7 @@ def test_ros2_navigate_interoperates_with_fast_dds(
     with commands, and stops (zero /cmd_vel within the watchdog's timeout) when the scans stop."""
     nav = spawn(domain, tmp_path / "nav.log", "ros2", "navigate", "-p", "method:=navigation", "-p", "world:=map2")
     try:
-        time.sleep(3.0)  # the node is up (imports, navigator) before the peer starts counting
+        wait_up(tmp_path / "nav.log")  # the node is up (imports, navigator) before the peer starts counting
         r = subprocess.run([str(fastdds_peer), "8", "3"], env=domain, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
     finally:

@@ -10,6 +10,7 @@ import pathlib
 import sys
 from typing import Annotated, Any, Literal
 
+from hybridnav.cli.flags import arg
 from hybridnav.cli.shared import Command, Count, Episodes, LockstepFlag, ManyMaps, OneMap, Seeded, Workers, emit, frozen
 from hybridnav.config import Range
 
@@ -97,6 +98,56 @@ class BenchEvaluateCmd(Episodes, Workers, ManyMaps, LockstepFlag, BenchOut):
     maps: tuple[str, ...] = ("map2",)
     #: also profile this many episodes per method in one process (ms per step of each part)
     profile: Annotated[int, Range(0, 10**6)] = 0
+
+
+@frozen
+class BenchLoadCmd(Seeded, OneMap):
+    """The ROS 2 navigator under a heavy robot's sensors (a fast, dense LiDAR and a large camera, from the
+    simulator in a process of its own), measured from outside per window: the topics' rates, scan -> command
+    latency, the scans' age on arrival, the stale messages dropped, CPU; with a burst of scans every
+    --burst-every s and the scan rate halved through the middle third (the scans reach the navigator through this
+    process, which plays the network's faults). load.json, load.md, load.png and a one-line summary in --out."""
+
+    #: seconds of wall clock
+    seconds: Annotated[float, Range(5.0, 1e6)] = 60.0
+    #: the LiDAR's rate (Hz)
+    scan_hz: Annotated[float, Range(1.0, 200.0)] = 40.0
+    #: the LiDAR's beams
+    beams: Annotated[int, Range(8, 10_000)] = 1440
+    #: the camera's rate (Hz)
+    camera_hz: Annotated[float, Range(0.0, 200.0)] = 30.0
+    #: the camera's frames, WIDTHxHEIGHT
+    camera_size: str = "640x480"
+    #: the navigator's method
+    method: str = "hybrid"
+    #: seconds per measured window
+    window: Annotated[float, Range(1.0, 1e6)] = 10.0
+    #: seconds between bursts of scans (0: none)
+    burst_every: Annotated[float, Range(0.0, 1e6)] = 10.0
+    #: how long the relay holds the scans back before a burst (s)
+    burst_hold: Annotated[float, Range(0.0, 60.0)] = 0.5
+    #: do not halve the scan rate through the middle third of the run
+    no_halve: bool = False
+    #: the output folder
+    out: str = "runs/load"
+
+
+@frozen
+class BenchSlamReplayCmd:
+    """The live ROS 2 SLAM node (a process of its own) fed a recorded drive at its recorded rate over DDS: scans
+    sent against scans taken, each map's render time, the node's memory against its keyframes and scans.
+    replay.json, replay.md, replay.png and the map in --out."""
+
+    #: the drive: a CARMEN log or a ROS 1 / ROS 2 bag
+    log: str = arg(positional=True)
+    #: times the recorded rate
+    rate: Annotated[float, Range(0.01, 100.0)] = 1.0
+    #: replay at most this much of the recording (s; 0: all)
+    seconds: Annotated[float, Range(0.0, 1e7)] = 0.0
+    #: the node renders and publishes the map every (s)
+    map_update_interval: Annotated[float, Range(0.1, 600.0)] = 5.0
+    #: the output folder
+    out: str = "runs/slam-replay"
 
 
 def _stderr(text: str) -> None:
@@ -224,6 +275,40 @@ def run_evaluate(spec: BenchEvaluateCmd) -> int:
     return emit(recs, spec.json, spec.out)
 
 
+def run_load(spec: BenchLoadCmd) -> int:
+    from hybridnav.cli.ros import _need_cyclonedds, _size
+
+    _need_cyclonedds()
+    from hybridnav.ros2.load import LoadSpec, run_load, summary_line
+
+    size = _size(spec.camera_size)
+    assert size is not None
+    rec = run_load(
+        LoadSpec(seconds=spec.seconds, map=spec.map, seed=spec.seed, scan_hz=spec.scan_hz, beams=spec.beams,
+                 camera_hz=spec.camera_hz, camera_size=size, method=spec.method, window_s=spec.window,
+                 burst_every_s=spec.burst_every, burst_hold_s=spec.burst_hold, halve=not spec.no_halve,
+                 out=spec.out),
+        progress=_stderr,
+    )  # fmt: skip
+    print(summary_line(rec["summary"]))
+    return 0
+
+
+def run_slam_replay(spec: BenchSlamReplayCmd) -> int:
+    from hybridnav.cli.ros import _need_cyclonedds
+
+    _need_cyclonedds()
+    from hybridnav.ros2.replay import ReplaySpec, run_replay, summary_line
+
+    rec = run_replay(
+        ReplaySpec(log=spec.log, rate=spec.rate, seconds=spec.seconds, map_update_interval=spec.map_update_interval,
+                   out=spec.out),
+        progress=_stderr,
+    )  # fmt: skip
+    print(summary_line(rec["summary"]))
+    return 0
+
+
 #: ``hybridnav bench WHAT``: each benchmark's spec and handler
 COMMANDS: dict[str, Command[Any]] = {
     "sim": Command(BenchSimCmd, run_sim),
@@ -234,4 +319,6 @@ COMMANDS: dict[str, Command[Any]] = {
     "train": Command(BenchTrainCmd, run_train),
     "slam": Command(BenchSlamCmd, run_slam),
     "evaluate": Command(BenchEvaluateCmd, run_evaluate),
+    "load": Command(BenchLoadCmd, run_load),
+    "slam-replay": Command(BenchSlamReplayCmd, run_slam_replay),
 }

@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from hybridnav.cli.flags import arg
 from hybridnav.cli.shared import Command, JsonOut, LiveView, OneMap, RobotFlag, Seeded, frozen, live_view
-from hybridnav.config import Positive, Range
+from hybridnav.config import ConfigError, Positive, Range
 from hybridnav.io import atomic_write_text
 
 
@@ -136,6 +136,12 @@ class Ros2SimCmd(SimFlags):
 
     #: do not latch the target on /goal_pose and /move_base_simple/goal (a mission client sends the goals)
     no_goal: bool = False
+    #: the LiDAR's rate (Hz of simulated time; the simulation steps once per scan; 0: the map's, 10 Hz)
+    scan_hz: Annotated[float, Range(0.0, 200.0)] = 0.0
+    #: the camera's rate (Hz of simulated time; 0: one frame per step)
+    camera_hz: Annotated[float, Range(0.0, 200.0)] = 0.0
+    #: the camera frames' size, WIDTHxHEIGHT (scaled from the rendered frame; default: as rendered)
+    camera_size: str | None = None
 
 
 @frozen
@@ -256,7 +262,7 @@ def run_ros2_record(spec: Ros2RecordCmd) -> int:
 
 def run_ros2_sim(spec: Ros2SimCmd) -> int:
     _need_cyclonedds()
-    from hybridnav.ros2.sim import run_sim2
+    from hybridnav.ros2.sim import SensorRates, run_sim2
     from hybridnav.world.registry import load_map
 
     with live_view(spec, load_map(spec.map), spec.robot) as view:
@@ -274,7 +280,18 @@ def run_ros2_sim(spec: Ros2SimCmd) -> int:
             robot=spec.robot,
             continuous=spec.continuous,
             publish_goal=not spec.no_goal,
+            sensors=SensorRates(spec.scan_hz, spec.camera_hz, _size(spec.camera_size)),
         )
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    """ "640x480" -> (640, 480)."""
+    if text is None:
+        return None
+    w, sep, h = text.lower().partition("x")
+    if not (sep and w.isdigit() and h.isdigit() and 0 < int(w) <= 8192 and 0 < int(h) <= 8192):
+        raise ConfigError(f"--camera-size {text!r}: give WIDTHxHEIGHT in pixels, e.g. 640x480")
+    return int(w), int(h)
 
 
 #: ``hybridnav ros WHAT``

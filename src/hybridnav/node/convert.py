@@ -134,9 +134,10 @@ def grid_from_msg(msg: Any) -> OccupancyGrid:
     return OccupancyGrid(grid, res, (o.x, o.y, o.theta), source="/map")
 
 
-def grid_to_msg_fields(occupied: np.ndarray, unknown: np.ndarray | None = None) -> list[int]:
-    """ROS OccupancyGrid ``data`` (row-major, row 0 bottom): 100 occupied, 0 free, -1 unknown."""
+def grid_to_msg_fields(occupied: np.ndarray, unknown: np.ndarray | None = None) -> np.ndarray:
+    """ROS OccupancyGrid ``data`` (row-major, row 0 bottom; int8, one row after another): 100 occupied, 0 free, -1
+    unknown. (A ROS 2 message takes the array as it is; rospy wants ``.tolist()``.)"""
     data = np.where(occupied, 100, 0).astype(np.int8)
     if unknown is not None:
         data[unknown & ~occupied] = -1
-    return [int(v) for v in data.ravel()]
+    return data.ravel()

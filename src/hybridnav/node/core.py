@@ -32,6 +32,7 @@ class TickFigures:
         self.step_s: deque[float] = deque(maxlen=LATENCY_KEEP)
         self._window: deque[float] = deque(maxlen=LATENCY_KEEP)
         self._window_steps: deque[float] = deque(maxlen=LATENCY_KEEP)
+        self._window_ages: deque[float] = deque(maxlen=LATENCY_KEEP)
         self.ticks = 0
         self.worst_latency_s = 0.0
 
@@ -40,6 +41,10 @@ class TickFigures:
         self._window_steps.append(took_s)
         self.ticks += 1
 
+    def age(self, age_s: float) -> None:
+        """A scan's age on arrival: the node clock then minus its stamp (transport and any queue before the node)."""
+        self._window_ages.append(age_s)
+
     def latency(self, lag_s: float) -> None:
         self.latencies_s.append(lag_s)
         self._window.append(lag_s)
@@ -47,11 +52,13 @@ class TickFigures:
 
     def report(self, mode: str) -> dict[str, Any]:
         """The figures since the last report: every scan -> command latency (ms, rounded to 1 us), its median, p99
-        and max, the step's median and max (ms); the ticks and the worst latency over the node's life; ``mode``."""
-        lat, steps = sorted(self._window), sorted(self._window_steps)
+        and max, the step's median and max (ms); the scans' median and largest age on arrival (ms); the ticks and
+        the worst latency over the node's life; ``mode``."""
+        lat, steps, ages = sorted(self._window), sorted(self._window_steps), sorted(self._window_ages)
         raw = [round(1e3 * v, 3) for v in self._window]
         self._window.clear()
         self._window_steps.clear()
+        self._window_ages.clear()
 
         def q(t: list[float], f: float) -> float:
             return 1e3 * t[min(len(t) - 1, int(f * len(t)))] if t else 0.0
@@ -61,6 +68,7 @@ class TickFigures:
             "latency_max_ms": 1e3 * lat[-1] if lat else 0.0, "step_median_ms": q(steps, 0.5),
             "step_max_ms": 1e3 * steps[-1] if steps else 0.0, "ticks": self.ticks,
             "worst_latency_ms": 1e3 * self.worst_latency_s, "mode": mode,
+            "scan_age_median_ms": q(ages, 0.5), "scan_age_max_ms": 1e3 * ages[-1] if ages else 0.0,
         }  # fmt: skip
 
     def summary(self, rate_hz: float) -> dict[str, float]:
@@ -158,6 +166,9 @@ class NavigatorCore:
             raise convert.MessageError(order)
         if new_line and order is not None:
             self.notices.append(("scan-time", order))
+        rate = self.checks.scan_rate(wall) if wall else None
+        if rate is not None:
+            self.notices.append(("scan-rate", rate))
         n = int(np.asarray(scan.ranges).size)
         fov = float(np.degrees(abs(scan.angles[-1] - scan.angles[0]) * n / max(n - 1, 1))) if n > 1 else 0.0
         need = p.min_scan_fov_deg or 0.9 * self.robot.lidar.fov_deg
@@ -174,6 +185,8 @@ class NavigatorCore:
             scan = replace(scan, origin_x_m=lc.mount_x_m, origin_y_m=lc.mount_y_m)
         self.scan = _Stamped(scan, t, wall)
         self.bad_scan = None
+        if stamp is not None and not new_line:
+            self.figures.age(t - stamp)
 
     def reject_scan(self, reason: str) -> None:
         """The newest scan could not be trusted (inconsistent, all invalid): command zero until a good one comes."""
@@ -314,7 +327,7 @@ class NavigatorCore:
             self.mode = "idle: no map" if not p.mapless else "idle: mapless, waiting for odometry"
             return Twist(0.0, 0.0)
         if not self._ready:  # before the sensors' checks: a goal off the map is said at once, sensors or not
-            if not self._aim(self.goal, self.world):
+            if not aim(self, self.goal, self.world):
                 return Twist(0.0, 0.0)
             self._ready = True
         if self.bad_scan is not None:
@@ -346,26 +359,6 @@ class NavigatorCore:
         """:func:`warm_up` of this node's navigator (seconds taken)."""
         return warm_up(self)
 
-    def _aim(self, goal: tuple[float, float], world: WorldMap) -> bool:
-        """Reset the navigator towards ``goal`` on ``world``; a goal on an obstacle of the map (the target object
-        as a SLAM map holds it) moves to the nearest free point within 0.5 m; a goal off the map, or with no free
-        point near it, stops the robot (mode says why)."""
-        from hybridnav.config import ConfigError
-        from hybridnav.planning.costmap import free_goal_near
-
-        try:
-            self.nav.reset(goal, world, self._rng)
-            return True
-        except ConfigError as e:
-            near = free_goal_near(world, goal)
-            if near is None:
-                self.mode = f"stopped: {e}"
-                self.goal_error = str(e)
-                return False
-        self.nav.reset(near, world, self._rng)
-        self.mode = f"goal moved to the free point ({near[0]:.2f}, {near[1]:.2f}) next to it"
-        return True
-
     def global_path(self) -> np.ndarray | None:
         """The map-based half's current path (P, 2) in the map frame, if it has one (none without a goal: not the
         warm-up's, nor a finished goal's)."""
@@ -385,6 +378,27 @@ class NavigatorCore:
     def latency_summary(self) -> dict[str, float]:
         """Scan arrival -> /cmd_vel publication (ms), and the navigator's own compute time per tick (ms)."""
         return self.figures.summary(self.params.rate_hz)
+
+
+def aim(core: NavigatorCore, goal: tuple[float, float], world: WorldMap) -> bool:
+    """Reset ``core``'s navigator towards ``goal`` on ``world``; a goal on an obstacle of the map (the target object
+    as a SLAM map holds it) moves to the nearest free point within 0.5 m; a goal off the map, or with no free
+    point near it, stops the robot (the core's mode says why)."""
+    from hybridnav.config import ConfigError
+    from hybridnav.planning.costmap import free_goal_near
+
+    try:
+        core.nav.reset(goal, world, core._rng)
+        return True
+    except ConfigError as e:
+        near = free_goal_near(world, goal)
+        if near is None:
+            core.mode = f"stopped: {e}"
+            core.goal_error = str(e)
+            return False
+    core.nav.reset(near, world, core._rng)
+    core.mode = f"goal moved to the free point ({near[0]:.2f}, {near[1]:.2f}) next to it"
+    return True
 
 
 def warm_up(core: NavigatorCore, steps: int = 3) -> float:

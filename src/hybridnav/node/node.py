@@ -44,7 +44,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from hybridnav.node import convert
+from hybridnav.node import checks, convert
 from hybridnav.node.core import NavigatorCore
 from hybridnav.node.params import NodeParams
 from hybridnav.types import Pose2D, Twist
@@ -75,6 +75,10 @@ class Transport(Protocol):
     def stats(self, text: str) -> None:
         """Publish the node's figures (JSON) on the stats topic."""
 
+    def dropped(self) -> dict[str, int]:
+        """Per topic, the stale messages dropped so far (newer ones came while the node was busy), where the
+        transport can tell."""
+
     def info(self, text: str) -> None: ...
 
     def warn(self, text: str) -> None: ...
@@ -101,6 +105,8 @@ class NavigatorNode:
         self.warnings = 0
         #: other nodes publishing on the command topic, where the transport can tell (ROS 2)
         self.rivals = 0
+        #: the transport's dropped counts at the last stats
+        self._dropped: dict[str, int] = {}
 
     def inputs(self) -> list[tuple[str, str, Callable[[Any], None]]]:
         """(topic, ROS message type, callback) of every subscription."""
@@ -144,6 +150,11 @@ class NavigatorNode:
     def on_scan(self, msg: Any) -> None:
         arrived = time.perf_counter()
         try:
+            said, drop = checks.scan_frame(_frame(msg), self.params.map_frame)
+            if drop:
+                raise convert.MessageError(said)
+            if said is not None:
+                self.warn_throttled("scan-frame", f"hybridnav: {said}", every_s=60.0)
             self.core.on_scan(convert.scan_from_msg(msg), self.transport.now(), arrived, convert.stamp_of(msg))
         except convert.MessageError as e:
             self.core.reject_scan(str(e))  # stop now, not when the watchdog notices
@@ -154,6 +165,11 @@ class NavigatorNode:
             self.tick(timer=False)
 
     def on_odom(self, msg: Any) -> None:
+        said, drop = checks.odom_frames(_frame(msg), str(getattr(msg, "child_frame_id", "")), self.params.map_frame)
+        if drop:
+            raise convert.MessageError(said)
+        if said is not None:
+            self.warn_throttled("odom-frame", f"hybridnav: {said}", every_s=60.0)
         pose, twist = convert.pose_from_msg(msg.pose.pose), convert.twist_from_odom(msg)
         self.core.on_odom(pose, twist, self.transport.now(), time.perf_counter(), convert.stamp_of(msg))
 
@@ -173,6 +189,9 @@ class NavigatorNode:
     def on_map(self, msg: Any) -> None:
         from hybridnav.world.maps import grid_world
 
+        why = checks.map_frame_of(_frame(msg), self.params.map_frame)
+        if why is not None:
+            raise convert.MessageError(why)
         self.core.on_map(grid_world(convert.grid_from_msg(msg), "ros_map"))
 
     def on_goal(self, msg: Any) -> None:
@@ -213,9 +232,21 @@ class NavigatorNode:
         period = self.params.stats_period_s
         if period > 0 and time.monotonic() - self.last_stats >= period:
             self.last_stats = time.monotonic()
-            tr.stats(
-                json.dumps({**core.figures.report(core.mode), "warnings": self.warnings, "cmd_rivals": self.rivals})
-            )
+            dropped = tr.dropped()
+            self._say_dropped(dropped)
+            report = {**core.figures.report(core.mode), "warnings": self.warnings, "cmd_rivals": self.rivals}
+            tr.stats(json.dumps({**report, "dropped": dropped}))
+
+    def _say_dropped(self, dropped: dict[str, int]) -> None:
+        """A warning (throttled) when stale inputs were dropped since the last stats: the node runs behind them."""
+        new = {k: v - self._dropped.get(k, 0) for k, v in dropped.items() if v > self._dropped.get(k, 0)}
+        self._dropped = dict(dropped)
+        if new:
+            what = ", ".join(f"{n} on {topic}" for topic, n in sorted(new.items()))
+            self.warn_throttled(
+                "dropped", f"hybridnav: dropped stale messages ({what}): they came faster than the node handles "
+                "them; it acts on the newest of each", every_s=30.0,
+            )  # fmt: skip
 
     def _publish_mode(self) -> None:
         if self.core.mode != self.last_mode:
@@ -248,3 +279,8 @@ class NavigatorNode:
             from hybridnav.io import atomic_write_text
 
             atomic_write_text(self.params.stats_file, json.dumps({"latency": summary, "mode": self.core.mode}))
+
+
+def _frame(msg: Any) -> str:
+    """A message's header frame id ("" without one)."""
+    return str(getattr(getattr(msg, "header", None), "frame_id", "") or "")

@@ -56,13 +56,15 @@ class SimSession:
         odometry_slip: float = 0.0,
         lidar_noise_m: float = 0.0,
         continuous: bool = False,
+        dt_s: float | None = None,
     ):
         """``robot``: a robot profile name or file (None: the default TurtleBot3 Burger); ``beams`` its LiDAR's;
         ``odometry_slip``: the odometry integrates the measured velocity with this fractional std on v and w per
         step (:class:`~hybridnav.planning.localization.OdometryPose`), so that it drifts from the exact pose;
         ``lidar_noise_m``: Gaussian range noise (m); ``continuous``: the robot lives on (a soak): reaching the target
         or the step limit does not end the run, and touching an obstacle puts the robot back where it was the step
-        before (a bumper stop), counted in the status as ``bumps``."""
+        before (a bumper stop), counted in the status as ``bumps``; ``dt_s``: the step (s; None: the map's, 0.1 s),
+        one scan per step."""
         from dataclasses import replace
 
         from hybridnav.envs.config import robot_env_config, with_lidar_noise, with_max_steps
@@ -70,6 +72,8 @@ class SimSession:
         from hybridnav.planning.costmap import Costmap, CostmapConfig
 
         config = replace(with_lidar_noise(robot_env_config(map_name, robot, beams), lidar_noise_m), frames=True)
+        if dt_s is not None:
+            config = replace(config, dt_s=float(dt_s))
         self.continuous = continuous
         self.env = NavEnv(config=with_max_steps(config, 2**40) if continuous else config)
         _, self.info = self.env.reset(seed=seed)
@@ -107,7 +111,7 @@ class SimSession:
         """The LiDAR's beam angles (rad, robot frame)."""
         return np.asarray(self.env.sim.angles)
 
-    def grid_fields(self) -> tuple[float, int, int, tuple[float, float], list[int]]:
+    def grid_fields(self) -> tuple[float, int, int, tuple[float, float], np.ndarray]:
         """The static map as a map server serves it: resolution (m), height, width, origin (m), data (row 0 bottom)."""
         from hybridnav.node.convert import grid_to_msg_fields
 

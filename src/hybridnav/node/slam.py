@@ -27,6 +27,7 @@ goes stale as well) and is logged; a malformed scan or odometry message is logge
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import threading
@@ -80,6 +81,11 @@ class SlamNodeParams:
     max_range_m: float = 0.0
     #: a ray that returns nothing marks free space to this fraction of range_max (0: off)
     missing_ray_fraction: float = 0.9
+    #: the node's figures (JSON: counts, match and render times, the last map's render time) go out on
+    #: stats_topic with each map publication, at most this often (s; 0: never)
+    stats_period_s: float = 0.0
+    #: std_msgs/String out: the figures
+    stats_topic: str = "~stats"
 
     def __post_init__(self) -> None:
         if self.odom_source not in ("odom", "tf"):
@@ -142,12 +148,14 @@ class SlamCore:
         params: SlamNodeParams,
         publish_map: Callable[[Any, float], None],
         publish_tf: Callable[[Pose2D, float], None],
+        publish_stats: Callable[[str], None] | None = None,
     ) -> None:
         from hybridnav.robot import RobotConfig, robot_profile
         from hybridnav.slam.logs import DriveBuilder
 
         self.params = params
-        self.publish_map, self.publish_tf = publish_map, publish_tf
+        self.publish_map, self.publish_tf, self.publish_stats = publish_map, publish_tf, publish_stats
+        self._last_stats = -1e9
         robot = robot_profile(params.robot) if params.robot else RobotConfig()
         self.mount = (float(robot.lidar.mount_x_m), float(robot.lidar.mount_y_m))
         self.mapper: Any = None
@@ -166,7 +174,7 @@ class SlamCore:
         self.tracking = True
         self.last_scan_wall = 0.0
         self.counts = {"scans": 0, "dropped_late": 0, "no_odometry": 0, "keyframes": 0, "weak": 0, "maps": 0,
-                       "saves": 0, "tf": 0, "odom_late": 0}  # fmt: skip
+                       "saves": 0, "tf": 0, "odom_late": 0, "out_of_order": 0}  # fmt: skip
         self.match_s: list[float] = []
         self.render_s: list[float] = []
         self.error: str | None = None
@@ -266,6 +274,7 @@ class SlamCore:
             free = np.column_stack((self.mount[0] + length * np.cos(angles[none]),
                                     self.mount[1] + length * np.sin(angles[none])))  # fmt: skip
             if self.builder.times and stamp <= self.builder.times[-1]:
+                self.counts["out_of_order"] += 1
                 return  # a repeated or older stamp: nothing new
             i = len(self.builder.times)
             self.builder.add(stamp, ranges, angles, (float(odom[0]), float(odom[1]), float(odom[2])))
@@ -327,6 +336,7 @@ class SlamCore:
             else:
                 warned_scan = False
             self.publish_now()
+            self._stats()
             if p.out and p.save_every_s > 0 and time.monotonic() - last_save >= p.save_every_s:
                 last_save = time.monotonic()
                 self.save_snapshot()
@@ -345,6 +355,22 @@ class SlamCore:
         self.publish_map(grid, stamp)
         self.counts["maps"] += 1
         return grid
+
+    def _stats(self) -> None:
+        """The figures on the stats topic, at most every ``stats_period_s``."""
+        p = self.params
+        due = p.stats_period_s > 0 and time.monotonic() - self._last_stats >= p.stats_period_s
+        if self.publish_stats is None or not due:
+            return
+        self._last_stats = time.monotonic()
+        with self._lock:
+            counts = dict(self.counts)
+            last = self.render_s[-1] if self.render_s else None
+            match = self.match_s[-200:]
+        report = {"counts": counts, "render_last_ms": None if last is None else 1e3 * last,
+                  "render_max_ms": 1e3 * max(self.render_s) if self.render_s else None,
+                  "match_median_ms": 1e3 * float(np.median(match)) if match else None}  # fmt: skip
+        self.publish_stats(json.dumps(report))
 
     def save_snapshot(self) -> None:
         """Write the graph so far and its map to ``out`` (atomically, file by file)."""

@@ -19,7 +19,7 @@ def grid_msg(nm: Any, session: Any, stamp: Any) -> Any:
     grid.info.height, grid.info.width = h, w
     grid.info.origin.position.x, grid.info.origin.position.y = origin
     grid.info.origin.orientation.w = 1.0
-    grid.data = data
+    grid.data = data.tolist()
     return grid
 
 

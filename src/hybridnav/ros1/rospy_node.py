@@ -80,6 +80,10 @@ class RospyTransport:
         t = transform_stamped(self.gm, self.params.map_frame, "odom", tf.x, tf.y, tf.theta, self.rospy.Time.now())
         self._tf.publish(self.tfm.TFMessage(transforms=[t]))
 
+    def dropped(self) -> dict[str, int]:
+        """rospy drops what exceeds a subscriber's queue (1 here) without counting it."""
+        return {}
+
     def stats(self, text: str) -> None:
         self._stats.publish(self.stdm.String(data=text))
 
@@ -143,7 +147,7 @@ def run_slam_node(argv: list[str] | None = None) -> int:
         msg.info.resolution, msg.info.width, msg.info.height = float(grid.resolution), w, h
         msg.info.origin.position.x, msg.info.origin.position.y = float(grid.origin[0]), float(grid.origin[1])
         msg.info.origin.orientation.w = 1.0
-        msg.data = convert.grid_to_msg_fields(grid.occupied(), ~grid.free())
+        msg.data = convert.grid_to_msg_fields(grid.occupied(), ~grid.free()).tolist()
         map_pub.publish(msg)
 
     def publish_tf(tf: Pose2D, stamp: float) -> None:
@@ -152,7 +156,10 @@ def run_slam_node(argv: list[str] | None = None) -> int:
 
     warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive
     rospy.loginfo(f"hybridnav slam: kernels ready in {warm['s']:.1f} s")
-    core = SlamCore(params, publish_map, publish_tf)
+    import std_msgs.msg as stdm
+
+    stats_pub = rospy.Publisher(params.stats_topic, stdm.String, queue_size=1) if params.stats_period_s > 0 else None
+    core = SlamCore(params, publish_map, publish_tf, None if stats_pub is None else lambda t: stats_pub.publish(t))
 
     def guarded(fn: Any) -> Any:
         def cb(msg: Any) -> None:

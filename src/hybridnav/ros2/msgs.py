@@ -40,6 +40,8 @@ from cyclonedds.idl.types import (
     uint64,
 )
 
+from hybridnav.ros2 import cdr
+
 
 def _zeros36() -> list[float]:
     return [0.0] * 36
@@ -419,6 +421,15 @@ TYPES: dict[str, type[IdlStruct]] = {
     "nav2_msgs/action/NavigateToPose_Feedback": NavigateToPose_Feedback,
     "nav2_msgs/action/NavigateToPose_FeedbackMessage": NavigateToPose_FeedbackMessage,
 }
+
+#: the primitive sequences read and written as one block of bytes (:mod:`hybridnav.ros2.cdr`): field -> element type
+BLOCKS: dict[type[IdlStruct], dict[str, str]] = {
+    LaserScan: {"ranges": "float32", "intensities": "float32"},
+    Image: {"data": "uint8"},
+    OccupancyGrid: {"data": "int8"},
+}
+#: whether they are (False: this cyclonedds lays its machines out otherwise, and they are read element by element)
+BLOCKS_INSTALLED = all([cdr.install(cls, fields) for cls, fields in BLOCKS.items()])
 
 #: service request / reply types (with rmw_cyclonedds_cpp's request header in front) -> their service's ROS name
 SERVICE_TYPES: dict[type[IdlStruct], str] = {

@@ -209,7 +209,7 @@ class Nav2Interface:
         stamp = M.stamp(self.transport.now())
         info = M.MapMetaData(map_load_time=stamp, resolution=float(cm.resolution), width=w, height=h,
                              origin=M.Pose(position=M.Point(x=cm.origin[0], y=cm.origin[1])))  # fmt: skip
-        data = nav2_costmap_values(cm.cost).ravel().tolist()
+        data = np.ascontiguousarray(nav2_costmap_values(cm.cost), dtype=np.int8).ravel()
         assert self._costmap is not None
         self._costmap(
             M.OccupancyGrid(header=M.Header(stamp=stamp, frame_id=self.params.map_frame), info=info, data=data)

@@ -28,6 +28,8 @@ from hybridnav.types import Pose2D, Twist
 log = logging.getLogger(__name__)
 
 NODE_NAME = "hybridnav_navigator"
+#: the inputs only the newest of which counts (the others, stale, are dropped and counted)
+LATEST_ONLY = frozenset({"LaserScan", "Image"})
 
 
 def parse_params(
@@ -92,7 +94,12 @@ class DdsTransport:
 
     def subscribe(self, topic: str, kind: str, callback: Any) -> None:
         cls, profile = self.types[kind]
-        self.node.subscribe(topic, cls, callback, profile)
+        # the controller acts on the newest scan and frame; older ones that queued while it ran are dropped
+        self.node.subscribe(topic, cls, callback, profile, latest=kind in LATEST_ONLY)
+
+    def dropped(self) -> dict[str, int]:
+        """Per topic, the stale scans and frames dropped so far."""
+        return dict(self.node.dropped)
 
     def cmd(self, cmd: Twist) -> None:
         m = self.msgs

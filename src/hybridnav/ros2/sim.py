@@ -16,6 +16,7 @@ import logging
 import math
 import threading
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -111,6 +112,28 @@ def _publish_map_and_target(node: Any, session: SimSession, stamp: Any, goal: bo
         )
 
 
+@dataclass(frozen=True)
+class SensorRates:
+    """The simulated sensors' rates and the camera's size, for a load test: a 40 Hz LiDAR steps the simulation
+    every 25 ms (one scan per step); the camera publishes at ``camera_hz`` of simulated time (0: every step), its
+    frames scaled (nearest pixel) to ``camera_size`` (width, height; None: as rendered)."""
+
+    scan_hz: float = 0.0
+    camera_hz: float = 0.0
+    camera_size: tuple[int, int] | None = None
+
+
+def resized(frame: np.ndarray, size: tuple[int, int] | None) -> np.ndarray:
+    """``frame`` (H, W, 3) scaled to ``size`` (width, height) by the nearest pixel."""
+    if size is None or (frame.shape[1], frame.shape[0]) == size:
+        return frame
+    w, h = size
+    rows = np.arange(h) * frame.shape[0] // h
+    cols = np.arange(w) * frame.shape[1] // w
+    out: np.ndarray = frame.take(rows, axis=0).take(cols, axis=1)  # two 1-D takes: 4x faster than one 2-D
+    return out
+
+
 def run_sim2(
     map_name: str,
     seed: int = 0,
@@ -126,12 +149,16 @@ def run_sim2(
     lidar_noise_m: float = 0.0,
     continuous: bool = False,
     publish_goal: bool = True,
+    sensors: SensorRates | None = None,
 ) -> int:
     from hybridnav.ros2 import msgs as M
     from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node, stop_on_signals
 
+    sensors = sensors or SensorRates()
     session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed, robot=robot,
-                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m, continuous=continuous)  # fmt: skip
+                         odometry_slip=odometry_slip, lidar_noise_m=lidar_noise_m, continuous=continuous,
+                         dt_s=1.0 / sensors.scan_hz if sensors.scan_hz > 0 else None)  # fmt: skip
+    camera_due = [0.0]
     node = Ros2Node("hybridnav_sim")
     stop = stop or threading.Event()
     pubs = {
@@ -167,8 +194,10 @@ def run_sim2(
                 ]
             )
         )
-        if s.frame is not None:
-            pubs["image"](_image(M, st, s.frame))
+        if s.frame is not None and session.t + 1e-9 >= camera_due[0]:
+            pubs["image"](_image(M, st, resized(s.frame, sensors.camera_size)))
+            if sensors.camera_hz > 0:
+                camera_due[0] = max(camera_due[0] + 1.0 / sensors.camera_hz, session.t)
         pubs["status"](M.String(data=json.dumps(s.status)))
 
     stop_on_signals(stop)

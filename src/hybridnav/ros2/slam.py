@@ -46,7 +46,9 @@ def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> in
 
     warm = warm_up(params)  # before the first scan: a fresh install compiles the kernels here, not mid-drive
     log.info("hybridnav slam: kernels ready in %.1f s", warm["s"])
-    core = SlamCore(params, publish_map, publish_tf)
+    stats_pub = node.publisher(_private(params.stats_topic), M.String) if params.stats_period_s > 0 else None
+    stats = None if stats_pub is None else (lambda text: stats_pub(M.String(data=text)))
+    core = SlamCore(params, publish_map, publish_tf, stats)
 
     def on_scan(m: Any) -> None:
         core.on_scan(convert.scan_from_msg(m), M.seconds(m.header.stamp))
@@ -79,3 +81,8 @@ def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> in
         print(f"hybridnav slam: wrote {params.out}/map.yaml ({summary['counts']['scans']} scans, "
               f"{summary['counts']['keyframes']} keyframes)", flush=True)  # fmt: skip
     return 0
+
+
+def _private(name: str) -> str:
+    """ROS 1's private name (``~stats``) as ROS 2's (``~/stats``)."""
+    return "~/" + name[1:].lstrip("/") if name.startswith("~") else name

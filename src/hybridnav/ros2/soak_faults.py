@@ -43,6 +43,9 @@ class Mission(Protocol):
 NAV_TIMEOUT_S, NAV_PERIOD_S = 0.5, 0.1
 #: the simulator's command timeout (s of sim time) and its step (s)
 SIM_CMD_TIMEOUT_S, SIM_STEP_S = 0.5, 0.1
+#: what the observer adds: both ends of a measured interval are messages it receives (the last command or scan,
+#: the first zero), each delivered a few ms late, by how much differs (20 ms: the jitter seen on a loaded machine)
+OBSERVED_S = 0.02
 
 
 def stopped_after(
@@ -70,7 +73,7 @@ def kill_sim(m: Mission, active: GoalRecord) -> dict[str, Any]:
     time.sleep(3.0)
     with m.lock:  # the watchdog's timeout runs from the last scan the navigator got
         stop, n = stopped_after(list(m.cmd_log), t0, last_before(list(m.scan_log), t0))
-    deadline = NAV_TIMEOUT_S + NAV_PERIOD_S
+    deadline = NAV_TIMEOUT_S + NAV_PERIOD_S + OBSERVED_S
     alive = not m.procs["navigator"].dead()
     m.restart("sim")
     return {
@@ -84,7 +87,7 @@ def kill_nav(m: Mission, active: GoalRecord) -> dict[str, Any]:
     t0 = time.monotonic()
     m.procs["navigator"].kill()
     m.log.event(m.now(), "fault", "kill-nav: SIGKILL to the navigator")
-    deadline = (SIM_CMD_TIMEOUT_S + SIM_STEP_S) / m.spec.speed
+    deadline = (SIM_CMD_TIMEOUT_S + SIM_STEP_S) / m.spec.speed + OBSERVED_S
     time.sleep(deadline + 1.5)
     with m.lock:  # the simulator's timeout runs from the last command it got
         stop, n = stopped_after(list(m.applied_log), t0, last_before([t for t, _, _ in m.cmd_log], t0))

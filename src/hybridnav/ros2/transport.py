@@ -142,8 +142,8 @@ def domain_id() -> int:
 class Ros2Node:
     """A ROS 2 "node" on plain DDS: one participant; publishers and subscriptions by ROS name, type and profile.
 
-    Subscription callbacks run on cyclonedds' listener threads, one message at a time per subscription; a
-    callback that raises is logged (throttled) and the message dropped."""
+    Subscription callbacks run on cyclonedds' listener threads, one message at a time per subscription (or the
+    newest only); a callback that raises is logged (throttled) and the message dropped."""
 
     def __init__(self, name: str, namespace: str = "/") -> None:
         self.name = name
@@ -152,6 +152,9 @@ class Ros2Node:
         self._topics: dict[str, Topic] = {}
         self._keep: list[Any] = []
         self._warned: dict[str, float] = {}
+        #: per topic, the stale messages dropped by latest-only subscriptions
+        self.dropped: dict[str, int] = {}
+        self._boxes: list[Mailbox] = []
 
     def _topic(self, name: str, cls: type) -> Topic:
         """The DDS topic of ROS topic ``name``, or of the DDS name itself when it starts with ``rq/`` / ``rr/``
@@ -182,22 +185,37 @@ class Ros2Node:
         write: Callable[[Any], None] = writer.write
         return write
 
-    def subscribe(self, name: str, cls: type, callback: Callable[[Any], None], profile: str = DEFAULT) -> None:
-        """Call ``callback(message)`` for each ``cls`` message on ``name``."""
+    def subscribe(
+        self, name: str, cls: type, callback: Callable[[Any], None], profile: str = DEFAULT, latest: bool = False
+    ) -> None:
+        """Call ``callback(message)`` for each ``cls`` message on ``name``; with ``latest`` only for the newest of
+        those that arrived while the last callback ran: the older ones are stale, dropped and counted in
+        :attr:`dropped` (a controller slower than its sensor then acts on fresh data, instead of working through a
+        queue that makes every answer later than the last; a mapper or a recorder wants every message). A latest
+        subscription's callback runs on a thread of its own: cyclonedds calls a listener on the thread that reads
+        the socket, so a slow listener would leave the queue in the socket's buffer, where nothing can drop it."""
+
+        def call(sample: Any) -> None:
+            try:
+                callback(sample)
+            except Exception as e:  # a malformed message must not kill the listener thread
+                now = time.monotonic()
+                if now - self._warned.get(name, -1e9) > 5.0:
+                    self._warned[name] = now
+                    log.warning("hybridnav: dropped a malformed %s message on %s: %s", cls.__name__, name, e)
+
+        box = Mailbox(name, call, self.dropped) if latest else None
 
         def on_data(reader: DataReader | None) -> None:
             if reader is None:  # data that arrived while the node was closing
                 return
-            for sample in reader.take(N=100):
-                if not isinstance(sample, cls):  # an invalid sample (e.g. a writer that went away)
-                    continue
-                try:
-                    callback(sample)
-                except Exception as e:  # a malformed message must not kill the listener thread
-                    now = time.monotonic()
-                    if now - self._warned.get(name, -1e9) > 5.0:
-                        self._warned[name] = now
-                        log.warning("hybridnav: dropped a malformed %s message on %s: %s", cls.__name__, name, e)
+            samples = [s for s in reader.take(N=100) if isinstance(s, cls)]  # not an invalid sample (a writer gone)
+            if box is not None:
+                if samples:
+                    box.put(samples[-1], len(samples) - 1)
+                return
+            for sample in samples:
+                call(sample)
 
         # a node does not hear its own messages: a local reader of a topic this participant writes would have the
         # writer (holding the GIL) deliver to it, waiting on a listener thread that waits for the GIL
@@ -210,10 +228,54 @@ class Ros2Node:
             listener=Listener(on_data_available=on_data),
         )
         self._keep.append(reader)
+        if box is not None:
+            self._boxes.append(box)
 
     def close(self) -> None:
+        for box in self._boxes:
+            box.close()
+        self._boxes.clear()
         self._keep.clear()
         self._topics.clear()
+
+
+class Mailbox:
+    """One message's room between a listener and a thread of its own that calls ``call`` with it: a message put
+    while the last one waits replaces it (counted in ``dropped[name]``, with the ``older`` the listener skipped)."""
+
+    def __init__(self, name: str, call: Callable[[Any], None], dropped: dict[str, int]) -> None:
+        self.name, self.call, self.dropped = name, call, dropped
+        self._cond = threading.Condition()
+        self._item: Any = None
+        self._has = False
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=f"latest {name}", daemon=True)
+        self._thread.start()
+
+    def put(self, item: Any, older: int = 0) -> None:
+        with self._cond:
+            stale = older + (1 if self._has else 0)
+            if stale:
+                self.dropped[self.name] = self.dropped.get(self.name, 0) + stale
+            self._item, self._has = item, True
+            self._cond.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not self._has and not self._closed:
+                    self._cond.wait()
+                if self._closed:
+                    return
+                item, self._item, self._has = self._item, None, False
+            self.call(item)
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
 
 
 def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
