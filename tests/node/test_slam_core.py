@@ -161,3 +161,32 @@ def test_the_warm_up_drive_runs_matching_loop_closure_and_the_final_map() -> Non
 
     out = warm_up(SlamNodeParams())
     assert out["loop_attempts"] >= 1 and out["loops"] >= 1 and out["weak_matches"] == 0, out
+
+
+def test_scans_wait_for_a_busy_matcher_up_to_queue_s_and_older_ones_are_dropped_and_counted() -> None:
+    core = SlamCore(SlamNodeParams(queue_s=1.5), lambda g, t: None, lambda p, t: None)  # no threads: all queue
+    angles = np.radians(np.arange(360.0))
+    scan = LaserScan(np.full(360, 2.0), angles, 0.12, 3.5)
+    for k in range(20):
+        core.on_scan(scan, 10.0 + 0.1 * k)
+    stamps = [t for _, t in core._scans]
+    assert stamps[0] >= 11.9 - 1.5 - 1e-9 and stamps[-1] == pytest.approx(11.9) and len(stamps) == 16
+    assert core.counts["dropped_late"] == 4
+
+
+def test_a_live_node_keeps_the_drive_s_ranges_not_every_scan_s_points() -> None:
+    """The points the matcher and the map get are computed from the drive's ranges: those of a scan are the same
+    whether asked for at once or at the end."""
+    core = SlamCore(SlamNodeParams(), lambda g, t: None, lambda p, t: None)
+    angles = np.radians(np.arange(360.0))
+    ranges = np.full(360, 2.0)
+    ranges[:10], ranges[10:20] = np.inf, np.nan
+    for k in range(5):
+        core.on_odom(Pose2D(0.01 * k, 0.0, 0.0), 0.2 * k)
+        core.process(LaserScan(ranges, angles, 0.12, 3.5), 0.2 * k)
+    assert len(core.scan_points) == 5 and core.scan_points[-1].shape == (340, 2)
+    np.testing.assert_allclose(np.hypot(*(core.scan_points[2] - core.scans.mount).T), 2.0, rtol=1e-6)
+    assert core.free[0].shape == (10, 2)  # the no-return rays, 0.9 x 3.5 m out
+    np.testing.assert_allclose(np.hypot(*(core.free[0] - core.scans.mount).T), 0.9 * 3.5, rtol=1e-6)
+    with pytest.raises(IndexError):
+        core.scan_points[5]

@@ -12,10 +12,12 @@ Start-up: the node runs a synthetic drive through the matcher (:func:`warm_up`) 
 fresh install compiles its kernels then (once; cached after), not on the first scan while the robot
 drives. A scan newer than the newest odometry waits up to ``odom_wait_s`` for the odometry of its instant.
 
-Threads: the subscriptions only queue (a scan arriving while the matcher is busy replaces the oldest waiting one,
-so the map follows the robot in real time instead of falling behind); one thread matches scans and publishes
-``map -> odom``; another renders and publishes the map and saves it, from a snapshot of the graph taken under the
-lock, so a large map never stalls the matching (the rendering kernels release the GIL).
+Threads: the subscriptions only queue (scans wait ``queue_s`` of their stamps for a busy matcher, then the
+oldest are dropped, so the map follows the robot in real time instead of falling behind); one thread matches scans
+and publishes ``map -> odom``; another renders and publishes the map and saves it, from a snapshot of the graph
+taken under the lock, so a large map never stalls the matching (the rendering kernels release the GIL). The node
+keeps each scan's ranges (4 bytes a beam) and each keyframe's points, not every scan's points: those are computed
+from the ranges when the map wants them (:class:`BuiltScans`).
 
 Faults: a would-be keyframe whose scan matches nothing on the map around where the odometry puts it (the robot was
 carried, the odometry jumped, the LiDAR is blocked) is not added to the map, and starts the *lost* clock; every
@@ -33,9 +35,9 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -81,6 +83,9 @@ class SlamNodeParams:
     max_range_m: float = 0.0
     #: a ray that returns nothing marks free space to this fraction of range_max (0: off)
     missing_ray_fraction: float = 0.9
+    #: scans wait this long (s of their stamps) for the matcher when it is busy (a loop closure); older ones
+    #: are dropped, counted as dropped_late, so that the map follows the robot instead of falling behind
+    queue_s: float = 1.5
     #: the node's figures (JSON: counts, match and render times, the last map's render time) go out on
     #: stats_topic with each map publication, at most this often (s; 0: never)
     stats_period_s: float = 0.0
@@ -90,7 +95,7 @@ class SlamNodeParams:
     def __post_init__(self) -> None:
         if self.odom_source not in ("odom", "tf"):
             raise ConfigError(f"parameter odom_source must be odom or tf, got {self.odom_source!r}")
-        for name in ("map_update_interval", "lost_timeout_s"):
+        for name in ("map_update_interval", "lost_timeout_s", "queue_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"parameter {name} must be a finite number > 0 (s), got {v}")
@@ -133,7 +138,7 @@ def warm_up(params: SlamNodeParams) -> dict[str, Any]:
         core.process(LaserScan(_room_ranges(x, y, heading, angles, 7.0, 2.0), angles, 0.12, 3.5), 0.2 * k)
     core.publish_now()
     assert core.mapper is not None
-    render_result(finish_map(core.mapper, core.builder.drive(min_scans=1), core.scan_points, t0))
+    render_result(finish_map(core.mapper, core.builder.drive(min_scans=1), list(core.scan_points), t0))
     return {"s": time.perf_counter() - t0, **core.mapper.counts}
 
 
@@ -160,11 +165,13 @@ class SlamCore:
         self.mount = (float(robot.lidar.mount_x_m), float(robot.lidar.mount_y_m))
         self.mapper: Any = None
         self.builder = DriveBuilder("a live ROS session")
-        self.scan_points: list[np.ndarray] = []
-        self.free: list[np.ndarray] = []
+        #: each scan's returns and no-return rays (base frame), computed from the drive's ranges when asked
+        self.scans = BuiltScans(self.builder, self.mount)
+        self.scan_points: Sequence[np.ndarray] = self.scans.points
+        self.free: Sequence[np.ndarray] = self.scans.free
         self._odom: deque[tuple[float, np.ndarray]] = deque(maxlen=400)
         self._odom_new = threading.Condition()  # notified on each odometry sample
-        self._scans: deque[tuple[LaserScan, float]] = deque(maxlen=2)
+        self._scans: deque[tuple[LaserScan, float]] = deque(maxlen=500)
         self._lock = threading.Lock()  # the mapper, the drive and the lists above
         self._wake = threading.Condition()
         self._stop = threading.Event()
@@ -174,18 +181,23 @@ class SlamCore:
         self.tracking = True
         self.last_scan_wall = 0.0
         self.counts = {"scans": 0, "dropped_late": 0, "no_odometry": 0, "keyframes": 0, "weak": 0, "maps": 0,
-                       "saves": 0, "tf": 0, "odom_late": 0, "out_of_order": 0}  # fmt: skip
+                       "saves": 0, "tf": 0, "odom_late": 0, "out_of_order": 0, "unlike_the_first": 0}  # fmt: skip
         self.match_s: list[float] = []
         self.render_s: list[float] = []
         self.error: str | None = None
 
     # ---- inputs (any thread)
     def on_scan(self, scan: LaserScan, stamp: float) -> None:
-        """A scan taken at ``stamp`` (node clock, s); queued for the matcher."""
+        """A scan taken at ``stamp`` (node clock, s); queued for the matcher, which drops (and counts) the queued
+        ones taken more than ``queue_s`` before it."""
         with self._wake:
-            if len(self._scans) == self._scans.maxlen:
+            q = self._scans
+            if len(q) == q.maxlen:
                 self.counts["dropped_late"] += 1
-            self._scans.append((scan, stamp))
+            q.append((scan, stamp))
+            while len(q) > 1 and q[0][1] < stamp - self.params.queue_s:
+                q.popleft()
+                self.counts["dropped_late"] += 1
             self.last_scan_wall = time.monotonic()
             self._wake.notify()
 
@@ -266,20 +278,17 @@ class SlamCore:
             if self.mapper is None:
                 self.mapper = Mapper(SlamConfig(max_range_m=max(hi, 0.5)))
                 self.builder.range_max, self.builder.range_min = float(scan.range_max), float(scan.range_min)
-            ok = np.isfinite(ranges) & (ranges > scan.range_min) & (ranges < hi)
-            pts = np.column_stack((self.mount[0] + ranges[ok] * np.cos(angles[ok]),
-                                   self.mount[1] + ranges[ok] * np.sin(angles[ok])))  # fmt: skip
-            none = ~np.isfinite(ranges) & (ranges > 0) | (ranges >= scan.range_max)
-            length = self.params.missing_ray_fraction * min(float(scan.range_max), hi)
-            free = np.column_stack((self.mount[0] + length * np.cos(angles[none]),
-                                    self.mount[1] + length * np.sin(angles[none])))  # fmt: skip
+                self.scans.hi = hi
+                self.scans.length = self.params.missing_ray_fraction * min(float(scan.range_max), hi)
             if self.builder.times and stamp <= self.builder.times[-1]:
                 self.counts["out_of_order"] += 1
                 return  # a repeated or older stamp: nothing new
             i = len(self.builder.times)
             self.builder.add(stamp, ranges, angles, (float(odom[0]), float(odom[1]), float(odom[2])))
-            self.scan_points.append(pts)
-            self.free.append(free if length > 0 else np.zeros((0, 2)))
+            if len(self.builder.times) != i + 1:
+                self.counts["unlike_the_first"] += 1  # another beam count or angles, a non-finite stamp
+                return
+            pts = self.scans.points[i]
             # a keyframe that matches nothing is not added (the map stays right); the next scans try again
             if self.mapper.add_scan(stamp, i, odom, pts, reject_weak=True):
                 self.counts["keyframes"] += 1
@@ -317,7 +326,7 @@ class SlamCore:
             kfs = list(m.keyframes)
             poses = m.poses.copy()
             cons = list(m.graph.constraints)
-            free = [self.free[kf.scan] for kf in kfs]
+            free = [self.scans.kept_free(kf.scan) for kf in kfs]
         times = np.array([kf.t for kf in kfs])
         stats = {"keyframes": len(kfs), "live": True, "counts": dict(self.counts)}
         recs = list(m.loop_records)
@@ -417,3 +426,66 @@ class SlamCore:
         if self.render_s:
             out["render_ms"] = timing_ms(self.render_s)
         return out
+
+
+class BuiltScans:
+    """A live drive's scans as the map wants them, computed from the drive's own ranges (float32, NaN where a
+    reading could not be trusted, ``range_max`` for no return) each time one is asked for, not kept: the node's
+    memory then grows by its keyframes (their points) and 4 bytes per beam per scan, not by every scan's points.
+    ``points[i]``: scan ``i``'s returns closer than ``hi`` (m) in the base frame; ``free[i]``: its no-return rays'
+    ends, ``length`` (m) out (none when 0)."""
+
+    def __init__(self, builder: Any, mount: tuple[float, float]) -> None:
+        self.builder, self.mount = builder, mount
+        self.hi = math.inf
+        self.length = 0.0
+        self.points = _Lazy(self, self._points)
+        self.free = _Lazy(self, self._free)
+        self._kept: dict[int, np.ndarray] = {}
+
+    def kept_free(self, i: int) -> np.ndarray:
+        """``free[i]``, kept once asked for (a keyframe's, which every map render wants)."""
+        if i not in self._kept:
+            self._kept[i] = self._free(i)
+        return self._kept[i]
+
+    def __len__(self) -> int:
+        return len(self.builder.times)
+
+    def _points(self, i: int) -> np.ndarray:
+        b = self.builder
+        r = b.ranges[i].astype(np.float64)
+        ok = np.isfinite(r) & (r > b.range_min) & (r < self.hi)
+        a = b.angles[ok]
+        return np.column_stack((self.mount[0] + r[ok] * np.cos(a), self.mount[1] + r[ok] * np.sin(a)))
+
+    def _free(self, i: int) -> np.ndarray:
+        b = self.builder
+        if self.length <= 0:
+            return np.zeros((0, 2))
+        a = b.angles[b.ranges[i] >= b.range_max]
+        return np.column_stack((self.mount[0] + self.length * np.cos(a), self.mount[1] + self.length * np.sin(a)))
+
+
+class _Lazy(Sequence[np.ndarray]):
+    """A read-only sequence whose items :class:`BuiltScans` computes when asked."""
+
+    def __init__(self, scans: BuiltScans, get: Callable[[int], np.ndarray]) -> None:
+        self._scans, self._get = scans, get
+
+    def __len__(self) -> int:
+        return len(self._scans)
+
+    @overload
+    def __getitem__(self, i: int) -> np.ndarray: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[np.ndarray]: ...
+
+    def __getitem__(self, i: int | slice) -> np.ndarray | list[np.ndarray]:
+        if isinstance(i, slice):
+            return [self._get(k) for k in range(*i.indices(len(self)))]
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"scan {i} of {n}")
+        return self._get(i % n)

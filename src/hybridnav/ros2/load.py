@@ -349,7 +349,7 @@ def plot_load(record: dict[str, Any], path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hybridnav.io import atomic_path
+    from hybridnav.eval.plots import save_figure
 
     ws = record["windows"]
     t = [w["t"] for w in ws]
@@ -368,7 +368,4 @@ def plot_load(record: dict[str, Any], path: str) -> None:
     axes[2].set_xlabel("s")
     axes[2].legend(fontsize=8)
     fig.suptitle(summary_line(record["summary"])[:120], fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

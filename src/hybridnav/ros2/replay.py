@@ -216,7 +216,7 @@ def plot_replay(record: dict[str, Any], path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hybridnav.io import atomic_path
+    from hybridnav.eval.plots import save_figure
 
     ss = [s for s in record["samples"] if s["rss_mb"] is not None]
     fig, axes = plt.subplots(3, 1, figsize=(8, 8))
@@ -236,7 +236,4 @@ def plot_replay(record: dict[str, Any], path: str) -> None:
     axes[2].set_ylabel("map render (ms)")
     axes[2].legend(fontsize=8)
     fig.suptitle(summary_line(record["summary"])[:120], fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
