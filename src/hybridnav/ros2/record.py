@@ -46,7 +46,7 @@ def record2(
     from rosbags.typesys import Stores, get_typestore
 
     from hybridnav.config import ConfigError
-    from hybridnav.ros2.transport import Ros2Node
+    from hybridnav.ros2.transport import Ros2Node, stop_on_signals
 
     out = pathlib.Path(out)
     if out.exists():
@@ -89,7 +89,9 @@ def record2(
     for t in names:
         cls, profile = TOPICS[t]
         node.subscribe(t, cls, take(t), profile)
-    stop = stop or threading.Event()
+    # SIGINT and SIGTERM (a launch system's stop) end the recording with the bag written; a KeyboardInterrupt could
+    # not: a process started in the background inherits SIGINT ignored, and SIGTERM killed it with the bag unwritten
+    stop = stop_on_signals(stop)
     t0 = time.monotonic()
     try:
         while not stop.is_set() and (duration_s <= 0 or time.monotonic() - t0 < duration_s):
