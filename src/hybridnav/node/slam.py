@@ -160,6 +160,7 @@ class SlamCore:
 
         self.params = params
         self.publish_map, self.publish_tf, self.publish_stats = publish_map, publish_tf, publish_stats
+        self._live: Any = None  # the incremental map render, made with the first map
         self._last_stats = -1e9
         robot = robot_profile(params.robot) if params.robot else RobotConfig()
         self.mount = (float(robot.lidar.mount_x_m), float(robot.lidar.mount_y_m))
@@ -351,14 +352,17 @@ class SlamCore:
                 self.save_snapshot()
 
     def publish_now(self) -> Any:
-        """Render the map from a snapshot and publish it; returns the grid (None before the first keyframe)."""
-        from hybridnav.slam.output import render_result
+        """Render the map from a snapshot (incrementally: :class:`~hybridnav.slam.live_render.LiveRender`) and
+        publish it; returns the grid (None before the first keyframe)."""
+        from hybridnav.slam.live_render import LiveRender
 
         res = self.snapshot()
         if res is None:
             return None
         t0 = time.perf_counter()
-        grid = render_result(res)
+        if self._live is None:
+            self._live = LiveRender(res.config)
+        grid = self._live.render(res.poses, [kf.points for kf in res.keyframes], res.scan_free)
         self.render_s.append(time.perf_counter() - t0)
         stamp = float(self.builder.times[-1]) if self.builder.times else 0.0
         self.publish_map(grid, stamp)

@@ -1,0 +1,89 @@
+"""The live map, rendered incrementally: each keyframe's rays are cast into the grid once, while the poses the grid
+was cast from stay as they were. The mapper adds a keyframe without moving the others; a loop closure re-solves the
+graph and moves them all, and then the grid is cast again from scratch. Between, a map publication costs the new
+keyframes, not all of them (a full render grows with the map: about 0.4 ms a keyframe here).
+
+The cells are those of :func:`hybridnav.slam.output.render` (the same origin grid, the same casts in the same order),
+so the probabilities agree with a full render cell for cell; the grid only extends further (it grows by at least
+``grow_m`` at a time, not to the last keyframe's ray).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hybridnav.geometry import transform
+from hybridnav.slam import kernels as K
+from hybridnav.slam.config import SlamConfig
+from hybridnav.slam.output import GridMap
+
+
+class LiveRender:
+    """The grid of the keyframes cast so far: their poses (map frame, m, rad) and the log-odds and seen counts."""
+
+    def __init__(self, cfg: SlamConfig, grow_m: float = 10.0) -> None:
+        self.cfg, self.grow_m = cfg, grow_m
+        self.poses = np.zeros((0, 3))
+        self.lo = np.zeros((0, 0))
+        self.seen = np.zeros((0, 0))
+        self.origin = (0.0, 0.0)
+        #: full renders and keyframes cast, for the figures
+        self.full = 0
+        self.cast = 0
+
+    def render(self, poses: np.ndarray, points: list[np.ndarray], free: list[np.ndarray] | None = None) -> GridMap:
+        """The map of keyframes at ``poses`` (K, 3) with ``points`` (base frame) and ``free`` (their no-return ray
+        ends, base frame); casts only the keyframes added since the last call when the earlier poses are the same."""
+        poses = np.asarray(poses, np.float64).reshape(-1, 3)
+        n = len(self.poses)
+        if n > len(poses) or not np.array_equal(self.poses, poses[:n]) or self.lo.size == 0:
+            self.lo, self.seen, self.poses, n = np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 3)), 0
+            self.full += 1
+        rays = []
+        for k in range(n, len(poses)):
+            f = free[k] if free is not None else np.zeros((0, 2))
+            pts = np.concatenate((points[k], f)) if f.shape[0] else points[k]
+            hit = np.arange(pts.shape[0]) < points[k].shape[0]
+            if pts.shape[0]:
+                rays.append((poses[k], transform(pts, poses[k]), hit))
+        self._cover([r[1] for r in rays] + [poses[:, :2]])
+        res = self.cfg.resolution_m
+        l_hit = math.log(self.cfg.hit_probability / (1 - self.cfg.hit_probability))
+        l_miss = math.log(self.cfg.miss_probability / (1 - self.cfg.miss_probability))
+        ox, oy = self.origin
+        for pose, ends, hit in rays:
+            origins = np.repeat(pose[None, :2], ends.shape[0], axis=0)
+            K.cast_log_odds(self.lo, ox, oy, res, origins, ends, hit, l_hit, l_miss, -10.0, 10.0)
+            K.cast_log_odds(self.seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
+        self.cast += len(rays)
+        self.poses = poses.copy()
+        prob = 1.0 / (1.0 + np.exp(-self.lo))
+        prob[self.seen == 0] = np.nan
+        return GridMap(prob, self.origin, res)
+
+    def _cover(self, parts: list[np.ndarray]) -> None:
+        """Grow the grid (keeping its cells where they are) so that every point of ``parts`` is 1 m inside it."""
+        pts = [p for p in parts if p.size]
+        if not pts:
+            return
+        allp = np.concatenate(pts)
+        res = self.cfg.resolution_m
+        lo, hi = allp.min(axis=0) - 1.0, allp.max(axis=0) + 1.0
+        h, w = self.lo.shape
+        ox, oy = self.origin
+        if self.lo.size and lo[0] >= ox and lo[1] >= oy and hi[0] <= ox + w * res and hi[1] <= oy + h * res:
+            return
+        if self.lo.size:  # grow by at least grow_m on each side that is short, on the same cell boundaries
+            g = self.grow_m
+            lo = np.minimum(lo, [ox, oy]) - np.where(lo < [ox, oy], g, 0.0)
+            hi = np.maximum(hi, [ox + w * res, oy + h * res]) + np.where(hi > [ox + w * res, oy + h * res], g, 0.0)
+        nx, ny = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
+        nw, nh = int(math.ceil((hi[0] - nx) / res)), int(math.ceil((hi[1] - ny) / res))
+        lo_new, seen_new = np.zeros((nh, nw)), np.zeros((nh, nw))
+        if self.lo.size:
+            i0, j0 = round((ox - nx) / res), round((oy - ny) / res)
+            lo_new[j0 : j0 + h, i0 : i0 + w] = self.lo
+            seen_new[j0 : j0 + h, i0 : i0 + w] = self.seen
+        self.lo, self.seen, self.origin = lo_new, seen_new, (nx, ny)
