@@ -47,6 +47,9 @@ class Recorder:
     def dropped(self) -> dict[str, int]:
         return dict(self.drops)
 
+    def other_publishers(self, topic: str) -> int:
+        return 0
+
     def info(self, text: str) -> None: ...
 
     def warn(self, text: str) -> None:

@@ -79,6 +79,9 @@ class Transport(Protocol):
         """Per topic, the stale messages dropped so far (newer ones came while the node was busy), where the
         transport can tell."""
 
+    def other_publishers(self, topic: str) -> int:
+        """How many other nodes publish on ``topic`` now (by discovery, or by asking the ROS master)."""
+
     def info(self, text: str) -> None: ...
 
     def warn(self, text: str) -> None: ...
@@ -236,6 +239,17 @@ class NavigatorNode:
             self._say_dropped(dropped)
             report = {**core.figures.report(core.mode), "warnings": self.warnings, "cmd_rivals": self.rivals}
             tr.stats(json.dumps({**report, "dropped": dropped}))
+
+    def check_rivals(self) -> None:
+        """Other publishers on the command topic (a second navigator, a teleop) are said, not silently fought; their
+        count goes out in the figures (``cmd_rivals``). Call it every few seconds (ROS 1: off the control thread,
+        as it asks the master)."""
+        self.rivals = self.transport.other_publishers(self.params.cmd_topic)
+        if self.rivals:
+            self.warn_throttled(
+                "rivals", f"hybridnav: {self.rivals} other publisher(s) on {self.params.cmd_topic} (another "
+                "navigator, a teleop?): both reach the same base; stop the other one", every_s=10.0,
+            )  # fmt: skip
 
     def _say_dropped(self, dropped: dict[str, int]) -> None:
         """A warning (throttled) when stale inputs were dropped since the last stats: the node runs behind them."""

@@ -80,6 +80,19 @@ class RospyTransport:
         t = transform_stamped(self.gm, self.params.map_frame, "odom", tf.x, tf.y, tf.theta, self.rospy.Time.now())
         self._tf.publish(self.tfm.TFMessage(transforms=[t]))
 
+    def other_publishers(self, topic: str) -> int:
+        """Other nodes publishing on ``topic``, by the master's system state (an XML-RPC call: not for the control
+        thread)."""
+        import rosgraph
+
+        me = self.rospy.get_name()
+        name = self.rospy.resolve_name(topic)
+        try:
+            publishers, _, _ = rosgraph.Master(me).getSystemState()
+        except Exception:  # the master is gone: nothing to tell
+            return 0
+        return sum(len([n for n in nodes if n != me]) for t, nodes in publishers if t == name)
+
     def dropped(self) -> dict[str, int]:
         """rospy drops what exceeds a subscriber's queue (1 here) without counting it."""
         return {}
@@ -110,11 +123,15 @@ def run_node(argv: list[str] | None = None) -> int:
 
     def wall_watchdog() -> None:
         period = 1.0 / params.rate_hz
+        checked = time.monotonic()
         while not rospy.is_shutdown():
             time.sleep(period)
             stale = node.watchdog()
             if stale is not None:
                 rospy.logwarn_throttle(5.0, f"hybridnav: {stale}; commanding zero")
+            if time.monotonic() - checked >= 2.0:  # other publishers on the command topic, from the master
+                checked = time.monotonic()
+                node.check_rivals()
 
     threading.Thread(target=wall_watchdog, name="hybridnav-wall-watchdog", daemon=True).start()
     rospy.loginfo(f"hybridnav: {params.method} navigator up; waiting for a goal on {params.goal_topic}")

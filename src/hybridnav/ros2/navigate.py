@@ -101,6 +101,10 @@ class DdsTransport:
         """Per topic, the stale scans and frames dropped so far."""
         return dict(self.node.dropped)
 
+    def other_publishers(self, topic: str) -> int:
+        """Other nodes' writers on ``topic``, by DDS discovery."""
+        return self.node.other_writers(topic)
+
     def cmd(self, cmd: Twist) -> None:
         m = self.msgs
         self._cmd(m.Twist(linear=m.Vector3(x=float(cmd.v)), angular=m.Vector3(z=float(cmd.w))))
@@ -167,14 +171,9 @@ class Nav2NavigatorNode(NavigatorNode):
         super().tick(timer)
         self.nav2.tick()
         now = time.monotonic()
-        if now - self._rivals_checked >= 2.0:
+        if now - self._rivals_checked >= 2.0:  # DDS discovery's own reader: cheap enough for the control thread
             self._rivals_checked = now
-            self.rivals = self.transport.node.other_writers(self.params.cmd_topic)  # type: ignore[attr-defined]
-            if self.rivals:
-                self.warn_throttled(
-                    "rivals", f"hybridnav: {self.rivals} other publisher(s) on {self.params.cmd_topic} (another "
-                    "navigator, a teleop?): both reach the same base; stop the other one", every_s=10.0,
-                )  # fmt: skip
+            self.check_rivals()
 
 
 def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event | None = None) -> int:
