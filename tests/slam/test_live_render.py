@@ -56,3 +56,21 @@ def test_the_incremental_render_is_the_full_render_while_keyframes_are_added_and
     # fewer keyframes than were cast (a new session) is a full render too
     live.render(poses[:3], points[:3], free[:3])
     assert live.full == 3
+
+
+def test_a_correction_smaller_than_a_cell_keeps_the_grid_and_corrections_add_up() -> None:
+    cfg = SlamConfig()
+    poses, points, free = _drive(np.random.default_rng(1), 20)
+    live = LiveRender(cfg)
+    live.render(poses, points, free)
+    nudged = poses.copy()
+    nudged[:, 0] += 0.6 * cfg.resolution_m  # under one cell: the map stays as cast
+    live.render(nudged, points, free)
+    assert live.full == 1 and live.cast == 20
+    nudged[:, 0] += 0.6 * cfg.resolution_m  # again: 1.2 cells from where they were cast, a full render
+    got = live.render(nudged, points, free)
+    assert live.full == 2 and _agree(got, render(list(nudged), points, cfg, free)) < 1e-3
+    turned = nudged.copy()
+    turned[5, 2] += 2 * cfg.resolution_m / 10.0  # one keyframe turned by two cells at 10 m
+    live.render(turned, points, free)
+    assert live.full == 3

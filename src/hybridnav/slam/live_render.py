@@ -5,7 +5,10 @@ keyframes, not all of them (a full render grows with the map: about 0.4 ms a key
 
 The cells are those of :func:`hybridnav.slam.output.render` (the same origin grid, the same casts in the same order),
 so the probabilities agree with a full render cell for cell; the grid only extends further (it grows by at least
-``grow_m`` at a time, not to the last keyframe's ray).
+``grow_m`` at a time, not to the last keyframe's ray). A re-solve that moves no keyframe farther than
+``tolerance_m`` (one cell by default) from where it was cast, nor turns one by more than ``tolerance_rad`` (one cell
+at 10 m), keeps the grid: the published map is then off by less than a cell until a larger correction renders it
+again (the map saved to disk is always a full render).
 """
 
 from __future__ import annotations
@@ -23,8 +26,16 @@ from hybridnav.slam.output import GridMap
 class LiveRender:
     """The grid of the keyframes cast so far: their poses (map frame, m, rad) and the log-odds and seen counts."""
 
-    def __init__(self, cfg: SlamConfig, grow_m: float = 10.0) -> None:
+    def __init__(
+        self,
+        cfg: SlamConfig,
+        grow_m: float = 10.0,
+        tolerance_m: float | None = None,
+        tolerance_rad: float | None = None,
+    ) -> None:
         self.cfg, self.grow_m = cfg, grow_m
+        self.tolerance_m = cfg.resolution_m if tolerance_m is None else tolerance_m
+        self.tolerance_rad = cfg.resolution_m / 10.0 if tolerance_rad is None else tolerance_rad
         self.poses = np.zeros((0, 3))
         self.lo = np.zeros((0, 0))
         self.seen = np.zeros((0, 0))
@@ -38,7 +49,7 @@ class LiveRender:
         ends, base frame); casts only the keyframes added since the last call when the earlier poses are the same."""
         poses = np.asarray(poses, np.float64).reshape(-1, 3)
         n = len(self.poses)
-        if n > len(poses) or not np.array_equal(self.poses, poses[:n]) or self.lo.size == 0:
+        if n > len(poses) or self.lo.size == 0 or self._moved(poses[:n]):
             self.lo, self.seen, self.poses, n = np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 3)), 0
             self.full += 1
         rays = []
@@ -58,10 +69,18 @@ class LiveRender:
             K.cast_log_odds(self.lo, ox, oy, res, origins, ends, hit, l_hit, l_miss, -10.0, 10.0)
             K.cast_log_odds(self.seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
         self.cast += len(rays)
-        self.poses = poses.copy()
+        self.poses = np.vstack((self.poses, poses[n:]))  # the poses each keyframe was cast from
         prob = 1.0 / (1.0 + np.exp(-self.lo))
         prob[self.seen == 0] = np.nan
         return GridMap(prob, self.origin, res)
+
+    def _moved(self, poses: np.ndarray) -> bool:
+        """Whether a keyframe is now farther than the tolerances from the pose it was cast from."""
+        if not len(poses):
+            return False
+        d = np.hypot(*(poses[:, :2] - self.poses[:, :2]).T)
+        turn = np.abs(np.remainder(poses[:, 2] - self.poses[:, 2] + np.pi, 2 * np.pi) - np.pi)
+        return bool(d.max() > self.tolerance_m or turn.max() > self.tolerance_rad)
 
     def _cover(self, parts: list[np.ndarray]) -> None:
         """Grow the grid (keeping its cells where they are) so that every point of ``parts`` is 1 m inside it."""
