@@ -1,4 +1,4 @@
-"""Helpers of the ROS 1 tests: a roscore per test module (the ``roscore`` fixture, in conftest.py), the processes
+"""Helpers of the ROS 1 tests: one roscore for the session (the ``roscore`` fixture, in conftest.py), the processes
 under test, the test's own rospy node."""
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-@pytest.fixture(scope="module")
+# one roscore for every ROS 1 test module: the tests' own rospy node (``_probe``) can be initialized once per process
+# and stays registered with the master it met first
+@pytest.fixture(scope="session")
 def roscore(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
     from hybridnav.ros1 import import_rospy
 
