@@ -118,7 +118,9 @@ def run_replay(spec: ReplaySpec, progress: Any = print) -> dict[str, Any]:
         slam.stop()
         player.node.close()
     final = _final_summary((out / "slam.log").read_text(errors="replace"))
-    record = {"setup": {**asdict(spec), "scans": n, "source": drive.source,
+    # the log by its name: a record that travels (into a repository) carries no path of this machine
+    setup = {**asdict(spec), "log": pathlib.Path(spec.log).name, "out": pathlib.Path(spec.out).name}
+    record = {"setup": {**setup, "scans": n, "source": pathlib.Path(drive.source).name,
                         "recording_s": float(drive.times[n - 1] - drive.times[0])},
               "samples": samples, "final": final, "summary": summarize(samples, n, final)}  # fmt: skip
     atomic_write_text(out / "replay.json", json.dumps(record, indent=1))
@@ -153,17 +155,19 @@ def _final_summary(log_text: str) -> dict[str, Any]:
 def summarize(samples: list[dict[str, Any]], sent: int, final: dict[str, Any]) -> dict[str, Any]:
     """Scans sent / taken (matched, or refused for a stamp older than the last: the recording's own disorder) /
     dropped late (the matcher was busy) / lost on the way, the map publication time's worst, and memory per
-    keyframe and per scan (a least-squares fit of RSS = a + b * keyframes + c * scans over the samples after the
-    first minute)."""
+    keyframe (a least-squares line of RSS on keyframes over the samples after the first minute, with its r^2: the
+    scans grow with the keyframes, so the two cannot be told apart by a fit; the node keeps 4 bytes a beam per scan
+    and each keyframe's points)."""
     counts = final.get("counts", {})
     taken = counts.get("scans", 0) + counts.get("no_odometry", 0) + counts.get("out_of_order", 0)
     pts = [s for s in samples if s["t"] >= 60 and s["rss_mb"] is not None and s["keyframes"] is not None]
-    fit: dict[str, float | None] = {"mb_per_keyframe": None, "mb_per_scan": None}
+    fit: dict[str, float | None] = {"mb_per_keyframe": None, "fit_r2": None}
     if len(pts) >= 4:
-        a = np.array([[1.0, s["keyframes"], s["scans"]] for s in pts])
-        coef, *_ = np.linalg.lstsq(a, np.array([s["rss_mb"] for s in pts]), rcond=None)
-        fit = {"mb_base": round(float(coef[0]), 1), "mb_per_keyframe": round(float(coef[1]), 4),
-               "mb_per_scan": round(float(coef[2]), 4)}  # fmt: skip
+        k = np.array([s["keyframes"] for s in pts], float)
+        y = np.array([s["rss_mb"] for s in pts], float)
+        slope, base = np.polyfit(k, y, 1)
+        r2 = 1.0 - float(np.sum((y - (slope * k + base)) ** 2)) / max(float(np.sum((y - y.mean()) ** 2)), 1e-12)
+        fit = {"mb_base": round(float(base), 1), "mb_per_keyframe": round(float(slope), 4), "fit_r2": round(r2, 3)}
     rss = [s["rss_mb"] for s in samples if s["rss_mb"] is not None]
     render = final.get("render_ms", {})
     return {
@@ -172,7 +176,8 @@ def summarize(samples: list[dict[str, Any]], sent: int, final: dict[str, Any]) -
         "keyframes": counts.get("keyframes"),
         "maps": counts.get("maps"), "render_median_ms": render.get("median_ms"), "render_max_ms": render.get("max_ms"),
         "match_median_ms": final.get("match_ms", {}).get("median_ms"),
-        "rss_first_mb": rss[0] if rss else None, "rss_last_mb": rss[-1] if rss else None, **fit,
+        "rss_first_mb": rss[0] if rss else None, "rss_last_mb": rss[-1] if rss else None,
+        "rss_max_mb": max(rss) if rss else None, **fit,
     }  # fmt: skip
 
 
@@ -191,8 +196,8 @@ def summary_line(s: dict[str, Any]) -> str:
     return (f"slam replay: {s['sent']} scans sent, {s['taken']} taken, {s['dropped_late']} dropped late, "
             f"{s['lost']} lost; {s['keyframes']} keyframes; {s['maps']} maps, render median "
             f"{f(s['render_median_ms'])} ms, max {f(s['render_max_ms'])} ms; RSS {f(s['rss_first_mb'])} -> "
-            f"{f(s['rss_last_mb'])} MB ({f(s['mb_per_keyframe'], '.3f')} MB per keyframe, "
-            f"{f(s['mb_per_scan'], '.4f')} MB per scan)")  # fmt: skip
+            f"{f(s['rss_last_mb'])} MB, at most {f(s['rss_max_mb'])} MB ({f(s['mb_per_keyframe'], '.3f')} MB per "
+            f"keyframe, r^2 {f(s['fit_r2'], '.2f')})")  # fmt: skip
 
 
 def replay_markdown(record: dict[str, Any]) -> str:
