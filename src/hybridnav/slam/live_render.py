@@ -1,7 +1,9 @@
-"""The live map, rendered incrementally: each keyframe's rays are cast into the grid once, while the poses the grid
-was cast from stay as they were. The mapper adds a keyframe without moving the others; a loop closure re-solves the
-graph and moves them all, and then the grid is cast again from scratch. Between, a map publication costs the new
-keyframes, not all of them (a full render grows with the map: about 0.4 ms a keyframe here).
+"""The occupancy grid (:class:`GridMap`) and the one caster of scans into it (:class:`LiveRender`): a full render
+(:func:`hybridnav.slam.output.render`) is one call from an empty grid; the live map is rendered incrementally:
+each keyframe's rays are cast into the grid once, while the poses the grid was cast from stay as they were. The
+mapper adds a keyframe without moving the others; a loop closure re-solves the graph and moves them all, and then
+the grid is cast again from scratch. Between, a map publication costs the new keyframes, not all of them (a full
+render grows with the map: about 0.4 ms a keyframe here).
 
 The cells are those of :func:`hybridnav.slam.output.render` (the same origin grid, the same casts in the same order),
 so the probabilities agree with a full render cell for cell; the grid only extends further (it grows by at least
@@ -14,13 +16,35 @@ again (the map saved to disk is always a full render).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from hybridnav.geometry import transform
 from hybridnav.slam import kernels as K
 from hybridnav.slam.config import SlamConfig
-from hybridnav.slam.output import GridMap
+
+#: map_server's defaults: a cell is occupied above 0.65, free below 0.196
+OCCUPIED_THRESH = 0.65
+FREE_THRESH = 0.196
+
+
+@dataclass(frozen=True)
+class GridMap:
+    """Occupancy probabilities (H, W) (row 0 at the bottom: +y up), NaN where never observed; the map-frame corner
+    of cell (0, 0) (m) and the cell size (m)."""
+
+    probability: np.ndarray
+    origin: tuple[float, float]
+    resolution: float
+
+    def occupied(self) -> np.ndarray:
+        out: np.ndarray = np.nan_to_num(self.probability, nan=0.0) > OCCUPIED_THRESH
+        return out
+
+    def free(self) -> np.ndarray:
+        out: np.ndarray = np.nan_to_num(self.probability, nan=1.0) < FREE_THRESH
+        return out
 
 
 class LiveRender:

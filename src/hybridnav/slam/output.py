@@ -6,42 +6,19 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import pathlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
-from hybridnav.geometry import transform
 from hybridnav.io import atomic_write_bytes, atomic_write_text
-from hybridnav.slam import kernels as K
 from hybridnav.slam.config import SlamConfig, SlamResult
+from hybridnav.slam.live_render import FREE_THRESH, OCCUPIED_THRESH, GridMap, LiveRender
 from hybridnav.slam.mapper import Mapper
 
-#: map_server's defaults: a cell is occupied above 0.65, free below 0.196
-OCCUPIED_THRESH = 0.65
-FREE_THRESH = 0.196
 #: the PGM values map_server (trinary, negate 0) reads as occupied, free and unknown
 PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
-
-
-@dataclass(frozen=True)
-class GridMap:
-    """Occupancy probabilities (H, W) (row 0 at the bottom: +y up), NaN where never observed; the map-frame corner
-    of cell (0, 0) (m) and the cell size (m)."""
-
-    probability: np.ndarray
-    origin: tuple[float, float]
-    resolution: float
-
-    def occupied(self) -> np.ndarray:
-        out: np.ndarray = np.nan_to_num(self.probability, nan=0.0) > OCCUPIED_THRESH
-        return out
-
-    def free(self) -> np.ndarray:
-        out: np.ndarray = np.nan_to_num(self.probability, nan=1.0) < FREE_THRESH
-        return out
 
 
 def render(
@@ -49,33 +26,9 @@ def render(
 ) -> GridMap:
     """Cast every scan's returns (base frame) from its pose (map frame) into a log-odds grid (``cfg``: its cell
     size and the probabilities of a hit and a miss). ``free``: per scan, the ends (base frame) of the rays that
-    returned nothing, cast as misses alone (Cartographer's missing-data rays: nothing stood within range)."""
-    res = cfg.resolution_m
-    if free is not None:
-        points = [np.concatenate((p, f)) if f.shape[0] else p for p, f in zip(points, free, strict=True)]
-        hits = [np.arange(p.shape[0]) < p.shape[0] - f.shape[0] for p, f in zip(points, free, strict=True)]
-    else:
-        hits = [np.ones(p.shape[0], np.bool_) for p in points]
-    ends_all = [transform(p, q) for p, q in zip(points, poses, strict=True) if p.shape[0]]
-    allp = np.concatenate(ends_all + [np.asarray(poses)[:, :2]])
-    lo = allp.min(axis=0) - 1.0
-    hi = allp.max(axis=0) + 1.0
-    ox, oy = math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res
-    w, h = int(math.ceil((hi[0] - ox) / res)), int(math.ceil((hi[1] - oy) / res))
-    lo_odds = np.zeros((h, w), np.float64)
-    seen = np.zeros((h, w), np.float64)
-    l_hit = math.log(cfg.hit_probability / (1 - cfg.hit_probability))
-    l_miss = math.log(cfg.miss_probability / (1 - cfg.miss_probability))
-    for pose, pts, hit in zip(poses, points, hits, strict=True):
-        if pts.shape[0] == 0:
-            continue
-        ends = transform(pts, pose)
-        origins = np.repeat(np.asarray(pose)[None, :2], ends.shape[0], axis=0)
-        K.cast_log_odds(lo_odds, ox, oy, res, origins, ends, hit, l_hit, l_miss, -10.0, 10.0)
-        K.cast_log_odds(seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
-    prob = 1.0 / (1.0 + np.exp(-lo_odds))
-    prob[seen == 0] = np.nan
-    return GridMap(prob, (ox, oy), res)
+    returned nothing, cast as misses alone (Cartographer's missing-data rays: nothing stood within range). The
+    casts are :class:`~hybridnav.slam.live_render.LiveRender`'s, from an empty grid."""
+    return LiveRender(cfg).render(np.asarray(poses, np.float64).reshape(-1, 3), points, free)
 
 
 def pgm_bytes(grid: GridMap) -> bytes:
