@@ -52,7 +52,7 @@ peer-karto:
 
 # ROS 1 (Noetic-era, Debian bookworm packages) for `hybridnav ros ...` and its tests; needs root or sudo
 ROS_DEBS := ros-core python3-rospy python3-rosbag python3-sensor-msgs python3-nav-msgs python3-geometry-msgs \
-	python3-std-msgs python3-tf2-msgs python3-rosgraph-msgs \
+	python3-std-msgs python3-tf2-msgs python3-rosgraph-msgs python3-actionlib python3-move-base-msgs \
 	libfastrtps-dev fastddsgen g++
 # (the last three: Fast DDS, ROS 2's default middleware, for the ROS 2 interop test's independent peer)
 ros-deps:

@@ -390,3 +390,20 @@ def test_the_classical_navigator_retargets_and_knows_where_an_object_could_stand
     # a tracked cluster that stands still may be the object itself (the map does not have it)
     nav.dynamic = np.array([[0.0, 0.0, 0.02, 0.01, 0.15]])
     assert nav.could_stand_at((0.1, 0.0), 0.1)
+
+
+def test_a_target_object_seen_far_from_the_goal_does_not_take_the_robot_off_its_way() -> None:
+    """The policy takes over for a target within switch_gate_m of the goal (the map's approximate target position),
+    not for the target object beside the path to a goal elsewhere; without the gate, for either."""
+    r = np.full(360, 3.0)
+    r[355:] = r[:6] = 0.5  # the target 0.5 m ahead of the robot at the origin: at (0.6, 0) with its half depth
+    obs = NavObservation(scan=_scan(r), pose=Pose2D(0, 0, 0), target_column=0.0)
+    for goal, gate, drives in (((1.3, 0.5), 1.0, True), ((2.0, 1.0), 1.0, False), ((2.0, 1.0), None, True)):
+        classical = _Tracking()
+        hyb = HybridNavigator(_FixedPolicy(), classical, config=HybridConfig(seen_frames=2, switch_gate_m=gate))  # type: ignore[arg-type]
+        hyb.reset(goal, None, np.random.default_rng(0))  # type: ignore[arg-type]
+        for _ in range(3):
+            hyb.act(obs)
+        assert hyb.using_policy is drives, (goal, gate, hyb.mode)
+    with pytest.raises(ValueError, match="switch_gate_m"):
+        HybridConfig(switch_gate_m=0.0)

@@ -71,7 +71,7 @@ def test_a_robot_parked_near_a_wall_still_gets_goals() -> None:
 
 
 def test_the_stop_after_a_fault_is_timed_from_the_last_input() -> None:
-    from hybridnav.ros2.soak_faults import last_before, stopped_after
+    from hybridnav.node.soak_faults import last_before, stopped_after
 
     log = [(9.9, 0.2, 0.0), (10.2, 0.2, 0.1), (10.45, 0.0, 0.0), (10.5, 0.1, 0.0), (10.55, 0.0, 0.0), (10.7, 0.0, 0.0)]
     stop, n = stopped_after(log, 10.0, last_before([9.5, 9.95, 10.3], 10.0))

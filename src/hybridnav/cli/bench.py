@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pathlib
 import sys
+from collections.abc import Callable
 from typing import Annotated, Any, Literal
 
 from hybridnav.cli.flags import arg
@@ -134,9 +135,9 @@ class BenchLoadCmd(Seeded, OneMap):
 
 @frozen
 class BenchSlamReplayCmd:
-    """The live ROS 2 SLAM node (a process of its own) fed a recorded drive at its recorded rate over DDS: scans
-    sent against scans taken, each map's render time, the node's memory against its keyframes and scans.
-    replay.json, replay.md, replay.png and the map in --out."""
+    """The live SLAM node (a process of its own) fed a recorded drive at its recorded rate over ROS 2 (DDS) or ROS 1
+    (a roscore of its own): scans sent against scans taken, each map's render time, the node's memory against its
+    keyframes and scans. replay.json, replay.md, replay.png and the map in --out."""
 
     #: the drive: a CARMEN log or a ROS 1 / ROS 2 bag
     log: str = arg(positional=True)
@@ -146,6 +147,8 @@ class BenchSlamReplayCmd:
     seconds: Annotated[float, Range(0.0, 1e7)] = 0.0
     #: the node renders and publishes the map every (s)
     map_update_interval: Annotated[float, Range(0.1, 600.0)] = 5.0
+    #: the ROS version (2: ros2 slam over DDS; 1: ros slam on a roscore of the replay's own)
+    ros: Annotated[int, Range(1, 2)] = 2
     #: the output folder
     out: str = "runs/slam-replay"
 
@@ -295,14 +298,26 @@ def run_load(spec: BenchLoadCmd) -> int:
 
 
 def run_slam_replay(spec: BenchSlamReplayCmd) -> int:
-    from hybridnav.cli.ros import _need_cyclonedds
+    from hybridnav.node.replay import Player, ReplaySpec, run_replay, summary_line
 
-    _need_cyclonedds()
-    from hybridnav.ros2.replay import ReplaySpec, run_replay, summary_line
+    make_player: Callable[[pathlib.Path], Player]
+    if spec.ros == 1:
+        from hybridnav.ros1 import import_rospy
+        from hybridnav.ros1.replay import Ros1Player
 
+        import_rospy()
+        make_player = Ros1Player
+    else:
+        from hybridnav.cli.ros import _need_cyclonedds
+
+        _need_cyclonedds()
+        from hybridnav.ros2.replay import Ros2Player
+
+        make_player = Ros2Player
     rec = run_replay(
         ReplaySpec(log=spec.log, rate=spec.rate, seconds=spec.seconds, map_update_interval=spec.map_update_interval,
-                   out=spec.out),
+                   out=spec.out, ros=spec.ros),
+        make_player,
         progress=_stderr,
     )  # fmt: skip
     print(summary_line(rec["summary"]))

@@ -66,13 +66,15 @@ def _epilog(path: str) -> str | None:
     if path in ("evaluate", "demo", "benchmark", "experiment target-error"):
         return "methods: " + methods_help()
     if path in ("ros navigate", "ros2 navigate"):
-        from hybridnav.node.params import NodeParams, param_help
+        from hybridnav.node.params import param_help
 
         if path == "ros2 navigate":
             from hybridnav.ros2.nav2 import Nav2Params
 
             return param_help(Nav2Params, 2)
-        return param_help(NodeParams, 1)
+        from hybridnav.ros1.move_base import MoveBaseParams
+
+        return param_help(MoveBaseParams, 1)
     if path in ("ros slam", "ros2 slam"):
         from hybridnav.node.params import param_help
         from hybridnav.node.slam import SlamNodeParams

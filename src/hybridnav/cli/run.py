@@ -90,6 +90,9 @@ class EvaluateCmd(
     avoid: Positive | None = arg(None, metavar="Z")
     #: Algorithm 1's c: sample directions (even)
     avoid_samples: Annotated[int, Range(2, 360)] = arg(24, metavar="C")
+    #: the hybrid: the policy takes over only for a target seen within this distance of the goal (m; default 1.0);
+    #: 0: for any target seen
+    switch_gate: Annotated[float, Range(0.0, 1e3)] | None = arg(None, metavar="M")
     #: localization of the map-based methods: noisy (default), ground_truth, odometry (dead reckoning), amcl (a
     #: particle filter on the LiDAR scan, Nav2 AMCL's model and defaults)
     pose: PoseSource | None = None
@@ -106,6 +109,8 @@ class EvaluateCmd(
             options["slope"] = self.slope
         if self.avoid is not None:
             options["avoid"] = {"threshold_m": self.avoid, "samples": self.avoid_samples}
+        if self.switch_gate is not None:
+            options["hybrid"] = {"switch_gate_m": self.switch_gate or None}
         return options
 
 

@@ -59,6 +59,11 @@ class HybridConfig:
     near_m: float | None = 0.7
     #: half-width (deg) of the LiDAR cone around the target's bearing that measures its distance
     range_cone_deg: float = 5.0
+    #: the policy takes over only for a target within this distance of the goal (m; where the detection's bearing,
+    #: the LiDAR range along it and the pose estimate put it): the goal is where the map says the target is, so a
+    #: target object seen elsewhere (beside the path to a goal that is not it) is not driven to. None: any target
+    #: seen. The map's position is approximate (``track_gate_m`` bounds how far off it is believed to be)
+    switch_gate_m: float | None = 1.0
     #: safety shield: the policy's command is followed along its arc for this long (s); if the robot's footprint
     #: would come within ``shield_margin_m`` of a LiDAR return (the target itself excepted), the map-based
     #: navigator's command is used this step instead. None: no shield
@@ -91,6 +96,8 @@ class HybridConfig:
             raise ValueError("hybrid: seen_frames and lost_frames must be >= 1")
         if self.near_m is not None and not self.near_m > 0:
             raise ValueError(f"hybrid: near_m must be > 0 or None, got {self.near_m}")
+        if self.switch_gate_m is not None and not self.switch_gate_m > 0:
+            raise ValueError(f"hybrid: switch_gate_m must be > 0 or None, got {self.switch_gate_m}")
         if self.track_window < 1 or not 1 <= self.track_min_obs <= self.track_window:
             raise ValueError("hybrid: need 1 <= track_min_obs <= track_window")
         if not (self.track_max_range_m > 0 and self.retarget_m >= 0 and self.target_half_depth_m >= 0):
@@ -178,6 +185,16 @@ class HybridNavigator:
         r = d + self.config.target_half_depth_m
         return (float(pose.x + r * np.cos(a)), float(pose.y + r * np.sin(a)))
 
+    def _near_the_goal(self, obs: NavObservation, col: float) -> bool:
+        """Whether the target seen at image column ``col`` is within ``switch_gate_m`` of the goal, where
+        :meth:`measure_target` puts it (its narrow cone: an obstacle beside the line of sight is not taken for the
+        target); True when that cannot be told (no gate, no pose estimate, no return along the bearing)."""
+        gate, goal = self.config.switch_gate_m, self._marked
+        if gate is None or goal is None:
+            return True
+        m = self.measure_target(obs, col)
+        return m is None or math.hypot(m[0] - goal[0], m[1] - goal[1]) <= gate
+
     def _track(self, obs: NavObservation, col: float) -> None:
         """Add this frame's measurement; once there are enough, re-aim the map-based half at their median."""
         m = self.measure_target(obs, col)
@@ -253,10 +270,12 @@ class HybridNavigator:
 
     def act(self, obs: NavObservation) -> Twist:
         col = self.target_column(obs)
-        if col is not None and self.config.near_m is not None and self.target_range(obs, col) > self.config.near_m:
-            col_for_switch: float | None = None  # seen but far: the map still drives
-        else:
-            col_for_switch = col
+        col_for_switch = col
+        if col is not None:
+            if self.config.near_m is not None and self.target_range(obs, col) > self.config.near_m:
+                col_for_switch = None  # seen but far: the map still drives
+            elif not self._near_the_goal(obs, col):
+                col_for_switch = None  # a target object, not the goal's: the map drives on to the goal
         if col_for_switch is not None:
             self._seen += 1
             self._lost = 0

@@ -134,6 +134,22 @@ class SimSession:
         """Teleport the robot (:meth:`teleport`) before the next step (from another thread: a message callback)."""
         self._teleport = (x, y, theta)
 
+    def teleport_from_msg(self, msg: Any) -> None:
+        """:meth:`request_teleport` from a geometry_msgs/PoseStamped (map frame) of either ROS; a malformed or
+        non-finite pose is refused with a warning."""
+        from hybridnav.node.convert import MessageError, yaw_from_quaternion
+
+        p = msg.pose.position
+        try:
+            yaw = yaw_from_quaternion(msg.pose.orientation)
+        except MessageError as e:
+            log.warning("teleport refused: %s", e)
+            return
+        if not (math.isfinite(float(p.x)) and math.isfinite(float(p.y))):
+            log.warning("teleport refused: the position (%s, %s) is not finite", p.x, p.y)
+            return
+        self.request_teleport(float(p.x), float(p.y), yaw)
+
     def step(self) -> None:
         """One control period with the newest fresh command (zero without one); the episode's end freezes it
         (a continuous run goes on: see the constructor). A requested teleport happens first."""

@@ -26,6 +26,10 @@ FAULTED = "the navigator was killed (an injected fault)"
 #: a success farther than this from its goal by the true pose (m; twice the 0.3 m success radius) is one only the
 #: navigator's pose estimate believed
 FALSE_SUCCESS_M = 0.6
+#: goals stay this far from the target object (m): the hybrid takes a goal within its ``switch_gate_m`` (1.0 m) of
+#: the target it sees for that target's approximate map position, and drives to the object; a soak's goals are
+#: poses, so they keep the gate and the 0.3 m success radius away from it
+TARGET_CLEAR_M = 1.3
 #: a process counts as started up after this long (s): its thread and descriptor counts are compared from then
 SETTLED_S = 10.0
 #: the share of a soak after which memory growth is measured (of at most its first 5 minutes)

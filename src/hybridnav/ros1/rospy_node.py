@@ -1,16 +1,16 @@
-"""``hybridnav ros navigate``: :class:`~hybridnav.node.node.NavigatorNode` on ROS 1 (rospy): a rospy timer on the
-node's clock ticks it, and a wall-clock thread publishes zeros when that clock stops (a simulator that died stops
-/clock, and with it rospy's timers)."""
+"""``hybridnav ros navigate``: :class:`~hybridnav.node.node.NavigatorNode` on ROS 1 (rospy), with move_base's action
+(:mod:`hybridnav.ros1.move_base`): a rospy timer on the node's clock ticks it, and a wall-clock thread publishes zeros
+when that clock stops (a simulator that died stops /clock, and with it rospy's timers)."""
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from typing import Any
 
 import numpy as np
 
-from hybridnav.node.node import NavigatorNode
 from hybridnav.node.params import NodeParams, ros1_params
 from hybridnav.ros1.messages import transform_stamped
 from hybridnav.types import Pose2D, Twist
@@ -110,12 +110,13 @@ class RospyTransport:
 def run_node(argv: list[str] | None = None) -> int:
     """Start the node (blocks until ROS shuts down)."""
     from hybridnav.ros1 import import_rospy, require_master
+    from hybridnav.ros1.move_base import MoveBaseNavigatorNode, MoveBaseParams
 
     rospy = import_rospy()
     require_master()
     rospy.init_node("hybridnav_navigator", argv=argv)
-    params = ros1_params(NodeParams, rospy)
-    node = NavigatorNode(params, RospyTransport(rospy, params))
+    params = ros1_params(MoveBaseParams, rospy)
+    node = MoveBaseNavigatorNode(params, RospyTransport(rospy, params), rospy)
     rospy.loginfo(f"hybridnav: navigator warmed up in {node.core.warm_up():.2f} s")
     node.subscribe_all()
     rospy.on_shutdown(node.shutdown)
@@ -210,7 +211,7 @@ def run_slam_node(argv: list[str] | None = None) -> int:
                   f"{params.odom_frame} out")  # fmt: skip
     rospy.spin()
     summary = core.shutdown()
-    rospy.loginfo(f"hybridnav slam: {summary}")
+    rospy.loginfo(f"hybridnav slam: {json.dumps(summary)}")
     if params.out:
         print(f"hybridnav slam: wrote {params.out}/map.yaml", flush=True)
     return 0

@@ -1,13 +1,14 @@
 """``hybridnav ros sim --map MAP``: the simulator as a ROS 1 robot (what stage_ros is to Stage).
 
-Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``~cmd_timeout_s`` without one, as a base controller
-does). Publishes every step: ``/scan`` (sensor_msgs/LaserScan, frame ``base_scan``), ``/odom`` (nav_msgs/Odometry,
-``odom`` -> ``base_footprint``: the simulator's exact pose, or its drifting odometry with ``--odometry-slip``),
-``/tf`` (``map`` -> ``odom``, the exact localization: identity unless the odometry drifts; ``odom`` ->
-``base_footprint``; ``base_footprint`` -> ``base_scan``), ``/camera/image_raw`` (sensor_msgs/Image rgb8) and
-``~status`` (std_msgs/String, JSON: time, pose, goal, distance, success, collision, done); once, latched: ``/map``
-(nav_msgs/OccupancyGrid of the static world) and, with ``~publish_goal``, the episode's target as
-``/move_base_simple/goal``.
+Subscribes ``/cmd_vel`` (geometry_msgs/Twist; zero after ``~cmd_timeout_s`` without one, as a base controller does) and
+``~teleport`` (geometry_msgs/PoseStamped, map frame: the robot is put there at rest before the next step, as a kidnapper
+would; a pose in an obstacle is refused with a warning). Publishes every step: ``/scan`` (sensor_msgs/LaserScan, frame
+``base_scan``), ``/odom`` (nav_msgs/Odometry, ``odom`` -> ``base_footprint``: the simulator's exact pose, or its
+drifting odometry with ``--odometry-slip``), ``/tf`` (``map`` -> ``odom``, the exact localization: identity unless the
+odometry drifts; ``odom`` -> ``base_footprint``; ``base_footprint`` -> ``base_scan``), ``/camera/image_raw``
+(sensor_msgs/Image rgb8) and ``~status`` (std_msgs/String, JSON: time, pose, goal, distance, success, collision, done);
+once, latched: ``/map`` (nav_msgs/OccupancyGrid of the static world) and, with ``~publish_goal``, the episode's target
+as ``/move_base_simple/goal``.
 
 Time: with ``~sim_clock`` (default) the bridge publishes ``/clock`` and sets ``/use_sim_time``, stepping
 ``~speed`` times faster than real time (1.0: real time); without it, it steps on the wall clock.
@@ -107,6 +108,7 @@ def run_sim(
         return rospy.Time.from_sec(session.t) if sim_clock else rospy.Time.now()
 
     rospy.Subscriber("/cmd_vel", gm.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
+    rospy.Subscriber("~teleport", gm.PoseStamped, session.teleport_from_msg)
 
     def publish_clock() -> None:
         if "/clock" in pub:

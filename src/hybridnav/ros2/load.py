@@ -167,7 +167,7 @@ def window_figures(counts: dict[str, int], stats: list[dict[str, Any]], dt: floa
 def run_load(spec: LoadSpec, progress: Any = print) -> dict[str, Any]:
     """Run the load test (see the module docstring); its record, also written to ``spec.out``."""
     from hybridnav.io import atomic_write_text
-    from hybridnav.ros2.soak import Managed
+    from hybridnav.node.managed import Managed
 
     out = pathlib.Path(spec.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -261,7 +261,7 @@ def _wait(get: Any, timeout_s: float, why: str, proc: Any) -> Any:
         if proc.dead():
             break
         time.sleep(0.1)
-    from hybridnav.ros2.soak import SoakError
+    from hybridnav.node.managed import SoakError
 
     raise SoakError(f"{why} (its log: {proc.log_path})")
 

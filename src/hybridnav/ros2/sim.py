@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import threading
 import time
 from dataclasses import dataclass
@@ -22,7 +21,6 @@ from typing import Any
 import numpy as np
 
 from hybridnav.geometry import quaternion_from_yaw
-from hybridnav.node.convert import MessageError, yaw_from_quaternion
 from hybridnav.node.sim_session import RobotState, SimSession, run_paced
 
 log = logging.getLogger(__name__)
@@ -77,20 +75,7 @@ def _inputs(node: Any, session: SimSession) -> None:
     from hybridnav.ros2 import msgs as M
 
     node.subscribe("/cmd_vel", M.Twist, lambda m: session.command(float(m.linear.x), float(m.angular.z)))
-
-    def kidnap(m: M.PoseStamped) -> None:
-        p = m.pose.position
-        try:
-            yaw = yaw_from_quaternion(m.pose.orientation)
-        except MessageError as e:
-            log.warning("teleport refused: %s", e)
-            return
-        if not (math.isfinite(float(p.x)) and math.isfinite(float(p.y))):
-            log.warning("teleport refused: the position (%s, %s) is not finite", p.x, p.y)
-            return
-        session.request_teleport(float(p.x), float(p.y), yaw)
-
-    node.subscribe(TELEPORT_TOPIC, M.PoseStamped, kidnap)
+    node.subscribe(TELEPORT_TOPIC, M.PoseStamped, session.teleport_from_msg)
 
 
 def _publish_map_and_target(node: Any, session: SimSession, stamp: Any, goal: bool) -> None:

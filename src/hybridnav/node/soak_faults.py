@@ -22,7 +22,7 @@ from hybridnav.node.soak import ENDED, FAULTED, GoalRecord, SoakLog
 
 
 class Mission(Protocol):
-    """What a fault needs of the soak's mission (:class:`hybridnav.ros2.soak.Mission`)."""
+    """What a fault needs of the soak's mission (:class:`hybridnav.node.mission.Mission`)."""
 
     procs: dict[str, Any]
     log: SoakLog

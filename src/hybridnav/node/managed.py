@@ -1,0 +1,54 @@
+"""A ``hybridnav`` command in a process of its own (the soak's, the load bench's and the replay's nodes)."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+import time
+
+from hybridnav.errors import HybridnavError
+
+
+class SoakError(HybridnavError):
+    """A process of the soak did not come up (its log says why)."""
+
+
+class Managed:
+    """A ``hybridnav`` command in a process of its own, its output to ``log``."""
+
+    def __init__(self, name: str, args: list[str], log_path: pathlib.Path) -> None:
+        self.name, self.args, self.log_path = name, args, log_path
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.starts = 0
+        self.started = 0.0
+
+    def start(self) -> None:
+        f = open(self.log_path, "ab")  # noqa: SIM115 - handed to the process, closed when it ends
+        self.proc = subprocess.Popen([sys.executable, "-m", "hybridnav.cli", *self.args], stdout=f,
+                                     stderr=subprocess.STDOUT)  # fmt: skip
+        f.close()
+        self.starts += 1
+        self.started = time.monotonic()
+
+    @property
+    def pid(self) -> int | None:
+        return None if self.proc is None else self.proc.pid
+
+    def dead(self) -> bool:
+        return self.proc is not None and self.proc.poll() is not None
+
+    def kill(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+
+    def stop(self) -> None:
+        """SIGINT (a node's clean exit: zero commands, the SLAM map written), SIGKILL after 20 s."""
+        if self.proc is None or self.proc.poll() is not None:
+            return
+        self.proc.send_signal(2)
+        try:
+            self.proc.wait(20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
