@@ -311,3 +311,29 @@ def test_inputs_out_of_order_a_looped_bag_and_a_clock_that_jumps_back_stop_the_r
     core.on_scan(scan, 0.12, stamp=90.1)
     core.step(0.15)
     assert core.mode.startswith(("navigate", "recovery"))
+
+
+def test_a_scans_latency_is_to_its_first_command_and_only_when_that_command_drives() -> None:
+    """A scan answered while idle has no latency, and the command a goal that came after it makes drive a period
+    later is not its latency either (that read as ~100 ms ticks at each new goal); the next scan's is."""
+    from hybridnav.node.core import NavigatorCore
+    from hybridnav.node.params import NodeParams
+    from hybridnav.types import LaserScan, Pose2D, Twist
+
+    core = NavigatorCore(NodeParams(method="navigation", world="map2", timeout_s=0.5))
+    scan = LaserScan(np.full(360, 3.0), np.radians(np.arange(360.0)), 0.12, 3.5)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.0)
+    core.on_scan(scan, 0.0, wall=100.0)
+    core.step(0.0)
+    core.note_published(100.002)  # idle: no goal
+    core.on_goal(1.5, 1.5)
+    core.on_odom(Pose2D(-1.5, -1.5, 0.0), Twist(0.0, 0.0), 0.1)
+    core.step(0.1)  # drives, from the scan already answered
+    core.note_published(100.1)
+    assert not core.mode.startswith("idle") and list(core.figures.latencies_s) == []
+    core.on_scan(scan, 0.2, wall=100.2)
+    core.step(0.2)
+    core.note_published(100.205)
+    core.step(0.25)  # the timer's tick from the same scan: counted once
+    core.note_published(100.25)
+    assert list(core.figures.latencies_s) == pytest.approx([0.005])

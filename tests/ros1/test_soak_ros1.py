@@ -23,6 +23,7 @@ def test_a_ros1_soak_with_a_kidnap_and_both_faults(tmp_path: pathlib.Path) -> No
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=360)
     assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-3000:])
     assert r.stdout.strip().splitlines()[-1].startswith("soak 1.")
+    assert " min left" in r.stderr  # progress, about once a minute
     data = json.loads((out / "soak.json").read_text())
     s = data["summary"]
     assert data["setup"]["ros"] == 1

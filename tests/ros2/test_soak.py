@@ -24,6 +24,7 @@ def test_a_two_minute_soak_with_a_kidnap_and_both_faults(domain: dict[str, str],
     r = subprocess.run(cmd, env=domain, capture_output=True, text=True, timeout=420)
     assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-3000:])
     assert r.stdout.strip().splitlines()[-1].startswith("soak 2.")
+    assert " min left" in r.stderr  # progress, about once a minute
     data = json.loads((out / "soak.json").read_text())
     s = data["summary"]
     assert s["goals"] >= 5 and s["goals_without_result"] == 0 and s["node_deaths"] == 0 and s["hangs"] == 0

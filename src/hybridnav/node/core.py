@@ -370,9 +370,12 @@ class NavigatorCore:
 
     def note_published(self, now_wall: float) -> None:
         """Record the latency from a scan's arrival to the publication of the first navigator command computed
-        from it (call right after publishing the command of :meth:`step`)."""
-        if self._active and self._used is not None and self._used is not self._counted:
-            self.figures.latency(now_wall - self._used.wall)
+        from it (call right after publishing the command of :meth:`step`), when that command drove (not idle, not
+        stopped). A later command from the same scan is not its latency: a goal that came after the scan's own
+        command makes the next tick's command the first to drive, a period later, from a scan already answered."""
+        if self._used is not None and self._used is not self._counted:
+            if self._active:
+                self.figures.latency(now_wall - self._used.wall)
             self._counted = self._used
 
     def latency_summary(self) -> dict[str, float]:

@@ -21,6 +21,7 @@ import json
 import logging
 import math
 import pathlib
+import sys
 import threading
 import time
 from collections import deque
@@ -369,6 +370,9 @@ class Mission:
             if self.now() >= next_sample:
                 sample(self, self.now() - last_sample)
                 last_sample, next_sample = self.now(), self.now() + spec.sample_every_s
+                if len(self.log.samples) % max(1, round(60.0 / spec.sample_every_s)) == 0:  # about once a minute
+                    # stderr itself: rospy takes over the logging module's handlers in a ROS 1 soak
+                    print(progress_line(self.log, self.now() - start, end - start), file=sys.stderr, flush=True)
             time.sleep(0.1)
         if active is not None and not active.status:
             self.cancel(active, ENDED)
@@ -409,6 +413,18 @@ def sample(m: Mission, dt: float) -> None:
         procs[name] = None if got is None else {**got, "up_s": round(time.monotonic() - p.started, 1)}
     rates = {k: round(v / max(dt, 1e-9), 2) for k, v in counts.items()}
     m.log.samples.append({"t": round(m.now(), 2), "procs": procs, "rates_hz": rates, "node": stats})
+
+
+def progress_line(log: SoakLog, done_s: float, total_s: float) -> str:
+    """How far the soak is: minutes, goals and their outcomes so far, events, the latency's p99, the time left."""
+    ended = [g for g in log.goals if g.status]
+    ok = sum(g.status == "succeeded" for g in ended)
+    lat = sorted(v for _, v in log.ticks)
+    p99 = f"{lat[min(len(lat) - 1, int(0.99 * len(lat)))]:.1f} ms" if lat else "n/a"
+    events = {w: sum(e["what"] == w for e in log.events) for w in ("kidnap", "death", "hang")}
+    return (f"soak {done_s / 60:.1f}/{total_s / 60:.0f} min: {len(log.goals)} goals, {len(ended)} ended, {ok} "
+            f"succeeded; {events['kidnap']} kidnaps, {events['death']} deaths, {events['hang']} hangs; tick p99 {p99}; "
+            f"{max(0.0, total_s - done_s) / 60:.1f} min left")  # fmt: skip
 
 
 def check_hang(m: Mission, state: dict[str, Any]) -> None:
