@@ -39,6 +39,18 @@ class ReplaySpec:
     ros: int = 2
 
 
+class StatsHeard:
+    """The SLAM node's newest figures as a player hears them on its ``~stats`` (JSON), under ``lock``."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.stats: dict[str, Any] = {}
+
+    def _on_stats(self, m: Any) -> None:
+        with self.lock:
+            self.stats = json.loads(m.data)
+
+
 class Player(Protocol):
     """One ROS version's side of a replay: publishes a drive's scans and odometry, hears the SLAM node's figures."""
 

@@ -4,17 +4,15 @@ what ``rosbag play`` of the drive's bag does, with every message counted."""
 
 from __future__ import annotations
 
-import json
 import pathlib
-import threading
-from typing import Any
 
 import numpy as np
 
+from hybridnav.node.replay import StatsHeard
 from hybridnav.ros1 import import_rospy
 
 
-class Ros1Player:
+class Ros1Player(StatsHeard):
     """:class:`~hybridnav.node.replay.Player` over ROS 1 (a roscore of its own,
     :class:`~hybridnav.ros1.master.OwnMaster`)."""
 
@@ -34,13 +32,8 @@ class Ros1Player:
         # queues long enough that a publisher never drops: a drop would count as the node's loss
         self.scan = rospy.Publisher("/scan", sm.LaserScan, queue_size=100)
         self.odom = rospy.Publisher("/odom", nm.Odometry, queue_size=100)
-        self.lock = threading.Lock()
-        self.stats: dict[str, Any] = {}
+        StatsHeard.__init__(self)
         rospy.Subscriber("/hybridnav_slam/stats", stdm.String, self._on_stats)
-
-    def _on_stats(self, m: Any) -> None:
-        with self.lock:
-            self.stats = json.loads(m.data)
 
     def send(
         self, t: float, ranges: np.ndarray, angles: np.ndarray, odom: np.ndarray, rmax: float, rmin: float

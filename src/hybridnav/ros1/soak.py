@@ -24,8 +24,7 @@ STATUS_NAMES = {2: "canceled", 3: "succeeded", 4: "aborted", 5: "rejected", 8: "
 
 def require_ros1() -> None:
     """A one-line error when ROS 1, roscore or actionlib is missing."""
-    rospy = import_rospy()
-    del rospy
+    import_rospy()
     try:
         import actionlib  # noqa: F401
         import move_base_msgs.msg  # noqa: F401

@@ -3,15 +3,14 @@
 
 from __future__ import annotations
 
-import json
 import pathlib
-import threading
-from typing import Any
 
 import numpy as np
 
+from hybridnav.node.replay import StatsHeard
 
-class Ros2Player:
+
+class Ros2Player(StatsHeard):
     """:class:`~hybridnav.node.replay.Player` over DDS (the domain of ``ROS_DOMAIN_ID``)."""
 
     up_marker = "slam up on ROS 2"
@@ -24,13 +23,8 @@ class Ros2Player:
         self.node = Ros2Node("hybridnav_replay")
         self.scan = self.node.publisher("/scan", M.LaserScan, SENSOR)
         self.odom = self.node.publisher("/odom", M.Odometry)
-        self.lock = threading.Lock()
-        self.stats: dict[str, Any] = {}
+        StatsHeard.__init__(self)
         self.node.subscribe("/hybridnav_slam/stats", M.String, self._on_stats)
-
-    def _on_stats(self, m: Any) -> None:
-        with self.lock:
-            self.stats = json.loads(m.data)
 
     def send(
         self, t: float, ranges: np.ndarray, angles: np.ndarray, odom: np.ndarray, rmax: float, rmin: float
