@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint typecheck docs bench clean venv ros-deps peer-karto
+.PHONY: demo test test-all test-slow lint typecheck docs smoke smoke-extras bench clean venv ros-deps peer-karto
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,11 +28,35 @@ typecheck: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
-test: lint typecheck docs
+test: lint typecheck docs smoke
 	$(BIN)/python -m pytest
 
-test-all: lint typecheck docs
-	HYPOTHESIS_PROFILE=all $(BIN)/python -m pytest -m ''
+# what `make test` leaves out: the long tests, the fuzz tests' longer profile, each README install line
+test-slow: $(STAMP) smoke-extras
+	HYPOTHESIS_PROFILE=all $(BIN)/python -m pytest -m slow
+
+test-all: test test-slow
+
+# a base install (no extras) from a wheel of this checkout, in an environment of its own, checked as a new user
+# meets it: tests/smoke_install.py (every command's help, the jobs that need no extra, each missing extra one line)
+SMOKE := build/smoke
+smoke: $(STAMP)
+	rm -rf $(SMOKE) build/lib build/bdist.*
+	$(BIN)/python -m pip wheel -q --no-deps -w $(SMOKE)/dist .
+	$(PYTHON) -m venv $(SMOKE)/venv
+	$(SMOKE)/venv/bin/python -m pip install -q $(SMOKE)/dist/*.whl
+	$(SMOKE)/venv/bin/python tests/smoke_install.py --work $(SMOKE)/work
+	rm -rf $(SMOKE)
+
+# each install line of the README, as written, into an environment of its own, and the jobs of its extras
+INSTALL_LINES := learn,detect learn detect ros2 slam viz ray bench sb3 docs
+smoke-extras: $(STAMP)
+	@for x in $(INSTALL_LINES); do \
+		echo "== pip install '.[$$x]'"; rm -rf build/smoke-$$x build/lib build/bdist.*; \
+		$(PYTHON) -m venv build/smoke-$$x && build/smoke-$$x/bin/python -m pip install -q ".[$$x]" \
+		&& build/smoke-$$x/bin/python tests/smoke_install.py --extras $$x --work build/smoke-$$x/work \
+		|| exit 1; rm -rf build/smoke-$$x; \
+	done
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'

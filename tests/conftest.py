@@ -1,13 +1,31 @@
 from __future__ import annotations
 
+import os
 import pathlib
+import shutil
 import sys
+import tempfile
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # the tests' shared helpers (fuzzing.py)
+
+#: the suite's own temporary folder: every test, and every process a test starts (they inherit TMPDIR), writes its
+#: temporary files (pytest's tmp_path, SB3's and genpy's folders, IDL sources, Ray's session) here, and the folder is
+#: removed when the run passes, so a run leaves nothing behind in the system's temporary folder
+SUITE_TMP = tempfile.mkdtemp(prefix="hybridnav-tests-")
+os.environ["TMPDIR"] = SUITE_TMP
+tempfile.tempdir = None  # gettempdir() reads TMPDIR again
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if exitstatus == 0:
+        shutil.rmtree(SUITE_TMP, ignore_errors=True)
+    else:
+        sys.stderr.write(f"\nthe failed run's temporary files are kept in {SUITE_TMP}\n")
+
 
 #: test data shipped with the repository (maps, Moving AI benchmarks, peer worlds): see tests/data/README.md
 DATA = pathlib.Path(__file__).resolve().parent / "data"

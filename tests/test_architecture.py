@@ -16,7 +16,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "hybridnav"
 #: lower layers never import higher ones (a package may import any package of a lower layer)
 LAYERS = [
     {"errors"},
-    {"geometry", "latency"},
+    {"geometry", "latency", "extras", "procs"},
     {"types", "config", "io", "threads"},
     {"conditions", "distributed"},
     {"robot", "world"},

@@ -64,3 +64,15 @@ def test_without_ray_the_backend_says_how_to_install_it(monkeypatch: pytest.Monk
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(ConfigError, match=r"pip install 'hybridnav\[ray\]'"):
         import_ray()
+
+
+def test_sigterm_mid_evaluation_on_a_local_ray_leaves_no_ray_process(tmp_path: pathlib.Path) -> None:
+    """The local Ray instance an evaluation starts (its GCS, raylet and workers) ends with the command."""
+    import os
+
+    from orphans import assert_no_orphans, signal_mid_run
+
+    args = ["evaluate", "--backend", "ray", "--workers", "2", "--episodes", "400", "--map", "map2"]
+    o = signal_mid_run(args, dict(os.environ), tmp_path / "ray.log", children=4, after_s=6.0, settle_s=20.0)
+    assert_no_orphans(o)
+    assert o.started >= 4

@@ -1,9 +1,8 @@
 from __future__ import annotations
 
-import fcntl
 import os
 import random
-import tempfile
+import socket
 import time
 from collections.abc import Iterator
 
@@ -15,26 +14,25 @@ DOMAINS = range(100, 211)
 
 @pytest.fixture
 def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
-    """A DDS domain of this test's own, held by an exclusive lock file for the test's length: no other test, in
-    this run or in another run on the same machine (a second checkout's `make test`), draws it meanwhile; two
-    tests on one domain would hear each other's maps, goals and commands."""
+    """A DDS domain of this test's own, held for the test's length by a Unix socket bound to an abstract name (no
+    file: the kernel frees it when the test ends or its process dies): no other test, in this run or in another run
+    on the same machine (a second checkout's `make test`), draws it meanwhile; two tests on one domain would hear
+    each other's maps, goals and commands."""
     rng = random.Random(os.getpid() + time.monotonic_ns())
     order = rng.sample(list(DOMAINS), len(DOMAINS))
-    folder = tempfile.gettempdir()
     for _ in range(600):
         for d in order:
-            f = open(os.path.join(folder, f"hybridnav-test-dds-domain-{d}.lock"), "a")  # noqa: SIM115 - held
+            lock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
             try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                lock.bind(f"\0hybridnav-test-dds-domain-{d}")
             except OSError:
-                f.close()
+                lock.close()
                 continue
             try:
                 monkeypatch.setenv("ROS_DOMAIN_ID", str(d))
                 yield {**os.environ, "ROS_DOMAIN_ID": str(d)}
             finally:
-                fcntl.flock(f, fcntl.LOCK_UN)
-                f.close()
+                lock.close()
             return
         time.sleep(0.5)
     raise RuntimeError(f"every DDS domain in {DOMAINS} is held by other tests")

@@ -262,7 +262,7 @@ def test_the_rviz2_config_shows_what_the_node_publishes_and_its_tools_send_what_
     publish the initial pose and the goal where the node listens, with QoS the node's endpoints match."""
     import yaml
 
-    from hybridnav.ros2.nav2 import Nav2Params
+    from hybridnav.node.params import Nav2Params
 
     rviz = yaml.safe_load((pathlib.Path(__file__).resolve().parents[2] / "docs" / "hybridnav.rviz").read_text())
     manager = rviz["Visualization Manager"]

@@ -22,12 +22,13 @@ def _plain_sbx(map_name: str, steps: int, n_envs: int, gradient_steps: int, seed
 
     from hybridnav.envs.sb3 import SB3VecEnv
     from hybridnav.learning.config import TrainConfig, env_config
-    from hybridnav.learning.sbx_trainer import sbx_sac_kwargs
+    from hybridnav.learning.sbx_trainer import sb3_logger, sbx_sac_kwargs
 
     cfg = TrainConfig(map=map_name, n_envs=n_envs, gradient_steps=gradient_steps, seed=seed)
     venv = SB3VecEnv(n_envs, env_config(cfg))
     venv.seed(seed)
     model = SAC("MlpPolicy", venv, learning_rate=cfg.learning_rate, **sbx_sac_kwargs(cfg))
+    model.set_logger(sb3_logger(None))
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     return time.perf_counter() - t0

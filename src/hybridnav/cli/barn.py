@@ -7,8 +7,20 @@ import sys
 from typing import Any, Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import BackendFlag, Command, Count, Seed, Seeded, Workers, backend_of, frozen
+from hybridnav.cli.shared import (
+    BackendFlag,
+    Command,
+    Count,
+    Seed,
+    Seeded,
+    Workers,
+    backend_of,
+    flag_needs,
+    frozen,
+    needing,
+)
 from hybridnav.config import ConfigError, NonNegative
+from hybridnav.extras import need
 
 
 @frozen
@@ -102,4 +114,7 @@ def train_barn(spec: BarnTrainCmd) -> int:
     return 0
 
 
-COMMANDS: dict[str, Command[Any]] = {"run": Command(BarnRunCmd, run_barn), "train": Command(BarnTrainCmd, train_barn)}
+COMMANDS: dict[str, Command[Any]] = {
+    "run": Command(BarnRunCmd, run_barn, flag_needs),
+    "train": Command(BarnTrainCmd, train_barn, needing(need("learn"))),
+}

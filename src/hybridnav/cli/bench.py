@@ -12,8 +12,21 @@ from collections.abc import Callable
 from typing import Annotated, Any, Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import Command, Count, Episodes, LockstepFlag, ManyMaps, OneMap, Seeded, Workers, emit, frozen
+from hybridnav.cli.shared import (
+    Command,
+    Count,
+    Episodes,
+    LockstepFlag,
+    ManyMaps,
+    OneMap,
+    Seeded,
+    Workers,
+    emit,
+    frozen,
+    needing,
+)
 from hybridnav.config import Range
+from hybridnav.extras import Need, need
 
 
 @frozen
@@ -279,9 +292,7 @@ def run_evaluate(spec: BenchEvaluateCmd) -> int:
 
 
 def run_load(spec: BenchLoadCmd) -> int:
-    from hybridnav.cli.ros import _need_cyclonedds, _size
-
-    _need_cyclonedds()
+    from hybridnav.cli.ros import _size
     from hybridnav.ros2.load import LoadSpec, run_load, summary_line
 
     size = _size(spec.camera_size)
@@ -308,9 +319,6 @@ def run_slam_replay(spec: BenchSlamReplayCmd) -> int:
         import_rospy()
         make_player = Ros1Player
     else:
-        from hybridnav.cli.ros import _need_cyclonedds
-
-        _need_cyclonedds()
         from hybridnav.ros2.replay import Ros2Player
 
         make_player = Ros2Player
@@ -324,16 +332,27 @@ def run_slam_replay(spec: BenchSlamReplayCmd) -> int:
     return 0
 
 
+def _detect_needs(spec: BenchDetectCmd) -> list[Need]:
+    """onnxruntime for the shipped model; with the published-width network (not --quick), PyTorch too."""
+    return [need("detect", "onnxruntime")] + ([] if spec.quick else [need("detect", "torch")])
+
+
+def _replay_needs(spec: BenchSlamReplayCmd) -> list[Need]:
+    """The SLAM node's gtsam, a bag reader, and on ROS 2 the DDS binding (ROS 1's rospy is checked when it runs)."""
+    dds = [need("ros2", "cyclonedds")] if spec.ros == 2 else []
+    return [need("slam", "gtsam", "rosbags"), *dds]
+
+
 #: ``hybridnav bench WHAT``: each benchmark's spec and handler
 COMMANDS: dict[str, Command[Any]] = {
     "sim": Command(BenchSimCmd, run_sim),
-    "astar": Command(BenchAstarCmd, run_astar),
+    "astar": Command(BenchAstarCmd, run_astar, needing(need("bench"))),
     "dwa": Command(BenchDwaCmd, run_dwa),
-    "detect": Command(BenchDetectCmd, run_detect),
+    "detect": Command(BenchDetectCmd, run_detect, _detect_needs),
     "localization": Command(BenchLocalizationCmd, run_localization),
-    "train": Command(BenchTrainCmd, run_train),
-    "slam": Command(BenchSlamCmd, run_slam),
-    "evaluate": Command(BenchEvaluateCmd, run_evaluate),
-    "load": Command(BenchLoadCmd, run_load),
-    "slam-replay": Command(BenchSlamReplayCmd, run_slam_replay),
+    "train": Command(BenchTrainCmd, run_train, needing(need("learn"))),
+    "slam": Command(BenchSlamCmd, run_slam, needing(need("slam", "gtsam"))),
+    "evaluate": Command(BenchEvaluateCmd, run_evaluate, needing(need("detect", "onnxruntime"))),
+    "load": Command(BenchLoadCmd, run_load, needing(need("ros2", "cyclonedds"))),
+    "slam-replay": Command(BenchSlamReplayCmd, run_slam_replay, _replay_needs),
 }

@@ -5,8 +5,9 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any, Literal
 
-from hybridnav.cli.shared import Command, Count, JsonOut, ManyMaps, Seeded, frozen
+from hybridnav.cli.shared import Command, Count, JsonOut, ManyMaps, Seeded, frozen, needing
 from hybridnav.config import Range
+from hybridnav.extras import need
 from hybridnav.io import atomic_write_text
 
 
@@ -100,6 +101,6 @@ def run_detect_eval(spec: DetectEvalCmd) -> int:
 #: ``hybridnav detect WHAT``
 COMMANDS: dict[str, Command[Any]] = {
     "dataset": Command(DatasetCmd, run_dataset),
-    "train": Command(DetectTrainCmd, run_detect_train),
-    "eval": Command(DetectEvalCmd, run_detect_eval),
+    "train": Command(DetectTrainCmd, run_detect_train, needing(need("detect"))),
+    "eval": Command(DetectEvalCmd, run_detect_eval, needing(need("detect", "onnxruntime", "pycocotools"))),
 }

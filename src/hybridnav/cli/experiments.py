@@ -6,7 +6,7 @@ import pathlib
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.run import PolicyFlags
+from hybridnav.cli.run import PolicyFlags, methods_epilog
 from hybridnav.cli.shared import (
     BackendFlag,
     Command,
@@ -24,9 +24,11 @@ from hybridnav.cli.shared import (
     Seed,
     Workers,
     backend_of,
+    flag_needs,
     frozen,
 )
 from hybridnav.config import NonNegative, Range, load_config
+from hybridnav.extras import Need, need
 from hybridnav.learning.config import TrainConfig
 
 if TYPE_CHECKING:
@@ -185,7 +187,18 @@ def run_slope(spec: SlopeCmd) -> int:
 
 #: ``hybridnav experiment WHAT``
 COMMANDS: dict[str, Command[Any]] = {
-    "beams": Command(BeamsCmd, run_beams),
-    "target-error": Command(TargetErrorCmd, run_target_error),
-    "slope": Command(SlopeCmd, run_slope),
+    "beams": Command(BeamsCmd, run_beams, lambda spec: [*flag_needs(spec), need("learn")]),
+    "target-error": Command(TargetErrorCmd, run_target_error, flag_needs, methods_epilog),
+    "slope": Command(SlopeCmd, run_slope, flag_needs),
 }
+
+
+def benchmark_needs(spec: BenchmarkCmd) -> list[Need]:
+    """The shared flags' extras, and onnxruntime where one of ``--detector`` is an ONNX model."""
+    needs = flag_needs(spec)
+    if any(d.startswith("onnx") for d in spec.detector or ()):
+        needs.append(need("detect", "onnxruntime"))
+    return needs
+
+
+BENCHMARK = Command(BenchmarkCmd, run_benchmark, benchmark_needs, methods_epilog)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import frozen
+from hybridnav.cli.shared import Command, frozen
 
 
 @frozen
@@ -69,3 +69,7 @@ def run_robots(spec: RobotsCmd) -> int:
 
     print(f"profiles (copy one to describe your robot, then --robot FILE): {profile_dir()}")
     return 0
+
+
+MAPS = Command(MapsCmd, run_maps)
+ROBOTS = Command(RobotsCmd, run_robots)

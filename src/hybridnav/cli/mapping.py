@@ -7,8 +7,9 @@ import sys
 from typing import Annotated, Any
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import Command, Coord, JsonOut, OneMap, RobotFlag, Seeded, frozen
+from hybridnav.cli.shared import Command, Coord, JsonOut, OneMap, RobotFlag, Seeded, frozen, needing
 from hybridnav.config import Positive, Range, load_config
+from hybridnav.extras import need
 from hybridnav.io import atomic_write_text
 
 
@@ -138,6 +139,8 @@ def run_slam_eval(spec: SlamEvalCmd) -> int:
 
 #: ``hybridnav slam WHAT``
 SLAM: dict[str, Command[Any]] = {
-    "build": Command(SlamBuildCmd, run_slam_build),
+    "build": Command(SlamBuildCmd, run_slam_build, needing(need("slam"))),
     "eval": Command(SlamEvalCmd, run_slam_eval),
 }
+
+EXPLORE = Command(ExploreCmd, run_explore, needing(need("slam")))

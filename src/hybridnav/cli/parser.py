@@ -1,10 +1,12 @@
 """The ``hybridnav`` command line: parse the flags into the command's typed spec, run its handler.
 
-Each group of commands lives in its own module with its specs and handlers (:mod:`hybridnav.cli.run`,
-:mod:`~hybridnav.cli.experiments`, :mod:`~hybridnav.cli.train`, :mod:`~hybridnav.cli.bench`,
-:mod:`~hybridnav.cli.mapping`, :mod:`~hybridnav.cli.ros`, :mod:`~hybridnav.cli.detect`,
-:mod:`~hybridnav.cli.info`, :mod:`~hybridnav.cli.barn`); the flags several commands share are
-:mod:`hybridnav.cli.shared`'s bases.
+The commands are :data:`hybridnav.cli.table.TABLE`: each names the module that defines it (its specs and handlers:
+:mod:`hybridnav.cli.run`, :mod:`~hybridnav.cli.experiments`, :mod:`~hybridnav.cli.train`,
+:mod:`~hybridnav.cli.bench`, :mod:`~hybridnav.cli.mapping`, :mod:`~hybridnav.cli.ros`, :mod:`~hybridnav.cli.detect`,
+:mod:`~hybridnav.cli.info`, :mod:`~hybridnav.cli.barn`, :mod:`~hybridnav.cli.soak`), and only the module of the
+command on the command line is imported. The flags several commands share are :mod:`hybridnav.cli.shared`'s bases.
+Before a command runs, the extras it needs for its flags are looked up (:mod:`hybridnav.extras`): a missing one is a
+one-line error with its install command.
 """
 
 from __future__ import annotations
@@ -16,94 +18,64 @@ import logging
 import pathlib
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from hybridnav.cli.shared import Command
-from hybridnav.io import atomic_write_text
+from hybridnav.cli.table import TABLE, Entry
 
-GROUPS: dict[str, str] = {
-    "barn": "the BARN navigation benchmark: a method on its worlds by the challenge's protocol and score",
-    "bench": "speed benchmarks: the simulator, A*, DWA, the detectors, AMCL, training, SLAM, evaluation",
-    "detect": "target detection: synthetic data sets, YOLO-v7-tiny training and evaluation",
-    "experiment": "the paper's experiments: LiDAR beams and SAC vs SAC+BC; the target position's error; the slope",
-    "ros": "ROS 1: the navigator as a node, the simulator as a robot, session bags",
-    "ros2": "ROS 2 over DDS (no rclpy): the navigator as a node, the simulator as a robot, bags",
-    "slam": "map construction: an occupancy-grid map from a recorded drive (LiDAR + odometry), and its accuracy",
-}
+if TYPE_CHECKING:
+    from hybridnav.cli.shared import Command
+
+#: the options ``hybridnav`` itself takes before the command (none takes a value)
+GLOBAL_OPTIONS = ("-h", "--help", "-v", "--verbose")
 
 
 def commands() -> dict[str, Command[Any] | dict[str, Command[Any]]]:
-    """The commands: name -> its spec and handler, or a group of them."""
-    from hybridnav.cli import barn, bench, detect, experiments, info, mapping, ros, run, soak, train
-
-    return {
-        "demo": Command(run.DemoCmd, run.run_demo),
-        "bench": bench.COMMANDS,
-        "plan": Command(run.PlanCmd, run.run_plan),
-        "evaluate": Command(run.EvaluateCmd, run.run_evaluate),
-        "train": Command(train.TrainCmd, train.run_train),
-        "detect": detect.COMMANDS,
-        "benchmark": Command(experiments.BenchmarkCmd, experiments.run_benchmark),
-        "experiment": experiments.COMMANDS,
-        "barn": barn.COMMANDS,
-        "ros": ros.ROS1,
-        "ros2": ros.ROS2,
-        "soak": soak.COMMAND,
-        "sweep": Command(train.SweepCmd, train.run_sweep),
-        "record": Command(run.RecordCmd, run.run_record),
-        "teleop": Command(run.TeleopCmd, run.run_teleop),
-        "slam": mapping.SLAM,
-        "explore": Command(mapping.ExploreCmd, mapping.run_explore),
-        "maps": Command(info.MapsCmd, info.run_maps),
-        "robots": Command(info.RobotsCmd, info.run_robots),
-    }
+    """Every command: name -> its spec and handler, or a group of them (imports every command's module)."""
+    return {name: entry.load() for name, entry in TABLE.items()}
 
 
-def _epilog(path: str) -> str | None:
-    """What a command's flags cannot say: the methods, the nodes' parameters."""
-    from hybridnav.navigation.factory import methods_help
-
-    if path in ("evaluate", "demo", "benchmark", "experiment target-error"):
-        return "methods: " + methods_help()
-    if path in ("ros navigate", "ros2 navigate"):
-        from hybridnav.node.params import param_help
-
-        if path == "ros2 navigate":
-            from hybridnav.ros2.nav2 import Nav2Params
-
-            return param_help(Nav2Params, 2)
-        from hybridnav.ros1.move_base import MoveBaseParams
-
-        return param_help(MoveBaseParams, 1)
-    if path in ("ros slam", "ros2 slam"):
-        from hybridnav.node.params import param_help
-        from hybridnav.node.slam import SlamNodeParams
-
-        return param_help(SlamNodeParams, 2 if path == "ros2 slam" else 1)
-    if path == "ros sim":
-        return "ROS parameters of the same names (_beams:=360, ...) override the flags; _publish_goal [True]"
-    return None
-
-
-def _add_command(sub: Any, name: str, path: str, command: Command[Any]) -> None:
+def _add_command(sub: Any, name: str, command: Command[Any], summary: str | None = None) -> None:
     from hybridnav.cli.flags import add_flags
 
     cls = command.spec
-
     doc = inspect.cleandoc(cls.__doc__ or "")
     p = sub.add_parser(
         name,
-        help=doc.split("\n\n")[0].replace("\n", " ").replace("%", "%%"),
+        help=_percent(summary or doc.split("\n\n")[0].replace("\n", " ")),
         description=doc,
-        epilog=_epilog(path),
+        epilog=command.epilog() if command.epilog else None,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_flags(p, cls)
     p.set_defaults(command_entry=command)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``hybridnav`` parser, generated from the commands' specs."""
+def _percent(text: str) -> str:
+    """``text`` as argparse's help (which formats it with ``%``)."""
+    return text.replace("%", "%%")
+
+
+def _add_entry(sub: Any, name: str, entry: Entry) -> None:
+    """A command, or a group with its commands, from its module (imported here)."""
+    loaded = entry.load()
+    if not isinstance(loaded, dict):
+        _add_command(sub, name, loaded, entry.summary)
+        return
+    g = sub.add_parser(name, help=_percent(entry.summary), description=_percent(entry.summary))
+    gsub = g.add_subparsers(dest="subcommand", metavar="WHAT", required=True)
+    for sname, command in loaded.items():
+        _add_command(gsub, sname, command)
+
+
+def command_of(argv: Sequence[str]) -> str | None:
+    """The command an argument list names: its first word that is not one of ``hybridnav``'s own options."""
+    return next((a for a in argv if a not in GLOBAL_OPTIONS), None)
+
+
+def build_parser(only: str | None = None, *, everything: bool = True) -> argparse.ArgumentParser:
+    """The ``hybridnav`` parser, generated from the commands' specs. Every command's module is imported
+    (``everything``), or only that of the command ``only`` (the one on the command line, if any): the others stand
+    in the list by their summaries alone."""
     p = argparse.ArgumentParser(
         prog="hybridnav",
         description=(
@@ -115,22 +87,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for name, entry in commands().items():
-        if isinstance(entry, dict):
-            g = sub.add_parser(name, help=GROUPS[name], description=GROUPS[name])
-            gsub = g.add_subparsers(dest="subcommand", metavar="WHAT", required=True)
-            for sname, command in entry.items():
-                _add_command(gsub, sname, f"{name} {sname}", command)
+    for name, entry in TABLE.items():
+        if everything or name == only:
+            _add_entry(sub, name, entry)
         else:
-            _add_command(sub, name, name, entry)
+            sub.add_parser(name, help=_percent(entry.summary), add_help=False)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line into the command's spec and run its handler; an input
     error is one line on stderr (exit 2), a bug one line and a logged traceback (exit 1)."""
-    parser = build_parser()
-    ns, extra = parser.parse_known_args(argv)
+    args = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(command_of(args), everything=False)
+    ns, extra = parser.parse_known_args(args)
     command = " ".join(c for c in (getattr(ns, "command", None), getattr(ns, "subcommand", None)) if c)
     if extra and getattr(ns, "command", None) != "ros":
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
@@ -141,8 +111,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     from hybridnav.cli.flags import spec_from
-    from hybridnav.cli.shared import with_backend
+    from hybridnav.cli.shared import flag_needs, with_backend
     from hybridnav.errors import HybridnavError
+    from hybridnav.extras import require
+    from hybridnav.procs import Terminated, terminate_as_interrupt
     from hybridnav.threads import single_blas_thread, single_thread_xla
 
     single_blas_thread()
@@ -151,8 +123,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         todo: Command[Any] = ns.command_entry
         spec = spec_from(ns, todo.spec)
+        require(command, [*todo.needs(spec), *flag_needs(spec)])
         _check_outputs(spec)
-        rc: int = with_backend(spec, lambda: int(todo.run(spec)))
+        with terminate_as_interrupt():  # SIGTERM runs the cleanup Ctrl-C runs: records written, children stopped
+            rc: int = with_backend(spec, lambda: int(todo.run(spec)))
+    except Terminated:
+        print(f"hybridnav {command}: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"hybridnav {command}: interrupted", file=sys.stderr)
         return 130
@@ -164,6 +141,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # a bug: a short message, and the traceback where it can be read and reported
         if ns.verbose:
             raise
+        if isinstance(e, ModuleNotFoundError) and (extra_needed := _missing_extra(command, e)):
+            print(f"hybridnav {command}: error: {extra_needed}", file=sys.stderr)
+            return 2
         where = _log_traceback(command)
         print(
             f"hybridnav {command}: error: unexpected {type(e).__name__}: {_one_line(e)} (a bug in hybridnav; "
@@ -188,6 +168,14 @@ def _check_outputs(spec: Any) -> None:
             check_writable(value, f"--{f.name}")
 
 
+def _missing_extra(command: str, e: ModuleNotFoundError) -> str | None:
+    """The one line for a module of an extra that a command imported without declaring it (None: not an extra's)."""
+    from hybridnav.extras import extra_of, missing_message
+
+    extra = extra_of(e.name)
+    return missing_message(command, extra, [e.name or ""]) if extra else None
+
+
 def _one_line(e: BaseException) -> str:
     """An exception's message on one line (``OSError``s as 'what: file')."""
     if isinstance(e, OSError) and e.strerror and e.filename is not None and not str(e).startswith(str(e.filename)):
@@ -210,6 +198,8 @@ def _log_traceback(command: str) -> str:
     homes = [os.environ.get("HYBRIDNAV_LOG_DIR"), os.path.join(os.path.expanduser("~"), ".cache", "hybridnav")]
     for folder in [h for h in homes if h] + [tempfile.gettempdir()]:
         try:
+            from hybridnav.io import atomic_write_text
+
             return str(atomic_write_text(pathlib.Path(folder) / name, text))
         except OSError:
             continue

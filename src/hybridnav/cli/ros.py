@@ -6,8 +6,20 @@ import json
 from typing import Annotated, Any, Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import Command, JsonOut, LiveView, OneMap, RobotFlag, Seeded, frozen, live_view
+from hybridnav.cli.shared import (
+    Command,
+    JsonOut,
+    LiveView,
+    OneMap,
+    RobotFlag,
+    Seeded,
+    flag_needs,
+    frozen,
+    live_view,
+    needing,
+)
 from hybridnav.config import ConfigError, Positive, Range
+from hybridnav.extras import need
 from hybridnav.io import atomic_write_text
 
 
@@ -209,13 +221,6 @@ def run_ros_metrics(spec: RosMetricsCmd) -> int:
     return 0
 
 
-def _need_cyclonedds() -> None:
-    try:
-        import cyclonedds  # noqa: F401
-    except ImportError as e:
-        raise ValueError(f"ROS 2 needs cyclonedds: pip install 'hybridnav[ros2]' ({e})") from e
-
-
 def run_ros2_goto(spec: Ros2GotoCmd) -> int:
     from hybridnav.ros2.goto import run_goto
 
@@ -223,7 +228,6 @@ def run_ros2_goto(spec: Ros2GotoCmd) -> int:
 
 
 def run_ros2_navigate(spec: Ros2NavigateCmd) -> int:
-    _need_cyclonedds()
     from hybridnav.ros2.navigate import parse_params, run_node2
 
     params, sim_time = parse_params(spec.params_file, list(spec.param))
@@ -231,7 +235,6 @@ def run_ros2_navigate(spec: Ros2NavigateCmd) -> int:
 
 
 def run_ros2_slam(spec: Ros2SlamCmd) -> int:
-    _need_cyclonedds()
     from hybridnav.node.slam import SlamNodeParams
     from hybridnav.ros2.navigate import parse_params
     from hybridnav.ros2.slam import NODE_NAME, run_slam2
@@ -252,7 +255,6 @@ def run_ros_slam(spec: RosSlamCmd) -> int:
 
 
 def run_ros2_record(spec: Ros2RecordCmd) -> int:
-    _need_cyclonedds()
     from hybridnav.ros2.record import record2
 
     n = record2(spec.out, spec.topics, spec.duration, spec.storage)
@@ -261,7 +263,6 @@ def run_ros2_record(spec: Ros2RecordCmd) -> int:
 
 
 def run_ros2_sim(spec: Ros2SimCmd) -> int:
-    _need_cyclonedds()
     from hybridnav.ros2.sim import SensorRates, run_sim2
     from hybridnav.world.registry import load_map
 
@@ -296,18 +297,35 @@ def _size(text: str | None) -> tuple[int, int] | None:
 
 #: ``hybridnav ros WHAT``
 ROS1: dict[str, Command[Any]] = {
-    "navigate": Command(RosNavigateCmd, run_ros_navigate),
-    "slam": Command(RosSlamCmd, run_ros_slam),
-    "sim": Command(RosSimCmd, run_ros_sim),
+    "navigate": Command(RosNavigateCmd, run_ros_navigate, epilog=lambda: _params_help("navigate", 1)),
+    "slam": Command(RosSlamCmd, run_ros_slam, needing(need("slam", "gtsam")), lambda: _params_help("slam", 1)),
+    "sim": Command(RosSimCmd, run_ros_sim, flag_needs, lambda: _ROS_SIM_EPILOG),
     "record": Command(RosRecordCmd, run_ros_record),
-    "convert": Command(RosConvertCmd, run_ros_convert),
-    "metrics": Command(RosMetricsCmd, run_ros_metrics),
+    "convert": Command(RosConvertCmd, run_ros_convert, needing(need("ros2", "rosbags"))),
+    "metrics": Command(RosMetricsCmd, run_ros_metrics, needing(need("ros2", "rosbags"))),
 }
 #: ``hybridnav ros2 WHAT``
+_DDS = need("ros2", "cyclonedds")
 ROS2: dict[str, Command[Any]] = {
-    "navigate": Command(Ros2NavigateCmd, run_ros2_navigate),
-    "goto": Command(Ros2GotoCmd, run_ros2_goto),
-    "slam": Command(Ros2SlamCmd, run_ros2_slam),
-    "sim": Command(Ros2SimCmd, run_ros2_sim),
-    "record": Command(Ros2RecordCmd, run_ros2_record),
+    "navigate": Command(Ros2NavigateCmd, run_ros2_navigate, needing(_DDS), lambda: _params_help("navigate", 2)),
+    "goto": Command(Ros2GotoCmd, run_ros2_goto, needing(_DDS)),
+    "slam": Command(Ros2SlamCmd, run_ros2_slam, needing(_DDS, need("slam", "gtsam")), lambda: _params_help("slam", 2)),
+    "sim": Command(Ros2SimCmd, run_ros2_sim, lambda spec: [_DDS, *flag_needs(spec)]),
+    "record": Command(Ros2RecordCmd, run_ros2_record, needing(need("ros2"))),
 }
+
+
+_ROS_SIM_EPILOG = "ROS parameters of the same names (_beams:=360, ...) override the flags; _publish_goal [True]"
+
+
+def _params_help(node: str, ros: int) -> str:
+    """The parameters of the navigator or the SLAM node, as the ROS version spells them."""
+    from hybridnav.node.params import MoveBaseParams, Nav2Params, NodeParams, param_help
+
+    if node == "slam":
+        from hybridnav.node.slam import SlamNodeParams
+
+        cls: type[NodeParams] | type[SlamNodeParams] = SlamNodeParams
+    else:
+        cls = Nav2Params if ros == 2 else MoveBaseParams
+    return param_help(cls, ros)

@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal
 from hybridnav.cli.flags import arg
 from hybridnav.cli.shared import (
     BackendFlag,
+    Command,
     ConditionKnobs,
     ConditionsFlag,
     Coord,
@@ -25,6 +26,7 @@ from hybridnav.cli.shared import (
     Seeded,
     Workers,
     backend_of,
+    flag_needs,
     foxglove_view,
     frozen,
 )
@@ -273,3 +275,17 @@ def run_teleop(spec: TeleopCmd) -> int:
     d.save(spec.out)
     print(f"{d.meta['successful']}/{spec.episodes} successful episodes, {len(d)} pairs; wrote {spec.out}")
     return 0
+
+
+def methods_epilog() -> str:
+    """The methods' list under a command's flags."""
+    from hybridnav.navigation.factory import methods_help
+
+    return "methods: " + methods_help()
+
+
+DEMO = Command(DemoCmd, run_demo, flag_needs, methods_epilog)
+EVALUATE = Command(EvaluateCmd, run_evaluate, flag_needs, methods_epilog)
+PLAN = Command(PlanCmd, run_plan)
+RECORD = Command(RecordCmd, run_record)
+TELEOP = Command(TeleopCmd, run_teleop)

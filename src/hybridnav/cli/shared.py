@@ -10,12 +10,13 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Generic, Literal, TypeVar
 
 from hybridnav.cli.flags import arg
 from hybridnav.config import NonNegative, Range
+from hybridnav.extras import Need, need
 from hybridnav.io import atomic_write_text
 
 if TYPE_CHECKING:
@@ -180,12 +181,59 @@ class JsonOut:
 S = TypeVar("S")
 
 
+def _needs_nothing(spec: Any) -> Sequence[Need]:
+    return ()
+
+
 @dataclass(frozen=True)
 class Command(Generic[S]):
-    """A command: its spec (the flags, parsed and checked) and the handler that runs it (an exit status)."""
+    """A command: its spec (the flags, parsed and checked), the handler that runs it (an exit status), the extras
+    it needs for a spec (checked before it runs, beside those its shared flags ask for: :func:`flag_needs`), and
+    what its help says after the flags."""
 
     spec: type[S]
     run: Callable[[S], int]
+    needs: Callable[[S], Sequence[Need]] = _needs_nothing
+    epilog: Callable[[], str | None] | None = None
+
+
+def needing(*needs: Need) -> Callable[[Any], Sequence[Need]]:
+    """A command's ``needs`` that is the same for every spec."""
+    return lambda spec: needs
+
+
+def _drives_by_camera(spec: object) -> bool:
+    """Whether the spec's ``method`` (or one of its ``methods``) finds the target on camera frames (True where it
+    names none, or one not known: that error is the run's)."""
+    method = getattr(spec, "method", None)
+    names = [method] if isinstance(method, str) else list(getattr(spec, "methods", None) or ())
+    if not names:
+        return True
+    from hybridnav.navigation.factory import METHODS
+
+    return any(METHODS[n].camera if n in METHODS else True for n in names)
+
+
+def flag_needs(spec: object) -> list[Need]:
+    """The extras the shared flags ask for: ``--backend ray``, the live view, an ONNX detector (``--detector
+    onnx`` or the paper's conditions), a map built by exploring (``--map-source built``)."""
+    out: list[Need] = []
+    if isinstance(spec, BackendFlag) and spec.backend == "ray":
+        out.append(need("ray"))
+    if isinstance(spec, LiveView) and (spec.foxglove is not None or spec.mcap):
+        out.append(need("viz"))
+    detectors: list[str] = []
+    if isinstance(spec, DetectorFlag) and spec.detector:
+        detectors.append(spec.detector)
+    elif isinstance(spec, ConditionsFlag):
+        from hybridnav.conditions import named_conditions
+
+        detectors.append(named_conditions(spec.conditions).detector or "")
+    if any(d.startswith("onnx") for d in detectors) and _drives_by_camera(spec):
+        out.append(need("detect", "onnxruntime"))
+    if isinstance(spec, ConditionsFlag) and spec.map_source == "built":
+        out.append(need("slam", "gtsam"))
+    return out
 
 
 def backend_of(spec: object) -> Backend:
@@ -202,13 +250,15 @@ def backend_of(spec: object) -> Backend:
 def with_backend(spec: object, run: Callable[[], int]) -> int:
     """Run a command with its ``--backend``: Ray is started (or joined) once for the whole command."""
     from hybridnav.distributed import import_ray, ray_init
+    from hybridnav.procs import terminate_as_interrupt
 
     backend = backend_of(spec)
     if backend.name != "ray":
         return run()
     started = ray_init(backend.address, spec.workers if isinstance(spec, Workers) else None)
     try:
-        return run()
+        with terminate_as_interrupt():  # ray.init put its own SIGTERM handler in place of the command line's
+            return run()
     finally:
         if started:
             import_ray().shutdown()

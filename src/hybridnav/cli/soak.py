@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 
 from hybridnav.cli.shared import Command, OneMap, RobotFlag, Seeded, frozen
 from hybridnav.config import Range
+from hybridnav.extras import Need, need
 
 
 @frozen
@@ -48,9 +49,6 @@ def run_soak_cmd(spec: SoakCmd) -> int:
         require_ros1()
         make_link = Ros1Link
     else:
-        from hybridnav.cli.ros import _need_cyclonedds
-
-        _need_cyclonedds()
         from hybridnav.ros2.soak import Ros2Link
 
         make_link = Ros2Link
@@ -67,4 +65,9 @@ def run_soak_cmd(spec: SoakCmd) -> int:
     return 1 if bad else 0
 
 
-COMMAND = Command(SoakCmd, run_soak_cmd)
+def soak_needs(spec: SoakCmd) -> list[Need]:
+    """On ROS 2 the DDS binding (ROS 1 is checked when it runs), with --slam the SLAM node's gtsam."""
+    return ([need("ros2", "cyclonedds")] if spec.ros == 2 else []) + ([need("slam", "gtsam")] if spec.slam else [])
+
+
+COMMAND = Command(SoakCmd, run_soak_cmd, soak_needs)

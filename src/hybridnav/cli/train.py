@@ -5,8 +5,9 @@ from __future__ import annotations
 from typing import Annotated, ClassVar, Literal
 
 from hybridnav.cli.flags import arg
-from hybridnav.cli.shared import OneMap, Output, RayAddress, RobotFlag, Seed, Seeded, frozen
+from hybridnav.cli.shared import Command, OneMap, Output, RayAddress, RobotFlag, Seed, Seeded, frozen, needing
 from hybridnav.config import Range, load_config
+from hybridnav.extras import need
 from hybridnav.learning.config import COMMAND_LINE_FIELDS, TrainConfig
 
 
@@ -79,3 +80,7 @@ def run_sweep(spec: SweepCmd) -> int:
         f"{best['config']}; wrote {spec.out}/best_config.yaml, best_policy.npz, results.md, results.json, results.png"
     )
     return 0
+
+
+TRAIN = Command(TrainCmd, run_train, needing(need("learn")))
+SWEEP = Command(SweepCmd, run_sweep, needing(need("learn"), need("ray")))

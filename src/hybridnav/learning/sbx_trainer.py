@@ -15,6 +15,17 @@ from hybridnav.learning.loop import Advance, Part
 from hybridnav.policy import NumpyPolicy, from_sbx_params, from_sbx_ppo_params
 
 
+def sb3_logger(tensorboard: pathlib.Path | None) -> Any:
+    """SB3's logger writing TensorBoard events to ``tensorboard``, or nothing (None). SB3's own default (``configure``
+    without a folder) leaves an empty ``SB3-<date>`` folder in the system's temporary folder on every ``learn``."""
+    from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
+
+    if tensorboard is None:
+        return Logger(None, [])
+    tensorboard.mkdir(parents=True, exist_ok=True)
+    return Logger(str(tensorboard), [TensorBoardOutputFormat(str(tensorboard))])
+
+
 def sbx_sac_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     """SBX ``SAC`` arguments from ``cfg`` common to ``train`` and ``hybridnav bench train``'s plain-SBX baseline."""
     return {
@@ -120,10 +131,8 @@ class SBXTrainer:
     def _with_logger(self) -> None:
         """SB3's own figures (losses, temperature) as TensorBoard events in ``tb/<method>_sbx``, set once for every
         ``learn`` call the loop makes."""
-        from stable_baselines3.common.logger import configure
-
-        tb = str(self.out / "tb" / f"{self.cfg.method}_sbx") if self.cfg.tensorboard else None
-        self.model.set_logger(configure(tb, ["tensorboard"] if tb else []))
+        tb = self.out / "tb" / f"{self.cfg.method}_sbx" if self.cfg.tensorboard else None
+        self.model.set_logger(sb3_logger(tb))
 
     def start(self, meta: dict[str, Any], say: Any) -> None:
         from dataclasses import asdict

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import signal
 import subprocess
 import sys
 import time
@@ -24,10 +25,10 @@ class Managed:
         self.started = 0.0
 
     def start(self) -> None:
-        f = open(self.log_path, "ab")  # noqa: SIM115 - handed to the process, closed when it ends
-        self.proc = subprocess.Popen([sys.executable, "-m", "hybridnav.cli", *self.args], stdout=f,
-                                     stderr=subprocess.STDOUT)  # fmt: skip
-        f.close()
+        from hybridnav.procs import spawn
+
+        with open(self.log_path, "ab") as f:  # the process keeps its own copy of the descriptor
+            self.proc = spawn([sys.executable, "-m", "hybridnav.cli", *self.args], stdout=f, stderr=subprocess.STDOUT)
         self.starts += 1
         self.started = time.monotonic()
 
@@ -39,16 +40,15 @@ class Managed:
         return self.proc is not None and self.proc.poll() is not None
 
     def kill(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(10)
+        """SIGKILL to the process and whatever it started (a fault the soak injects)."""
+        from hybridnav.procs import stop_group
+
+        if self.proc is not None:
+            stop_group(self.proc, signal.SIGKILL)
 
     def stop(self) -> None:
-        """SIGINT (a node's clean exit: zero commands, the SLAM map written), SIGKILL after 20 s."""
-        if self.proc is None or self.proc.poll() is not None:
-            return
-        self.proc.send_signal(2)
-        try:
-            self.proc.wait(20)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+        """SIGINT (a node's clean exit: zero commands, the SLAM map written), SIGKILL to its group after 20 s."""
+        from hybridnav.procs import stop_group
+
+        if self.proc is not None:
+            stop_group(self.proc, signal.SIGINT, 20.0)

@@ -455,8 +455,11 @@ def run_soak(spec: SoakSpec, make_link: Callable[[pathlib.Path], MissionLink]) -
     except BaseException:
         link.close()
         raise
+    stopped: KeyboardInterrupt | None = None
     try:
         mission.run()
+    except KeyboardInterrupt as e:  # Ctrl-C or SIGTERM: the processes stopped, the records so far written
+        stopped = e
     finally:
         mission.close()
     from hybridnav.node.soak_faults import next_goals
@@ -469,7 +472,10 @@ def run_soak(spec: SoakSpec, make_link: Callable[[pathlib.Path], MissionLink]) -
              "faults": list(spec.faults), "processes": names,
              "starts": {n: p.starts for n, p in mission.procs.items()}}  # fmt: skip
     data = to_json(mission.log, summary, setup)
+    data["setup"]["interrupted"] = stopped is not None
     atomic_write_text(out / "soak.json", json.dumps(data, indent=1))
     plot_soak(data, str(out / "soak.png"))
     print(summary_line(summary))
+    if stopped is not None:
+        raise stopped
     return data

@@ -103,6 +103,44 @@ class NodeParams:
             raise ConfigError("parameters: ~max_scan_ranges must be >= 1 and ~min_scan_fov_deg in [0, 360]")
 
 
+@dataclass(frozen=True)
+class MoveBaseParams(NodeParams):
+    """The ROS 1 node's parameters: the navigator's, plus move_base's action ("" turns it off)."""
+
+    #: the move_base_msgs/MoveBaseAction server's name
+    action_name: str = "move_base"
+    #: action feedback rate (Hz)
+    feedback_hz: float = 5.0
+
+    POSITIVE: ClassVar[tuple[str, ...]] = (*NodeParams.POSITIVE, "feedback_hz")
+
+
+@dataclass(frozen=True)
+class Nav2Params(NodeParams):
+    """The ROS 2 node's parameters: the ROS 1 node's, plus Nav2's interfaces ("" turns one off)."""
+
+    #: a goal is reached (the robot stops, the action succeeds) within this distance by the pose estimate (m):
+    #: the paper's success radius, near Nav2's default xy_goal_tolerance (0.25 m). A hybridnav goal is a target
+    #: object (the 0.2 m box keeps the robot's centre about 0.21 m away), so the ROS 1 node's 0.2 m would rarely
+    #: be reached, and the action would not end
+    reach_m: float = 0.3
+
+    #: geometry_msgs/PoseStamped goals, as RViz2's "2D Goal Pose" tool publishes them (beside ``goal_topic``)
+    goal_pose_topic: str = "/goal_pose"
+    #: the NavigateToPose action server's name
+    action_name: str = "/navigate_to_pose"
+    #: nav_msgs/Path: the A* path the map-based half follows (also on ``~/path``)
+    plan_topic: str = "/plan"
+    #: nav_msgs/OccupancyGrid: the map half's costmap (static, obstacle and inflation layers), Nav2's 0..100 scale
+    costmap_topic: str = "/global_costmap/costmap"
+    #: action feedback rate (Hz)
+    feedback_hz: float = 5.0
+    #: costmap publication rate (Hz; Nav2's global costmap publishes at 1 Hz)
+    costmap_hz: float = 1.0
+
+    POSITIVE: ClassVar[tuple[str, ...]] = (*NodeParams.POSITIVE, "feedback_hz", "costmap_hz")
+
+
 def checked_params(cls: type[P], values: Mapping[str, Any], prefix: str = "") -> P:
     """``cls`` (a frozen dataclass of plain defaults) from ``values``, each checked against its field's type; an
     unknown name is a ``ConfigError`` that names the close matches. ``prefix``: how the errors spell a name

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import signal
 import socket
 import subprocess
 import time
@@ -30,8 +31,10 @@ class OwnMaster:
         self.log_path = home.parent / "roscore.log"
         os.environ.update({"ROS_MASTER_URI": f"http://localhost:{self.port}", "ROS_HOSTNAME": "localhost",
                            "ROS_HOME": str(home), "ROS_LOG_DIR": str(home / "log")})  # fmt: skip
+        from hybridnav.procs import spawn
+
         with open(self.log_path, "ab") as f:
-            self.proc = subprocess.Popen(["roscore", "-p", str(self.port)], stdout=f, stderr=subprocess.STDOUT)
+            self.proc = spawn(["roscore", "-p", str(self.port)], stdout=f, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + timeout_s
         while not rosgraph.is_master_online():
             if time.monotonic() > deadline or self.proc.poll() is not None:
@@ -40,9 +43,7 @@ class OwnMaster:
             time.sleep(0.2)
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+        """SIGTERM to roscore's group (roscore, its master and rosout), SIGKILL to the group after 20 s."""
+        from hybridnav.procs import stop_group
+
+        stop_group(self.proc, signal.SIGTERM, 20.0)

@@ -21,23 +21,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 from hybridnav.node.node import NavigatorNode, Transport
-from hybridnav.node.params import NodeParams
-
-
-@dataclass(frozen=True)
-class MoveBaseParams(NodeParams):
-    """The ROS 1 node's parameters: the navigator's, plus move_base's action ("" turns it off)."""
-
-    #: the move_base_msgs/MoveBaseAction server's name
-    action_name: str = "move_base"
-    #: action feedback rate (Hz)
-    feedback_hz: float = 5.0
-
-    POSITIVE: ClassVar[tuple[str, ...]] = (*NodeParams.POSITIVE, "feedback_hz")
+from hybridnav.node.params import MoveBaseParams
 
 
 class MoveBaseInterface:

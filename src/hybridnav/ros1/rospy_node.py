@@ -109,8 +109,9 @@ class RospyTransport:
 
 def run_node(argv: list[str] | None = None) -> int:
     """Start the node (blocks until ROS shuts down)."""
+    from hybridnav.node.params import MoveBaseParams
     from hybridnav.ros1 import import_rospy, require_master
-    from hybridnav.ros1.move_base import MoveBaseNavigatorNode, MoveBaseParams
+    from hybridnav.ros1.move_base import MoveBaseNavigatorNode
 
     rospy = import_rospy()
     require_master()

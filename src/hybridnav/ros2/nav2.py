@@ -24,42 +24,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from hybridnav.node.node import NavigatorNode
-from hybridnav.node.params import NodeParams
+from hybridnav.node.params import Nav2Params
 from hybridnav.ros2 import action as A
 from hybridnav.ros2 import msgs as M
 from hybridnav.types import Pose2D
-
-
-@dataclass(frozen=True)
-class Nav2Params(NodeParams):
-    """The ROS 2 node's parameters: the ROS 1 node's, plus Nav2's interfaces ("" turns one off)."""
-
-    #: a goal is reached (the robot stops, the action succeeds) within this distance by the pose estimate (m):
-    #: the paper's success radius, near Nav2's default xy_goal_tolerance (0.25 m). A hybridnav goal is a target
-    #: object (the 0.2 m box keeps the robot's centre about 0.21 m away), so the ROS 1 node's 0.2 m would rarely
-    #: be reached, and the action would not end
-    reach_m: float = 0.3
-
-    #: geometry_msgs/PoseStamped goals, as RViz2's "2D Goal Pose" tool publishes them (beside ``goal_topic``)
-    goal_pose_topic: str = "/goal_pose"
-    #: the NavigateToPose action server's name
-    action_name: str = "/navigate_to_pose"
-    #: nav_msgs/Path: the A* path the map-based half follows (also on ``~/path``)
-    plan_topic: str = "/plan"
-    #: nav_msgs/OccupancyGrid: the map half's costmap (static, obstacle and inflation layers), Nav2's 0..100 scale
-    costmap_topic: str = "/global_costmap/costmap"
-    #: action feedback rate (Hz)
-    feedback_hz: float = 5.0
-    #: costmap publication rate (Hz; Nav2's global costmap publishes at 1 Hz)
-    costmap_hz: float = 1.0
-
-    POSITIVE: ClassVar[tuple[str, ...]] = (*NodeParams.POSITIVE, "feedback_hz", "costmap_hz")
 
 
 def nav2_costmap_values(cost: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ Nav2's interfaces (:mod:`hybridnav.ros2.nav2`): goals also on ``/goal_pose`` and
 ``/navigate_to_pose``; the plan on ``/plan``, the costmap on ``/global_costmap/costmap``.
 
 Parameters: the ROS 1 node's (:class:`~hybridnav.node.node.NodeParams`, without the leading ``~``), Nav2's
-(:class:`~hybridnav.ros2.nav2.Nav2Params`), and ``use_sim_time`` (the node's clock is ``/clock``),
+(:class:`~hybridnav.node.params.Nav2Params`), and ``use_sim_time`` (the node's clock is ``/clock``),
 from ``--params-file FILE`` (ROS 2's layout:
 ``NODE: {ros__parameters: {...}}`` or ``/**: ...``) and ``-p name:=value`` (later ones win).
 """
@@ -35,9 +35,9 @@ LATEST_ONLY = frozenset({"LaserScan", "Image"})
 def parse_params(
     params_file: str | None, overrides: list[str], node: str = NODE_NAME, cls: type[Any] | None = None
 ) -> tuple[Any, bool]:
-    """The node's parameters (a ``cls``: :class:`~hybridnav.ros2.nav2.Nav2Params` by default) from a ROS 2
+    """The node's parameters (a ``cls``: :class:`~hybridnav.node.params.Nav2Params` by default) from a ROS 2
     parameters file and ``name:=value`` overrides; and use_sim_time."""
-    from hybridnav.ros2.nav2 import Nav2Params
+    from hybridnav.node.params import Nav2Params
 
     return ros2_params(cls or Nav2Params, params_file, overrides, node)
 
