@@ -33,7 +33,7 @@ test: lint typecheck docs smoke
 
 # what `make test` leaves out: the long tests, the fuzz tests' longer profile, each README install line
 test-slow: $(STAMP) smoke-extras
-	HYPOTHESIS_PROFILE=all $(BIN)/python -m pytest -m slow
+	HYPOTHESIS_PROFILE=all $(BIN)/python -m pytest -m 'slow or fuzz'
 
 test-all: test test-slow
 

@@ -27,6 +27,13 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         sys.stderr.write(f"\nthe failed run's temporary files are kept in {SUITE_TMP}\n")
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The property tests are marked ``fuzz`` (``make test-slow`` runs them again under the longer profile)."""
+    for item in items:
+        if item.path.name.startswith("test_fuzz_"):
+            item.add_marker(pytest.mark.fuzz)
+
+
 #: test data shipped with the repository (maps, Moving AI benchmarks, peer worlds): see tests/data/README.md
 DATA = pathlib.Path(__file__).resolve().parent / "data"
 

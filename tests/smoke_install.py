@@ -158,20 +158,32 @@ def top_help() -> str:
 
 
 def every_help() -> str:
+    """Each command's help, rendered by the installed command line (in one interpreter: 43 starts cost 15 s)."""
     code = """
+import contextlib, io, json
+from hybridnav.cli import main
 from hybridnav.cli.parser import commands
+bad, n = [], 0
 for name, entry in commands().items():
     for sub in (entry if isinstance(entry, dict) else [""]):
-        print(f"{name} {sub}".strip())
+        path = f"{name} {sub}".strip()
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                main([*path.split(), "--help"])
+                code = None
+            except SystemExit as e:
+                code = e.code
+        n += 1
+        if code != 0 or f"usage: hybridnav {path}" not in out.getvalue():
+            bad.append(f"{path}: exit {code} {err.getvalue()[-300:]}")
+print(json.dumps([n, bad]))
 """
-    paths = python(code).split("\n")
-    bad = []
-    for path in [p for p in paths if p]:
-        r = subprocess.run([HYBRIDNAV, *path.split(), "--help"], capture_output=True, text=True, timeout=120)
-        if r.returncode != 0 or f"usage: hybridnav {path}" not in r.stdout:
-            bad.append(f"{path}: exit {r.returncode} {r.stderr[-300:]}")
+    n, bad = json.loads(python(code).strip().splitlines()[-1])
     assert not bad, bad
-    return f"{len([p for p in paths if p])} commands"
+    r = subprocess.run([HYBRIDNAV, "ros2", "navigate", "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "reach_m" in r.stdout, r.stderr  # one from the installed script, with its epilog
+    return f"{n} commands"
 
 
 def sb3_job() -> str:
@@ -206,8 +218,44 @@ def ros2_job(s: Smoke) -> Callable[[], str | None]:
     return go
 
 
+def base_jobs(s: Smoke, barn: pathlib.Path) -> None:
+    """The jobs the extras table says need nothing."""
+    s.check("maps", s.job(["maps"], "map3"))
+    s.check("robots", s.job(["robots"], "turtlebot3_burger"))
+    s.check("plan", s.job(["plan", "--map", "map2", "--start", "0.5", "0.5", "--goal", "2", "2"], "path on map2"))
+    for method in ("navigation", "hybrid"):
+        argv = ["evaluate", "--method", method, "--map", "map2", "--episodes", "2", "--workers", "1"]
+        s.check(f"evaluate --method {method}", s.job(argv, f"| {method} | map2 | 2 |"))
+    s.check("demo --maps map2", s.job(["demo", "--maps", "map2", "--out", "{work}/demo"], "wrote"))
+    for method in ("navigation", "hybrid"):
+        argv = ["barn", "run", "--worlds", str(barn), "--select", "0", "--runs", "1", "--workers", "1"]
+        s.check(f"barn run --method {method}", s.job([*argv, "--method", method, "--out", f"{{work}}/barn_{method}"]))
+    table1 = ["benchmark", "--maps", "map1", "--episodes", "2", "--workers", "1", "--out", "{work}/table1"]
+    s.check("benchmark (every Table 1 method, ideal)", s.job(table1, "table1.md"))
+
+
+def extra_jobs(s: Smoke) -> dict[str, tuple[str, Callable[[], str | None]]]:
+    """extra -> (what, the check of a job that needs it)."""
+    paper = ["evaluate", "--conditions", "paper", "--method", "hybrid", "--map", "map2", "--episodes", "2"]
+    train = ["train", "--map", "map1", "--method", "dagger", "--steps", "3000", "--out", "{work}/train"]
+    slam = [*NEEDS_EXTRA["slam"][:4], "--out", "{work}/map"]
+    mcap = ["evaluate", "--episodes", "1", "--mcap", "{work}/e.mcap"]
+    ray = ["evaluate", "--episodes", "2", "--workers", "1", "--backend", "ray"]
+    return {
+        "learn": ("train (dagger, a short run)", s.job(train, "policy.npz")),
+        "detect": ("evaluate --conditions paper --method hybrid (YOLO)", s.job([*paper, "--workers", "1"], "| hybrid")),
+        "ros2": ("ros2 goto over DDS with no server", ros2_job(s)),
+        "slam": ("slam build on the Freiburg 079 excerpt", s.job(slam, "keyframes")),
+        "viz": ("evaluate --mcap", s.job(mcap, "| navigation")),
+        "ray": ("evaluate --backend ray", s.job(ray, "| navigation")),
+        "bench": ("bench astar against the peers", s.job(["bench", "astar", "--queries", "3"], "pyastar2d")),
+        "sb3": ("PPO of Stable-Baselines3 on the vector env", sb3_job),
+        "docs": ("the documentation site (mkdocs build --strict)", docs_job),
+    }
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--extras", default="", help="the extras this environment was installed with (comma-separated)")
     ap.add_argument("--work", default="build/smoke-work", help="a folder for the jobs' outputs (emptied first)")
     a = ap.parse_args()
@@ -219,46 +267,22 @@ def main() -> int:
     sys.path.insert(0, str(TESTS))
     from barn_world import small_barn_folder
 
-    barn = small_barn_folder(work / "barn")
     s = Smoke(work)
     print(f"install smoke: {sys.executable}, extras: {', '.join(sorted(extras)) or '(none)'}", flush=True)
     s.check("installed from a wheel, not editable", installed_from_a_wheel)
     s.check("package data: maps, robots, policies, YOLO model", package_data)
     s.check("hybridnav --help: fast, imports no heavy module", top_help)
     s.check("every command's --help", every_help)
-    s.check("maps", s.job(["maps"], "map3"))
-    s.check("robots", s.job(["robots"], "turtlebot3_burger"))
-    s.check("plan", s.job(["plan", "--map", "map2", "--start", "0.5", "0.5", "--goal", "2", "2"], "path on map2"))
-    for method in ("navigation", "hybrid"):
-        s.check(f"evaluate --method {method}", s.job(["evaluate", "--method", method, "--map", "map2", "--episodes",
-                                                      "2", "--workers", "1"], f"| {method} | map2 | 2 |"))  # fmt: skip
-    s.check("demo --maps map2", s.job(["demo", "--maps", "map2", "--out", "{work}/demo"], "wrote"))
-    for method in ("navigation", "hybrid"):
-        s.check(f"barn run --method {method}", s.job(["barn", "run", "--worlds", str(barn), "--select", "0", "--runs",
-                                                      "1", "--workers", "1", "--method", method,
-                                                      "--out", f"{{work}}/barn_{method}"], "wrote"))  # fmt: skip
-    table1 = ["benchmark", "--maps", "map1", "--episodes", "2", "--workers", "1", "--out", "{work}/table1"]
-    s.check("benchmark (every Table 1 method, ideal)", s.job(table1, "table1.md"))
+    if not extras:  # an install with extras runs the same base: its jobs are checked once, on the base install
+        base_jobs(s, small_barn_folder(work / "barn"))
     for extra in sorted(set(NEEDS_EXTRA) - extras):
         s.check(f"without {extra}: one line", s.refused(extra))
-    paper = ["evaluate", "--conditions", "paper", "--method", "hybrid", "--map", "map2", "--episodes", "2"]
-    jobs: dict[str, tuple[str, Callable[[], str | None]]] = {
-        "learn": ("train (dagger, a short run)", s.job(["train", "--map", "map1", "--method", "dagger", "--steps",
-                                                        "3000", "--out", "{work}/train"], "policy.npz")),
-        "detect": ("evaluate --conditions paper --method hybrid (YOLO)", s.job([*paper, "--workers", "1"], "| hybrid")),
-        "ros2": ("ros2 goto over DDS with no server", ros2_job(s)),
-        "slam": ("slam build on the Freiburg 079 excerpt", s.job(NEEDS_EXTRA["slam"][:4] + ["--out", "{work}/map"])),
-        "viz": ("evaluate --mcap", s.job(["evaluate", "--episodes", "1", "--mcap", "{work}/e.mcap"], "| navigation")),
-        "ray": ("evaluate --backend ray", s.job(["evaluate", "--episodes", "2", "--workers", "1", "--backend", "ray"])),
-        "bench": ("bench astar against the peers", s.job(["bench", "astar", "--queries", "3"], "pyastar2d")),
-        "sb3": ("PPO of Stable-Baselines3 on the vector env", sb3_job),
-        "docs": ("the documentation site (mkdocs build --strict)", docs_job),
-    }  # fmt: skip
+    jobs = extra_jobs(s)
     for extra in sorted(extras & set(jobs)):
         name, fn = jobs[extra]
         s.check(f"[{extra}] {name}", fn)
-    print(f"install smoke: {s.passed} checks passed, {len(s.failed)} failed{': ' if s.failed else ''}"
-          f"{', '.join(s.failed)}")  # fmt: skip
+    failed = f": {', '.join(s.failed)}" if s.failed else ""
+    print(f"install smoke: {s.passed} checks passed, {len(s.failed)} failed{failed}")
     if not s.failed:
         shutil.rmtree(work, ignore_errors=True)
     return 1 if s.failed else 0

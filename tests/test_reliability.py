@@ -3,6 +3,7 @@ are refused where they are read; a map file edited in a running process is read 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -13,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.cli import main
 
 
@@ -50,15 +52,32 @@ CASES = [
     ("evaluate", ["--map", "{bad_world}", "--episodes", "1"], "finite number"),
     ("evaluate", ["--map", "{garbage_yaml}", "--episodes", "1"], "cannot read"),
     ("evaluate", ["--map", "mapp2", "--episodes", "1"], "did you mean 'map2'"),
-    ("evaluate", ["--method", "hybrid", "--map", "map2", "--episodes", "1", "--detector", "onnx:{onnx}"], "ONNX"),
-    ("train", ["--config", "{garbage_yaml}", "--out", "{tmp}/t"], "cannot read the training config"),
-    ("train", ["--config", "{bad_world}", "--out", "{tmp}/t"], "unknown key 'bounds'"),
-    ("train", ["--demos", "{random}", "--method", "bc", "--steps", "10", "--out", "{tmp}/t2"], "demonstrations"),
+    pytest.param(
+        "evaluate",
+        ["--method", "hybrid", "--map", "map2", "--episodes", "1", "--detector", "onnx:{onnx}"],
+        "ONNX",
+        marks=needs_extra("detect"),
+    ),
+    pytest.param(
+        "train",
+        ["--config", "{garbage_yaml}", "--out", "{tmp}/t"],
+        "cannot read the training config",
+        marks=needs_extra("learn"),
+    ),
+    pytest.param(
+        "train", ["--config", "{bad_world}", "--out", "{tmp}/t"], "unknown key 'bounds'", marks=needs_extra("learn")
+    ),
+    pytest.param(
+        "train",
+        ["--demos", "{random}", "--method", "bc", "--steps", "10", "--out", "{tmp}/t2"],
+        "demonstrations",
+        marks=needs_extra("learn"),
+    ),
     ("plan", ["--map", "map2", "--start", "nan", "0", "--goal", "1", "1"], "finite"),
     ("plan", ["--map", "map2", "--start", "-1.5", "-1.5", "--goal", "99", "99"], "goal"),
     ("record", ["--map", "map2", "--episodes", "1", "--out", "{random}/d.npz"], "not a folder"),
     ("benchmark", ["--methods", "hybridd", "--episodes", "1", "--out", "{tmp}/b"], "hybrid"),
-    ("detect", ["eval", "--model", "{onnx}", "--data", "{tmp}"], "no images"),
+    pytest.param("detect", ["eval", "--model", "{onnx}", "--data", "{tmp}"], "no images", marks=needs_extra("detect")),
     (
         "experiment",
         ["slope", "--map", "map2", "--policy", "{truncated}", "--episodes", "1", "--out", "{tmp}/s"],
@@ -67,7 +86,9 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize(("command", "args", "says"), CASES, ids=[f"{c}-{i}" for i, (c, _, _) in enumerate(CASES)])
+@pytest.mark.parametrize(
+    ("command", "args", "says"), CASES, ids=[f"{getattr(c, 'values', c)[0]}-{i}" for i, c in enumerate(CASES)]
+)
 def test_bad_input_is_one_line_error_naming_the_problem(
     command: str,
     args: list[str],
@@ -98,7 +119,7 @@ def test_a_bug_prints_a_short_message_and_logs_its_traceback(
         raise TypeError("unsupported operand")
 
     monkeypatch.setenv("HYBRIDNAV_LOG_DIR", str(tmp_path))
-    monkeypatch.setattr(cli_run, "run_plan", broken)
+    monkeypatch.setattr(cli_run, "PLAN", dataclasses.replace(cli_run.PLAN, run=broken))
     rc = main(["plan", "--map", "map2", "--start", "0", "0", "--goal", "1", "1"])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err.count("\n") == 0
@@ -119,6 +140,7 @@ def test_a_policy_with_nan_weights_or_a_broken_file_is_refused_where_it_is_read(
         NumpyPolicy.load(bad_files["nan_policy"])
 
 
+@needs_extra("detect")
 def test_a_detector_that_returns_nan_is_caught_and_said(
     caplog: pytest.LogCaptureFixture, tmp_path: pathlib.Path
 ) -> None:

@@ -10,6 +10,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.cli import main
 from hybridnav.envs.nav import NavEnv
 from hybridnav.navigation.factory import build_navigator, check_policy_robot, options_for
@@ -206,6 +207,7 @@ def test_the_shield_keeps_the_rectangle_clear_where_a_circle_would_spin() -> Non
         assert nav.safe(Twist(-0.1, 0.0), obs, None), robot.name
 
 
+@needs_extra("learn")
 def test_train_for_the_limo_records_it_and_its_policy_drives_only_the_limo(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 
+@pytest.mark.slow  # ~70 s
 def test_bench_evaluate_reports_the_cost_per_step_and_its_parts() -> None:
     from hybridnav.bench.evaluate import bench_evaluate
 

@@ -11,6 +11,7 @@ import typing
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.cli import main
 from hybridnav.config import ConfigError, from_mapping, to_dict
 from hybridnav.envs.config import EnvConfig, env_config_from_yaml
@@ -61,6 +62,7 @@ def test_demo_writes_gif_png_and_summary(tmp_path: pathlib.Path, capsys: pytest.
     assert summary[0]["conditions"]["name"] == "ideal"
 
 
+@needs_extra("detect")
 def test_the_demo_runs_under_the_papers_conditions(tmp_path: pathlib.Path) -> None:
     assert main(["demo", "--maps", "map2", "--conditions", "paper", "--out", str(tmp_path)]) == 0
     (r,) = json.loads((tmp_path / "demo.json").read_text())
@@ -157,6 +159,7 @@ def test_benchmark_and_record_through_the_command_line(
     assert len(d) > 20 and d.obs.shape[1] == 25 and np.abs(d.act).max() <= 1.0
 
 
+@needs_extra("learn")
 def test_train_through_the_command_line(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
     cfg = tmp_path / "bc.yaml"
     cfg.write_text("demo_episodes: 3\nbc_iterations: 50\neval_episodes: 2\ntensorboard: false\n")

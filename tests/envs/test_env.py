@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from extras_skip import needs_extra
 from hybridnav.config import ConfigError
 from hybridnav.envs import ENV_IDS
 from hybridnav.envs.nav import NavEnv, NavVectorEnv
@@ -25,6 +26,7 @@ def test_gymnasium_check_env_passes_without_warnings(env_id: str) -> None:
 
 
 @pytest.mark.parametrize("env_id", ["hybridnav/Map2-v0", "hybridnav/Map3-v0"])
+@needs_extra("sb3")
 def test_sb3_check_env_passes(env_id: str) -> None:
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
@@ -278,6 +280,7 @@ def test_gym_make_vec_uses_the_native_vector_env() -> None:
     assert r.shape == (8,) and info["pose"].shape == (8, 3)
 
 
+@needs_extra("sb3")
 def test_sb3_vec_env_adapter() -> None:
     from hybridnav.envs.sb3 import SB3VecEnv
 
@@ -296,6 +299,7 @@ def test_sb3_vec_env_adapter() -> None:
     assert rew.dtype == np.float32
 
 
+@needs_extra("sb3")
 def test_sb3_can_learn_on_the_vector_env_for_a_few_steps() -> None:
     import torch
     from stable_baselines3 import SAC

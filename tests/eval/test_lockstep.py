@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.conditions import paper_conditions
 from hybridnav.config import ConfigError
 from hybridnav.distributed import Backend
@@ -47,6 +48,7 @@ def test_lockstep_on_worker_processes_gives_the_same_records() -> None:
     )
 
 
+@needs_extra("detect")
 def test_batched_onnx_detections_agree_with_one_frame_at_a_time() -> None:
     from hybridnav.bench.detect import bench_frames
     from hybridnav.perception.detectors import shipped_model_path
@@ -64,6 +66,7 @@ def test_batched_onnx_detections_agree_with_one_frame_at_a_time() -> None:
         np.testing.assert_allclose(a[:, 4], b[:, 4], atol=1e-4)  # scores
 
 
+@needs_extra("detect")
 def test_lockstep_with_onnx_batches_the_frames() -> None:
     from hybridnav.eval.lockstep import Lockstep
     from hybridnav.eval.runner import EpisodeRecord, make_env_and_navigator

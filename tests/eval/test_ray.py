@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.cli import main
 from hybridnav.distributed import Backend
 from hybridnav.eval.runner import evaluate
@@ -24,12 +25,14 @@ def _episodes(recs: list) -> list[tuple]:
     ("method", "options"),
     [("navigation", {"pose": "noisy"}), ("hybrid", {"detector": "threshold"}), ("sac", {}), ("dagger", {})],
 )
+@needs_extra("ray")
 def test_ray_and_the_local_pool_give_the_same_episodes(ray_instance: None, method: str, options: dict) -> None:
     _, local = evaluate(RunSpec.create(method, "map2", 3, 7, options=options, workers=1), progress=False)
     _, on_ray = evaluate(RunSpec.create(method, "map2", 3, 7, options=options, backend=RAY), progress=False)
     assert _episodes(on_ray) == _episodes(local)
 
 
+@needs_extra("ray")
 def test_lockstep_on_ray_gives_the_same_episodes(ray_instance: None) -> None:
     run = RunSpec.create("hybrid", "map2", 4, 7, options={"detector": "threshold"}, workers=1)
     _, local = evaluate(run, progress=False)
@@ -38,6 +41,7 @@ def test_lockstep_on_ray_gives_the_same_episodes(ray_instance: None) -> None:
     assert _episodes(on_ray) == _episodes(local)
 
 
+@needs_extra("ray")
 def test_an_episode_that_fails_on_ray_is_a_clear_error_not_a_hang(
     ray_instance: None, tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -66,6 +70,7 @@ def test_without_ray_the_backend_says_how_to_install_it(monkeypatch: pytest.Monk
         import_ray()
 
 
+@needs_extra("ray")
 def test_sigterm_mid_evaluation_on_a_local_ray_leaves_no_ray_process(tmp_path: pathlib.Path) -> None:
     """The local Ray instance an evaluation starts (its GCS, raylet and workers) ends with the command."""
     import os

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from barn_world import small_barn_folder
+from extras_skip import needs_extra
 from hybridnav.config import ConfigError
 from hybridnav.experiments.barn.protocol import (
     GOAL,
@@ -127,6 +128,7 @@ def test_a_world_the_source_lacks_is_one_clear_error(
     assert "needs --worlds" in capsys.readouterr().err
 
 
+@needs_extra("ray")
 def test_ray_and_local_workers_give_the_same_runs(ray_instance: None, tmp_path: pathlib.Path) -> None:
     """The runs of a world are seeded by (seed, world, run): the same records on Ray, on local workers reading the
     worlds from their source, and in this process."""
@@ -197,6 +199,7 @@ def test_the_goal_is_in_sight_only_through_a_clear_corridor() -> None:
     assert goal_in_sight(with_post(1.5, 0.5), Pose2D(0.0, 0.0, math.pi / 2), (0.0, 3.0))
 
 
+@needs_extra("learn")
 def test_dagger_on_barn_worlds_imitates_its_expert_and_resumes(tmp_path: pathlib.Path) -> None:
     """Two iterations on two training worlds: the fitted actor imitates the expert's labels far better than the
     untrained one; a resumed run keeps the done iterations and adds one."""

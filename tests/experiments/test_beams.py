@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import pathlib
 
+import pytest
+
 from hybridnav.distributed import Backend
 
 RAY = Backend("ray")
 
 
+@pytest.mark.slow  # ~20 s with its Ray
 def test_the_beams_experiment_trains_its_cells_as_ray_tasks(ray_instance: None, tmp_path: pathlib.Path) -> None:
     from hybridnav.experiments.beams import beams_experiment
     from hybridnav.learning.config import TrainConfig

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from extras_skip import needs_extra
+
 
 def test_benchmark_writes_table1_with_the_papers_numbers(tmp_path: object) -> None:
     import json
@@ -22,6 +24,7 @@ def test_benchmark_writes_table1_with_the_papers_numbers(tmp_path: object) -> No
     assert len((out / "results.csv").read_text().splitlines()) == 6
 
 
+@needs_extra("detect")
 def test_the_benchmark_adds_a_hybrid_column_per_further_detector(tmp_path: object) -> None:
     import pathlib
 

@@ -10,6 +10,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.explore.config import ExploreConfig
 from hybridnav.explore.explorer import explore
 from hybridnav.explore.frontiers import find_frontiers, live_classes, passable_seed
@@ -85,6 +86,7 @@ def _room(tmp_path: pathlib.Path, name: str, w_m: float, h_m: float, box: bool =
     return str(tmp_path / f"{name}.yaml")
 
 
+@needs_extra("slam")
 def test_exploring_map2_maps_it_and_writes_the_session(tmp_path: pathlib.Path) -> None:
     seen: list[dict] = []
     res = explore("map2", None, 0, ExploreConfig(minutes=3), progress=seen.append, report_s=0.0)
@@ -110,6 +112,7 @@ def test_exploring_map2_maps_it_and_writes_the_session(tmp_path: pathlib.Path) -
     assert grid.resolution == pytest.approx(0.05) and (grid.data == 0).sum() > 1000
 
 
+@needs_extra("slam")
 def test_a_boxed_in_robot_ends_with_a_message_and_the_map_of_its_box(tmp_path: pathlib.Path) -> None:
     world = _room(tmp_path, "boxed", 4.0, 3.0, box=True)
     res = explore(world, None, 0, ExploreConfig(minutes=1), start_pose=(0.5, 0.5, 0.3))
@@ -126,6 +129,7 @@ def test_a_robot_put_down_in_a_wall_is_a_config_error(tmp_path: pathlib.Path) ->
         explore(_room(tmp_path, "room", 4.0, 3.0), None, 0, ExploreConfig(minutes=1), start_pose=(0.05, 0.05, 0.0))
 
 
+@needs_extra("slam")
 def test_a_lidar_that_sees_nothing_is_a_clear_error(tmp_path: pathlib.Path) -> None:
     world = _room(tmp_path, "hall", 16.0, 16.0)
     with pytest.raises(SlamInputError, match="nothing to map") as e:
@@ -133,6 +137,7 @@ def test_a_lidar_that_sees_nothing_is_a_clear_error(tmp_path: pathlib.Path) -> N
     assert "\n" not in str(e.value)
 
 
+@needs_extra("slam")
 def test_a_kidnapped_robot_ends_the_exploration_with_the_map_made_before() -> None:
     # kidnapped at 20 s, while frontiers are left (map2 is explored in about 30 s)
     res = explore("map2", None, 0, ExploreConfig(minutes=2, kidnap_at_s=20.0))
@@ -143,6 +148,7 @@ def test_a_kidnapped_robot_ends_the_exploration_with_the_map_made_before() -> No
     assert rec["scans"] <= 201 and rec["ate_m"] <= 0.05 and rec["map_match"]["precise"] >= 0.95
 
 
+@needs_extra("slam")
 def test_the_explore_command(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
     from hybridnav.cli import main
 

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
+from extras_skip import needs_extra
 from hybridnav.cli import main
 
 #: how many SIGKILLs the tests below delivered (reported by the README's reliability figures)
@@ -98,7 +99,8 @@ def _leftover_parts(out: pathlib.Path, m: dict) -> list[str]:
     return [f.name for f in out.glob("ckpt*") if f.name not in named]
 
 
-@pytest.mark.parametrize("trainer", ["fast", "sbx"])
+@pytest.mark.parametrize("trainer", ["fast", pytest.param("sbx", marks=pytest.mark.slow)])  # sbx: ~35-60 s
+@needs_extra("learn")
 def test_a_training_killed_during_its_checkpoint_write_resumes_from_the_last_complete_one(
     tmp_path: pathlib.Path, trainer: str
 ) -> None:
@@ -154,6 +156,7 @@ def test_a_training_killed_again_and_again_at_random_moments_finishes_with_its_w
     assert [h["steps"] for h in summary["history"] if "mean_reward" in h] == list(range(400, 12_001, 400))
 
 
+@needs_extra("learn")
 def test_a_second_run_into_the_same_folder_refuses_at_once(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -177,6 +180,7 @@ def test_a_second_run_into_the_same_folder_refuses_at_once(
     KILLS.append("second run")
 
 
+@needs_extra("learn")
 def test_damaged_or_missing_checkpoints_are_refused_with_what_to_do(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -7,6 +7,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.envs.nav import NavEnv
 from hybridnav.policy import NumpyPolicy, PolicyError, from_sbx_params
 
@@ -30,6 +31,7 @@ def test_expert_demonstrations_round_trip(demos: object, tmp_path: pathlib.Path)
     assert np.array_equal(e.obs, d.obs) and e.meta == d.meta
 
 
+@needs_extra("learn")
 def test_numpy_policy_matches_the_sbx_actor_and_bc_fits_held_out_demos(demos: object, tmp_path: pathlib.Path) -> None:
     from sbx import SAC
 
@@ -68,6 +70,7 @@ def test_policy_errors_are_clear(tmp_path: pathlib.Path) -> None:
         pol.act(np.zeros(25), slope=1.5)
 
 
+@needs_extra("learn")
 def test_bc_from_the_observation_only_expert_drives_to_targets() -> None:
     from sbx import SAC
 
@@ -94,6 +97,7 @@ def test_bc_from_the_observation_only_expert_drives_to_targets() -> None:
     assert trained["mean_reward"] > untrained["mean_reward"]
 
 
+@needs_extra("learn")
 def test_a_ppo_actor_runs_as_a_numpy_policy() -> None:
     """SBX PPO's deterministic action (the Gaussian's mean, clipped to the action box) equals the numpy policy's."""
     from sbx import PPO

@@ -33,6 +33,7 @@ grace_evals: 1
 """
 
 
+@pytest.mark.slow  # ~45 s with its Ray
 def test_a_tiny_sweep_runs_writes_its_results_and_resumes(ray_instance: None, tmp_path: pathlib.Path) -> None:
     import json
 

@@ -9,11 +9,13 @@ import pathlib
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.envs.nav import NavEnv
 from hybridnav.policy import NumpyPolicy, PolicyError, shipped_policy_path
 
 
-@pytest.mark.parametrize("trainer", ["fast", "sbx"])
+@pytest.mark.parametrize("trainer", ["fast", pytest.param("sbx", marks=pytest.mark.slow)])  # sbx: ~35-60 s
+@needs_extra("learn")
 def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path, trainer: str) -> None:
     from hybridnav.learning.config import TrainConfig
     from hybridnav.learning.evaluation import evaluate_policy
@@ -62,6 +64,7 @@ def test_short_sac_run_on_map1_improves_and_resumes(tmp_path: pathlib.Path, trai
     assert hist[0]["steps"] == 4_000 and hist[-1]["steps"] >= 36_000
 
 
+@needs_extra("learn")
 def test_demonstrations_seed_the_replay_buffer_and_the_bc_term_pulls_towards_them() -> None:
     import jax
 
@@ -165,6 +168,7 @@ def _shipped(name: str) -> pathlib.Path:
     return shipped_policy_path(name)
 
 
+@pytest.mark.slow  # ~35 s
 def test_beams_experiment_writes_curves_plots_and_resumes(tmp_path: pathlib.Path) -> None:
     import csv
 
@@ -224,6 +228,7 @@ def test_the_vectorized_evaluation_equals_single_env_episodes() -> None:
     assert fast["mean_reward"] == pytest.approx(np.mean(rewards), rel=1e-9)
 
 
+@needs_extra("learn")
 def test_the_fast_sac_log_probability_is_the_squashed_gaussian_density() -> None:
     """log pi(a|s) of the tanh-squashed Gaussian against the change-of-variables formula in plain numpy."""
     import jax
@@ -246,6 +251,7 @@ def test_the_fast_sac_log_probability_is_the_squashed_gaussian_density() -> None
     np.testing.assert_allclose(to_numpy_policy(params["actor"], {}).act(obs), np.tanh(mean), atol=1e-5)
 
 
+@needs_extra("learn")
 def test_the_fast_sac_bc_term_pulls_the_actor_towards_the_demonstrations() -> None:
     import jax
     import jax.numpy as jnp

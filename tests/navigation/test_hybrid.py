@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from extras_skip import needs_extra
 from hybridnav.navigation.hybrid import HybridConfig, HybridNavigator
 from hybridnav.navigation.policy import ObstacleOverride, PolicyNavigator
 from hybridnav.policy import NumpyPolicy, PolicyError, shipped_policy_path
@@ -276,6 +277,7 @@ def test_bad_goals_and_policies_are_clear_errors(tmp_path: object) -> None:
         build_navigator("navigation", world, options={"slope": 0.5})
 
 
+@needs_extra("detect")
 def test_detector_names_and_the_navigators_that_use_them() -> None:
     from hybridnav.closed_loop import observation
     from hybridnav.config import ConfigError

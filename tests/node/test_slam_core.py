@@ -10,6 +10,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.config import ConfigError
 from hybridnav.node.slam import SlamCore, SlamNodeParams
 from hybridnav.types import LaserScan, Pose2D, Twist
@@ -47,6 +48,7 @@ def _drive(core: SlamCore, steps: int, kidnap_at: int | None = None) -> list[tup
     return out
 
 
+@needs_extra("slam")
 def test_the_core_tracks_the_robot_publishes_the_map_and_writes_it(tmp_path: pathlib.Path) -> None:
     tfs: list[tuple[Pose2D, float]] = []
     maps: list[object] = []
@@ -74,6 +76,7 @@ def test_the_core_tracks_the_robot_publishes_the_map_and_writes_it(tmp_path: pat
     assert (load_ros_map(tmp_path / "m" / "map.yaml").data == 100).sum() > 100
 
 
+@needs_extra("slam")
 def test_map_to_odom_stops_when_matching_fails_longer_than_the_timeout() -> None:
     tfs: list[float] = []
     core = SlamCore(SlamNodeParams(lost_timeout_s=1.0), lambda g, t: None, lambda p, t: tfs.append(t))
@@ -105,6 +108,7 @@ def test_odometry_between_samples_is_interpolated_and_bad_input_refused() -> Non
             SlamNodeParams(**bad)  # type: ignore[arg-type]
 
 
+@needs_extra("slam")
 def test_the_threads_publish_the_map_and_say_when_the_scans_stop(
     tmp_path: pathlib.Path, caplog: pytest.LogCaptureFixture
 ) -> None:
@@ -133,6 +137,7 @@ def test_the_threads_publish_the_map_and_say_when_the_scans_stop(
     assert (tmp_path / "m" / "map.yaml").is_file()
 
 
+@needs_extra("slam")
 def test_a_scan_that_arrives_before_its_odometry_waits_for_it() -> None:
     """The simulator (and many drivers) publish a scan before the odometry of the same instant: the scan is matched
     with the odometry at its stamp, not with the sample of the step before."""
@@ -155,6 +160,7 @@ def test_a_scan_that_arrives_before_its_odometry_waits_for_it() -> None:
         SlamNodeParams(odom_wait_s=-1.0)
 
 
+@needs_extra("slam")
 def test_the_warm_up_drive_runs_matching_loop_closure_and_the_final_map() -> None:
     """The nodes compile every live kernel before the first scan: the warm-up's lap closes a loop."""
     from hybridnav.node.slam import warm_up
@@ -174,6 +180,7 @@ def test_scans_wait_for_a_busy_matcher_up_to_queue_s_and_older_ones_are_dropped_
     assert core.counts["dropped_late"] == 4
 
 
+@needs_extra("slam")
 def test_a_live_node_keeps_the_drive_s_ranges_not_every_scan_s_points() -> None:
     """The points the matcher and the map get are computed from the drive's ranges: those of a scan are the same
     whether asked for at once or at the end."""

@@ -6,10 +6,12 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from extras_skip import needs_extra
 from fuzzing import CASES, _bytes_mutations, _expect_ours
 
 
 @given(data=st.data())
+@needs_extra("detect")
 def test_detector_model_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
     from hybridnav.perception.detectors import make_detector, shipped_model_path
 

@@ -5,6 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+
+from extras_skip import require_extra
+
+require_extra("detect", "torch")
 import torch
 
 from hybridnav.perception.postprocess import ANCHORS

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from extras_skip import needs_extra
 from hybridnav.envs.nav import NavEnv, NavVectorEnv
 from hybridnav.geometry import between_all
 from hybridnav.policy.memory import MEMORY_FEATURES, TargetMemory, memory_size
@@ -88,6 +89,7 @@ def test_the_memory_expert_masters_the_obstacle_maps() -> None:
         assert ev["success_rate"] >= floor, (name, ev)
 
 
+@needs_extra("learn")
 def test_dagger_learns_and_resumes_and_the_navigator_reproduces_the_env(tmp_path: pathlib.Path) -> None:
     from hybridnav.eval.runner import evaluate
     from hybridnav.eval.spec import RunSpec

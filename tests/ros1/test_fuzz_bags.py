@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from extras_skip import needs_extra
 from fuzzing import CASES, _bytes_mutations, _expect_ours
 
 _BAG: list[bytes] = []
@@ -65,6 +66,7 @@ def _bag_bytes() -> bytes:
 
 
 @given(data=st.data())
+@needs_extra("ros2")
 def test_ros2_bag_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
     """``hybridnav ros metrics`` on rosbag2 bags (MCAP) whose data file or metadata is truncated or corrupted."""
     import shutil

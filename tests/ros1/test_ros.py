@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from ros1_helpers import _probe, _spawn, _stop, needs_ros
 
+from extras_skip import require_extra
+
 
 @needs_ros
 def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
@@ -63,7 +65,7 @@ def test_the_node_drives_the_simulated_robot_to_the_target_over_ros(
     assert m["success"] and m["sim"]["success"] and m["path_length_m"] > 0.5 and m["cmd_vel_messages"] > 20
     # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages, of
     # which some may be dropped under load)
-    pytest.importorskip("gtsam")
+    require_extra("slam", "gtsam")
     from hybridnav.explore.drive import score_session
 
     s = score_session(bag, tmp_path / "map")
@@ -77,7 +79,7 @@ def test_ros_slam_maps_live_while_the_navigator_drives(roscore: dict[str, str], 
     """`ros slam` beside the navigator driving the simulated robot (drifting odometry, noisy ranges) to the target:
     it broadcasts its map -> odom (in a frame of its own here, beside the simulator's exact one) and publishes a
     latched map; on shutdown it writes a map that matches the world."""
-    pytest.importorskip("gtsam")
+    require_extra("slam", "gtsam")
     import nav_msgs.msg as nm
     import std_msgs.msg as stdm
     import tf2_msgs.msg as tfm

@@ -9,10 +9,12 @@ import pathlib
 import subprocess
 import sys
 
+import pytest
 from ros1_helpers import needs_ros
 
 
 @needs_ros
+@pytest.mark.slow  # ~100 s of wall clock
 def test_a_ros1_soak_with_a_kidnap_and_both_faults(tmp_path: pathlib.Path) -> None:
     """Every goal ends with a result and a reason, no node dies unasked or hangs; after each fault the robot is
     stopped within the deadline and the next goal succeeds; the soak ran on a roscore of its own."""

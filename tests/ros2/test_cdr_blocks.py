@@ -10,8 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-pytest.importorskip("cyclonedds")
-pytest.importorskip("rosbags")
+from extras_skip import require_extra
+
+require_extra("ros2", "cyclonedds")
+require_extra("ros2", "rosbags")
 
 from rosbags.typesys import Stores, get_typestore
 

@@ -12,9 +12,12 @@ import sys
 
 import pytest
 
-pytest.importorskip("cyclonedds")
+from extras_skip import require_extra
+
+require_extra("ros2", "cyclonedds")
 
 
+@pytest.mark.slow  # 30 s of load, ~45 s
 def test_the_navigator_under_load_drops_stale_scans_says_so_and_keeps_commanding(
     domain: dict[str, str], tmp_path: pathlib.Path
 ) -> None:

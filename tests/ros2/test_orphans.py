@@ -9,9 +9,10 @@ import signal
 
 import pytest
 
+from extras_skip import require_extra
 from orphans import assert_no_orphans, signal_mid_run
 
-pytest.importorskip("cyclonedds")
+require_extra("ros2", "cyclonedds")
 
 INTEL = pathlib.Path(__file__).resolve().parents[1] / "data" / "slam" / "intel_excerpt.log.xz"
 

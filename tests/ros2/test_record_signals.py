@@ -11,8 +11,10 @@ import time
 
 import pytest
 
-pytest.importorskip("cyclonedds")
-pytest.importorskip("rosbags")
+from extras_skip import require_extra
+
+require_extra("ros2", "cyclonedds")
+require_extra("ros2", "rosbags")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT-after-SIG_IGN"])

@@ -17,6 +17,9 @@ from dds_helpers import build_fastdds_peer, spawn, stop, wait_up
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from extras_skip import require_extra
+
+require_extra("ros2")
 from hybridnav.ros2 import msgs as M
 
 _DTYPES = {"float32": np.float32, "float64": np.float64, "uint8": np.uint8, "int8": np.int8}
@@ -217,7 +220,7 @@ def test_the_ros2_sim_and_navigator_reach_the_target_over_dds(domain: dict[str, 
     assert len(scans[0].ranges) == 360 and scans[0].header.frame_id == "base_scan"
     # SLAM from the recorded session: every scan's pose against the simulator's truth (its status messages, of
     # which some may be dropped under load)
-    pytest.importorskip("gtsam")
+    require_extra("slam", "gtsam")
     from hybridnav.explore.drive import score_session
 
     s = score_session(bag, tmp_path / "map")

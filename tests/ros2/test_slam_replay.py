@@ -6,10 +6,12 @@ import pathlib
 
 import pytest
 
+from extras_skip import require_extra
 from replay_helpers import replay_and_check
 
-pytest.importorskip("cyclonedds")
+require_extra("ros2", "cyclonedds")
 
 
+@pytest.mark.slow  # 40 s of a drive at its rate, ~55 s
 def test_forty_seconds_of_intel_over_dds_every_scan_taken(domain: dict[str, str], tmp_path: pathlib.Path) -> None:
     replay_and_check(domain, tmp_path / "replay", 2)

@@ -10,9 +10,12 @@ import time
 
 import pytest
 
-pytest.importorskip("cyclonedds")
+from extras_skip import require_extra
+
+require_extra("ros2", "cyclonedds")
 
 
+@pytest.mark.slow  # two minutes of wall clock, ~130 s
 def test_a_two_minute_soak_with_a_kidnap_and_both_faults(domain: dict[str, str], tmp_path: pathlib.Path) -> None:
     """Every goal ends with a result and a reason; no process dies unasked or hangs; the simulator killed mid-goal:
     the navigator's commands are zero within its timeout + one period, it keeps running and serves the next goal;

@@ -10,6 +10,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.slam.logs import SlamInputError, read_bag, read_carmen
 from hybridnav.slam.metrics import align_2d, read_poses, read_relations, relation_errors, score_relations
 
@@ -101,6 +102,7 @@ def _bag(path: pathlib.Path, scans: list[tuple[float, list[float]]], odoms: list
     return path
 
 
+@needs_extra("slam")
 def test_a_rosbag2_gives_scans_with_interpolated_odometry(tmp_path: pathlib.Path) -> None:
     bag = _bag(tmp_path / "b", [(1.5, [1.0, 2.0, float("inf")]), (2.5, [1.0, 2.0, 3.0]), (9.0, [1.0, 1.0, 1.0])],
                [(1.0, 0.0), (2.0, 1.0), (3.0, 3.0)])  # fmt: skip
@@ -112,6 +114,7 @@ def test_a_rosbag2_gives_scans_with_interpolated_odometry(tmp_path: pathlib.Path
     assert d.bad_readings == 0
 
 
+@needs_extra("slam")
 def test_bags_without_scans_or_odometry_or_with_inconsistent_scans_are_errors(tmp_path: pathlib.Path) -> None:
     with pytest.raises(SlamInputError, match="no sensor_msgs/LaserScan on /scan"):
         read_bag(_bag(tmp_path / "a", [], [(1.0, 0.0)]))

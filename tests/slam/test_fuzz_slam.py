@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from extras_skip import needs_extra, require_extra
 from fuzzing import CASES, SLAM_DATA, _bytes_mutations, _expect_ours, _mutate
 
 _SLAM_BAG: list[pathlib.Path] = []
@@ -56,6 +57,7 @@ def _slam_bag() -> pathlib.Path:
 
 
 @given(data=st.data())
+@needs_extra("slam")
 def test_slam_bag_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathFactory) -> None:
     """``slam build --bag`` on rosbag2 drives whose data file or metadata is truncated or corrupted."""
     import shutil
@@ -92,7 +94,7 @@ def test_slam_graph_fuzz(data: st.DataObject, tmp_path_factory: pytest.TempPathF
     """``slam build --continue`` on graph files with mutated fields, bytes or points."""
     import shutil
 
-    pytest.importorskip("gtsam")
+    require_extra("slam", "gtsam")
     from hybridnav.slam.store import load_mapper
 
     CASES["SLAM graph"] += 1

@@ -13,7 +13,9 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("gtsam")
+from extras_skip import require_extra
+
+require_extra("slam", "gtsam")
 
 from hybridnav.explore.drive import simulated_drive, truth_from_bag, write_drive_bag
 from hybridnav.explore.score import score_sim

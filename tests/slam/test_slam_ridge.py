@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from extras_skip import require_extra
 from hybridnav.slam import ridge
 from hybridnav.slam.config import SlamConfig
 from hybridnav.slam.graph import Constraint, PoseGraph
@@ -67,7 +68,9 @@ def test_principal_sigmas_turn_into_the_frame_asked_for() -> None:
 
 
 def test_a_constraint_with_axes_whitens_as_gtsam_does() -> None:
-    gtsam = pytest.importorskip("gtsam")
+    require_extra("slam", "gtsam")
+    import gtsam
+
     c = Constraint("loop", 0, 1, (1.0, 0.5, 0.3), (2.0, 0.05, 0.02), 0.0, 0.7)
     g = PoseGraph()
     factor = g._factor(c)
@@ -83,7 +86,7 @@ def test_a_constraint_with_axes_whitens_as_gtsam_does() -> None:
 def test_a_loop_that_knows_only_across_moves_the_graph_only_across() -> None:
     """Three keyframes in a line by odometry; a loop says the last is 0.3 m further along x and 0.1 m off in y.
     With the loop's x open (a corridor along x) the solution takes the y and leaves the x to the odometry."""
-    pytest.importorskip("gtsam")
+    require_extra("slam", "gtsam")
     odo = (1.0, 0.0, 0.0)
 
     def solve(loop_sigmas: tuple[float, float, float]) -> np.ndarray:

@@ -13,6 +13,7 @@ import sys
 import numpy as np
 import pytest
 
+from extras_skip import needs_extra
 from hybridnav.geometry import between
 from hybridnav.slam.closure import loop_job, search_loop
 from hybridnav.slam.config import SlamConfig
@@ -24,6 +25,7 @@ from hybridnav.slam.metrics import absolute_trajectory_error, read_relations, sc
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data" / "slam"
 
 
+@needs_extra("slam")
 def test_fr079_excerpt_holds_where_the_odometry_slips() -> None:
     """The excerpt's odometry is off by up to 1 m between keyframes: the wide search finds the scans' true poses,
     and without it the same defaults bend the map."""
@@ -78,6 +80,7 @@ def _false_loop(sd: object, reject_sigmas: float) -> tuple[Mapper, np.ndarray, f
     return m, truth, math.hypot(off[0], off[1])
 
 
+@needs_extra("slam")
 def test_a_false_loop_between_twin_rooms_is_rejected_and_the_map_not_bent(twin_drive: object) -> None:
     m, truth, off = _false_loop(twin_drive, SlamConfig().loop_reject_sigmas)
     assert off > 3.0  # one room taken for the other, 3.6 m away
@@ -90,6 +93,7 @@ def test_a_false_loop_between_twin_rooms_is_rejected_and_the_map_not_bent(twin_d
     assert any(f"({x:.1f}, {y:.1f}) m" in w and "left out" in w for w in doubt["warnings"])
 
 
+@needs_extra("slam")
 def test_without_the_check_the_same_false_loop_bends_the_map_and_is_flagged(twin_drive: object) -> None:
     m, truth, _ = _false_loop(twin_drive, 1e9)
     assert m.loop_records[-1].status == "kept"
@@ -99,6 +103,7 @@ def test_without_the_check_the_same_false_loop_bends_the_map_and_is_flagged(twin
     assert any("strained" in w for w in doubt["warnings"])
 
 
+@needs_extra("slam")
 def test_slam_json_records_every_loop_and_the_doubts(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "fr"
     cmd = [sys.executable, "-m", "hybridnav.cli", "slam", "build", "--log", str(DATA / "fr079_excerpt.log.xz"),

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from extras_skip import needs_extra
 from hybridnav.cli import main
 
 
@@ -42,6 +43,7 @@ def _client(port: int, topics: list[str], got: dict[str, Any], ready: threading.
     asyncio.run(run())
 
 
+@needs_extra("viz")
 def test_a_foxglove_client_receives_the_scans_of_a_running_episode() -> None:
     from hybridnav.eval.runner import evaluate
     from hybridnav.eval.spec import RunSpec
@@ -76,6 +78,7 @@ def test_a_foxglove_client_receives_the_scans_of_a_running_episode() -> None:
     assert max(len(p) for p in got["/scan"]) > 24 * 4
 
 
+@needs_extra("viz")
 def test_evaluate_writes_the_view_to_mcap(tmp_path: pathlib.Path) -> None:
     from mcap.reader import make_reader
 
@@ -110,6 +113,7 @@ def test_the_arc_is_the_constant_command_rollout() -> None:
     assert np.allclose(np.hypot(circle[:, 0], circle[:, 1] - 0.5), 0.5)
 
 
+@needs_extra("viz")
 def test_demo_and_ros2_sim_write_the_view_too(tmp_path: pathlib.Path) -> None:
     """The demo's episodes, and the ROS 2 simulator bridge stopped after a few steps, into MCAP files."""
     import os
