@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import atexit
 import os
 import pathlib
 import shutil
@@ -20,10 +21,23 @@ os.environ["TMPDIR"] = SUITE_TMP
 tempfile.tempdir = None  # gettempdir() reads TMPDIR again
 
 
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    if exitstatus == 0:
+_PASSED = False
+
+
+def _remove_suite_tmp() -> None:
+    # at exit, registered before any test ran, so after the exit handlers that tests' libraries register (genpy's
+    # removes its message folders in here): the folder goes last, and only when the run passed
+    if _PASSED:
         shutil.rmtree(SUITE_TMP, ignore_errors=True)
-    else:
+
+
+atexit.register(_remove_suite_tmp)
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    global _PASSED
+    _PASSED = exitstatus == 0
+    if not _PASSED:
         sys.stderr.write(f"\nthe failed run's temporary files are kept in {SUITE_TMP}\n")
 
 

@@ -56,7 +56,9 @@ def build_fastdds_peer(factory: pytest.TempPathFactory, idl: str, cpp: str) -> p
             raise AssertionError("Fast DDS is required here: make ros-deps installs libfastrtps-dev fastddsgen g++")
         pytest.skip("Fast DDS (libfastrtps-dev, fastddsgen) is not installed: make ros-deps")
     out = factory.mktemp("fastdds_" + pathlib.Path(cpp).stem)
-    subprocess.run(["fastddsgen", "-replace", "-d", str(out), str(PEERS / idl)], check=True, capture_output=True)
+    # -t: its preprocessed IDL goes beside the output, not to Java's temporary folder (/tmp, whatever TMPDIR says)
+    gen = ["fastddsgen", "-replace", "-t", str(out), "-d", str(out), str(PEERS / idl)]
+    subprocess.run(gen, check=True, capture_output=True)
     stem = pathlib.Path(idl).stem
     sources = [str(PEERS / cpp), str(out / f"{stem}.cxx"), str(out / f"{stem}PubSubTypes.cxx")]
     exe = out / pathlib.Path(cpp).stem
