@@ -120,6 +120,8 @@ def run_explore(spec: ExploreCmd) -> int:
         f"wrote {spec.out}/map.yaml",
         file=sys.stderr,
     )
+    if r["interrupted"]:
+        return 130
     return 0 if r["complete"] or r["ended"].startswith("time limit") else 1
 
 

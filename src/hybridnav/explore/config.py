@@ -33,8 +33,24 @@ class ExploreConfig:
     #: below ``SlamConfig.min_match_response`` around where the odometry put them; in exploring the built-in
     #: worlds no keyframe was, so one is a kidnapped robot or a broken odometry)
     lost_keyframes: int = 1
-    #: end when no keyframe could be made (the LiDAR sees nothing within range) for this long (s)
+    #: lost, the robot stops, turns on the spot and searches its whole map for where it is (global localization,
+    #: slam/relocalize.py) every ``relocalize_every_s``, and goes on from there; it ends the exploration (with the
+    #: map made before) only when that fails for ``lost_timeout_s``. Off: losing track ends it at once
+    relocalize: bool = True
+    relocalize_every_s: float = 1.0
+    lost_timeout_s: float = 60.0
+    #: a weak match of a scan with fewer returns than this is not lost track: the odometry carries the pose (an
+    #: open hall, a few returns of a far shelf), and the weak match is counted
+    lost_min_points: int = 60
+    #: end when no keyframe could be made (the LiDAR sees nothing within range) for this long (s); only where rays
+    #: without a return map nothing (``missing_ray_fraction`` 0): otherwise they map free space, and the open
+    #: hall has frontiers to drive to
     blind_s: float = 20.0
+    #: never drive backwards (Nav2's TurtleBot3 settings: min_vel_x 0): a LiDAR's blind zone behind the body
+    #: (the LDS-01's 0.12 m) and the space the robot has not seen are where a reverse would go
+    never_reverse: bool = True
+    #: drive back to the start once no reachable frontier is left
+    return_home: bool = True
     #: a frame of the GIF and a point of the mapped-share curve every (s)
     frame_every_s: float = 5.0
     #: teleport the robot to a random free place at this time (s; the kidnapped-robot fault; None: never)
@@ -50,7 +66,8 @@ class ExploreConfig:
     with_moving_obstacles: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("minutes", "refresh_s", "goal_timeout_s", "blind_s", "frame_every_s"):
+        for name in ("minutes", "refresh_s", "goal_timeout_s", "blind_s", "frame_every_s", "relocalize_every_s",
+                     "lost_timeout_s"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"explore: {name} must be a finite number > 0, got {v}")

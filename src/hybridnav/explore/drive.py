@@ -316,3 +316,22 @@ def score_session(bag: str | pathlib.Path, out: str | pathlib.Path) -> dict[str,
         "ate_m": absolute_trajectory_error(r.scan_poses[ok], truth[ok]) if ok.sum() >= 2 else math.nan,
         "ate_odometry_m": absolute_trajectory_error(read_bag(bag).odom[ok], truth[ok]) if ok.sum() >= 2 else math.nan,
     }
+
+
+def remove_target(sim: Any) -> None:
+    """Take the target object out of the simulated world (far beyond its bounds, where no ray reaches)."""
+    _, _, x1, y1 = sim.world.bounds
+    sim.tgt[0, :2] = (x1 + 1e4, y1 + 1e4)
+    sim.place(0, None, None)  # the observation again, without it
+
+
+def kidnap(sim: Any, rng: np.random.Generator) -> None:
+    """Move the robot to a random free place far from where it is (the kidnapped-robot fault)."""
+    x0, y0, x1, y1 = sim.world.bounds
+    here = sim.poses[0, :2].copy()
+    for _ in range(1000):
+        x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+        if math.hypot(x - here[0], y - here[1]) > 2.0 and sim.static_clearance(x, y, 0.4) >= 0.4:
+            sim.poses[0] = (x, y, float(rng.uniform(-math.pi, math.pi)))
+            sim.step(np.zeros((1, 2), np.float32))
+            return

@@ -30,13 +30,13 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from hybridnav.config import ConfigError
 from hybridnav.explore.config import ExploreConfig, ExploreResult, Frame
+from hybridnav.explore.drive import kidnap, remove_target
 from hybridnav.explore.frontiers import (
     Frontier,
     cell_xy,
@@ -48,7 +48,8 @@ from hybridnav.explore.frontiers import (
     passable_seed,
     scan_points,
 )
-from hybridnav.explore.score import map_match, mapped_share, trajectory_errors, world_free_area
+from hybridnav.explore.score import mapped_share, world_free_area
+from hybridnav.explore.tracking import Tracking
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +67,19 @@ def grid_world_of(grid: Any, name: str) -> Any:
     data[occ] = 100
     og = OccupancyGrid(data, grid.resolution, (grid.origin[0], grid.origin[1], 0.0), source=name)
     return grid_world(og, name)
+
+
+def _nav_config(cfg: ExploreConfig, env_cfg: Any) -> Any:
+    """The classical navigator's settings for exploring: no target object to drive up to (every return near the
+    goal is an obstacle); a wider padding than in evaluation (the pose comes from SLAM, the map is being made); with
+    ``never_reverse``, the DWA's window starts at 0 m/s and a back-up recovery waits instead."""
+    from hybridnav.navigation.classical import ClassicalConfig
+
+    nav = ClassicalConfig(track_moving=False, replan_period_s=1.0, goal_ignore_radius_m=0.0, footprint_padding_m=0.05)
+    if cfg.never_reverse:
+        _, v_max, w_max = env_cfg.robot_config().body.limits
+        nav = dataclasses.replace(nav, planner_limits=(0.0, v_max, w_max), backup_speed_mps=0.0)
+    return nav
 
 
 class _SlamPose:
@@ -93,7 +107,10 @@ def explore(
     frame, m and rad): where the robot is put down (None: the seeded episode's start); a pose inside an obstacle is
     a ``ConfigError``."""
     ex = _Explorer(map_name, robot, seed, config or ExploreConfig(), start_pose)
-    reason = ex.run(progress, report_s)
+    try:
+        reason = ex.run(progress, report_s)
+    except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, from the command line): the map so far, as slam build does
+        reason = f"interrupted at t = {ex.t:.1f} s"
     return ex.finish(reason, progress)
 
 
@@ -107,7 +124,7 @@ class _Explorer:
         from hybridnav.envs.config import robot_env_config, with_lidar_noise
         from hybridnav.envs.nav import NavEnv
         from hybridnav.explore.drive import SENSOR_BEAMS
-        from hybridnav.navigation.classical import ClassicalConfig, ClassicalNavigator
+        from hybridnav.navigation.classical import ClassicalNavigator
         from hybridnav.planning.localization import OdometryPose
         from hybridnav.slam.config import SlamConfig
         from hybridnav.slam.logs import DriveBuilder
@@ -125,7 +142,7 @@ class _Explorer:
         env.reset(seed=seed)
         self.sim = sim = env.sim
         if not cfg.with_target:
-            _remove_target(sim)
+            remove_target(sim)
         if start_pose is not None:
             try:
                 sim.place(0, start_pose, None)
@@ -133,15 +150,17 @@ class _Explorer:
                 raise ConfigError(f"explore --start: {e}; put the robot down on free floor") from None
         self.world = sim.world
         self.lc = lc = env.config.lidar
+        body = env.config.robot_config().body
+        if lc.max_range_m <= body.circumscribed_radius_m + 0.05:
+            raise ConfigError(f"explore: the LiDAR of {robot or 'turtlebot3_burger'} reaches {lc.max_range_m:g} m, "
+                              f"no farther than its body ({body.circumscribed_radius_m:.2f} m): it cannot map the "
+                              "world around it; give the profile's lidar a max_range_m beyond the body")  # fmt: skip
         self.start = sim.poses[0].astype(float).copy()
         self.slam_cfg = SlamConfig(max_range_m=min(lc.max_range_m, SlamConfig().max_range_m))
         self.mapper = Mapper(self.slam_cfg)
         self.odo = OdometryPose(slip_v=cfg.odometry_slip, slip_w=cfg.odometry_slip)
         self.odo.reset(Pose2D(0.0, 0.0, 0.0), self.rng)
-        # no target object to drive up to: every return near the goal is an obstacle; and a wider padding than in
-        # evaluation: the pose comes from SLAM, the map is being made
-        self.nav_cfg = ClassicalConfig(track_moving=False, replan_period_s=1.0, goal_ignore_radius_m=0.0,
-                                       footprint_padding_m=0.05)  # fmt: skip
+        self.nav_cfg = _nav_config(cfg, env_cfg)
         self.nav: ClassicalNavigator | None = None
         self.angles = np.asarray(sim.angles, float)
         self.mount = (float(lc.mount_x_m), float(lc.mount_y_m))
@@ -163,8 +182,11 @@ class _Explorer:
         self.goal_best, self.goal_since = math.inf, 0.0
         self.last_refresh = self.last_frame = -math.inf
         self.last_seen_t = 0.0
-        self.lost = 0
-        self.cut: int | None = None
+        self.track = Tracking(cfg, self.mapper, self.slam_cfg, self.free_len > 0)
+        self.events = self.track.events
+        self.homing = False
+        self.home_failed = False
+        self.reversed_m = 0.0
         self.travelled = self.t = self.share_live = 0.0
         self.n_goals = self.n_given_up = 0
         self.vel = Twist(0.0, 0.0)
@@ -213,17 +235,14 @@ class _Explorer:
         self.scan_points.append(pts)
         self.free_pts.append(free_ends(ranges, self.angles, lc.max_range_m, self.free_len, self.mount))
         self.truth.append(sim.poses[0].astype(float).copy())
-        weak = m.counts["weak_matches"]
-        if m.add_scan(t, i, odom, pts):
-            self.lost = self.lost + 1 if m.counts["weak_matches"] > weak else 0
+        why, found = self.track.scan(t, i, odom, pts)
+        if found:  # tracking is back: the goal is chosen again on the map from where the robot now is
+            self.goal, self.last_refresh = None, -math.inf
         est = m.pose_now(odom)
         self.live.append(est)
-        if self.lost >= cfg.lost_keyframes:
-            self.cut = _lost_from(m, self.lost)
-            return ranges, est, (f"SLAM lost track: {self.lost} keyframe(s) in a row matched nothing on the map "
-                                 f"around where the odometry put them (at t = {t:.1f} s); the map holds the "
-                                 f"{self.cut} scans before")  # fmt: skip
-        if len(pts) >= self.slam_cfg.min_points:
+        if why is not None:
+            return ranges, est, why
+        if len(pts) >= self.slam_cfg.min_points or self.free_len > 0:
             self.last_seen_t = t
         elif t - self.last_seen_t >= cfg.blind_s:
             return ranges, est, (f"the LiDAR saw fewer than {self.slam_cfg.min_points} returns within "
@@ -239,6 +258,11 @@ class _Explorer:
 
         cfg, t = self.cfg, self.t
         reached = self.nav is not None and self.nav.mode == "goal_reached"
+        if self.track.lost_since is not None:
+            return None
+        if self.homing and (reached or self.home_failed):
+            return ("explored: no reachable frontier is left; "
+                    + ("could not get back to the start" if self.home_failed else "back at the start"))  # fmt: skip
         if not self.mapper.keyframes or not (t - self.last_refresh >= cfg.refresh_s or self.goal is None or reached):
             return None
         self.last_refresh = t
@@ -260,12 +284,16 @@ class _Explorer:
         if self.goal is not None and reached:
             self.blacklist.append(self.goal)
             still = False
+        if self.homing:
+            still = True
         if not still:
             self._choose(grid, est)
         if self.goal is None:
-            if self.n_goals:
+            if not self.n_goals:
+                return "no reachable frontier from the start: the robot is boxed in (or sees no free space)"
+            if not cfg.return_home:
                 return "explored: no reachable frontier is left"
-            return "no reachable frontier from the start: the robot is boxed in (or sees no free space)"
+            self._go_home(est)
         if t - self.last_frame >= cfg.frame_every_s:
             self.last_frame = t
             self.share_live = mapped_share(self.area, self.area_origin, 0.05, free, grid.origin, res, self.start)
@@ -303,6 +331,16 @@ class _Explorer:
             self.nav.reset(g, None, self.rng, Pose2D(*est))
             return
 
+    def _go_home(self, est: np.ndarray) -> None:
+        """No frontier left: the start (the map frame's origin) becomes the goal."""
+        from hybridnav.types import Pose2D
+
+        assert self.nav is not None
+        self.homing, self.goal = True, (0.0, 0.0)
+        self.goal_best, self.goal_since = math.inf, self.t
+        self.events.append({"t": round(self.t, 2), "event": "explored; driving back to the start"})
+        self.nav.reset(self.goal, None, self.rng, Pose2D(*est))
+
     def _watch_goal(self, est: np.ndarray) -> None:
         """Give up on a goal the robot has not come 0.1 m closer to for ``goal_timeout_s``."""
         if self.goal is None or self.nav is None:
@@ -310,6 +348,8 @@ class _Explorer:
         d = math.hypot(self.goal[0] - est[0], self.goal[1] - est[1])
         if d < self.goal_best - 0.1:
             self.goal_best, self.goal_since = d, self.t
+        elif self.homing and self.t - self.goal_since > self.cfg.goal_timeout_s:
+            self.home_failed = True
         elif self.t - self.goal_since > self.cfg.goal_timeout_s:
             log.debug("t %.1f s: gave up on (%.2f, %.2f), %.2f m away, mode %s", self.t, *self.goal, d, self.nav.mode)
             self.blacklist.append(self.goal)
@@ -317,115 +357,35 @@ class _Explorer:
             self.goal = None
             self.last_refresh = -math.inf
 
+    def finish(self, reason: str, progress: Progress | None) -> ExploreResult:
+        """The map of what was mapped (optimized, every scan matched to it) and the record scored against the
+        world: :func:`~hybridnav.explore.record.finish_exploration`."""
+        from hybridnav.explore.record import finish_exploration
+
+        return finish_exploration(self, reason, progress)
+
     def _drive(self, ranges: np.ndarray, est: np.ndarray) -> str | None:
         """The navigator's command (a turn on the spot before there is a goal) for one period; a collision
         ends the run."""
         from hybridnav.types import LaserScan, NavObservation, Pose2D, Twist
 
         sim, lc = self.sim, self.lc
-        if self.nav is None or self.goal is None:
+        if self.track.lost_since is not None:
+            tw = Twist(0.0, 0.5)  # lost: stop and turn on the spot while the map is searched for the robot
+        elif self.nav is None or self.goal is None:
             tw = Twist(0.0, 0.8)  # no map yet: turn in place to see around
         else:
             scan = LaserScan(ranges.copy(), self.angles, lc.min_range_m, lc.max_range_m, *self.mount)
             tw = self.nav.act(NavObservation(scan=scan, pose=Pose2D(*est), velocity=self.vel, time_s=self.t))
         if self.cfg.kidnap_at_s is not None and not self.kidnapped and self.t >= self.cfg.kidnap_at_s:
             self.kidnapped = True
-            _kidnap(sim, self.rng)
+            kidnap(sim, self.rng)
         dt = self.env.config.dt_s
         sim.step(np.asarray([self.env.config.robot.to_action(tw)]))
         self.t += dt
         self.vel = Twist(float(sim.vels[0, 0]), float(sim.vels[0, 1]))
         self.travelled += abs(self.vel.v) * dt
+        self.reversed_m += max(0.0, -self.vel.v) * dt
         if sim.collision[0]:
             return f"collision at t = {self.t:.1f} s (true pose {np.round(sim.poses[0], 2).tolist()})"
         return None
-
-    def finish(self, reason: str, progress: Progress | None) -> ExploreResult:
-        """The map of what was mapped (optimized, every scan matched to it) and the record scored against the
-        world."""
-        from hybridnav.slam.logs import SlamInputError
-        from hybridnav.slam.mapper import finish_map
-        from hybridnav.slam.output import render_result
-
-        drive = self.builder.drive(min_scans=1)
-        drive.mount = (self.mount[0], self.mount[1], 0.0)
-        if not self.mapper.keyframes:
-            raise SlamInputError(f"exploring {self.map_name}: {reason}; no map was made")
-        sim_wall = time.perf_counter() - self.t_wall
-        mapper, scan_points, truth, live, free_pts = self.mapper, self.scan_points, self.truth, self.live, self.free_pts
-        if self.cut is not None:  # the map of what was mapped before the track was lost: the scans before, again
-            cut = self.cut
-            scan_points, truth, live, free_pts = scan_points[:cut], truth[:cut], live[:cut], free_pts[:cut]
-            drive = drive.slice(0, cut)
-            mapper = _mapped_again(self.slam_cfg, self.builder.times, self.odoms, scan_points)
-        if progress is not None:
-            progress({"stage": "finishing the map: optimizing the graph and matching every scan to it"})
-        result = finish_map(mapper, drive, scan_points, self.t_wall)
-        if self.free_len > 0:
-            result.scan_free = free_pts
-        grid = render_result(result)
-        true = np.asarray(truth)
-        start = self.start
-        share = mapped_share(self.area, self.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
-        self.curve.append((self.t, share))
-        record = {
-            "map": self.map_name,
-            "robot": self.robot or "turtlebot3_burger",
-            "seed": self.seed,
-            "ended": reason,
-            "complete": reason.startswith("explored"),
-            "time_s": self.t,
-            "mapped_share": share,
-            "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in self.curve],
-            "distance_m": self.travelled,
-            **trajectory_errors(start, result.scan_poses, np.asarray(live), true),
-            "map_match": map_match(grid, self.world, start, robot_radius_m=self.env.config.robot.radius_m),
-            "start_pose": [float(v) for v in start],
-            "goals": self.n_goals,
-            "goals_given_up": self.n_given_up,
-            "scans": len(drive),
-            "keyframes": len(mapper.keyframes),
-            "loop_closures": mapper.counts["loops"],
-            "weak_matches": mapper.counts["weak_matches"],
-            "wall_s": time.perf_counter() - self.t_wall,
-            "wall_s_exploring": sim_wall,
-            "config": asdict(self.cfg),
-            "free_area_m2": float(self.area.sum()) * 0.05**2,
-        }
-        return ExploreResult(record, result, drive, true, start, self.frames)
-
-
-def _mapped_again(cfg: Any, times: Any, odoms: list[np.ndarray], scan_points: list[np.ndarray]) -> Any:
-    """A new mapper fed the scans (stamps s, odometry poses, returns in the base frame) again, in order."""
-    from hybridnav.slam.mapper import Mapper
-
-    mapper = Mapper(cfg)
-    for j in range(len(scan_points)):
-        mapper.add_scan(float(times[j]), j, odoms[j], scan_points[j])
-    return mapper
-
-
-def _lost_from(mapper: Any, lost: int) -> int:
-    """The number of scans up to the last keyframe SLAM placed (the ones since may already be wrong: the robot
-    can have been carried off at any time after it)."""
-    k = len(mapper.keyframes) - lost - 1
-    return int(mapper.keyframes[k].scan) + 1 if k >= 0 else 0
-
-
-def _remove_target(sim: Any) -> None:
-    """Take the target object out of the simulated world (far beyond its bounds, where no ray reaches)."""
-    _, _, x1, y1 = sim.world.bounds
-    sim.tgt[0, :2] = (x1 + 1e4, y1 + 1e4)
-    sim.place(0, None, None)  # the observation again, without it
-
-
-def _kidnap(sim: Any, rng: np.random.Generator) -> None:
-    """Move the robot to a random free place far from where it is (the kidnapped-robot fault)."""
-    x0, y0, x1, y1 = sim.world.bounds
-    here = sim.poses[0, :2].copy()
-    for _ in range(1000):
-        x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
-        if math.hypot(x - here[0], y - here[1]) > 2.0 and sim.static_clearance(x, y, 0.4) >= 0.4:
-            sim.poses[0] = (x, y, float(rng.uniform(-math.pi, math.pi)))
-            sim.step(np.zeros((1, 2), np.float32))
-            return

@@ -49,6 +49,9 @@ class LoopFound:
     spread: tuple[float, float, float] = (0.0, 0.0, 0.0)
     attempts: int = 0
     log: list[tuple[int, int, float, float]] = field(default_factory=list)
+    #: (keyframe, chain start, coarse response, the best coarse response away from it) of each chain whose best
+    #: match had a second peak as good (Karto's response-variance test: the next aisle, the twin room)
+    ambiguous: list[tuple[int, int, float, float]] = field(default_factory=list)
     seconds: float = 0.0
 
 
@@ -134,6 +137,15 @@ def search_loop(cfg: SlamConfig, job: LoopJob, match: Matcher) -> LoopFound:
                                   c.loop_min_response_coarse)  # fmt: skip
         if best[3] < c.loop_min_response_coarse:
             continue
+        if c.loop_ambiguity_margin > 0:  # a second peak away from the best, within the margin of it: rejected
+            floor = float(best[3]) - c.loop_ambiguity_margin
+            other = bnb.branch_and_bound(
+                coarse_pts, pool, coarse.ox, coarse.oy, coarse.res, float(pose[0]), float(pose[1]), float(pose[2]),
+                half_cells, c.loop_half_angle_rad, angle_step, floor, best[None, :3].copy(), c.loop_ambiguity_m, 4.0,
+            )  # fmt: skip
+            if other[3] >= floor:
+                out.ambiguous.append((job.k, chain[0], float(best[3]), float(other[3])))
+                continue
         margin = 3 * c.match_smear_m + 2 * c.match_resolution_m
         box = search_box(pts, best, 2 * c.loop_resolution_m, 2 * angle_step, margin)
         fine = Field.of_keyframes(

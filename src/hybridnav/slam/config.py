@@ -71,6 +71,12 @@ class SlamConfig:
     wide_search_min_response: Fraction = 0.55
     #: a scan with fewer returns is not matched
     min_points: Annotated[int, Range(3, 100000)] = 20
+    #: global localization (a robot lost on its own map: slam/relocalize.py): trusted when the fine response reaches
+    #: this, and the best coarse response more than ``relocalize_exclude_m`` away (m; another room, the next aisle)
+    #: is at least ``relocalize_margin`` below the answer's
+    relocalize_min_response: Fraction = 0.6
+    relocalize_margin: Fraction = 0.1
+    relocalize_exclude_m: Positive = 1.0
     #: Gauss-Newton iterations of each refinement
     refine_iterations: Annotated[int, Range(0, 200)] = 20
     #: loop closure: candidates within this distance of the new keyframe (m; loop_search_maximum_distance)
@@ -93,6 +99,11 @@ class SlamConfig:
     loop_min_response_coarse: Fraction = 0.35
     #: ... and the refined match's (loop_match_minimum_response_fine)
     loop_min_response_fine: Fraction = 0.45
+    #: a loop match is ambiguous, and rejected, when a pose more than ``loop_ambiguity_m`` (x or y) from it
+    #: responds within this of its coarse response (Karto's response-variance test, against a second peak one
+    #: aisle away); 0 turns the test off
+    loop_ambiguity_margin: Fraction = 0.03
+    loop_ambiguity_m: Positive = 0.5
     #: how firmly a loop closure's match pins the pose down: the poses within this of the best response, over
     #: ``loop_spread_half_m`` either way, weighted by response, give its constraint's spread along its principal
     #: axes (Karto's match covariance; 0: the loop sigmas alone). Along a corridor a match knows little; where

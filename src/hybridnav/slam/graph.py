@@ -27,7 +27,9 @@ class Constraint:
     """A relative-pose measurement between two keyframes, with its standard deviations (m, m, rad): the first
     two along axes turned by ``axis`` (rad) from the measurement's own x and y (0: along them)."""
 
-    kind: str  #: "prior", "match" (consecutive keyframes), "odometry" (a match that failed) or "loop"
+    #: "prior", "match" (consecutive keyframes), "odometry" (a match that failed), "loop", or "relocalized" (a
+    #: keyframe placed by global localization on a keyframe of the map, in place of the odometry a kidnap broke)
+    kind: str
     i: int
     j: int
     z: tuple[float, float, float]
@@ -79,7 +81,7 @@ def triple(v: Any, what: str) -> tuple[float, float, float]:
     return a, b, c
 
 
-KINDS = ("prior", "match", "odometry", "loop")
+KINDS = ("prior", "match", "odometry", "loop", "relocalized")
 
 
 class PoseGraph:

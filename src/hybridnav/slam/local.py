@@ -10,6 +10,7 @@ import numpy as np
 
 from hybridnav.geometry import between
 from hybridnav.slam import bnb
+from hybridnav.slam import kernels as K
 from hybridnav.slam.closure import Matcher
 from hybridnav.slam.config import Keyframe, SlamConfig
 from hybridnav.slam.scan import Field, adaptive_voxel_filter, branch_and_bound_2, farthest_return, search_box, yaw_step
@@ -98,3 +99,62 @@ def wide_match(
         counts["wide_kept"] = counts.get("wide_kept", 0) + 1
         return found, found_resp
     return pose, resp
+
+
+def match_scan(
+    cfg: SlamConfig,
+    penalties: np.ndarray,
+    pts: np.ndarray,
+    fld: Field,
+    guess: np.ndarray,
+    half_m: float,
+    step_m: float,
+    half_angle: float,
+    angle_step: float,
+    penalize: bool = True,
+) -> tuple[np.ndarray, float]:
+    """The pose of ``pts`` (base frame) on ``fld`` near ``guess``: correlative search, then Gauss-Newton.
+    Returns the pose and the mean interpolated field value there."""
+    half_cells = int(round(half_m / fld.res))
+    step_cells = max(1, int(round(step_m / fld.res)))
+    pen = penalties if penalize else np.zeros(4)
+    best = K.correlative_search(
+        pts,
+        fld.values,
+        fld.ox,
+        fld.oy,
+        fld.res,
+        float(guess[0]),
+        float(guess[1]),
+        float(guess[2]),
+        half_cells,
+        step_cells,
+        half_angle,
+        angle_step,
+        pen,
+    )
+    if fld.nearest is not None and fld.ref is not None and fld.normals is not None:
+        out = K.icp_refine(
+            pts,
+            fld.ref,
+            fld.normals,
+            fld.nearest,
+            fld.ox,
+            fld.oy,
+            fld.res,
+            best[:3].copy(),
+            cfg.refine_iterations,
+            2.0 * fld.res + step_m,
+            cfg.match_smear_m / 2,
+        )
+        out[3] = K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, out[:3].copy())
+    else:
+        out = K.refine(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy(), cfg.refine_iterations)
+    pose = out[:3].copy()
+    # Gauss-Newton stays near its start: a step beyond the search cell means it left the basin
+    if (
+        math.hypot(pose[0] - best[0], pose[1] - best[1]) > 2 * step_m + fld.res
+        or abs(pose[2] - best[2]) > 2 * angle_step
+    ):
+        return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
+    return pose, float(out[3])

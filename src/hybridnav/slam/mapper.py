@@ -23,13 +23,13 @@ from typing import Any
 import numpy as np
 
 from hybridnav.geometry import between, compose
-from hybridnav.slam import kernels as K
 from hybridnav.slam.closure import LoopFound, loop_job, search_loop
 from hybridnav.slam.config import Keyframe, SlamConfig, SlamResult
 from hybridnav.slam.graph import Constraint, PoseGraph
-from hybridnav.slam.local import local_field, match_local
+from hybridnav.slam.local import local_field, match_local, match_scan
 from hybridnav.slam.logs import Drive, SlamInputError
 from hybridnav.slam.loops import LoopRecord, doubt_summary, kept_record, residual
+from hybridnav.slam.relocalize import GlobalField, Relocalization, relocalize
 from hybridnav.slam.rematch import rematch
 from hybridnav.slam.scan import (
     Field,
@@ -60,7 +60,16 @@ class Mapper:
         self.loop_log: list[tuple[int, int, float, float]] = []
         #: each loop closure that passed both responses, kept or rejected
         self.loop_records: list[LoopRecord] = []
+        #: (keyframe, chain start, coarse response, second peak's) of each loop match rejected as ambiguous
+        self.loop_ambiguous: list[tuple[int, int, float, float]] = []
         self._pending_loop: LoopFound | None = None
+        #: what the last add_scan's scan became (see add_scan)
+        self.last_kind: str | None = None
+        #: each global localization tried (slam/relocalize.py), in order
+        self.relocalizations: list[dict[str, object]] = []
+        #: the keyframes that global localization placed
+        self.relocalized: set[int] = set()
+        self._global = GlobalField()
         c = config
         self._penalties = np.array(
             [c.distance_variance_penalty, c.angle_variance_penalty, c.minimum_distance_penalty, c.minimum_angle_penalty]
@@ -81,6 +90,14 @@ class Mapper:
                 self.adjacency[con.j].add(con.i)
         return k
 
+    def _place(self, kf: Keyframe, pose: np.ndarray, constraints: list[Constraint], kind: str) -> int:
+        """``kf`` into the graph at ``pose`` as the keyframe the next scans are matched from; its index."""
+        k = len(self.keyframes)
+        self._add_keyframe(kf, pose, constraints)
+        self.poses[k] = pose
+        self._last_odom, self._last_kf, self.last_kind = kf.odom.copy(), k, kind
+        return k
+
     def _refresh_poses(self) -> None:
         t0 = time.perf_counter()
         self.poses = self.graph.poses()
@@ -98,51 +115,8 @@ class Mapper:
         angle_step: float,
         penalize: bool = True,
     ) -> tuple[np.ndarray, float]:
-        """The pose of ``pts`` (base frame) on ``fld`` near ``guess``: correlative search, then Gauss-Newton.
-        Returns the pose and the mean interpolated field value there."""
-        half_cells = int(round(half_m / fld.res))
-        step_cells = max(1, int(round(step_m / fld.res)))
-        pen = self._penalties if penalize else np.zeros(4)
-        best = K.correlative_search(
-            pts,
-            fld.values,
-            fld.ox,
-            fld.oy,
-            fld.res,
-            float(guess[0]),
-            float(guess[1]),
-            float(guess[2]),
-            half_cells,
-            step_cells,
-            half_angle,
-            angle_step,
-            pen,
-        )
-        if fld.nearest is not None and fld.ref is not None and fld.normals is not None:
-            out = K.icp_refine(
-                pts,
-                fld.ref,
-                fld.normals,
-                fld.nearest,
-                fld.ox,
-                fld.oy,
-                fld.res,
-                best[:3].copy(),
-                self.cfg.refine_iterations,
-                2.0 * fld.res + step_m,
-                self.cfg.match_smear_m / 2,
-            )
-            out[3] = K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, out[:3].copy())
-        else:
-            out = K.refine(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy(), self.cfg.refine_iterations)
-        pose = out[:3].copy()
-        # Gauss-Newton stays near its start: a step beyond the search cell means it left the basin
-        if (
-            math.hypot(pose[0] - best[0], pose[1] - best[1]) > 2 * step_m + fld.res
-            or abs(pose[2] - best[2]) > 2 * angle_step
-        ):
-            return best[:3].copy(), float(K.mean_value(pts, fld.values, fld.ox, fld.oy, fld.res, best[:3].copy()))
-        return pose, float(out[3])
+        """:func:`~hybridnav.slam.local.match_scan` with this mapper's configuration and penalties."""
+        return match_scan(self.cfg, self._penalties, pts, fld, guess, half_m, step_m, half_angle, angle_step, penalize)
 
     def add_scan(
         self,
@@ -152,16 +126,25 @@ class Mapper:
         points: np.ndarray,
         start: np.ndarray | None = None,
         reject_weak: bool = False,
+        sparse_keyframes: bool = False,
+        min_reject_points: int = 0,
     ) -> bool:
         """Scan ``scan_index`` of the current drive (stamp ``t`` s, odometry pose, returns in the base frame).
         Returns True when it became a keyframe. ``start``: the first keyframe's map pose for a drive that
         continues a map (None: its odometry pose, for a new map). With ``reject_weak`` a would-be keyframe whose
         match is weak (the map around the odometry's guess does not explain the scan) is not added:
         ``last_rejected`` says so, and the next scans are matched from the last keyframe again (a live node's
-        way of not building a wrong map while the robot is lost)."""
+        way of not building a wrong map while the robot is lost). With ``sparse_keyframes`` a scan with fewer than
+        ``min_points`` returns still becomes a keyframe where the odometry moved enough, placed by the odometry
+        (an open hall beyond a short LiDAR's range: its rays without a return map free space); otherwise it is
+        skipped. ``last_kind`` says what the scan became: "match", "odometry" (a weak match), "sparse",
+        "rejected", or None (no keyframe). ``min_reject_points``: a weak match of a scan with fewer returns is
+        kept (the odometry's guess) even with ``reject_weak``."""
         self.last_rejected = False
+        self.last_kind = None
         c = self.cfg
-        if points.shape[0] < c.min_points:
+        sparse = points.shape[0] < c.min_points
+        if sparse and not sparse_keyframes:
             self.counts["sparse_scans"] += 1
             return False
         first = self._last_odom is None
@@ -180,33 +163,33 @@ class Mapper:
             )  # type: ignore[arg-type]
             if self.keyframes:  # a continued map: the new drive hangs on the loop closures it finds
                 cons = [Constraint("prior", -1, len(self.keyframes), tuple(pose), (0.5, 0.5, 0.2))]  # type: ignore[arg-type]
-            self._add_keyframe(kf, pose, cons)
-            self._last_odom = odom.copy()
-            self._last_kf = len(self.keyframes) - 1
+            self._place(kf, pose, cons, "match")
             return True
         prev = self._last_kf
         guess = compose(self.poses[prev], between(self.keyframes[prev].odom, odom))
         t0 = time.perf_counter()
-        fld = local_field(c, self.keyframes, self.poses, guess, kf.points)
-        kind, pose = match_local(c, kf.points, fld, guess, self.match, self.counts)
-        if kind == "odometry" and reject_weak and fld is not None:
-            self.counts["rejected"] = self.counts.get("rejected", 0) + 1
-            self.last_rejected = True
-            self.timing["match_s"] += time.perf_counter() - t0
-            return False
-        if kind == "odometry":
-            self.counts["weak_matches"] += 1
+        if sparse:
+            kind, pose = "odometry", guess
+            self.counts["sparse_keyframes"] = self.counts.get("sparse_keyframes", 0) + 1
+        else:
+            fld = local_field(c, self.keyframes, self.poses, guess, kf.points)
+            kind, pose = match_local(c, kf.points, fld, guess, self.match, self.counts)
+            if kind == "odometry" and reject_weak and fld is not None and points.shape[0] >= min_reject_points:
+                self.counts["rejected"] = self.counts.get("rejected", 0) + 1
+                self.last_rejected = True
+                self.last_kind = "rejected"
+                self.timing["match_s"] += time.perf_counter() - t0
+                return False
+            if kind == "odometry":
+                self.counts["weak_matches"] += 1
         self.timing["match_s"] += time.perf_counter() - t0
         sig = (
             (c.match_sigma_m, c.match_sigma_m, c.match_sigma_rad)
             if kind == "match"
             else (c.odometry_sigma_m, c.odometry_sigma_m, c.odometry_sigma_rad)
         )
-        k = len(self.keyframes)
-        self._add_keyframe(kf, pose, [Constraint(kind, prev, k, tuple(between(self.poses[prev], pose)), sig)])  # type: ignore[arg-type]
-        self._last_odom = odom.copy()
-        self._last_kf = k
-        self.poses[k] = pose
+        con = Constraint(kind, prev, len(self.keyframes), tuple(between(self.poses[prev], pose)), sig)  # type: ignore[arg-type]
+        k = self._place(kf, pose, [con], "sparse" if sparse else kind)
         # the previous keyframe's loop search enters the graph now; this one's starts
         self.flush_loops()
         self._submit_loop(k)
@@ -220,6 +203,32 @@ class Mapper:
         k = self._last_kf
         return compose(self.poses[k], between(self.keyframes[k].odom, np.asarray(odom, float)))
 
+    # -- lost: global localization
+    def relocalize(self, t: float, scan_index: int, odom: np.ndarray, points: np.ndarray) -> Relocalization:
+        """Where the robot is on the whole map, from scan ``scan_index`` (stamp ``t`` s, odometry pose ``odom``,
+        returns in the base frame) alone, when its odometry no longer says (a kidnap, a slip, a blank stretch):
+        :func:`~hybridnav.slam.relocalize.relocalize`. A trusted answer becomes a keyframe, tied to the nearest
+        keyframe of the map by a "relocalized" constraint in place of the odometry since the last keyframe; the
+        next scans are matched from it."""
+        t0 = time.perf_counter()
+        self.flush_loops()
+        pts = voxel_filter(points, self.cfg.match_resolution_m)
+        found = relocalize(self.cfg, self.keyframes, self.poses, pts, self.match, self._global)
+        self.timing["relocalize_s"] = self.timing.get("relocalize_s", 0.0) + time.perf_counter() - t0
+        self.relocalizations.append({"t": round(t, 3), "scan": scan_index} | found.to_json())
+        self.counts["relocalize_attempts"] = self.counts.get("relocalize_attempts", 0) + 1
+        if not found.accepted:
+            return found
+        c = self.cfg
+        pose = found.pose.copy()
+        j = int(np.argmin(np.hypot(*(self.poses[:, :2] - pose[:2]).T)))
+        kf = Keyframe(scan_index, t, np.asarray(odom, float).copy(), pts, self.drive_index)
+        sig = (c.loop_sigma_m, c.loop_sigma_m, c.loop_sigma_rad)
+        con = Constraint("relocalized", j, len(self.keyframes), tuple(between(self.poses[j], pose)), sig)  # type: ignore[arg-type]
+        self.relocalized.add(self._place(kf, pose, [con], "relocalized"))
+        self.counts["relocalized"] = self.counts.get("relocalized", 0) + 1
+        return found
+
     # -- loop closure
     def _apply_loop(self, found: LoopFound) -> bool:
         """A loop search's outcome into the graph (the main thread); True when the graph changed. A loop closure
@@ -228,6 +237,9 @@ class Mapper:
         k = found.job.k
         self.counts["loop_attempts"] += found.attempts
         self.loop_log.extend(found.log)
+        if found.ambiguous:
+            self.counts["loops_ambiguous"] = self.counts.get("loops_ambiguous", 0) + len(found.ambiguous)
+            self.loop_ambiguous.extend(found.ambiguous)
         self.timing["loop_s"] += found.seconds
         if found.found is None:
             return False
@@ -390,8 +402,15 @@ def finish_map(
         "sparse_scans": m.counts["sparse_scans"],
         "rematch_weak": m.counts["rematch_weak"],
         "loops_rejected": m.counts.get("loops_rejected", 0),
+        "loops_ambiguous": [
+            {"k": k, "chain": j, "t": round(m.keyframes[k].t, 3), "coarse": round(a, 4), "second": round(b, 4)}
+            for k, j, a, b in m.loop_ambiguous
+        ],
         "wide_searches": m.counts.get("wide_searches", 0),
         "wide_kept": m.counts.get("wide_kept", 0),
+        "sparse_keyframes": m.counts.get("sparse_keyframes", 0),
+        "relocalized": m.counts.get("relocalized", 0),
+        "relocalizations": list(m.relocalizations),
         "interrupted": interrupted,
         "loops": [rec.to_json() | {"at": [round(float(v), 3) for v in m.poses[rec.j, :2]]} for rec in m.loop_records],
         "doubt": doubt_summary(m),

@@ -24,6 +24,8 @@ class Mapper(Protocol):
     keyframes: list[Keyframe]
     poses: np.ndarray
     drive_index: int
+    #: the keyframes placed by global localization (their odometry chain to the keyframe before is broken)
+    relocalized: set[int]
     counts: dict[str, int]
     timing: dict[str, float]
 
@@ -80,6 +82,11 @@ def _rematch_span(
             continue
         p = voxel_filter(pts, c.match_resolution_m)
         guesses = [guess]
+        if q + 1 < len(kf_ids) and kf_ids[q + 1] in mapper.relocalized and kf_scans[q] != i:
+            # between a keyframe and a relocalized one the robot was carried off somewhere: the odometry back from
+            # the relocalized keyframe holds after that moment, the one from the keyframe before until it
+            nxt = kf_ids[q + 1]
+            guesses.append(compose(mapper.poses[nxt], between(mapper.keyframes[nxt].odom, drive.odom[i])))
         if prev is not None and kf_scans[q] != i:
             # the scan before's pose and the odometry since: where odometry slipped since the keyframe, this
             # guess still lies in the window
