@@ -12,18 +12,31 @@ import pytest
 
 from extras_skip import needs_extra
 from hybridnav.config import ConfigError
+from hybridnav.geometry import compose
 from hybridnav.node.slam import SlamCore, SlamNodeParams
 from hybridnav.types import LaserScan, Pose2D, Twist
 
 
-def _drive(core: SlamCore, steps: int, kidnap_at: int | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Turn and drive the simulated robot in map2, feeding the core; returns (true pose, odometry) per step."""
+def _drive(
+    core: SlamCore,
+    steps: int,
+    kidnap_at: int | None = None,
+    world: str | None = None,
+    start: tuple[float, float, float] | None = None,
+    kidnap_to: tuple[float, float, float] = (0.0, -1.8, 0.0),
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Turn and drive the simulated robot in map2 (or the map file ``world``, from ``start``), feeding the core;
+    returns (true pose, odometry) per step."""
     from hybridnav.envs.nav import NavEnv
     from hybridnav.planning.localization import OdometryPose
+    from hybridnav.world.registry import load_map
 
-    env = NavEnv(map="map2", lidar={"beams": 360, "noise_std_m": 0.01})
+    kw = {"world": load_map(world)} if world is not None else {}
+    env = NavEnv(map="map2", lidar={"beams": 360, "noise_std_m": 0.01}, **kw)
     env.reset(seed=0)
     sim = env.sim
+    if start is not None:
+        sim.place(0, start, None)
     lc = env.config.lidar
     odo = OdometryPose(slip_v=0.05, slip_w=0.05)
     rng = np.random.default_rng(0)
@@ -41,7 +54,7 @@ def _drive(core: SlamCore, steps: int, kidnap_at: int | None = None) -> list[tup
         core.process(scan_, stamp)
         out.append((sim.poses[0].astype(float).copy(), odom.as_array()))
         if kidnap_at is not None and k == kidnap_at:
-            sim.poses[0] = (0.0, -1.8, 0.0)
+            sim.poses[0] = kidnap_to
         w = 0.8 if (k // 60) % 2 == 0 else 0.0
         sim.step(np.asarray([env.config.robot.to_action(Twist(0.12 if w == 0 else 0.0, w))]))
         vel = Twist(float(sim.vels[0, 0]), float(sim.vels[0, 1]))
@@ -79,13 +92,35 @@ def test_the_core_tracks_the_robot_publishes_the_map_and_writes_it(tmp_path: pat
 @needs_extra("slam")
 def test_map_to_odom_stops_when_matching_fails_longer_than_the_timeout() -> None:
     tfs: list[float] = []
-    core = SlamCore(SlamNodeParams(lost_timeout_s=1.0), lambda g, t: None, lambda p, t: tfs.append(t))
+    # without the global search (relocalize_every_s 0); with it, a kidnap in map2 may be answered by a look-alike
+    # place (the room is the same turned by a quarter): see the test below for a room that is not
+    core = SlamCore(SlamNodeParams(lost_timeout_s=1.0, relocalize_every_s=0.0), lambda g, t: None,
+                    lambda p, t: tfs.append(t))  # fmt: skip
     _drive(core, 260, kidnap_at=100)
     assert core.counts["weak"] >= 1 and not core.tracking
     lost = core.lost_since
     assert lost is not None and 10.0 <= lost <= 14.0
     # published up to the timeout after the first failed match, never after
     assert max(tfs) <= lost + 1.0 + 1e-9 and len(tfs) < 260
+
+
+@needs_extra("slam")
+def test_a_kidnapped_robot_is_found_on_the_map_and_map_to_odom_follows(tmp_path: pathlib.Path) -> None:
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "explore"))
+    from test_explore import _room
+
+    world = _room(tmp_path, "furnished", 6.0, 4.0, furniture=True)
+    tfs: list[tuple[float, Pose2D]] = []
+    core = SlamCore(SlamNodeParams(lost_timeout_s=1.0), lambda g, t: None, lambda p, t: tfs.append((t, p)))
+    out = _drive(core, 300, kidnap_at=130, world=world, start=(1.0, 1.0, 0.0), kidnap_to=(1.5, 2.3, 2.5))
+    assert core.counts["weak"] >= 1 and core.counts["relocalized"] == 1 and core.tracking
+    # after the kidnap map -> odom jumped to where the robot is: the pose it gives is the true one
+    true, odom = out[-1]
+    m = tfs[-1][1]
+    est = compose(np.array([m.x, m.y, m.theta]), odom)
+    assert math.hypot(*(est[:2] - true[:2])) < 0.1 and abs(math.remainder(est[2] - true[2], math.tau)) < 0.05
 
 
 def test_odometry_between_samples_is_interpolated_and_bad_input_refused() -> None:

@@ -17,7 +17,7 @@ oldest are dropped, so the map follows the robot in real time instead of falling
 and publishes ``map -> odom``; another renders and publishes the map and saves it, from a snapshot of the graph
 taken under the lock, so a large map never stalls the matching (the rendering kernels release the GIL). The node
 keeps each scan's ranges (4 bytes a beam) and each keyframe's points, not every scan's points: those are computed
-from the ranges when the map wants them (:class:`BuiltScans`).
+from the ranges when the map wants them (:class:`~hybridnav.node.slam_inputs.BuiltScans`).
 
 Faults: a would-be keyframe whose scan matches nothing on the map around where the odometry puts it (the robot was
 carried, the odometry jumped, the LiDAR is blocked) is not added to the map, and starts the *lost* clock; every
@@ -37,12 +37,13 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, overload
+from typing import Any
 
 import numpy as np
 
 from hybridnav.config import ConfigError
 from hybridnav.geometry import between, compose
+from hybridnav.node.slam_inputs import BuiltScans, Odometry
 from hybridnav.types import LaserScan, Pose2D
 
 log = logging.getLogger(__name__)
@@ -74,6 +75,9 @@ class SlamNodeParams:
     save_every_s: float = 30.0
     #: map -> odom is no longer published once matching has failed this long (s, node clock)
     lost_timeout_s: float = 2.0
+    #: while no scan matches the map (a kidnap, a slip), search the whole map for the robot every this many seconds
+    #: of scan stamps (global localization, slam/relocalize.py) and go on from where it is found; 0: never
+    relocalize_every_s: float = 1.0
     #: a scan newer than the newest odometry waits this long (s, wall clock) for odometry at or after its stamp
     #: (a simulator or driver may publish the scan first); then the newest odometry within 0.2 s is used
     odom_wait_s: float = 0.5
@@ -170,8 +174,7 @@ class SlamCore:
         self.scans = BuiltScans(self.builder, self.mount)
         self.scan_points: Sequence[np.ndarray] = self.scans.points
         self.free: Sequence[np.ndarray] = self.scans.free
-        self._odom: deque[tuple[float, np.ndarray]] = deque(maxlen=400)
-        self._odom_new = threading.Condition()  # notified on each odometry sample
+        self.odometry = Odometry()
         self._scans: deque[tuple[LaserScan, float]] = deque(maxlen=500)
         self._lock = threading.Lock()  # the mapper, the drive and the lists above
         self._wake = threading.Condition()
@@ -182,7 +185,9 @@ class SlamCore:
         self.tracking = True
         self.last_scan_wall = 0.0
         self.counts = {"scans": 0, "dropped_late": 0, "no_odometry": 0, "keyframes": 0, "weak": 0, "maps": 0,
-                       "saves": 0, "tf": 0, "odom_late": 0, "out_of_order": 0, "unlike_the_first": 0}  # fmt: skip
+                       "saves": 0, "tf": 0, "odom_late": 0, "out_of_order": 0, "unlike_the_first": 0,
+                       "relocalize_attempts": 0, "relocalized": 0}  # fmt: skip
+        self.last_relocalize = -math.inf
         self.match_s: list[float] = []
         self.render_s: list[float] = []
         self.error: str | None = None
@@ -204,39 +209,15 @@ class SlamCore:
 
     def on_odom(self, pose: Pose2D, stamp: float) -> None:
         """The odometry pose (odom frame) at ``stamp`` (node clock, s)."""
-        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta, stamp)):
-            raise ValueError(f"odometry pose {pose} at {stamp} is not finite")
-        with self._odom_new:
-            self._odom.append((stamp, np.array([pose.x, pose.y, pose.theta])))
-            self._odom_new.notify_all()
+        self.odometry.add(pose, stamp)
 
     def wait_odom(self, t: float, timeout_s: float) -> bool:
-        """Wait up to ``timeout_s`` (wall clock) for an odometry sample at or after ``t``; whether one came. A scan
-        and the odometry of its instant arrive on two topics in either order: matching a scan with the odometry
-        of the step before puts it one step (up to the turn rate x the period) off."""
-        deadline = time.monotonic() + timeout_s
-        with self._odom_new:
-            while not (self._odom and self._odom[-1][0] >= t):
-                left = deadline - time.monotonic()
-                if left <= 0 or self._stop.is_set():
-                    return False
-                self._odom_new.wait(min(left, 0.05))
-        return True
+        """:meth:`~hybridnav.node.slam_inputs.Odometry.wait` (given up when the node stops)."""
+        return self.odometry.wait(t, timeout_s, self._stop)
 
     def odom_at(self, t: float) -> np.ndarray | None:
-        """The odometry pose at ``t``, interpolated between the samples around it (the newest one within 0.2 s
-        after it); None when there is none close enough."""
-        hist = list(self._odom)
-        if not hist:
-            return None
-        if t >= hist[-1][0]:
-            return hist[-1][1].copy() if t - hist[-1][0] <= 0.2 else None
-        for (t0, p0), (t1, p1) in zip(hist[:-1], hist[1:], strict=True):
-            if t0 <= t <= t1:
-                a = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
-                d = between(p0, p1)
-                return compose(p0, a * d)
-        return hist[0][1].copy() if hist[0][0] - t <= 0.2 else None
+        """:meth:`~hybridnav.node.slam_inputs.Odometry.at`."""
+        return self.odometry.at(t)
 
     # ---- threads
     def start(self) -> None:
@@ -297,6 +278,7 @@ class SlamCore:
             elif self.mapper.last_rejected:
                 self.counts["weak"] += 1
                 self.lost_since = stamp if self.lost_since is None else self.lost_since
+            self._relocalize(stamp, i, odom, pts)
             est = self.mapper.pose_now(odom)
         self.counts["scans"] += 1
         self.match_s.append(time.perf_counter() - t0)
@@ -315,6 +297,23 @@ class SlamCore:
         if self.tracking:
             self.publish_tf(self.map_to_odom, stamp)
             self.counts["tf"] += 1
+
+    def _relocalize(self, stamp: float, i: int, odom: np.ndarray, pts: np.ndarray) -> None:
+        """Lost (no scan has matched since ``lost_since``): the whole map searched for the robot, at most every
+        ``relocalize_every_s``; found, the next scans match from there (called with the lock held)."""
+        every = self.params.relocalize_every_s
+        if self.lost_since is None or every <= 0 or stamp - self.last_relocalize < every or self.mapper is None:
+            return
+        self.last_relocalize = stamp
+        self.counts["relocalize_attempts"] += 1
+        found = self.mapper.relocalize(stamp, i, odom, pts)
+        if found.accepted:
+            self.counts["relocalized"] += 1
+            self.counts["keyframes"] += 1
+            log.warning("hybridnav slam: lost for %.1f s, found again on the map at (%.2f, %.2f) by a global search "
+                        "(response %.2f, the next best %.2f)", stamp - self.lost_since, found.pose[0], found.pose[1],
+                        found.fine, found.second)  # fmt: skip
+            self.lost_since = None
 
     def snapshot(self) -> Any:
         """The graph so far as a result (keyframes and their poses; the scans of the keyframes), for a map."""
@@ -430,66 +429,3 @@ class SlamCore:
         if self.render_s:
             out["render_ms"] = timing_ms(self.render_s)
         return out
-
-
-class BuiltScans:
-    """A live drive's scans as the map wants them, computed from the drive's own ranges (float32, NaN where a
-    reading could not be trusted, ``range_max`` for no return) each time one is asked for, not kept: the node's
-    memory then grows by its keyframes (their points) and 4 bytes per beam per scan, not by every scan's points.
-    ``points[i]``: scan ``i``'s returns closer than ``hi`` (m) in the base frame; ``free[i]``: its no-return rays'
-    ends, ``length`` (m) out (none when 0)."""
-
-    def __init__(self, builder: Any, mount: tuple[float, float]) -> None:
-        self.builder, self.mount = builder, mount
-        self.hi = math.inf
-        self.length = 0.0
-        self.points = _Lazy(self, self._points)
-        self.free = _Lazy(self, self._free)
-        self._kept: dict[int, np.ndarray] = {}
-
-    def kept_free(self, i: int) -> np.ndarray:
-        """``free[i]``, kept once asked for (a keyframe's, which every map render wants)."""
-        if i not in self._kept:
-            self._kept[i] = self._free(i)
-        return self._kept[i]
-
-    def __len__(self) -> int:
-        return len(self.builder.times)
-
-    def _points(self, i: int) -> np.ndarray:
-        b = self.builder
-        r = b.ranges[i].astype(np.float64)
-        ok = np.isfinite(r) & (r > b.range_min) & (r < self.hi)
-        a = b.angles[ok]
-        return np.column_stack((self.mount[0] + r[ok] * np.cos(a), self.mount[1] + r[ok] * np.sin(a)))
-
-    def _free(self, i: int) -> np.ndarray:
-        b = self.builder
-        if self.length <= 0:
-            return np.zeros((0, 2))
-        a = b.angles[b.ranges[i] >= b.range_max]
-        return np.column_stack((self.mount[0] + self.length * np.cos(a), self.mount[1] + self.length * np.sin(a)))
-
-
-class _Lazy(Sequence[np.ndarray]):
-    """A read-only sequence whose items :class:`BuiltScans` computes when asked."""
-
-    def __init__(self, scans: BuiltScans, get: Callable[[int], np.ndarray]) -> None:
-        self._scans, self._get = scans, get
-
-    def __len__(self) -> int:
-        return len(self._scans)
-
-    @overload
-    def __getitem__(self, i: int) -> np.ndarray: ...
-
-    @overload
-    def __getitem__(self, i: slice) -> list[np.ndarray]: ...
-
-    def __getitem__(self, i: int | slice) -> np.ndarray | list[np.ndarray]:
-        if isinstance(i, slice):
-            return [self._get(k) for k in range(*i.indices(len(self)))]
-        n = len(self)
-        if not -n <= i < n:
-            raise IndexError(f"scan {i} of {n}")
-        return self._get(i % n)

@@ -77,6 +77,8 @@ class SlamConfig:
     relocalize_min_response: Fraction = 0.6
     relocalize_margin: Fraction = 0.1
     relocalize_exclude_m: Positive = 1.0
+    #: ... and when no more than this share of the scan's rays would pass through surfaces the map holds there
+    relocalize_max_through: Fraction = 0.05
     #: Gauss-Newton iterations of each refinement
     refine_iterations: Annotated[int, Range(0, 200)] = 20
     #: loop closure: candidates within this distance of the new keyframe (m; loop_search_maximum_distance)

@@ -114,8 +114,12 @@ def relocalize(
     found, fine = _fine(c, keyframes, poses, points, best, step, match)
     second = search(best[None, :3].copy(), c.relocalize_exclude_m)
     second_fine = _fine(c, keyframes, poses, points, second, step, match)[1] if second[3] >= 0 else -1.0
+    through = through_walls(coarse, found, points)
     if fine < c.relocalize_min_response:
         why = f"fine response {fine:.2f} < {c.relocalize_min_response:.2f}"
+        accepted = False
+    elif through > c.relocalize_max_through:
+        why = f"{100 * through:.0f} % of its rays would pass through walls the map holds there"
         accepted = False
     elif second_fine > fine - c.relocalize_margin:
         why = (f"ambiguous: a pose {math.hypot(*(second[:2] - best[:2])):.1f} m away responds {second_fine:.2f} "
@@ -142,3 +146,29 @@ def _fine(
         [keyframes[k] for k in near], [poses[k] for k in near], c, c.match_resolution_m, c.match_smear_m, box=box
     )
     return match(points, fld, coarse[:3], 2 * c.loop_resolution_m, c.match_resolution_m, 2 * step, step, False)
+
+
+def through_walls(fld: Field, pose: np.ndarray, points: np.ndarray, clearance_m: float = 0.3, rays: int = 120) -> float:
+    """The share of the rays to ``points`` (base frame; up to ``rays`` of them) that, from ``pose`` (map frame),
+    pass a known surface of ``fld`` (a cell valued at least 0.9) more than ``clearance_m`` before their return: a
+    scan that sees through the map's walls is not where the map would put it (the negative half of a beam model;
+    a place that looks alike in what it returns can still differ in what it does not)."""
+    if points.shape[0] == 0:
+        return 0.0
+    pts = points[np.linspace(0, points.shape[0] - 1, min(rays, points.shape[0])).astype(int)]
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    a = np.arctan2(pts[:, 1], pts[:, 0]) + pose[2]
+    steps = np.arange(0.0, max(float(r.max()) - clearance_m, 0.0), fld.res)
+    if steps.size == 0:
+        return 0.0
+    along = steps[None, :]  # (1, S): the distances marched along every ray
+    inside = along < (r - clearance_m)[:, None]
+    x = pose[0] + along * np.cos(a)[:, None]
+    y = pose[1] + along * np.sin(a)[:, None]
+    j = np.floor((x - fld.ox) / fld.res).astype(int)
+    i = np.floor((y - fld.oy) / fld.res).astype(int)
+    h, w = fld.values.shape
+    ok = inside & (i >= 0) & (i < h) & (j >= 0) & (j < w)
+    hit = np.zeros_like(ok)
+    hit[ok] = fld.values[i[ok], j[ok]] >= 0.9
+    return float(np.mean(hit.any(axis=1)))
