@@ -189,10 +189,13 @@ print(json.dumps([n, bad]))
 def sb3_job() -> str:
     code = """
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 from hybridnav.envs.config import EnvConfig
 from hybridnav.envs.sb3 import SB3VecEnv
 venv = SB3VecEnv(2, EnvConfig())
-PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, verbose=0).learn(64)
+model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, verbose=0)
+model.set_logger(Logger(None, []))  # SB3's default leaves an SB3-<date> folder in the system's temporary folder
+model.learn(64)
 print("ppo ok")
 """
     return python(code).strip()
