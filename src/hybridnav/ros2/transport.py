@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import functools
+import gc
 import logging
 import os
 import threading
@@ -232,11 +233,20 @@ class Ros2Node:
             self._boxes.append(box)
 
     def close(self) -> None:
+        """Stop the subscriptions and delete the node's DDS entities now. They sit in reference cycles (a reader's
+        listener holds the callback that holds the node), so without a collection here the cyclic garbage
+        collector deletes them at some later moment, in the middle of whatever runs then: in a process that made
+        another node meanwhile, that node's readers stopped hearing anything (tests/ros2/test_nav2.py's probes,
+        reproducibly in a fresh session; a collection at close fixed it)."""
         for box in self._boxes:
             box.close()
         self._boxes.clear()
         self._keep.clear()
         self._topics.clear()
+        for name in ("_alive", "_publications"):
+            self.__dict__.pop(name, None)
+        self.participant = None  # type: ignore[assignment]
+        gc.collect()
 
 
 class Mailbox:
