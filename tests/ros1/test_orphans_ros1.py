@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import pathlib
 
+import pytest
 from ros1_helpers import needs_ros
 
 from orphans import assert_no_orphans, signal_mid_run
@@ -22,6 +23,7 @@ def test_sigterm_mid_soak_on_ros1_stops_its_roscore_and_nodes(tmp_path: pathlib.
     assert o.started >= 5  # roscore, rosmaster, rosout, the simulator, the navigator
 
 
+@pytest.mark.slow  # ~14 s
 @needs_ros
 def test_sigterm_mid_replay_on_ros1_stops_its_roscore_and_the_slam_node(tmp_path: pathlib.Path) -> None:
     env = {k: v for k, v in os.environ.items() if not k.startswith("ROS_")}

@@ -471,6 +471,7 @@ def _built_grid(folder: pathlib.Path) -> Any:
     return GridMap(prob, (g.origin[0], g.origin[1]), g.resolution)
 
 
+@pytest.mark.slow  # ~40 s
 def test_live_slam_maps_the_world_and_the_navigator_reaches_the_target_on_that_map(
     domain: dict[str, str], tmp_path: pathlib.Path
 ) -> None:

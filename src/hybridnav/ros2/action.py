@@ -101,18 +101,19 @@ class NavigateToPoseServer:
         self.active: Goal | None = None
         self.rejected: list[str] = []
         self._warned: dict[str, float] = {}
-        rq, rr = service_topics(name, "send_goal")
-        self._send_reply = node.publisher(rr, M.NavigateToPose_SendGoal_Response)
-        node.subscribe(rq, M.NavigateToPose_SendGoal_Request, self._on_send_goal)
-        rq, rr = service_topics(name, "get_result")
-        self._result_reply = node.publisher(rr, M.NavigateToPose_GetResult_Response)
-        node.subscribe(rq, M.NavigateToPose_GetResult_Request, self._on_get_result)
-        rq, rr = service_topics(name, "cancel_goal")
-        self._cancel_reply = node.publisher(rr, M.CancelGoal_Response)
-        node.subscribe(rq, M.CancelGoal_Request, self._on_cancel)
+        # every publisher before the first subscription: a client already waiting sends its request the moment the
+        # server's reader appears, and its callback answers and publishes the status at once (a request that came
+        # before the status publisher existed was dropped, and its client waited for a result that never came)
+        send, result, cancel = (service_topics(name, s) for s in ("send_goal", "get_result", "cancel_goal"))
+        self._send_reply = node.publisher(send[1], M.NavigateToPose_SendGoal_Response)
+        self._result_reply = node.publisher(result[1], M.NavigateToPose_GetResult_Response)
+        self._cancel_reply = node.publisher(cancel[1], M.CancelGoal_Response)
         self._feedback = node.publisher(topic(name, "feedback"), M.NavigateToPose_FeedbackMessage)
         self._status = node.publisher(topic(name, "status"), M.GoalStatusArray, LATCHED)
         self.publish_status()
+        node.subscribe(send[0], M.NavigateToPose_SendGoal_Request, self._on_send_goal)
+        node.subscribe(result[0], M.NavigateToPose_GetResult_Request, self._on_get_result)
+        node.subscribe(cancel[0], M.CancelGoal_Request, self._on_cancel)
 
     def _warn(self, key: str, text: str) -> None:
         if time.monotonic() - self._warned.get(key, -1e9) > 2.0:
