@@ -51,8 +51,10 @@ class Tracking:
         if self.lost < self.cfg.lost_keyframes:
             return None
         self.cut = lost_from(m, self.lost)
-        return (f"SLAM lost track: {self.lost} keyframe(s) in a row matched nothing on the map around where the "
-                f"odometry put them (at t = {t:.1f} s); the map holds the {self.cut} scans before")  # fmt: skip
+        return (
+            f"SLAM lost track: {self.lost} keyframe(s) in a row matched nothing on the map around where the "
+            f"odometry put them (at t = {t:.1f} s); the map holds the {self.cut} scans before"
+        )
 
     def _track(self, t: float, i: int, odom: np.ndarray, pts: np.ndarray) -> str | None:
         """Scan ``i`` into the mapper, with the robot's tracking: a weak match of a scan with enough returns is
@@ -61,8 +63,15 @@ class Tracking:
         cfg, m = self.cfg, self.mapper
         lost = self.lost_since is not None
         # while lost, every weak match is rejected, and no scan without returns is placed by the odometry
-        m.add_scan(t, i, odom, pts, reject_weak=True, sparse_keyframes=self.sparse and not lost,
-                   min_reject_points=0 if lost else cfg.lost_min_points)  # fmt: skip
+        m.add_scan(
+            t,
+            i,
+            odom,
+            pts,
+            reject_weak=True,
+            sparse_keyframes=self.sparse and not lost,
+            min_reject_points=0 if lost else cfg.lost_min_points,
+        )
         if m.last_kind == "rejected":
             self.lost += 1
             if not lost and self.lost >= cfg.lost_keyframes:
@@ -85,15 +94,18 @@ class Tracking:
                 return None
         if t - self.lost_since >= cfg.lost_timeout_s:
             self.cut = self.lost_scan
-            return (f"SLAM lost track at t = {self.lost_since:.1f} s and did not find the robot on its map in "
-                    f"{cfg.lost_timeout_s:g} s of searching; the map holds the {self.cut} scans before")  # fmt: skip
+            return (
+                f"SLAM lost track at t = {self.lost_since:.1f} s and did not find the robot on its map in "
+                f"{cfg.lost_timeout_s:g} s of searching; the map holds the {self.cut} scans before"
+            )
         return None
 
     def _found(self, t: float, how: str) -> None:
         """Tracking is back (the explorer chooses its goal again, from where the robot now is)."""
         assert self.lost_since is not None
-        self.events.append({"t": round(t, 2), "event": "relocalized", "how": how,
-                            "lost_s": round(t - self.lost_since, 2)})  # fmt: skip
+        self.events.append(
+            {"t": round(t, 2), "event": "relocalized", "how": how, "lost_s": round(t - self.lost_since, 2)}
+        )
         log.debug("t %.1f s: relocalized by %s after %.1f s", t, how, t - self.lost_since)
         self.lost_since = None
         self.n_relocalized += 1

@@ -103,8 +103,23 @@ def relocalize(
     nothing = np.zeros((0, 3))
 
     def search(exclude: np.ndarray, exclude_m: float) -> np.ndarray:
-        args = (query, pool, coarse.ox, coarse.oy, coarse.res, guess[0], guess[1], 0.0, cache.half_cells,
-                math.pi, step, 0.0, exclude, exclude_m, 4.0)  # fmt: skip
+        args = (
+            query,
+            pool,
+            coarse.ox,
+            coarse.oy,
+            coarse.res,
+            guess[0],
+            guess[1],
+            0.0,
+            cache.half_cells,
+            math.pi,
+            step,
+            0.0,
+            exclude,
+            exclude_m,
+            4.0,
+        )
         out: np.ndarray = bnb.branch_and_bound(*args)
         return out
 
@@ -122,8 +137,10 @@ def relocalize(
         why = f"{100 * through:.0f} % of its rays would pass through walls the map holds there"
         accepted = False
     elif second_fine > fine - c.relocalize_margin:
-        why = (f"ambiguous: a pose {math.hypot(*(second[:2] - best[:2])):.1f} m away responds {second_fine:.2f} "
-               f"against {fine:.2f}")  # fmt: skip
+        why = (
+            f"ambiguous: a pose {math.hypot(*(second[:2] - best[:2])):.1f} m away responds {second_fine:.2f} "
+            f"against {fine:.2f}"
+        )
         accepted = False
     else:
         why, accepted = "unique", True
@@ -133,9 +150,14 @@ def relocalize(
 
 
 def _fine(
-    c: SlamConfig, keyframes: list[Keyframe], poses: np.ndarray, points: np.ndarray, coarse: np.ndarray,
-    step: float, match: Matcher,
-) -> tuple[np.ndarray, float]:  # fmt: skip
+    c: SlamConfig,
+    keyframes: list[Keyframe],
+    poses: np.ndarray,
+    points: np.ndarray,
+    coarse: np.ndarray,
+    step: float,
+    match: Matcher,
+) -> tuple[np.ndarray, float]:
     """A coarse answer refined on the fine field of the keyframes near it: the pose and its response."""
     near = [k for k in range(len(keyframes)) if math.hypot(*(poses[k, :2] - coarse[:2])) <= c.buffer_distance_m]
     if not near:
