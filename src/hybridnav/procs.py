@@ -123,6 +123,72 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated()
 
 
+class SignalSafeEvent(threading.Event):
+    """A :class:`threading.Event` that a signal handler may set: :meth:`set` takes no lock (an Event's ``set`` takes
+    its condition's lock, which the main thread may hold, inside its own ``wait`` or ``set``, when the handler runs
+    there: the handler then waits on it forever, as a second SIGTERM during the first one's ``set`` did). The flag
+    is a plain attribute and the waiters are woken through a pipe that stays readable once set."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._safe_flag = False
+        self._rfd, self._wfd = os.pipe()
+        os.set_blocking(self._wfd, False)
+
+    def set(self) -> None:
+        self._safe_flag = True
+        with contextlib.suppress(BlockingIOError, OSError):
+            os.write(self._wfd, b"x")
+
+    def is_set(self) -> bool:
+        return self._safe_flag
+
+    def clear(self) -> None:
+        raise NotImplementedError("a SignalSafeEvent is set once")
+
+    def wait(self, timeout: float | None = None) -> bool:
+        import select
+
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._safe_flag:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                break
+            with contextlib.suppress(InterruptedError):
+                select.select([self._rfd], [], [], left)
+        return self._safe_flag
+
+    def __del__(self) -> None:
+        for fd in (self._rfd, self._wfd):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
+    """``stop`` (a new event if None), set by SIGINT and SIGTERM when called from the main thread (a node run in a
+    test's thread is stopped through the event alone). The handler sets a :class:`SignalSafeEvent` (no lock taken
+    in the handler); an ordinary ``stop`` handed in follows it through a thread of its own."""
+    if threading.current_thread() is not threading.main_thread():
+        return stop or threading.Event()
+    safe = stop if isinstance(stop, SignalSafeEvent) else SignalSafeEvent()
+    if stop is not None and stop is not safe:
+        theirs = stop
+
+        def follow() -> None:
+            safe.wait()
+            theirs.set()
+
+        threading.Thread(target=follow, name="stop on signals", daemon=True).start()
+
+    def shutdown(signum: int, frame: Any) -> None:
+        if not safe.is_set():  # the next signals of a burst: nothing more to do (and no frames to pile up)
+            safe.set()
+
+    signal.signal(signal.SIGINT, shutdown)
+    signal.signal(signal.SIGTERM, shutdown)
+    return stop if stop is not None else safe
+
+
 def _launch(argv: list[str]) -> None:
     """``python -m hybridnav.procs PARENT_PID COMMAND...``: ask for SIGTERM when the parent dies, then become
     COMMAND (the request holds across exec)."""

@@ -39,7 +39,8 @@ def run_goto(
     """Send the goal (x, y, yaw: m, m, rad in ``frame``), print the feedback as one progress line, wait for the
     result. Returns 0 when it succeeded, 1 when it was rejected, aborted or canceled (Ctrl-C or ``stop`` cancels
     it; so does ``timeout_s`` > 0), 2 when no server answered within ``server_wait_s``."""
-    from hybridnav.ros2.transport import Ros2Node, stop_on_signals
+    from hybridnav.procs import stop_on_signals
+    from hybridnav.ros2.transport import Ros2Node
 
     stream: TextIO = out if out is not None else sys.stderr
     if not all(math.isfinite(v) for v in (x, y, yaw)):

@@ -183,7 +183,7 @@ def run_node2(params: NodeParams, sim_time: bool = False, stop: threading.Event 
     node = Nav2NavigatorNode(params, transport)
     log.info("hybridnav: navigator warmed up in %.2f s", node.core.warm_up())
     node.subscribe_all()
-    from hybridnav.ros2.transport import stop_on_signals
+    from hybridnav.procs import stop_on_signals
 
     stop = stop_on_signals(stop)
     sources = [t for t in (params.goal_topic, getattr(params, "goal_pose_topic", "")) if t]

@@ -46,7 +46,8 @@ def record2(
     from rosbags.typesys import Stores, get_typestore
 
     from hybridnav.config import ConfigError
-    from hybridnav.ros2.transport import Ros2Node, stop_on_signals
+    from hybridnav.procs import stop_on_signals
+    from hybridnav.ros2.transport import Ros2Node
 
     out = pathlib.Path(out)
     if out.exists():

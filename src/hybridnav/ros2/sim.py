@@ -136,8 +136,9 @@ def run_sim2(
     publish_goal: bool = True,
     sensors: SensorRates | None = None,
 ) -> int:
+    from hybridnav.procs import stop_on_signals
     from hybridnav.ros2 import msgs as M
-    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node, stop_on_signals
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
 
     sensors = sensors or SensorRates()
     session = SimSession(map_name, seed, beams=beams, cmd_timeout_s=cmd_timeout_s, speed=speed, robot=robot,

@@ -24,8 +24,9 @@ NODE_NAME = "hybridnav_slam"
 
 def run_slam2(params: SlamNodeParams, stop: threading.Event | None = None) -> int:
     """Map until SIGINT / SIGTERM (or ``stop``), then write the final map to ``params.out``."""
+    from hybridnav.procs import stop_on_signals
     from hybridnav.ros2 import msgs as M
-    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node, stop_on_signals
+    from hybridnav.ros2.transport import LATCHED, SENSOR, Ros2Node
 
     node = Ros2Node(NODE_NAME)
     map_pub = node.publisher(params.map_topic, M.OccupancyGrid, LATCHED)

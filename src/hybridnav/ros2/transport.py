@@ -286,19 +286,3 @@ class Mailbox:
             self._cond.notify()
         if self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
-
-
-def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
-    """``stop`` (a new event if None), set by SIGINT and SIGTERM when called from the main thread (a node run in a
-    test's thread is stopped through the event alone)."""
-    import signal
-
-    stop = stop or threading.Event()
-
-    def shutdown(signum: int, frame: Any) -> None:
-        stop.set()
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, shutdown)
-        signal.signal(signal.SIGTERM, shutdown)
-    return stop
