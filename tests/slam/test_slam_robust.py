@@ -48,12 +48,12 @@ def twin_drive() -> object:
     return simulated_drive(str(DATA / "twin_rooms.yaml"), seed=0, odometry_slip=0.1, spacing_m=0.6)
 
 
-def _false_loop(sd: object, reject_sigmas: float) -> tuple[Mapper, np.ndarray, float]:
+def _false_loop(sd: object, reject_sigmas: float, gnc: bool = True) -> tuple[Mapper, np.ndarray, float]:
     """Map the twin rooms, then put the loop search of a keyframe in the right room to the keyframes at the same
     place of the left room: the matcher takes one room for the other. Returns the mapper (the graph optimized
     after), the keyframes' true poses and the false loop's measured offset from the truth (m)."""
     drive, truth_all = sd.drive, sd.truth  # type: ignore[attr-defined]
-    cfg = SlamConfig(max_range_m=drive.range_max, loop_reject_sigmas=reject_sigmas)
+    cfg = SlamConfig(max_range_m=drive.range_max, loop_reject_sigmas=reject_sigmas, loop_gnc=gnc)
     m = Mapper(cfg)
     build_map(drive, cfg, mapper=m)
     truth = truth_all[[kf.scan for kf in m.keyframes]]
@@ -94,8 +94,23 @@ def test_a_false_loop_between_twin_rooms_is_rejected_and_the_map_not_bent(twin_d
 
 
 @needs_extra("slam")
-def test_without_the_check_the_same_false_loop_bends_the_map_and_is_flagged(twin_drive: object) -> None:
-    m, truth, _ = _false_loop(twin_drive, 1e9)
+def test_a_false_loop_the_online_check_let_through_is_overruled_by_the_back_end(twin_drive: object) -> None:
+    # no residual test: the loop enters the graph and stays through iSAM2; GNC in the final optimization, with
+    # the scan matches and the odometry as known inliers, weighs it out
+    m, truth, off = _false_loop(twin_drive, 1e9)
+    assert off > 3.0
+    rec = m.loop_records[-1]
+    assert rec.status == "downweighted" and rec.weight is not None and rec.weight < 0.5
+    assert all(r.weight is not None and r.weight > 0.5 for r in m.loop_records if r.status == "kept")
+    assert m.counts["loops_downweighted"] >= 1
+    assert not any(c.kind == "loop" and (c.i, c.j) == (rec.i, rec.j) for c in m.graph.constraints)
+    assert absolute_trajectory_error(m.poses, truth) < 0.02
+    assert doubt_summary(m)["loops_rejected"] >= 1
+
+
+@needs_extra("slam")
+def test_without_the_checks_the_same_false_loop_bends_the_map_and_is_flagged(twin_drive: object) -> None:
+    m, truth, _ = _false_loop(twin_drive, 1e9, gnc=False)
     assert m.loop_records[-1].status == "kept"
     assert absolute_trajectory_error(m.poses, truth) > 0.1
     doubt = doubt_summary(m)
@@ -118,7 +133,8 @@ def test_slam_json_records_every_loop_and_the_doubts(tmp_path: pathlib.Path) -> 
         assert key in doubt, key
     assert len(stats["loops"]) >= stats["loop_closures"] >= 1
     for rec in stats["loops"]:
-        assert rec["status"] in ("kept", "rejected", "rejected_final") and rec["fine"] >= 0.45
+        assert rec["status"] in ("kept", "rejected", "downweighted", "rejected_final") and rec["fine"] >= 0.45
+        assert rec["gnc_weight"] is None or 0.0 <= rec["gnc_weight"] <= 1.0
         assert rec["residual_m"] >= 0 and len(rec["at"]) == 2
     kept = [r for r in stats["loops"] if r["status"] == "kept"]
     assert doubt["largest_residual_m"] == pytest.approx(max(r["residual_m"] for r in kept), abs=1e-3)

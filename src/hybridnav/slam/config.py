@@ -128,6 +128,12 @@ class SlamConfig:
     #: is one the rest of the graph disagrees with: it is taken out again (at once, and after the final
     #: optimization, worst first)
     loop_reject_sigmas: Positive = 10.0
+    #: the final optimization's judge of loop closures: graduated non-convexity (gtsam's GNC, truncated least
+    #: squares) with every other constraint a known inlier; a loop it weighs below one half is left out
+    #: ("downweighted"); a loop is an inlier to it up to a whitened residual of ``loop_gnc_sigmas``. Off: the
+    #: residual test alone
+    loop_gnc: bool = True
+    loop_gnc_sigmas: Positive = 10.0
     #: the final match of every scan: x and y up to this either way of its guess (m), yaw up to (rad)
     rematch_half_m: NonNegative = 0.1
     rematch_half_angle_rad: Annotated[float, Range(0.0, math.pi)] = 0.0873

@@ -5,7 +5,7 @@ sits at ``z`` in keyframe ``i``'s frame."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -114,11 +114,12 @@ class PoseGraph:
             return g.noiseModel.Robust.Create(g.noiseModel.mEstimator.Huber.Create(c.huber), base)
         return base
 
-    def _factor(self, c: Constraint) -> Any:
+    def _factor(self, c: Constraint, robust: bool = True) -> Any:
         g = self.gtsam
+        noise = self._noise(c if robust or c.huber == 0 else replace(c, huber=0.0))
         if c.kind == "prior":
-            return g.PriorFactorPose2(c.j, g.Pose2(*c.z), self._noise(c))
-        return g.BetweenFactorPose2(c.i, c.j, g.Pose2(*c.z), self._noise(c))
+            return g.PriorFactorPose2(c.j, g.Pose2(*c.z), noise)
+        return g.BetweenFactorPose2(c.i, c.j, g.Pose2(*c.z), noise)
 
     def add_node(self, guess: np.ndarray) -> int:
         """A new keyframe at ``guess`` (map frame); its constraints follow with :meth:`add`."""
@@ -179,3 +180,23 @@ class PoseGraph:
         params.setMaxIterations(max_iterations)
         est = g.LevenbergMarquardtOptimizer(graph, values, params).optimize()
         return np.array([(est.atPose2(k).x(), est.atPose2(k).y(), est.atPose2(k).theta()) for k in range(self.n)])
+
+    def gnc_weights(self, initial: np.ndarray, judged: str, threshold_sigmas: float) -> tuple[np.ndarray, np.ndarray]:
+        """Graduated non-convexity (Yang et al. 2020; gtsam's ``GncLMOptimizer``, truncated least squares) over the
+        whole graph from ``initial`` (n, 3): the constraints of kind ``judged`` are weighed, every other one is a
+        known inlier; a constraint counts as an inlier up to a whitened residual of ``threshold_sigmas``. Returns
+        the optimum (n, 3) and each constraint's weight (1 for the known inliers, 0 to 1 for the judged)."""
+        g = self.gtsam
+        graph, values = g.NonlinearFactorGraph(), g.Values()
+        for c in self.constraints:  # plain Gaussian factors: GNC is the robust loss
+            graph.add(self._factor(c, robust=False))
+        for k in range(self.n):
+            values.insert(k, g.Pose2(*(float(v) for v in initial[k])))
+        params = g.GncLMParams(g.LevenbergMarquardtParams())
+        params.setLossType(g.GncLossType.TLS)
+        params.setKnownInliers([q for q, c in enumerate(self.constraints) if c.kind != judged])
+        opt = g.GncLMOptimizer(graph, values, params)
+        opt.setInlierCostThresholds(0.5 * threshold_sigmas**2)  # a factor's error is half its whitened square
+        est = opt.optimize()
+        poses = np.array([(est.atPose2(k).x(), est.atPose2(k).y(), est.atPose2(k).theta()) for k in range(self.n)])
+        return poses, np.asarray(opt.getWeights(), float)

@@ -47,7 +47,8 @@ class LoopRecord:
     t_j: float
     coarse: float
     fine: float
-    #: "kept", "rejected" (the graph disagreed as it took it in) or "rejected_final" (after the final optimization)
+    #: "kept", "rejected" (the graph disagreed as it took it in), "downweighted" (the final optimization's GNC
+    #: weighed it below one half) or "rejected_final" (its residual after the final optimization)
     status: str = "kept"
     #: the measurement's disagreement with the final poses: translation (m), rotation (rad), whitened
     residual_m: float = 0.0
@@ -58,6 +59,8 @@ class LoopRecord:
     #: its standard deviations along its principal axes (m), the larger (the axis the match pinned down least:
     #: a corridor's length) first, and that axis's direction in the measurement's frame (rad); 0: the loop sigmas
     spread: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: the weight the final optimization's GNC gave it (1: an inlier; None: not judged)
+    weight: float | None = None
 
     def constraint(self, sigma_rad: float, huber: float = 0.0) -> Constraint:
         """The loop closure as the graph takes it: its measurement, its spread's sigmas along their axis, and
@@ -72,6 +75,7 @@ class LoopRecord:
             "residual_deg": round(math.degrees(self.residual_rad), 3),
             "residual_sigmas": round(self.residual_sigmas, 2), "z": [round(float(v), 5) for v in self.z],
             "sigma_along_m": round(self.spread[0], 4),
+            "gnc_weight": None if self.weight is None else round(self.weight, 4),
         }  # fmt: skip
 
 

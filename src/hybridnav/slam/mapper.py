@@ -287,6 +287,8 @@ class Mapper:
         ``max_rejections`` times). Every loop record gets its residual in the final graph."""
         t0 = time.perf_counter()
         self.poses = self.graph.optimize(self.graph.poses())
+        if self.cfg.loop_gnc:
+            judge_loops(self)
         for _ in range(max_rejections):
             loops = [(q, con) for q, con in enumerate(self.graph.constraints) if con.kind == "loop"]
             if not loops:
@@ -312,6 +314,34 @@ class Mapper:
     def final_field(self) -> Field:
         c = self.cfg
         return Field.of_keyframes(self.keyframes, list(self.poses), c, c.match_resolution_m, c.match_smear_m)
+
+
+def judge_loops(m: Mapper) -> None:
+    """The loop closures of ``m`` weighed by GNC (:meth:`PoseGraph.gnc_weights`) against the rest of the graph, the
+    odometry and the scan matches known inliers: those below one half are left out ("downweighted") and the
+    graph solved again without them."""
+    loops = [q for q, con in enumerate(m.graph.constraints) if con.kind == "loop"]
+    if not loops:
+        return
+    _, weights = m.graph.gnc_weights(m.poses, "loop", m.cfg.loop_gnc_sigmas)
+    out = []
+    for q in loops:
+        con = m.graph.constraints[q]
+        rec = kept_record(m.loop_records, con)
+        if rec is not None:
+            rec.weight = float(weights[q])
+        if weights[q] < 0.5:
+            out.append(q)
+            if rec is not None:
+                rec.status = "downweighted"
+    for q in reversed(out):  # the later indices first: removing one shifts those after it
+        con = m.graph.remove(q, iterations=0)
+        m.adjacency[con.i].discard(con.j)
+        m.adjacency[con.j].discard(con.i)
+        m.counts["loops"] -= 1
+    if out:
+        m.counts["loops_downweighted"] = m.counts.get("loops_downweighted", 0) + len(out)
+        m.poses = m.graph.optimize(m.poses)
 
 
 Progress = Callable[[dict[str, Any]], None]
@@ -402,6 +432,7 @@ def finish_map(
         "sparse_scans": m.counts["sparse_scans"],
         "rematch_weak": m.counts["rematch_weak"],
         "loops_rejected": m.counts.get("loops_rejected", 0),
+        "loops_downweighted": m.counts.get("loops_downweighted", 0),
         "loops_ambiguous": [
             {"k": k, "chain": j, "t": round(m.keyframes[k].t, 3), "coarse": round(a, 4), "second": round(b, 4)}
             for k, j, a, b in m.loop_ambiguous
