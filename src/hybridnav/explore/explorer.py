@@ -53,6 +53,9 @@ from hybridnav.explore.tracking import Tracking
 
 log = logging.getLogger(__name__)
 
+#: the cost curve's period (simulated s)
+COST_EVERY_S = 10.0
+
 #: returns the progress callback is handed
 Progress = Callable[[dict[str, Any]], None]
 
@@ -192,24 +195,36 @@ class _Explorer:
         self.vel = Twist(0.0, 0.0)
         self.kidnapped = False
         self.t_wall = time.perf_counter()
+        #: wall seconds in each part of the loop; (simulated s, keyframes, wall s) every COST_EVERY_S
+        self.timing = {"sense_s": 0.0, "refresh_s": 0.0, "drive_s": 0.0}
+        self.cost_curve: list[tuple[float, int, float]] = [(0.0, 0, 0.0)]
 
     def run(self, progress: Progress | None, report_s: float) -> str:
         """Sense, map, choose frontiers and drive until a reason to stop; returns it."""
         last_report = self.t_wall
         limit_s = 60.0 * self.cfg.minutes
+        clock, timing = time.perf_counter, self.timing
         while True:
+            t0 = clock()
             ranges, est, why = self._sense()
+            t1 = clock()
             if why is None:
                 why = self._refresh(est)
+            t2 = clock()
+            timing["sense_s"] += t1 - t0
+            timing["refresh_s"] += t2 - t1
             if why is not None:
                 return why
             self._watch_goal(est)
             if self.t >= limit_s:
                 return f"time limit ({self.cfg.minutes:g} min) with frontiers left"
             why = self._drive(ranges, est)
+            now = clock()
+            timing["drive_s"] += now - t2
+            if self.t >= self.cost_curve[-1][0] + COST_EVERY_S:
+                self.cost_curve.append((self.t, len(self.mapper.keyframes), now - self.t_wall))
             if why is not None:
                 return why
-            now = time.perf_counter()
             if progress is not None and now - last_report >= report_s:
                 last_report = now
                 progress({"t": self.t, "limit_s": limit_s, "mapped_share": self.share_live,
@@ -266,13 +281,18 @@ class _Explorer:
         if not self.mapper.keyframes or not (t - self.last_refresh >= cfg.refresh_s or self.goal is None or reached):
             return None
         self.last_refresh = t
+        t0 = time.perf_counter()
         grid = live_grid(self.mapper, self.free_pts if self.free_len > 0 else None)
+        t1 = time.perf_counter()
         wmap = grid_world_of(grid, f"{self.map_name} (being explored)")
         if self.nav is None:
             rc = self.env.config.robot_config()
             self.nav = ClassicalNavigator(wmap, self.nav_cfg, _SlamPose(), robot=rc)  # type: ignore[arg-type]
         else:
             self.nav.set_map(wmap)
+        t2 = time.perf_counter()
+        self.timing["render_s"] = self.timing.get("render_s", 0.0) + t1 - t0
+        self.timing["costmap_s"] = self.timing.get("costmap_s", 0.0) + t2 - t1
         cost = self.nav._static.cost
         res = grid.resolution
         free, _, unknown = live_classes(grid.probability)

@@ -75,6 +75,10 @@ def finish_exploration(ex: Any, reason: str, progress: Progress | None) -> Explo
         "returned_home": ex.homing and not ex.home_failed and reason.startswith("explored"),
         "wall_s": time.perf_counter() - ex.t_wall,
         "wall_s_exploring": sim_wall,
+        "real_time_factor": ex.t / sim_wall if sim_wall > 0 else None,
+        # wall s per simulated s against the map's size: the cost that must not grow with the building
+        "cost_curve": [[round(a, 1), k, round(w, 3)] for a, k, w in ex.cost_curve],
+        "timing_s": {k: round(v, 3) for k, v in (ex.timing | ex.mapper.timing).items()},
         "config": asdict(ex.cfg),
         "free_area_m2": float(ex.area.sum()) * 0.05**2,
     }
