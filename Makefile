@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all test-slow lint typecheck docs smoke smoke-extras bench clean venv ros-deps peer-karto
+.PHONY: demo test test-all test-slow lint typecheck docs smoke smoke-extras bench clean venv ros-deps peer-karto warm
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,8 +28,14 @@ typecheck: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
-test: lint typecheck docs smoke
+# the checks before the suite run two at a time: the kernels' cache is compiled (warm) beside lint, the type check,
+# the docs and the smoke install, so the suite does not compile them on its one core
+test: $(STAMP)
+	$(MAKE) --no-print-directory -j2 --output-sync=target lint typecheck docs smoke warm
 	$(BIN)/python -m pytest
+
+warm: $(STAMP)
+	$(BIN)/python tests/warm_kernels.py
 
 # what `make test` leaves out: the long tests, the fuzz tests' longer profile, each README install line
 test-slow: $(STAMP) smoke-extras
