@@ -74,3 +74,44 @@ def test_a_correction_smaller_than_a_cell_keeps_the_grid_and_corrections_add_up(
     turned[5, 2] += 2 * cfg.resolution_m / 10.0  # one keyframe turned by two cells at 10 m
     live.render(turned, points, free)
     assert live.full == 3
+
+
+def test_a_reversible_render_recasts_only_the_keyframes_a_loop_closure_moved() -> None:
+    cfg = SlamConfig()
+    poses, points, free = _drive(np.random.default_rng(2), 40)
+    live = LiveRender(cfg, grow_m=2.0, reversible=True)
+    for n in (3, 17, 40):
+        got = live.render(poses[:n], points[:n], free[:n])
+        assert _agree(got, render(list(poses[:n]), points[:n], cfg, free[:n])) < 1e-3, n
+    moved = poses.copy()
+    moved[25:, :2] += 0.08  # a loop closure moves the last 15 keyframes: those, and only those, are cast again
+    moved[25:, 2] += 0.01
+    got = live.render(moved, points, free)
+    assert live.full == 1 and live.recast == 15 and live.cast == 55
+    assert _agree(got, render(list(moved), points, cfg, free)) < 1e-3
+    # taken out and put back: the sums of what is cast now, whatever was cast and taken out before
+    back = live.render(poses, points, free)
+    assert live.recast == 30 and _agree(back, render(list(poses), points, cfg, free)) < 1e-3
+
+
+def test_a_bounded_reversible_render_catches_up_over_calls_farthest_moved_first() -> None:
+    cfg = SlamConfig()
+    poses, points, free = _drive(np.random.default_rng(3), 30)
+    live = LiveRender(cfg, reversible=True, max_recast=4)
+    live.render(poses, points, free)
+    moved = poses.copy()
+    moved[:, 0] += np.linspace(0.0, 0.3, 30)  # the later a keyframe, the farther it moved
+    live.render(moved, points, free)
+    assert live.recast == 4 and np.allclose(live.poses[-4:], moved[-4:]) and np.allclose(live.poses[:-4], poses[:-4])
+    far = int(np.sum(np.linspace(0.0, 0.3, 30) > cfg.resolution_m))  # moved more than a cell: 25
+    calls = 1
+    while live.render(moved, points, free) is not None and calls < 20:
+        calls += 1
+        if live.recast >= far:
+            break
+    assert calls == -(-far // 4) and live.recast == far and live.full == 1
+    live.render(moved, points, free)
+    assert live.recast == far  # nothing left to catch up
+    # the grid is the keyframes cast from where it holds them: the new poses, or within a cell of them
+    assert np.abs(live.poses[:, :2] - moved[:, :2]).max() <= cfg.resolution_m
+    assert _agree(live.render(moved, points, free), render(list(live.poses), points, cfg, free)) < 1e-3

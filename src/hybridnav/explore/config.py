@@ -51,6 +51,9 @@ class ExploreConfig:
     never_reverse: bool = True
     #: drive back to the start once no reachable frontier is left
     return_home: bool = True
+    #: the live map recasts at most this many keyframes that a loop closure moved per refresh (the farthest moved
+    #: first; the others at the next refreshes)
+    max_recast: int = 200
     #: a frame of the GIF and a point of the mapped-share curve every (s)
     frame_every_s: float = 5.0
     #: teleport the robot to a random free place at this time (s; the kidnapped-robot fault; None: never)
@@ -73,8 +76,8 @@ class ExploreConfig:
                 raise ConfigError(f"explore: {name} must be a finite number > 0, got {v}")
         if not 0.0 <= self.missing_ray_fraction <= 1.0:
             raise ConfigError(f"explore: missing_ray_fraction must be in [0, 1], got {self.missing_ray_fraction}")
-        if self.min_frontier_cells < 1 or self.lost_keyframes < 1:
-            raise ConfigError("explore: min_frontier_cells and lost_keyframes must be >= 1")
+        if self.min_frontier_cells < 1 or self.lost_keyframes < 1 or self.max_recast < 1:
+            raise ConfigError("explore: min_frontier_cells, lost_keyframes and max_recast must be >= 1")
 
 
 @dataclass

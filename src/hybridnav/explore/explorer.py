@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.config import ConfigError
-from hybridnav.explore.config import ExploreConfig, ExploreResult, Frame
+from hybridnav.explore.config import ExploreConfig, ExploreResult
 from hybridnav.explore.drive import kidnap, remove_target
 from hybridnav.explore.frontiers import (
     Frontier,
@@ -48,13 +48,11 @@ from hybridnav.explore.frontiers import (
     passable_seed,
     scan_points,
 )
-from hybridnav.explore.score import mapped_share, world_free_area
+from hybridnav.explore.recording import Recording
+from hybridnav.explore.score import world_free_area
 from hybridnav.explore.tracking import Tracking
 
 log = logging.getLogger(__name__)
-
-#: the cost curve's period (simulated s)
-COST_EVERY_S = 10.0
 
 #: returns the progress callback is handed
 Progress = Callable[[dict[str, Any]], None]
@@ -130,6 +128,7 @@ class _Explorer:
         from hybridnav.navigation.classical import ClassicalNavigator
         from hybridnav.planning.localization import OdometryPose
         from hybridnav.slam.config import SlamConfig
+        from hybridnav.slam.live_render import LiveRender
         from hybridnav.slam.logs import DriveBuilder
         from hybridnav.slam.mapper import Mapper
         from hybridnav.types import Pose2D, Twist
@@ -161,6 +160,9 @@ class _Explorer:
         self.start = sim.poses[0].astype(float).copy()
         self.slam_cfg = SlamConfig(max_range_m=min(lc.max_range_m, SlamConfig().max_range_m))
         self.mapper = Mapper(self.slam_cfg)
+        # the live map, cast incrementally: a loop closure recasts the keyframes it moved, a bounded number per
+        # refresh, so the map's cost does not grow with the building
+        self.live_render = LiveRender(self.slam_cfg, reversible=True, max_recast=cfg.max_recast)
         self.odo = OdometryPose(slip_v=cfg.odometry_slip, slip_w=cfg.odometry_slip)
         self.odo.reset(Pose2D(0.0, 0.0, 0.0), self.rng)
         self.nav_cfg = _nav_config(cfg, env_cfg)
@@ -176,34 +178,30 @@ class _Explorer:
         self.odoms: list[np.ndarray] = []
         # a ray that returned nothing saw free space to the LiDAR's range: mapped as free to nine tenths of it
         self.free_len = cfg.missing_ray_fraction * min(lc.max_range_m, self.slam_cfg.max_range_m)
-        self.area, self.area_origin = world_free_area(self.world, 0.05, (float(self.start[0]), float(self.start[1])))
+        area, area_origin = world_free_area(self.world, 0.05, (float(self.start[0]), float(self.start[1])))
+        self.rec = Recording(cfg.frame_every_s, area, area_origin)
         self.blacklist: list[tuple[float, float]] = []
-        self.frames: list[Frame] = []
-        self.curve: list[tuple[float, float]] = []
         self.frontiers: list[Frontier] = []
         self.goal: tuple[float, float] | None = None
         self.goal_best, self.goal_since = math.inf, 0.0
-        self.last_refresh = self.last_frame = -math.inf
+        self.last_refresh = -math.inf
         self.last_seen_t = 0.0
         self.track = Tracking(cfg, self.mapper, self.slam_cfg, self.free_len > 0)
         self.events = self.track.events
         self.homing = False
         self.home_failed = False
         self.reversed_m = 0.0
-        self.travelled = self.t = self.share_live = 0.0
+        self.travelled = self.t = 0.0
         self.n_goals = self.n_given_up = 0
         self.vel = Twist(0.0, 0.0)
         self.kidnapped = False
         self.t_wall = time.perf_counter()
-        #: wall seconds in each part of the loop; (simulated s, keyframes, wall s) every COST_EVERY_S
-        self.timing = {"sense_s": 0.0, "refresh_s": 0.0, "drive_s": 0.0}
-        self.cost_curve: list[tuple[float, int, float]] = [(0.0, 0, 0.0)]
 
     def run(self, progress: Progress | None, report_s: float) -> str:
         """Sense, map, choose frontiers and drive until a reason to stop; returns it."""
         last_report = self.t_wall
         limit_s = 60.0 * self.cfg.minutes
-        clock, timing = time.perf_counter, self.timing
+        clock, timing = time.perf_counter, self.rec.timing
         while True:
             t0 = clock()
             ranges, est, why = self._sense()
@@ -221,13 +219,12 @@ class _Explorer:
             why = self._drive(ranges, est)
             now = clock()
             timing["drive_s"] += now - t2
-            if self.t >= self.cost_curve[-1][0] + COST_EVERY_S:
-                self.cost_curve.append((self.t, len(self.mapper.keyframes), now - self.t_wall))
+            self.rec.cost(self.t, len(self.mapper.keyframes), now - self.t_wall)
             if why is not None:
                 return why
             if progress is not None and now - last_report >= report_s:
                 last_report = now
-                progress({"t": self.t, "limit_s": limit_s, "mapped_share": self.share_live,
+                progress({"t": self.t, "limit_s": limit_s, "mapped_share": self.rec.share,
                           "keyframes": len(self.mapper.keyframes), "frontiers": len(self.frontiers),
                           "wall_s": now - self.t_wall})  # fmt: skip
 
@@ -282,7 +279,7 @@ class _Explorer:
             return None
         self.last_refresh = t
         t0 = time.perf_counter()
-        grid = live_grid(self.mapper, self.free_pts if self.free_len > 0 else None)
+        grid = live_grid(self.mapper, self.free_pts if self.free_len > 0 else None, self.live_render)
         t1 = time.perf_counter()
         wmap = grid_world_of(grid, f"{self.map_name} (being explored)")
         if self.nav is None:
@@ -291,8 +288,8 @@ class _Explorer:
         else:
             self.nav.set_map(wmap)
         t2 = time.perf_counter()
-        self.timing["render_s"] = self.timing.get("render_s", 0.0) + t1 - t0
-        self.timing["costmap_s"] = self.timing.get("costmap_s", 0.0) + t2 - t1
+        self.rec.timing["render_s"] += t1 - t0
+        self.rec.timing["costmap_s"] += t2 - t1
         cost = self.nav._static.cost
         res = grid.resolution
         free, _, unknown = live_classes(grid.probability)
@@ -314,16 +311,7 @@ class _Explorer:
             if not cfg.return_home:
                 return "explored: no reachable frontier is left"
             self._go_home(est)
-        if t - self.last_frame >= cfg.frame_every_s:
-            self.last_frame = t
-            self.share_live = mapped_share(self.area, self.area_origin, 0.05, free, grid.origin, res, self.start)
-            self.curve.append((t, self.share_live))
-            fxy = np.concatenate([f.cells for f in self.frontiers]) if self.frontiers else np.zeros((0, 2), int)
-            fxy_m = np.column_stack(
-                (grid.origin[0] + (fxy[:, 1] + 0.5) * res, grid.origin[1] + (fxy[:, 0] + 0.5) * res)
-            )
-            classes = np.where(free, 0, np.where(unknown, 2, 1)).astype(np.uint8)
-            self.frames.append(Frame(classes, grid.origin, np.asarray(self.live)[:, :2].copy(), fxy_m, self.goal, t))
+        self.rec.frame(t, grid, (free, unknown), self.start, self.frontiers, self.live, self.goal)
         return None
 
     def _choose(self, grid: Any, est: np.ndarray) -> None:

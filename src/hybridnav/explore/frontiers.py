@@ -55,10 +55,15 @@ def find_frontiers(
     if not front.any():
         return []
     dist = wavefront(cost, np.array([robot], np.int64), 0, h, 0, w)
-    labels, n = label8(front)
+    labels, _ = label8(front)
+    # every frontier cell once, grouped by its cluster (one pass over the map, not one per cluster)
+    allc = np.argwhere(labels > 0)
+    labs = labels[allc[:, 0], allc[:, 1]]
+    order = np.argsort(labs, kind="stable")
+    allc, labs = allc[order], labs[order]
+    bounds = np.flatnonzero(np.diff(labs)) + 1
     out = []
-    for lab in range(1, n + 1):
-        cells = np.argwhere(labels == lab)
+    for cells in np.split(allc, bounds):
         if cells.shape[0] < min_cells:
             continue
         d = dist[cells[:, 0], cells[:, 1]]

@@ -44,8 +44,8 @@ def finish_exploration(ex: Any, reason: str, progress: Progress | None) -> Explo
     grid = render_result(result)
     true = np.asarray(truth)
     start = ex.start
-    share = mapped_share(ex.area, ex.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
-    ex.curve.append((ex.t, share))
+    share = mapped_share(ex.rec.area, ex.rec.area_origin, 0.05, grid.free(), grid.origin, grid.resolution, start)
+    ex.rec.curve.append((ex.t, share))
     record = {
         "map": ex.map_name,
         "robot": ex.robot or "turtlebot3_burger",
@@ -55,7 +55,7 @@ def finish_exploration(ex: Any, reason: str, progress: Progress | None) -> Explo
         "interrupted": reason.startswith("interrupted"),
         "time_s": ex.t,
         "mapped_share": share,
-        "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in ex.curve],
+        "mapped_share_curve": [[round(a, 2), round(v, 4)] for a, v in ex.rec.curve],
         "distance_m": ex.travelled,
         **trajectory_errors(start, result.scan_poses, np.asarray(live), true),
         "map_match": map_match(grid, ex.world, start, robot_radius_m=ex.env.config.robot.radius_m),
@@ -77,9 +77,9 @@ def finish_exploration(ex: Any, reason: str, progress: Progress | None) -> Explo
         "wall_s_exploring": sim_wall,
         "real_time_factor": ex.t / sim_wall if sim_wall > 0 else None,
         # wall s per simulated s against the map's size: the cost that must not grow with the building
-        "cost_curve": [[round(a, 1), k, round(w, 3)] for a, k, w in ex.cost_curve],
-        "timing_s": {k: round(v, 3) for k, v in (ex.timing | ex.mapper.timing).items()},
+        "cost_curve": [[round(a, 1), k, round(w, 3)] for a, k, w in ex.rec.cost_curve],
+        "timing_s": {k: round(v, 3) for k, v in (ex.rec.timing | ex.mapper.timing).items()},
         "config": asdict(ex.cfg),
-        "free_area_m2": float(ex.area.sum()) * 0.05**2,
+        "free_area_m2": float(ex.rec.area.sum()) * 0.05**2,
     }
-    return ExploreResult(record, result, drive, true, start, ex.frames)
+    return ExploreResult(record, result, drive, true, start, ex.rec.frames)

@@ -48,7 +48,14 @@ class GridMap:
 
 
 class LiveRender:
-    """The grid of the keyframes cast so far: their poses (map frame, m, rad) and the log-odds and seen counts."""
+    """The grid of the keyframes cast so far: their poses (map frame, m, rad) and the log-odds and seen counts.
+
+    ``reversible``: the casts are kept as plain sums (log-odds unclamped, rays counted; clamped to the grid's
+    bounds when read), so a keyframe that a re-solve moved is taken out of the grid (cast again with the opposite
+    sign from where it was cast) and put back from its new pose, instead of the grid being cast again from scratch:
+    a loop closure costs the keyframes it moved, at most ``max_recast`` of them per call (the farthest moved first;
+    the rest at the next calls), so the live map's cost does not grow with the map. The grid then agrees with a
+    full render wherever no cell's running sum went past the bounds (a full render clamps after each ray)."""
 
     def __init__(
         self,
@@ -56,55 +63,87 @@ class LiveRender:
         grow_m: float = 10.0,
         tolerance_m: float | None = None,
         tolerance_rad: float | None = None,
+        reversible: bool = False,
+        max_recast: int | None = None,
     ) -> None:
         self.cfg, self.grow_m = cfg, grow_m
         self.tolerance_m = cfg.resolution_m if tolerance_m is None else tolerance_m
         self.tolerance_rad = cfg.resolution_m / 10.0 if tolerance_rad is None else tolerance_rad
+        self.reversible, self.max_recast = reversible, max_recast
         self.poses = np.zeros((0, 3))
         self.lo = np.zeros((0, 0))
         self.seen = np.zeros((0, 0))
         self.origin = (0.0, 0.0)
-        #: full renders and keyframes cast, for the figures
+        #: full renders, keyframes cast, and keyframes taken out and cast again (reversible), for the figures
         self.full = 0
         self.cast = 0
+        self.recast = 0
 
     def render(self, poses: np.ndarray, points: list[np.ndarray], free: list[np.ndarray] | None = None) -> GridMap:
         """The map of keyframes at ``poses`` (K, 3) with ``points`` (base frame) and ``free`` (their no-return ray
-        ends, base frame); casts only the keyframes added since the last call when the earlier poses are the same."""
+        ends, base frame); casts only the keyframes added since the last call when the earlier poses are the same
+        (and, reversible, those moved since they were cast)."""
         poses = np.asarray(poses, np.float64).reshape(-1, 3)
         n = len(self.poses)
-        if n > len(poses) or self.lo.size == 0 or self._moved(poses[:n]):
+        moved = self._moved(poses[:n]) if n <= len(poses) and self.lo.size else np.zeros(0, np.int64)
+        if n > len(poses) or self.lo.size == 0 or (moved.size and not self.reversible):
             self.lo, self.seen, self.poses, n = np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 3)), 0
+            moved = np.zeros(0, np.int64)
             self.full += 1
-        rays = []
-        for k in range(n, len(poses)):
-            f = free[k] if free is not None else np.zeros((0, 2))
-            pts = np.concatenate((points[k], f)) if f.shape[0] else points[k]
-            hit = np.arange(pts.shape[0]) < points[k].shape[0]
-            if pts.shape[0]:
-                rays.append((poses[k], transform(pts, poses[k]), hit))
-        self._cover([r[1] for r in rays] + [poses[:, :2]])
-        res = self.cfg.resolution_m
-        l_hit = math.log(self.cfg.hit_probability / (1 - self.cfg.hit_probability))
-        l_miss = math.log(self.cfg.miss_probability / (1 - self.cfg.miss_probability))
-        ox, oy = self.origin
-        for pose, ends, hit in rays:
-            origins = np.repeat(pose[None, :2], ends.shape[0], axis=0)
-            K.cast_log_odds(self.lo, ox, oy, res, origins, ends, hit, l_hit, l_miss, -10.0, 10.0)
-            K.cast_log_odds(self.seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), 1.0, 1.0, 0.0, 1.0)
-        self.cast += len(rays)
+        if self.max_recast is not None:
+            moved = moved[: self.max_recast]
+        ks = [int(k) for k in moved]
+        out = [self._rays(k, self.poses[k], points, free) for k in ks]  # taken out from where they were cast
+        back = [self._rays(k, poses[k], points, free) for k in ks]
+        new = [self._rays(k, poses[k], points, free) for k in range(n, len(poses))]
+        self._cover([r[1] for r in back + new] + [poses[:, :2]])
+        for rays in out:
+            self._cast(rays, -1.0)
+        for rays in back + new:
+            self._cast(rays, 1.0)
+        self.cast += len(new) + len(back)
+        self.recast += len(back)
         self.poses = np.vstack((self.poses, poses[n:]))  # the poses each keyframe was cast from
-        prob = 1.0 / (1.0 + np.exp(-self.lo))
-        prob[self.seen == 0] = np.nan
-        return GridMap(prob, self.origin, res)
+        self.poses[moved] = poses[moved]
+        lo = np.clip(self.lo, -10.0, 10.0) if self.reversible else self.lo
+        prob = 1.0 / (1.0 + np.exp(-lo))
+        prob[self.seen <= 0.5] = np.nan
+        return GridMap(prob, self.origin, self.cfg.resolution_m)
 
-    def _moved(self, poses: np.ndarray) -> bool:
-        """Whether a keyframe is now farther than the tolerances from the pose it was cast from."""
+    @staticmethod
+    def _rays(
+        k: int, pose: np.ndarray, points: list[np.ndarray], free: list[np.ndarray] | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Keyframe ``k``'s rays from ``pose``: (the pose, the ray ends in the map frame, which end is a hit)."""
+        f = free[k] if free is not None else np.zeros((0, 2))
+        pts = np.concatenate((points[k], f)) if f.shape[0] else points[k]
+        hit = np.arange(pts.shape[0]) < points[k].shape[0]
+        return pose, transform(pts, pose), hit
+
+    def _cast(self, rays: tuple[np.ndarray, np.ndarray, np.ndarray], sign: float) -> None:
+        """One keyframe's rays into the grid (``sign`` -1: out of it again; reversible grids only)."""
+        pose, ends, hit = rays
+        if not ends.shape[0]:
+            return
+        c, res = self.cfg, self.cfg.resolution_m
+        l_hit = sign * math.log(c.hit_probability / (1 - c.hit_probability))
+        l_miss = sign * math.log(c.miss_probability / (1 - c.miss_probability))
+        ox, oy = self.origin
+        origins = np.repeat(pose[None, :2], ends.shape[0], axis=0)
+        lo_min, lo_max, seen_max = (-math.inf, math.inf, math.inf) if self.reversible else (-10.0, 10.0, 1.0)
+        K.cast_log_odds(self.lo, ox, oy, res, origins, ends, hit, l_hit, l_miss, lo_min, lo_max)
+        K.cast_log_odds(
+            self.seen, ox, oy, res, origins, ends, np.ones(ends.shape[0], np.bool_), sign, sign, -math.inf, seen_max
+        )
+
+    def _moved(self, poses: np.ndarray) -> np.ndarray:
+        """The keyframes now farther than the tolerances from the pose they were cast from, farthest first."""
         if not len(poses):
-            return False
+            return np.zeros(0, np.int64)
         d = np.hypot(*(poses[:, :2] - self.poses[:, :2]).T)
         turn = np.abs(np.remainder(poses[:, 2] - self.poses[:, 2] + np.pi, 2 * np.pi) - np.pi)
-        return bool(d.max() > self.tolerance_m or turn.max() > self.tolerance_rad)
+        far = np.flatnonzero((d > self.tolerance_m) | (turn > self.tolerance_rad))
+        return far[np.argsort(-(d[far] / self.tolerance_m + turn[far] / self.tolerance_rad), kind="stable")]
 
     def _cover(self, parts: list[np.ndarray]) -> None:
         """Grow the grid (keeping its cells where they are) so that every point of ``parts`` is 1 m inside it."""

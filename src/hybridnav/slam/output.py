@@ -132,11 +132,15 @@ def write_result(
     return grid
 
 
-def live_grid(mapper: Mapper, scan_free: list[np.ndarray] | None = None) -> GridMap:
+def live_grid(mapper: Mapper, scan_free: list[np.ndarray] | None = None, live: LiveRender | None = None) -> GridMap:
     """The map so far of a mapper still adding scans: its keyframes' returns from their current poses (and, with
-    ``scan_free``, every scan's no-return rays by scan index, those of the keyframes' scans as free space)."""
+    ``scan_free``, every scan's no-return rays by scan index, those of the keyframes' scans as free space); cast
+    by ``live`` (kept from call to call: incrementally), or from scratch."""
     free = [scan_free[kf.scan] for kf in mapper.keyframes] if scan_free is not None else None
-    return render(list(mapper.poses), [kf.points for kf in mapper.keyframes], mapper.cfg, free)
+    points = [kf.points for kf in mapper.keyframes]
+    if live is None:
+        return render(list(mapper.poses), points, mapper.cfg, free)
+    return live.render(np.asarray(mapper.poses, np.float64).reshape(-1, 3), points, free)
 
 
 def render_result(result: SlamResult) -> GridMap:
