@@ -24,9 +24,11 @@ def test_dynamic_window_respects_limits_and_holds_zero() -> None:
     assert 0.0 in vs and 0.0 in ws and len(vs) == 20 and len(ws) == 40
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(10))
 def test_compiled_scoring_equals_the_reference(seed: int) -> None:
-    """Seeds 4-7 score with the Limo's rectangle (its outline checked near obstacles, as Nav2 does)."""
+    """Seeds 4-9 score with the Limo's rectangle (its outline checked near obstacles, as Nav2 does); seeds 6 and 8
+    start with the padded outline on a wall, and 8 and 9 keep the body's own outline off lethal cells while
+    escaping."""
     rng = np.random.default_rng(seed if seed < 4 else 20 + seed)
     limo = robot_profile("limo").body
     polygon = limo.padded_polygon(0.05) if seed >= 4 else np.zeros((0, 2))
@@ -64,15 +66,53 @@ def test_compiled_scoring_equals_the_reference(seed: int) -> None:
     )
     fast = np.empty(len(vs) * len(ws))
     maps = LocalMaps(cm.cost, *cm.origin[:2], cm.resolution, path_map, goal_map, j0, i0)
-    body = Body(polygon, cm.circumscribed_cost if len(polygon) else 253, start_inscribed, seed == 6)
+    own = limo.padded_polygon(0.035) if seed >= 8 else np.zeros((0, 2))
+    hit = seed in (6, 8)  # (the wall test below has rollouts that the body's outline rejects)
+    body = Body(polygon, cm.circumscribed_cost if len(polygon) else 253, start_inscribed, hit, own)
     score_samples(pose.x, pose.y, pose.theta, vs, ws, 15, 0.1, maps, body, dwa.weights(), forbid, dyn, fast)
     ref = score_samples_reference(
         pose, vs, ws, 15, 0.1, cm, path_map, goal_map, j0, i0, dwa.weights(), forbid, dyn, start_inscribed,
-        polygon, cm.circumscribed_cost if len(polygon) else 253, seed == 6,
+        polygon, cm.circumscribed_cost if len(polygon) else 253, hit, own if len(own) else None,
     )  # fmt: skip
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
     assert (fast >= 0).sum() > 10
     assert int(np.argmin(np.where(fast >= 0, fast, np.inf))) == int(np.argmin(np.where(ref >= 0, ref, np.inf)))
+
+
+def test_a_long_body_escaping_a_wall_does_not_turn_its_corner_into_it() -> None:
+    """The Limo faces map1's wall 3.6 cm away: its padded outline is on the wall (escaping), its own is not. A turn
+    on the spot swings a corner into the wall: allowed by the escape rule alone (the padded outline stays on the
+    wall), rejected when the body's own outline is checked; the kernel and the reference agree either way."""
+    limo = robot_profile("limo").body
+    pad, own = limo.padded_polygon(0.05), limo.padded_polygon(0.035)
+    cm = Costmap.from_world(
+        load_map("map1"),
+        CostmapConfig(
+            inscribed_radius_m=limo.inscribed_radius_m + 0.05, circumscribed_radius_m=limo.circumscribed_radius_m + 0.05
+        ),
+    )
+    pose = Pose2D(2.1525, 0.0, 0.0)  # its centre within the circumscribed cost: the outline is checked
+    path = np.array([[pose.x, pose.y], [pose.x, 1.0]])  # the way on is to the left: turn first
+    dwa = DWAPlanner(DWAConfig(footprint=tuple(map(tuple, pad))))
+    path_map, goal_map, j0, i0, _ = dwa.prepare(pose, path, cm)
+    vs, ws = np.array([0.0]), np.linspace(-2.0, 2.0, 21)
+    maps = LocalMaps(cm.cost, *cm.origin[:2], cm.resolution, path_map, goal_map, j0, i0)
+    valid = {}
+    for name, body in (("escape only", np.zeros((0, 2))), ("body checked", own)):
+        fast = np.empty(len(ws))
+        b = Body(pad, cm.circumscribed_cost, False, True, body)
+        score_samples(pose.x, pose.y, pose.theta, vs, ws, 15, 0.1, maps, b, dwa.weights(), np.zeros(4),
+                      np.zeros((0, 5)), fast)  # fmt: skip
+        ref = score_samples_reference(
+            pose, vs, ws, 15, 0.1, cm, path_map, goal_map, j0, i0, dwa.weights(), np.zeros(4), np.zeros((0, 5)),
+            False, pad, cm.circumscribed_cost, True, body if len(body) else None,
+        )  # fmt: skip
+        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-9)
+        valid[name] = fast >= 0
+    # turns on the spot that the escape rule lets through (the padded outline stays on the wall all the way)
+    escaping = valid["escape only"] & (np.abs(ws) > 0.5)
+    assert escaping.sum() >= 4
+    assert not valid["body checked"][escaping].any()  # none of them keeps the corner off the wall
 
 
 def test_dwa_drives_along_a_free_path_and_turns_towards_it() -> None:

@@ -20,7 +20,7 @@ from hybridnav.planning.dwa import DWAConfig, DWAPlanner
 from hybridnav.planning.localization import GroundTruthPose, PoseSource
 from hybridnav.planning.outline import can_turn, outline_free, rear_half
 from hybridnav.planning.tracker import ObstacleTracker, TrackerConfig
-from hybridnav.robot import TURTLEBOT3_BURGER, RobotConfig
+from hybridnav.robot import TURTLEBOT3_BURGER, BodyConfig, RobotConfig
 from hybridnav.types import NavObservation, Pose2D, Twist
 from hybridnav.world.maps import WorldMap
 
@@ -64,8 +64,8 @@ class ClassicalConfig:
     rotate_speed_radps: float = 1.5
     #: recoveries that know the body: one that cannot turn where it stands backs up instead, a back-up checks the
     #: padded outline's rear half, and each recovery lifts the DWA's oscillation latches (as a new plan does in ROS's
-    #: DWA). Off: the recoveries every published figure of the paper's maps was measured with (which rotate a long
-    #: body into what it stands beside)
+    #: DWA); the DWA's way out of a padded outline on a wall keeps the body itself off it. Off: the recoveries every
+    #: published figure of the paper's maps was measured with (which rotate a long body into what it stands beside)
     body_aware_recoveries: bool = False
     #: the DWA's (min v m/s, max v m/s, max w rad/s) when narrower than the robot's, as move_base's min_vel_x /
     #: max_vel_x / max_vel_theta are (the recoveries keep the robot's own limits); None: the robot's
@@ -77,6 +77,13 @@ class ClassicalConfig:
 def _map_resolution(world: WorldMap, cfg: CostmapConfig) -> float:
     only_grid = world.grid is not None and not (world.boxes or world.circles or world.polygons or world.lines)
     return world.grid.resolution if only_grid and world.grid is not None else cfg.resolution_m
+
+
+def _body_outline(body: BodyConfig, world: WorldMap, cfg: ClassicalConfig) -> tuple[tuple[float, float], ...]:
+    """The body's own outline for the DWA's escape check: unpadded but for half a cell's diagonal (a cell's cost
+    is measured at its centre)."""
+    pts = body.padded_polygon(0.5 * math.sqrt(2) * _map_resolution(world, cfg.costmap))
+    return tuple((float(x), float(y)) for x, y in pts)
 
 
 def path_blocked(path: np.ndarray | None, pose: Pose2D, costmap: Costmap, lookahead_m: float) -> bool:
@@ -159,6 +166,7 @@ class ClassicalNavigator:
                 sim_period_s=dt_s,
                 robot_radius_m=b.circumscribed_radius_m,
                 footprint=tuple((float(x), float(y)) for x, y in polygon) if len(polygon) else None,
+                body_footprint=_body_outline(b, world, cfg) if cfg.body_aware_recoveries and len(polygon) else None,
             ),
         )
         self.config = cfg

@@ -92,6 +92,10 @@ class DWAConfig:
     #: footprint's outline are checked, as Nav2 does: a lethal one ends the rollout, the costliest is the
     #: obstacle critic's cost
     footprint: tuple[tuple[float, float], ...] | None = None
+    #: the body's own outline (unpadded but for half a cell's diagonal); set, a rollout that starts with the padded
+    #: outline on a lethal cell (escaping it) may not bring this one onto a lethal cell (a long body turning on the
+    #: spot against a wall). None: an escaping rollout is not checked until the padded outline is clear
+    body_footprint: tuple[tuple[float, float], ...] | None = None
     #: a rollout that meets a predicted moving obstacle costs this, scaled by how early it meets it
     dynamic_collision_cost: float = 500.0
     #: and one passing within ``dynamic_margin_m`` of one that moves (faster than ``MOVING_MPS``) costs up to
@@ -183,6 +187,8 @@ class Body(NamedTuple):
     start_inscribed: bool
     #: its outline starts on a lethal cell (a rollout may leave, never re-enter one)
     start_outline_hit: bool
+    #: (m, 2) the body's own outline, checked while escaping (:attr:`DWAConfig.body_footprint`); (0, 2): not
+    body: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -290,7 +296,10 @@ def score_samples(
                 if fp.shape[0] > 0 and c >= circ_cost:
                     fc = outline_cost(px, py, cs, sn, fp, cost, ox, oy, res)
                     if fc >= LETHAL:
-                        if not fp_escaping:
+                        if not fp_escaping or (
+                            body.body.shape[0] > 0
+                            and outline_cost(px, py, cs, sn, body.body, cost, ox, oy, res) >= LETHAL
+                        ):
                             ok = False
                             break
                     else:
@@ -353,6 +362,8 @@ class DWAPlanner:
         self.config = config or DWAConfig()
         fp = self.config.footprint
         self._footprint = np.ascontiguousarray(np.asarray(fp if fp else np.zeros((0, 2)), dtype=np.float64))
+        bf = self.config.body_footprint
+        self._body = np.ascontiguousarray(np.asarray(bf if bf else np.zeros((0, 2)), dtype=np.float64))
         self._forbid = np.zeros(N_FORBID)
         self._osc_origin: tuple[float, float, float] | None = None
         self._weights: np.ndarray | None = None
@@ -430,7 +441,8 @@ class DWAPlanner:
         )
         maps = LocalMaps(cm.cost, float(cm.origin[0]), float(cm.origin[1]), float(cm.resolution), path_map, goal_map,
                          int(j0), int(i0))  # fmt: skip
-        body = Body(fp, int(cm.circumscribed_cost if len(fp) > 0 else INSCRIBED), start_inscribed, start_outline_hit)
+        circ = int(cm.circumscribed_cost if len(fp) > 0 else INSCRIBED)
+        body = Body(fp, circ, start_inscribed, start_outline_hit, self._body)
         dyn = _NO_DYNAMIC if dynamic is None else np.ascontiguousarray(dynamic, dtype=np.float64)
         score_samples(pose.x, pose.y, pose.theta, vs, ws, n_steps, cfg.sim_step_s, maps, body, weights, self._forbid,
                       dyn, costs)  # fmt: skip

@@ -98,6 +98,7 @@ def score_samples_reference(
     footprint: np.ndarray | None = None,
     circ_cost: int = INSCRIBED,
     start_outline_hit: bool = False,
+    body: np.ndarray | None = None,
 ) -> np.ndarray:
     """The critics of :func:`~hybridnav.planning.dwa.score_samples`, one sample at a time in plain Python, with
     trigonometry per rollout step instead of the kernel's incremental rotation (the slow, obvious twin)."""
@@ -144,7 +145,9 @@ def score_samples_reference(
                 if len(fp) and c >= circ_cost:
                     fc = _outline_cost_reference(cm, fp, px, py, pt)
                     if fc >= LETHAL:
-                        if not fp_escaping:
+                        # escaping the padded outline's wall: the body's own outline may not meet it
+                        body_hit = body is not None and len(body) and _outline_cost_reference(cm, body, px, py, pt)
+                        if not fp_escaping or (body_hit and body_hit >= LETHAL):
                             valid = False
                             break
                     else:
