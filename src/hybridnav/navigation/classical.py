@@ -64,9 +64,14 @@ class ClassicalConfig:
     rotate_speed_radps: float = 1.5
     #: recoveries that know the body: one that cannot turn where it stands backs up instead, a back-up checks the
     #: padded outline's rear half, and each recovery lifts the DWA's oscillation latches (as a new plan does in ROS's
-    #: DWA); the DWA's way out of a padded outline on a wall keeps the body itself off it. Off: the recoveries every
-    #: published figure of the paper's maps was measured with (which rotate a long body into what it stands beside)
+    #: DWA). Off: the recoveries every published figure of the paper's maps was measured with (which rotate a long
+    #: body into what it stands beside)
     body_aware_recoveries: bool = False
+    #: the DWA's way out of a padded outline that starts on a wall keeps the body's own outline off it (a long body
+    #: does not swing a corner into the wall turning on the spot). Off: the published figures (BARN's among them:
+    #: on, all 250 x 1 gives 0 collisions instead of 2, success 0.980 instead of 0.976, score 0.4707 instead of
+    #: 0.4733)
+    escape_keeps_body_clear: bool = False
     #: the DWA's (min v m/s, max v m/s, max w rad/s) when narrower than the robot's, as move_base's min_vel_x /
     #: max_vel_x / max_vel_theta are (the recoveries keep the robot's own limits); None: the robot's
     planner_limits: tuple[float, float, float] | None = None
@@ -166,7 +171,7 @@ class ClassicalNavigator:
                 sim_period_s=dt_s,
                 robot_radius_m=b.circumscribed_radius_m,
                 footprint=tuple((float(x), float(y)) for x, y in polygon) if len(polygon) else None,
-                body_footprint=_body_outline(b, world, cfg) if cfg.body_aware_recoveries and len(polygon) else None,
+                body_footprint=_body_outline(b, world, cfg) if cfg.escape_keeps_body_clear and len(polygon) else None,
             ),
         )
         self.config = cfg

@@ -92,9 +92,10 @@ class DWAConfig:
     #: footprint's outline are checked, as Nav2 does: a lethal one ends the rollout, the costliest is the
     #: obstacle critic's cost
     footprint: tuple[tuple[float, float], ...] | None = None
-    #: the body's own outline (unpadded but for half a cell's diagonal); set, a rollout that starts with the padded
-    #: outline on a lethal cell (escaping it) may not bring this one onto a lethal cell (a long body turning on the
-    #: spot against a wall). None: an escaping rollout is not checked until the padded outline is clear
+    #: the body's own outline (unpadded but for half a cell's diagonal; ``ClassicalConfig.escape_keeps_body_clear``);
+    #: set, a rollout that starts with the padded outline on a lethal cell (escaping it) may not bring this one onto
+    #: a lethal cell (a long body turning on the spot against a wall). None: an escaping rollout is not checked
+    #: until the padded outline is clear
     body_footprint: tuple[tuple[float, float], ...] | None = None
     #: a rollout that meets a predicted moving obstacle costs this, scaled by how early it meets it
     dynamic_collision_cost: float = 500.0
