@@ -114,4 +114,9 @@ def test_a_bounded_reversible_render_catches_up_over_calls_farthest_moved_first(
     assert live.recast == far  # nothing left to catch up
     # the grid is the keyframes cast from where it holds them: the new poses, or within a cell of them
     assert np.abs(live.poses[:, :2] - moved[:, :2]).max() <= cfg.resolution_m
-    assert _agree(live.render(moved, points, free), render(list(live.poses), points, cfg, free)) < 1e-3
+    got = live.render(moved, points, free)
+    assert _agree(got, render(list(live.poses), points, cfg, free)) < 1e-3
+    # every cell as a reversible grid cast once from those poses: the probabilities read where casts touched the
+    # grid, no cell left stale elsewhere
+    once = LiveRender(cfg, reversible=True).render(live.poses, points, free)
+    assert _agree(got, once) == 0.0

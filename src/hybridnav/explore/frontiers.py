@@ -25,9 +25,8 @@ def live_classes(probability: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     misses outweigh the hits (probability below 0.5) and occupied otherwise (cautious: a wall seen by one or two
     keyframes is already an obstacle)."""
     unknown = np.isnan(probability)
-    p = np.nan_to_num(probability, nan=0.5)
-    free = ~unknown & (p < 0.5)
-    return free, ~unknown & ~free, unknown
+    free = probability < 0.5  # NaN compares false: never observed is not free (no copy of the grid)
+    return free, ~(unknown | free), unknown
 
 
 def find_frontiers(

@@ -74,6 +74,8 @@ class LiveRender:
         self.lo = np.zeros((0, 0))
         self.seen = np.zeros((0, 0))
         self.origin = (0.0, 0.0)
+        #: the probabilities of the grid as last read (updated where casts touched it)
+        self._prob: np.ndarray | None = None
         #: full renders, keyframes cast, and keyframes taken out and cast again (reversible), for the figures
         self.full = 0
         self.cast = 0
@@ -105,10 +107,36 @@ class LiveRender:
         self.recast += len(back)
         self.poses = np.vstack((self.poses, poses[n:]))  # the poses each keyframe was cast from
         self.poses[moved] = poses[moved]
-        lo = np.clip(self.lo, -10.0, 10.0) if self.reversible else self.lo
+        prob = self._update_probability([r[:2] for r in out + back + new])
+        return GridMap(prob.copy(), self.origin, self.cfg.resolution_m)
+
+    def _update_probability(self, casts: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """The probabilities (NaN never observed) where ``casts`` ((origin pose, ray ends) in the map frame) touched
+        the grid; the whole grid when it is new or grew."""
+        if self._prob is None or self._prob.shape != self.lo.shape:
+            self._prob = np.empty(self.lo.shape)
+            window = (0, self.lo.shape[0], 0, self.lo.shape[1])
+        elif not casts:
+            return self._prob
+        else:
+            pts = np.concatenate([np.vstack((ends, pose[None, :2])) for pose, ends in casts])
+            res, (ox, oy) = self.cfg.resolution_m, self.origin
+            h, w = self.lo.shape
+            lo_xy, hi_xy = pts.min(axis=0), pts.max(axis=0)
+            window = (
+                max(0, int((lo_xy[1] - oy) / res) - 1),
+                min(h, int((hi_xy[1] - oy) / res) + 2),
+                max(0, int((lo_xy[0] - ox) / res) - 1),
+                min(w, int((hi_xy[0] - ox) / res) + 2),
+            )
+        j0, j1, i0, i1 = window
+        lo = self.lo[j0:j1, i0:i1]
+        if self.reversible:
+            lo = np.clip(lo, -10.0, 10.0)
         prob = 1.0 / (1.0 + np.exp(-lo))
-        prob[self.seen <= 0.5] = np.nan
-        return GridMap(prob, self.origin, self.cfg.resolution_m)
+        prob[self.seen[j0:j1, i0:i1] <= 0.5] = np.nan
+        self._prob[j0:j1, i0:i1] = prob
+        return self._prob
 
     @staticmethod
     def _rays(
@@ -169,3 +197,4 @@ class LiveRender:
             lo_new[j0 : j0 + h, i0 : i0 + w] = self.lo
             seen_new[j0 : j0 + h, i0 : i0 + w] = self.seen
         self.lo, self.seen, self.origin = lo_new, seen_new, (nx, ny)
+        self._prob = None
