@@ -161,7 +161,21 @@ class PoseGraph:
 
     def poses(self) -> np.ndarray:
         """(n, 3) the current estimate of every keyframe."""
-        est = self.isam.calculateEstimate()
+        return self._array(self.isam.calculateEstimate())
+
+    def _whole(self, initial: np.ndarray, robust: bool = True) -> tuple[Any, Any]:
+        """The whole graph as gtsam's factor graph (``robust``: with the constraints' Huber losses) and ``initial``
+        (n, 3) as its values."""
+        g = self.gtsam
+        graph, values = g.NonlinearFactorGraph(), g.Values()
+        for c in self.constraints:
+            graph.add(self._factor(c, robust))
+        for k in range(self.n):
+            values.insert(k, g.Pose2(*(float(v) for v in initial[k])))
+        return graph, values
+
+    def _array(self, est: Any) -> np.ndarray:
+        """(n, 3) the keyframe poses of gtsam's ``est``."""
         out = np.empty((self.n, 3))
         for k in range(self.n):
             p = est.atPose2(k)
@@ -171,15 +185,9 @@ class PoseGraph:
     def optimize(self, initial: np.ndarray, max_iterations: int = 100) -> np.ndarray:
         """Levenberg-Marquardt over the whole graph from ``initial`` (n, 3); returns the optimum (n, 3)."""
         g = self.gtsam
-        graph, values = g.NonlinearFactorGraph(), g.Values()
-        for c in self.constraints:
-            graph.add(self._factor(c))
-        for k in range(self.n):
-            values.insert(k, g.Pose2(*(float(v) for v in initial[k])))
         params = g.LevenbergMarquardtParams()
         params.setMaxIterations(max_iterations)
-        est = g.LevenbergMarquardtOptimizer(graph, values, params).optimize()
-        return np.array([(est.atPose2(k).x(), est.atPose2(k).y(), est.atPose2(k).theta()) for k in range(self.n)])
+        return self._array(g.LevenbergMarquardtOptimizer(*self._whole(initial), params).optimize())
 
     def gnc_weights(self, initial: np.ndarray, judged: str, threshold_sigmas: float) -> tuple[np.ndarray, np.ndarray]:
         """Graduated non-convexity (Yang et al. 2020; gtsam's ``GncLMOptimizer``, truncated least squares) over the
@@ -187,16 +195,11 @@ class PoseGraph:
         known inlier; a constraint counts as an inlier up to a whitened residual of ``threshold_sigmas``. Returns
         the optimum (n, 3) and each constraint's weight (1 for the known inliers, 0 to 1 for the judged)."""
         g = self.gtsam
-        graph, values = g.NonlinearFactorGraph(), g.Values()
-        for c in self.constraints:  # plain Gaussian factors: GNC is the robust loss
-            graph.add(self._factor(c, robust=False))
-        for k in range(self.n):
-            values.insert(k, g.Pose2(*(float(v) for v in initial[k])))
         params = g.GncLMParams(g.LevenbergMarquardtParams())
         params.setLossType(g.GncLossType.TLS)
         params.setKnownInliers([q for q, c in enumerate(self.constraints) if c.kind != judged])
-        opt = g.GncLMOptimizer(graph, values, params)
+        # plain Gaussian factors: GNC is the robust loss
+        opt = g.GncLMOptimizer(*self._whole(initial, robust=False), params)
         opt.setInlierCostThresholds(0.5 * threshold_sigmas**2)  # a factor's error is half its whitened square
-        est = opt.optimize()
-        poses = np.array([(est.atPose2(k).x(), est.atPose2(k).y(), est.atPose2(k).theta()) for k in range(self.n)])
+        poses = self._array(opt.optimize())
         return poses, np.asarray(opt.getWeights(), float)
